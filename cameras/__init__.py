@@ -1,0 +1,1 @@
+"""Offscreen pinhole camera rendering: camera configuration, RgbdSensor mounting, target scenes."""

@@ -1,0 +1,55 @@
+"""The `ibvs-sim` command line.
+
+Each scenario module in COMMAND_MODULES has ``add_commands(subparsers)``, which adds its
+subcommands and sets ``run=callable(args) -> int`` on each. Bad input (a ValueError, a malformed
+YAML file) prints one line and exits with status 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+COMMAND_MODULES = (
+    "diagrams.free_camera_commands",
+)
+DEFAULT_COMMAND = "free-camera"
+
+
+class ArgumentError(Exception):
+    """Bad command-line usage (unknown option or scenario)."""
+
+
+class Parser(argparse.ArgumentParser):
+    def error(self, message):
+        raise ArgumentError(message)
+
+
+def build_parser() -> Parser:
+    parser = Parser(prog="ibvs-sim", description="Image-based visual servoing on Drake.")
+    subparsers = parser.add_subparsers(dest="command", metavar="SCENARIO", parser_class=Parser)
+    for name in COMMAND_MODULES:
+        importlib.import_module(name).add_commands(subparsers)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    try:
+        parser = build_parser()
+        if not argv or argv[0].startswith("-") and argv[0] not in ("-h", "--help"):
+            argv.insert(0, DEFAULT_COMMAND)
+        args = parser.parse_args(argv)
+        return int(args.run(args))
+    except ArgumentError as error:
+        print(f"ibvs-sim: error: {error}", file=sys.stderr)
+        return 2
+    except (ValueError, RuntimeError) as error:
+        message = " ".join(str(error).split())
+        print(f"ibvs-sim: error: {message}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,172 @@
+"""The IBVS control law ``v_c = -lambda * pinv(L_hat) * e`` (eq. 7.26), pure numpy.
+
+Like ViSP's ``vpServo``, the task (desired features, the choice of ``L_hat``, the inverse and the
+gain) is separated from the features: ``IbvsLaw`` is built once from ``IbvsSettings`` and the
+desired features, then ``IbvsLaw.step(s, Z)`` gives the camera twist for the current features.
+
+Settings, each a parameter rather than a rewrite:
+
+- ``interaction``: ``current`` (L(s, Z)), ``desired`` (L(s*, Z*)), ``mean`` ((L + L*)/2), or
+  ``constant_depth`` (L(s, Z_c) with a constant depth Z_c).
+- ``pseudo_inverse``: ``svd`` (singular values below ``rank_threshold * sigma_max`` are
+  dropped) or ``damped`` (damped least squares, ``sigma / (sigma^2 + damping^2)``).
+- gain: constant ``gain``, or adaptive when ``gain_at_zero > 0`` (ViSP's ``vpAdaptiveGain``):
+  ``lambda(x) = (l0 - linf) exp(-l0p / (l0 - linf) x) + linf`` with ``x`` the infinity norm of
+  ``pinv(L_hat) e``, ``l0 = gain_at_zero``, ``linf = gain``, ``l0p = gain_slope_at_zero``.
+- speed limits: the twist is scaled as a whole, so its direction is kept.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from ibvs.interaction import interaction_matrix
+from ibvs.validation import (require_choice, require_non_negative, require_positive)
+
+INTERACTIONS = ("current", "desired", "mean", "constant_depth")
+PSEUDO_INVERSES = ("svd", "damped")
+MIN_POINTS = 3
+
+# Step statuses: `ok`; `rank_deficient` (L_hat lost rank: the twist uses what is left);
+# `not_enough_features` and `invalid_depth` (the twist is held at zero).
+STEP_STATUSES = ("ok", "rank_deficient", "not_enough_features", "invalid_depth")
+
+
+@dataclass
+class IbvsSettings:
+    """Settings of the IBVS law. Field names are those of the scenario YAML ``controller``."""
+
+    gain: float = 0.5
+    interaction: str = "current"
+    constant_depth: float = 0.0  # Z_c for `constant_depth`; 0 = the mean desired depth
+    pseudo_inverse: str = "svd"
+    rank_threshold: float = 1e-9  # relative to the largest singular value
+    damping: float = 0.0  # for `damped`
+    gain_at_zero: float = 0.0  # 0 = constant gain
+    gain_slope_at_zero: float = 0.0
+    max_linear_speed: float = 0.0  # m/s; 0 = unlimited
+    max_angular_speed: float = 0.0  # rad/s; 0 = unlimited
+
+    def validate(self, prefix: str = "controller") -> None:
+        require_positive(f"{prefix}.gain", self.gain)
+        require_choice(f"{prefix}.interaction", self.interaction, INTERACTIONS)
+        require_non_negative(f"{prefix}.constant_depth", self.constant_depth)
+        require_choice(f"{prefix}.pseudo_inverse", self.pseudo_inverse, PSEUDO_INVERSES)
+        require_positive(f"{prefix}.rank_threshold", self.rank_threshold)
+        if self.pseudo_inverse == "damped":
+            require_positive(f"{prefix}.damping", self.damping)
+        require_non_negative(f"{prefix}.gain_at_zero", self.gain_at_zero)
+        if self.gain_at_zero > 0:
+            if self.gain_at_zero <= self.gain:
+                raise ValueError(
+                    f"{prefix}.gain_at_zero must be > {prefix}.gain (the gain at infinity) for "
+                    f"an adaptive gain (got {self.gain_at_zero} <= {self.gain})")
+            require_positive(f"{prefix}.gain_slope_at_zero", self.gain_slope_at_zero)
+        require_non_negative(f"{prefix}.max_linear_speed", self.max_linear_speed)
+        require_non_negative(f"{prefix}.max_angular_speed", self.max_angular_speed)
+
+
+class IbvsStep(NamedTuple):
+    """One evaluation of the law."""
+
+    twist: np.ndarray  # (6,) textbook [v; w] in the camera frame
+    error: np.ndarray  # (2N,) s - s* (zero rows for features not visible)
+    min_singular_value: float  # of L_hat (NaN when no L_hat was formed)
+    rank: int
+    status: str
+
+
+class IbvsLaw:
+    """The IBVS task for fixed desired features ``s_desired`` (2N,) at depths ``Z_desired`` (N,)."""
+
+    def __init__(self, settings: IbvsSettings, s_desired: np.ndarray, Z_desired: np.ndarray):
+        settings.validate()
+        self.settings = settings
+        self.s_desired = np.asarray(s_desired, dtype=float).reshape(-1).copy()
+        self.Z_desired = np.asarray(Z_desired, dtype=float).reshape(-1).copy()
+        n = len(self.Z_desired)
+        if len(self.s_desired) != 2 * n:
+            raise ValueError(f"desired features: {len(self.s_desired)} coordinates for {n} depths")
+        if n < MIN_POINTS:
+            raise ValueError(f"target_points: the task needs at least {MIN_POINTS} points (got {n})")
+        if np.any(~(self.Z_desired > 0)) or not np.all(np.isfinite(self.s_desired)):
+            raise ValueError(f"desired depths must be > 0 (got {self.Z_desired.tolist()})")
+        self.L_desired = interaction_matrix(self.s_desired, self.Z_desired)
+        self.depth_c = settings.constant_depth or float(np.mean(self.Z_desired))
+
+    @property
+    def num_points(self) -> int:
+        return len(self.Z_desired)
+
+    def interaction_estimate(self, s: np.ndarray, Z: np.ndarray) -> np.ndarray:
+        """L_hat (2N, 6) for the current features ``s`` and depths ``Z``."""
+        kind = self.settings.interaction
+        if kind == "desired":
+            return self.L_desired
+        if kind == "constant_depth":
+            return interaction_matrix(s, np.full(self.num_points, self.depth_c))
+        L = interaction_matrix(s, Z)
+        return L if kind == "current" else 0.5 * (L + self.L_desired)
+
+    def gain(self, x: float) -> float:
+        """The gain for ``x``, the infinity norm of ``pinv(L_hat) e``."""
+        st = self.settings
+        if st.gain_at_zero <= 0:
+            return st.gain
+        span = st.gain_at_zero - st.gain
+        return span * np.exp(-st.gain_slope_at_zero / span * x) + st.gain
+
+    def step(self, s: np.ndarray, Z: np.ndarray, visible: np.ndarray | None = None) -> IbvsStep:
+        """The camera twist for features ``s`` (2N,) at depths ``Z`` (N,), using only the points
+        flagged in ``visible`` (N,) when given. Never raises and never returns NaN: a step it
+        cannot take returns a zero twist and says why in ``status``."""
+        s = np.asarray(s, dtype=float)
+        Z = np.asarray(Z, dtype=float)
+        rows = None
+        if visible is not None and not np.all(visible):
+            visible = np.asarray(visible, dtype=bool)
+            rows = np.repeat(visible, 2)
+        error = s - self.s_desired
+        if rows is not None:
+            error = np.where(rows, error, 0.0)
+            if np.count_nonzero(visible) < MIN_POINTS:
+                return IbvsStep(np.zeros(6), error, np.nan, 0, "not_enough_features")
+        used_Z = Z if visible is None else Z[visible]
+        needs_depth = self.settings.interaction in ("current", "mean")
+        if needs_depth and (not np.all(used_Z > 0) or not np.all(np.isfinite(used_Z))):
+            return IbvsStep(np.zeros(6), error, np.nan, 0, "invalid_depth")
+        if not np.all(np.isfinite(error)):
+            return IbvsStep(np.zeros(6), np.nan_to_num(error), np.nan, 0, "invalid_depth")
+        L_hat = self.interaction_estimate(s, Z)
+        e = error
+        if rows is not None:
+            L_hat, e = L_hat[rows], error[rows]
+        U, sigma, Vt = np.linalg.svd(L_hat, full_matrices=False)
+        if self.settings.pseudo_inverse == "svd":
+            keep = sigma > self.settings.rank_threshold * sigma[0]
+            inv_sigma = np.where(keep, 1.0 / np.where(keep, sigma, 1.0), 0.0)
+            rank = int(np.count_nonzero(keep))
+        else:
+            mu2 = self.settings.damping ** 2
+            inv_sigma = sigma / (sigma * sigma + mu2)
+            rank = int(np.count_nonzero(sigma > self.settings.rank_threshold * sigma[0]))
+        direction = Vt.T @ (inv_sigma * (U.T @ e))
+        twist = -self.gain(float(np.max(np.abs(direction)))) * direction
+        twist = saturate(twist, self.settings.max_linear_speed, self.settings.max_angular_speed)
+        status = "ok" if rank == 6 else "rank_deficient"
+        return IbvsStep(twist, error, float(sigma[-1]), rank, status)
+
+
+def saturate(twist: np.ndarray, max_linear: float, max_angular: float) -> np.ndarray:
+    """Scales the whole twist so that |v| <= max_linear and |w| <= max_angular (0 = no limit),
+    keeping its direction."""
+    scale = 1.0
+    for limit, part in ((max_linear, twist[0:3]), (max_angular, twist[3:6])):
+        if limit > 0:
+            norm = float(np.linalg.norm(part))
+            if norm > limit:
+                scale = min(scale, limit / norm)
+    return twist * scale if scale < 1.0 else twist
