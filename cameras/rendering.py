@@ -1,0 +1,105 @@
+"""Mounting a rendered camera (Drake's `RgbdSensor` with `RenderEngineVtk`, EGL, no display)
+on any SceneGraph frame.
+
+The sensor renders whenever its output is evaluated with a new context, so nothing here pulls
+it: the consumer (the `FeatureExtractor`) evaluates the image inside its periodic update at
+``config.period``, and that is the only render per frame.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.geometry import (ClippingRange, ColorRenderCamera, DepthRange, DepthRenderCamera,
+                              MakeRenderEngineVtk, RenderCameraCore, RenderEngineVtkParams)
+from pydrake.math import RigidTransform
+from pydrake.systems.framework import LeafSystem, OutputPort
+from pydrake.systems.sensors import CameraInfo, ImageRgba8U, RgbdSensor
+
+from cameras.config import RenderedCameraConfig, to_camera_info
+from ibvs.camera import PinholeCamera
+
+# RenderEngineVtk draws the image of p_CP half a pixel up and left of K p_CP (measured: mean
+# (-0.49, -0.50) px, spread 0.04 px; see drake-notes.md and Drake PR #10190). This is the one
+# place that accounts for it: the renderer is handed a principal point shifted by its opposite,
+# so rendered images agree with the camera model everywhere else in the code.
+VTK_CENTROID_OFFSET_PX = np.array([-0.5, -0.5])
+
+
+def render_camera_info(camera: PinholeCamera) -> CameraInfo:
+    """The `CameraInfo` to give RenderEngineVtk so that its images follow ``camera``'s K."""
+    du, dv = -VTK_CENTROID_OFFSET_PX
+    return to_camera_info(PinholeCamera(camera.width, camera.height, camera.fx, camera.fy,
+                                        camera.cx + du, camera.cy + dv))
+
+
+class RenderedCamera(NamedTuple):
+    """What `add_rendered_camera` built."""
+
+    sensor: RgbdSensor
+    color_image: OutputPort  # ImageRgba8U (with noise when configured)
+    depth_image: OutputPort | None  # ImageDepth32F in metres, when config.depth
+    camera: PinholeCamera  # the intrinsics every consumer should use
+    period: float  # seconds between frames: the consumer's update period
+
+
+def add_rendered_camera(builder, scene_graph, config: RenderedCameraConfig, parent_id,
+                        name: str = "camera") -> RenderedCamera:
+    """Adds an `RgbdSensor` whose camera frame C sits at ``config.X_BC`` on the SceneGraph frame
+    ``parent_id`` (a FrameId: a plant body's ``plant.GetBodyFrameIdOrThrow(body.index())``, a
+    frame registered by any geometry source, or ``scene_graph.world_frame_id()``).
+    Adds a RenderEngineVtk named ``config.renderer_name`` to ``scene_graph`` if it has none."""
+    config.validate()
+    camera = config.pinhole()
+    if not scene_graph.HasRenderer(config.renderer_name):
+        scene_graph.AddRenderer(config.renderer_name, MakeRenderEngineVtk(RenderEngineVtkParams()))
+    core = RenderCameraCore(config.renderer_name, render_camera_info(camera),
+                            ClippingRange(config.clipping_near, config.clipping_far),
+                            RigidTransform())
+    sensor = builder.AddNamedSystem(name, RgbdSensor(
+        parent_id, config.X_BC.GetDeterministicValue(), ColorRenderCamera(core, False),
+        DepthRenderCamera(core, DepthRange(config.depth_min, config.depth_max))))
+    builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
+    color = sensor.color_image_output_port()
+    if config.noise_stddev > 0:
+        noise = builder.AddNamedSystem(f"{name}_noise", ColorImageNoise(
+            config.width, config.height, config.noise_stddev, config.noise_seed, config.rate_hz))
+        builder.Connect(color, noise.get_input_port())
+        color = noise.get_output_port()
+    depth = sensor.depth_image_32F_output_port() if config.depth else None
+    return RenderedCamera(sensor, color, depth, camera, config.period)
+
+
+class ColorImageNoise(LeafSystem):
+    """Adds Gaussian noise to the RGB channels of a color image, a pure function of the frame
+    index ``round(t * rate_hz)`` and ``seed`` (so reruns see the same noise).
+
+    .. pydrake_system::
+
+        name: ColorImageNoise
+        input_ports:
+        - color_image
+        output_ports:
+        - color_image
+    """
+
+    def __init__(self, width: int, height: int, stddev: float, seed: int, rate_hz: float):
+        super().__init__()
+        self._stddev, self._seed, self._rate = float(stddev), int(seed), float(rate_hz)
+        model = AbstractValue.Make(ImageRgba8U(width, height))
+        self.DeclareAbstractInputPort("color_image", model)
+        self.DeclareAbstractOutputPort("color_image", lambda: model.Clone(), self._calc,
+                                       {self.all_input_ports_ticket(), self.time_ticket()})
+
+    def _calc(self, context, output):
+        clean = self.get_input_port().Eval(context)
+        frame = int(round(context.get_time() * self._rate))
+        rng = np.random.default_rng([self._seed, frame])
+        rgb = clean.data[:, :, :3].astype(np.float32)
+        rgb += rng.normal(0.0, self._stddev, rgb.shape).astype(np.float32)
+        image = output.get_mutable_value()
+        image.resize(clean.width(), clean.height())
+        image.mutable_data[:, :, :3] = np.clip(np.rint(rgb), 0, 255).astype(np.uint8)
+        image.mutable_data[:, :, 3] = clean.data[:, :, 3]

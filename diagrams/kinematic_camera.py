@@ -1,0 +1,173 @@
+"""A free-flying camera body whose input is its twist, and a synthetic camera that projects
+target points exactly (the textbook's model of section 7.2)."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.geometry import FramePoseVector, GeometryFrame
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.common.eigen_geometry import Quaternion
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from ibvs.camera import PinholeCamera
+from ibvs.rigid_motion import exp_body_twist
+
+
+class KinematicCamera(LeafSystem):
+    """Integrates the camera twist ``[v; w]`` (camera frame C, textbook order) into the pose
+    X_WC of a camera body.
+
+    .. pydrake_system::
+
+        name: KinematicCamera
+        input_ports:
+        - camera_twist
+        output_ports:
+        - X_WC
+        - geometry_pose
+
+    ``sample_period > 0``: the twist is sampled and held, as a real controller's is, and the
+    motion is the exact rigid motion ``X_WC(t) = X_WC(t_k) exp((t - t_k) twist_k)``. The state
+    keeps (X_WC(t_k), t_k); X_WC depends directly on the input, so the twist must come from a
+    system that holds it over the same period (a sampled IbvsController).
+
+    ``sample_period == 0``: continuous-time kinematics, position and unit quaternion integrated
+    by the simulator's integrator (``p' = R v``, ``q' = q (0, w) / 2``); X_WC is computed from the
+    state alone.
+
+    ``geometry_pose`` is the pose of the frame registered with ``scene_graph`` (when given) for
+    mounting a rendered camera.
+    """
+
+    def __init__(self, X_WC0: RigidTransform, sample_period: float, scene_graph=None):
+        super().__init__()
+        self.sample_period = float(sample_period)
+        self.twist_port = self.DeclareVectorInputPort("camera_twist", 6)
+        p0 = X_WC0.translation()
+        if self.sample_period > 0:
+            R0 = X_WC0.rotation().matrix()
+            # [p_WC(t_k), R_WC(t_k) row-major, t_k]
+            self.DeclareDiscreteState(np.concatenate([p0, R0.reshape(-1), [0.0]]))
+            self.DeclarePeriodicDiscreteUpdateEvent(self.sample_period, 0.0, self._advance)
+            prerequisites = {self.xd_ticket(), self.time_ticket(), self.twist_port.ticket()}
+        else:
+            q0 = X_WC0.rotation().ToQuaternion().wxyz()
+            self.DeclareContinuousState(BasicVector(np.concatenate([p0, q0])))
+            prerequisites = {self.xc_ticket()}
+        self.DeclareAbstractOutputPort(
+            "X_WC", lambda: AbstractValue.Make(RigidTransform()), self._calc_pose,
+            prerequisites_of_calc=prerequisites)
+        self.source_id = None
+        if scene_graph is not None:
+            self.source_id = scene_graph.RegisterSource("kinematic_camera")
+            self.frame_id = scene_graph.RegisterFrame(
+                self.source_id, GeometryFrame("camera_body"))
+            self.DeclareAbstractOutputPort(
+                "geometry_pose", lambda: AbstractValue.Make(FramePoseVector()),
+                self._calc_geometry_pose, prerequisites_of_calc=prerequisites)
+
+    def pose(self, context) -> RigidTransform:
+        """X_WC at the context's time."""
+        if self.sample_period > 0:
+            x = context.get_discrete_state(0).value()
+            R, p = x[3:12].reshape(3, 3), x[0:3]
+            dt = context.get_time() - x[12]
+            if dt > 0:
+                R_step, p_step = exp_body_twist(self.twist_port.Eval(context), dt)
+                R, p = R @ R_step, p + R @ p_step
+            return RigidTransform(RotationMatrix(R), p)
+        x = context.get_continuous_state_vector().CopyToVector()
+        q = x[3:7] / np.linalg.norm(x[3:7])
+        return RigidTransform(Quaternion(q), x[0:3])
+
+    def _calc_pose(self, context, output):
+        output.set_value(self.pose(context))
+
+    def _calc_geometry_pose(self, context, output):
+        poses = FramePoseVector()
+        poses.set_value(self.frame_id, self.pose(context))
+        output.set_value(poses)
+
+    def _advance(self, context, discrete_state):
+        X = self.pose(context)
+        discrete_state.set_value(0, np.concatenate([
+            X.translation(), X.rotation().matrix().reshape(-1), [context.get_time()]]))
+
+    def DoCalcTimeDerivatives(self, context, derivatives):
+        x = context.get_continuous_state_vector().CopyToVector()
+        q = x[3:7] / np.linalg.norm(x[3:7])
+        twist = self.twist_port.Eval(context)
+        R = Quaternion(q).rotation()
+        w, qv = twist[3:6], q[1:4]
+        q_dot = 0.5 * np.concatenate([[-qv @ w], q[0] * w + np.cross(qv, w)])
+        derivatives.get_mutable_vector().SetFromVector(np.concatenate([R @ twist[0:3], q_dot]))
+
+
+class SyntheticPointCamera(LeafSystem):
+    """Exact pinhole projection of points fixed in the world (the textbook's camera model).
+
+    .. pydrake_system::
+
+        name: SyntheticPointCamera
+        input_ports:
+        - X_WC
+        output_ports:
+        - features
+        - depths
+        - visible
+        - p_CP
+
+    - ``features`` (2N): normalized image points ``(X/Z, Y/Z)``; a point with Z <= 0 reports 0.
+    - ``depths`` (N): Z of each point in the camera frame.
+    - ``visible`` (N): 1 where the point is in front of the camera and, when ``bounded_image``,
+      inside the image; else 0.
+    - ``p_CP`` (3N): the points in the camera frame.
+    """
+
+    def __init__(self, p_WP: np.ndarray, camera: PinholeCamera, bounded_image: bool = True):
+        super().__init__()
+        self.p_WP = np.asarray(p_WP, dtype=float).reshape(-1, 3)
+        self.camera = camera
+        self.bounded_image = bounded_image
+        n = len(self.p_WP)
+        self.pose_port = self.DeclareAbstractInputPort(
+            "X_WC", AbstractValue.Make(RigidTransform()))
+        prerequisites = {self.pose_port.ticket()}
+        self.DeclareVectorOutputPort("features", 2 * n, self._calc_features,
+                                     prerequisites_of_calc=prerequisites)
+        self.DeclareVectorOutputPort("depths", n, self._calc_depths,
+                                     prerequisites_of_calc=prerequisites)
+        self.DeclareVectorOutputPort("visible", n, self._calc_visible,
+                                     prerequisites_of_calc=prerequisites)
+        self.DeclareVectorOutputPort("p_CP", 3 * n, self._calc_p_CP,
+                                     prerequisites_of_calc=prerequisites)
+
+    def points_in_camera(self, context) -> np.ndarray:
+        """p_CP (N, 3) of the target points."""
+        X_CW = self.pose_port.Eval(context).inverse()
+        return (X_CW.rotation().matrix() @ self.p_WP.T).T + X_CW.translation()
+
+    def _calc_p_CP(self, context, output):
+        output.SetFromVector(self.points_in_camera(context).reshape(-1))
+
+    def _calc_depths(self, context, output):
+        output.SetFromVector(self.points_in_camera(context)[:, 2])
+
+    def _calc_features(self, context, output):
+        output.SetFromVector(project_or_zero(self.points_in_camera(context)).reshape(-1))
+
+    def _calc_visible(self, context, output):
+        p_CP = self.points_in_camera(context)
+        visible = p_CP[:, 2] > 0
+        if self.bounded_image:
+            visible &= self.camera.in_image(
+                self.camera.normalized_to_pixel(project_or_zero(p_CP)))
+        output.SetFromVector(visible.astype(float))
+
+
+def project_or_zero(p_CP: np.ndarray) -> np.ndarray:
+    """Normalized projection (N, 2) of camera-frame points; points with Z <= 0 give (0, 0)."""
+    Z = p_CP[:, 2]
+    in_front = Z > 0
+    return np.where(in_front[:, None], p_CP[:, :2] / np.where(in_front, Z, 1.0)[:, None], 0.0)

@@ -1,0 +1,76 @@
+"""The IBVS law (ibvs.ibvs_law) as a Drake system, continuous-time or sampled."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import LeafSystem
+
+from ibvs.ibvs_law import STEP_STATUSES, IbvsLaw
+
+
+class IbvsController(LeafSystem):
+    """Task-space IBVS: camera twist ``[v; w]`` (camera frame, textbook order) from features.
+
+    .. pydrake_system::
+
+        name: IbvsController
+        input_ports:
+        - features
+        - depths
+        - visible
+        output_ports:
+        - camera_twist
+        - error
+        - step_status
+
+    - ``features`` (2N): current normalized image points s.
+    - ``depths`` (N): their depths Z (> 0), used by the `current` and `mean` estimates.
+    - ``visible`` (N): 1 where the point is seen, 0 where not; a point not seen is left out of
+      the task, and while fewer than three are seen the twist is zero.
+    - ``camera_twist`` (6): ``-lambda pinv(L_hat) e``.
+    - ``error`` (2N): ``s - s*`` of the last evaluation.
+    - ``step_status`` (1): index into ``ibvs.ibvs_law.STEP_STATUSES``.
+
+    With ``period > 0`` the law is evaluated at ``t = k period`` and its outputs are held in
+    between (discrete state; the outputs do not depend on the inputs directly). With
+    ``period == 0`` it is evaluated continuously (direct feedthrough).
+    """
+
+    def __init__(self, law: IbvsLaw, period: float):
+        super().__init__()
+        n = law.num_points
+        self.law = law
+        self.period = float(period)
+        features = self.DeclareVectorInputPort("features", 2 * n)
+        depths = self.DeclareVectorInputPort("depths", n)
+        visible = self.DeclareVectorInputPort("visible", n)
+        self._inputs = (features, depths, visible)
+        slices = {"camera_twist": slice(0, 6), "error": slice(6, 6 + 2 * n),
+                  "step_status": slice(6 + 2 * n, 7 + 2 * n)}
+        if self.period > 0:
+            # One discrete state [twist, error, status]: one evaluation serves all outputs.
+            state = self.DeclareDiscreteState(7 + 2 * n)
+            self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._update)
+            prerequisites = {self.discrete_state_ticket(state)}
+            values = lambda context: context.get_discrete_state(0).value()  # noqa: E731
+        else:
+            prerequisites = {port.ticket() for port in self._inputs}
+            values = self._evaluate
+        for name, part in slices.items():
+            self.DeclareVectorOutputPort(
+                name, part.stop - part.start, self._make_output(values, part),
+                prerequisites_of_calc=prerequisites)
+
+    def _evaluate(self, context) -> np.ndarray:
+        features, depths, visible = (port.Eval(context) for port in self._inputs)
+        step = self.law.step(features, depths, visible > 0.5)
+        return np.concatenate([step.twist, step.error, [STEP_STATUSES.index(step.status)]])
+
+    def _update(self, context, discrete_state):
+        discrete_state.set_value(0, self._evaluate(context))
+
+    @staticmethod
+    def _make_output(values, part):
+        def calc(context, output):
+            output.SetFromVector(values(context)[part])
+        return calc
