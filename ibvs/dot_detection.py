@@ -1,0 +1,204 @@
+"""Dot detection and correspondence (numpy + OpenCV, no Drake).
+
+- `detect_blobs`: dark blobs of a grayscale image (threshold, connected components); sub-pixel
+  centroids are the blobs' first image moments (pixel centres at integer coordinates).
+- `acquire`: the initial correspondence of blobs to the N reference dots, for any rotation,
+  scale and translation of the pattern: it tries the similarity transforms that map every pair
+  of reference dots onto every pair of blobs and keeps the one whose dots land on blobs of the
+  right relative size (the larger marker dot breaks the symmetry of a square).
+- `track`: frame-to-frame correspondence: each dot keeps the nearest blob within a gate of its
+  last position; a lost dot is looked for where a similarity fit of the others puts it.
+
+Each dot gets a `PointStatus`; a dot counts as visible only when its blob is complete: not on
+the image border, not merged with another blob, not shrunk by an occlusion.
+"""
+
+from __future__ import annotations
+
+from enum import IntEnum
+from typing import NamedTuple
+
+import cv2
+import numpy as np
+
+MAX_ACQUIRE_BLOBS = 16  # acquisition tries O(N^2 M^2) hypotheses; keep M bounded
+
+
+class PointStatus(IntEnum):
+    """Why a dot is or is not visible in the current frame."""
+
+    TRACKED = 0  # matched to a complete blob
+    OUT_OF_VIEW = 1  # its blob touches the image border, or it is predicted off the image
+    OCCLUDED = 2  # predicted inside the image with no blob there, or its blob shrank
+    MERGED = 3  # its blob grew or is shared with another dot
+    LOST = 4  # no blob and no prediction (too few dots seen to predict it)
+
+
+class Blobs(NamedTuple):
+    """Blobs of one image, M of them."""
+
+    centroids: np.ndarray  # (M, 2) pixel coordinates (u, v)
+    areas: np.ndarray  # (M,) pixels
+    boxes: np.ndarray  # (M, 4) x, y, width, height of the bounding box
+    on_border: np.ndarray  # (M,) bool: touches the image border
+    labels: np.ndarray  # (H, W) int32 label image
+    label_ids: np.ndarray  # (M,) the label of each blob in `labels`
+
+
+class Tracks(NamedTuple):
+    """The state of the N dots after a frame."""
+
+    px: np.ndarray  # (N, 2) pixel position (the last one seen when not visible)
+    visible: np.ndarray  # (N,) bool
+    areas: np.ndarray  # (N,) blob area when last seen, px (0 = never seen)
+    status: np.ndarray  # (N,) PointStatus
+    blob: np.ndarray  # (N,) index of the dot's blob in this frame's Blobs, -1 if none
+    spurious: int  # blobs matched to no dot
+
+
+def detect_blobs(gray: np.ndarray, threshold: float, min_area: int, max_area: int) -> Blobs:
+    """Blobs of pixels darker than ``threshold`` with ``min_area <= area <= max_area``."""
+    _, mask = cv2.threshold(gray, threshold - 0.5, 1, cv2.THRESH_BINARY_INV)
+    _, labels, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8,
+                                                                   ltype=cv2.CV_32S)
+    areas = stats[1:, cv2.CC_STAT_AREA]
+    ids = 1 + np.flatnonzero((areas >= min_area) & (areas <= max_area))
+    boxes = stats[ids, :4]
+    h, w = gray.shape
+    on_border = ((boxes[:, 0] == 0) | (boxes[:, 1] == 0) | (boxes[:, 0] + boxes[:, 2] == w)
+                 | (boxes[:, 1] + boxes[:, 3] == h))
+    return Blobs(centroids[ids].astype(float), stats[ids, cv2.CC_STAT_AREA].astype(float),
+                 boxes, on_border, labels, ids)
+
+
+def no_tracks(reference_px: np.ndarray) -> Tracks:
+    """The tracks before any dot has been seen (positions: the reference)."""
+    n = len(reference_px)
+    return Tracks(np.array(reference_px, dtype=float).reshape(n, 2), np.zeros(n, bool),
+                  np.zeros(n), np.full(n, PointStatus.LOST, dtype=int), np.full(n, -1), 0)
+
+
+def _as_complex(p: np.ndarray) -> np.ndarray:
+    return p[..., 0] + 1j * p[..., 1]
+
+
+def acquire(blobs: Blobs, reference_px: np.ndarray, relative_areas: np.ndarray,
+            tolerance: float = 0.3, area_weight: float = 2.0) -> np.ndarray:
+    """The blob index of each reference dot (N,), -1 where none; all -1 if fewer than two
+    complete blobs. ``tolerance`` is the largest residual as a fraction of the smallest distance
+    between reference dots (after scaling); ``area_weight`` weighs the spread of
+    ``log(area / relative_area)`` over the matched dots against the squared residuals."""
+    n = len(reference_px)
+    candidates = np.flatnonzero(~blobs.on_border)
+    if len(candidates) > MAX_ACQUIRE_BLOBS:  # keep the blobs closest to the typical size
+        log_a = np.log(blobs.areas[candidates])
+        candidates = candidates[np.argsort(np.abs(log_a - np.median(log_a)))[:MAX_ACQUIRE_BLOBS]]
+    if len(candidates) < 2:
+        return np.full(n, -1)
+    q = _as_complex(np.asarray(reference_px, dtype=float))
+    p = _as_complex(blobs.centroids[candidates])
+    log_area = np.log(blobs.areas[candidates])
+    log_rel = np.log(np.asarray(relative_areas, dtype=float))
+    pairs_i, pairs_j = np.triu_indices(n, 1)
+    blobs_a, blobs_b = np.nonzero(~np.eye(len(p), dtype=bool))
+    i, j = np.repeat(pairs_i, len(blobs_a)), np.repeat(pairs_j, len(blobs_a))
+    a, b = np.tile(blobs_a, len(pairs_i)), np.tile(blobs_b, len(pairs_i))
+    scale = (p[b] - p[a]) / (q[j] - q[i])  # rotation and scale, as a complex number (H,)
+    predicted = scale[:, None] * (q[None, :] - q[i][:, None]) + p[a][:, None]  # (H, N)
+    spacing = np.min(np.abs(q[:, None] - q[None, :]) + np.diag(np.full(n, np.inf)))
+    gate = tolerance * spacing * np.abs(scale)  # (H,)
+    distance = np.abs(predicted[:, :, None] - p[None, None, :])  # (H, N, M)
+    nearest = np.argmin(distance, axis=2)  # (H, N)
+    residual = np.take_along_axis(distance, nearest[:, :, None], axis=2)[:, :, 0] / gate[:, None]
+    matched = residual < 1.0
+    # a blob claimed by two dots counts for neither
+    claims = (nearest[:, :, None] == nearest[:, None, :]) & matched[:, :, None] & matched[:, None]
+    matched &= claims.sum(axis=2) == 1
+    size = np.where(matched, log_area[nearest] - log_rel[None, :], np.nan)
+    centre = np.nanmedian(np.where(matched.any(axis=1, keepdims=True), size, 0.0), axis=1)
+    spread = np.nansum(np.abs(size - centre[:, None]), axis=1)
+    cost = np.where(matched, residual ** 2, 1.0).sum(axis=1) + area_weight * spread
+    best = int(np.argmin(cost))
+    return np.where(matched[best], candidates[nearest[best]], -1)
+
+
+def _fit_similarity(source: np.ndarray, target: np.ndarray):
+    """Least-squares complex similarity ``z -> s z + t`` mapping ``source`` onto ``target``
+    (complex arrays, at least two distinct points)."""
+    ms, mt = source.mean(), target.mean()
+    ds, dt = source - ms, target - mt
+    s = np.vdot(ds, dt) / np.vdot(ds, ds).real
+    return s, mt - s * ms
+
+
+def track(blobs: Blobs, previous: Tracks, reference_px: np.ndarray, relative_areas: np.ndarray,
+          image_size: tuple[int, int], gate_px: float, area_ratio: float) -> Tracks:
+    """The tracks after this frame. With fewer than two dots visible in ``previous`` it starts
+    over with `acquire`. A dot's blob must keep its area within a factor ``area_ratio`` of the
+    area last seen (the relative areas are used right after acquisition)."""
+    n = len(reference_px)
+    q = _as_complex(np.asarray(reference_px, dtype=float))
+    if np.count_nonzero(previous.visible) < 2:
+        assignment = acquire(blobs, reference_px, relative_areas)
+        found = assignment >= 0
+        predicted = np.full(n, np.nan + 0j)
+        if np.count_nonzero(found) >= 2:
+            s, t = _fit_similarity(q[found], _as_complex(blobs.centroids[assignment[found]]))
+            predicted = s * q + t
+        return _classify(blobs, previous, assignment, predicted, area_ratio, image_size,
+                         fresh=True)
+    last = _as_complex(previous.px)
+    s, t = _fit_similarity(q[previous.visible], last[previous.visible])
+    predicted = np.where(previous.visible, last, s * q + t)
+    distance = np.abs(predicted[:, None] - _as_complex(blobs.centroids)[None, :])  # (N, M)
+    assignment = np.full(n, -1)
+    taken = np.zeros(len(blobs.areas), bool)
+    for k, m in zip(*np.unravel_index(np.argsort(distance, axis=None), distance.shape)):
+        if distance[k, m] >= gate_px:
+            break
+        if assignment[k] < 0 and not taken[m]:
+            assignment[k], taken[m] = m, True
+    # a dot with no blob of its own whose nearest blob is within the gate may share it
+    shared = np.full(n, -1)
+    if len(blobs.areas):
+        nearest = np.argmin(distance, axis=1)
+        near = (assignment < 0) & (distance[np.arange(n), nearest] < gate_px)
+        shared[near] = nearest[near]
+    return _classify(blobs, previous, assignment, predicted, area_ratio, image_size,
+                     shared=shared)
+
+
+def _classify(blobs: Blobs, previous: Tracks, assignment: np.ndarray, predicted: np.ndarray,
+              area_ratio: float, image_size: tuple[int, int], fresh: bool = False,
+              shared: np.ndarray | None = None) -> Tracks:
+    """The tracks given each dot's blob (``assignment``, -1 = none), its predicted position
+    (complex, NaN = unknown) and the blob it shares with another dot (``shared``, -1 = none).
+    ``fresh``: just acquired, so there is no area to compare with."""
+    n = len(assignment)
+    w, h = image_size
+    has = assignment >= 0
+    m = np.where(has, assignment, 0)
+    centroids = blobs.centroids[m] if len(blobs.areas) else np.zeros((n, 2))
+    area = np.where(has, blobs.areas[m] if len(blobs.areas) else 0.0, 0.0)
+    expected = area if fresh else previous.areas
+    ratio = np.divide(area, expected, out=np.ones(n), where=has & (expected > 0))
+    merged = has & (ratio > area_ratio)
+    if shared is not None:
+        merged |= (shared >= 0) & np.isin(shared, assignment[merged])
+    px_pred = np.column_stack([predicted.real, predicted.imag])
+    known = np.isfinite(px_pred[:, 0])
+    in_image = ((px_pred[:, 0] >= 0) & (px_pred[:, 0] <= w - 1)
+                & (px_pred[:, 1] >= 0) & (px_pred[:, 1] <= h - 1))
+    status = np.full(n, PointStatus.LOST, dtype=int)
+    status[known & in_image] = PointStatus.OCCLUDED
+    status[known & ~in_image] = PointStatus.OUT_OF_VIEW
+    status[has] = PointStatus.TRACKED
+    status[has & (ratio < 1.0 / area_ratio)] = PointStatus.OCCLUDED
+    status[has & blobs.on_border[m]] = PointStatus.OUT_OF_VIEW
+    status[merged] = PointStatus.MERGED
+    visible = status == PointStatus.TRACKED
+    estimate = np.where(known[:, None], px_pred, previous.px)
+    px = np.where(visible[:, None], centroids, estimate)
+    areas = np.where(visible, area, previous.areas)
+    spurious = len(blobs.areas) - len(np.unique(assignment[has]))
+    return Tracks(px, visible, areas, status, np.where(visible, assignment, -1), spurious)

@@ -1,0 +1,244 @@
+"""The feature extractor: dots in a color image -> features s, depths Z, interaction matrix L.
+
+All the image work happens in one periodic discrete update at the camera rate, which is also
+the only place the camera's image is evaluated (so the camera renders once per frame); the
+outputs publish the results from the discrete state. It never raises at run time: what a real
+camera does (a dot leaving the image, occluded, merged, a spurious blob, a blank image) shows
+in the ``visible`` mask and the ``status``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from enum import IntEnum
+
+import cv2
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import LeafSystem
+from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U
+
+from ibvs.camera import PinholeCamera
+from ibvs.dot_detection import PointStatus, Tracks, detect_blobs, no_tracks, track
+from ibvs.interaction import interaction_matrix
+from ibvs.validation import require_choice, require_positive
+
+DEPTH_SOURCES = ("depth_image", "constant", "input")
+
+
+class ExtractorStatus(IntEnum):
+    """The ``status`` output: the most severe condition of the frame (higher = worse)."""
+
+    OK = 0  # every dot tracked
+    SPURIOUS = 1  # every dot tracked; blobs that match no dot were ignored
+    OUT_OF_VIEW = 2  # a dot left the image (or touches its border)
+    OCCLUDED = 3  # a dot expected inside the image was not found, or its blob shrank
+    MERGED = 4  # two dots (or a dot and another blob) merged into one blob
+    LOST = 5  # a dot could be neither found nor predicted (too few dots seen)
+    NO_FEATURES = 6  # not a single blob: a blank image
+    NO_IMAGE = 7  # no frame processed yet
+
+
+_POINT_TO_FRAME = {PointStatus.OUT_OF_VIEW: ExtractorStatus.OUT_OF_VIEW,
+                   PointStatus.OCCLUDED: ExtractorStatus.OCCLUDED,
+                   PointStatus.MERGED: ExtractorStatus.MERGED,
+                   PointStatus.LOST: ExtractorStatus.LOST}
+
+
+@dataclass
+class ExtractorSettings:
+    """Settings of the extractor (YAML-loadable). Intensities in 0-255 gray levels."""
+
+    threshold: float = 100.0  # dot pixels are darker than this
+    min_area_px: int = 12  # smaller blobs are noise
+    max_area_fraction: float = 0.05  # larger blobs (of the image area) are not dots
+    gate_px: float = 25.0  # a dot moves less than this between frames
+    area_ratio: float = 1.5  # a dot's blob area changes by less than this factor per frame
+    depth_source: str = "depth_image"  # depth_image, constant, or input (`depth_estimate`)
+    constant_depth: float = 0.75  # m: the depth for `constant`, and before one is measured
+
+    def validate(self, prefix: str = "extractor") -> None:
+        if not 0 < self.threshold <= 255:
+            raise ValueError(f"{prefix}.threshold must be in (0, 255] (got {self.threshold})")
+        if int(self.min_area_px) != self.min_area_px or self.min_area_px < 1:
+            raise ValueError(f"{prefix}.min_area_px must be an integer >= 1 "
+                             f"(got {self.min_area_px})")
+        if not 0 < self.max_area_fraction <= 1:
+            raise ValueError(f"{prefix}.max_area_fraction must be in (0, 1] "
+                             f"(got {self.max_area_fraction})")
+        require_positive(f"{prefix}.gate_px", self.gate_px)
+        if not self.area_ratio > 1:
+            raise ValueError(f"{prefix}.area_ratio must be > 1 (got {self.area_ratio})")
+        require_choice(f"{prefix}.depth_source", self.depth_source, DEPTH_SOURCES)
+        require_positive(f"{prefix}.constant_depth", self.constant_depth)
+
+
+class FeatureExtractor(LeafSystem):
+    """Tracks N dots whose desired normalized features are ``desired_features`` (2N) and
+    outputs their features, depths and interaction matrix, at ``period`` seconds.
+
+    .. pydrake_system::
+
+        name: FeatureExtractor
+        input_ports:
+        - color_image
+        - depth_image (when depth_source is depth_image)
+        - depth_estimate (when depth_source is input)
+        output_ports:
+        - features
+        - depths
+        - interaction_matrix
+        - visible
+        - status
+        - features_px
+        - point_status
+
+    - ``color_image``: ImageRgba8U, dark dots on a light background.
+    - ``depth_image``: ImageDepth32F (m); a dot's depth is the median over its blob.
+    - ``depth_estimate``: N depths (m) from elsewhere (an observer, the plant).
+    - ``features``: s (2N), normalized ``[x0, y0, x1, y1, ...]`` through K^-1.
+    - ``depths``: Z (N), m. The last valid depth where there is none now.
+    - ``interaction_matrix``: L_sys (2N x 6) of eq. 7.16, row-major (12N); reshape(2N, 6).
+    - ``visible``: N values, 1 where the dot was measured in the last frame, else 0.
+    - ``status``: one `ExtractorStatus` value.
+    - ``features_px``: the pixel centroids (2N). A dot not visible keeps the position
+      predicted from the others (or its last one), in ``features`` too.
+    - ``point_status``: N `PointStatus` values.
+
+    ``relative_areas`` (N): each dot's area relative to the others (the marker is larger);
+    it is how the initial correspondence tells the dots of a symmetric pattern apart.
+    """
+
+    def __init__(self, camera: PinholeCamera, desired_features, period: float,
+                 settings: ExtractorSettings | None = None, relative_areas=None):
+        super().__init__()
+        self._settings = settings = settings or ExtractorSettings()
+        settings.validate()
+        require_positive("extractor.period", period)
+        s_desired = np.asarray(desired_features, dtype=float).reshape(-1)
+        if len(s_desired) < 2 or len(s_desired) % 2 or not np.all(np.isfinite(s_desired)):
+            raise ValueError(f"extractor.desired_features must be 2N finite numbers "
+                             f"(got {s_desired.tolist()})")
+        n = len(s_desired) // 2
+        areas = np.ones(n) if relative_areas is None else np.asarray(relative_areas, float)
+        if areas.shape != (n,) or not np.all(areas > 0):
+            raise ValueError(f"extractor.relative_areas must be {n} positive numbers "
+                             f"(got {areas.tolist()})")
+        self._camera, self._n, self._relative_areas = camera, n, areas
+        self._reference_px = camera.normalized_to_pixel(s_desired.reshape(n, 2))
+        self._max_area = int(settings.max_area_fraction * camera.width * camera.height)
+
+        self.DeclareAbstractInputPort("color_image",
+                                      AbstractValue.Make(ImageRgba8U(camera.width, camera.height)))
+        if settings.depth_source == "depth_image":
+            self.DeclareAbstractInputPort(
+                "depth_image", AbstractValue.Make(ImageDepth32F(camera.width, camera.height)))
+        elif settings.depth_source == "input":
+            self.DeclareVectorInputPort("depth_estimate", n)
+
+        first = no_tracks(self._reference_px)
+        Z0 = np.full(n, settings.constant_depth)
+        initial = {
+            "features": s_desired,
+            "depths": Z0,
+            "interaction_matrix": interaction_matrix(s_desired, Z0).reshape(-1),
+            "visible": np.zeros(n),
+            "status": [float(ExtractorStatus.NO_IMAGE)],
+            "features_px": first.px.reshape(-1),
+            "point_status": first.status.astype(float),
+        }
+        self._state = {}
+        for name, value in initial.items():
+            self._state[name] = self.DeclareDiscreteState(np.asarray(value, dtype=float))
+            self.DeclareStateOutputPort(name, self._state[name])
+        self._state["areas"] = self.DeclareDiscreteState(n)
+        # frames processed, seconds evaluating the images (rendering), seconds extracting
+        self._state["stats"] = self.DeclareDiscreteState(3)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+
+    def stats(self, context) -> dict:
+        """``frames_rendered``, ``render_time_s``, ``extract_time_s`` so far in ``context``."""
+        frames, render, extract = context.get_discrete_state(self._state["stats"]).value()
+        return {"frames_rendered": int(frames), "render_time_s": float(render),
+                "extract_time_s": float(extract)}
+
+    def _value(self, context, name) -> np.ndarray:
+        return context.get_discrete_state(self._state[name]).value()
+
+    def _update(self, context, discrete_state):
+        start = time.perf_counter()
+        color = self.GetInputPort("color_image").Eval(context)
+        depth = (self.GetInputPort("depth_image").Eval(context)
+                 if self._settings.depth_source == "depth_image" else None)
+        rendered = time.perf_counter()
+        n = self._n
+        previous = Tracks(self._value(context, "features_px").reshape(n, 2),
+                          self._value(context, "visible") > 0.5, self._value(context, "areas"),
+                          self._value(context, "point_status").astype(int), np.full(n, -1), 0)
+        gray = to_gray(color.data)
+        blobs = detect_blobs(gray, self._settings.threshold, self._settings.min_area_px,
+                             self._max_area)
+        tracks = track(blobs, previous, self._reference_px, self._relative_areas,
+                       (gray.shape[1], gray.shape[0]), self._settings.gate_px,
+                       self._settings.area_ratio)
+        Z = self._depths(context, depth, blobs, tracks)
+        s = self._camera.pixel_to_normalized(tracks.px).reshape(-1)
+        values = {
+            "features": s,
+            "depths": Z,
+            "interaction_matrix": interaction_matrix(s, Z).reshape(-1),
+            "visible": tracks.visible.astype(float),
+            "status": [float(frame_status(tracks, len(blobs.areas)))],
+            "features_px": tracks.px.reshape(-1),
+            "point_status": tracks.status.astype(float),
+            "areas": tracks.areas,
+        }
+        for name, value in values.items():
+            discrete_state.get_mutable_vector(self._state[name]).SetFromVector(value)
+        frames, render_s, extract_s = self._value(context, "stats")
+        done = time.perf_counter()
+        discrete_state.get_mutable_vector(self._state["stats"]).SetFromVector(
+            [frames + 1, render_s + rendered - start, extract_s + done - rendered])
+
+    def _depths(self, context, depth, blobs, tracks) -> np.ndarray:
+        """Each dot's depth: measured where possible, else the last valid one."""
+        Z = self._value(context, "depths").copy()
+        source = self._settings.depth_source
+        if source == "constant":
+            return Z
+        if source == "input":
+            estimate = self.GetInputPort("depth_estimate").Eval(context)
+            valid = np.isfinite(estimate) & (estimate > 0)
+            Z[valid] = estimate[valid]
+            return Z
+        for k in np.flatnonzero(tracks.visible):
+            Z_k = blob_depth(depth.data, blobs, tracks.blob[k])
+            if Z_k > 0:
+                Z[k] = Z_k
+        return Z
+
+
+def to_gray(rgba: np.ndarray) -> np.ndarray:
+    """An RGBA image (H, W, 4) as 8-bit gray."""
+    return cv2.cvtColor(rgba, cv2.COLOR_RGBA2GRAY)
+
+
+def blob_depth(depth: np.ndarray, blobs, k: int) -> float:
+    """The median depth over blob ``k``'s pixels that have a valid depth, or 0 if none has."""
+    x, y, w, h = blobs.boxes[k]
+    inside = blobs.labels[y:y + h, x:x + w] == blobs.label_ids[k]
+    values = depth[y:y + h, x:x + w].reshape(h, w)[inside]
+    values = values[np.isfinite(values) & (values > 0)]
+    return float(np.median(values)) if len(values) else 0.0
+
+
+def frame_status(tracks: Tracks, num_blobs: int) -> ExtractorStatus:
+    """The frame's `ExtractorStatus` from its dots' statuses and the number of blobs."""
+    if num_blobs == 0:
+        return ExtractorStatus.NO_FEATURES
+    worst = max((_POINT_TO_FRAME[PointStatus(p)] for p in tracks.status
+                 if p != PointStatus.TRACKED), default=ExtractorStatus.OK)
+    if worst == ExtractorStatus.OK and tracks.spurious > 0:
+        return ExtractorStatus.SPURIOUS
+    return worst
