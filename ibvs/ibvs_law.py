@@ -18,6 +18,7 @@ Settings, each a parameter rather than a rewrite:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -125,39 +126,40 @@ class IbvsLaw:
         cannot take returns a zero twist and says why in ``status``."""
         s = np.asarray(s, dtype=float)
         Z = np.asarray(Z, dtype=float)
+        error = s - self.s_desired
         rows = None
         if visible is not None and not np.all(visible):
             visible = np.asarray(visible, dtype=bool)
             rows = np.repeat(visible, 2)
-        error = s - self.s_desired
-        if rows is not None:
             error = np.where(rows, error, 0.0)
             if np.count_nonzero(visible) < MIN_POINTS:
                 return IbvsStep(np.zeros(6), error, np.nan, 0, "not_enough_features")
-        used_Z = Z if visible is None else Z[visible]
-        needs_depth = self.settings.interaction in ("current", "mean")
-        if needs_depth and (not np.all(used_Z > 0) or not np.all(np.isfinite(used_Z))):
-            return IbvsStep(np.zeros(6), error, np.nan, 0, "invalid_depth")
-        if not np.all(np.isfinite(error)):
+        if not math.isfinite(float(error @ error)):
             return IbvsStep(np.zeros(6), np.nan_to_num(error), np.nan, 0, "invalid_depth")
+        if self.settings.interaction in ("current", "mean"):
+            used_Z = Z if rows is None else Z[visible]
+            if not used_Z.min() > 0 or not math.isfinite(float(used_Z.max())):
+                return IbvsStep(np.zeros(6), error, np.nan, 0, "invalid_depth")
         L_hat = self.interaction_estimate(s, Z)
         e = error
         if rows is not None:
             L_hat, e = L_hat[rows], error[rows]
         U, sigma, Vt = np.linalg.svd(L_hat, full_matrices=False)
-        if self.settings.pseudo_inverse == "svd":
-            keep = sigma > self.settings.rank_threshold * sigma[0]
-            inv_sigma = np.where(keep, 1.0 / np.where(keep, sigma, 1.0), 0.0)
-            rank = int(np.count_nonzero(keep))
+        threshold = self.settings.rank_threshold * sigma[0]
+        rank = 6 if sigma[-1] > threshold else int(np.count_nonzero(sigma > threshold))
+        if self.settings.pseudo_inverse == "damped":
+            inv_sigma = sigma / (sigma * sigma + self.settings.damping ** 2)
+        elif rank == 6:
+            inv_sigma = 1.0 / sigma
         else:
-            mu2 = self.settings.damping ** 2
-            inv_sigma = sigma / (sigma * sigma + mu2)
-            rank = int(np.count_nonzero(sigma > self.settings.rank_threshold * sigma[0]))
+            inv_sigma = np.where(sigma > threshold, 1.0 / np.maximum(sigma, threshold), 0.0)
         direction = Vt.T @ (inv_sigma * (U.T @ e))
-        twist = -self.gain(float(np.max(np.abs(direction)))) * direction
-        twist = saturate(twist, self.settings.max_linear_speed, self.settings.max_angular_speed)
-        status = "ok" if rank == 6 else "rank_deficient"
-        return IbvsStep(twist, error, float(sigma[-1]), rank, status)
+        twist = -self.gain(float(np.abs(direction).max())) * direction
+        if self.settings.max_linear_speed > 0 or self.settings.max_angular_speed > 0:
+            twist = saturate(twist, self.settings.max_linear_speed,
+                             self.settings.max_angular_speed)
+        return IbvsStep(twist, error, float(sigma[-1]), rank,
+                        "ok" if rank == 6 else "rank_deficient")
 
 
 def saturate(twist: np.ndarray, max_linear: float, max_angular: float) -> np.ndarray:

@@ -1,0 +1,113 @@
+"""Closed-loop checks of the free-flying camera diagram (chapter 7, section 7.2)."""
+
+import math
+
+import numpy as np
+import pytest
+from pydrake.math import RigidTransform, RotationMatrix
+
+from diagrams.free_camera import build_free_camera, run_free_camera
+from diagrams.free_camera_config import FreeCameraScenario, example_7_1, example_7_2
+from diagrams.free_camera_commands import table_7_1
+from ibvs.sampled_loop import run_sampled_loop
+from ibvs.textbook_ode import initial_conditions, textbook_closed_loop
+
+
+@pytest.fixture(scope="module")
+def default_run():
+    return run_free_camera(FreeCameraScenario())
+
+
+def test_default_scenario_converges_to_the_desired_pose(default_run):
+    metrics = default_run.metrics
+    assert metrics["status"] == "converged"
+    assert metrics["final_error_norm"] < 1e-6
+    np.testing.assert_allclose(metrics["camera_pose_final"]["translation"], [0, 0, -0.75],
+                               atol=1e-5)
+    np.testing.assert_allclose(metrics["camera_pose_final"]["rpy_deg"], 0.0, atol=1e-3)
+    assert metrics["sim_time_s"] == pytest.approx(metrics["iterations"] * 0.04)
+    for key in ("wall_time_s", "build_time_s", "max_depth", "min_singular_value",
+                "final_error_px"):
+        assert metrics[key] > 0
+
+
+def test_sampled_diagram_matches_the_plain_numpy_loop(default_run):
+    """Same law, same exact rigid motion: the diagram's k-th sample is the loop's k-th."""
+    scenario = FreeCameraScenario()
+    loop = build_free_camera(scenario)
+    X_WC0 = scenario.camera_pose_initial.GetDeterministicValue()
+    k = default_run.metrics["iterations"]
+    _, p_WC, error_norms = run_sampled_loop(
+        loop.law, np.array(scenario.target_points), X_WC0.rotation().matrix(),
+        X_WC0.translation(), 0.04, k + 1)
+    # `iterations` is the first sample whose error norm is below the tolerance.
+    assert error_norms[k] < 1e-6 <= error_norms[k - 1]
+    np.testing.assert_allclose(default_run.series["error_norm"], error_norms, rtol=1e-9,
+                               atol=1e-15)
+    assert np.all(np.diff(error_norms) < 0)  # monotone decay, as e' = -lambda e promises
+
+
+def test_three_points_continuous_law_decays_exactly_exponentially():
+    """With 3 points L_sys is square, L L^+ = I, and Theorem 7.2 gives e(t) = e(0) exp(-lt)."""
+    scenario = FreeCameraScenario(target_points=[[-0.1, -0.1, 0.0], [0.1, -0.1, 0.0],
+                                                 [0.0, 0.12, 0.0]])
+    scenario.controller.period = 0.0
+    scenario.controller.gain = 0.8
+    scenario.max_time = 5.0
+    result = run_free_camera(scenario)
+    t, norms = result.series["t"], result.series["error_norm"]
+    np.testing.assert_allclose(norms, norms[0] * np.exp(-0.8 * t), rtol=1e-6)
+
+
+@pytest.mark.parametrize("scenario, X_CfC0", [
+    (example_7_1(), RigidTransform(RotationMatrix.MakeZRotation(math.pi / 4))),
+    (example_7_2(), RigidTransform(RotationMatrix.MakeXRotation(math.pi / 4),
+                                   [0, 8 / math.sqrt(2), 8 - 8 / math.sqrt(2)])),
+])
+def test_continuous_diagram_follows_the_textbook_ode(scenario, X_CfC0):
+    points_Cf = np.array([[4, 4, 8], [4, -4, 8], [-4, -4, 8], [-4, 4, 8.0]])
+    R_f0 = X_CfC0.rotation().matrix().T
+    e0, u0, X0, u_star = initial_conditions(points_Cf, R_f0, X_CfC0.translation())
+    np.testing.assert_allclose(u_star, [0.5, 0.5, 0.5, -0.5, -0.5, -0.5, -0.5, 0.5])
+    ode = textbook_closed_loop(points_Cf, R_f0, X_CfC0.translation(), gain=1.0, t_final=4.0,
+                               dt=1e-3, record_every=1)
+    scenario.max_time = 4.0
+    run = run_free_camera(scenario).series
+    np.testing.assert_allclose(run["p_CP"][0], X0, atol=1e-12)
+    X_ode = np.stack([np.interp(run["t"], ode.t, ode.X[:, i, j])
+                      for i in range(4) for j in range(3)], axis=1).reshape(-1, 4, 3)
+    np.testing.assert_allclose(run["p_CP"], X_ode, atol=1e-5)
+    np.testing.assert_allclose(ode.e, ode.u - u_star, atol=1e-9)  # the book's redundant state
+
+
+def test_table_7_1_trend_continuous_law():
+    rows = table_7_1(period=0.0)
+    ranges = [row["max_range"] for row in rows]
+    sigmas = [row["min_singular_value"] for row in rows]
+    assert all(row["status"] == "converged" for row in rows)
+    assert 8.0 < ranges[0] < 9.0 and ranges[-1] > 300
+    assert np.all(np.diff(ranges) > 0) and np.all(np.diff(sigmas) < 0)
+    assert sigmas[0] / sigmas[-1] > 1e4
+
+
+def near_pi(angle, interaction):
+    scenario = example_7_1(angle)
+    scenario.controller.period = 0.04
+    scenario.controller.gain = 0.25
+    scenario.controller.interaction = interaction
+    return run_free_camera(scenario).metrics
+
+
+def test_near_pi_mean_converges_in_place_while_current_retreats():
+    mean = near_pi(0.99 * math.pi, "mean")
+    current = near_pi(0.99 * math.pi, "current")
+    assert mean["status"] == "converged" and mean["max_depth"] < 8.1
+    assert current["status"] == "converged" and current["max_depth"] > 300
+
+
+def test_exactly_pi_mean_stalls_and_current_diverges():
+    mean = near_pi(math.pi, "mean")
+    assert mean["status"] == "stalled"
+    assert mean["max_depth"] == pytest.approx(8.0) and mean["final_error_norm"] > 1.0
+    current = near_pi(math.pi, "current")
+    assert current["status"] == "diverged" and current["max_depth"] > 1000 * 8.0
