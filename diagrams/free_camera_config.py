@@ -6,7 +6,6 @@ Loaded with ``pydrake.common.yaml.yaml_load_typed``; every field has a default, 
 runs with no file at all and a file only names what it changes.
 """
 
-from __future__ import annotations
 
 import dataclasses
 import math

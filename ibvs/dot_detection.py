@@ -178,8 +178,11 @@ def _classify(blobs: Blobs, previous: Tracks, assignment: np.ndarray, predicted:
     w, h = image_size
     has = assignment >= 0
     m = np.where(has, assignment, 0)
-    centroids = blobs.centroids[m] if len(blobs.areas) else np.zeros((n, 2))
-    area = np.where(has, blobs.areas[m] if len(blobs.areas) else 0.0, 0.0)
+    if len(blobs.areas):
+        centroids, area, on_border = blobs.centroids[m], blobs.areas[m], blobs.on_border[m]
+    else:
+        centroids, area, on_border = np.zeros((n, 2)), np.zeros(n), np.zeros(n, bool)
+    area = np.where(has, area, 0.0)
     expected = area if fresh else previous.areas
     ratio = np.divide(area, expected, out=np.ones(n), where=has & (expected > 0))
     merged = has & (ratio > area_ratio)
@@ -194,7 +197,7 @@ def _classify(blobs: Blobs, previous: Tracks, assignment: np.ndarray, predicted:
     status[known & ~in_image] = PointStatus.OUT_OF_VIEW
     status[has] = PointStatus.TRACKED
     status[has & (ratio < 1.0 / area_ratio)] = PointStatus.OCCLUDED
-    status[has & blobs.on_border[m]] = PointStatus.OUT_OF_VIEW
+    status[has & on_border] = PointStatus.OUT_OF_VIEW
     status[merged] = PointStatus.MERGED
     visible = status == PointStatus.TRACKED
     estimate = np.where(known[:, None], px_pred, previous.px)

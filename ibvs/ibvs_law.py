@@ -16,7 +16,6 @@ Settings, each a parameter rather than a rewrite:
 - speed limits: the twist is scaled as a whole, so its direction is kept.
 """
 
-from __future__ import annotations
 
 import math
 from dataclasses import dataclass

@@ -1,0 +1,74 @@
+"""The `ibvs-sim` command line: outputs of a run, and bad input as one line with exit status 2."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from diagrams.cli import main
+from diagrams.free_camera import build_free_camera
+from diagrams.free_camera_config import load_scenario
+
+REQUIRED_METRICS = ("status", "converged", "iterations", "sim_time_s", "wall_time_s",
+                    "build_time_s", "final_error_norm", "final_error_px", "max_depth",
+                    "min_singular_value", "camera_pose_final")
+
+
+def test_free_camera_writes_metrics_and_series(tmp_path, capsys):
+    status = main(["free-camera", "--json", str(tmp_path / "m.json"),
+                   "--npz", str(tmp_path / "t.npz")])
+    assert status == 0
+    metrics = json.loads((tmp_path / "m.json").read_text())
+    assert set(REQUIRED_METRICS) <= set(metrics) and metrics["status"] == "converged"
+    series = np.load(tmp_path / "t.npz")
+    assert series["p_CP"].shape == (metrics["iterations"] + 1, 4, 3)
+    assert series["features_px"].shape == (metrics["iterations"] + 1, 4, 2)
+    assert "status converged" in capsys.readouterr().out
+
+
+def test_table_7_1_sampled_writes_json(tmp_path):
+    assert main(["table-7-1", "--period", "0.1", "--max-time", "30",
+                 "--json", str(tmp_path / "table.json")]) == 0
+    table = json.loads((tmp_path / "table.json").read_text())
+    assert len(table["rows"]) == 5 and table["law"].startswith("sampled")
+
+
+def test_a_run_that_does_not_converge_still_writes_metrics(tmp_path):
+    status = main(["example-7.1", "--angle-deg", "180", "--period", "0.04", "--interaction",
+                   "mean", "--out", str(tmp_path)])
+    assert status == 1
+    assert json.loads((tmp_path / "metrics.json").read_text())["status"] == "stalled"
+    assert (tmp_path / "trajectory.npz").exists()
+
+
+BAD_CONFIGS = {
+    "camera: {fx: 0}": "camera.fx must be > 0",
+    "camera: {cx: 1000}": "camera.cx must lie inside the image",
+    "camera_pose_desired: {translation: [0, 0, 1]}": "behind the camera",
+    "controller: {interaction: median}": "controller.interaction must be one of",
+    "target_points: [[0, 0, 0], [0.1, 0, 0]]": "at least 3 points",
+    "controller: {gain: [1": "malformed scenario file",
+    "no_such_field: 1": "malformed scenario file",
+}
+
+
+@pytest.mark.parametrize("text, message", BAD_CONFIGS.items())
+def test_bad_config_is_one_line_and_status_2(tmp_path, capsys, text, message):
+    path = tmp_path / "bad.yaml"
+    path.write_text(text + "\n")
+    assert main(["free-camera", "--config", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1 and "Traceback" not in err
+    with pytest.raises(ValueError, match=message.split(" must")[0]):
+        build_free_camera(load_scenario(path))
+
+
+@pytest.mark.parametrize("argv", [["no-such-scenario"], ["free-camera", "--bogus"],
+                                  ["free-camera", "--interaction", "median"]])
+def test_bad_arguments_are_one_line_and_status_2(argv):
+    result = subprocess.run([sys.executable, "-m", "diagrams.cli", *argv],
+                            capture_output=True, text=True)
+    assert result.returncode == 2
+    assert result.stderr.startswith("ibvs-sim: error:") and result.stderr.count("\n") == 1
