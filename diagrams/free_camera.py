@@ -234,4 +234,8 @@ def series(loop: FreeCameraLoop, monitor: RunMonitor) -> dict:
         arrays["features"].reshape(-1, 2)).reshape(-1, n, 2)
     arrays["desired_features"] = loop.law.s_desired
     arrays["desired_features_px"] = monitor.desired_px
+    camera = loop.camera_model
+    arrays["camera_K"] = camera.K
+    arrays["image_size"] = np.array([camera.width, camera.height])
+    arrays["bounded_image"] = np.array(loop.scenario.camera.bounded_image)
     return arrays

@@ -145,8 +145,8 @@ def track(blobs: Blobs, previous: Tracks, reference_px: np.ndarray, relative_are
         if np.count_nonzero(found) >= 2:
             s, t = _fit_similarity(q[found], _as_complex(blobs.centroids[assignment[found]]))
             predicted = s * q + t
-        return _classify(blobs, previous, assignment, predicted, area_ratio, image_size,
-                         fresh=True)
+        return _predict_hidden(q, _classify(blobs, previous, assignment, predicted, area_ratio,
+                                            image_size, fresh=True))
     last = _as_complex(previous.px)
     s, t = _fit_similarity(q[previous.visible], last[previous.visible])
     predicted = np.where(previous.visible, last, s * q + t)
@@ -164,8 +164,19 @@ def track(blobs: Blobs, previous: Tracks, reference_px: np.ndarray, relative_are
         nearest = np.argmin(distance, axis=1)
         near = (assignment < 0) & (distance[np.arange(n), nearest] < gate_px)
         shared[near] = nearest[near]
-    return _classify(blobs, previous, assignment, predicted, area_ratio, image_size,
-                     shared=shared)
+    return _predict_hidden(q, _classify(blobs, previous, assignment, predicted, area_ratio,
+                                        image_size, shared=shared))
+
+
+def _predict_hidden(q: np.ndarray, tracks: Tracks) -> Tracks:
+    """Puts the dots not visible where a similarity fit of the visible ones to the reference
+    ``q`` (complex) places them, when at least two are visible."""
+    if np.count_nonzero(tracks.visible) < 2 or np.all(tracks.visible):
+        return tracks
+    s, t = _fit_similarity(q[tracks.visible], _as_complex(tracks.px[tracks.visible]))
+    fit = s * q + t
+    px = np.where(tracks.visible[:, None], tracks.px, np.column_stack([fit.real, fit.imag]))
+    return tracks._replace(px=px)
 
 
 def _classify(blobs: Blobs, previous: Tracks, assignment: np.ndarray, predicted: np.ndarray,

@@ -123,21 +123,24 @@ def test_without_the_marker_a_half_turn_is_ambiguous():
     assert np.abs(run.px - px).max() > 100
 
 
-def test_a_dot_leaving_the_image():
+def test_dots_leaving_the_image_and_coming_back():
     run = Runner()
-    step = np.array([[0.0, 0.0], [10.0, 0.0], [0.0, 0.0], [0.0, 0.0]])
-    for k in range(24):  # dot 1 moves right until it touches the border at k = 23
+    step = np.array([10.0, 0.0])  # the target slides right; dots 1 and 2 leave first
+    for k in range(23):
         run.frame(draw(SQUARE_PX + k * step))
-        assert run.visible == [True, True, True, True], k
-    run.frame(draw(SQUARE_PX + 24 * step))  # cut by the border
+        assert run.status == ExtractorStatus.OK, k
+    run.frame(draw(SQUARE_PX + 23 * step))  # cut by the border
     assert run.status == ExtractorStatus.OUT_OF_VIEW
-    assert run.visible == [True, False, True, True]
-    run.frame(draw(SQUARE_PX + 30 * step))  # gone
+    assert run.visible == [True, False, False, True]
+    for k in range(24, 31):  # gone
+        run.frame(draw(SQUARE_PX + k * step))
     assert run.status == ExtractorStatus.OUT_OF_VIEW
-    assert run.visible == [True, False, True, True]
-    assert run.px[1, 0] > 639  # predicted from the others
-    run.frame(draw(SQUARE_PX + 22 * step))  # back
+    assert run.visible == [True, False, False, True]
+    np.testing.assert_allclose(run.px, SQUARE_PX + 30 * step, atol=0.3)  # predicted
+    for k in range(29, 21, -1):  # back
+        run.frame(draw(SQUARE_PX + k * step))
     assert run.status == ExtractorStatus.OK
+    np.testing.assert_allclose(run.px, SQUARE_PX + 22 * step, atol=0.15)
 
 
 def test_an_occluded_dot():
