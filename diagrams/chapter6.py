@@ -34,6 +34,10 @@ ARMS = {"spherical": add_spherical_arm, "six-dof": add_six_dof_arm}
 JOINT_CONTROLLERS = ("computed-torque", "pd-gravity", "sliding-mode",
                      "sliding-mode-regularized", "passivity")
 TASK_CONTROLLERS = ("task-computed-torque",)
+# Plant time steps: the examples run a continuous plant (time_step 0) except Example 6.9,
+# whose discontinuous law needs fixed steps. A 1 ms discrete plant evaluates the law once per
+# step: the error then departs from the analytic solution by up to ~1e-3, and damping gains of
+# 100 go unstable on the spherical arm (its (M^-1)_11 reaches 40 at theta2 = 0).
 CONVERGED_ERROR = 1e-3  # final tracking error norm below which a run counts as converged
 INTEGRATOR_ACCURACY = 1e-9  # target accuracy of the error-controlled integrator (continuous)
 
@@ -269,18 +273,19 @@ EXAMPLES = {
         _BOOK_GAINS, analytic=True),
     "example-6.8": Example(
         "Example 6.8: PD with gravity compensation, setpoint q_d = (1, 1, 1)",
-        TrackingRun(controller="pd-gravity", duration=20.0, **_SETPOINT), _BOOK_GAINS),
+        TrackingRun(controller="pd-gravity", duration=20.0, time_step=0.0, **_SETPOINT),
+        _BOOK_GAINS),
     "example-6.9": Example(
         "Example 6.9: sliding mode with a 20% mass error, setpoint q_d = (1, 1, 1)",
         TrackingRun(controller="sliding-mode", duration=10.0, **_SETPOINT), ((40.0, 4.0),),
         model_scales=(0.8, 1.2)),
     "example-6.10": Example(
         "Example 6.10: passivity-based tracking",
-        TrackingRun(controller="passivity", duration=20.0, **_TRACKING),
+        TrackingRun(controller="passivity", duration=20.0, time_step=0.0, **_TRACKING),
         ((1.0, 10.0), (2.0, 10.0), (4.0, 10.0), (20.0, 100.0))),
     "example-7.4": Example(
         "Example 7.4: task-space computed torque of the tip, x_d = 1 + 0.1 sin 2t",
-        TrackingRun(controller="task-computed-torque", duration=10.0,
+        TrackingRun(controller="task-computed-torque", duration=10.0, time_step=0.0,
                     q0=(math.pi / 2, math.pi / 2, 1.0), desired_offset=(1.0, 1.0, 1.0),
                     desired_amplitude=(0.1, 0.1, 0.1), desired_frequency=(2.0, 2.0, 2.0)),
         _BOOK_GAINS, controllers=TASK_CONTROLLERS, analytic=True),

@@ -13,6 +13,7 @@ import sys
 
 COMMAND_MODULES = (
     "diagrams.free_camera_commands",
+    "diagrams.chapter6",
 )
 DEFAULT_COMMAND = "free-camera"
 

@@ -30,7 +30,7 @@ def gain_matrix(name: str, value, n: int, diagonal: bool = False) -> np.ndarray:
     """
     G = np.asarray(value, dtype=float)
     if G.ndim == 0:
-        G = G * np.eye(n)
+        G = require_positive(name, G) * np.eye(n)
     elif G.shape == (n,):
         G = np.diag(G)
     elif G.shape != (n, n):
