@@ -88,7 +88,7 @@ class TrackingRun:
     """One simulation: arm, controller and its gain pair, initial state, desired trajectory.
 
     ``gains`` is (g0, g1) for the computed-torque, PD and sliding-mode controllers and
-    (lambda, k) for the passivity controller. ``desired_*`` describe ``SinusoidTrajectory`` in
+    (lambda, k) for the passivity controller; each a scalar, a per-joint list or a matrix. ``desired_*`` describe ``SinusoidTrajectory`` in
     joint space, or of the tip position in world for the task-space controller.
     ``time_step`` 0 makes a continuous plant (error-controlled integrator).
     """
@@ -127,10 +127,11 @@ def _make_controller(run: TrackingRun, plant, arm):
     return TaskSpaceComputedTorqueController(plant, arm.tool, np.zeros(3), PdGains(a, b), scale)
 
 
-def _gain_pair(gains) -> tuple[float, float]:
+def _gain_pair(gains) -> tuple:
+    """The two gains of a run; each a scalar, a per-joint list or a matrix."""
     if len(gains) != 2:
-        raise ValueError(f"gains must be a pair of numbers (got {list(gains)})")
-    return float(gains[0]), float(gains[1])
+        raise ValueError(f"gains must be a pair (got {list(gains)})")
+    return gains[0], gains[1]
 
 
 @dataclass
@@ -172,6 +173,33 @@ def build(run: TrackingRun) -> Built:
     loggers = {key: LogVectorOutput(port, builder, run.log_period)
                for key, port in outputs.items()}
     return Built(builder.Build(), plant, controller, desired, loggers)
+
+
+SIX_DOF_POSTURE = (0.3, -1.2, 1.4, -1.6, -1.5, 0.2)
+
+
+def six_dof_tracking_run(controller: str, duration: float = 2.0, amplitude: float = 0.2,
+                         frequency: float = 1.0, omega: float = 10.0) -> TrackingRun:
+    """The 6-DOF arm tracking ``SIX_DOF_POSTURE + amplitude sin(frequency t)`` on every joint.
+
+    Gains give each joint a natural frequency ``omega`` (critically damped). The laws that
+    multiply their outer loop by M take them as they are; the PD and passivity laws, whose
+    feedback is a torque, scale them by each joint's effective inertia ``1 / (M^-1)_ii`` at the
+    posture, so the light wrist joints are not overdriven (nor unstable at a 1 ms step).
+    """
+    plant = MultibodyPlant(0.0)
+    add_six_dof_arm(plant)
+    plant.Finalize()
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, SIX_DOF_POSTURE)
+    inertia = 1.0 / np.diag(np.linalg.inv(plant.CalcMassMatrix(context)))
+    gains = {"pd-gravity": (omega**2 * inertia, 2 * omega * inertia),
+             "passivity": (omega, 2 * omega * inertia)}.get(controller, (omega**2, 2 * omega))
+    n = len(SIX_DOF_POSTURE)
+    return TrackingRun(arm="six-dof", controller=controller, gains=gains, q0=SIX_DOF_POSTURE,
+                       desired_offset=SIX_DOF_POSTURE,
+                       desired_amplitude=(amplitude,) * n, desired_frequency=(frequency,) * n,
+                       duration=duration, time_step=1e-3)
 
 
 def analytic_error(g0: float, g1: float, e0, edot0, t) -> np.ndarray:
