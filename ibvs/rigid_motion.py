@@ -24,7 +24,7 @@ def textbook_from_drake(V_C: np.ndarray) -> np.ndarray:
     return np.concatenate([V_C[3:6], V_C[0:3]])
 
 
-def drake_rows_from_textbook(J: np.ndarray) -> np.ndarray:
+def textbook_rows_from_drake(J: np.ndarray) -> np.ndarray:
     """Reorders the six rows of a Jacobian from Drake's ``[w; v]`` to the textbook's ``[v; w]``."""
     return np.vstack([J[3:6], J[0:3]])
 

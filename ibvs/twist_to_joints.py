@@ -1,0 +1,124 @@
+"""From a camera twist to a desired joint trajectory (resolved-rate motion control).
+
+The camera-frame Jacobian comes from the plant; a damped pseudo-inverse maps the camera twist to
+joint velocities, which are limited (speed limits scale the whole vector, so the camera keeps
+its direction of motion; a joint at a position limit does not move further), smoothed by a
+first-order filter, and integrated into (q_d, qdot_d, qddot_d) that any chapter-6 controller
+can track.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.multibody.tree import JacobianWrtVariable
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from ibvs.rigid_motion import textbook_rows_from_drake
+from ibvs.validation import require_non_negative, require_positive
+
+
+def camera_jacobian(plant, plant_context, camera_frame) -> np.ndarray:
+    """J_c (6 x nv), textbook row order: ``[v; w] = J_c qdot``, both in the camera frame C
+    (the spatial velocity of C measured in the world, expressed in C)."""
+    J = plant.CalcJacobianSpatialVelocity(
+        plant_context, JacobianWrtVariable.kV, camera_frame, np.zeros(3),
+        plant.world_frame(), camera_frame)
+    return textbook_rows_from_drake(J)
+
+
+def damped_pseudo_inverse(J: np.ndarray, damping: float) -> np.ndarray:
+    """``J^T (J J^T + damping^2 I)^-1`` (the plain pseudo-inverse when damping is 0 and J has
+    full row rank)."""
+    return J.T @ np.linalg.inv(J @ J.T + damping ** 2 * np.eye(J.shape[0]))
+
+
+def limit_joint_velocity(qdot: np.ndarray, q: np.ndarray, q_lower, q_upper, v_limit
+                         ) -> tuple[np.ndarray, bool]:
+    """Scales ``qdot`` as a whole into the speed limits ``v_limit`` and stops joints that sit at a
+    position limit and would go beyond it. Returns (qdot, whether a position limit acted)."""
+    stopped = ((q <= q_lower) & (qdot < 0)) | ((q >= q_upper) & (qdot > 0))
+    qdot = np.where(stopped, 0.0, qdot)
+    ratio = np.max(np.abs(qdot) / v_limit)
+    return (qdot / ratio if ratio > 1.0 else qdot), bool(np.any(stopped))
+
+
+class CameraTwistToJointTrajectory(LeafSystem):
+    """Resolved-rate layer between the IBVS controller and a joint-space controller.
+
+    .. pydrake_system::
+
+        name: CameraTwistToJointTrajectory
+        input_ports:
+        - camera_twist
+        output_ports:
+        - desired_state
+        - desired_acceleration
+        - at_joint_limit
+
+    - ``camera_twist`` (6): the textbook's ``[v; w]`` of the camera frame, in the camera frame.
+    - ``desired_state`` (2 nq): ``[q_d; qdot_d]``.
+    - ``desired_acceleration`` (nq): ``qddot_d``.
+    - ``at_joint_limit`` (1): 1 while a position limit stops a joint the twist would move.
+
+    Every ``time_step`` the command ``J_c(q_d)^+ twist`` (damped, limited) is filtered with the
+    time constant ``smoothing_time`` (``qddot_d = (qdot_cmd - qdot_d) / smoothing_time``) and
+    integrated, so qddot_d stays bounded when the twist jumps at each camera sample. The
+    Jacobian is evaluated at the desired configuration q_d (the layer is self-contained; the
+    image closes the loop on the real camera pose).
+    """
+
+    def __init__(self, plant, camera_frame, q0: np.ndarray, time_step: float,
+                 damping: float = 0.01, smoothing_time: float = 0.05,
+                 joint_limit_margin: float = 0.0):
+        super().__init__()
+        require_positive("time_step", time_step)
+        require_non_negative("damping", damping)
+        require_positive("smoothing_time", smoothing_time)
+        self.plant = plant
+        self.plant_context = plant.CreateDefaultContext()
+        self.camera_frame = camera_frame
+        self.time_step = float(time_step)
+        self.damping = float(damping)
+        self.smoothing_time = float(smoothing_time)
+        n = plant.num_positions()
+        if plant.num_velocities() != n:
+            raise ValueError("CameraTwistToJointTrajectory needs a plant with qdot = v")
+        self.n = n
+        self.q_lower = plant.GetPositionLowerLimits() + joint_limit_margin
+        self.q_upper = plant.GetPositionUpperLimits() - joint_limit_margin
+        v_limit = plant.GetVelocityUpperLimits()
+        self.v_limit = np.where(np.isfinite(v_limit), v_limit, 1e6)
+        self.twist_port = self.DeclareVectorInputPort("camera_twist", 6)
+        # State: [q_d, qdot_d, qddot_d, at_joint_limit]
+        x0 = np.concatenate([np.asarray(q0, dtype=float), np.zeros(2 * n), [0.0]])
+        state = self.DeclareDiscreteState(BasicVector(x0))
+        self.DeclarePeriodicDiscreteUpdateEvent(self.time_step, 0.0, self._update)
+        ticket = {self.discrete_state_ticket(state)}
+        self.DeclareVectorOutputPort(
+            "desired_state", 2 * n, lambda context, out: out.SetFromVector(
+                context.get_discrete_state(0).value()[:2 * n]), prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort(
+            "desired_acceleration", n, lambda context, out: out.SetFromVector(
+                context.get_discrete_state(0).value()[2 * n:3 * n]),
+            prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort(
+            "at_joint_limit", 1, lambda context, out: out.SetFromVector(
+                context.get_discrete_state(0).value()[3 * n:]), prerequisites_of_calc=ticket)
+
+    def joint_velocity_command(self, q: np.ndarray, twist: np.ndarray
+                               ) -> tuple[np.ndarray, bool]:
+        """The limited joint velocities that move the camera with ``twist`` from ``q``."""
+        self.plant.SetPositions(self.plant_context, q)
+        J_c = camera_jacobian(self.plant, self.plant_context, self.camera_frame)
+        qdot = damped_pseudo_inverse(J_c, self.damping) @ twist
+        return limit_joint_velocity(qdot, q, self.q_lower, self.q_upper, self.v_limit)
+
+    def _update(self, context, discrete_state):
+        n, dt = self.n, self.time_step
+        x = context.get_discrete_state(0).value()
+        q, qdot = x[:n], x[n:2 * n]
+        command, limited = self.joint_velocity_command(q, self.twist_port.Eval(context))
+        qddot = (command - qdot) / self.smoothing_time
+        qdot_next = qdot + dt * qddot
+        q_next = np.clip(q + dt * qdot_next, self.q_lower, self.q_upper)
+        discrete_state.set_value(0, np.concatenate([q_next, qdot_next, qddot, [float(limited)]]))

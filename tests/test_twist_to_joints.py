@@ -1,0 +1,87 @@
+"""The resolved-rate layer: the camera Jacobian from the plant and the joint trajectory it makes."""
+
+import numpy as np
+import pytest
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+
+from diagrams.robots import add_six_dof_arm
+from ibvs.rigid_motion import exp_body_twist
+from ibvs.twist_to_joints import (CameraTwistToJointTrajectory, camera_jacobian,
+                                  limit_joint_velocity)
+
+Q0 = np.array([0.0, -1.2, 1.5, -1.9, -1.57, 0.3])
+
+
+@pytest.fixture(scope="module")
+def arm_plant():
+    plant = MultibodyPlant(0.0)
+    arm = add_six_dof_arm(plant)
+    plant.Finalize()
+    return plant, arm
+
+
+def camera_pose(plant, context, frame, q):
+    plant.SetPositions(context, q)
+    return frame.CalcPoseInWorld(context)
+
+
+def test_camera_jacobian_gives_the_textbook_twist(arm_plant):
+    """[v; w] = J_c qdot, checked against the relative camera motion over a small joint step."""
+    plant, arm = arm_plant
+    context = plant.CreateDefaultContext()
+    qdot = np.random.default_rng(3).normal(size=6)
+    h = 1e-6
+    X_plus = camera_pose(plant, context, arm.tool, Q0 + h * qdot)
+    X_minus = camera_pose(plant, context, arm.tool, Q0 - h * qdot)
+    X_0 = camera_pose(plant, context, arm.tool, Q0)
+    J_c = camera_jacobian(plant, context, arm.tool)
+    twist = J_c @ qdot
+    # The twist held for +-h moves the camera from X_0 to X_plus and X_minus.
+    for sign, X in ((1, X_plus), (-1, X_minus)):
+        R, p = exp_body_twist(twist, sign * h)
+        np.testing.assert_allclose(X_0.rotation().matrix() @ R, X.rotation().matrix(), atol=1e-10)
+        np.testing.assert_allclose(X_0.translation() + X_0.rotation().matrix() @ p,
+                                   X.translation(), atol=1e-10)
+
+
+def test_velocity_limits_keep_the_direction_and_position_limits_stop():
+    qdot, limited = limit_joint_velocity(np.array([4.0, -1.0]), np.zeros(2), -np.ones(2),
+                                         np.ones(2), np.array([2.0, 2.0]))
+    np.testing.assert_allclose(qdot, [2.0, -0.5]) and not limited
+    qdot, limited = limit_joint_velocity(np.array([1.0, -1.0]), np.array([1.0, 0.0]),
+                                         -np.ones(2), np.ones(2), np.array([2.0, 2.0]))
+    np.testing.assert_allclose(qdot, [0.0, -1.0])
+    assert limited
+
+
+def test_constant_twist_moves_the_camera_as_commanded(arm_plant):
+    plant, arm = arm_plant
+    builder = DiagramBuilder()
+    layer = builder.AddSystem(CameraTwistToJointTrajectory(plant, arm.tool, Q0, 1e-3,
+                                                           damping=1e-4))
+    builder.ExportInput(layer.get_input_port(0), "twist")
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    context = simulator.get_mutable_context()
+    twist = np.array([0.02, -0.01, 0.03, 0.05, 0.0, -0.1])
+    diagram.get_input_port(0).FixValue(context, twist)
+    simulator.AdvanceTo(1.0)
+    layer_context = layer.GetMyContextFromRoot(context)
+    q_d, qdot_d = np.split(layer.GetOutputPort("desired_state").Eval(layer_context), 2)
+    plant_context = plant.CreateDefaultContext()
+    X_0 = camera_pose(plant, plant_context, arm.tool, Q0)
+    X_1 = camera_pose(plant, plant_context, arm.tool, q_d)
+    # After 20 filter time constants the desired joint velocity moves the camera with the twist
+    # (up to the filter's lag behind the slowly changing Jacobian).
+    np.testing.assert_allclose(camera_jacobian(plant, plant_context, arm.tool) @ qdot_d, twist,
+                               atol=1e-3)
+    # The filter lags the command by its time constant (0.05 s): the motion is that of the
+    # twist held for 1 - 0.05 s, to first order in the lag.
+    R, p = exp_body_twist(twist, 1.0 - 0.05)
+    np.testing.assert_allclose(X_0.rotation().matrix().T @ X_1.rotation().matrix(), R, atol=1e-3)
+    np.testing.assert_allclose(X_0.rotation().matrix().T @ (X_1.translation() - X_0.translation()),
+                               p, atol=1e-3)
+    acceleration = layer.GetOutputPort("desired_acceleration").Eval(layer_context)
+    np.testing.assert_allclose(acceleration, 0.0, atol=1e-2)
