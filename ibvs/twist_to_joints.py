@@ -51,13 +51,12 @@ class CameraTwistToJointTrajectory(LeafSystem):
         input_ports:
         - camera_twist
         output_ports:
-        - desired_state
-        - desired_acceleration
+        - desired_trajectory
         - at_joint_limit
 
     - ``camera_twist`` (6): the textbook's ``[v; w]`` of the camera frame, in the camera frame.
-    - ``desired_state`` (2 nq): ``[q_d; qdot_d]``.
-    - ``desired_acceleration`` (nq): ``qddot_d``.
+    - ``desired_trajectory`` (3 nq): ``[q_d; qdot_d; qddot_d]``, the input of the chapter-6
+      controllers in ``ibvs.joint_control``.
     - ``at_joint_limit`` (1): 1 while a position limit stops a joint the twist would move.
 
     Every ``time_step`` the command ``J_c(q_d)^+ twist`` (damped, limited) is filtered with the
@@ -95,12 +94,8 @@ class CameraTwistToJointTrajectory(LeafSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(self.time_step, 0.0, self._update)
         ticket = {self.discrete_state_ticket(state)}
         self.DeclareVectorOutputPort(
-            "desired_state", 2 * n, lambda context, out: out.SetFromVector(
-                context.get_discrete_state(0).value()[:2 * n]), prerequisites_of_calc=ticket)
-        self.DeclareVectorOutputPort(
-            "desired_acceleration", n, lambda context, out: out.SetFromVector(
-                context.get_discrete_state(0).value()[2 * n:3 * n]),
-            prerequisites_of_calc=ticket)
+            "desired_trajectory", 3 * n, lambda context, out: out.SetFromVector(
+                context.get_discrete_state(0).value()[:3 * n]), prerequisites_of_calc=ticket)
         self.DeclareVectorOutputPort(
             "at_joint_limit", 1, lambda context, out: out.SetFromVector(
                 context.get_discrete_state(0).value()[3 * n:]), prerequisites_of_calc=ticket)

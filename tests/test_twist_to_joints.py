@@ -69,7 +69,8 @@ def test_constant_twist_moves_the_camera_as_commanded(arm_plant):
     diagram.get_input_port(0).FixValue(context, twist)
     simulator.AdvanceTo(1.0)
     layer_context = layer.GetMyContextFromRoot(context)
-    q_d, qdot_d = np.split(layer.GetOutputPort("desired_state").Eval(layer_context), 2)
+    q_d, qdot_d, acceleration = np.split(
+        layer.GetOutputPort("desired_trajectory").Eval(layer_context), 3)
     plant_context = plant.CreateDefaultContext()
     X_0 = camera_pose(plant, plant_context, arm.tool, Q0)
     X_1 = camera_pose(plant, plant_context, arm.tool, q_d)
@@ -83,5 +84,4 @@ def test_constant_twist_moves_the_camera_as_commanded(arm_plant):
     np.testing.assert_allclose(X_0.rotation().matrix().T @ X_1.rotation().matrix(), R, atol=1e-3)
     np.testing.assert_allclose(X_0.rotation().matrix().T @ (X_1.translation() - X_0.translation()),
                                p, atol=1e-3)
-    acceleration = layer.GetOutputPort("desired_acceleration").Eval(layer_context)
     assert np.max(np.abs(acceleration)) < 0.1  # smooth: no spike from the filter
