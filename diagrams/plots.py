@@ -1,0 +1,273 @@
+"""Figures of a run, the chapter's kind, drawn with matplotlib's Agg backend (no display) and
+written as PNG files from the run's time series (the `trajectory.npz` arrays) and metrics.
+
+Each figure is drawn when the series hold the keys it needs, so one function serves the
+free-flying camera and the arm runs (which add joint positions `q` and torques `tau`, (T, nq)):
+
+| file | what | book |
+|---|---|---|
+| `image_trajectories.png` | feature paths, initial image (red), desired image (blue) | Figs 7.5, 7.8, 7.10 |
+| `camera_coordinates.png` | X, Y, Z of each point in the camera frame against time | Figs 7.6, 7.9 |
+| `min_singular_value.png` | smallest singular value of L_hat, log scale | Figs 7.18 to 7.21 |
+| `error_norm.png` | norm of the image error, log scale | |
+| `camera_twist.png` | camera twist: linear and angular velocity | |
+| `joint_positions.png`, `joint_torques.png` | one panel per joint | Fig 6.11 |
+
+The textbook scenarios (unbounded image plane, f = 1) are drawn in focal-plane coordinates as
+the book does; a bounded camera is drawn in pixels with the image border, v pointing down.
+"""
+
+from __future__ import annotations
+
+import json
+import zipfile
+from pathlib import Path
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.patches import Polygon, Rectangle
+
+DPI = 100
+FIGURE_SIZE_PX = (900, 600)  # width, height of every PNG
+# Point colours avoid red and blue, which mark the initial and desired images; line styles
+# keep coinciding curves (e.g. the equal depths of Example 7.1) apart.
+POINT_COLORS = ("tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink", "tab:olive",
+                "tab:cyan", "tab:gray")
+POINT_LINESTYLES = ("-", "--", "-.", ":")
+MAX_LEGEND_POINTS = 8
+METRICS_FILE, SERIES_FILE = "metrics.json", "trajectory.npz"
+# Arrays indexed by time first: load_run checks they match `t`.
+TIME_SERIES = ("features", "features_px", "visible", "p_CP", "twist", "error_norm",
+               "error_px_norm", "min_singular_value", "q", "tau")
+
+
+def load_run(run_dir) -> tuple[dict, dict]:
+    """(series, metrics) of a finished run folder (`metrics.json`, `trajectory.npz`).
+
+    Raises ValueError with a one-line message when the folder is missing or malformed."""
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise ValueError(f"{run_dir}: no such run folder")
+    for name in (METRICS_FILE, SERIES_FILE):
+        if not (run_dir / name).is_file():
+            raise ValueError(f"{run_dir}: not a run folder (no {name})")
+    try:
+        metrics = json.loads((run_dir / METRICS_FILE).read_text())
+    except (ValueError, OSError) as error:
+        raise ValueError(f"{run_dir / METRICS_FILE}: malformed metrics: {error}") from None
+    if not isinstance(metrics, dict):
+        raise ValueError(f"{run_dir / METRICS_FILE}: malformed metrics: not a JSON object")
+    try:
+        with np.load(run_dir / SERIES_FILE, allow_pickle=False) as data:
+            series = {key: data[key] for key in data.files}
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile) as error:
+        raise ValueError(f"{run_dir / SERIES_FILE}: malformed time series: {error}") from None
+    if "t" not in series or series["t"].ndim != 1:
+        raise ValueError(f"{run_dir / SERIES_FILE}: malformed time series: no 1-D time array t")
+    for key in TIME_SERIES:
+        if key in series and (series[key].ndim == 0 or len(series[key]) != len(series["t"])):
+            raise ValueError(f"{run_dir / SERIES_FILE}: malformed time series: {key} has shape "
+                             f"{series[key].shape}, expected {len(series['t'])} samples first")
+    return series, metrics
+
+
+def write_figures(series: dict, metrics: dict, out_dir) -> list[Path]:
+    """Draws every figure the series allow into ``out_dir`` (created); returns the PNG paths."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for stem, keys, draw in FIGURES:
+        if all(key in series for key in keys):
+            figure = Figure(figsize=(FIGURE_SIZE_PX[0] / DPI, FIGURE_SIZE_PX[1] / DPI), dpi=DPI,
+                            layout="constrained")
+            FigureCanvasAgg(figure)
+            draw(figure, series, metrics)
+            paths.append(out_dir / f"{stem}.png")
+            figure.savefig(paths[-1], dpi=DPI)
+    return paths
+
+
+def add_plots_option(parser) -> None:
+    """Adds ``--plots DIR`` to a run command: write the figures of the run into DIR."""
+    parser.add_argument("--plots", type=Path, metavar="DIR",
+                        help="write the figures of the run (PNG) into DIR")
+
+
+def run_title(metrics: dict) -> str:
+    """The scenario, the law's settings and the status, for figure titles."""
+    title = str(metrics.get("scenario", "run"))
+    controller = metrics.get("controller") or {}
+    if controller:
+        period = controller.get("period") or 0
+        law = f"period {period:g} s" if period > 0 else "continuous"
+        title += (f": {controller.get('interaction')} $\\hat{{L}}$, {law}, "
+                  f"$\\lambda$ = {controller.get('gain'):g}")
+    if "status" in metrics:
+        title += f" ({metrics['status']})"
+    return title
+
+
+def is_bounded(series: dict) -> bool:
+    return bool(series.get("bounded_image", True))
+
+
+def finite(values) -> np.ndarray:
+    """``values`` as floats with non-finite entries as NaN (gaps in the lines)."""
+    values = np.asarray(values, dtype=float)
+    return np.where(np.isfinite(values), values, np.nan)
+
+
+def draw_style(metrics: dict) -> str:
+    """A sampled law holds its command between samples: draw its signals as steps."""
+    period = (metrics.get("controller") or {}).get("period") or 0
+    return "steps-post" if period > 0 else "default"
+
+
+def point_style(i: int) -> dict:
+    """Line colour, style and label of feature point ``i`` (the same in every figure)."""
+    return {"color": POINT_COLORS[i % len(POINT_COLORS)],
+            "linestyle": POINT_LINESTYLES[i % len(POINT_LINESTYLES)], "label": f"point {i + 1}"}
+
+
+def point_legend(ax, num_points: int, **where) -> None:
+    """A legend naming the points, left out when there are too many to read."""
+    if num_points <= MAX_LEGEND_POINTS:
+        ax.legend(fontsize="small", **where)
+
+
+def draw_image_trajectories(figure, series, metrics) -> None:
+    """Paths of the image points from the initial image (red) to the desired image (blue)."""
+    bounded = is_bounded(series)
+    if bounded:
+        paths = finite(series["features_px"])
+        desired = np.reshape(series["desired_features_px"], (-1, 2))
+    else:
+        paths = finite(series["features"]).reshape(len(series["t"]), -1, 2)
+        desired = np.reshape(series["desired_features"], (-1, 2))
+    if "visible" in series:
+        paths[~np.asarray(series["visible"], bool)] = np.nan
+    ax = figure.add_subplot()
+    for i in range(paths.shape[1]):
+        ax.plot(paths[:, i, 0], paths[:, i, 1], **point_style(i))
+    # The initial image is drawn dashed over the desired one so both show where they coincide.
+    ax.add_patch(Polygon(desired, closed=True, fill=False, edgecolor="blue", linewidth=3,
+                         label="desired image"))
+    ax.add_patch(Polygon(paths[0], closed=True, fill=False, edgecolor="red", linewidth=1.5,
+                         linestyle="--", label="initial image"))
+    ax.plot(*desired.T, "o", color="blue", markersize=7)
+    ax.plot(*paths[0].T, "o", color="red", markersize=4)
+    if bounded:
+        if "image_size" in series:
+            width, height = np.asarray(series["image_size"], float)
+            ax.add_patch(Rectangle((-0.5, -0.5), width, height, fill=False, edgecolor="black",
+                                   linestyle="--", label="image border"))
+        ax.invert_yaxis()
+        ax.set_xlabel("u (px)")
+        ax.set_ylabel("v (px, pointing down)")
+    else:
+        ax.set_xlabel("u = X/Z (focal plane, f = 1)")
+        ax.set_ylabel("v = Y/Z (focal plane, f = 1)")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.autoscale_view()
+    ax.grid(True, alpha=0.3)
+    point_legend(ax, paths.shape[1], loc="upper left", bbox_to_anchor=(1.02, 1.0))
+    ax.set_title(f"Feature trajectories in the image plane\n{run_title(metrics)}")
+
+
+def draw_camera_coordinates(figure, series, metrics) -> None:
+    """X, Y, Z of each point in the camera frame against time, one panel per coordinate."""
+    t, p_CP = series["t"], finite(series["p_CP"])
+    axes = figure.subplots(3, 1, sharex=True)
+    for k, (ax, name) in enumerate(zip(axes, "XYZ")):
+        for i in range(p_CP.shape[1]):
+            ax.plot(t, p_CP[:, i, k], **point_style(i))
+        ax.set_ylabel(f"{name} (m)")
+        ax.grid(True, alpha=0.3)
+    point_legend(axes[0], p_CP.shape[1], loc="best")
+    axes[-1].set_xlabel("time t (s)")
+    figure.suptitle(f"Camera coordinates of the feature points\n{run_title(metrics)}")
+
+
+def log_panel(ax, t, values, label: str, style: str = "default") -> None:
+    """``values`` against time on a log scale (non-positive values are left out)."""
+    values = finite(values)
+    values[values <= 0] = np.nan
+    ax.plot(t, values, drawstyle=style)
+    if np.any(np.isfinite(values)):
+        ax.set_yscale("log")
+    ax.set_xlabel("time t (s)")
+    ax.set_ylabel(label)
+    ax.grid(True, which="both", alpha=0.3)
+
+
+def draw_min_singular_value(figure, series, metrics) -> None:
+    """The smallest singular value of the interaction matrix L_hat used by the law."""
+    ax = figure.add_subplot()
+    log_panel(ax, series["t"], series["min_singular_value"],
+              "smallest singular value of $\\hat{L}$", draw_style(metrics))
+    ax.set_title(f"Minimum singular value of the interaction matrix\n{run_title(metrics)}")
+
+
+def draw_error_norm(figure, series, metrics) -> None:
+    """The norm of the image error: in pixels for a bounded camera, else normalized."""
+    ax = figure.add_subplot()
+    if is_bounded(series) and "error_px_norm" in series:
+        values, label = series["error_px_norm"], "$\\|e\\|$ (px)"
+    else:
+        values, label = series["error_norm"], "$\\|e\\|$ (normalized image coordinates)"
+    log_panel(ax, series["t"], values, label, draw_style(metrics))
+    ax.set_title(f"Norm of the image error\n{run_title(metrics)}")
+
+
+def draw_camera_twist(figure, series, metrics) -> None:
+    """The camera twist [v; w] in the camera frame: linear and angular velocity panels."""
+    t, twist, style = series["t"], finite(series["twist"]), draw_style(metrics)
+    axes = figure.subplots(2, 1, sharex=True)
+    for ax, offset, symbol, unit in ((axes[0], 0, "v", "m/s"), (axes[1], 3, "\\omega", "rad/s")):
+        for k, axis in enumerate("xyz"):
+            ax.plot(t, twist[:, offset + k], drawstyle=style, label=f"${symbol}_{axis}$")
+        ax.set_ylabel(f"${symbol}$ ({unit})")
+        ax.legend(loc="best", fontsize="small")
+        ax.grid(True, alpha=0.3)
+    axes[-1].set_xlabel("time t (s)")
+    figure.suptitle(f"Camera twist (camera frame)\n{run_title(metrics)}")
+
+
+def joint_panels(figure, series, metrics, key: str, symbol: str, unit: str, what: str) -> None:
+    """One panel per joint of ``series[key]`` (T, nq) against time (the book's Fig 6.11)."""
+    t, values = series["t"], finite(series[key]).reshape(len(series["t"]), -1)
+    count = values.shape[1]
+    columns = min(count, 3)
+    axes = figure.subplots(-(-count // columns), columns, sharex=True, squeeze=False).ravel()
+    for j, ax in enumerate(axes):
+        if j >= count:
+            ax.set_visible(False)
+            continue
+        ax.plot(t, values[:, j])
+        ax.set_title(f"({chr(ord('a') + j)}) joint {j + 1}", fontsize="medium")
+        ax.set_ylabel(f"${symbol}_{{{j + 1}}}$ ({unit})")
+        ax.set_xlabel("time t (s)")
+        ax.grid(True, alpha=0.3)
+    figure.suptitle(f"{what}\n{run_title(metrics)}")
+
+
+def draw_joint_positions(figure, series, metrics) -> None:
+    joint_panels(figure, series, metrics, "q", "q", "rad or m", "Joint positions")
+
+
+def draw_joint_torques(figure, series, metrics) -> None:
+    joint_panels(figure, series, metrics, "tau", "\\tau", "N m or N", "Joint torques and forces")
+
+
+# (file stem, series keys it needs, drawing function), in the order they are written.
+FIGURES = (
+    ("image_trajectories", ("features", "features_px", "desired_features",
+                            "desired_features_px"), draw_image_trajectories),
+    ("camera_coordinates", ("p_CP",), draw_camera_coordinates),
+    ("min_singular_value", ("min_singular_value",), draw_min_singular_value),
+    ("error_norm", ("error_norm",), draw_error_norm),
+    ("camera_twist", ("twist",), draw_camera_twist),
+    ("joint_positions", ("q",), draw_joint_positions),
+    ("joint_torques", ("tau",), draw_joint_torques),
+)
