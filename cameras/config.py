@@ -5,7 +5,6 @@ The intrinsics live in one place, `RenderedCameraConfig.pinhole()`; `CameraInfo`
 from it (`to_camera_info`) and read back with `PinholeCamera.from_camera_info`.
 """
 
-from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
@@ -69,11 +68,12 @@ class RenderedCameraConfig:
         if not self.clipping_far > self.clipping_near:
             raise ValueError(f"{prefix}.clipping_far must be > clipping_near "
                              f"({self.clipping_near}) (got {self.clipping_far})")
-        if not self.clipping_near <= self.depth_min < self.depth_max <= self.clipping_far:
-            raise ValueError(
-                f"{prefix}.depth_min, depth_max must satisfy clipping_near <= depth_min < "
-                f"depth_max <= clipping_far (got {self.depth_min}, {self.depth_max} in "
-                f"[{self.clipping_near}, {self.clipping_far}])")
+        if not self.clipping_near <= self.depth_min < self.clipping_far:
+            raise ValueError(f"{prefix}.depth_min must be in [clipping_near, clipping_far) = "
+                             f"[{self.clipping_near}, {self.clipping_far}) (got {self.depth_min})")
+        if not self.depth_min < self.depth_max <= self.clipping_far:
+            raise ValueError(f"{prefix}.depth_max must be in (depth_min, clipping_far] = "
+                             f"({self.depth_min}, {self.clipping_far}] (got {self.depth_max})")
         require_non_negative(f"{prefix}.noise_stddev", self.noise_stddev)
         if not self.renderer_name:
             raise ValueError(f"{prefix}.renderer_name must not be empty")
@@ -86,7 +86,7 @@ class RenderedCameraConfig:
     def period(self) -> float:
         return 1.0 / self.rate_hz
 
-    def with_intrinsics(self, camera: PinholeCamera) -> RenderedCameraConfig:
+    def with_intrinsics(self, camera: PinholeCamera) -> "RenderedCameraConfig":
         """A copy whose image size and intrinsics are those of ``camera``."""
         return replace(self, width=camera.width, height=camera.height, fx=camera.fx,
                        fy=camera.fy, fov_y_deg=None, cx=camera.cx, cy=camera.cy)

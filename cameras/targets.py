@@ -8,7 +8,6 @@ which breaks the symmetry of a square so that the extractor can tell the dots ap
 rotation about the optical axis.
 """
 
-from __future__ import annotations
 
 from dataclasses import dataclass, field
 

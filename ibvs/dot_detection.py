@@ -22,6 +22,12 @@ import cv2
 import numpy as np
 
 MAX_ACQUIRE_BLOBS = 16  # acquisition tries O(N^2 M^2) hypotheses; keep M bounded
+UNMATCHED_COST = 10.0  # in squared residuals (of at most 1 each)
+TIE_BREAK = 1e-3  # per radian of rotation: equal dots in a symmetric layout keep the nearest
+RING_PX = 2  # the background ring around a blob for its weighted centroid
+MIN_CONTRAST = 10.0  # gray levels; below it the centroid is the plain pixel mean
+_RING_KERNEL = np.ones((2 * RING_PX + 1, 2 * RING_PX + 1), np.uint8)
+_EDGE_KERNEL = np.ones((3, 3), np.uint8)
 
 
 class PointStatus(IntEnum):
@@ -41,8 +47,7 @@ class Blobs(NamedTuple):
     areas: np.ndarray  # (M,) pixels
     boxes: np.ndarray  # (M, 4) x, y, width, height of the bounding box
     on_border: np.ndarray  # (M,) bool: touches the image border
-    labels: np.ndarray  # (H, W) int32 label image
-    label_ids: np.ndarray  # (M,) the label of each blob in `labels`
+    masks: list  # (M,) (x0, y0, inside): the blob's pixels in a window at (x0, y0)
 
 
 class Tracks(NamedTuple):
@@ -57,18 +62,51 @@ class Tracks(NamedTuple):
 
 
 def detect_blobs(gray: np.ndarray, threshold: float, min_area: int, max_area: int) -> Blobs:
-    """Blobs of pixels darker than ``threshold`` with ``min_area <= area <= max_area``."""
+    """Blobs of pixels darker than ``threshold`` with ``min_area <= area <= max_area``.
+
+    The centroid weighs each pixel of the blob and of a two-pixel ring around it by its
+    darkness between the ring's median (background) and the blob's median (dot), so that the
+    partly covered pixels of an anti-aliased edge count for what they cover."""
     _, mask = cv2.threshold(gray, threshold - 0.5, 1, cv2.THRESH_BINARY_INV)
-    _, labels, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8,
-                                                                   ltype=cv2.CV_32S)
-    areas = stats[1:, cv2.CC_STAT_AREA]
-    ids = 1 + np.flatnonzero((areas >= min_area) & (areas <= max_area))
-    boxes = stats[ids, :4]
+    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
     h, w = gray.shape
+    blobs = []
+    for contour in contours:
+        x, y, bw, bh = cv2.boundingRect(contour)
+        if bw * bh < min_area:
+            continue
+        x0, y0 = max(x - RING_PX, 0), max(y - RING_PX, 0)
+        x1, y1 = min(x + bw + RING_PX, w), min(y + bh + RING_PX, h)
+        inside = np.zeros((y1 - y0, x1 - x0), np.uint8)
+        cv2.drawContours(inside, [contour], -1, 1, -1, offset=(-x0, -y0))
+        inside &= mask[y0:y1, x0:x1]
+        area = int(np.count_nonzero(inside))
+        if not min_area <= area <= max_area:
+            continue
+        blobs.append((_centroid(gray[y0:y1, x0:x1], inside) + (x0, y0), area,
+                      (x, y, bw, bh), (x0, y0, inside)))
+    if not blobs:
+        return Blobs(np.zeros((0, 2)), np.zeros(0), np.zeros((0, 4), int), np.zeros(0, bool), [])
+    centroids, areas, boxes, masks = zip(*blobs)
+    boxes = np.array(boxes)
     on_border = ((boxes[:, 0] == 0) | (boxes[:, 1] == 0) | (boxes[:, 0] + boxes[:, 2] == w)
                  | (boxes[:, 1] + boxes[:, 3] == h))
-    return Blobs(centroids[ids].astype(float), stats[ids, cv2.CC_STAT_AREA].astype(float),
-                 boxes, on_border, labels, ids)
+    return Blobs(np.array(centroids), np.array(areas, float), boxes, on_border, list(masks))
+
+
+def _centroid(window: np.ndarray, inside: np.ndarray) -> np.ndarray:
+    """The darkness-weighted centroid (u, v) of a blob in its window (see `detect_blobs`)."""
+    near = cv2.dilate(inside, _RING_KERNEL)
+    ring = near & ~cv2.dilate(inside, _EDGE_KERNEL) & 1
+    background = np.median(window[ring > 0]) if np.any(ring) else 255.0
+    dot = np.median(window[inside > 0])
+    if background - dot < MIN_CONTRAST:
+        weight = inside.astype(float)
+    else:
+        weight = np.clip((background - window) / (background - dot), 0.0, 1.0) * near
+    total = weight.sum()
+    v, u = np.indices(window.shape)
+    return np.array([(weight * u).sum() / total, (weight * v).sum() / total])
 
 
 def no_tracks(reference_px: np.ndarray) -> Tracks:
@@ -83,11 +121,13 @@ def _as_complex(p: np.ndarray) -> np.ndarray:
 
 
 def acquire(blobs: Blobs, reference_px: np.ndarray, relative_areas: np.ndarray,
-            tolerance: float = 0.3, area_weight: float = 2.0) -> np.ndarray:
+            tolerance: float = 0.45, area_weight: float = 2.0) -> np.ndarray:
     """The blob index of each reference dot (N,), -1 where none; all -1 if fewer than two
     complete blobs. ``tolerance`` is the largest residual as a fraction of the smallest distance
     between reference dots (after scaling); ``area_weight`` weighs the spread of
-    ``log(area / relative_area)`` over the matched dots against the squared residuals."""
+    ``log(area / relative_area)`` over the matched dots against the squared residuals; each
+    dot left unmatched costs ``UNMATCHED_COST``, so the hypothesis that matches most dots wins
+    and the sizes decide between the symmetric ones (then the smallest rotation)."""
     n = len(reference_px)
     candidates = np.flatnonzero(~blobs.on_border)
     if len(candidates) > MAX_ACQUIRE_BLOBS:  # keep the blobs closest to the typical size
@@ -117,9 +157,21 @@ def acquire(blobs: Blobs, reference_px: np.ndarray, relative_areas: np.ndarray,
     size = np.where(matched, log_area[nearest] - log_rel[None, :], np.nan)
     centre = np.nanmedian(np.where(matched.any(axis=1, keepdims=True), size, 0.0), axis=1)
     spread = np.nansum(np.abs(size - centre[:, None]), axis=1)
-    cost = np.where(matched, residual ** 2, 1.0).sum(axis=1) + area_weight * spread
+    cost = (np.where(matched, residual ** 2, UNMATCHED_COST).sum(axis=1)
+            + area_weight * spread + TIE_BREAK * np.abs(np.angle(scale)))
     best = int(np.argmin(cost))
-    return np.where(matched[best], candidates[nearest[best]], -1)
+    found = matched[best]
+    assignment = np.where(found, nearest[best], -1)
+    if 3 <= np.count_nonzero(found) < n:  # perspective: look again where an affine fit says
+        ref = np.column_stack([reference_px, np.ones(n)])
+        blob_px = blobs.centroids[candidates]
+        A = np.linalg.lstsq(ref[found], blob_px[assignment[found]], rcond=None)[0]
+        distance = np.linalg.norm((ref @ A)[:, None] - blob_px[None], axis=2)
+        for k in np.flatnonzero(~found):
+            m = int(np.argmin(distance[k]))
+            if distance[k, m] < gate[best] and m not in assignment:
+                assignment[k] = m
+    return np.where(assignment >= 0, candidates[np.maximum(assignment, 0)], -1)
 
 
 def _fit_similarity(source: np.ndarray, target: np.ndarray):

@@ -7,8 +7,6 @@ camera does (a dot leaving the image, occluded, merged, a spurious blob, a blank
 in the ``visible`` mask and the ``status``.
 """
 
-from __future__ import annotations
-
 import time
 from dataclasses import dataclass
 from enum import IntEnum
@@ -226,9 +224,9 @@ def to_gray(rgba: np.ndarray) -> np.ndarray:
 
 def blob_depth(depth: np.ndarray, blobs, k: int) -> float:
     """The median depth over blob ``k``'s pixels that have a valid depth, or 0 if none has."""
-    x, y, w, h = blobs.boxes[k]
-    inside = blobs.labels[y:y + h, x:x + w] == blobs.label_ids[k]
-    values = depth[y:y + h, x:x + w].reshape(h, w)[inside]
+    x0, y0, inside = blobs.masks[k]
+    h, w = inside.shape
+    values = depth[y0:y0 + h, x0:x0 + w].reshape(h, w)[inside > 0]
     values = values[np.isfinite(values) & (values > 0)]
     return float(np.median(values)) if len(values) else 0.0
 
