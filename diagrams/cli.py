@@ -14,6 +14,7 @@ import sys
 COMMAND_MODULES = (
     "diagrams.free_camera_commands",
     "diagrams.chapter6",
+    "diagrams.plot_commands",
 )
 DEFAULT_COMMAND = "free-camera"
 

@@ -14,6 +14,7 @@ from diagrams.free_camera import RunResult, run_free_camera
 from diagrams.free_camera_config import (
     TABLE_7_1_ANGLES, FreeCameraScenario, example_7_1, example_7_2, load_scenario)
 from diagrams.outputs import new_results_dir, write_json, write_npz
+from diagrams.plots import add_plots_option, write_figures
 from ibvs.ibvs_law import INTERACTIONS
 
 
@@ -56,6 +57,7 @@ def add_run_options(parser) -> None:
     parser.add_argument("--npz", type=Path, help="write the time series here")
     parser.add_argument("--out", type=Path, help="results folder (default: a new folder under "
                         "results/ when neither --json nor --npz is given)")
+    add_plots_option(parser)
 
 
 def scenario_from_args(args, defaults: FreeCameraScenario) -> FreeCameraScenario:
@@ -79,6 +81,9 @@ def run_command(args, defaults: FreeCameraScenario) -> int:
     result = run_free_camera(scenario)
     for path in save_run(args, scenario.name, result):
         print(f"  wrote {path}")
+    if args.plots is not None:
+        for path in write_figures(result.series, result.metrics, args.plots):
+            print(f"  wrote {path}")
     print(summary(result.metrics))
     return 0 if result.metrics["converged"] else 1
 

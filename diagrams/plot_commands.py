@@ -1,0 +1,26 @@
+"""`ibvs-sim plot RUN_DIR [--out DIR]`: redraws the figures of a finished run from its folder
+(`metrics.json`, `trajectory.npz`); a missing or malformed folder is bad input (exit status 2).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from diagrams.plots import load_run, write_figures
+
+
+def add_commands(subparsers) -> None:
+    plot = subparsers.add_parser("plot", help="redraw the figures of a finished run")
+    plot.add_argument("run_dir", type=Path, metavar="RUN_DIR",
+                      help="a run folder holding metrics.json and trajectory.npz")
+    plot.add_argument("--out", type=Path, metavar="DIR",
+                      help="where to write the figures (default: RUN_DIR/figures)")
+    plot.set_defaults(run=plot_command)
+
+
+def plot_command(args) -> int:
+    series, metrics = load_run(args.run_dir)
+    out = args.out if args.out is not None else args.run_dir / "figures"
+    for path in write_figures(series, metrics, out):
+        print(f"  wrote {path}")
+    return 0
