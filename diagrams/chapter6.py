@@ -39,7 +39,7 @@ TASK_CONTROLLERS = ("task-computed-torque",)
 # step: the error then departs from the analytic solution by up to ~1e-3, and damping gains of
 # 100 go unstable on the spherical arm (its (M^-1)_11 reaches 40 at theta2 = 0).
 CONVERGED_ERROR = 1e-3  # final tracking error norm below which a run counts as converged
-INTEGRATOR_ACCURACY = 1e-9  # target accuracy of the error-controlled integrator (continuous)
+INTEGRATOR_ACCURACY = 1e-6  # target accuracy of the error-controlled integrator (continuous)
 
 
 class SinusoidTrajectory(LeafSystem):
@@ -343,16 +343,16 @@ def run_example(name: str, gains=None, controller: str | None = None, model_scal
     return runs, series
 
 
-def parse_gain_pair(text: str) -> tuple[float, float]:
-    """``"g0,g1"`` (or ``"lambda,k"``) as two floats."""
-    parts = text.split(",")
+def parse_numbers(name: str, text: str, size: int | None = None) -> tuple[float, ...]:
+    """``"a,b,..."`` as floats (``size`` of them when given), or a ValueError naming ``name``."""
     try:
-        pair = tuple(float(part) for part in parts)
+        numbers = tuple(float(part) for part in text.split(","))
     except ValueError:
-        pair = ()
-    if len(pair) != 2:
-        raise ValueError(f"gains must be pairs written a,b (got {text!r})")
-    return pair
+        numbers = ()
+    if not numbers or size is not None and len(numbers) != size:
+        count = f"{size} " if size is not None else ""
+        raise ValueError(f"{name} must be {count}comma-separated numbers (got {text!r})")
+    return numbers
 
 
 def add_commands(subparsers) -> None:
@@ -366,6 +366,8 @@ def add_commands(subparsers) -> None:
         parser.add_argument("--model-scale", type=float, nargs="+",
                             help="model mass / true mass used by the controller (default "
                             + " ".join(f"{s:g}" for s in example.model_scales) + ")")
+        parser.add_argument("--q0", metavar="Q1,Q2,Q3", help="initial joint positions "
+                            "(default " + ",".join(f"{x:g}" for x in example.run.q0) + ")")
         parser.add_argument("--duration", type=float, default=example.run.duration,
                             help=f"simulated time in s (default {example.run.duration:g})")
         parser.add_argument("--time-step", type=float, default=example.run.time_step,
@@ -377,9 +379,11 @@ def add_commands(subparsers) -> None:
 
 
 def run_command(name: str, args) -> int:
-    gains = [parse_gain_pair(text) for text in args.gains] if args.gains else None
-    runs, series = run_example(name, gains, args.controller, args.model_scale,
-                               duration=args.duration, time_step=args.time_step)
+    gains = [parse_numbers("gains", text, 2) for text in args.gains] if args.gains else None
+    overrides = dict(duration=args.duration, time_step=args.time_step)
+    if args.q0 is not None:
+        overrides["q0"] = parse_numbers("q0", args.q0)
+    runs, series = run_example(name, gains, args.controller, args.model_scale, **overrides)
     for metrics in runs:
         print(summary(metrics))
     result = {"scenario": name, "runs": runs}
