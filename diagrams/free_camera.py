@@ -13,12 +13,18 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from pydrake.math import RigidTransform
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.analysis import Simulator, ResetIntegratorFromFlags
 from pydrake.systems.framework import DiagramBuilder, EventStatus
 
+from cameras.config import RenderedCameraConfig
+from cameras.rendering import add_rendered_camera
+from cameras.targets import TargetBoardConfig, add_target_board
 from diagrams.free_camera_config import FreeCameraScenario
-from diagrams.kinematic_camera import KinematicCamera, SyntheticPointCamera
+from diagrams.kinematic_camera import KinematicCamera, SyntheticPointCamera, project_or_zero
 from ibvs.camera import PinholeCamera
+from ibvs.feature_extractor import FeatureExtractor
 from ibvs.ibvs_controller import IbvsController
 from ibvs.ibvs_law import MIN_POINTS, IbvsLaw
 
@@ -56,7 +62,16 @@ class FreeCameraLoop:
     kinematic_camera: KinematicCamera
     point_camera: SyntheticPointCamera
     controller: IbvsController
+    extractor: FeatureExtractor | None = None  # the rendered camera's; None when synthetic
     build_time_s: float = 0.0
+
+    def measurement(self, root_context) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(s, Z, visible) as the controller sees them: the synthetic camera's, or what the
+        extractor found in the last rendered frame."""
+        source = self.extractor or self.point_camera
+        context = source.GetMyContextFromRoot(root_context)
+        return tuple(source.GetOutputPort(name).Eval(context)
+                     for name in ("features", "depths", "visible"))
 
 
 def build_free_camera(scenario: FreeCameraScenario) -> FreeCameraLoop:
@@ -69,20 +84,66 @@ def build_free_camera(scenario: FreeCameraScenario) -> FreeCameraLoop:
     law = IbvsLaw(settings, s_desired, Z_desired)
     X_TC0 = scenario.camera_pose_initial.GetDeterministicValue()
     period = scenario.controller.period
+    rendered = scenario.camera.kind == "rendered"
 
     builder = DiagramBuilder()
-    kinematic_camera = builder.AddSystem(KinematicCamera(X_TC0, period))
+    scene_graph = add_target_scene(builder, scenario) if rendered else None
+    kinematic_camera = builder.AddSystem(KinematicCamera(X_TC0, period, scene_graph))
     point_camera = builder.AddSystem(SyntheticPointCamera(
         scenario.target_points, camera_model, scenario.camera.bounded_image))
-    controller = builder.AddSystem(IbvsController(law, period))
     builder.Connect(kinematic_camera.GetOutputPort("X_WC"), point_camera.GetInputPort("X_WC"))
+    extractor = None
+    if rendered:
+        builder.Connect(kinematic_camera.GetOutputPort("geometry_pose"),
+                        scene_graph.get_source_pose_port(kinematic_camera.source_id))
+        extractor = add_camera_and_extractor(builder, scene_graph, scenario, camera_model,
+                                             s_desired, kinematic_camera.frame_id)
+    # The extractor samples the image at each period and holds its outputs, so with a rendered
+    # camera the law is evaluated on them directly (no second sampler, no added frame of delay).
+    controller = builder.AddSystem(IbvsController(law, 0.0 if rendered else period))
+    measured = extractor or point_camera
     for name in ("features", "depths", "visible"):
-        builder.Connect(point_camera.GetOutputPort(name), controller.GetInputPort(name))
+        builder.Connect(measured.GetOutputPort(name), controller.GetInputPort(name))
     builder.Connect(controller.GetOutputPort("camera_twist"),
                     kinematic_camera.GetInputPort("camera_twist"))
     diagram = builder.Build()
     return FreeCameraLoop(scenario, camera_model, law, diagram, kinematic_camera,
-                          point_camera, controller, time.perf_counter() - start)
+                          point_camera, controller, extractor, time.perf_counter() - start)
+
+
+def target_board(scenario: FreeCameraScenario) -> TargetBoardConfig:
+    """The rendered board whose dot centres are the scenario's target points."""
+    return TargetBoardConfig(points=[list(p) for p in scenario.target_points],
+                             dot_radius=scenario.dot_radius,
+                             marker_radius_scale=scenario.marker_radius_scale)
+
+
+def add_target_scene(builder, scenario: FreeCameraScenario):
+    """A plant holding only the target board (frame T = world) and its SceneGraph."""
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
+    add_target_board(plant, target_board(scenario), RigidTransform())
+    plant.Finalize()
+    return scene_graph
+
+
+def add_camera_and_extractor(builder, scene_graph, scenario: FreeCameraScenario,
+                             camera_model: PinholeCamera, s_desired, parent_frame_id
+                             ) -> FeatureExtractor:
+    """The rendered camera on ``parent_frame_id`` and the extractor reading its images."""
+    extractor_settings = scenario.extractor
+    config = RenderedCameraConfig(
+        rate_hz=1.0 / scenario.controller.period,
+        depth=extractor_settings.depth_source == "depth_image",
+        noise_stddev=scenario.camera.noise_stddev,
+        noise_seed=scenario.camera.noise_seed).with_intrinsics(camera_model)
+    camera = add_rendered_camera(builder, scene_graph, config, parent_frame_id)
+    extractor = builder.AddSystem(FeatureExtractor(
+        camera.camera, s_desired, camera.period, extractor_settings,
+        target_board(scenario).relative_dot_areas()))
+    builder.Connect(camera.color_image, extractor.GetInputPort("color_image"))
+    if camera.depth_image is not None:
+        builder.Connect(camera.depth_image, extractor.GetInputPort("depth_image"))
+    return extractor
 
 
 @dataclass
@@ -100,10 +161,14 @@ class RunResult:
 class RunMonitor:
     """Records the run at each simulator step and decides when and how it ends."""
 
-    def __init__(self, loop: FreeCameraLoop, lost_grace_time: float = 1.0):
+    def __init__(self, loop: FreeCameraLoop):
         self.loop = loop
         self.scenario = loop.scenario
-        self.lost_grace_time = lost_grace_time
+        self.lost_grace_time = loop.scenario.lost_grace_time
+        # Detection error of the rendered camera: the extractor's centroids of frame k against
+        # the exact projection at frame k (recorded one monitor call earlier, at t_k).
+        self.exact_px_of_last_frame = None
+        self.detection_sq_sum, self.detection_count = 0.0, 0
         self.depth_limit = self.scenario.divergence_depth_factor * float(np.max(loop.law.Z_desired))
         self.desired_px = loop.camera_model.normalized_to_pixel(loop.law.s_desired)
         self.records = {name: [] for name in (
@@ -127,10 +192,12 @@ class RunMonitor:
         camera_context = loop.point_camera.GetMyContextFromRoot(root_context)
         pose_context = loop.kinematic_camera.GetMyContextFromRoot(root_context)
         p_CP = loop.point_camera.points_in_camera(camera_context)
-        s = loop.point_camera.GetOutputPort("features").Eval(camera_context)
-        visible = loop.point_camera.GetOutputPort("visible").Eval(camera_context) > 0.5
-        step = loop.law.step(s, p_CP[:, 2], visible)
+        s, Z, visible = loop.measurement(root_context)
+        visible = visible > 0.5
+        step = loop.law.step(s, Z, visible)
         error_norm, error_px = self.error_norms(step, s)
+        if loop.extractor is not None:
+            self.accumulate_detection_error(root_context, p_CP)
 
         period = self.scenario.controller.period
         if period > 0 or t - self.last_record_time >= CONTINUOUS_RECORD_PERIOD - 1e-12:
@@ -154,6 +221,20 @@ class RunMonitor:
         if status == "converged" and period > 0:
             self.iterations = int(round(t / period))
         return EventStatus.ReachedTermination(loop.diagram, status)
+
+    def accumulate_detection_error(self, root_context, p_CP):
+        extractor = self.loop.extractor
+        context = extractor.GetMyContextFromRoot(root_context)
+        if self.exact_px_of_last_frame is not None:
+            seen = extractor.GetOutputPort("visible").Eval(context) > 0.5
+            detected = extractor.GetOutputPort("features_px").Eval(context).reshape(-1, 2)
+            distances = np.linalg.norm(detected - self.exact_px_of_last_frame, axis=1)[seen]
+            self.detection_sq_sum += float(distances @ distances)
+            self.detection_count += len(distances)
+        in_front = p_CP[:, 2] > 0
+        self.exact_px_of_last_frame = np.where(
+            in_front[:, None], self.loop.camera_model.normalized_to_pixel(
+                project_or_zero(p_CP)), np.nan)
 
     def classify(self, t, step, error_norm, error_px, p_CP, visible) -> str | None:
         """The status that ends the run at time ``t``, or None to go on."""
@@ -202,7 +283,7 @@ def run_metrics(loop: FreeCameraLoop, monitor: RunMonitor, simulator, wall_time:
     X_WC = loop.kinematic_camera.pose(
         loop.kinematic_camera.GetMyContextFromRoot(simulator.get_context()))
     sim_time = simulator.get_context().get_time()
-    return {
+    metrics = {
         "scenario": loop.scenario.name,
         "status": monitor.status,
         "converged": monitor.status == "converged",
@@ -222,7 +303,15 @@ def run_metrics(loop: FreeCameraLoop, monitor: RunMonitor, simulator, wall_time:
         "controller": {"interaction": loop.scenario.controller.interaction,
                        "period": loop.scenario.controller.period,
                        "gain": loop.scenario.controller.gain},
+        "camera_kind": loop.scenario.camera.kind,
     }
+    if loop.extractor is not None:
+        metrics.update(loop.extractor.stats(
+            loop.extractor.GetMyContextFromRoot(simulator.get_context())))
+        metrics["detection_error_px"] = (
+            np.sqrt(monitor.detection_sq_sum / monitor.detection_count)
+            if monitor.detection_count else None)
+    return metrics
 
 
 def series(loop: FreeCameraLoop, monitor: RunMonitor) -> dict:

@@ -19,6 +19,7 @@ from pydrake.common.yaml import yaml_load_typed
 from pydrake.math import RigidTransform, RotationMatrix
 
 from ibvs.camera import PinholeCamera
+from ibvs.feature_extractor import ExtractorSettings
 from ibvs.ibvs_law import IbvsSettings
 from ibvs.validation import require_choice, require_non_negative, require_positive
 
@@ -42,6 +43,9 @@ class CameraConfig:
     # The synthetic camera drops points that leave the image unless this is false (the
     # textbook's examples assume an unbounded image plane).
     bounded_image: bool = True
+    # The rendered camera: Gaussian noise on the color image (0-255 levels) and its seed.
+    noise_stddev: float = 0.0
+    noise_seed: int = 0
 
     def model(self) -> PinholeCamera:
         require_choice("camera.kind", self.kind, CAMERA_KINDS)
@@ -85,7 +89,13 @@ class FreeCameraScenario:
     desired_features_px: list[list[float]] = field(default_factory=list)
     camera: CameraConfig = field(default_factory=CameraConfig)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
+    # The rendered target board: dot radius (m); dot 0 is larger by this factor (the marker).
+    dot_radius: float = 0.015
+    marker_radius_scale: float = 1.5
+    extractor: ExtractorSettings = field(default_factory=ExtractorSettings)
     max_time: float = 100.0
+    # `features_lost` once fewer than 3 points were seen for this long (s).
+    lost_grace_time: float = 1.0
     # Run-ending rules: `diverged` once a depth exceeds this multiple of the largest desired
     # depth; `stalled` once the error norm changed by less than `stall_tolerance` (relative)
     # over `stall_time` seconds without converging.
@@ -102,6 +112,12 @@ class FreeCameraScenario:
         self.camera.model()
         self.controller.validate()
         require_positive("max_time", self.max_time)
+        require_non_negative("lost_grace_time", self.lost_grace_time)
+        if self.camera.kind == "rendered":
+            if self.controller.period <= 0:
+                raise ValueError("controller.period must be > 0 with camera.kind rendered (the "
+                                 f"camera renders once per period; got {self.controller.period})")
+            self.extractor.validate()
         require_positive("divergence_depth_factor", self.divergence_depth_factor)
         require_positive("stall_time", self.stall_time)
         require_positive("stall_tolerance", self.stall_tolerance)
@@ -145,6 +161,23 @@ def example_7_2(D: float = 8.0) -> FreeCameraScenario:
     scenario = textbook_scenario(
         "example-7.2", RigidTransform(RotationMatrix.MakeXRotation(math.pi / 4), offset))
     return scenario
+
+
+def example_7_2_rendered(scale: float = 0.05) -> FreeCameraScenario:
+    """Example 7.2's geometry scaled by ``scale`` (default: the 8 x 8 square at depth 8 becomes
+    0.4 m x 0.4 m at 0.4 m) for a real 640 x 480 camera with fx = fy = 300 px (the desired
+    points at +-150 px), rendered, sampled at 25 Hz."""
+    book = example_7_2()
+    X_TC0 = book.camera_pose_initial.GetDeterministicValue()
+    return FreeCameraScenario(
+        name="example-7.2-rendered",
+        target_points=(scale * np.asarray(book.target_points)).tolist(),
+        camera_pose_desired=Transform(RigidTransform([0.0, 0.0, -8.0 * scale])),
+        camera_pose_initial=Transform(RigidTransform(X_TC0.rotation(),
+                                                     scale * X_TC0.translation())),
+        camera=CameraConfig(kind="rendered", fx=300.0, fy=300.0),
+        controller=ControllerConfig(gain=0.5, period=0.04, tolerance_px=0.5),
+        max_time=60.0)
 
 
 TABLE_7_1_ANGLES = (math.pi / 4, math.pi / 2, 3 * math.pi / 4, 7 * math.pi / 8,

@@ -111,3 +111,24 @@ def test_exactly_pi_mean_stalls_and_current_diverges():
     assert mean["max_depth"] == pytest.approx(8.0) and mean["final_error_norm"] > 1.0
     current = near_pi(math.pi, "current")
     assert current["status"] == "diverged" and current["max_depth"] > 1000 * 8.0
+
+
+@pytest.fixture(scope="module")
+def rendered_run():
+    scenario = FreeCameraScenario()
+    scenario.camera.kind = "rendered"
+    scenario.controller.tolerance_px = 0.5
+    return run_free_camera(scenario)
+
+
+def test_rendered_free_camera_converges_below_half_a_pixel(rendered_run):
+    metrics = rendered_run.metrics
+    assert metrics["status"] == "converged"
+    n = 4
+    assert metrics["final_error_px"] / math.sqrt(n) < 0.5  # RMS over the points
+    # Truth, not just what the extractor believes: the camera reached the desired pose.
+    np.testing.assert_allclose(metrics["camera_pose_final"]["translation"], [0, 0, -0.75],
+                               atol=2e-3)
+    assert metrics["detection_error_px"] < 0.2
+    assert metrics["frames_rendered"] == metrics["iterations"]
+    assert 0 < metrics["extract_time_s"] < metrics["render_time_s"] < metrics["wall_time_s"]
