@@ -61,12 +61,15 @@ class Tracks(NamedTuple):
     spurious: int  # blobs matched to no dot
 
 
-def detect_blobs(gray: np.ndarray, threshold: float, min_area: int, max_area: int) -> Blobs:
-    """Blobs of pixels darker than ``threshold`` with ``min_area <= area <= max_area``.
+def detect_blobs(gray: np.ndarray, threshold: float, min_area: int, max_area: int,
+                 max_elongation: float = 4.0) -> Blobs:
+    """Blobs of pixels darker than ``threshold`` with ``min_area <= area <= max_area`` and an
+    elongation (major over minor axis of their second moments) up to ``max_elongation``: a
+    dot seen at up to about 75 degrees, not an edge or a line.
 
     The centroid weighs each pixel of the blob and of a two-pixel ring around it by its
-    darkness between the ring's median (background) and the blob's median (dot), so that the
-    partly covered pixels of an anti-aliased edge count for what they cover."""
+    darkness between the mean of the ring's outer pixel (background) and the blob's mean (dot),
+    so that the partly covered pixels of an anti-aliased edge count for what they cover."""
     _, mask = cv2.threshold(gray, threshold - 0.5, 1, cv2.THRESH_BINARY_INV)
     contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
     h, w = gray.shape
@@ -83,8 +86,9 @@ def detect_blobs(gray: np.ndarray, threshold: float, min_area: int, max_area: in
         area = int(np.count_nonzero(inside))
         if not min_area <= area <= max_area:
             continue
-        blobs.append((_centroid(gray[y0:y1, x0:x1], inside) + (x0, y0), area,
-                      (x, y, bw, bh), (x0, y0, inside)))
+        centroid, elongation = _moments(gray[y0:y1, x0:x1], inside)
+        if elongation <= max_elongation:
+            blobs.append((centroid + (x0, y0), area, (x, y, bw, bh), (x0, y0, inside)))
     if not blobs:
         return Blobs(np.zeros((0, 2)), np.zeros(0), np.zeros((0, 4), int), np.zeros(0, bool), [])
     centroids, areas, boxes, masks = zip(*blobs)
@@ -94,19 +98,23 @@ def detect_blobs(gray: np.ndarray, threshold: float, min_area: int, max_area: in
     return Blobs(np.array(centroids), np.array(areas, float), boxes, on_border, list(masks))
 
 
-def _centroid(window: np.ndarray, inside: np.ndarray) -> np.ndarray:
-    """The darkness-weighted centroid (u, v) of a blob in its window (see `detect_blobs`)."""
+def _moments(window: np.ndarray, inside: np.ndarray) -> tuple[np.ndarray, float]:
+    """The darkness-weighted centroid (u, v) of a blob in its window (see `detect_blobs`) and
+    its elongation."""
     near = cv2.dilate(inside, _RING_KERNEL)
-    ring = near & ~cv2.dilate(inside, _EDGE_KERNEL) & 1
-    background = np.median(window[ring > 0]) if np.any(ring) else 255.0
-    dot = np.median(window[inside > 0])
+    ring = near - cv2.dilate(inside, _EDGE_KERNEL)
+    background = cv2.mean(window, ring)[0] if ring.any() else 255.0
+    dot = cv2.mean(window, inside)[0]
     if background - dot < MIN_CONTRAST:
-        weight = inside.astype(float)
+        weight = inside.astype(np.float32)
     else:
-        weight = np.clip((background - window) / (background - dot), 0.0, 1.0) * near
-    total = weight.sum()
-    v, u = np.indices(window.shape)
-    return np.array([(weight * u).sum() / total, (weight * v).sum() / total])
+        darkness = (background - window.astype(np.float32)) / (background - dot)
+        weight = np.clip(darkness, 0.0, 1.0) * near
+    m = cv2.moments(weight)
+    half_trace = 0.5 * (m["mu20"] + m["mu02"])
+    spread = np.hypot(0.5 * (m["mu20"] - m["mu02"]), m["mu11"])
+    elongation = np.sqrt((half_trace + spread) / max(half_trace - spread, 1e-12))
+    return np.array([m["m10"] / m["m00"], m["m01"] / m["m00"]]), float(elongation)
 
 
 def no_tracks(reference_px: np.ndarray) -> Tracks:

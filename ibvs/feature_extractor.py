@@ -51,6 +51,7 @@ class ExtractorSettings:
     threshold: float = 100.0  # dot pixels are darker than this
     min_area_px: int = 12  # smaller blobs are noise
     max_area_fraction: float = 0.05  # larger blobs (of the image area) are not dots
+    max_elongation: float = 4.0  # longer blobs (major / minor axis) are edges, not dots
     gate_px: float = 25.0  # a dot moves less than this between frames
     area_ratio: float = 1.5  # a dot's blob area changes by less than this factor per frame
     depth_source: str = "depth_image"  # depth_image, constant, or input (`depth_estimate`)
@@ -65,6 +66,8 @@ class ExtractorSettings:
         if not 0 < self.max_area_fraction <= 1:
             raise ValueError(f"{prefix}.max_area_fraction must be in (0, 1] "
                              f"(got {self.max_area_fraction})")
+        if not self.max_elongation >= 1:
+            raise ValueError(f"{prefix}.max_elongation must be >= 1 (got {self.max_elongation})")
         require_positive(f"{prefix}.gate_px", self.gate_px)
         if not self.area_ratio > 1:
             raise ValueError(f"{prefix}.area_ratio must be > 1 (got {self.area_ratio})")
@@ -127,13 +130,14 @@ class FeatureExtractor(LeafSystem):
         self._reference_px = camera.normalized_to_pixel(s_desired.reshape(n, 2))
         self._max_area = int(settings.max_area_fraction * camera.width * camera.height)
 
-        self.DeclareAbstractInputPort("color_image",
-                                      AbstractValue.Make(ImageRgba8U(camera.width, camera.height)))
+        self._color = self.DeclareAbstractInputPort(
+            "color_image", AbstractValue.Make(ImageRgba8U(camera.width, camera.height)))
+        self._depth = self._estimate = None
         if settings.depth_source == "depth_image":
-            self.DeclareAbstractInputPort(
+            self._depth = self.DeclareAbstractInputPort(
                 "depth_image", AbstractValue.Make(ImageDepth32F(camera.width, camera.height)))
         elif settings.depth_source == "input":
-            self.DeclareVectorInputPort("depth_estimate", n)
+            self._estimate = self.DeclareVectorInputPort("depth_estimate", n)
 
         first = no_tracks(self._reference_px)
         Z0 = np.full(n, settings.constant_depth)
@@ -166,9 +170,8 @@ class FeatureExtractor(LeafSystem):
 
     def _update(self, context, discrete_state):
         start = time.perf_counter()
-        color = self.GetInputPort("color_image").Eval(context)
-        depth = (self.GetInputPort("depth_image").Eval(context)
-                 if self._settings.depth_source == "depth_image" else None)
+        color = self._color.Eval(context)
+        depth = self._depth.Eval(context) if self._depth else None
         rendered = time.perf_counter()
         n = self._n
         previous = Tracks(self._value(context, "features_px").reshape(n, 2),
@@ -176,7 +179,7 @@ class FeatureExtractor(LeafSystem):
                           self._value(context, "point_status").astype(int), np.full(n, -1), 0)
         gray = to_gray(color.data)
         blobs = detect_blobs(gray, self._settings.threshold, self._settings.min_area_px,
-                             self._max_area)
+                             self._max_area, self._settings.max_elongation)
         tracks = track(blobs, previous, self._reference_px, self._relative_areas,
                        (gray.shape[1], gray.shape[0]), self._settings.gate_px,
                        self._settings.area_ratio)
@@ -202,14 +205,13 @@ class FeatureExtractor(LeafSystem):
     def _depths(self, context, depth, blobs, tracks) -> np.ndarray:
         """Each dot's depth: measured where possible, else the last valid one."""
         Z = self._value(context, "depths").copy()
-        source = self._settings.depth_source
-        if source == "constant":
-            return Z
-        if source == "input":
-            estimate = self.GetInputPort("depth_estimate").Eval(context)
+        if self._estimate:
+            estimate = self._estimate.Eval(context)
             valid = np.isfinite(estimate) & (estimate > 0)
             Z[valid] = estimate[valid]
             return Z
+        if not self._depth:
+            return Z  # constant
         for k in np.flatnonzero(tracks.visible):
             Z_k = blob_depth(depth.data, blobs, tracks.blob[k])
             if Z_k > 0:

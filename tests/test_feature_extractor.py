@@ -191,6 +191,14 @@ def test_a_spurious_blob_at_acquisition():
     np.testing.assert_allclose(run.px, SQUARE_PX, atol=0.15)
 
 
+def test_an_edge_is_not_a_dot():
+    image = draw(SQUARE_PX)
+    image.mutable_data[100:380, 318:321, :3] = 0  # a dark line, like a board's side face
+    run = Runner().frame(image)
+    assert run.status == ExtractorStatus.OK
+    np.testing.assert_allclose(run.px, SQUARE_PX, atol=0.15)
+
+
 def test_a_blank_image_then_recovery():
     run = Runner().frame(draw(SQUARE_PX))
     run.frame(draw(np.zeros((0, 2)), []))
@@ -246,7 +254,8 @@ def test_depth_from_an_estimate_input():
 
 @pytest.mark.parametrize("field, value", [
     ("depth_source", "stereo"), ("threshold", 0.0), ("min_area_px", 0), ("gate_px", -1.0),
-    ("area_ratio", 1.0), ("constant_depth", 0.0), ("max_area_fraction", 2.0)])
+    ("area_ratio", 1.0), ("constant_depth", 0.0), ("max_area_fraction", 2.0),
+    ("max_elongation", 0.5)])
 def test_bad_settings_name_the_field(field, value):
     with pytest.raises(ValueError, match=f"extractor.{field}"):
         Runner(**{field: value})

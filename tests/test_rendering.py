@@ -143,6 +143,15 @@ def test_correspondence_survives_a_170_degree_roll(scene):
     assert np.abs(errors).max() < 0.3  # each dot is matched to its own target point
 
 
+def test_a_dot_out_of_the_image_at_acquisition(scene):
+    X_TC = orbit(0.0, offset=(-0.35, 0.0))  # dots 1 and 2 (x = +0.1) are off the right edge
+    status, errors, context = centroid_errors(scene, X_TC)
+    assert status == ExtractorStatus.OUT_OF_VIEW
+    visible = scene.extractor.GetOutputPort("visible").Eval(context)
+    assert visible.tolist() == [1.0, 0.0, 0.0, 1.0]
+    assert rms(errors[[0, 3]]) < 0.1
+
+
 def test_depths_from_the_depth_image(scene):
     X_TC = orbit(30.0)
     _, _, context = centroid_errors(scene, X_TC)

@@ -1,0 +1,117 @@
+"""Speed of the rendered camera and of the feature extractor, at 640x480 and 320x240. Prints JSON.
+
+Per resolution (4 dots, camera 0.75 m from the board, tilted 20 degrees, rolled 30 degrees):
+
+- render_color_ms: one RenderEngineVtk color frame (RgbdSensor output evaluated at a new time).
+- render_color_depth_ms: one color frame and one depth frame.
+- extract_ms: the extractor's image work per tracked frame (gray, dots, tracking, depths, L),
+  as its ``extract_time_s`` counter measures it; acquire_ms: the same for the first frame (the
+  initial correspondence); extract_update_ms: the whole periodic update call, Drake included.
+- breakdown_ms: gray conversion, `detect_blobs`, `track` alone.
+"""
+
+import json
+import time
+
+import numpy as np
+from pydrake.common.schema import Transform
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+from pydrake.systems.framework import DiagramBuilder
+
+from cameras.config import RenderedCameraConfig
+from cameras.rendering import add_rendered_camera
+from cameras.targets import TargetBoardConfig, add_target_board
+from ibvs.dot_detection import detect_blobs, no_tracks, track
+from ibvs.feature_extractor import ExtractorSettings, FeatureExtractor, to_gray
+
+TARGET = TargetBoardConfig()
+FRAMES = 60
+
+
+def camera_pose_in_target(tilt_deg=20.0, roll_deg=30.0) -> RigidTransform:
+    R = RotationMatrix.MakeXRotation(np.radians(tilt_deg))
+    return RigidTransform(R @ RotationMatrix.MakeZRotation(np.radians(roll_deg)),
+                          R @ np.array([0.0, 0.0, -0.75]))
+
+
+def per_call_ms(function, calls=FRAMES) -> float:
+    function()  # warm up (the first render sets the renderer up)
+    start = time.perf_counter()
+    for _ in range(calls):
+        function()
+    return (time.perf_counter() - start) / calls * 1e3
+
+
+def bench(width: int, height: int) -> dict:
+    f = 600.0 * width / 640
+    # The board is at the world origin and the camera is mounted on the world frame at X_TC;
+    # a new time is a new context state, so each evaluation renders.
+    config = RenderedCameraConfig(width=width, height=height, fx=f, fy=f, depth=True,
+                                  X_BC=Transform(camera_pose_in_target()))
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 1e-3)
+    add_target_board(plant, TARGET, RigidTransform())
+    plant.Finalize()
+    camera = add_rendered_camera(builder, scene_graph, config, scene_graph.world_frame_id())
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    sensor_context = camera.sensor.GetMyContextFromRoot(context)
+    clock = iter(range(1, 10**9))
+
+    def render(ports):
+        context.SetTime(next(clock) * 1e-3)
+        return [port.Eval(sensor_context) for port in ports]
+
+    color_ms = per_call_ms(lambda: render([camera.color_image]))
+    color_depth_ms = per_call_ms(lambda: render([camera.color_image, camera.depth_image]))
+    color, depth = render([camera.color_image, camera.depth_image])
+
+    model = camera.camera
+    s_desired = model.project_normalized(TARGET.points_T + [0.0, 0.0, 0.75]).reshape(-1)
+    extractor = FeatureExtractor(model, s_desired, camera.period, ExtractorSettings(),
+                                 TARGET.relative_dot_areas())
+    ex_context = extractor.CreateDefaultContext()
+    extractor.GetInputPort("color_image").FixValue(ex_context, color)
+    extractor.GetInputPort("depth_image").FixValue(ex_context, depth)
+
+    def update():
+        ex_context.SetDiscreteState(extractor.EvalUniquePeriodicDiscreteUpdate(ex_context))
+
+    update()  # the first frame acquires the dots
+    first = extractor.stats(ex_context)
+    update_ms = per_call_ms(update)
+    stats = extractor.stats(ex_context)
+    extract_s = stats["extract_time_s"] - first["extract_time_s"]
+    frames = stats["frames_rendered"] - first["frames_rendered"]
+    gray = to_gray(color.data)
+    settings = ExtractorSettings()
+    max_area = int(settings.max_area_fraction * width * height)
+    blobs = detect_blobs(gray, settings.threshold, settings.min_area_px, max_area)
+    reference = model.normalized_to_pixel(s_desired.reshape(-1, 2))
+    tracks = track(blobs, no_tracks(reference), reference, TARGET.relative_dot_areas(),
+                   (width, height), settings.gate_px, settings.area_ratio)
+    assert tracks.visible.all(), "the benchmark scene must show every dot"
+    return {
+        "render_color_ms": round(color_ms, 3),
+        "render_color_depth_ms": round(color_depth_ms, 3),
+        "acquire_ms": round(first["extract_time_s"] * 1e3, 3),
+        "extract_ms": round(extract_s / frames * 1e3, 3),
+        "extract_update_ms": round(update_ms, 3),
+        "breakdown_ms": {
+            "gray": round(per_call_ms(lambda: to_gray(color.data), 500), 4),
+            "detect_blobs": round(per_call_ms(lambda: detect_blobs(
+                gray, settings.threshold, settings.min_area_px, max_area), 500), 4),
+            "track": round(per_call_ms(lambda: track(
+                blobs, tracks, reference, TARGET.relative_dot_areas(), (width, height),
+                settings.gate_px, settings.area_ratio), 500), 4),
+        },
+    }
+
+
+def main():
+    print(json.dumps({f"{w}x{h}": bench(w, h) for w, h in ((640, 480), (320, 240))}, indent=2))
+
+
+if __name__ == "__main__":
+    main()
