@@ -5,9 +5,10 @@ Per resolution (4 dots, camera 0.75 m from the board, tilted 20 degrees, rolled 
 - render_color_ms: one RenderEngineVtk color frame (RgbdSensor output evaluated at a new time).
 - render_color_depth_ms: one color frame and one depth frame.
 - extract_ms: the extractor's image work per tracked frame (gray, dots, tracking, depths, L),
-  as its ``extract_time_s`` counter measures it; acquire_ms: the same for the first frame (the
-  initial correspondence); extract_update_ms: the whole periodic update call, Drake included.
-- breakdown_ms: gray conversion, `detect_blobs`, `track` alone.
+  as its ``extract_time_s`` counter measures it; extract_update_ms: the whole periodic update
+  call, Drake included.
+- breakdown_ms: gray conversion, `detect_blobs`, `acquire` (the initial correspondence, first
+  frame only) and `track` (every later frame) alone.
 """
 
 import json
@@ -22,7 +23,7 @@ from pydrake.systems.framework import DiagramBuilder
 from cameras.config import RenderedCameraConfig
 from cameras.rendering import add_rendered_camera
 from cameras.targets import TargetBoardConfig, add_target_board
-from ibvs.dot_detection import detect_blobs, no_tracks, track
+from ibvs.dot_detection import acquire, detect_blobs, no_tracks, track
 from ibvs.feature_extractor import ExtractorSettings, FeatureExtractor, to_gray
 
 TARGET = TargetBoardConfig()
@@ -95,13 +96,14 @@ def bench(width: int, height: int) -> dict:
     return {
         "render_color_ms": round(color_ms, 3),
         "render_color_depth_ms": round(color_depth_ms, 3),
-        "acquire_ms": round(first["extract_time_s"] * 1e3, 3),
         "extract_ms": round(extract_s / frames * 1e3, 3),
         "extract_update_ms": round(update_ms, 3),
         "breakdown_ms": {
             "gray": round(per_call_ms(lambda: to_gray(color.data), 500), 4),
             "detect_blobs": round(per_call_ms(lambda: detect_blobs(
                 gray, settings.threshold, settings.min_area_px, max_area), 500), 4),
+            "acquire": round(per_call_ms(lambda: acquire(
+                blobs, reference, TARGET.relative_dot_areas()), 500), 4),
             "track": round(per_call_ms(lambda: track(
                 blobs, tracks, reference, TARGET.relative_dot_areas(), (width, height),
                 settings.gate_px, settings.area_ratio), 500), 4),

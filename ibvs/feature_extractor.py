@@ -122,12 +122,17 @@ class FeatureExtractor(LeafSystem):
             raise ValueError(f"extractor.desired_features must be 2N finite numbers "
                              f"(got {s_desired.tolist()})")
         n = len(s_desired) // 2
+        reference_px = camera.normalized_to_pixel(s_desired.reshape(n, 2))
+        spacing = np.linalg.norm(reference_px[:, None] - reference_px[None], axis=2)
+        if n < 2 or np.min(spacing + np.diag(np.full(n, np.inf))) < 1.0:
+            raise ValueError(f"extractor.desired_features must be at least 2 points at least "
+                             f"1 px apart (got {s_desired.tolist()})")
         areas = np.ones(n) if relative_areas is None else np.asarray(relative_areas, float)
         if areas.shape != (n,) or not np.all(areas > 0):
             raise ValueError(f"extractor.relative_areas must be {n} positive numbers "
                              f"(got {areas.tolist()})")
         self._camera, self._n, self._relative_areas = camera, n, areas
-        self._reference_px = camera.normalized_to_pixel(s_desired.reshape(n, 2))
+        self._reference_px = reference_px
         self._max_area = int(settings.max_area_fraction * camera.width * camera.height)
 
         self._color = self.DeclareAbstractInputPort(

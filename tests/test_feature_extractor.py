@@ -266,5 +266,8 @@ def test_bad_construction_names_the_argument():
         FeatureExtractor(CAMERA, np.zeros(8), 0.0)
     with pytest.raises(ValueError, match="extractor.desired_features"):
         FeatureExtractor(CAMERA, np.zeros(7), PERIOD)
+    with pytest.raises(ValueError, match="extractor.desired_features"):
+        FeatureExtractor(CAMERA, [0.1, 0.1, 0.1, 0.1], PERIOD)  # twice the same point
     with pytest.raises(ValueError, match="extractor.relative_areas"):
-        FeatureExtractor(CAMERA, np.zeros(8), PERIOD, relative_areas=[1.0, 1.0])
+        FeatureExtractor(CAMERA, CAMERA.pixel_to_normalized(SQUARE_PX).reshape(-1), PERIOD,
+                         relative_areas=[1.0, 1.0])

@@ -84,8 +84,8 @@ class Scene:
         return context
 
     def color(self, X_TC):
-        return self.camera.color_image.Eval(
-            self.camera.sensor.GetMyContextFromRoot(self.context_at(X_TC)))
+        port = self.camera.color_image
+        return port.Eval(port.get_system().GetMyContextFromRoot(self.context_at(X_TC)))
 
 
 @pytest.fixture(scope="module")
@@ -166,6 +166,16 @@ def test_a_short_run_renders_at_the_camera_rate(scene):
     stats = scene.extractor.stats(context)
     assert stats["frames_rendered"] == 4  # t = 0, 1/30, 2/30, 3/30
     assert stats["render_time_s"] > 0 and stats["extract_time_s"] > 0
+
+
+def test_noisy_rendering_keeps_centroids_within_a_fifth_of_a_pixel():
+    noisy = Scene(RenderedCameraConfig(depth=True, noise_stddev=8.0, noise_seed=1))
+    X_TC = orbit(0.0, roll_deg=7.0)
+    board = noisy.color(X_TC).data[230:250, 300:340, :3].astype(float)
+    assert np.std(board) > 3.0  # the noise is there (halved by clipping at white)
+    status, errors, _ = centroid_errors(noisy, X_TC)
+    assert status == ExtractorStatus.OK
+    assert rms(errors) < 0.2
 
 
 def test_camera_on_a_plant_body_from_yaml():
