@@ -72,6 +72,20 @@ def add_rendered_camera(builder, scene_graph, config: RenderedCameraConfig, pare
     return RenderedCamera(sensor, color, depth, camera, config.period)
 
 
+def connect_to_extractor(builder, camera: RenderedCamera, extractor) -> None:
+    """Connects the camera's images to a `FeatureExtractor`'s inputs, checking at build time
+    that they agree: same intrinsics, and a depth image when the extractor wants one."""
+    if extractor.camera != camera.camera:
+        raise ValueError(f"extractor camera {extractor.camera} differs from the rendered "
+                         f"camera {camera.camera}")
+    wants_depth = extractor.HasInputPort("depth_image")
+    if wants_depth and camera.depth_image is None:
+        raise ValueError("camera.depth must be true when extractor.depth_source is depth_image")
+    builder.Connect(camera.color_image, extractor.GetInputPort("color_image"))
+    if wants_depth:
+        builder.Connect(camera.depth_image, extractor.GetInputPort("depth_image"))
+
+
 class ColorImageNoise(LeafSystem):
     """Adds Gaussian noise to the RGB channels of a color image, a pure function of the frame
     index ``round(t * rate_hz)`` and ``seed`` (so reruns see the same noise).

@@ -1,7 +1,7 @@
 """Dot detection and correspondence (numpy + OpenCV, no Drake).
 
-- `detect_blobs`: dark blobs of a grayscale image (threshold, connected components); sub-pixel
-  centroids are the blobs' first image moments (pixel centres at integer coordinates).
+- `detect_blobs`: dark, compact blobs of a grayscale image (threshold, outer contours); sub-pixel
+  centroids are darkness-weighted image moments (pixel centres at integer coordinates).
 - `acquire`: the initial correspondence of blobs to the N reference dots, for any rotation,
   scale and translation of the pattern: it tries the similarity transforms that map every pair
   of reference dots onto every pair of blobs and keeps the one whose dots land on blobs of the
@@ -53,7 +53,7 @@ class Blobs(NamedTuple):
 class Tracks(NamedTuple):
     """The state of the N dots after a frame."""
 
-    px: np.ndarray  # (N, 2) pixel position (the last one seen when not visible)
+    px: np.ndarray  # (N, 2) pixel position; when not visible, predicted from the others
     visible: np.ndarray  # (N,) bool
     areas: np.ndarray  # (N,) blob area when last seen, px (0 = never seen)
     status: np.ndarray  # (N,) PointStatus
@@ -68,7 +68,7 @@ def detect_blobs(gray: np.ndarray, threshold: float, min_area: int, max_area: in
     dot seen at up to about 75 degrees, not an edge or a line.
 
     The centroid weighs each pixel of the blob and of a two-pixel ring around it by its
-    darkness between the mean of the ring's outer pixel (background) and the blob's mean (dot),
+    darkness between the mean of the ring's outer pixels (background) and the blob's mean (dot),
     so that the partly covered pixels of an anti-aliased edge count for what they cover."""
     _, mask = cv2.threshold(gray, threshold - 0.5, 1, cv2.THRESH_BINARY_INV)
     contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
@@ -194,8 +194,9 @@ def _fit_similarity(source: np.ndarray, target: np.ndarray):
 def track(blobs: Blobs, previous: Tracks, reference_px: np.ndarray, relative_areas: np.ndarray,
           image_size: tuple[int, int], gate_px: float, area_ratio: float) -> Tracks:
     """The tracks after this frame. With fewer than two dots visible in ``previous`` it starts
-    over with `acquire`. A dot's blob must keep its area within a factor ``area_ratio`` of the
-    area last seen (the relative areas are used right after acquisition)."""
+    over with `acquire` (which uses ``relative_areas``). A dot's blob must be within
+    ``gate_px`` of where the dot was and keep its area within a factor ``area_ratio`` of the
+    area last seen."""
     n = len(reference_px)
     q = _as_complex(np.asarray(reference_px, dtype=float))
     if np.count_nonzero(previous.visible) < 2:

@@ -164,8 +164,14 @@ class FeatureExtractor(LeafSystem):
         self._state["stats"] = self.DeclareDiscreteState(3)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
 
+    @property
+    def camera(self) -> PinholeCamera:
+        return self._camera
+
     def stats(self, context) -> dict:
-        """``frames_rendered``, ``render_time_s``, ``extract_time_s`` so far in ``context``."""
+        """``frames_rendered`` (frames processed: the camera renders once for each),
+        ``render_time_s`` (evaluating the input images, so rendering) and ``extract_time_s``
+        (the image work), so far in ``context``."""
         frames, render, extract = context.get_discrete_state(self._state["stats"]).value()
         return {"frames_rendered": int(frames), "render_time_s": float(render),
                 "extract_time_s": float(extract)}
@@ -176,7 +182,7 @@ class FeatureExtractor(LeafSystem):
     def _update(self, context, discrete_state):
         start = time.perf_counter()
         color = self._color.Eval(context)
-        depth = self._depth.Eval(context) if self._depth else None
+        depth = self._depth.Eval(context) if self._depth is not None else None
         rendered = time.perf_counter()
         n = self._n
         previous = Tracks(self._value(context, "features_px").reshape(n, 2),
@@ -210,12 +216,12 @@ class FeatureExtractor(LeafSystem):
     def _depths(self, context, depth, blobs, tracks) -> np.ndarray:
         """Each dot's depth: measured where possible, else the last valid one."""
         Z = self._value(context, "depths").copy()
-        if self._estimate:
+        if self._estimate is not None:
             estimate = self._estimate.Eval(context)
             valid = np.isfinite(estimate) & (estimate > 0)
             Z[valid] = estimate[valid]
             return Z
-        if not self._depth:
+        if self._depth is None:
             return Z  # constant
         for k in np.flatnonzero(tracks.visible):
             Z_k = blob_depth(depth.data, blobs, tracks.blob[k])

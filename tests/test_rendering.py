@@ -15,7 +15,7 @@ from pydrake.systems.sensors import ImageRgba8U
 
 from cameras.config import RenderedCameraConfig, to_camera_info
 from cameras.rendering import (VTK_CENTROID_OFFSET_PX, ColorImageNoise, add_rendered_camera,
-                               render_camera_info)
+                               connect_to_extractor, render_camera_info)
 from cameras.targets import TargetBoardConfig, add_target_board
 from ibvs.camera import PinholeCamera
 from ibvs.dot_detection import detect_blobs
@@ -62,8 +62,7 @@ class Scene:
         self.extractor = builder.AddSystem(FeatureExtractor(
             self.model, s_desired, self.camera.period, ExtractorSettings(),
             TARGET.relative_dot_areas()))
-        builder.Connect(self.camera.color_image, self.extractor.GetInputPort("color_image"))
-        builder.Connect(self.camera.depth_image, self.extractor.GetInputPort("depth_image"))
+        connect_to_extractor(builder, self.camera, self.extractor)
         self.diagram = builder.Build()
 
     @staticmethod
@@ -206,6 +205,22 @@ def test_camera_on_a_plant_body_from_yaml():
     assert len(blobs.areas) == 4
     nearest = np.min(np.linalg.norm(blobs.centroids[:, None] - exact[None], axis=2), axis=0)
     assert np.sqrt(np.mean(nearest ** 2)) < 0.15
+
+
+def test_connecting_a_mismatched_extractor_fails_at_build_time():
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 1e-3)
+    plant.Finalize()
+    camera = add_rendered_camera(builder, scene_graph, RenderedCameraConfig(),
+                                 scene_graph.world_frame_id())
+    s_desired = camera.camera.project_normalized(TARGET.points_T + [0.0, 0.0, 0.75])
+    wants_depth = builder.AddSystem(FeatureExtractor(camera.camera, s_desired, camera.period))
+    with pytest.raises(ValueError, match="camera.depth"):
+        connect_to_extractor(builder, camera, wants_depth)
+    other = PinholeCamera(640, 480, 500.0, 500.0, 319.5, 239.5)
+    with pytest.raises(ValueError, match="differs"):
+        connect_to_extractor(builder, camera, builder.AddSystem(
+            FeatureExtractor(other, s_desired, camera.period)))
 
 
 def test_the_sensor_uses_the_corrected_intrinsics(scene):
