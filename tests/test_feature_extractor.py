@@ -3,6 +3,7 @@
 import cv2
 import numpy as np
 import pytest
+from pydrake.common.yaml import yaml_load_typed
 from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U
 
 from ibvs.camera import PinholeCamera
@@ -250,6 +251,16 @@ def test_depth_from_an_estimate_input():
     run = Runner(depth_source="input")
     run.frame(draw(SQUARE_PX), estimate=[0.5, 0.6, -1.0, np.nan])
     np.testing.assert_allclose(run.out("depths"), [0.5, 0.6, 0.75, 0.75])  # invalid: kept
+
+
+def test_settings_from_yaml():
+    settings = yaml_load_typed(schema=ExtractorSettings, data="""
+        threshold: 80
+        min_area_px: 20
+        depth_source: input
+        """)
+    assert (settings.threshold, settings.min_area_px, settings.depth_source) == (80, 20, "input")
+    assert Runner(depth_source="input").system.HasInputPort("depth_estimate")
 
 
 @pytest.mark.parametrize("field, value", [

@@ -151,6 +151,14 @@ def test_a_dot_out_of_the_image_at_acquisition(scene):
     assert rms(errors[[0, 3]]) < 0.1
 
 
+def test_looking_away_from_the_board(scene):
+    X_TC = RigidTransform(RotationMatrix.MakeXRotation(np.pi), [0.0, 0.0, -0.75])
+    context = scene.extract(X_TC)
+    status = scene.extractor.GetOutputPort("status").Eval(context)[0]
+    assert ExtractorStatus(int(status)) == ExtractorStatus.NO_FEATURES
+    assert scene.extractor.GetOutputPort("visible").Eval(context).tolist() == [0.0] * 4
+
+
 def test_depths_from_the_depth_image(scene):
     X_TC = orbit(30.0)
     _, _, context = centroid_errors(scene, X_TC)
