@@ -94,21 +94,27 @@ def add_plots_option(parser) -> None:
                         help="write the figures of the run (PNG) into DIR")
 
 
+def law_settings(metrics: dict) -> dict:
+    """The IBVS law's settings in the metrics (interaction, period, gain), {} if none."""
+    controller = metrics.get("controller")
+    return controller if isinstance(controller, dict) else {}
+
+
 def run_title(metrics: dict) -> str:
     """The scenario, the law's settings and the status, for figure titles."""
     title = str(metrics.get("scenario", "run"))
-    controller = metrics.get("controller") or {}
-    if controller:
-        period = controller.get("period") or 0
-        law = f"period {period:g} s" if period > 0 else "continuous"
-        title += (f": {controller.get('interaction')} $\\hat{{L}}$, {law}, "
-                  f"$\\lambda$ = {controller.get('gain'):g}")
+    law = law_settings(metrics)
+    if {"interaction", "period", "gain"} <= law.keys():
+        timing = f"period {law['period']:g} s" if law["period"] > 0 else "continuous"
+        title += (f": {law['interaction']} $\\hat{{L}}$, {timing}, "
+                  f"$\\lambda$ = {law['gain']:g}")
     if "status" in metrics:
         title += f" ({metrics['status']})"
     return title
 
 
 def is_bounded(series: dict) -> bool:
+    """Whether the image is a bounded sensor (drawn in pixels); only the textbook's is not."""
     return bool(series.get("bounded_image", True))
 
 
@@ -119,9 +125,8 @@ def finite(values) -> np.ndarray:
 
 
 def draw_style(metrics: dict) -> str:
-    """A sampled law holds its command between samples: draw its signals as steps."""
-    period = (metrics.get("controller") or {}).get("period") or 0
-    return "steps-post" if period > 0 else "default"
+    """A sampled law holds its command between samples: draw the command as steps."""
+    return "steps-post" if (law_settings(metrics).get("period") or 0) > 0 else "default"
 
 
 def point_style(i: int) -> dict:
@@ -189,11 +194,11 @@ def draw_camera_coordinates(figure, series, metrics) -> None:
     figure.suptitle(f"Camera coordinates of the feature points\n{run_title(metrics)}")
 
 
-def log_panel(ax, t, values, label: str, style: str = "default") -> None:
+def log_panel(ax, t, values, label: str) -> None:
     """``values`` against time on a log scale (non-positive values are left out)."""
     values = finite(values)
     values[values <= 0] = np.nan
-    ax.plot(t, values, drawstyle=style)
+    ax.plot(t, values)
     if np.any(np.isfinite(values)):
         ax.set_yscale("log")
     ax.set_xlabel("time t (s)")
@@ -205,7 +210,7 @@ def draw_min_singular_value(figure, series, metrics) -> None:
     """The smallest singular value of the interaction matrix L_hat used by the law."""
     ax = figure.add_subplot()
     log_panel(ax, series["t"], series["min_singular_value"],
-              "smallest singular value of $\\hat{L}$", draw_style(metrics))
+              "smallest singular value of $\\hat{L}$")
     ax.set_title(f"Minimum singular value of the interaction matrix\n{run_title(metrics)}")
 
 
@@ -216,7 +221,7 @@ def draw_error_norm(figure, series, metrics) -> None:
         values, label = series["error_px_norm"], "$\\|e\\|$ (px)"
     else:
         values, label = series["error_norm"], "$\\|e\\|$ (normalized image coordinates)"
-    log_panel(ax, series["t"], values, label, draw_style(metrics))
+    log_panel(ax, series["t"], values, label)
     ax.set_title(f"Norm of the image error\n{run_title(metrics)}")
 
 
