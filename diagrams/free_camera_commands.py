@@ -12,7 +12,8 @@ from pathlib import Path
 
 from diagrams.free_camera import RunResult, run_free_camera
 from diagrams.free_camera_config import (
-    TABLE_7_1_ANGLES, FreeCameraScenario, example_7_1, example_7_2, load_scenario)
+    TABLE_7_1_ANGLES, FreeCameraScenario, example_7_1, example_7_2)
+from diagrams.ibvs_scenario import load_scenario
 from diagrams.outputs import new_results_dir, write_json, write_npz
 from diagrams.plots import add_plots_option, write_figures
 from ibvs.ibvs_law import INTERACTIONS

@@ -9,7 +9,8 @@ import pytest
 
 from diagrams.cli import main
 from diagrams.free_camera import build_free_camera
-from diagrams.free_camera_config import load_scenario
+from diagrams.free_camera_config import FreeCameraScenario
+from diagrams.ibvs_scenario import load_scenario
 
 REQUIRED_METRICS = ("status", "converged", "iterations", "sim_time_s", "wall_time_s",
                     "build_time_s", "final_error_norm", "final_error_px", "max_depth",
@@ -62,7 +63,7 @@ def test_bad_config_is_one_line_and_status_2(tmp_path, capsys, text, message):
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1 and "Traceback" not in err
     with pytest.raises(ValueError, match=message.split(" must")[0]):
-        build_free_camera(load_scenario(path))
+        build_free_camera(load_scenario(path, FreeCameraScenario()))
 
 
 @pytest.mark.parametrize("argv", [["no-such-scenario"], ["free-camera", "--bogus"],

@@ -1,0 +1,299 @@
+"""Running an IBVS diagram: the loop's common interface, the monitor that records a run and
+decides how it ends, and the run's metrics and time series. One implementation serves the
+free-flying camera and the arms.
+
+Statuses: ``converged`` (error norm below the tolerance), ``max_time``, ``diverged`` (a depth
+beyond ``divergence_depth_factor`` times the largest desired depth, or a non-finite value),
+``stalled`` (the error stopped changing without converging, e.g. at a degenerate equilibrium of
+the law), ``features_lost`` (fewer than three points seen for ``lost_grace_time``), and what a
+loop adds (``joint_limit`` for the arms).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.common.schema import Transform
+from pydrake.math import RigidTransform
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
+from pydrake.systems.framework import EventStatus
+
+from cameras.config import RenderedCameraConfig
+from cameras.rendering import add_rendered_camera
+from cameras.targets import add_target_board
+from diagrams.ibvs_scenario import IbvsScenario
+from diagrams.kinematic_camera import SyntheticPointCamera, project_or_zero
+from ibvs.camera import PinholeCamera
+from ibvs.feature_extractor import FeatureExtractor
+from ibvs.ibvs_law import MIN_POINTS, IbvsLaw
+
+CONTINUOUS_INTEGRATOR = "runge_kutta5"
+CONTINUOUS_ACCURACY = 1e-10
+CONTINUOUS_RECORD_PERIOD = 0.01
+
+
+class IbvsLoop:
+    """A built IBVS diagram and what a run reads from it. Subclasses say where the camera is
+    and may add records, statuses and metrics."""
+
+    def __init__(self, scenario: IbvsScenario, camera_model: PinholeCamera, law: IbvsLaw,
+                 diagram, point_camera: SyntheticPointCamera,
+                 extractor: FeatureExtractor | None, build_time_s: float):
+        self.scenario = scenario
+        self.camera_model = camera_model
+        self.law = law
+        self.diagram = diagram
+        self.point_camera = point_camera  # exact projection: the truth, whatever the camera
+        self.extractor = extractor  # the rendered camera's; None when synthetic
+        self.build_time_s = build_time_s
+
+    def camera_pose(self, root_context) -> RigidTransform:
+        """X_WC now."""
+        raise NotImplementedError
+
+    def measurement(self, root_context) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(s, Z, visible) as the controller sees them: the synthetic camera's, or what the
+        extractor found in the last rendered frame."""
+        source = self.extractor or self.point_camera
+        context = source.GetMyContextFromRoot(root_context)
+        return tuple(source.GetOutputPort(name).Eval(context)
+                     for name in ("features", "depths", "visible"))
+
+    def extra_records(self, root_context) -> dict:
+        return {}
+
+    def extra_status(self, root_context, t: float) -> str | None:
+        return None
+
+    def extra_metrics(self, root_context, series: dict) -> dict:
+        return {}
+
+
+def target_scene(builder, scenario: IbvsScenario, X_WT: RigidTransform, time_step: float = 0.0):
+    """A plant and SceneGraph holding the scenario's target board at X_WT (not finalized)."""
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step)
+    add_target_board(plant, scenario.target_board(), X_WT)
+    return plant, scene_graph
+
+
+def add_camera_and_extractor(builder, scene_graph, scenario: IbvsScenario,
+                             camera_model: PinholeCamera, s_desired, parent_frame_id,
+                             X_PC: RigidTransform = RigidTransform()) -> FeatureExtractor:
+    """The rendered camera at X_PC on the SceneGraph frame ``parent_frame_id`` and the extractor
+    reading its images at the controller's period."""
+    settings = scenario.extractor
+    config = RenderedCameraConfig(
+        X_BC=Transform(X_PC), rate_hz=1.0 / scenario.controller.period,
+        depth=settings.depth_source == "depth_image",
+        noise_stddev=scenario.camera.noise_stddev,
+        noise_seed=scenario.camera.noise_seed).with_intrinsics(camera_model)
+    camera = add_rendered_camera(builder, scene_graph, config, parent_frame_id)
+    extractor = builder.AddSystem(FeatureExtractor(
+        camera.camera, s_desired, camera.period, settings,
+        scenario.target_board().relative_dot_areas()))
+    builder.Connect(camera.color_image, extractor.GetInputPort("color_image"))
+    if camera.depth_image is not None:
+        builder.Connect(camera.depth_image, extractor.GetInputPort("depth_image"))
+    return extractor
+
+
+@dataclass
+class RunResult:
+    """What a run produced: its metrics (JSON-ready) and time series (for `.npz`)."""
+
+    metrics: dict
+    series: dict = field(default_factory=dict)
+
+    @property
+    def status(self) -> str:
+        return self.metrics["status"]
+
+
+class RunMonitor:
+    """Records the run at each simulator step and decides when and how it ends."""
+
+    def __init__(self, loop: IbvsLoop):
+        self.loop = loop
+        self.scenario = loop.scenario
+        self.lost_grace_time = loop.scenario.lost_grace_time
+        # Detection error of the rendered camera: the extractor's centroids of frame k against
+        # the exact projection at frame k (recorded one monitor call earlier, at t_k).
+        self.exact_px_of_last_frame = None
+        self.detection_sq_sum, self.detection_count = 0.0, 0
+        self.depth_limit = self.scenario.divergence_depth_factor * float(np.max(loop.law.Z_desired))
+        self.desired_px = loop.camera_model.normalized_to_pixel(loop.law.s_desired)
+        self.records = {}
+        self.status = "max_time"
+        self.iterations = None
+        self.stall_reference = None
+        self.lost_since = None
+        self.last_record_time = -np.inf
+        self.max_depth = -np.inf
+        self.min_sv = np.inf
+
+    def error_norms(self, step, s) -> tuple[float, float]:
+        e_px = self.loop.camera_model.normalized_to_pixel(s) - self.desired_px
+        return float(np.linalg.norm(step.error)), float(np.linalg.norm(e_px))
+
+    def record_due(self, t: float) -> bool:
+        """The monitor acts at each controller sample (every step of a continuous-time law,
+        recorded every CONTINUOUS_RECORD_PERIOD)."""
+        period = self.scenario.controller.period
+        if period > 0:
+            return abs(t / period - round(t / period)) < 1e-6
+        return t - self.last_record_time >= CONTINUOUS_RECORD_PERIOD - 1e-12
+
+    def __call__(self, root_context) -> EventStatus:
+        loop = self.loop
+        t = root_context.get_time()
+        if not self.record_due(t):
+            return EventStatus.DidNothing()
+        self.last_record_time = t
+        camera_context = loop.point_camera.GetMyContextFromRoot(root_context)
+        p_CP = loop.point_camera.points_in_camera(camera_context)
+        s, Z, visible = loop.measurement(root_context)
+        visible = visible > 0.5
+        step = loop.law.step(s, Z, visible)
+        error_norm, error_px = self.error_norms(step, s)
+        if loop.extractor is not None:
+            self.accumulate_detection_error(root_context, p_CP)
+
+        X_WC = loop.camera_pose(root_context)
+        records = {"t": t, "p_CP": p_CP, "features": s, "visible": visible,
+                   "twist": step.twist, "error_norm": error_norm, "error_px_norm": error_px,
+                   "min_singular_value": step.min_singular_value,
+                   "camera_position": X_WC.translation(),
+                   "camera_rotation": X_WC.rotation().matrix()}
+        records.update(loop.extra_records(root_context))
+        for name, value in records.items():
+            self.records.setdefault(name, []).append(np.copy(value))
+        self.max_depth = max(self.max_depth, float(np.max(p_CP[:, 2])))
+        if np.isfinite(step.min_singular_value):
+            self.min_sv = min(self.min_sv, step.min_singular_value)
+
+        status = (self.classify(t, step, error_norm, error_px, p_CP, visible)
+                  or loop.extra_status(root_context, t))
+        if status is None:
+            return EventStatus.DidNothing()
+        self.status = status
+        period = self.scenario.controller.period
+        if status == "converged" and period > 0:
+            self.iterations = int(round(t / period))
+        return EventStatus.ReachedTermination(loop.diagram, status)
+
+    def accumulate_detection_error(self, root_context, p_CP):
+        extractor = self.loop.extractor
+        context = extractor.GetMyContextFromRoot(root_context)
+        if self.exact_px_of_last_frame is not None:
+            seen = extractor.GetOutputPort("visible").Eval(context) > 0.5
+            detected = extractor.GetOutputPort("features_px").Eval(context).reshape(-1, 2)
+            distances = np.linalg.norm(detected - self.exact_px_of_last_frame, axis=1)[seen]
+            self.detection_sq_sum += float(distances @ distances)
+            self.detection_count += len(distances)
+        in_front = p_CP[:, 2] > 0
+        self.exact_px_of_last_frame = np.where(
+            in_front[:, None], self.loop.camera_model.normalized_to_pixel(
+                project_or_zero(p_CP)), np.nan)
+
+    def classify(self, t, step, error_norm, error_px, p_CP, visible) -> str | None:
+        """The status that ends the run at time ``t``, or None to go on."""
+        controller = self.scenario.controller
+        if not (np.all(np.isfinite(p_CP)) and np.all(np.isfinite(step.twist))) \
+                or np.max(p_CP[:, 2]) > self.depth_limit:
+            return "diverged"
+        if np.count_nonzero(visible) < MIN_POINTS:
+            self.lost_since = t if self.lost_since is None else self.lost_since
+            return "features_lost" if t - self.lost_since >= self.lost_grace_time else None
+        self.lost_since = None
+        if np.all(visible):
+            if controller.tolerance_px > 0 and error_px < controller.tolerance_px:
+                return "converged"
+            if controller.tolerance_px == 0 and error_norm < controller.tolerance:
+                return "converged"
+        if self.stall_reference is None or error_norm != error_norm:
+            self.stall_reference = (t, error_norm)
+        elif t - self.stall_reference[0] >= self.scenario.stall_time:
+            t_ref, e_ref = self.stall_reference
+            if abs(error_norm - e_ref) <= self.scenario.stall_tolerance * max(e_ref, 1e-300):
+                return "stalled"
+            self.stall_reference = (t, error_norm)
+        return None
+
+
+def run_loop(loop: IbvsLoop, progress=None) -> RunResult:
+    """Runs a built loop until its status says it is over; ``progress(t, max_time)``, when
+    given, is called about once per simulated second."""
+    scenario = loop.scenario
+    simulator = Simulator(loop.diagram)
+    if scenario.controller.period == 0:
+        integrator = ResetIntegratorFromFlags(simulator, CONTINUOUS_INTEGRATOR, 0.05)
+        integrator.set_target_accuracy(CONTINUOUS_ACCURACY)
+    monitor = RunMonitor(loop)
+    simulator.set_monitor(monitor)
+    start = time.perf_counter()
+    simulator.Initialize()
+    t = 0.0
+    while monitor.status == "max_time" and t < scenario.max_time:
+        t = min(t + 1.0, scenario.max_time) if progress else scenario.max_time
+        simulator.AdvanceTo(t)
+        if progress:
+            progress(simulator.get_context().get_time(), scenario.max_time)
+    wall_time = time.perf_counter() - start
+    arrays = series(loop, monitor)
+    return RunResult(run_metrics(loop, monitor, simulator, wall_time, arrays), arrays)
+
+
+def run_metrics(loop: IbvsLoop, monitor: RunMonitor, simulator, wall_time: float,
+                arrays: dict) -> dict:
+    records = monitor.records
+    X_WC = loop.camera_pose(simulator.get_context())
+    sim_time = simulator.get_context().get_time()
+    metrics = {
+        "scenario": loop.scenario.name,
+        "status": monitor.status,
+        "converged": monitor.status == "converged",
+        "iterations": monitor.iterations,
+        "sim_time_s": sim_time,
+        "wall_time_s": wall_time,
+        "build_time_s": loop.build_time_s,
+        "realtime_factor": sim_time / wall_time if wall_time > 0 else None,
+        "final_error_norm": records["error_norm"][-1],
+        "final_error_px": records["error_px_norm"][-1],
+        "max_depth": monitor.max_depth,
+        "min_singular_value": monitor.min_sv,
+        "camera_pose_final": {
+            "translation": X_WC.translation(),
+            "rpy_deg": np.degrees(X_WC.rotation().ToRollPitchYaw().vector()),
+        },
+        "controller": {"interaction": loop.scenario.controller.interaction,
+                       "period": loop.scenario.controller.period,
+                       "gain": loop.scenario.controller.gain},
+        "camera_kind": loop.scenario.camera.kind,
+    }
+    metrics.update(loop.extra_metrics(simulator.get_context(), arrays))
+    if loop.extractor is not None:
+        metrics.update(loop.extractor.stats(
+            loop.extractor.GetMyContextFromRoot(simulator.get_context())))
+        metrics["detection_error_px"] = (
+            np.sqrt(monitor.detection_sq_sum / monitor.detection_count)
+            if monitor.detection_count else None)
+    return metrics
+
+
+def series(loop: IbvsLoop, monitor: RunMonitor) -> dict:
+    """The recorded time series, with the image points also in pixels."""
+    arrays = {name: np.asarray(values) for name, values in monitor.records.items()}
+    n = loop.law.num_points
+    arrays["p_CP"] = arrays["p_CP"].reshape(-1, n, 3)
+    arrays["features_px"] = loop.camera_model.normalized_to_pixel(
+        arrays["features"].reshape(-1, 2)).reshape(-1, n, 2)
+    arrays["desired_features"] = loop.law.s_desired
+    arrays["desired_features_px"] = monitor.desired_px
+    camera = loop.camera_model
+    arrays["camera_K"] = camera.K
+    arrays["image_size"] = np.array([camera.width, camera.height])
+    arrays["bounded_image"] = np.array(loop.scenario.camera.bounded_image)
+    return arrays
