@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -63,14 +63,11 @@ class SinusoidTrajectory(LeafSystem):
         self.DeclareVectorOutputPort("trajectory", 3 * size, self._calc,
                                      prerequisites_of_calc={self.time_ticket()})
 
-    def evaluate(self, t) -> np.ndarray:
-        """(y, ydot, yddot) at the times ``t``: shape (3, size) or (3, size, len(t))."""
-        t = np.asarray(t, dtype=float)
-        w = self.frequency.reshape((-1,) + (1,) * t.ndim)
-        a = self.amplitude.reshape(w.shape)
-        phase = w * t
-        return np.stack([self.offset.reshape(w.shape) + a * np.sin(phase),
-                         a * w * np.cos(phase), -a * w * w * np.sin(phase)])
+    def evaluate(self, t: float) -> np.ndarray:
+        """(y, ydot, yddot) at time ``t``, shape (3, size)."""
+        a, w = self.amplitude, self.frequency
+        return np.stack([self.offset + a * np.sin(w * t), a * w * np.cos(w * t),
+                         -a * w * w * np.sin(w * t)])
 
     def _calc(self, context, output: BasicVector):
         output.SetFromVector(self.evaluate(context.get_time()).ravel())
@@ -88,8 +85,9 @@ class TrackingRun:
     """One simulation: arm, controller and its gain pair, initial state, desired trajectory.
 
     ``gains`` is (g0, g1) for the computed-torque, PD and sliding-mode controllers and
-    (lambda, k) for the passivity controller; each a scalar, a per-joint list or a matrix. ``desired_*`` describe ``SinusoidTrajectory`` in
-    joint space, or of the tip position in world for the task-space controller.
+    (lambda, k) for the passivity controller; each a scalar, a per-joint list or a matrix.
+    ``desired_*`` describe a ``SinusoidTrajectory`` in joint space, or of the tip position in
+    world for the task-space controller.
     ``time_step`` 0 makes a continuous plant (error-controlled integrator).
     """
 
@@ -142,7 +140,7 @@ class Built:
     plant: MultibodyPlant
     controller: object
     desired: SinusoidTrajectory
-    loggers: dict = field(default_factory=dict)
+    loggers: dict
 
 
 def build(run: TrackingRun) -> Built:
@@ -151,6 +149,9 @@ def build(run: TrackingRun) -> Built:
     require_choice("controller", run.controller, JOINT_CONTROLLERS + TASK_CONTROLLERS)
     require_positive("duration", run.duration)
     require_non_negative("time_step", run.time_step)
+    if run.controller == "sliding-mode" and run.time_step == 0:
+        raise ValueError("time_step must be > 0 for the discontinuous sliding-mode controller "
+                         "(an error-controlled integrator stalls on its switching)")
     require_positive("log_period", run.log_period)
     builder = DiagramBuilder()
     plant = builder.AddSystem(MultibodyPlant(run.time_step))

@@ -138,6 +138,7 @@ def test_bad_runs_are_rejected_at_build_time_naming_the_field():
     (["example-7.4", "--controller", "passivity"], "controller must be one of"),
     (["example-6.8", "--q0", "0,4,1"], r"q0\[1\] must be within the position limits"),
     (["example-6.9", "--model-scale", "0"], "model_scale must be > 0"),
+    (["example-6.9", "--time-step", "0"], "time_step must be > 0 for the discontinuous"),
 ])
 def test_command_line_bad_input_exits_2_naming_the_field(argv, message, capsys):
     assert main(argv) == 2
