@@ -12,11 +12,12 @@ import importlib
 import sys
 
 COMMAND_MODULES = (
+    "diagrams.eye_in_hand_commands",
     "diagrams.free_camera_commands",
     "diagrams.chapter6",
     "diagrams.plot_commands",
 )
-DEFAULT_COMMAND = "free-camera"
+DEFAULT_COMMAND = "eye-in-hand"
 
 
 class ArgumentError(Exception):

@@ -72,6 +72,7 @@ def build_free_camera(scenario: FreeCameraScenario) -> FreeCameraLoop:
                           build_time_s=time.perf_counter() - start)
 
 
-def run_free_camera(scenario: FreeCameraScenario) -> RunResult:
-    """Builds and runs ``scenario``; returns its metrics and time series."""
-    return run_loop(build_free_camera(scenario))
+def run_free_camera(scenario: FreeCameraScenario, progress=None) -> RunResult:
+    """Builds and runs ``scenario``; returns its metrics and time series. ``progress(t,
+    max_time)`` is called about once per simulated second when given."""
+    return run_loop(build_free_camera(scenario), progress)

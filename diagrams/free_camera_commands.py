@@ -10,32 +10,32 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from diagrams.free_camera import RunResult, run_free_camera
+from diagrams.free_camera import run_free_camera
 from diagrams.free_camera_config import (
     TABLE_7_1_ANGLES, FreeCameraScenario, example_7_1, example_7_2)
-from diagrams.ibvs_scenario import load_scenario
-from diagrams.outputs import new_results_dir, write_json, write_npz
-from diagrams.plots import add_plots_option, write_figures
+from diagrams.outputs import write_json
+from diagrams.run_commands import add_camera_option, add_run_options, run_command
 from ibvs.ibvs_law import INTERACTIONS
 
 
 def add_commands(subparsers) -> None:
     free = subparsers.add_parser("free-camera", help="free-flying camera servoing on 4 points")
     add_run_options(free)
-    free.add_argument("--camera", choices=("synthetic", "rendered"),
-                      help="override camera.kind of the scenario")
-    free.set_defaults(run=lambda args: run_command(args, FreeCameraScenario()))
+    add_camera_option(free)
+    free.set_defaults(run=lambda args: run_command(args, FreeCameraScenario(), run_free_camera))
 
     ex71 = subparsers.add_parser("example-7.1", help="Example 7.1: rotation about the optical axis")
     add_run_options(ex71)
     ex71.add_argument("--angle-deg", type=float, default=45.0,
                       help="rotation about the optical axis (Example 7.3: 90, 135, 157.5, 178.2)")
-    ex71.set_defaults(run=lambda args: run_command(args, example_7_1(math.radians(args.angle_deg))))
+    ex71.set_defaults(run=lambda args: run_command(
+        args, example_7_1(math.radians(args.angle_deg)), run_free_camera))
 
     ex72 = subparsers.add_parser("example-7.2", help="Example 7.2: tilted and offset by D")
     add_run_options(ex72)
     ex72.add_argument("--distance", type=float, default=8.0, help="the offset D (default 8)")
-    ex72.set_defaults(run=lambda args: run_command(args, example_7_2(args.distance)))
+    ex72.set_defaults(run=lambda args: run_command(
+        args, example_7_2(args.distance), run_free_camera))
 
     table = subparsers.add_parser("table-7-1", help="Table 7.1: range and singular value vs angle")
     table.add_argument("--period", type=float, default=0.0,
@@ -44,75 +44,6 @@ def add_commands(subparsers) -> None:
     table.add_argument("--max-time", type=float, default=100.0)
     table.add_argument("--json", type=Path, help="write the table as JSON here")
     table.set_defaults(run=run_table)
-
-
-def add_run_options(parser) -> None:
-    parser.add_argument("--config", type=Path, help="scenario YAML file (fields override the "
-                        "scenario's defaults)")
-    parser.add_argument("--period", type=float, help="override controller.period (0 = continuous)")
-    parser.add_argument("--interaction", choices=INTERACTIONS, help="override "
-                        "controller.interaction")
-    parser.add_argument("--gain", type=float, help="override controller.gain")
-    parser.add_argument("--max-time", type=float, help="override max_time (s)")
-    parser.add_argument("--json", type=Path, help="write the metrics here")
-    parser.add_argument("--npz", type=Path, help="write the time series here")
-    parser.add_argument("--out", type=Path, help="results folder (default: a new folder under "
-                        "results/ when neither --json nor --npz is given)")
-    add_plots_option(parser)
-
-
-def scenario_from_args(args, defaults: FreeCameraScenario) -> FreeCameraScenario:
-    scenario = load_scenario(args.config, defaults)
-    for attribute, target, name in (("period", scenario.controller, "period"),
-                                    ("interaction", scenario.controller, "interaction"),
-                                    ("gain", scenario.controller, "gain"),
-                                    ("max_time", scenario, "max_time"),
-                                    ("camera", scenario.camera, "kind")):
-        value = getattr(args, attribute, None)
-        if value is not None:
-            setattr(target, name, value)
-    scenario.validate()
-    return scenario
-
-
-def run_command(args, defaults: FreeCameraScenario) -> int:
-    scenario = scenario_from_args(args, defaults)
-    print(f"ibvs-sim: running {scenario.name} ({scenario.camera.kind} camera, "
-          f"{scenario.controller.interaction} L, period {scenario.controller.period:g} s)")
-    result = run_free_camera(scenario)
-    for path in save_run(args, scenario.name, result):
-        print(f"  wrote {path}")
-    if args.plots is not None:
-        for path in write_figures(result.series, result.metrics, args.plots):
-            print(f"  wrote {path}")
-    print(summary(result.metrics))
-    return 0 if result.metrics["converged"] else 1
-
-
-def save_run(args, name: str, result: RunResult) -> list[Path]:
-    """Writes metrics and time series where the options say; by default into a new results
-    folder as `metrics.json` and `trajectory.npz`."""
-    out = args.out
-    if out is None and args.json is None and args.npz is None:
-        out = new_results_dir(name)
-    paths = []
-    if out is not None:
-        paths += [write_json(Path(out) / "metrics.json", result.metrics),
-                  write_npz(Path(out) / "trajectory.npz", result.series)]
-    if args.json is not None:
-        paths.append(write_json(args.json, result.metrics))
-    if args.npz is not None:
-        paths.append(write_npz(args.npz, result.series))
-    return paths
-
-
-def summary(metrics: dict) -> str:
-    iterations = metrics["iterations"]
-    return (f"  status {metrics['status']} after {metrics['sim_time_s']:.2f} s simulated"
-            + (f" ({iterations} samples)" if iterations is not None else "")
-            + f", wall {metrics['wall_time_s']:.2f} s; final error {metrics['final_error_px']:.3g}"
-            f" px; max depth {metrics['max_depth']:.4g}; min singular value "
-            f"{metrics['min_singular_value']:.3g}")
 
 
 def table_7_1(period: float, interaction: str = "current", max_time: float = 100.0

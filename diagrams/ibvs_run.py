@@ -22,7 +22,7 @@ from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import EventStatus
 
 from cameras.config import RenderedCameraConfig
-from cameras.rendering import add_rendered_camera
+from cameras.rendering import add_rendered_camera, connect_to_extractor
 from cameras.targets import add_target_board
 from diagrams.ibvs_scenario import IbvsScenario
 from diagrams.kinematic_camera import SyntheticPointCamera, project_or_zero
@@ -94,9 +94,7 @@ def add_camera_and_extractor(builder, scene_graph, scenario: IbvsScenario,
     extractor = builder.AddSystem(FeatureExtractor(
         camera.camera, s_desired, camera.period, settings,
         scenario.target_board().relative_dot_areas()))
-    builder.Connect(camera.color_image, extractor.GetInputPort("color_image"))
-    if camera.depth_image is not None:
-        builder.Connect(camera.depth_image, extractor.GetInputPort("depth_image"))
+    connect_to_extractor(builder, camera, extractor)
     return extractor
 
 

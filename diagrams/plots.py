@@ -155,13 +155,17 @@ def draw_image_trajectories(figure, series, metrics) -> None:
     ax = figure.add_subplot()
     for i in range(paths.shape[1]):
         ax.plot(paths[:, i, 0], paths[:, i, 1], **point_style(i))
+    # The initial image is the first one with every point seen (a rendered camera has seen
+    # nothing yet at t = 0).
+    complete = np.flatnonzero(np.all(np.isfinite(paths), axis=(1, 2)))
+    initial = paths[complete[0]] if len(complete) else paths[0]
     # The initial image is drawn dashed over the desired one so both show where they coincide.
     ax.add_patch(Polygon(desired, closed=True, fill=False, edgecolor="blue", linewidth=3,
                          label="desired image"))
-    ax.add_patch(Polygon(paths[0], closed=True, fill=False, edgecolor="red", linewidth=1.5,
+    ax.add_patch(Polygon(initial, closed=True, fill=False, edgecolor="red", linewidth=1.5,
                          linestyle="--", label="initial image"))
     ax.plot(*desired.T, "o", color="blue", markersize=7)
-    ax.plot(*paths[0].T, "o", color="red", markersize=4)
+    ax.plot(*initial.T, "o", color="red", markersize=4)
     if bounded:
         if "image_size" in series:
             width, height = np.asarray(series["image_size"], float)

@@ -63,12 +63,13 @@ class CameraTwistToJointTrajectory(LeafSystem):
     time constant ``smoothing_time`` (``qddot_d = (qdot_cmd - qdot_d) / smoothing_time``) and
     integrated, so qddot_d stays bounded when the twist jumps at each camera sample. The
     Jacobian is evaluated at the desired configuration q_d (the layer is self-contained; the
-    image closes the loop on the real camera pose).
+    image closes the loop on the real camera pose). ``position_limits`` (lower, upper) narrow
+    the plant's joint limits.
     """
 
     def __init__(self, plant, camera_frame, q0: np.ndarray, time_step: float,
                  damping: float = 0.01, smoothing_time: float = 0.05,
-                 joint_limit_margin: float = 0.0):
+                 position_limits: tuple[np.ndarray, np.ndarray] | None = None):
         super().__init__()
         require_positive("time_step", time_step)
         require_non_negative("damping", damping)
@@ -83,8 +84,8 @@ class CameraTwistToJointTrajectory(LeafSystem):
         if plant.num_velocities() != n:
             raise ValueError("CameraTwistToJointTrajectory needs a plant with qdot = v")
         self.n = n
-        self.q_lower = plant.GetPositionLowerLimits() + joint_limit_margin
-        self.q_upper = plant.GetPositionUpperLimits() - joint_limit_margin
+        self.q_lower, self.q_upper = position_limits or (plant.GetPositionLowerLimits(),
+                                                         plant.GetPositionUpperLimits())
         v_limit = plant.GetVelocityUpperLimits()
         self.v_limit = np.where(np.isfinite(v_limit), v_limit, 1e6)
         self.twist_port = self.DeclareVectorInputPort("camera_twist", 6)

@@ -73,3 +73,24 @@ def test_bad_arguments_are_one_line_and_status_2(argv):
                             capture_output=True, text=True)
     assert result.returncode == 2
     assert result.stderr.startswith("ibvs-sim: error:") and result.stderr.count("\n") == 1
+
+
+def test_plain_ibvs_sim_runs_the_eye_in_hand_main_job(tmp_path, capsys):
+    assert main(["--out", str(tmp_path)]) == 0
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics["scenario"] == "eye-in-hand" and metrics["camera_kind"] == "rendered"
+    assert metrics["status"] == "converged"
+    assert np.load(tmp_path / "trajectory.npz")["q"].shape[1] == 6
+    captured = capsys.readouterr()
+    assert "status converged" in captured.out and "t = " in captured.err  # progress
+
+
+def test_eye_in_hand_options_override_the_config_file(tmp_path, capsys):
+    path = tmp_path / "arm.yaml"
+    path.write_text("joint_controller: passivity\nmax_time: 0.2\ncamera: {kind: synthetic}\n")
+    assert main(["eye-in-hand", "--config", str(path), "--controller", "pd-gravity",
+                 "--json", str(tmp_path / "m.json")]) == 1
+    metrics = json.loads((tmp_path / "m.json").read_text())
+    assert metrics["joint_controller"] == "pd-gravity" and metrics["status"] == "max_time"
+    assert main(["eye-in-hand", "--occlude", "9", "1", "2"]) == 2
+    assert "occlusion.dot must be < 4" in capsys.readouterr().err

@@ -1,0 +1,93 @@
+"""Closed-loop checks of the main job: the rendered camera on the 6-DOF arm's flange."""
+
+import math
+
+import numpy as np
+import pytest
+from pydrake.multibody.plant import MultibodyPlant
+
+from diagrams.eye_in_hand import JOINT_CONTROLLERS, EyeInHandScenario, run_eye_in_hand
+from diagrams.robots import add_six_dof_arm
+
+N_POINTS = 4
+
+
+def test_default_initial_view_is_offset_and_rotated_60_degrees_about_the_optical_axis():
+    scenario = EyeInHandScenario()
+    plant = MultibodyPlant(0.0)
+    arm = add_six_dof_arm(plant, scenario.camera_mount.GetDeterministicValue())
+    plant.Finalize()
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, scenario.q0)
+    X_WC0 = arm.tool.CalcPoseInWorld(context)
+    X_WCd = (scenario.target_pose.GetDeterministicValue()
+             @ scenario.camera_pose_desired.GetDeterministicValue())
+    X_CdC0 = X_WCd.inverse() @ X_WC0
+    angle_axis = X_CdC0.rotation().ToAngleAxis()
+    assert math.degrees(angle_axis.angle()) == pytest.approx(60.0, abs=0.01)
+    assert abs(angle_axis.axis()[2]) == pytest.approx(1.0, abs=1e-4)  # the optical axis
+    np.testing.assert_allclose(X_CdC0.translation(), [0.05, -0.02, -0.12], atol=1e-4)
+
+
+def check_converged(metrics, series):
+    assert metrics["status"] == "converged"
+    assert metrics["final_error_px"] / math.sqrt(N_POINTS) < 0.5  # RMS over the points
+    assert metrics["sim_time_s"] < EyeInHandScenario().max_time
+    # The truth, not what the extractor believes: the camera is at the desired pose.
+    np.testing.assert_allclose(metrics["camera_pose_final"]["translation"],
+                               [-0.55, -0.15, 0.45], atol=3e-3)
+    assert metrics["peak_torque_fraction_of_limit"] < 1.0
+    for key in ("q", "tau", "p_CP", "twist"):
+        assert np.all(np.isfinite(series[key])), key
+
+
+@pytest.mark.parametrize("controller", JOINT_CONTROLLERS)
+def test_rendered_eye_in_hand_converges_with_every_joint_controller(controller):
+    scenario = EyeInHandScenario(joint_controller=controller)
+    result = run_eye_in_hand(scenario)
+    check_converged(result.metrics, result.series)
+    assert result.metrics["detection_error_px"] < 0.3
+    assert result.metrics["frames_rendered"] == result.metrics["iterations"]
+
+
+def test_synthetic_eye_in_hand_converges_faster_than_realtime():
+    scenario = EyeInHandScenario()
+    scenario.camera.kind = "synthetic"
+    result = run_eye_in_hand(scenario)
+    check_converged(result.metrics, result.series)
+    assert result.metrics["task_min_singular_value"] > 0
+
+
+def test_an_occluded_dot_is_reported_and_the_run_recovers():
+    scenario = EyeInHandScenario()
+    scenario.occlusion.dot, scenario.occlusion.start, scenario.occlusion.end = 2, 1.0, 2.5
+    result = run_eye_in_hand(scenario)
+    t, visible = result.series["t"], result.series["visible"]
+    hidden = (t > 1.1) & (t < 2.5)
+    assert not np.any(visible[hidden, 2])  # the patch really hid dot 2
+    assert np.all(visible[hidden][:, [0, 1, 3]])  # and only dot 2
+    check_converged(result.metrics, result.series)  # three dots carry on; dot 2 comes back
+
+
+def test_a_joint_limit_that_stops_the_motion_ends_the_run():
+    scenario = EyeInHandScenario()
+    scenario.camera.kind = "synthetic"
+    limits = [[q - 90.0, q + 90.0] for q in scenario.q0_deg]
+    limits[5] = [scenario.q0_deg[5] - 5.0, scenario.q0_deg[5] + 5.0]  # the wrist must turn 60
+    scenario.joint_position_limits_deg = limits
+    metrics = run_eye_in_hand(scenario).metrics
+    assert metrics["status"] == "joint_limit"
+
+
+@pytest.mark.parametrize("field, value, message", [
+    ("joint_controller", "pid", "joint_controller must be one of"),
+    ("q0_deg", [0.0] * 5, "q0_deg must have 6 entries"),
+    ("q0_deg", [0.0, 0, 0, 0, 0, 400.0], r"q0_deg\[5\] must be within the position limits"),
+    ("joint_position_limits_deg", [[0, 1]], "joint_position_limits_deg must be empty or 6"),
+])
+def test_bad_arm_settings_name_the_field(field, value, message):
+    from diagrams.eye_in_hand import build_eye_in_hand
+    scenario = EyeInHandScenario()
+    setattr(scenario, field, value)
+    with pytest.raises(ValueError, match=message):
+        build_eye_in_hand(scenario)
