@@ -2,7 +2,8 @@
 
 Spherical arm: Example 6.7's sinusoids (joint controllers) and Example 7.4 (task space), with
 the book's (10, 10) gains ((4, 10) for passivity), on a 1 ms discrete plant and on the
-continuous plant the examples use (but for the discontinuous sliding mode). 6-DOF arm: ``six_dof_tracking_run`` on a 1 ms plant.
+continuous plant the examples use (but for the discontinuous sliding mode). 6-DOF arm:
+``six_dof_tracking_run`` on a 1 ms plant.
 Each run simulates ``DURATION`` seconds and logs at 200 Hz; wall time includes the logging.
 
 Run: ``.venv/bin/python benchmarks/bench_joint_control.py``

@@ -139,8 +139,9 @@ class Built:
     diagram: object
     plant: MultibodyPlant
     controller: object
-    desired: SinusoidTrajectory
     loggers: dict
+    q0: np.ndarray
+    v0: np.ndarray
 
 
 def build(run: TrackingRun) -> Built:
@@ -157,6 +158,9 @@ def build(run: TrackingRun) -> Built:
     plant = builder.AddSystem(MultibodyPlant(run.time_step))
     arm = ARMS[run.arm](plant)
     plant.Finalize()
+    q0 = require_within_limits(plant, "q0", run.q0, "position")
+    v0 = require_within_limits(plant, "v0", np.zeros(plant.num_velocities())
+                               if run.v0 is None else run.v0, "velocity")
     controller = builder.AddSystem(_make_controller(run, plant, arm))
     task = run.controller in TASK_CONTROLLERS
     size = 3 if task else plant.num_positions()
@@ -173,7 +177,7 @@ def build(run: TrackingRun) -> Built:
         outputs["task_state"] = controller.get_task_state_output_port()
     loggers = {key: LogVectorOutput(port, builder, run.log_period)
                for key, port in outputs.items()}
-    return Built(builder.Build(), plant, controller, desired, loggers)
+    return Built(builder.Build(), plant, controller, loggers, q0, v0)
 
 
 SIX_DOF_POSTURE = (0.3, -1.2, 1.4, -1.6, -1.5, 0.2)
@@ -229,14 +233,11 @@ def simulate(run: TrackingRun, analytic: bool = False) -> tuple[dict, dict]:
     """
     built = build(run)
     plant = built.plant
-    q0 = require_within_limits(plant, "q0", run.q0, "position")
-    v0 = require_within_limits(plant, "v0", np.zeros(plant.num_velocities())
-                               if run.v0 is None else run.v0, "velocity")
     simulator = Simulator(built.diagram)
     context = simulator.get_mutable_context()
     plant_context = plant.GetMyMutableContextFromRoot(context)
-    plant.SetPositions(plant_context, q0)
-    plant.SetVelocities(plant_context, v0)
+    plant.SetPositions(plant_context, built.q0)
+    plant.SetVelocities(plant_context, built.v0)
     if run.time_step == 0:
         integrator = simulator.get_mutable_integrator()
         integrator.set_target_accuracy(INTEGRATOR_ACCURACY)

@@ -6,8 +6,7 @@ import re
 import numpy as np
 import pytest
 
-from diagrams.chapter6 import (EXAMPLES, TrackingRun, analytic_error, build, run_example,
-                               simulate)
+from diagrams.chapter6 import EXAMPLES, TrackingRun, analytic_error, build, run_example
 from diagrams.cli import main
 from ibvs.joint_control import sliding_mode_lyapunov_matrix
 
@@ -128,7 +127,7 @@ def test_bad_runs_are_rejected_at_build_time_naming_the_field():
     with pytest.raises(ValueError, match="gains.lam must be > 0"):
         build(TrackingRun(controller="passivity", gains=(-1.0, 10.0)))
     with pytest.raises(ValueError, match=r"q0\[2\] must be within the position limits"):
-        simulate(TrackingRun(q0=(0.0, 0.0, 0.0)))
+        build(TrackingRun(q0=(0.0, 0.0, 0.0)))
 
 
 @pytest.mark.parametrize("argv, message", [
@@ -157,7 +156,8 @@ def test_command_line_writes_metrics_and_series(tmp_path, capsys):
     (metrics,) = result["runs"]
     assert metrics["analytic_deviation"] < 1e-4 and metrics["converged"]
     assert len(metrics["peak_torque"]) == 3 and len(metrics["final_error"]) == 3
-    assert metrics["peak_torque"][1] == pytest.approx(1100.0, rel=1e-6)  # M21 v1 + M22 v2 = 1*100 + 10*100
+    # At t = 0: tau2 = M21 v1 + M22 v2 = 1 * 100 + 10 * 100.
+    assert metrics["peak_torque"][1] == pytest.approx(1100.0, rel=1e-6)
     series = np.load(npz_path)
     assert {"run0_time", "run0_q", "run0_torque", "run0_analytic_error"} <= set(series.files)
     assert "example-6.6" in EXAMPLES and "deviation" in capsys.readouterr().out
