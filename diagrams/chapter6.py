@@ -295,7 +295,7 @@ _BOOK_GAINS = ((1.0, 1.0), (5.0, 5.0), (10.0, 10.0), (100.0, 100.0))
 EXAMPLES = {
     "example-6.6": Example(
         "Example 6.6: exact computed torque, setpoint q_d = (1, 1, 1)",
-        TrackingRun(controller="computed-torque", duration=20.0, time_step=0.0, **_SETPOINT),
+        TrackingRun(controller="computed-torque", duration=50.0, time_step=0.0, **_SETPOINT),
         _BOOK_GAINS, analytic=True),
     "example-6.7": Example(
         "Example 6.7: exact computed torque, sinusoidal tracking",
@@ -315,7 +315,7 @@ EXAMPLES = {
         ((1.0, 10.0), (2.0, 10.0), (4.0, 10.0), (20.0, 100.0))),
     "example-7.4": Example(
         "Example 7.4: task-space computed torque of the tip, x_d = 1 + 0.1 sin 2t",
-        TrackingRun(controller="task-computed-torque", duration=10.0, time_step=0.0,
+        TrackingRun(controller="task-computed-torque", duration=20.0, time_step=0.0,
                     q0=(math.pi / 2, math.pi / 2, 1.0), desired_offset=(1.0, 1.0, 1.0),
                     desired_amplitude=(0.1, 0.1, 0.1), desired_frequency=(2.0, 2.0, 2.0)),
         _BOOK_GAINS, controllers=TASK_CONTROLLERS, analytic=True),
