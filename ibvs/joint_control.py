@@ -117,6 +117,10 @@ class TorqueController(LeafSystem):
     ``estimated_state`` is the plant state (q, v). The desired input stacks a value, its rate
     and its acceleration (each ``desired_size / 3`` long). ``torque`` is in actuator order,
     clipped to the plant's effort limits. Subclasses implement ``_generalized_force``.
+
+    ``plant`` (finalized) may be the simulated plant or a separate model of it; the controller
+    evaluates it in a context of its own. All its degrees of freedom must be actuated joints
+    (models welded to the world, such as a target board, are fine).
     """
 
     def __init__(self, plant, desired_port_name: str, desired_size: int,
