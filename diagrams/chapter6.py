@@ -106,7 +106,7 @@ class TrackingRun:
     log_period: float = 5e-3
 
 
-def _make_controller(run: TrackingRun, plant, arm):
+def make_controller(run: TrackingRun, plant, arm):
     """The controller named by ``run.controller``, built with ``run.gains``."""
     a, b = _gain_pair(run.gains)
     scale = run.model_scale
@@ -161,7 +161,7 @@ def build(run: TrackingRun) -> Built:
     q0 = require_within_limits(plant, "q0", run.q0, "position")
     v0 = require_within_limits(plant, "v0", np.zeros(plant.num_velocities())
                                if run.v0 is None else run.v0, "velocity")
-    controller = builder.AddSystem(_make_controller(run, plant, arm))
+    controller = builder.AddSystem(make_controller(run, plant, arm))
     task = run.controller in TASK_CONTROLLERS
     size = 3 if task else plant.num_positions()
     desired = builder.AddSystem(SinusoidTrajectory(

@@ -20,7 +20,7 @@ from pydrake.geometry import Box, FramePoseVector, GeometryFrame, GeometryInstan
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
-from diagrams.chapter6 import _make_controller, six_dof_tracking_run
+from diagrams.chapter6 import make_controller, six_dof_tracking_run
 from diagrams.ibvs_run import IbvsLoop, RunResult, add_camera_and_extractor, run_loop, \
     target_scene
 from diagrams.ibvs_scenario import CameraConfig, ControllerConfig, IbvsScenario
@@ -298,10 +298,10 @@ def build_eye_in_hand(scenario: EyeInHandScenario) -> EyeInHandLoop:
         builder.Connect(measured.GetOutputPort(name), controller.GetInputPort(name))
     resolved_rate = builder.AddSystem(CameraTwistToJointTrajectory(
         plant, arm.tool, q0, scenario.plant_time_step, scenario.resolved_rate_damping,
-        scenario.smoothing_time, (q_lower, q_upper)))
+        scenario.smoothing_time, (q_lower, q_upper), scenario.controller.period))
     builder.Connect(controller.GetOutputPort("camera_twist"), resolved_rate.get_input_port())
     tracking = six_dof_tracking_run(scenario.joint_controller, omega=scenario.joint_bandwidth)
-    joint_controller = builder.AddSystem(_make_controller(tracking, plant, arm))
+    joint_controller = builder.AddSystem(make_controller(tracking, plant, arm))
     builder.Connect(plant.get_state_output_port(arm.model_instance),
                     joint_controller.get_estimated_state_input_port())
     builder.Connect(resolved_rate.GetOutputPort("desired_trajectory"),

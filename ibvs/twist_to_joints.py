@@ -59,8 +59,10 @@ class CameraTwistToJointTrajectory(LeafSystem):
       controllers in ``ibvs.joint_control``.
     - ``at_joint_limit`` (1): 1 while a position limit stops a joint the twist would move.
 
-    Every ``time_step`` the command ``J_c(q_d)^+ twist`` (damped, limited) is filtered with the
-    time constant ``smoothing_time`` (``qddot_d = (qdot_cmd - qdot_d) / smoothing_time``) and
+    Every ``command_period`` (default: every ``time_step``) the command ``J_c(q_d)^+ twist``
+    (damped, limited) is recomputed; set it to the period at which the twist changes (the
+    camera's) to skip recomputing an unchanged command. Every ``time_step`` the command is
+    filtered with the time constant ``smoothing_time`` (``qddot_d = (qdot_cmd - qdot_d) / smoothing_time``) and
     integrated, so qddot_d stays bounded when the twist jumps at each camera sample. The
     Jacobian is evaluated at the desired configuration q_d (the layer is self-contained; the
     image closes the loop on the real camera pose). ``position_limits`` (lower, upper) narrow
@@ -69,9 +71,11 @@ class CameraTwistToJointTrajectory(LeafSystem):
 
     def __init__(self, plant, camera_frame, q0: np.ndarray, time_step: float,
                  damping: float = 0.01, smoothing_time: float = 0.05,
-                 position_limits: tuple[np.ndarray, np.ndarray] | None = None):
+                 position_limits: tuple[np.ndarray, np.ndarray] | None = None,
+                 command_period: float | None = None):
         super().__init__()
         require_positive("time_step", time_step)
+        self.command_period = require_positive("command_period", command_period or time_step)
         require_non_negative("damping", damping)
         require_positive("smoothing_time", smoothing_time)
         self.plant = plant
@@ -89,8 +93,8 @@ class CameraTwistToJointTrajectory(LeafSystem):
         v_limit = plant.GetVelocityUpperLimits()
         self.v_limit = np.where(np.isfinite(v_limit), v_limit, 1e6)
         self.twist_port = self.DeclareVectorInputPort("camera_twist", 6)
-        # State: [q_d, qdot_d, qddot_d, at_joint_limit]
-        x0 = np.concatenate([np.asarray(q0, dtype=float), np.zeros(2 * n), [0.0]])
+        # State: [q_d, qdot_d, qddot_d, at_joint_limit, qdot_command before the limits]
+        x0 = np.concatenate([np.asarray(q0, dtype=float), np.zeros(2 * n), [0.0], np.zeros(n)])
         state = self.DeclareDiscreteState(BasicVector(x0))
         self.DeclarePeriodicDiscreteUpdateEvent(self.time_step, 0.0, self._update)
         ticket = {self.discrete_state_ticket(state)}
@@ -99,22 +103,27 @@ class CameraTwistToJointTrajectory(LeafSystem):
                 context.get_discrete_state(0).value()[:3 * n]), prerequisites_of_calc=ticket)
         self.DeclareVectorOutputPort(
             "at_joint_limit", 1, lambda context, out: out.SetFromVector(
-                context.get_discrete_state(0).value()[3 * n:]), prerequisites_of_calc=ticket)
+                context.get_discrete_state(0).value()[3 * n:3 * n + 1]),
+            prerequisites_of_calc=ticket)
 
-    def joint_velocity_command(self, q: np.ndarray, twist: np.ndarray
-                               ) -> tuple[np.ndarray, bool]:
-        """The limited joint velocities that move the camera with ``twist`` from ``q``."""
+    def joint_velocity_command(self, q: np.ndarray, twist: np.ndarray) -> np.ndarray:
+        """The joint velocities that move the camera with ``twist`` from ``q`` (not limited)."""
         self.plant.SetPositions(self.plant_context, q)
         J_c = camera_jacobian(self.plant, self.plant_context, self.camera_frame)
-        qdot = damped_pseudo_inverse(J_c, self.damping) @ twist
-        return limit_joint_velocity(qdot, q, self.q_lower, self.q_upper, self.v_limit)
+        return damped_pseudo_inverse(J_c, self.damping) @ twist
 
     def _update(self, context, discrete_state):
         n, dt = self.n, self.time_step
         x = context.get_discrete_state(0).value()
         q, qdot = x[:n], x[n:2 * n]
-        command, limited = self.joint_velocity_command(q, self.twist_port.Eval(context))
+        raw_command = x[3 * n + 1:]
+        samples = context.get_time() / self.command_period
+        if abs(samples - round(samples)) < 1e-6:
+            raw_command = self.joint_velocity_command(q, self.twist_port.Eval(context))
+        command, limited = limit_joint_velocity(raw_command, q, self.q_lower, self.q_upper,
+                                                self.v_limit)
         qddot = (command - qdot) / self.smoothing_time
         qdot_next = qdot + dt * qddot
         q_next = np.clip(q + dt * qdot_next, self.q_lower, self.q_upper)
-        discrete_state.set_value(0, np.concatenate([q_next, qdot_next, qddot, [float(limited)]]))
+        discrete_state.set_value(0, np.concatenate(
+            [q_next, qdot_next, qddot, [float(limited)], raw_command]))
