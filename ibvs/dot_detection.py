@@ -143,6 +143,11 @@ def acquire(blobs: Blobs, reference_px: np.ndarray, relative_areas: np.ndarray,
         candidates = candidates[np.argsort(np.abs(log_a - np.median(log_a)))[:MAX_ACQUIRE_BLOBS]]
     if len(candidates) < 2:
         return np.full(n, -1)
+    if len(candidates) == n >= 4:
+        in_order = acquire_in_perspective(blobs.centroids[candidates], blobs.areas[candidates],
+                                          reference_px, relative_areas)
+        if in_order is not None:
+            return candidates[in_order]
     q = _as_complex(np.asarray(reference_px, dtype=float))
     p = _as_complex(blobs.centroids[candidates])
     log_area = np.log(blobs.areas[candidates])
@@ -180,6 +185,56 @@ def acquire(blobs: Blobs, reference_px: np.ndarray, relative_areas: np.ndarray,
             if distance[k, m] < gate[best] and m not in assignment:
                 assignment[k] = m
     return np.where(assignment >= 0, candidates[np.maximum(assignment, 0)], -1)
+
+
+def acquire_in_perspective(centroids: np.ndarray, areas: np.ndarray, reference_px: np.ndarray,
+                           relative_areas: np.ndarray, margin: float = 0.3) -> np.ndarray | None:
+    """The blob of each reference dot when there are exactly as many blobs as dots, all in
+    convex position, seen from the front at any rotation and any perspective (a steep tilt at
+    close range makes near dots look larger than the marker: a similarity fit of sizes fails
+    there). A homography keeps the cyclic order of a convex polygon, so the candidates are the
+    N cyclic shifts of the angular order; each is scored by how well the blob areas match the
+    relative areas once scaled by the homography's local area change, ``det(H)/(h3 . p)^3``.
+    Returns None when the dots are not in convex position or no shift wins by ``margin`` (in
+    log area), e.g. for a pattern with no marker."""
+    n = len(reference_px)
+    reference_px = np.asarray(reference_px, dtype=float)
+    ref_order, blob_order = _convex_order(reference_px), _convex_order(centroids)
+    if ref_order is None or blob_order is None:
+        return None
+    ref = reference_px[ref_order]
+    ref_h = np.column_stack([ref, np.ones(n)])
+    log_rel = np.log(np.asarray(relative_areas, dtype=float)[ref_order])
+    spreads = []
+    for shift in range(n):
+        blobs_in_order = np.roll(blob_order, -shift)
+        H, _ = cv2.findHomography(ref, centroids[blobs_in_order], 0)
+        if H is None:
+            spreads.append(np.inf)
+            continue
+        w = ref_h @ H[2]
+        local_scale = np.abs(np.linalg.det(H) / w ** 3)
+        size = np.log(areas[blobs_in_order]) - log_rel - np.log(local_scale)
+        spreads.append(float(size.max() - size.min()))
+    ranked = np.argsort(spreads)
+    if not spreads[ranked[0]] + margin < spreads[ranked[1]]:
+        return None
+    assignment = np.empty(n, dtype=int)
+    assignment[ref_order] = np.roll(blob_order, -ranked[0])
+    return assignment
+
+
+def _convex_order(points: np.ndarray) -> np.ndarray | None:
+    """Indices of ``points`` in counter-clockwise order (image axes) if they are the vertices
+    of a convex polygon, else None."""
+    hull = cv2.convexHull(points.astype(np.float32), returnPoints=False)
+    if hull is None or len(hull) != len(points):
+        return None
+    order = hull.reshape(-1)
+    x, y = points[order].T
+    if np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y) < 0:
+        order = order[::-1]
+    return order
 
 
 def _fit_similarity(source: np.ndarray, target: np.ndarray):

@@ -282,3 +282,23 @@ def test_bad_construction_names_the_argument():
     with pytest.raises(ValueError, match="extractor.relative_areas"):
         FeatureExtractor(CAMERA, CAMERA.pixel_to_normalized(SQUARE_PX).reshape(-1), PERIOD,
                          relative_areas=[1.0, 1.0])
+
+
+def test_acquisition_in_steep_perspective_where_near_dots_outgrow_the_marker():
+    """Example 7.2's initial view (45 degree tilt at close range): the near dots' blobs are
+    larger than the marker's, so only the homography's local scale tells the marker apart."""
+    from ibvs.dot_detection import acquire_in_perspective
+    reference = np.array([[450.0, 390.0], [450.0, 90.0], [190.0, 90.0], [190.0, 390.0]])
+    relative_areas = np.array([1.0, 2.25, 1.0, 1.0])  # dot 1, a far one, is the marker
+    H = np.array([[1.0, 0.0, 0.0], [0.0, 0.35, 60.0], [0.0, -0.0016, 1.0]])  # a steep tilt
+    ref_h = np.column_stack([reference, np.ones(4)]) @ H.T
+    image = ref_h[:, :2] / ref_h[:, 2:]
+    local_scale = np.abs(np.linalg.det(H) / ref_h[:, 2] ** 3)
+    areas = 200.0 * relative_areas * local_scale
+    assert areas[0] > areas[1]  # a near plain dot looks larger than the marker
+    for shuffle in ([0, 1, 2, 3], [2, 0, 3, 1], [3, 2, 1, 0]):
+        found = acquire_in_perspective(image[shuffle], areas[shuffle], reference,
+                                       relative_areas)
+        np.testing.assert_array_equal(np.asarray(shuffle)[found], [0, 1, 2, 3])
+    # With equal dots the shifts cannot be told apart: no answer rather than a guess.
+    assert acquire_in_perspective(image, 200.0 * local_scale, reference, np.ones(4)) is None

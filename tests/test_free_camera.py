@@ -7,7 +7,8 @@ import pytest
 from pydrake.math import RigidTransform, RotationMatrix
 
 from diagrams.free_camera import build_free_camera, run_free_camera
-from diagrams.free_camera_config import FreeCameraScenario, example_7_1, example_7_2
+from diagrams.free_camera_config import (FreeCameraScenario, example_7_1, example_7_2,
+                                        example_7_2_rendered)
 from diagrams.free_camera_commands import table_7_1
 from ibvs.sampled_loop import run_sampled_loop
 from ibvs.textbook_ode import initial_conditions, textbook_closed_loop
@@ -132,3 +133,15 @@ def test_rendered_free_camera_converges_below_half_a_pixel(rendered_run):
     assert metrics["detection_error_px"] < 0.2
     assert metrics["frames_rendered"] == metrics["iterations"]
     assert 0 < metrics["extract_time_s"] < metrics["render_time_s"] < metrics["wall_time_s"]
+
+
+def test_rendered_example_7_2_geometry_converges():
+    """The book's Example 7.2 scaled by 1/20 (0.4 m square at 0.4 m, tilted 45 degrees) for a
+    640 x 480 camera with f = 300 px: the steep initial view tests the acquisition."""
+    scenario = example_7_2_rendered()
+    metrics = run_free_camera(scenario).metrics
+    assert metrics["status"] == "converged"
+    assert metrics["final_error_px"] / 2.0 < 0.5  # RMS over the 4 points
+    np.testing.assert_allclose(metrics["camera_pose_final"]["translation"], [0, 0, -0.4],
+                               atol=3e-3)
+    assert metrics["detection_error_px"] < 0.5
