@@ -21,8 +21,8 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
 from diagrams.chapter6 import make_controller, six_dof_tracking_run
-from diagrams.ibvs_run import IbvsLoop, RunResult, add_camera_and_extractor, run_loop, \
-    target_scene
+from diagrams.ibvs_run import IbvsLoop, RunResult, add_camera_and_extractor, build_diagram, \
+    run_loop, target_scene
 from diagrams.ibvs_scenario import CameraConfig, ControllerConfig, IbvsScenario
 from diagrams.kinematic_camera import SyntheticPointCamera
 from diagrams.robots import add_six_dof_arm, require_within_limits
@@ -31,6 +31,7 @@ from ibvs.ibvs_law import IbvsLaw
 from ibvs.twist_to_joints import CameraTwistToJointTrajectory, camera_jacobian
 from ibvs.validation import require_choice, require_non_negative, require_positive
 
+IBVS_FORMS = ("twist", "direct")
 JOINT_CONTROLLERS = ("computed-torque", "pd-gravity", "sliding-mode",
                      "sliding-mode-regularized", "passivity")
 
@@ -72,6 +73,9 @@ class EyeInHandScenario(IbvsScenario):
     # A narrower range of motion than the arm's, [lower, upper] per joint (deg); empty = the
     # arm's own limits. A limit that stops the motion ends the run `joint_limit`.
     joint_position_limits_deg: list[list[float]] = field(default_factory=list)
+    # `twist`: the camera twist of the IBVS law, mapped to the joints by a damped
+    # pseudo-inverse of J_c; `direct`: ViSP's qdot = -lambda pinv(L_hat J_c) e.
+    ibvs_form: str = "twist"
     joint_controller: str = "computed-torque"
     # Natural frequency (rad/s) of each joint's error dynamics, critically damped.
     joint_bandwidth: float = 20.0
@@ -84,6 +88,7 @@ class EyeInHandScenario(IbvsScenario):
     def validate(self) -> None:
         super().validate()
         require_choice("joint_controller", self.joint_controller, JOINT_CONTROLLERS)
+        require_choice("ibvs_form", self.ibvs_form, IBVS_FORMS)
         require_positive("joint_bandwidth", self.joint_bandwidth)
         require_non_negative("resolved_rate_damping", self.resolved_rate_damping)
         require_positive("smoothing_time", self.smoothing_time)
@@ -241,8 +246,9 @@ class EyeInHandLoop(IbvsLoop):
         }
 
 
-def build_eye_in_hand(scenario: EyeInHandScenario) -> EyeInHandLoop:
-    """Builds the diagram of ``scenario`` (validated here: bad input raises ValueError)."""
+def build_eye_in_hand(scenario: EyeInHandScenario, hooks=()) -> EyeInHandLoop:
+    """Builds the diagram of ``scenario`` (validated here: bad input raises ValueError), with
+    what the `RunHook`s ``hooks`` add."""
     start = time.perf_counter()
     scenario.validate()
     camera_model = scenario.camera.model()
@@ -291,15 +297,25 @@ def build_eye_in_hand(scenario: EyeInHandScenario) -> EyeInHandLoop:
                             scene_graph.get_source_pose_port(occluder.source_id))
     # With a rendered camera the extractor samples and holds; the law is evaluated on its
     # outputs directly. The synthetic camera is sampled by the controller itself.
-    controller = builder.AddSystem(
-        IbvsController(law, 0.0 if rendered else scenario.controller.period))
+    direct = scenario.ibvs_form == "direct"
+    controller = builder.AddSystem(IbvsController(
+        law, 0.0 if rendered else scenario.controller.period,
+        plant.num_positions() if direct else 0))
     measured = extractor or point_camera
     for name in ("features", "depths", "visible"):
         builder.Connect(measured.GetOutputPort(name), controller.GetInputPort(name))
     resolved_rate = builder.AddSystem(CameraTwistToJointTrajectory(
         plant, arm.tool, q0, scenario.plant_time_step, scenario.resolved_rate_damping,
-        scenario.smoothing_time, (q_lower, q_upper), scenario.controller.period))
-    builder.Connect(controller.GetOutputPort("camera_twist"), resolved_rate.get_input_port())
+        scenario.smoothing_time, (q_lower, q_upper), scenario.controller.period,
+        "joint_velocity" if direct else "camera_twist"))
+    if direct:
+        builder.Connect(resolved_rate.GetOutputPort("camera_jacobian"),
+                        controller.GetInputPort("camera_jacobian"))
+        builder.Connect(controller.GetOutputPort("joint_velocity"),
+                        resolved_rate.get_input_port())
+    else:
+        builder.Connect(controller.GetOutputPort("camera_twist"),
+                        resolved_rate.get_input_port())
     tracking = six_dof_tracking_run(scenario.joint_controller, omega=scenario.joint_bandwidth)
     joint_controller = builder.AddSystem(make_controller(tracking, plant, arm))
     builder.Connect(plant.get_state_output_port(arm.model_instance),
@@ -308,13 +324,13 @@ def build_eye_in_hand(scenario: EyeInHandScenario) -> EyeInHandLoop:
                     joint_controller.get_desired_input_port())
     builder.Connect(joint_controller.get_torque_output_port(),
                     plant.get_actuation_input_port(arm.model_instance))
-    diagram = builder.Build()
+    diagram = build_diagram(builder, scene_graph, hooks)
     return EyeInHandLoop(plant, arm, camera_pose, resolved_rate, joint_controller,
                          scenario=scenario, camera_model=camera_model, law=law,
                          diagram=diagram, point_camera=point_camera, extractor=extractor,
-                         build_time_s=time.perf_counter() - start)
+                         build_time_s=time.perf_counter() - start, hooks=hooks)
 
 
-def run_eye_in_hand(scenario: EyeInHandScenario, progress=None) -> RunResult:
-    """Builds and runs ``scenario``; returns its metrics and time series."""
-    return run_loop(build_eye_in_hand(scenario), progress)
+def run_eye_in_hand(scenario: EyeInHandScenario, progress=None, hooks=()) -> RunResult:
+    """Builds and runs ``scenario`` with ``hooks``; returns its metrics and time series."""
+    return run_loop(build_eye_in_hand(scenario, hooks), progress)

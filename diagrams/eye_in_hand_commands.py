@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from diagrams.eye_in_hand import JOINT_CONTROLLERS, EyeInHandScenario, run_eye_in_hand
+from diagrams.eye_in_hand import (IBVS_FORMS, JOINT_CONTROLLERS, EyeInHandScenario,
+                                  run_eye_in_hand)
 from diagrams.run_commands import add_camera_option, add_run_options, run_command
 
 
@@ -13,6 +14,9 @@ def add_commands(subparsers) -> None:
     add_camera_option(parser)
     parser.add_argument("--controller", choices=JOINT_CONTROLLERS,
                         help="override joint_controller (default computed-torque)")
+    parser.add_argument("--ibvs-form", choices=IBVS_FORMS,
+                        help="twist (the law's camera twist through J_c^+) or direct (ViSP's "
+                        "qdot = -lambda pinv(L J_c) e); override ibvs_form")
     parser.add_argument("--occlude", nargs=3, metavar=("DOT", "START", "END"), type=float,
                         help="hide dot DOT from START to END seconds (override occlusion)")
     parser.set_defaults(run=lambda args: run_command(
@@ -23,6 +27,8 @@ def apply_arm_options(scenario: EyeInHandScenario, args) -> None:
     """This command's own options, over the scenario file's values."""
     if args.controller is not None:
         scenario.joint_controller = args.controller
+    if args.ibvs_form is not None:
+        scenario.ibvs_form = args.ibvs_form
     if args.occlude is not None:
         dot, start, end = args.occlude
         if dot != int(dot):

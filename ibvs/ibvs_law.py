@@ -74,9 +74,10 @@ class IbvsStep(NamedTuple):
 
     twist: np.ndarray  # (6,) textbook [v; w] in the camera frame
     error: np.ndarray  # (2N,) s - s* (zero rows for features not visible)
-    min_singular_value: float  # of L_hat (NaN when no L_hat was formed)
+    min_singular_value: float  # of L_hat, or of L_hat J_c (NaN when none was formed)
     rank: int
     status: str
+    joint_velocity: np.ndarray | None = None  # (nq,) with a camera Jacobian (direct form)
 
 
 class IbvsLaw:
@@ -119,10 +120,15 @@ class IbvsLaw:
         span = st.gain_at_zero - st.gain
         return span * np.exp(-st.gain_slope_at_zero / span * x) + st.gain
 
-    def step(self, s: np.ndarray, Z: np.ndarray, visible: np.ndarray | None = None) -> IbvsStep:
+    def step(self, s: np.ndarray, Z: np.ndarray, visible: np.ndarray | None = None,
+             camera_jacobian: np.ndarray | None = None) -> IbvsStep:
         """The camera twist for features ``s`` (2N,) at depths ``Z`` (N,), using only the points
         flagged in ``visible`` (N,) when given. Never raises and never returns NaN: a step it
-        cannot take returns a zero twist and says why in ``status``."""
+        cannot take returns a zero twist and says why in ``status``.
+
+        With ``camera_jacobian`` J_c (6 x nq, ``twist = J_c qdot``) it is ViSP's direct form
+        ``qdot = -lambda pinv(L_hat J_c) e``: ``joint_velocity`` is qdot and ``twist`` is
+        ``J_c qdot``; the speed limits scale both alike."""
         s = np.asarray(s, dtype=float)
         Z = np.asarray(Z, dtype=float)
         error = s - self.s_desired
@@ -139,26 +145,35 @@ class IbvsLaw:
             used_Z = Z if rows is None else Z[visible]
             if not used_Z.min() > 0 or not math.isfinite(float(used_Z.max())):
                 return IbvsStep(np.zeros(6), error, np.nan, 0, "invalid_depth")
-        L_hat = self.interaction_estimate(s, Z)
+        task = self.interaction_estimate(s, Z)
         e = error
         if rows is not None:
-            L_hat, e = L_hat[rows], error[rows]
-        U, sigma, Vt = np.linalg.svd(L_hat, full_matrices=False)
+            task, e = task[rows], error[rows]
+        if camera_jacobian is not None:
+            task = task @ camera_jacobian
+        U, sigma, Vt = np.linalg.svd(task, full_matrices=False)
+        # L_hat has 6 columns: a task through a redundant arm's J_c still has rank <= 6.
+        full_rank = min(len(sigma), 6)
         threshold = self.settings.rank_threshold * sigma[0]
-        rank = 6 if sigma[-1] > threshold else int(np.count_nonzero(sigma > threshold))
+        rank = len(sigma) if sigma[-1] > threshold else int(np.count_nonzero(sigma > threshold))
         if self.settings.pseudo_inverse == "damped":
             inv_sigma = sigma / (sigma * sigma + self.settings.damping ** 2)
-        elif rank == 6:
+        elif rank == len(sigma):
             inv_sigma = 1.0 / sigma
         else:
             inv_sigma = np.where(sigma > threshold, 1.0 / np.maximum(sigma, threshold), 0.0)
         direction = Vt.T @ (inv_sigma * (U.T @ e))
-        twist = -self.gain(float(np.abs(direction).max())) * direction
+        command = -self.gain(float(np.abs(direction).max())) * direction
+        twist = command if camera_jacobian is None else camera_jacobian @ command
         if self.settings.max_linear_speed > 0 or self.settings.max_angular_speed > 0:
-            twist = saturate(twist, self.settings.max_linear_speed,
-                             self.settings.max_angular_speed)
-        return IbvsStep(twist, error, float(sigma[-1]), rank,
-                        "ok" if rank == 6 else "rank_deficient")
+            limited = saturate(twist, self.settings.max_linear_speed,
+                               self.settings.max_angular_speed)
+            scale = 1.0 if limited is twist else float(np.linalg.norm(limited)
+                                                       / np.linalg.norm(twist))
+            twist, command = limited, command * scale
+        return IbvsStep(twist, error, float(sigma[full_rank - 1]), min(rank, full_rank),
+                        "ok" if rank >= full_rank else "rank_deficient",
+                        None if camera_jacobian is None else command)
 
 
 def saturate(twist: np.ndarray, max_linear: float, max_angular: float) -> np.ndarray:

@@ -14,7 +14,7 @@ from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from ibvs.rigid_motion import textbook_rows_from_drake
-from ibvs.validation import require_non_negative, require_positive
+from ibvs.validation import require_choice, require_non_negative, require_positive
 
 
 def camera_jacobian(plant, plant_context, camera_frame) -> np.ndarray:
@@ -49,15 +49,19 @@ class CameraTwistToJointTrajectory(LeafSystem):
 
         name: CameraTwistToJointTrajectory
         input_ports:
-        - camera_twist
+        - camera_twist (or joint_velocity)
         output_ports:
         - desired_trajectory
         - at_joint_limit
+        - camera_jacobian
 
     - ``camera_twist`` (6): the textbook's ``[v; w]`` of the camera frame, in the camera frame.
+      With ``command_input="joint_velocity"`` the input is instead ``joint_velocity`` (nq), a
+      joint-space command (ViSP's direct form) that the layer limits, smooths and integrates.
     - ``desired_trajectory`` (3 nq): ``[q_d; qdot_d; qddot_d]``, the input of the chapter-6
       controllers in ``ibvs.joint_control``.
     - ``at_joint_limit`` (1): 1 while a position limit stops a joint the twist would move.
+    - ``camera_jacobian`` (6 nq, row-major): J_c(q_d), for a direct-form IBVS controller.
 
     Every ``command_period`` (default: every ``time_step``) the command ``J_c(q_d)^+ twist``
     (damped, limited) is recomputed; set it to the period at which the twist changes (the
@@ -72,8 +76,9 @@ class CameraTwistToJointTrajectory(LeafSystem):
     def __init__(self, plant, camera_frame, q0: np.ndarray, time_step: float,
                  damping: float = 0.01, smoothing_time: float = 0.05,
                  position_limits: tuple[np.ndarray, np.ndarray] | None = None,
-                 command_period: float | None = None):
+                 command_period: float | None = None, command_input: str = "camera_twist"):
         super().__init__()
+        require_choice("command_input", command_input, ("camera_twist", "joint_velocity"))
         require_positive("time_step", time_step)
         self.command_period = require_positive("command_period", command_period or time_step)
         require_non_negative("damping", damping)
@@ -92,7 +97,9 @@ class CameraTwistToJointTrajectory(LeafSystem):
                                                          plant.GetPositionUpperLimits())
         v_limit = plant.GetVelocityUpperLimits()
         self.v_limit = np.where(np.isfinite(v_limit), v_limit, 1e6)
-        self.twist_port = self.DeclareVectorInputPort("camera_twist", 6)
+        self.command_port = self.DeclareVectorInputPort(
+            command_input, 6 if command_input == "camera_twist" else n)
+        self.command_is_twist = command_input == "camera_twist"
         # State: [q_d, qdot_d, qddot_d, at_joint_limit, qdot_command before the limits]
         x0 = np.concatenate([np.asarray(q0, dtype=float), np.zeros(2 * n), [0.0], np.zeros(n)])
         state = self.DeclareDiscreteState(BasicVector(x0))
@@ -105,12 +112,22 @@ class CameraTwistToJointTrajectory(LeafSystem):
             "at_joint_limit", 1, lambda context, out: out.SetFromVector(
                 context.get_discrete_state(0).value()[3 * n:3 * n + 1]),
             prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort(
+            "camera_jacobian", 6 * n, lambda context, out: out.SetFromVector(
+                self.jacobian(context.get_discrete_state(0).value()[:n]).reshape(-1)),
+            prerequisites_of_calc=ticket)
 
-    def joint_velocity_command(self, q: np.ndarray, twist: np.ndarray) -> np.ndarray:
-        """The joint velocities that move the camera with ``twist`` from ``q`` (not limited)."""
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
+        """J_c at ``q``."""
         self.plant.SetPositions(self.plant_context, q)
-        J_c = camera_jacobian(self.plant, self.plant_context, self.camera_frame)
-        return damped_pseudo_inverse(J_c, self.damping) @ twist
+        return camera_jacobian(self.plant, self.plant_context, self.camera_frame)
+
+    def joint_velocity_command(self, q: np.ndarray, command: np.ndarray) -> np.ndarray:
+        """The joint velocities (not limited) for the input: ``J_c(q)^+ twist`` (damped), or
+        the joint velocities themselves."""
+        if not self.command_is_twist:
+            return command
+        return damped_pseudo_inverse(self.jacobian(q), self.damping) @ command
 
     def _update(self, context, discrete_state):
         n, dt = self.n, self.time_step
@@ -119,7 +136,7 @@ class CameraTwistToJointTrajectory(LeafSystem):
         raw_command = x[3 * n + 1:]
         samples = context.get_time() / self.command_period
         if abs(samples - round(samples)) < 1e-6:
-            raw_command = self.joint_velocity_command(q, self.twist_port.Eval(context))
+            raw_command = self.joint_velocity_command(q, self.command_port.Eval(context))
         command, limited = limit_joint_velocity(raw_command, q, self.q_lower, self.q_upper,
                                                 self.v_limit)
         qddot = (command - qdot) / self.smoothing_time

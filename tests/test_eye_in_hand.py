@@ -91,3 +91,11 @@ def test_bad_arm_settings_name_the_field(field, value, message):
     setattr(scenario, field, value)
     with pytest.raises(ValueError, match=message):
         build_eye_in_hand(scenario)
+
+
+@pytest.mark.parametrize("kind", ["synthetic", "rendered"])
+def test_visp_direct_form_converges(kind):
+    scenario = EyeInHandScenario(ibvs_form="direct")
+    scenario.camera.kind = kind
+    result = run_eye_in_hand(scenario)
+    check_converged(result.metrics, result.series)

@@ -107,3 +107,21 @@ def test_too_few_points_or_bad_desired_depth():
         IbvsLaw(IbvsSettings(), S_DESIRED[:4], Z_DESIRED[:2])
     with pytest.raises(ValueError, match="depths must be > 0"):
         IbvsLaw(IbvsSettings(), S_DESIRED, np.array([1.0, 1.0, 0.0, 1.0]))
+
+
+def test_direct_form_is_minus_gain_pinv_of_L_times_J():
+    J_c = np.random.default_rng(5).normal(size=(6, 7))  # a redundant arm
+    step = law(gain=0.4).step(S_NOW, Z_NOW, camera_jacobian=J_c)
+    task = interaction_matrix(S_NOW, Z_NOW) @ J_c
+    expected = -0.4 * np.linalg.pinv(task) @ (S_NOW - S_DESIRED)
+    np.testing.assert_allclose(step.joint_velocity, expected, atol=1e-12)
+    np.testing.assert_allclose(step.twist, J_c @ expected, atol=1e-12)
+    assert step.rank == 6 and step.status == "ok"
+    # With a square invertible J_c it moves the camera exactly as the twist form does.
+    J_square = J_c[:, :6]
+    direct = law(gain=0.4).step(S_NOW, Z_NOW, camera_jacobian=J_square)
+    np.testing.assert_allclose(direct.twist, law(gain=0.4).step(S_NOW, Z_NOW).twist,
+                               atol=1e-10)
+    limited = law(gain=0.4, max_linear_speed=1e-3).step(S_NOW, Z_NOW, camera_jacobian=J_c)
+    assert np.linalg.norm(limited.twist[:3]) == pytest.approx(1e-3)
+    np.testing.assert_allclose(J_c @ limited.joint_velocity, limited.twist, atol=1e-12)
