@@ -12,7 +12,7 @@ from pathlib import Path
 
 from diagrams.free_camera import run_free_camera
 from diagrams.free_camera_config import (
-    TABLE_7_1_ANGLES, FreeCameraScenario, example_7_1, example_7_2)
+    TABLE_7_1_ANGLES, FreeCameraScenario, example_7_1, example_7_2, example_7_2_rendered)
 from diagrams.outputs import write_json
 from diagrams.run_commands import add_camera_option, add_run_options, run_command
 from ibvs.ibvs_law import INTERACTIONS
@@ -33,9 +33,13 @@ def add_commands(subparsers) -> None:
 
     ex72 = subparsers.add_parser("example-7.2", help="Example 7.2: tilted and offset by D")
     add_run_options(ex72)
-    ex72.add_argument("--distance", type=float, default=8.0, help="the offset D (default 8)")
-    ex72.set_defaults(run=lambda args: run_command(
-        args, example_7_2(args.distance), run_free_camera))
+    add_camera_option(ex72)
+    ex72.add_argument("--distance", type=float, default=8.0, help="the offset D (default 8; "
+                      "with --camera rendered the whole geometry is scaled by 1/20 for a real "
+                      "camera: 8 becomes 0.4 m)")
+    ex72.set_defaults(run=lambda args: run_command(args, (
+        example_7_2_rendered if args.camera == "rendered" else example_7_2)(args.distance),
+        run_free_camera))
 
     table = subparsers.add_parser("table-7-1", help="Table 7.1: range and singular value vs angle")
     table.add_argument("--period", type=float, default=0.0,

@@ -60,11 +60,11 @@ def example_7_2(D: float = 8.0) -> FreeCameraScenario:
     return scenario
 
 
-def example_7_2_rendered(scale: float = 0.05) -> FreeCameraScenario:
-    """Example 7.2's geometry scaled by ``scale`` (default: the 8 x 8 square at depth 8 becomes
-    0.4 m x 0.4 m at 0.4 m) for a real 640 x 480 camera with fx = fy = 300 px (the desired
-    points at +-150 px), rendered, sampled at 25 Hz."""
-    book = example_7_2()
+def example_7_2_rendered(D: float = 8.0, scale: float = 0.05) -> FreeCameraScenario:
+    """Example 7.2's geometry (offset ``D``) scaled by ``scale`` (default: the 8 x 8 square at
+    depth 8 becomes 0.4 m x 0.4 m at 0.4 m) for a real 640 x 480 camera with fx = fy = 300 px
+    (the desired points at +-150 px), rendered, sampled at 25 Hz."""
+    book = example_7_2(D)
     X_TC0 = book.camera_pose_initial.GetDeterministicValue()
     return FreeCameraScenario(
         name="example-7.2-rendered",
