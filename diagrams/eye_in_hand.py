@@ -324,7 +324,7 @@ def build_eye_in_hand(scenario: EyeInHandScenario, hooks=()) -> EyeInHandLoop:
                     joint_controller.get_desired_input_port())
     builder.Connect(joint_controller.get_torque_output_port(),
                     plant.get_actuation_input_port(arm.model_instance))
-    diagram = build_diagram(builder, scene_graph, hooks)
+    diagram = build_diagram(builder, scene_graph, extractor, hooks)
     return EyeInHandLoop(plant, arm, camera_pose, resolved_rate, joint_controller,
                          scenario=scenario, camera_model=camera_model, law=law,
                          diagram=diagram, point_camera=point_camera, extractor=extractor,

@@ -11,8 +11,8 @@ from pydrake.math import RigidTransform
 from pydrake.systems.framework import DiagramBuilder
 
 from diagrams.free_camera_config import FreeCameraScenario
-from diagrams.ibvs_run import (IbvsLoop, RunResult, add_camera_and_extractor, run_loop,
-                               target_scene)
+from diagrams.ibvs_run import (IbvsLoop, RunResult, add_camera_and_extractor, build_diagram,
+                               run_loop, target_scene)
 from diagrams.kinematic_camera import KinematicCamera, SyntheticPointCamera
 from ibvs.ibvs_controller import IbvsController
 from ibvs.ibvs_law import IbvsLaw
@@ -31,8 +31,9 @@ class FreeCameraLoop(IbvsLoop):
             self.kinematic_camera.GetMyContextFromRoot(root_context))
 
 
-def build_free_camera(scenario: FreeCameraScenario) -> FreeCameraLoop:
-    """Builds the diagram of ``scenario`` (validated here: bad input raises ValueError)."""
+def build_free_camera(scenario: FreeCameraScenario, hooks=()) -> FreeCameraLoop:
+    """Builds the diagram of ``scenario`` (validated here: bad input raises ValueError), with
+    what the `RunHook`s ``hooks`` add."""
     start = time.perf_counter()
     scenario.validate()
     camera_model = scenario.camera.model()
@@ -65,14 +66,14 @@ def build_free_camera(scenario: FreeCameraScenario) -> FreeCameraLoop:
         builder.Connect(measured.GetOutputPort(name), controller.GetInputPort(name))
     builder.Connect(controller.GetOutputPort("camera_twist"),
                     kinematic_camera.GetInputPort("camera_twist"))
-    diagram = builder.Build()
+    diagram = build_diagram(builder, scene_graph, extractor, hooks)
     return FreeCameraLoop(kinematic_camera, controller, scenario=scenario,
                           camera_model=camera_model, law=law, diagram=diagram,
                           point_camera=point_camera, extractor=extractor,
-                          build_time_s=time.perf_counter() - start)
+                          build_time_s=time.perf_counter() - start, hooks=hooks)
 
 
-def run_free_camera(scenario: FreeCameraScenario, progress=None) -> RunResult:
-    """Builds and runs ``scenario``; returns its metrics and time series. ``progress(t,
-    max_time)`` is called about once per simulated second when given."""
-    return run_loop(build_free_camera(scenario), progress)
+def run_free_camera(scenario: FreeCameraScenario, progress=None, hooks=()) -> RunResult:
+    """Builds and runs ``scenario`` with ``hooks``; returns its metrics and time series.
+    ``progress(t, max_time)`` is called about once per simulated second when given."""
+    return run_loop(build_free_camera(scenario, hooks), progress)

@@ -19,7 +19,7 @@ from pydrake.common.schema import Transform
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
-from pydrake.systems.framework import EventStatus
+from pydrake.systems.framework import DiagramBuilder, EventStatus
 
 from cameras.config import RenderedCameraConfig
 from cameras.rendering import add_rendered_camera, connect_to_extractor
@@ -35,13 +35,38 @@ CONTINUOUS_ACCURACY = 1e-10
 CONTINUOUS_RECORD_PERIOD = 0.01
 
 
+class RunHook:
+    """What a run drives besides its records (a video of the camera, Meshcat): it adds its
+    systems to the diagram before it is built, and sees the start and the end of the run.
+    The base class does nothing."""
+
+    def add_to_diagram(self, builder: DiagramBuilder, scene_graph,
+                       extractor: FeatureExtractor | None) -> None:
+        """Called by the builders just before ``builder.Build()``; ``scene_graph`` and
+        ``extractor`` (the rendered camera's) are None when the diagram has none."""
+
+    def start(self, loop: IbvsLoop, simulator: Simulator) -> None:
+        """Before the simulator is initialized."""
+
+    def finish(self, loop: IbvsLoop, root_context) -> dict:
+        """After the run; returns metrics to add to the run's."""
+        return {}
+
+
+def build_diagram(builder: DiagramBuilder, scene_graph, extractor, hooks=()):
+    """``builder.Build()`` once each hook has added its systems."""
+    for hook in hooks:
+        hook.add_to_diagram(builder, scene_graph, extractor)
+    return builder.Build()
+
+
 class IbvsLoop:
     """A built IBVS diagram and what a run reads from it. Subclasses say where the camera is
     and may add records, statuses and metrics."""
 
     def __init__(self, scenario: IbvsScenario, camera_model: PinholeCamera, law: IbvsLaw,
                  diagram, point_camera: SyntheticPointCamera,
-                 extractor: FeatureExtractor | None, build_time_s: float):
+                 extractor: FeatureExtractor | None, build_time_s: float, hooks=()):
         self.scenario = scenario
         self.camera_model = camera_model
         self.law = law
@@ -49,6 +74,7 @@ class IbvsLoop:
         self.point_camera = point_camera  # exact projection: the truth, whatever the camera
         self.extractor = extractor  # the rendered camera's; None when synthetic
         self.build_time_s = build_time_s
+        self.hooks = tuple(hooks)  # RunHooks, added to `diagram` by `build_diagram`
 
     def camera_pose(self, root_context) -> RigidTransform:
         """X_WC now."""
@@ -231,6 +257,8 @@ def run_loop(loop: IbvsLoop, progress=None) -> RunResult:
         integrator.set_target_accuracy(CONTINUOUS_ACCURACY)
     monitor = RunMonitor(loop)
     simulator.set_monitor(monitor)
+    for hook in loop.hooks:
+        hook.start(loop, simulator)
     start = time.perf_counter()
     simulator.Initialize()
     t = 0.0
@@ -241,7 +269,10 @@ def run_loop(loop: IbvsLoop, progress=None) -> RunResult:
             progress(simulator.get_context().get_time(), scenario.max_time)
     wall_time = time.perf_counter() - start
     arrays = series(loop, monitor)
-    return RunResult(run_metrics(loop, monitor, simulator, wall_time, arrays), arrays)
+    metrics = run_metrics(loop, monitor, simulator, wall_time, arrays)
+    for hook in loop.hooks:
+        metrics.update(hook.finish(loop, simulator.get_context()))
+    return RunResult(metrics, arrays)
 
 
 def run_metrics(loop: IbvsLoop, monitor: RunMonitor, simulator, wall_time: float,

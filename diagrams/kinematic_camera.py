@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.geometry import FramePoseVector, GeometryFrame
+from pydrake.geometry import (Box, Cylinder, FramePoseVector, GeometryFrame, GeometryInstance,
+                              MakePhongIllustrationProperties)
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.common.eigen_geometry import Quaternion
 from pydrake.systems.framework import BasicVector, LeafSystem
@@ -37,7 +38,8 @@ class KinematicCamera(LeafSystem):
     state alone.
 
     ``geometry_pose`` is the pose of the frame registered with ``scene_graph`` (when given) for
-    mounting a rendered camera.
+    mounting a rendered camera. The frame carries a small camera body (a box and a lens along
+    +z) for visualizers such as Meshcat, illustration only, so no rendered camera sees it.
     """
 
     def __init__(self, X_WC0: RigidTransform, sample_period: float, scene_graph=None):
@@ -63,6 +65,11 @@ class KinematicCamera(LeafSystem):
             self.source_id = scene_graph.RegisterSource("kinematic_camera")
             self.frame_id = scene_graph.RegisterFrame(
                 self.source_id, GeometryFrame("camera_body"))
+            for name, shape, z, rgba in (("body", Box(0.06, 0.04, 0.04), -0.02, [.2, .2, .2, 1]),
+                                         ("lens", Cylinder(0.012, 0.02), 0.01, [0, 0, .6, 1])):
+                geometry = GeometryInstance(RigidTransform([0.0, 0.0, z]), shape, name)
+                geometry.set_illustration_properties(MakePhongIllustrationProperties(rgba))
+                scene_graph.RegisterGeometry(self.source_id, self.frame_id, geometry)
             self.DeclareAbstractOutputPort(
                 "geometry_pose", lambda: AbstractValue.Make(FramePoseVector()),
                 self._calc_geometry_pose, prerequisites_of_calc=prerequisites)

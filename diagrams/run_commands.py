@@ -10,10 +10,12 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from diagrams.ibvs_run import RunResult
+from diagrams.ibvs_run import RunHook, RunResult
 from diagrams.ibvs_scenario import CAMERA_KINDS, IbvsScenario, load_scenario
+from diagrams.meshcat_view import MeshcatView, add_meshcat_options
 from diagrams.outputs import new_results_dir, write_json, write_npz
 from diagrams.plots import add_plots_option, write_figures
+from diagrams.video import CameraVideo, add_video_option
 from ibvs.ibvs_law import INTERACTIONS
 
 RENDERED_TOLERANCE_PX = 0.5
@@ -33,6 +35,8 @@ def add_run_options(parser) -> None:
     parser.add_argument("--out", type=Path, help="results folder (default: a new folder under "
                         "results/ when neither --json nor --npz is given)")
     add_plots_option(parser)
+    add_video_option(parser)
+    add_meshcat_options(parser)
 
 
 def add_camera_option(parser) -> None:
@@ -64,16 +68,30 @@ def scenario_from_args(args, defaults: IbvsScenario, customize=None) -> IbvsScen
     return scenario
 
 
+def hooks_from_args(args) -> list[RunHook]:
+    """What the run drives besides its records: the camera video, Meshcat."""
+    hooks = []
+    if args.video is not None:
+        hooks.append(CameraVideo(args.video))
+    if args.meshcat or args.meshcat_html is not None:
+        hooks.append(MeshcatView(args.meshcat, args.meshcat_html))
+    return hooks
+
+
 def run_command(args, defaults: IbvsScenario, runner, customize=None) -> int:
-    """Runs the scenario (``runner(scenario, progress)``), writes what the options ask for and
-    prints a summary; the exit status says whether it converged."""
+    """Runs the scenario (``runner(scenario, progress, hooks)``), writes what the options ask
+    for and prints a summary; the exit status says whether it converged."""
     scenario = scenario_from_args(args, defaults, customize)
+    hooks = hooks_from_args(args)
     print(f"ibvs-sim: running {scenario.name} ({scenario.camera.kind} camera, "
           f"{scenario.controller.interaction} L, period {scenario.controller.period:g} s)")
-    result = runner(scenario, print_progress)
+    result = runner(scenario, print_progress, hooks)
     print(file=sys.stderr)  # ends the progress line
     for path in save_run(args, scenario.name, result):
         print(f"  wrote {path}")
+    for path in (args.video, args.meshcat_html):
+        if path is not None:
+            print(f"  wrote {path}")
     if args.plots is not None:
         for path in write_figures(result.series, result.metrics, args.plots):
             print(f"  wrote {path}")
