@@ -7,6 +7,8 @@ Per resolution (4 dots, camera 0.75 m from the board, tilted 20 degrees, rolled 
 - extract_ms: the extractor's image work per tracked frame (gray, dots, tracking, depths, L),
   as its ``extract_time_s`` counter measures it; extract_update_ms: the whole periodic update
   call, Drake included.
+- rendered_loop: the rendered free-camera loop (default scenario, converging below 0.5 px):
+  its wall time over the time spent rendering (the overhead ratio) and its realtime factor.
 - breakdown_ms: gray conversion, `detect_blobs`, `acquire` (the initial correspondence, first
   frame only) and `track` (every later frame) alone.
 """
@@ -23,6 +25,9 @@ from pydrake.systems.framework import DiagramBuilder
 from cameras.config import RenderedCameraConfig
 from cameras.rendering import add_rendered_camera
 from cameras.targets import TargetBoardConfig, add_target_board
+from diagrams.free_camera import run_free_camera
+from diagrams.free_camera_config import FreeCameraScenario
+from diagrams.ibvs_scenario import CameraConfig
 from ibvs.dot_detection import acquire, detect_blobs, no_tracks, track
 from ibvs.feature_extractor import ExtractorSettings, FeatureExtractor, to_gray
 
@@ -111,8 +116,23 @@ def bench(width: int, height: int) -> dict:
     }
 
 
+def rendered_loop(width: int, height: int) -> dict:
+    scenario = FreeCameraScenario()
+    scale = width / 640
+    scenario.camera = CameraConfig(kind="rendered", width=width, height=height, fx=800 * scale,
+                                   fy=800 * scale, cx=width / 2 - 0.5, cy=height / 2 - 0.5)
+    scenario.controller.tolerance_px = 0.5
+    metrics = run_free_camera(scenario).metrics
+    return {"status": metrics["status"], "frames": metrics["frames_rendered"],
+            "overhead_ratio": round(metrics["wall_time_s"] / metrics["render_time_s"], 3),
+            "realtime_factor": round(metrics["realtime_factor"], 2)}
+
+
 def main():
-    print(json.dumps({f"{w}x{h}": bench(w, h) for w, h in ((640, 480), (320, 240))}, indent=2))
+    results = {}
+    for w, h in ((640, 480), (320, 240)):
+        results[f"{w}x{h}"] = bench(w, h) | {"rendered_loop": rendered_loop(w, h)}
+    print(json.dumps(results, indent=2))
 
 
 if __name__ == "__main__":
