@@ -15,6 +15,7 @@ COMMAND_MODULES = (
     "diagrams.eye_in_hand_commands",
     "diagrams.free_camera_commands",
     "diagrams.chapter6",
+    "diagrams.example_7_5",
     "diagrams.plot_commands",
 )
 DEFAULT_COMMAND = "eye-in-hand"
