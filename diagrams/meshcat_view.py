@@ -34,8 +34,8 @@ class MeshcatView(RunHook):
 
     def add_to_diagram(self, builder, scene_graph, extractor) -> None:
         if scene_graph is None:
-            raise ValueError("--meshcat and --meshcat-html need a scene: this run has no "
-                             "SceneGraph (a synthetic free camera); use --camera rendered")
+            raise ValueError("--meshcat and --meshcat-html need a scene to show: this run has "
+                             "none (a free camera with camera.kind synthetic)")
         self.meshcat = Meshcat()
         if self.live:
             print(f"  Meshcat: {self.meshcat.web_url()}")

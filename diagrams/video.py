@@ -74,8 +74,8 @@ class ProcessedFrames(LeafSystem):
             self.DeclareVectorInputPort(name, extractor.GetOutputPort(name).size())
         self._taken = self.DeclareDiscreteState(1)
         event = extractor.GetUniquePeriodicDiscreteUpdateAttribute()
-        self.DeclarePeriodicDiscreteUpdateEvent(event.period_sec(), event.offset_sec(),
-                                                self._take)
+        self.period = event.period_sec()
+        self.DeclarePeriodicDiscreteUpdateEvent(self.period, event.offset_sec(), self._take)
         self.on_frame = on_frame
         self.held = None  # (t, RGB) of the last frame taken, until its results are out
 
@@ -112,8 +112,7 @@ class CameraVideo(RunHook):
 
     def add_to_diagram(self, builder, scene_graph, extractor) -> None:
         if extractor is None:
-            raise ValueError("--video needs a rendered camera (this run's camera is "
-                             "synthetic); use --camera rendered")
+            raise ValueError("--video needs a rendered camera (camera.kind is synthetic)")
         self.frames = builder.AddNamedSystem("video_frames",
                                              ProcessedFrames(extractor, self.write))
         builder.ConnectToSame(extractor.GetInputPort("color_image"),
@@ -124,8 +123,7 @@ class CameraVideo(RunHook):
     def start(self, loop: IbvsLoop, simulator) -> None:
         camera = loop.camera_model
         open_writer = Mp4Writer if self.path.suffix.lower() == ".mp4" else GifWriter
-        self.writer = open_writer(self.path, loop.scenario.controller.period,
-                                  (camera.width, camera.height))
+        self.writer = open_writer(self.path, self.frames.period, (camera.width, camera.height))
         self.desired_px = camera.normalized_to_pixel(loop.law.s_desired)
 
     def write(self, t, rgb, features_px, visible, status) -> None:
@@ -153,7 +151,7 @@ def draw_overlay(rgb: np.ndarray, detected_px: np.ndarray, desired_px: np.ndarra
     for u, v in np.rint(np.asarray(desired_px) * scale).astype(int):
         cv2.circle(rgb, (u, v), (size + 2) * scale, DESIRED_RGB, 2, line, SUBPIXEL_BITS)
     for u, v in np.rint(np.asarray(detected_px) * scale).astype(int):
-        cv2.circle(rgb, (u, v), size * scale, DETECTED_RGB, 1, line, SUBPIXEL_BITS)
+        cv2.circle(rgb, (u, v), size * scale, DETECTED_RGB, 2, line, SUBPIXEL_BITS)
         for du, dv in ((size, 0), (0, size)):
             cv2.line(rgb, (u - du * scale, v - dv * scale), (u + du * scale, v + dv * scale),
                      DETECTED_RGB, 1, line, SUBPIXEL_BITS)
