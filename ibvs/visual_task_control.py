@@ -131,36 +131,37 @@ class VisualTaskSpaceController(LeafSystem):
 
     def task_jacobian(self, q, x) -> np.ndarray:
         """``Jt = L(x) J(q)`` (3 x 3)."""
-        self._plant.SetPositions(self._plant_context, q)
-        return self.task_interaction_matrix_and_jacobian(x)[2]
+        return self.task_jacobian_and_rate(q, np.zeros(self._n), x)[0]
 
-    def task_interaction_matrix_and_jacobian(self, x):
-        """(L, J, L J) at the controller context's configuration."""
+    def task_jacobian_and_rate(self, q, v, x) -> tuple[np.ndarray, np.ndarray]:
+        """(Jt, Jtdot qdot) at the state (q, v) with the task coordinates ``x``:
+        ``Jtdot qdot = Ldot J qdot + L Jdot qdot``, Ldot along ``xdot = Jt qdot``."""
+        self._plant.SetPositions(self._plant_context, q)
+        self._plant.SetVelocities(self._plant_context, v)
         L = task_interaction_matrix(x)
         J = camera_jacobian(self._plant, self._plant_context, self._frame)
-        return L, J, L @ J
-
-    def task_acceleration(self, x, v) -> np.ndarray:
-        """The law's joint acceleration ``a`` of Theorem 7.3 at the context's (q, v)."""
-        L, J, Jt = self.task_interaction_matrix_and_jacobian(x)
-        xdot = Jt @ v
-        Jt_dot_v = (task_interaction_matrix_rate(x, xdot) @ J @ v
+        Jt = L @ J
+        Jt_dot_v = (task_interaction_matrix_rate(x, Jt @ v) @ J @ v
                     + L @ camera_jacobian_rate_product(self._plant, self._plant_context,
                                                        self._frame))
-        return np.linalg.solve(Jt, -Jt_dot_v - self._G1 @ xdot
-                               - self._G0 @ (x - self._x_desired))
+        return Jt, Jt_dot_v
 
     def _read(self, context):
         state = self._state_port.Eval(context)
         q, v = state[:self._n], state[self._n:]
-        self._plant.SetPositions(self._plant_context, q)
-        self._plant.SetVelocities(self._plant_context, v)
         measurement = self._measurement_port.Eval(context)
-        return v, measurement[:TASK_SIZE], measurement[TASK_SIZE] > 0.5
+        return q, v, measurement[:TASK_SIZE], measurement[TASK_SIZE] > 0.5
 
     def _calc_torque(self, context, output):
-        v, x, visible = self._read(context)
-        a = self.task_acceleration(x, v) if visible else -self._brake_rate * v
+        q, v, x, visible = self._read(context)
+        if visible:
+            Jt, Jt_dot_v = self.task_jacobian_and_rate(q, v, x)
+            a = np.linalg.solve(Jt, -Jt_dot_v - self._G1 @ (Jt @ v)
+                                - self._G0 @ (x - self._x_desired))
+        else:
+            self._plant.SetPositions(self._plant_context, q)
+            self._plant.SetVelocities(self._plant_context, v)
+            a = -self._brake_rate * v
         plant, plant_context = self._plant, self._plant_context
         force = (plant.CalcMassMatrix(plant_context) @ a + plant.CalcBiasTerm(plant_context)
                  - plant.CalcGravityGeneralizedForces(plant_context))
@@ -168,6 +169,5 @@ class VisualTaskSpaceController(LeafSystem):
         output.SetFromVector(np.clip(u, -self._effort_limit, self._effort_limit))
 
     def _calc_task_state(self, context, output):
-        v, x, _ = self._read(context)
-        output.SetFromVector(np.concatenate([x, self.task_interaction_matrix_and_jacobian(x)[2]
-                                             @ v]))
+        q, v, x, _ = self._read(context)
+        output.SetFromVector(np.concatenate([x, self.task_jacobian(q, x) @ v]))
