@@ -1,6 +1,6 @@
 """Running an IBVS diagram: the loop's common interface, the monitor that records a run and
-decides how it ends, and the run's metrics and time series. One implementation serves the
-free-flying camera and the arms.
+decides how it ends, the run's metrics and time series, and the hooks that show a run (camera
+video, Meshcat). One implementation serves the free-flying camera and the arms.
 
 Statuses: ``converged`` (error norm below the tolerance), ``max_time``, ``diverged`` (a depth
 beyond ``divergence_depth_factor`` times the largest desired depth, or a non-finite value),

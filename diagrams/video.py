@@ -5,8 +5,9 @@ No frame costs a render of its own. `RgbdSensor` renders when its image is evalu
 context. `ProcessedFrames` evaluates the image in a periodic discrete update at the extractor's
 period: the simulator computes all the discrete updates at t_k from one context, so it and the
 extractor share the one rendered image. (Evaluating the image in the run's monitor, before the
-updates, does not work with the arm: a discrete MultibodyPlant steps by an unrestricted update,
-applied before the discrete updates are computed, and it invalidates the image.)
+updates, does not work with the arm: a discrete MultibodyPlant with sampled output ports, the
+default, steps by an unrestricted update, applied before the discrete updates are computed, and
+that invalidates the image: two renders per frame, measured.)
 
 Drawn on each frame: the desired features (blue rings), the features the extractor found in
 that frame (green circles with a cross, only the visible ones), the time and the extractor's

@@ -31,10 +31,14 @@ def video_frames(path) -> list[np.ndarray]:
         frames.append(frame)
 
 
+def messages(html: str) -> list[bytes]:
+    """The Meshcat messages StaticHtml embeds (base64 msgpack)."""
+    return [base64.b64decode(blob) for blob in re.findall(r"base64,([A-Za-z0-9+/=]+)", html)]
+
+
 def animation(html: str) -> bytes:
-    """The recorded animation: StaticHtml embeds each Meshcat message as base64 msgpack."""
-    messages = [base64.b64decode(blob) for blob in re.findall(r"base64,([A-Za-z0-9+/=]+)", html)]
-    animations = [message for message in messages if b"set_animation" in message]
+    """The recorded animation."""
+    animations = [message for message in messages(html) if b"set_animation" in message]
     assert len(animations) == 1
     return animations[0]
 
@@ -153,8 +157,10 @@ def test_rendered_free_camera_video_and_replay_show_the_camera(tmp_path):
     frames = video_frames(video)
     assert len(frames) == metrics["frames_rendered"] == 10
     assert frames[0].shape == (480, 640, 3)
-    recorded = animation(html.read_text())
-    assert b"camera_body" in recorded  # the free camera's body moves in the replay
+    # The free camera's body is in the scene, and moves in the replay.
+    assert any(b"set_object" in message and b"camera_body/body" in message
+               for message in messages(html.read_text()))
+    assert b"camera_body" in animation(html.read_text())
 
 
 def test_synthetic_eye_in_hand_replays_the_arm(tmp_path):
