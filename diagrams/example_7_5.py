@@ -312,7 +312,8 @@ class Example75Monitor:
         q, v = state[:n], state[n:]
         measured = loop.measurement.get_output_port().Eval(
             loop.measurement.GetMyContextFromRoot(root_context))
-        x, visible = measured[:3], measured[3] > 0.5
+        visible = measured[3] > 0.5
+        x = measured[:3] if visible else np.full(3, np.nan)  # nothing seen: no measurement
         tau = loop.controller.get_torque_output_port().Eval(
             loop.controller.GetMyContextFromRoot(root_context))
         x_true = exact_task_coordinates(loop.plant, plant_context, loop.arm.tool,
@@ -365,7 +366,8 @@ def run_example_7_5(scenario: Example75Scenario, progress=None) -> RunResult:
             progress(simulator.get_context().get_time(), scenario.max_time)
     wall_time = time.perf_counter() - start
     context = simulator.get_context()
-    monitor.record(context, context.get_time())  # the final state
+    if context.get_time() > monitor.last_record_time:
+        monitor.record(context, context.get_time())  # the final state
     return RunResult(run_metrics(loop, monitor, context, wall_time), run_series(loop, monitor))
 
 

@@ -44,8 +44,11 @@ def test_rendered_camera_drives_u_v_to_zero_and_z_to_z_desired(rendered_run):
     still = 1 if scenario.case == 1 else 0
     assert np.abs(series["q"][:, still] - scenario.q0[still]).max() < 1e-4
     assert np.abs(series["q"][:, 1 - still] - scenario.q0[1 - still]).max() > 0.7
-    for key in ("q", "v", "tau", "x", "x_true"):
+    for key in ("q", "v", "tau", "x_true"):
         assert np.all(np.isfinite(series[key])), key
+    seen = series["visible"][:, 0]
+    assert np.all(np.isfinite(series["x"][seen])) and np.all(np.isnan(series["x"][~seen]))
+    assert seen[1:].all()  # from the first frame on, t stays in view
 
 
 def test_torques_stay_within_the_effort_limits(rendered_run):
