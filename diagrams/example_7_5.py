@@ -334,11 +334,7 @@ class Example75Monitor:
             return "diverged"
         if not visible:
             self.lost_since = t if self.lost_since is None else self.lost_since
-            # Before the first frame nothing has been seen yet.
-            seen_before = any(v[0] for v in self.records["visible"])
-            if seen_before and t - self.lost_since >= scenario.lost_grace_time:
-                return "features_lost"
-            return None
+            return "features_lost" if t - self.lost_since >= scenario.lost_grace_time else None
         self.lost_since = None
         error = np.abs(x - scenario.x_desired)
         if (error[0] < scenario.tolerance and error[1] < scenario.tolerance

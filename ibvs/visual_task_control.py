@@ -72,14 +72,12 @@ class VisualTaskSpaceController(LeafSystem):
         - task_measurement
         output_ports:
         - torque
-        - task_state
 
     - ``estimated_state``: the plant state (q, v).
     - ``task_measurement`` (4): ``(u, v, Z, visible)``, the point's normalized image
       coordinates, its depth (m) and 1 when the last frame saw it; held between frames.
     - ``torque``: actuator torques, clipped to the plant's effort limits. While the point is
       not seen the arm brakes: ``a = -brake_rate qdot`` (with gravity compensated).
-    - ``task_state`` (6): ``(x, xdot)``, the held measurement and ``L(x) J(q) qdot``.
 
     ``plant`` (finalized, three actuated joints with ``qdot = v``) is evaluated in a context of
     the controller's own. ``x_desired`` is the constant setpoint ``(0, 0, Z_d)`` of the example
@@ -107,15 +105,8 @@ class VisualTaskSpaceController(LeafSystem):
         self._effort_limit = plant.GetEffortUpperLimits()
         self._state_port = self.DeclareVectorInputPort("estimated_state", 2 * n)
         self._measurement_port = self.DeclareVectorInputPort("task_measurement", TASK_SIZE + 1)
-        inputs = {self.all_input_ports_ticket()}
         self.DeclareVectorOutputPort("torque", n, self._calc_torque,
-                                     prerequisites_of_calc=inputs)
-        self.DeclareVectorOutputPort("task_state", 2 * TASK_SIZE, self._calc_task_state,
-                                     prerequisites_of_calc=inputs)
-
-    @property
-    def x_desired(self) -> np.ndarray:
-        return self._x_desired.copy()
+                                     prerequisites_of_calc={self.all_input_ports_ticket()})
 
     def get_estimated_state_input_port(self):
         return self._state_port
@@ -126,9 +117,6 @@ class VisualTaskSpaceController(LeafSystem):
     def get_torque_output_port(self):
         return self.GetOutputPort("torque")
 
-    def get_task_state_output_port(self):
-        return self.GetOutputPort("task_state")
-
     def task_jacobian(self, q, x) -> np.ndarray:
         """``Jt = L(x) J(q)`` (3 x 3)."""
         return self.task_jacobian_and_rate(q, np.zeros(self._n), x)[0]
@@ -136,8 +124,15 @@ class VisualTaskSpaceController(LeafSystem):
     def task_jacobian_and_rate(self, q, v, x) -> tuple[np.ndarray, np.ndarray]:
         """(Jt, Jtdot qdot) at the state (q, v) with the task coordinates ``x``:
         ``Jtdot qdot = Ldot J qdot + L Jdot qdot``, Ldot along ``xdot = Jt qdot``."""
+        self._set_state(q, v)
+        return self._task_terms(x, v)
+
+    def _set_state(self, q, v) -> None:
         self._plant.SetPositions(self._plant_context, q)
         self._plant.SetVelocities(self._plant_context, v)
+
+    def _task_terms(self, x, v) -> tuple[np.ndarray, np.ndarray]:
+        """(Jt, Jtdot qdot) at the controller context's state."""
         L = task_interaction_matrix(x)
         J = camera_jacobian(self._plant, self._plant_context, self._frame)
         Jt = L @ J
@@ -146,28 +141,20 @@ class VisualTaskSpaceController(LeafSystem):
                                                        self._frame))
         return Jt, Jt_dot_v
 
-    def _read(self, context):
+    def _calc_torque(self, context, output):
         state = self._state_port.Eval(context)
         q, v = state[:self._n], state[self._n:]
         measurement = self._measurement_port.Eval(context)
-        return q, v, measurement[:TASK_SIZE], measurement[TASK_SIZE] > 0.5
-
-    def _calc_torque(self, context, output):
-        q, v, x, visible = self._read(context)
+        x, visible = measurement[:TASK_SIZE], measurement[TASK_SIZE] > 0.5
+        self._set_state(q, v)
         if visible:
-            Jt, Jt_dot_v = self.task_jacobian_and_rate(q, v, x)
+            Jt, Jt_dot_v = self._task_terms(x, v)
             a = np.linalg.solve(Jt, -Jt_dot_v - self._G1 @ (Jt @ v)
                                 - self._G0 @ (x - self._x_desired))
         else:
-            self._plant.SetPositions(self._plant_context, q)
-            self._plant.SetVelocities(self._plant_context, v)
             a = -self._brake_rate * v
         plant, plant_context = self._plant, self._plant_context
         force = (plant.CalcMassMatrix(plant_context) @ a + plant.CalcBiasTerm(plant_context)
                  - plant.CalcGravityGeneralizedForces(plant_context))
         u = self._actuation_from_force @ force
         output.SetFromVector(np.clip(u, -self._effort_limit, self._effort_limit))
-
-    def _calc_task_state(self, context, output):
-        q, v, x, _ = self._read(context)
-        output.SetFromVector(np.concatenate([x, self.task_jacobian(q, x) @ v]))

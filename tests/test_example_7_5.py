@@ -76,6 +76,18 @@ def test_task_error_follows_theorem_7_3_with_the_synthetic_camera(rate_hz, bound
     assert np.abs(error[0]).max() > 1.5
 
 
+@pytest.mark.parametrize("kind", ["synthetic", "rendered"])
+def test_a_target_out_of_view_ends_features_lost_with_the_arm_held(kind):
+    scenario = Example75Scenario(target_position=[0.1, -4.0, 0.1],  # behind the camera
+                                 camera=Example75Camera(kind=kind))
+    result = run_example_7_5(scenario)
+    assert result.status == "features_lost"
+    assert result.metrics["sim_time_s"] == pytest.approx(scenario.lost_grace_time, abs=0.02)
+    assert not result.series["visible"].any() and result.metrics["peak_error"] is None
+    # Braking from rest with gravity compensated: the arm does not move.
+    np.testing.assert_allclose(result.metrics["q_final"], scenario.q0, atol=1e-9)
+
+
 @pytest.fixture(scope="module")
 def arm():
     plant = MultibodyPlant(0.0)
