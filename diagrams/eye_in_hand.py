@@ -27,7 +27,6 @@ from diagrams.ibvs_scenario import CameraConfig, ControllerConfig, IbvsScenario
 from diagrams.kinematic_camera import SyntheticPointCamera
 from diagrams.robots import add_six_dof_arm, require_within_limits
 from ibvs.ibvs_controller import IbvsController
-from ibvs.ibvs_law import IbvsLaw
 from ibvs.twist_to_joints import CameraTwistToJointTrajectory, camera_jacobian
 from ibvs.validation import require_choice, require_non_negative, require_positive
 
@@ -250,10 +249,7 @@ def build_eye_in_hand(scenario: EyeInHandScenario, hooks=()) -> EyeInHandLoop:
     """Builds the diagram of ``scenario`` (validated here: bad input raises ValueError), with
     what the `RunHook`s ``hooks`` add."""
     start = time.perf_counter()
-    scenario.validate()
-    camera_model = scenario.camera.model()
-    s_desired, Z_desired = scenario.desired_features(camera_model)
-    law = IbvsLaw(scenario.controller.law_settings(), s_desired, Z_desired)
+    camera_model, s_desired, law = scenario.make_law()
     X_WT = scenario.target_pose.GetDeterministicValue()
     rendered = scenario.camera.kind == "rendered"
 

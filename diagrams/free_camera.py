@@ -15,7 +15,6 @@ from diagrams.ibvs_run import (IbvsLoop, RunResult, add_camera_and_extractor, bu
                                run_loop, target_scene)
 from diagrams.kinematic_camera import KinematicCamera, SyntheticPointCamera
 from ibvs.ibvs_controller import IbvsController
-from ibvs.ibvs_law import IbvsLaw
 
 
 class FreeCameraLoop(IbvsLoop):
@@ -35,10 +34,7 @@ def build_free_camera(scenario: FreeCameraScenario, hooks=()) -> FreeCameraLoop:
     """Builds the diagram of ``scenario`` (validated here: bad input raises ValueError), with
     what the `RunHook`s ``hooks`` add."""
     start = time.perf_counter()
-    scenario.validate()
-    camera_model = scenario.camera.model()
-    s_desired, Z_desired = scenario.desired_features(camera_model)
-    law = IbvsLaw(scenario.controller.law_settings(), s_desired, Z_desired)
+    camera_model, s_desired, law = scenario.make_law()
     X_TC0 = scenario.camera_pose_initial.GetDeterministicValue()
     period = scenario.controller.period
     rendered = scenario.camera.kind == "rendered"

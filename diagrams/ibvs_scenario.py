@@ -19,7 +19,7 @@ from pydrake.math import RigidTransform
 from cameras.targets import TargetBoardConfig
 from ibvs.camera import PinholeCamera
 from ibvs.feature_extractor import ExtractorSettings
-from ibvs.ibvs_law import IbvsSettings
+from ibvs.ibvs_law import IbvsLaw, IbvsSettings
 from ibvs.validation import require_choice, require_non_negative, require_positive
 
 CAMERA_KINDS = ("synthetic", "rendered")
@@ -140,6 +140,15 @@ class IbvsScenario:
         else:
             s_desired = camera.project_normalized(p_CP).reshape(-1)
         return s_desired, p_CP[:, 2]
+
+    def make_law(self) -> tuple[PinholeCamera, np.ndarray, IbvsLaw]:
+        """Validates the scenario; returns its camera model, the desired features s* and the
+        IBVS law for them, what every builder starts from."""
+        self.validate()
+        camera_model = self.camera.model()
+        s_desired, Z_desired = self.desired_features(camera_model)
+        return camera_model, s_desired, IbvsLaw(self.controller.law_settings(), s_desired,
+                                                Z_desired)
 
     def target_board(self) -> TargetBoardConfig:
         """The rendered board whose dot centres are the target points."""
