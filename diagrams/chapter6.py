@@ -359,7 +359,8 @@ def parse_numbers(name: str, text: str, size: int | None = None) -> tuple[float,
 
 def add_commands(subparsers) -> None:
     for name, example in EXAMPLES.items():
-        parser = subparsers.add_parser(name, help=example.title, description=example.title)
+        title = example.title.replace("%", "%%")  # argparse formats help strings with %
+        parser = subparsers.add_parser(name, help=title, description=title)
         parser.add_argument("--gains", nargs="+", metavar="A,B",
                             help="gain pairs: g0,g1 (lambda,k for passivity); default: the "
                             "book's " + " ".join(f"{a:g},{b:g}" for a, b in example.gains))

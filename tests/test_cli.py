@@ -94,3 +94,13 @@ def test_eye_in_hand_options_override_the_config_file(tmp_path, capsys):
     assert metrics["joint_controller"] == "pd-gravity" and metrics["status"] == "max_time"
     assert main(["eye-in-hand", "--occlude", "9", "1", "2"]) == 2
     assert "occlusion.dot must be < 4" in capsys.readouterr().err
+
+
+def test_help_lists_every_scenario(capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--help"])
+    assert exit_info.value.code == 0
+    out = capsys.readouterr().out
+    for command in ("eye-in-hand", "free-camera", "example-7.1", "example-7.2", "table-7-1",
+                    "example-6.6", "example-6.9", "example-7.4", "example-7.5", "plot"):
+        assert command in out
