@@ -25,7 +25,6 @@ as measured), ``max_time``, ``features_lost`` (t unseen for ``lost_grace_time``)
 """
 
 import math
-import sys
 import time
 from dataclasses import dataclass, field
 
@@ -41,10 +40,10 @@ from cameras.config import RenderedCameraConfig
 from cameras.rendering import add_rendered_camera, connect_to_extractor
 from cameras.targets import TargetBoardConfig, add_target_board
 from diagrams.chapter6 import parse_numbers
-from diagrams.ibvs_run import RunResult
-from diagrams.plots import add_plots_option, write_figures
+from diagrams.ibvs_run import RunResult, advance_until_done
+from diagrams.plots import add_plots_option
 from diagrams.robots import add_spherical_arm, require_within_limits
-from diagrams.run_commands import print_progress, save_run
+from diagrams.run_commands import print_progress, report_run
 from ibvs.camera import PinholeCamera
 from ibvs.feature_extractor import ExtractorSettings, FeatureExtractor
 from ibvs.joint_control import PdGains
@@ -352,15 +351,7 @@ def run_example_7_5(scenario: Example75Scenario, progress=None) -> RunResult:
     loop.plant.SetPositions(plant_context, loop.arm.model_instance, scenario.q0)
     monitor = Example75Monitor(loop)
     simulator.set_monitor(monitor)
-    start = time.perf_counter()
-    simulator.Initialize()
-    t = 0.0
-    while monitor.status == "max_time" and t < scenario.max_time:
-        t = min(t + 1.0, scenario.max_time) if progress else scenario.max_time
-        simulator.AdvanceTo(t)
-        if progress:
-            progress(simulator.get_context().get_time(), scenario.max_time)
-    wall_time = time.perf_counter() - start
+    wall_time = advance_until_done(simulator, monitor, scenario.max_time, progress)
     context = simulator.get_context()
     if context.get_time() > monitor.last_record_time:
         monitor.record(context, context.get_time())  # the final state
@@ -459,14 +450,7 @@ def run_command(args) -> int:
     scenario.validate()
     print(f"ibvs-sim: running {NAME} case {scenario.case} ({scenario.camera.kind} camera)")
     result = run_example_7_5(scenario, print_progress)
-    print(file=sys.stderr)  # ends the progress line
-    for path in save_run(args, NAME, result):
-        print(f"  wrote {path}")
-    if args.plots is not None:
-        for path in write_figures(result.series, result.metrics, args.plots):
-            print(f"  wrote {path}")
-    print(summary(result.metrics))
-    return 0 if result.metrics["converged"] else 1
+    return report_run(args, NAME, result, summary(result.metrics))
 
 
 def summary(metrics: dict) -> str:

@@ -247,6 +247,21 @@ class RunMonitor:
         return None
 
 
+def advance_until_done(simulator, monitor, max_time: float, progress=None) -> float:
+    """Initializes and advances ``simulator`` until its monitor ends the run (its ``status``
+    leaves `max_time`) or ``max_time``; ``progress(t, max_time)``, when given, is called about
+    once per simulated second. Returns the wall time of the loop."""
+    start = time.perf_counter()
+    simulator.Initialize()
+    t = 0.0
+    while monitor.status == "max_time" and t < max_time:
+        t = min(t + 1.0, max_time) if progress else max_time
+        simulator.AdvanceTo(t)
+        if progress:
+            progress(simulator.get_context().get_time(), max_time)
+    return time.perf_counter() - start
+
+
 def run_loop(loop: IbvsLoop, progress=None) -> RunResult:
     """Runs a built loop until its status says it is over; ``progress(t, max_time)``, when
     given, is called about once per simulated second."""
@@ -259,15 +274,7 @@ def run_loop(loop: IbvsLoop, progress=None) -> RunResult:
     simulator.set_monitor(monitor)
     for hook in loop.hooks:
         hook.start(loop, simulator)
-    start = time.perf_counter()
-    simulator.Initialize()
-    t = 0.0
-    while monitor.status == "max_time" and t < scenario.max_time:
-        t = min(t + 1.0, scenario.max_time) if progress else scenario.max_time
-        simulator.AdvanceTo(t)
-        if progress:
-            progress(simulator.get_context().get_time(), scenario.max_time)
-    wall_time = time.perf_counter() - start
+    wall_time = advance_until_done(simulator, monitor, scenario.max_time, progress)
     arrays = series(loop, monitor)
     metrics = run_metrics(loop, monitor, simulator, wall_time, arrays)
     for hook in loop.hooks:

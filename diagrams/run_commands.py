@@ -86,16 +86,22 @@ def run_command(args, defaults: IbvsScenario, runner, customize=None) -> int:
     print(f"ibvs-sim: running {scenario.name} ({scenario.camera.kind} camera, "
           f"{scenario.controller.interaction} L, period {scenario.controller.period:g} s)")
     result = runner(scenario, print_progress, hooks)
+    return report_run(args, scenario.name, result, summary(result.metrics))
+
+
+def report_run(args, name: str, result: RunResult, summary_line: str) -> int:
+    """After a run with a progress line: writes what the options ask for, prints the summary
+    line; the exit status says whether the run converged."""
     print(file=sys.stderr)  # ends the progress line
-    for path in save_run(args, scenario.name, result):
+    for path in save_run(args, name, result):
         print(f"  wrote {path}")
-    for path in (args.video, args.meshcat_html):
+    for path in (getattr(args, "video", None), getattr(args, "meshcat_html", None)):
         if path is not None:
             print(f"  wrote {path}")
     if args.plots is not None:
         for path in write_figures(result.series, result.metrics, args.plots):
             print(f"  wrote {path}")
-    print(summary(result.metrics))
+    print(summary_line)
     return 0 if result.metrics["converged"] else 1
 
 
