@@ -96,7 +96,9 @@ def arm():
     return plant, arm
 
 
-def test_task_jacobian_matches_finite_differences_of_u_v_z(arm):
+@pytest.fixture(scope="module")
+def task(arm):
+    """The controller and the exact task coordinates x(q) = (u, v, Z) of the target point."""
     plant, arm = arm
     context = plant.CreateDefaultContext()
     p_Wt = Example75Scenario().target_position
@@ -106,6 +108,11 @@ def test_task_jacobian_matches_finite_differences_of_u_v_z(arm):
         plant.SetPositions(context, q)
         return exact_task_coordinates(plant, context, arm.tool, p_Wt)
 
+    return controller, x_of
+
+
+def test_task_jacobian_matches_finite_differences_of_u_v_z(task):
+    controller, x_of = task
     h = 1e-6
     for q in ([1.3, 1.2, 1.1], [math.pi / 2, math.pi / 4, 1.0], [0.9, 1.7, 0.6]):
         q = np.array(q)
@@ -115,16 +122,9 @@ def test_task_jacobian_matches_finite_differences_of_u_v_z(arm):
         np.testing.assert_allclose(Jt, numeric, atol=1e-7)
 
 
-def test_task_jacobian_rate_matches_finite_differences(arm):
+def test_task_jacobian_rate_matches_finite_differences(task):
     """Ldot J qdot + L Jdot qdot = d/dt (Jt(q(t))) qdot along q(t) = q + t qdot."""
-    plant, arm = arm
-    context = plant.CreateDefaultContext()
-    p_Wt = Example75Scenario().target_position
-    controller = VisualTaskSpaceController(plant, arm.tool, [0.0, 0.0, 2.0], PdGains(1, 1))
-
-    def x_of(q):
-        plant.SetPositions(context, q)
-        return exact_task_coordinates(plant, context, arm.tool, p_Wt)
+    controller, x_of = task
 
     q, qdot, h = np.array([1.3, 1.2, 1.1]), np.array([0.3, -0.5, 0.7]), 1e-6
     numeric = (controller.task_jacobian(q + h * qdot, x_of(q + h * qdot))
