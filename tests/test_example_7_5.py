@@ -122,9 +122,11 @@ def test_task_jacobian_matches_finite_differences_of_u_v_z(task):
         np.testing.assert_allclose(Jt, numeric, atol=1e-7)
 
 
-def test_task_jacobian_rate_matches_finite_differences(task):
+def test_task_jacobian_rate_matches_finite_differences(arm, task):
     """Ldot J qdot + L Jdot qdot = d/dt (Jt(q(t))) qdot along q(t) = q + t qdot."""
     controller, x_of = task
+    plant, arm = arm
+    context = plant.CreateDefaultContext()
 
     q, qdot, h = np.array([1.3, 1.2, 1.1]), np.array([0.3, -0.5, 0.7]), 1e-6
     numeric = (controller.task_jacobian(q + h * qdot, x_of(q + h * qdot))
