@@ -296,7 +296,8 @@ def build_eye_in_hand(scenario: EyeInHandScenario, hooks=()) -> EyeInHandLoop:
     direct = scenario.ibvs_form == "direct"
     controller = builder.AddSystem(IbvsController(
         law, 0.0 if rendered else scenario.controller.period,
-        plant.num_positions() if direct else 0))
+        plant.num_positions() if direct else 0,
+        scenario.convergence(camera_model, s_desired)))
     measured = extractor or point_camera
     for name in ("features", "depths", "visible"):
         builder.Connect(measured.GetOutputPort(name), controller.GetInputPort(name))

@@ -56,7 +56,9 @@ def build_free_camera(scenario: FreeCameraScenario, hooks=()) -> FreeCameraLoop:
                                              s_desired, kinematic_camera.frame_id)
     # The extractor samples the image at each period and holds its outputs, so with a rendered
     # camera the law is evaluated on them directly (no second sampler, no added frame of delay).
-    controller = builder.AddSystem(IbvsController(law, 0.0 if rendered else period))
+    controller = builder.AddSystem(IbvsController(
+        law, 0.0 if rendered else period,
+        convergence=scenario.convergence(camera_model, s_desired)))
     measured = extractor or point_camera
     for name in ("features", "depths", "visible"):
         builder.Connect(measured.GetOutputPort(name), controller.GetInputPort(name))

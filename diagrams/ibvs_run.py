@@ -148,7 +148,8 @@ class RunMonitor:
         self.exact_px_of_last_frame = None
         self.detection_sq_sum, self.detection_count = 0.0, 0
         self.depth_limit = self.scenario.divergence_depth_factor * float(np.max(loop.law.Z_desired))
-        self.desired_px = loop.camera_model.normalized_to_pixel(loop.law.s_desired)
+        self.convergence = self.scenario.convergence(loop.camera_model, loop.law.s_desired)
+        self.desired_px = self.convergence.desired_px
         self.records = {}
         self.status = "max_time"
         self.iterations = None
@@ -157,10 +158,6 @@ class RunMonitor:
         self.last_record_time = -np.inf
         self.max_depth = -np.inf
         self.min_sv = np.inf
-
-    def error_norms(self, step, s) -> tuple[float, float]:
-        e_px = self.loop.camera_model.normalized_to_pixel(s) - self.desired_px
-        return float(np.linalg.norm(step.error)), float(np.linalg.norm(e_px))
 
     def record_due(self, t: float) -> bool:
         """The monitor acts at each controller sample (every step of a continuous-time law,
@@ -181,7 +178,7 @@ class RunMonitor:
         s, Z, visible = loop.measurement(root_context)
         visible = visible > 0.5
         step = loop.law.step(s, Z, visible)
-        error_norm, error_px = self.error_norms(step, s)
+        error_norm, error_px = self.convergence.error_norms(s, step.error)
         if loop.extractor is not None:
             self.accumulate_detection_error(root_context, p_CP)
 
@@ -224,7 +221,6 @@ class RunMonitor:
 
     def classify(self, t, step, error_norm, error_px, p_CP, visible) -> str | None:
         """The status that ends the run at time ``t``, or None to go on."""
-        controller = self.scenario.controller
         if not (np.all(np.isfinite(p_CP)) and np.all(np.isfinite(step.twist))) \
                 or np.max(p_CP[:, 2]) > self.depth_limit:
             return "diverged"
@@ -232,11 +228,8 @@ class RunMonitor:
             self.lost_since = t if self.lost_since is None else self.lost_since
             return "features_lost" if t - self.lost_since >= self.lost_grace_time else None
         self.lost_since = None
-        if np.all(visible):
-            if controller.tolerance_px > 0 and error_px < controller.tolerance_px:
-                return "converged"
-            if controller.tolerance_px == 0 and error_norm < controller.tolerance:
-                return "converged"
+        if self.convergence.converged(error_norm, error_px, visible):
+            return "converged"
         if self.stall_reference is None or error_norm != error_norm:
             self.stall_reference = (t, error_norm)
         elif t - self.stall_reference[0] >= self.scenario.stall_time:

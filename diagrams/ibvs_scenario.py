@@ -18,6 +18,7 @@ from pydrake.math import RigidTransform
 
 from cameras.targets import TargetBoardConfig
 from ibvs.camera import PinholeCamera
+from ibvs.convergence import ConvergenceTest
 from ibvs.feature_extractor import ExtractorSettings
 from ibvs.ibvs_law import IbvsLaw, IbvsSettings
 from ibvs.validation import require_choice, require_non_negative, require_positive
@@ -149,6 +150,11 @@ class IbvsScenario:
         s_desired, Z_desired = self.desired_features(camera_model)
         return camera_model, s_desired, IbvsLaw(self.controller.law_settings(), s_desired,
                                                 Z_desired)
+
+    def convergence(self, camera: PinholeCamera, s_desired: np.ndarray) -> ConvergenceTest:
+        """The stopping rule of ``controller.tolerance`` / ``controller.tolerance_px``."""
+        return ConvergenceTest(camera, s_desired, self.controller.tolerance,
+                               self.controller.tolerance_px)
 
     def target_board(self) -> TargetBoardConfig:
         """The rendered board whose dot centres are the target points."""

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
+from ibvs.convergence import ConvergenceTest
 from ibvs.ibvs_law import STEP_STATUSES, IbvsLaw
 
 
@@ -23,6 +24,7 @@ class IbvsController(LeafSystem):
         - camera_twist
         - error
         - step_status
+        - converged
         - joint_velocity (direct form only)
 
     - ``features`` (2N): current normalized image points s.
@@ -32,6 +34,8 @@ class IbvsController(LeafSystem):
     - ``camera_twist`` (6): ``-lambda pinv(L_hat) e``.
     - ``error`` (2N): ``s - s*`` of the last evaluation.
     - ``step_status`` (1): index into ``ibvs.ibvs_law.STEP_STATUSES``.
+    - ``converged`` (1): 1 when ``convergence`` (an ``ibvs.convergence.ConvergenceTest``) says
+      the task is done, else 0 (always 0 without one).
     - ``camera_jacobian`` (6 nq, row-major): J_c with ``twist = J_c qdot``, and
       ``joint_velocity`` (nq): ViSP's direct form ``-lambda pinv(L_hat J_c) e``, declared when
       ``num_joints > 0``; ``camera_twist`` is then ``J_c qdot``.
@@ -41,12 +45,14 @@ class IbvsController(LeafSystem):
     ``period == 0`` it is evaluated continuously (direct feedthrough).
     """
 
-    def __init__(self, law: IbvsLaw, period: float, num_joints: int = 0):
+    def __init__(self, law: IbvsLaw, period: float, num_joints: int = 0,
+                 convergence: ConvergenceTest | None = None):
         super().__init__()
         n = law.num_points
         self.law = law
         self.period = float(period)
         self.num_joints = num_joints
+        self.convergence = convergence
         features = self.DeclareVectorInputPort("features", 2 * n)
         depths = self.DeclareVectorInputPort("depths", n)
         visible = self.DeclareVectorInputPort("visible", n)
@@ -54,9 +60,10 @@ class IbvsController(LeafSystem):
         self._jacobian = (self.DeclareVectorInputPort("camera_jacobian", 6 * num_joints)
                           if num_joints else None)
         slices = {"camera_twist": slice(0, 6), "error": slice(6, 6 + 2 * n),
-                  "step_status": slice(6 + 2 * n, 7 + 2 * n)}
+                  "step_status": slice(6 + 2 * n, 7 + 2 * n),
+                  "converged": slice(7 + 2 * n, 8 + 2 * n)}
         if num_joints:
-            slices["joint_velocity"] = slice(7 + 2 * n, 7 + 2 * n + num_joints)
+            slices["joint_velocity"] = slice(8 + 2 * n, 8 + 2 * n + num_joints)
         size = max(part.stop for part in slices.values())
         if self.period > 0:
             # One discrete state holding every output: one evaluation serves all of them.
@@ -82,8 +89,10 @@ class IbvsController(LeafSystem):
             step = self.law.step(features, depths, visible > 0.5, J_c)
             joint_velocity = (np.zeros(self.num_joints) if step.joint_velocity is None
                               else step.joint_velocity)
+        converged = self.convergence is not None and self.convergence.converged(
+            *self.convergence.error_norms(features, step.error), visible > 0.5)
         return np.concatenate([step.twist, step.error, [STEP_STATUSES.index(step.status)],
-                               joint_velocity])
+                               [float(converged)], joint_velocity])
 
     def _update(self, context, discrete_state):
         discrete_state.set_value(0, self._evaluate(context))

@@ -145,3 +145,18 @@ def test_rendered_example_7_2_geometry_converges():
     np.testing.assert_allclose(metrics["camera_pose_final"]["translation"], [0, 0, -0.4],
                                atol=3e-3)
     assert metrics["detection_error_px"] < 0.5
+
+
+def test_controller_convergence_flag_matches_the_run_status():
+    """The IbvsController's `converged` output: 0 at the start, 1 at the end of a converged
+    run (the same ConvergenceTest as the run's status)."""
+    from pydrake.systems.analysis import Simulator
+    scenario = FreeCameraScenario()
+    loop = build_free_camera(scenario)
+    simulator = Simulator(loop.diagram)
+    controller_context = loop.controller.GetMyContextFromRoot(simulator.get_context())
+    flag = loop.controller.GetOutputPort("converged")
+    simulator.AdvanceTo(0.05)
+    assert flag.Eval(controller_context)[0] == 0.0
+    simulator.AdvanceTo(30.0)  # the default run converges at 25.2 s
+    assert flag.Eval(controller_context)[0] == 1.0
