@@ -25,7 +25,7 @@ from cameras.config import RenderedCameraConfig
 from cameras.rendering import add_rendered_camera, connect_to_extractor
 from cameras.targets import add_target_board
 from diagrams.ibvs_scenario import IbvsScenario
-from diagrams.kinematic_camera import SyntheticPointCamera, project_or_zero
+from diagrams.kinematic_camera import SyntheticPointCamera
 from ibvs.camera import PinholeCamera
 from ibvs.feature_extractor import FeatureExtractor
 from ibvs.ibvs_law import MIN_POINTS, IbvsLaw
@@ -137,25 +137,28 @@ class RunResult:
 
 
 class RunMonitor:
-    """Records the run at each simulator step and decides when and how it ends."""
+    """Records the run at each controller sample and decides when and how it ends.
+
+    Each record pairs what the controller sees with the truth at the instant it was seen.
+    With a rendered camera, the extractor's outputs at sample k are those of the frame taken
+    at sample k - 1, so the truth is kept one sample and recorded with them (and nothing is
+    recorded, nor judged, before the first frame)."""
 
     def __init__(self, loop: IbvsLoop):
         self.loop = loop
         self.scenario = loop.scenario
         self.lost_grace_time = loop.scenario.lost_grace_time
-        # Detection error of the rendered camera: the extractor's centroids of frame k against
-        # the exact projection at frame k (recorded one monitor call earlier, at t_k).
-        self.exact_px_of_last_frame = None
-        self.detection_sq_sum, self.detection_count = 0.0, 0
         self.depth_limit = self.scenario.divergence_depth_factor * float(np.max(loop.law.Z_desired))
         self.convergence = self.scenario.convergence(loop.camera_model, loop.law.s_desired)
         self.desired_px = self.convergence.desired_px
         self.records = {}
         self.status = "max_time"
+        self.error = None  # what an exception raised during the run said
         self.iterations = None
         self.stall_reference = None
         self.lost_since = None
         self.last_record_time = -np.inf
+        self.pending_truth = None
         self.max_depth = -np.inf
         self.min_sv = np.inf
 
@@ -167,57 +170,49 @@ class RunMonitor:
             return abs(t / period - round(t / period)) < 1e-6
         return t - self.last_record_time >= CONTINUOUS_RECORD_PERIOD - 1e-12
 
+    def truth(self, root_context, t: float) -> dict:
+        """Where the camera and the points are now, and what the loop adds (joints)."""
+        loop = self.loop
+        p_CP = loop.point_camera.points_in_camera(
+            loop.point_camera.GetMyContextFromRoot(root_context))
+        X_WC = loop.camera_pose(root_context)
+        return {"t": t, "p_CP": p_CP, "camera_position": X_WC.translation(),
+                "camera_rotation": X_WC.rotation().matrix(), **loop.extra_records(root_context)}
+
     def __call__(self, root_context) -> EventStatus:
         loop = self.loop
         t = root_context.get_time()
         if not self.record_due(t):
             return EventStatus.DidNothing()
         self.last_record_time = t
-        camera_context = loop.point_camera.GetMyContextFromRoot(root_context)
-        p_CP = loop.point_camera.points_in_camera(camera_context)
+        truth = self.truth(root_context, t)
+        if loop.extractor is not None:
+            truth, self.pending_truth = self.pending_truth, truth
+            if truth is None:  # no frame taken yet
+                return EventStatus.DidNothing()
         s, Z, visible = loop.measurement(root_context)
         visible = visible > 0.5
         step = loop.law.step(s, Z, visible)
         error_norm, error_px = self.convergence.error_norms(s, step.error)
-        if loop.extractor is not None:
-            self.accumulate_detection_error(root_context, p_CP)
-
-        X_WC = loop.camera_pose(root_context)
-        records = {"t": t, "p_CP": p_CP, "features": s, "visible": visible,
-                   "twist": step.twist, "error_norm": error_norm, "error_px_norm": error_px,
-                   "min_singular_value": step.min_singular_value,
-                   "camera_position": X_WC.translation(),
-                   "camera_rotation": X_WC.rotation().matrix()}
-        records.update(loop.extra_records(root_context))
+        records = {**truth, "features": s, "visible": visible, "twist": step.twist,
+                   "error_norm": error_norm, "error_px_norm": error_px,
+                   "min_singular_value": step.min_singular_value}
         for name, value in records.items():
             self.records.setdefault(name, []).append(np.copy(value))
+        p_CP = truth["p_CP"]
         self.max_depth = max(self.max_depth, float(np.max(p_CP[:, 2])))
         if np.isfinite(step.min_singular_value):
             self.min_sv = min(self.min_sv, step.min_singular_value)
 
-        status = (self.classify(t, step, error_norm, error_px, p_CP, visible)
+        status = (self.classify(truth["t"], step, error_norm, error_px, p_CP, visible)
                   or loop.extra_status(root_context, t))
         if status is None:
             return EventStatus.DidNothing()
         self.status = status
         period = self.scenario.controller.period
         if status == "converged" and period > 0:
-            self.iterations = int(round(t / period))
+            self.iterations = int(round(truth["t"] / period))
         return EventStatus.ReachedTermination(loop.diagram, status)
-
-    def accumulate_detection_error(self, root_context, p_CP):
-        extractor = self.loop.extractor
-        context = extractor.GetMyContextFromRoot(root_context)
-        if self.exact_px_of_last_frame is not None:
-            seen = extractor.GetOutputPort("visible").Eval(context) > 0.5
-            detected = extractor.GetOutputPort("features_px").Eval(context).reshape(-1, 2)
-            distances = np.linalg.norm(detected - self.exact_px_of_last_frame, axis=1)[seen]
-            self.detection_sq_sum += float(distances @ distances)
-            self.detection_count += len(distances)
-        in_front = p_CP[:, 2] > 0
-        self.exact_px_of_last_frame = np.where(
-            in_front[:, None], self.loop.camera_model.normalized_to_pixel(
-                project_or_zero(p_CP)), np.nan)
 
     def classify(self, t, step, error_norm, error_px, p_CP, visible) -> str | None:
         """The status that ends the run at time ``t``, or None to go on."""
@@ -245,13 +240,19 @@ def advance_until_done(simulator, monitor, max_time: float, progress=None) -> fl
     leaves `max_time`) or ``max_time``; ``progress(t, max_time)``, when given, is called about
     once per simulated second. Returns the wall time of the loop."""
     start = time.perf_counter()
-    simulator.Initialize()
-    t = 0.0
-    while monitor.status == "max_time" and t < max_time:
-        t = min(t + 1.0, max_time) if progress else max_time
-        simulator.AdvanceTo(t)
-        if progress:
-            progress(simulator.get_context().get_time(), max_time)
+    try:
+        simulator.Initialize()
+        t = 0.0
+        while monitor.status == "max_time" and t < max_time:
+            t = min(t + 1.0, max_time) if progress else max_time
+            simulator.AdvanceTo(t)
+            if progress:
+                progress(simulator.get_context().get_time(), max_time)
+    except Exception as error:  # noqa: BLE001 -- a run that fails still reports
+        # A failure inside the simulation (e.g. a singular matrix in a controller) ends the run
+        # with status `error`; its metrics and series are still written.
+        monitor.status = "error"
+        monitor.error = f"{type(error).__name__}: {' '.join(str(error).split())}"
     return time.perf_counter() - start
 
 
@@ -278,6 +279,8 @@ def run_loop(loop: IbvsLoop, progress=None) -> RunResult:
 def run_metrics(loop: IbvsLoop, monitor: RunMonitor, simulator, wall_time: float,
                 arrays: dict) -> dict:
     records = monitor.records
+    final = {key: records[key][-1] if records.get(key) else None
+             for key in ("error_norm", "error_px_norm")}
     X_WC = loop.camera_pose(simulator.get_context())
     sim_time = simulator.get_context().get_time()
     metrics = {
@@ -289,8 +292,8 @@ def run_metrics(loop: IbvsLoop, monitor: RunMonitor, simulator, wall_time: float
         "wall_time_s": wall_time,
         "build_time_s": loop.build_time_s,
         "realtime_factor": sim_time / wall_time if wall_time > 0 else None,
-        "final_error_norm": records["error_norm"][-1],
-        "final_error_px": records["error_px_norm"][-1],
+        "final_error_norm": final["error_norm"],
+        "final_error_px": final["error_px_norm"],
         "max_depth": monitor.max_depth,
         "min_singular_value": monitor.min_sv,
         "camera_pose_final": {
@@ -302,21 +305,35 @@ def run_metrics(loop: IbvsLoop, monitor: RunMonitor, simulator, wall_time: float
                        "gain": loop.scenario.controller.gain},
         "camera_kind": loop.scenario.camera.kind,
     }
-    metrics.update(loop.extra_metrics(simulator.get_context(), arrays))
+    if monitor.error is not None:
+        metrics["error"] = monitor.error
+    if records:
+        metrics.update(loop.extra_metrics(simulator.get_context(), arrays))
     if loop.extractor is not None:
         metrics.update(loop.extractor.stats(
             loop.extractor.GetMyContextFromRoot(simulator.get_context())))
-        metrics["detection_error_px"] = (
-            np.sqrt(monitor.detection_sq_sum / monitor.detection_count)
-            if monitor.detection_count else None)
+        metrics["detection_error_px"] = detection_error_px(loop.camera_model, arrays)
     return metrics
+
+
+def detection_error_px(camera: PinholeCamera, arrays: dict) -> float | None:
+    """RMS distance between the extractor's centroids of the points it saw and the exact
+    projection of the dot centres when each frame was taken (the records pair them)."""
+    p_CP, visible = arrays["p_CP"], arrays["visible"].astype(bool)
+    seen = visible & (p_CP[..., 2] > 0)
+    if not np.any(seen):
+        return None
+    exact = camera.normalized_to_pixel(p_CP[seen][:, :2] / p_CP[seen][:, 2:])
+    distances = np.linalg.norm(arrays["features_px"][seen] - exact, axis=1)
+    return float(np.sqrt(np.mean(distances ** 2)))
 
 
 def series(loop: IbvsLoop, monitor: RunMonitor) -> dict:
     """The recorded time series, with the image points also in pixels."""
-    arrays = {name: np.asarray(values) for name, values in monitor.records.items()}
     n = loop.law.num_points
-    arrays["p_CP"] = arrays["p_CP"].reshape(-1, n, 3)
+    arrays = {"t": np.zeros(0), "p_CP": np.zeros((0, n, 3)), "features": np.zeros((0, 2 * n)),
+              "visible": np.zeros((0, n), bool)}  # the shapes of a run that recorded nothing
+    arrays.update({name: np.asarray(values) for name, values in monitor.records.items()})
     arrays["features_px"] = loop.camera_model.normalized_to_pixel(
         arrays["features"].reshape(-1, 2)).reshape(-1, n, 2)
     arrays["desired_features"] = loop.law.s_desired

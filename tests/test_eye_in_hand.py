@@ -47,7 +47,7 @@ def test_rendered_eye_in_hand_converges_with_every_joint_controller(controller):
     result = run_eye_in_hand(scenario)
     check_converged(result.metrics, result.series)
     assert result.metrics["detection_error_px"] < 0.3
-    assert result.metrics["frames_rendered"] == result.metrics["iterations"]
+    assert result.metrics["frames_rendered"] == result.metrics["iterations"] + 1
 
 
 def test_synthetic_eye_in_hand_converges_faster_than_realtime():

@@ -131,7 +131,7 @@ def test_rendered_free_camera_converges_below_half_a_pixel(rendered_run):
     np.testing.assert_allclose(metrics["camera_pose_final"]["translation"], [0, 0, -0.75],
                                atol=2e-3)
     assert metrics["detection_error_px"] < 0.2
-    assert metrics["frames_rendered"] == metrics["iterations"]
+    assert metrics["frames_rendered"] == metrics["iterations"] + 1  # frames 0 .. k
     assert 0 < metrics["extract_time_s"] < metrics["render_time_s"] < metrics["wall_time_s"]
 
 

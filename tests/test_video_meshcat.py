@@ -84,11 +84,11 @@ def test_eye_in_hand_writes_figures_video_and_replay(tmp_path):
     assert len(frames) == metrics["video"]["frames"] == metrics["frames_rendered"]
     assert all(frame.shape == (480, 640, 3) for frame in frames)
     # Frame k carries the detections made on it: the extractor's results for frame k, which
-    # the run recorded at t_{k+1}. The board moves up to 6 px per frame here.
+    # the run records as sample k. The board moves up to 6 px per frame here.
     series = np.load(run / "trajectory.npz")
     for k in (4, 8, 12):
-        detected, before = series["features_px"][k + 1], series["features_px"][k]
-        assert np.all(series["visible"][k + 1])
+        detected, before = series["features_px"][k], series["features_px"][k - 1]
+        assert np.all(series["visible"][k])
         dots = np.array([dark_centroid(frames[k], u, v) for u, v in detected])
         assert np.max(np.linalg.norm(dots - detected, axis=1)) < 1.0
         assert np.max(np.linalg.norm(dots - before, axis=1)) > 4.0  # not the frame before's
