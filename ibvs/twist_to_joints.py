@@ -63,8 +63,8 @@ class CameraTwistToJointTrajectory(LeafSystem):
     - ``at_joint_limit`` (1): 1 while a position limit stops a joint the twist would move.
     - ``camera_jacobian`` (6 nq, row-major): J_c(q_d), for a direct-form IBVS controller.
 
-    Every ``command_period`` (default: every ``time_step``) the command ``J_c(q_d)^+ twist``
-    (damped, limited) is recomputed; set it to the period at which the twist changes (the
+    Every ``command_period`` (default: every ``time_step``), one ``time_step`` after each
+    sample, the command ``J_c(q_d)^+ twist`` (damped, limited) is recomputed; set it to the period at which the twist changes (the
     camera's) to skip recomputing an unchanged command. Every ``time_step`` the command is
     filtered with the time constant ``smoothing_time`` (``qddot_d = (qdot_cmd - qdot_d) / smoothing_time``) and
     integrated, so qddot_d stays bounded when the twist jumps at each camera sample. The
@@ -134,7 +134,9 @@ class CameraTwistToJointTrajectory(LeafSystem):
         x = context.get_discrete_state(0).value()
         q, qdot = x[:n], x[n:2 * n]
         raw_command = x[3 * n + 1:]
-        samples = context.get_time() / self.command_period
+        # The command is read one step after each sample: at the sample itself the IBVS
+        # controller's (or the extractor's) update of that instant has not taken effect yet.
+        samples = (context.get_time() - self.time_step) / self.command_period
         if abs(samples - round(samples)) < 1e-6:
             raw_command = self.joint_velocity_command(q, self.command_port.Eval(context))
         command, limited = limit_joint_velocity(raw_command, q, self.q_lower, self.q_upper,

@@ -99,3 +99,20 @@ def test_visp_direct_form_converges(kind):
     scenario.camera.kind = kind
     result = run_eye_in_hand(scenario)
     check_converged(result.metrics, result.series)
+
+
+@pytest.mark.parametrize("kind", ["synthetic", "rendered"])
+def test_the_joints_follow_each_camera_sample_one_plant_step_later(kind):
+    """The command of sample k (t = 0.04 k) reaches the joint trajectory at t_k + 1 ms, not a
+    whole camera period later."""
+    from pydrake.systems.analysis import Simulator
+    from diagrams.eye_in_hand import build_eye_in_hand
+    scenario = EyeInHandScenario()
+    scenario.camera.kind = kind
+    loop = build_eye_in_hand(scenario)
+    simulator = Simulator(loop.diagram)
+    layer_context = loop.resolved_rate.GetMyContextFromRoot(simulator.get_context())
+    trajectory = loop.resolved_rate.GetOutputPort("desired_trajectory")
+    simulator.AdvanceTo(0.0015)
+    qdot_d = np.split(trajectory.Eval(layer_context), 3)[1]
+    assert np.linalg.norm(qdot_d) > 1e-4  # already moving on the command of frame 0
