@@ -41,9 +41,10 @@ from cameras.rendering import add_rendered_camera, connect_to_extractor
 from cameras.targets import TargetBoardConfig, add_target_board
 from diagrams.chapter6 import parse_numbers
 from diagrams.ibvs_run import RunResult, advance_until_done
+from diagrams.ibvs_scenario import CAMERA_KINDS
 from diagrams.plots import add_plots_option
 from diagrams.robots import add_spherical_arm, require_within_limits
-from diagrams.run_commands import print_progress, report_run
+from diagrams.run_commands import number, print_progress, report_run
 from ibvs.camera import PinholeCamera
 from ibvs.feature_extractor import ExtractorSettings, FeatureExtractor
 from ibvs.joint_control import PdGains
@@ -52,7 +53,6 @@ from ibvs.visual_task_control import VisualTaskSpaceController
 
 NAME = "example-7.5"
 CASES = {1: (math.pi / 4, math.pi / 2, 1.0), 2: (math.pi / 2, math.pi / 4, 1.0)}
-CAMERA_KINDS = ("rendered", "synthetic")
 
 
 @dataclass
@@ -450,13 +450,14 @@ def run_command(args) -> int:
     scenario.validate()
     print(f"ibvs-sim: running {NAME} case {scenario.case} ({scenario.camera.kind} camera)")
     result = run_example_7_5(scenario, print_progress)
-    return report_run(args, NAME, result, summary(result.metrics))
+    return report_run(args, NAME, result, summary)
 
 
 def summary(metrics: dict) -> str:
     u, v, dZ = metrics["final_error"]
     return (f"  status {metrics['status']} after {metrics['sim_time_s']:.2f} s simulated, "
-            f"wall {metrics['wall_time_s']:.2f} s ({metrics['realtime_factor']:.2f}x realtime); "
+            f"wall {metrics['wall_time_s']:.2f} s "
+            f"({number(metrics['realtime_factor'], '.2f')}x realtime); "
             f"final |u| {u:.2g}, |v| {v:.2g}, |Z - Z_d| {dZ:.2g} m; peak torque "
             f"{np.array2string(metrics['peak_torque'], precision=1)}; min singular value "
-            f"{metrics['min_singular_value']:.3g}")
+            f"{number(metrics['min_singular_value'], '.3g')}")

@@ -20,7 +20,7 @@ from pydrake.geometry import Box, FramePoseVector, GeometryFrame, GeometryInstan
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
-from diagrams.chapter6 import make_controller, six_dof_tracking_run
+from diagrams.chapter6 import JOINT_CONTROLLERS, make_controller, six_dof_tracking_run
 from diagrams.ibvs_run import IbvsLoop, RunResult, add_camera_and_extractor, build_diagram, \
     run_loop, target_scene
 from diagrams.ibvs_scenario import CameraConfig, ControllerConfig, IbvsScenario
@@ -31,8 +31,6 @@ from ibvs.twist_to_joints import CameraTwistToJointTrajectory, camera_jacobian
 from ibvs.validation import require_choice, require_non_negative, require_positive
 
 IBVS_FORMS = ("twist", "direct")
-JOINT_CONTROLLERS = ("computed-torque", "pd-gravity", "sliding-mode",
-                     "sliding-mode-regularized", "passivity")
 
 
 @dataclass
@@ -76,6 +74,8 @@ class EyeInHandScenario(IbvsScenario):
     # pseudo-inverse of J_c; `direct`: ViSP's qdot = -lambda pinv(L_hat J_c) e.
     ibvs_form: str = "twist"
     joint_controller: str = "computed-torque"
+    # `joint_limit` once a position limit has stopped the motion for this long (s).
+    joint_limit_time: float = 1.0
     # Natural frequency (rad/s) of each joint's error dynamics, critically damped.
     joint_bandwidth: float = 20.0
     resolved_rate_damping: float = 0.01
@@ -89,6 +89,7 @@ class EyeInHandScenario(IbvsScenario):
         require_choice("joint_controller", self.joint_controller, JOINT_CONTROLLERS)
         require_choice("ibvs_form", self.ibvs_form, IBVS_FORMS)
         require_positive("joint_bandwidth", self.joint_bandwidth)
+        require_non_negative("joint_limit_time", self.joint_limit_time)
         require_non_negative("resolved_rate_damping", self.resolved_rate_damping)
         require_positive("smoothing_time", self.smoothing_time)
         require_positive("plant_time_step", self.plant_time_step)
@@ -229,7 +230,7 @@ class EyeInHandLoop(IbvsLoop):
             self.limited_since = None
             return None
         self.limited_since = t if self.limited_since is None else self.limited_since
-        return "joint_limit" if t - self.limited_since >= self.scenario.lost_grace_time else None
+        return "joint_limit" if t - self.limited_since >= self.scenario.joint_limit_time else None
 
     def extra_metrics(self, root_context, series: dict) -> dict:
         tau = series["tau"]

@@ -79,9 +79,3 @@ def example_7_2_rendered(D: float = 8.0, scale: float = 0.05) -> FreeCameraScena
 
 TABLE_7_1_ANGLES = (math.pi / 4, math.pi / 2, 3 * math.pi / 4, 7 * math.pi / 8,
                     99 * math.pi / 100)
-
-NAMED_SCENARIOS = {
-    "free-camera": FreeCameraScenario,
-    "example-7.1": example_7_1,
-    "example-7.2": example_7_2,
-}

@@ -118,7 +118,7 @@ def add_camera_and_extractor(builder, scene_graph, scenario: IbvsScenario,
         noise_seed=scenario.camera.noise_seed).with_intrinsics(camera_model)
     camera = add_rendered_camera(builder, scene_graph, config, parent_frame_id)
     extractor = builder.AddSystem(FeatureExtractor(
-        camera.camera, s_desired, camera.period, settings,
+        camera.camera, s_desired, scenario.controller.period, settings,
         scenario.target_board().relative_dot_areas()))
     connect_to_extractor(builder, camera, extractor)
     return extractor

@@ -24,6 +24,7 @@ from ibvs.ibvs_law import IbvsLaw, IbvsSettings
 from ibvs.validation import require_choice, require_non_negative, require_positive
 
 CAMERA_KINDS = ("synthetic", "rendered")
+RENDERED_TOLERANCE_PX = 0.5
 
 
 @dataclass
@@ -108,7 +109,7 @@ class IbvsScenario:
             raise ValueError("target_points must be a list of [x, y, z] points in metres")
         if len(points) < 3:
             raise ValueError(f"target_points: the task needs at least 3 points (got {len(points)})")
-        self.camera.model()
+        camera = self.camera.model()
         self.controller.validate()
         require_positive("max_time", self.max_time)
         require_non_negative("lost_grace_time", self.lost_grace_time)
@@ -116,14 +117,27 @@ class IbvsScenario:
             if self.controller.period <= 0:
                 raise ValueError("controller.period must be > 0 with camera.kind rendered (the "
                                  f"camera renders once per period; got {self.controller.period})")
+            if self.camera.skew != 0:
+                raise ValueError("camera.skew must be 0 with camera.kind rendered (the renderer "
+                                 f"has no skew; got {self.camera.skew})")
+            require_non_negative("camera.noise_stddev", self.camera.noise_stddev)
+            if int(self.camera.noise_seed) != self.camera.noise_seed or self.camera.noise_seed < 0:
+                raise ValueError("camera.noise_seed must be an integer >= 0 "
+                                 f"(got {self.camera.noise_seed})")
             self.extractor.validate()
         require_positive("divergence_depth_factor", self.divergence_depth_factor)
         require_positive("stall_time", self.stall_time)
         require_positive("stall_tolerance", self.stall_tolerance)
-        if self.desired_features_px and np.shape(self.desired_features_px) != points[:, :2].shape:
-            raise ValueError(
-                f"desired_features_px must hold one [u, v] pixel pair per target point "
-                f"({len(points)} points, got shape {np.shape(self.desired_features_px)})")
+        if self.desired_features_px:
+            desired = np.asarray(self.desired_features_px, dtype=float)
+            if desired.shape != points[:, :2].shape or not np.all(np.isfinite(desired)):
+                raise ValueError(
+                    f"desired_features_px must hold one finite [u, v] pixel pair per target "
+                    f"point ({len(points)} points, got {self.desired_features_px})")
+            if self.camera.bounded_image and not np.all(camera.in_image(desired)):
+                raise ValueError(
+                    f"desired_features_px must lie inside the {camera.width} x {camera.height} "
+                    f"image (got {self.desired_features_px})")
 
 
     def desired_features(self, camera: PinholeCamera) -> tuple[np.ndarray, np.ndarray]:
@@ -152,9 +166,14 @@ class IbvsScenario:
                                                 Z_desired)
 
     def convergence(self, camera: PinholeCamera, s_desired: np.ndarray) -> ConvergenceTest:
-        """The stopping rule of ``controller.tolerance`` / ``controller.tolerance_px``."""
-        return ConvergenceTest(camera, s_desired, self.controller.tolerance,
-                               self.controller.tolerance_px)
+        """The stopping rule of ``controller.tolerance`` / ``controller.tolerance_px``. A
+        rendered camera with no ``tolerance_px`` stops on RENDERED_TOLERANCE_PX: the normalized
+        tolerance (1e-6 by default) is below what centroids in a rendered image resolve (about
+        0.05 px)."""
+        tolerance_px = self.controller.tolerance_px
+        if tolerance_px == 0 and self.camera.kind == "rendered":
+            tolerance_px = RENDERED_TOLERANCE_PX
+        return ConvergenceTest(camera, s_desired, self.controller.tolerance, tolerance_px)
 
     def target_board(self) -> TargetBoardConfig:
         """The rendered board whose dot centres are the target points."""

@@ -11,15 +11,13 @@ import sys
 from pathlib import Path
 
 from diagrams.ibvs_run import RunHook, RunResult
-from diagrams.ibvs_scenario import CAMERA_KINDS, IbvsScenario, load_scenario
+from diagrams.ibvs_scenario import (CAMERA_KINDS, RENDERED_TOLERANCE_PX, IbvsScenario,
+                                    load_scenario)
 from diagrams.meshcat_view import MeshcatView, add_meshcat_options
 from diagrams.outputs import new_results_dir, write_json, write_npz
 from diagrams.plots import add_plots_option, write_figures
 from diagrams.video import CameraVideo, add_video_option
 from ibvs.ibvs_law import INTERACTIONS
-
-RENDERED_TOLERANCE_PX = 0.5
-
 
 def add_run_options(parser) -> None:
     parser.add_argument("--config", type=Path, help="scenario YAML file (fields override the "
@@ -49,10 +47,6 @@ def scenario_from_args(args, defaults: IbvsScenario, customize=None) -> IbvsScen
     """The scenario: ``defaults``, then the ``--config`` file, then the command-line options
     (the shared ones, then ``customize(scenario, args)`` for a command's own)."""
     scenario = load_scenario(args.config, defaults)
-    if getattr(args, "camera", None) == "rendered" and scenario.controller.tolerance_px == 0:
-        # The normalized tolerance (1e-6 by default) is below what centroids in a rendered
-        # image can resolve (about 0.05 px).
-        scenario.controller.tolerance_px = RENDERED_TOLERANCE_PX
     for attribute, target, name in (("period", scenario.controller, "period"),
                                     ("interaction", scenario.controller, "interaction"),
                                     ("gain", scenario.controller, "gain"),
@@ -86,12 +80,12 @@ def run_command(args, defaults: IbvsScenario, runner, customize=None) -> int:
     print(f"ibvs-sim: running {scenario.name} ({scenario.camera.kind} camera, "
           f"{scenario.controller.interaction} L, period {scenario.controller.period:g} s)")
     result = runner(scenario, print_progress, hooks)
-    return report_run(args, scenario.name, result, summary(result.metrics))
+    return report_run(args, scenario.name, result, summary)
 
 
-def report_run(args, name: str, result: RunResult, summary_line: str) -> int:
-    """After a run with a progress line: writes what the options ask for, prints the summary
-    line; the exit status says whether the run converged."""
+def report_run(args, name: str, result: RunResult, summarize) -> int:
+    """After a run with a progress line: writes what the options ask for, then prints
+    ``summarize(metrics)``; the exit status says whether the run converged."""
     print(file=sys.stderr)  # ends the progress line
     for path in save_run(args, name, result):
         print(f"  wrote {path}")
@@ -101,7 +95,7 @@ def report_run(args, name: str, result: RunResult, summary_line: str) -> int:
     if args.plots is not None:
         for path in write_figures(result.series, result.metrics, args.plots):
             print(f"  wrote {path}")
-    print(summary_line)
+    print(summarize(result.metrics))
     return 0 if result.metrics["converged"] else 1
 
 
@@ -122,13 +116,20 @@ def save_run(args, name: str, result: RunResult) -> list[Path]:
     return paths
 
 
+def number(value, spec: str) -> str:
+    """``value`` formatted with ``spec``, or n/a for a value a run could not measure."""
+    return "n/a" if value is None else format(value, spec)
+
+
 def summary(metrics: dict) -> str:
     iterations = metrics["iterations"]
     return (f"  status {metrics['status']} after {metrics['sim_time_s']:.2f} s simulated"
-            + (f" ({iterations} samples)" if iterations is not None else "")
-            + f", wall {metrics['wall_time_s']:.2f} s; final error {metrics['final_error_px']:.3g}"
-            f" px; max depth {metrics['max_depth']:.4g}; min singular value "
-            f"{metrics['min_singular_value']:.3g}")
+            + (f" (converged at sample {iterations})" if iterations is not None else "")
+            + f", wall {metrics['wall_time_s']:.2f} s; final error "
+            f"{number(metrics['final_error_px'], '.3g')} px; max depth "
+            f"{number(metrics['max_depth'], '.4g')}; min singular value "
+            f"{number(metrics['min_singular_value'], '.3g')}"
+            + (f"; {metrics['error']}" if "error" in metrics else ""))
 
 
 def print_progress(t: float, max_time: float) -> None:

@@ -151,18 +151,11 @@ class IbvsLaw:
             task, e = task[rows], error[rows]
         if camera_jacobian is not None:
             task = task @ camera_jacobian
-        U, sigma, Vt = np.linalg.svd(task, full_matrices=False)
+        direction, sigma, rank = pseudo_inverse_solve(
+            task, e, self.settings.rank_threshold,
+            self.settings.damping if self.settings.pseudo_inverse == "damped" else 0.0)
         # L_hat has 6 columns: a task through a redundant arm's J_c still has rank <= 6.
         full_rank = min(len(sigma), 6)
-        threshold = self.settings.rank_threshold * sigma[0]
-        rank = len(sigma) if sigma[-1] > threshold else int(np.count_nonzero(sigma > threshold))
-        if self.settings.pseudo_inverse == "damped":
-            inv_sigma = sigma / (sigma * sigma + self.settings.damping ** 2)
-        elif rank == len(sigma):
-            inv_sigma = 1.0 / sigma
-        else:
-            inv_sigma = np.where(sigma > threshold, 1.0 / np.maximum(sigma, threshold), 0.0)
-        direction = Vt.T @ (inv_sigma * (U.T @ e))
         command = -self.gain(float(np.abs(direction).max())) * direction
         twist = command if camera_jacobian is None else camera_jacobian @ command
         if self.settings.max_linear_speed > 0 or self.settings.max_angular_speed > 0:
@@ -174,6 +167,23 @@ class IbvsLaw:
         return IbvsStep(twist, error, float(sigma[full_rank - 1]), min(rank, full_rank),
                         "ok" if rank >= full_rank else "rank_deficient",
                         None if camera_jacobian is None else command)
+
+
+def pseudo_inverse_solve(A: np.ndarray, b: np.ndarray, rank_threshold: float,
+                         damping: float = 0.0) -> tuple[np.ndarray, np.ndarray, int]:
+    """``pinv(A) b`` through the SVD, and A's singular values and rank (those above
+    ``rank_threshold`` times the largest). Singular values below the threshold are dropped; with
+    ``damping > 0`` it is damped least squares instead, ``sigma / (sigma^2 + damping^2)``."""
+    U, sigma, Vt = np.linalg.svd(A, full_matrices=False)
+    threshold = rank_threshold * sigma[0]
+    rank = len(sigma) if sigma[-1] > threshold else int(np.count_nonzero(sigma > threshold))
+    if damping > 0:
+        inv_sigma = sigma / (sigma * sigma + damping * damping)
+    elif rank == len(sigma):
+        inv_sigma = 1.0 / sigma
+    else:
+        inv_sigma = np.where(sigma > threshold, 1.0 / np.maximum(sigma, threshold), 0.0)
+    return Vt.T @ (inv_sigma * (U.T @ b)), sigma, rank
 
 
 def saturate(twist: np.ndarray, max_linear: float, max_angular: float) -> np.ndarray:

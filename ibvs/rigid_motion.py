@@ -12,18 +12,6 @@ import math
 import numpy as np
 
 
-def drake_from_textbook(twist_C: np.ndarray) -> np.ndarray:
-    """Textbook twist ``[v; w]`` -> Drake spatial velocity ordering ``[w; v]``."""
-    twist_C = np.asarray(twist_C, dtype=float)
-    return np.concatenate([twist_C[3:6], twist_C[0:3]])
-
-
-def textbook_from_drake(V_C: np.ndarray) -> np.ndarray:
-    """Drake spatial velocity ``[w; v]`` -> textbook twist ``[v; w]``."""
-    V_C = np.asarray(V_C, dtype=float)
-    return np.concatenate([V_C[3:6], V_C[0:3]])
-
-
 def textbook_rows_from_drake(J: np.ndarray) -> np.ndarray:
     """Reorders the six rows of a Jacobian from Drake's ``[w; v]`` to the textbook's ``[v; w]``."""
     return np.vstack([J[3:6], J[0:3]])

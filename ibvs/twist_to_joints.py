@@ -13,8 +13,13 @@ import numpy as np
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import BasicVector, LeafSystem
 
+from ibvs.ibvs_law import pseudo_inverse_solve
 from ibvs.rigid_motion import textbook_rows_from_drake
 from ibvs.validation import require_choice, require_non_negative, require_positive
+
+
+# Without damping, J_c's singular values below this fraction of the largest are dropped.
+JACOBIAN_RANK_THRESHOLD = 1e-9
 
 
 def camera_jacobian(plant, plant_context, camera_frame) -> np.ndarray:
@@ -24,12 +29,6 @@ def camera_jacobian(plant, plant_context, camera_frame) -> np.ndarray:
         plant_context, JacobianWrtVariable.kV, camera_frame, np.zeros(3),
         plant.world_frame(), camera_frame)
     return textbook_rows_from_drake(J)
-
-
-def damped_pseudo_inverse(J: np.ndarray, damping: float) -> np.ndarray:
-    """``J^T (J J^T + damping^2 I)^-1`` (the plain pseudo-inverse when damping is 0 and J has
-    full row rank)."""
-    return J.T @ np.linalg.inv(J @ J.T + damping ** 2 * np.eye(J.shape[0]))
 
 
 def limit_joint_velocity(qdot: np.ndarray, q: np.ndarray, q_lower, q_upper, v_limit
@@ -127,7 +126,8 @@ class CameraTwistToJointTrajectory(LeafSystem):
         the joint velocities themselves."""
         if not self.command_is_twist:
             return command
-        return damped_pseudo_inverse(self.jacobian(q), self.damping) @ command
+        return pseudo_inverse_solve(self.jacobian(q), command, JACOBIAN_RANK_THRESHOLD,
+                                    self.damping)[0]
 
     def _update(self, context, discrete_state):
         n, dt = self.n, self.time_step

@@ -52,6 +52,11 @@ BAD_CONFIGS = {
     "target_points: [[0, 0, 0], [0.1, 0, 0]]": "at least 3 points",
     "controller: {gain: [1": "malformed scenario file",
     "no_such_field: 1": "malformed scenario file",
+    "camera: {kind: rendered, skew: 3}": "camera.skew must be 0 with camera.kind rendered",
+    "camera: {kind: rendered, noise_seed: -1}": "camera.noise_seed must be an integer >= 0",
+    "desired_features_px: [[900, 0], [0, 0], [10, 10], [0, 10]]":
+        "desired_features_px must lie inside the 640 x 480 image",
+    "desired_features_px: [[1, 2]]": "desired_features_px must hold one finite",
 }
 
 

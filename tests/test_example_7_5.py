@@ -11,7 +11,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from diagrams.chapter6 import analytic_error
 from diagrams.cli import main
 from diagrams.example_7_5 import (Example75Camera, Example75Scenario, build_example_7_5,
-                                  exact_task_coordinates, run_example_7_5)
+                                  exact_task_coordinates, run_example_7_5, summary)
 from diagrams.robots import SPHERICAL_ARM_D_PQ, add_spherical_arm
 from ibvs.joint_control import PdGains
 from ibvs.visual_task_control import (VisualTaskSpaceController, camera_jacobian_rate_product,
@@ -84,6 +84,7 @@ def test_a_target_out_of_view_ends_features_lost_with_the_arm_held(kind):
     assert result.status == "features_lost"
     assert result.metrics["sim_time_s"] == pytest.approx(scenario.lost_grace_time, abs=0.02)
     assert not result.series["visible"].any() and result.metrics["peak_error"] is None
+    assert "min singular value n/a" in summary(result.metrics)  # printable, no traceback
     # Braking from rest with gravity compensated: the arm does not move.
     np.testing.assert_allclose(result.metrics["q_final"], scenario.q0, atol=1e-9)
 

@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from pydrake.common.schema import Transform
 from pydrake.math import RigidTransform, RotationMatrix
 
 from diagrams.free_camera import build_free_camera, run_free_camera
@@ -147,16 +148,68 @@ def test_rendered_example_7_2_geometry_converges():
     assert metrics["detection_error_px"] < 0.5
 
 
-def test_controller_convergence_flag_matches_the_run_status():
-    """The IbvsController's `converged` output: 0 at the start, 1 at the end of a converged
-    run (the same ConvergenceTest as the run's status)."""
+def test_controller_convergence_flag_matches_the_run_status(default_run):
+    """The IbvsController's `converged` output rises at the sample where the run's status
+    became `converged` (the same ConvergenceTest), not before."""
     from pydrake.systems.analysis import Simulator
-    scenario = FreeCameraScenario()
-    loop = build_free_camera(scenario)
+    loop = build_free_camera(FreeCameraScenario())
     simulator = Simulator(loop.diagram)
     controller_context = loop.controller.GetMyContextFromRoot(simulator.get_context())
     flag = loop.controller.GetOutputPort("converged")
-    simulator.AdvanceTo(0.05)
+    k = default_run.metrics["iterations"]
+    simulator.AdvanceTo((k - 1) * 0.04 + 0.01)  # holds the evaluation of sample k - 1
     assert flag.Eval(controller_context)[0] == 0.0
-    simulator.AdvanceTo(30.0)  # the default run converges at 25.2 s
+    simulator.AdvanceTo(k * 0.04 + 0.01)  # holds sample k's
     assert flag.Eval(controller_context)[0] == 1.0
+
+
+def test_points_leaving_the_image_end_the_run_after_the_grace_time():
+    scenario = FreeCameraScenario(lost_grace_time=0.4)
+    # Shifted sideways so that two of the four points are outside the image from the start.
+    scenario.camera_pose_initial = Transform(RigidTransform([0.4, 0.0, -0.75]))
+    metrics = run_free_camera(scenario).metrics
+    assert metrics["status"] == "features_lost"
+    assert metrics["sim_time_s"] == pytest.approx(0.4, abs=0.041)
+
+
+def test_rendered_run_waits_for_its_first_frame_and_keeps_its_frames_aligned():
+    """No `features_lost` before the first frame even with no grace time, and a period that
+    does not survive 1/(1/T) keeps one record per frame."""
+    scenario = FreeCameraScenario(lost_grace_time=0.0, max_time=0.5)
+    scenario.camera.kind = "rendered"
+    scenario.controller.period = 0.013
+    result = run_free_camera(scenario)
+    assert result.metrics["status"] == "max_time"
+    t = result.series["t"]
+    # One record per frame; the last frame (t = 0.494) would be recorded at t = 0.507.
+    assert len(t) == result.metrics["frames_rendered"] - 1
+    np.testing.assert_allclose(np.diff(t), 0.013, atol=1e-9)
+    assert result.metrics["detection_error_px"] < 0.2
+
+
+def test_a_rendered_camera_stops_on_half_a_pixel_unless_told_otherwise():
+    scenario = FreeCameraScenario()
+    camera = scenario.camera.model()
+    assert scenario.convergence(camera, np.zeros(8)).tolerance_px == 0
+    scenario.camera.kind = "rendered"
+    assert scenario.convergence(camera, np.zeros(8)).tolerance_px == 0.5
+    scenario.controller.tolerance_px = 0.2
+    assert scenario.convergence(camera, np.zeros(8)).tolerance_px == 0.2
+
+
+def test_a_failure_during_the_run_ends_it_with_status_error_and_its_records():
+    from diagrams.ibvs_run import run_loop
+    loop = build_free_camera(FreeCameraScenario())
+    step, calls = loop.law.step, []
+
+    def failing_step(*args, **kwargs):
+        calls.append(1)
+        if len(calls) > 10:
+            raise np.linalg.LinAlgError("Singular matrix")
+        return step(*args, **kwargs)
+
+    loop.law.step = failing_step  # the controller and the monitor both evaluate the law
+    result = run_loop(loop)
+    assert result.status == "error"
+    assert result.metrics["error"] == "LinAlgError: Singular matrix"
+    assert 0 < len(result.series["t"]) <= 10 and result.metrics["final_error_px"] > 0

@@ -49,7 +49,8 @@ def test_camera_jacobian_gives_the_textbook_twist(arm_plant):
 def test_velocity_limits_keep_the_direction_and_position_limits_stop():
     qdot, limited = limit_joint_velocity(np.array([4.0, -1.0]), np.zeros(2), -np.ones(2),
                                          np.ones(2), np.array([2.0, 2.0]))
-    np.testing.assert_allclose(qdot, [2.0, -0.5]) and not limited
+    np.testing.assert_allclose(qdot, [2.0, -0.5])
+    assert not limited
     qdot, limited = limit_joint_velocity(np.array([1.0, -1.0]), np.array([1.0, 0.0]),
                                          -np.ones(2), np.ones(2), np.array([2.0, 2.0]))
     np.testing.assert_allclose(qdot, [0.0, -1.0])
