@@ -93,8 +93,11 @@ class IbvsLaw:
             raise ValueError(f"desired features: {len(self.s_desired)} coordinates for {n} depths")
         if n < MIN_POINTS:
             raise ValueError(f"target_points: the task needs at least {MIN_POINTS} points (got {n})")
-        if np.any(~(self.Z_desired > 0)) or not np.all(np.isfinite(self.s_desired)):
-            raise ValueError(f"desired depths must be > 0 (got {self.Z_desired.tolist()})")
+        if np.any(~(self.Z_desired > 0)) or not np.all(np.isfinite(self.Z_desired)):
+            raise ValueError(f"desired depths must be finite and > 0 "
+                             f"(got {self.Z_desired.tolist()})")
+        if not np.all(np.isfinite(self.s_desired)):
+            raise ValueError(f"desired features must be finite (got {self.s_desired.tolist()})")
         self.L_desired = interaction_matrix(self.s_desired, self.Z_desired)
         self.depth_c = settings.constant_depth or float(np.mean(self.Z_desired))
 

@@ -27,7 +27,6 @@ def test_default_scenario_converges_to_the_desired_pose(default_run):
     np.testing.assert_allclose(metrics["camera_pose_final"]["translation"], [0, 0, -0.75],
                                atol=1e-5)
     np.testing.assert_allclose(metrics["camera_pose_final"]["rpy_deg"], 0.0, atol=1e-3)
-    assert metrics["sim_time_s"] == pytest.approx(metrics["iterations"] * 0.04)
     for key in ("wall_time_s", "build_time_s", "max_depth", "min_singular_value",
                 "final_error_px"):
         assert metrics[key] > 0

@@ -105,8 +105,10 @@ def test_invalid_settings_name_the_field(settings, message):
 def test_too_few_points_or_bad_desired_depth():
     with pytest.raises(ValueError, match="at least 3 points"):
         IbvsLaw(IbvsSettings(), S_DESIRED[:4], Z_DESIRED[:2])
-    with pytest.raises(ValueError, match="depths must be > 0"):
+    with pytest.raises(ValueError, match="depths must be finite and > 0"):
         IbvsLaw(IbvsSettings(), S_DESIRED, np.array([1.0, 1.0, 0.0, 1.0]))
+    with pytest.raises(ValueError, match="desired features must be finite"):
+        IbvsLaw(IbvsSettings(), np.full(8, np.nan), Z_DESIRED)
 
 
 def test_direct_form_is_minus_gain_pinv_of_L_times_J():
