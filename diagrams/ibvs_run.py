@@ -279,7 +279,7 @@ def run_loop(loop: IbvsLoop, progress=None) -> RunResult:
 def run_metrics(loop: IbvsLoop, monitor: RunMonitor, simulator, wall_time: float,
                 arrays: dict) -> dict:
     records = monitor.records
-    final = {key: records[key][-1] if records.get(key) else None
+    final = {key: float(records[key][-1]) if records.get(key) else None
              for key in ("error_norm", "error_px_norm")}
     X_WC = loop.camera_pose(simulator.get_context())
     sim_time = simulator.get_context().get_time()
