@@ -289,6 +289,7 @@ class Example75Monitor:
         self.task_context = loop.plant.CreateDefaultContext()
         self.records = {}
         self.status = "max_time"
+        self.error = None  # what an exception raised during the run said (advance_until_done)
         self.last_record_time = -math.inf
         self.lost_since = None
 
@@ -404,6 +405,8 @@ def run_metrics(loop: Example75Loop, monitor: Example75Monitor, context, wall_ti
         "tolerance": scenario.tolerance, "depth_tolerance": scenario.depth_tolerance,
         "camera_rate_hz": scenario.camera.rate_hz,
     }
+    if monitor.error is not None:
+        metrics["error"] = monitor.error
     if loop.extractor is not None:
         metrics.update(loop.extractor.stats(loop.extractor.GetMyContextFromRoot(context)))
     return metrics
@@ -460,4 +463,5 @@ def summary(metrics: dict) -> str:
             f"({number(metrics['realtime_factor'], '.2f')}x realtime); "
             f"final |u| {u:.2g}, |v| {v:.2g}, |Z - Z_d| {dZ:.2g} m; peak torque "
             f"{np.array2string(metrics['peak_torque'], precision=1)}; min singular value "
-            f"{number(metrics['min_singular_value'], '.3g')}")
+            f"{number(metrics['min_singular_value'], '.3g')}"
+            + (f"; {metrics['error']}" if "error" in metrics else ""))

@@ -93,6 +93,10 @@ class EyeInHandScenario(IbvsScenario):
         require_non_negative("resolved_rate_damping", self.resolved_rate_damping)
         require_positive("smoothing_time", self.smoothing_time)
         require_positive("plant_time_step", self.plant_time_step)
+        steps = self.controller.period / self.plant_time_step
+        if abs(steps - round(steps)) > 1e-9 or round(steps) < 1:
+            raise ValueError(f"controller.period must be a whole number of plant_time_step "
+                             f"({self.plant_time_step:g} s; got {self.controller.period:g} s)")
         limits = np.asarray(self.joint_position_limits_deg, dtype=float)
         if limits.size and (limits.shape != (len(self.q0_deg), 2)
                             or np.any(limits[:, 0] >= limits[:, 1])):
@@ -207,21 +211,21 @@ class EyeInHandLoop(IbvsLoop):
         context = self.resolved_rate.GetMyContextFromRoot(root_context)
         return self.resolved_rate.GetOutputPort("at_joint_limit").Eval(context)[0] > 0.5
 
-    def task_min_singular_value(self, x: np.ndarray, s, Z, visible) -> float:
-        """Smallest singular value of the task Jacobian L_hat J_c (rows of the points seen)."""
-        self.plant.SetPositionsAndVelocities(self.task_context, x)
-        J_c = camera_jacobian(self.plant, self.task_context, self.arm.tool)
-        L_hat = self.law.interaction_estimate(s, Z)[np.repeat(visible > 0.5, 2)]
-        if len(L_hat) < 6:
-            return math.nan
-        return float(np.linalg.svd(L_hat @ J_c, compute_uv=False)[-1])
-
     def extra_records(self, root_context) -> dict:
         x = self.state(root_context)
         n = self.plant.num_positions()
-        s, Z, visible = self.measurement(root_context)
-        return {"q": x[:n], "v": x[n:], "tau": self.torque(root_context),
-                "task_min_singular_value": self.task_min_singular_value(x, s, Z, visible)}
+        return {"q": x[:n], "v": x[n:], "tau": self.torque(root_context)}
+
+    def measurement_records(self, truth: dict, s, Z, visible) -> dict:
+        """The smallest singular value of the task Jacobian L_hat J_c (rows of the points
+        seen) at the recorded configuration."""
+        self.plant.SetPositions(self.task_context, truth["q"])
+        J_c = camera_jacobian(self.plant, self.task_context, self.arm.tool)
+        L_hat = self.law.interaction_estimate(s, Z)[np.repeat(visible, 2)]
+        if len(L_hat) < 6:
+            return {"task_min_singular_value": math.nan}
+        return {"task_min_singular_value":
+                float(np.linalg.svd(L_hat @ J_c, compute_uv=False)[-1])}
 
     def extra_status(self, root_context, t: float) -> str | None:
         if not np.all(np.isfinite(self.torque(root_context))):

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.common.schema import Transform
-from pydrake.math import RigidTransform
+from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import DiagramBuilder, EventStatus
@@ -89,6 +89,11 @@ class IbvsLoop:
                      for name in ("features", "depths", "visible"))
 
     def extra_records(self, root_context) -> dict:
+        """Truth the loop adds to each record (joint state, torques)."""
+        return {}
+
+    def measurement_records(self, truth: dict, s, Z, visible) -> dict:
+        """What the loop derives from a record's truth and measurement together."""
         return {}
 
     def extra_status(self, root_context, t: float) -> str | None:
@@ -196,7 +201,8 @@ class RunMonitor:
         error_norm, error_px = self.convergence.error_norms(s, step.error)
         records = {**truth, "features": s, "visible": visible, "twist": step.twist,
                    "error_norm": error_norm, "error_px_norm": error_px,
-                   "min_singular_value": step.min_singular_value}
+                   "min_singular_value": step.min_singular_value,
+                   **loop.measurement_records(truth, s, Z, visible)}
         for name, value in records.items():
             self.records.setdefault(name, []).append(np.copy(value))
         p_CP = truth["p_CP"]
@@ -281,7 +287,12 @@ def run_metrics(loop: IbvsLoop, monitor: RunMonitor, simulator, wall_time: float
     records = monitor.records
     final = {key: float(records[key][-1]) if records.get(key) else None
              for key in ("error_norm", "error_px_norm")}
-    X_WC = loop.camera_pose(simulator.get_context())
+    if monitor.error is None:
+        X_WC = loop.camera_pose(simulator.get_context())
+    else:  # evaluating the diagram again could fail again: the last record says where it was
+        X_WC = (RigidTransform(RotationMatrix(records["camera_rotation"][-1]),
+                               records["camera_position"][-1])
+                if records else None)
     sim_time = simulator.get_context().get_time()
     metrics = {
         "scenario": loop.scenario.name,
@@ -296,7 +307,7 @@ def run_metrics(loop: IbvsLoop, monitor: RunMonitor, simulator, wall_time: float
         "final_error_px": final["error_px_norm"],
         "max_depth": monitor.max_depth,
         "min_singular_value": monitor.min_sv,
-        "camera_pose_final": {
+        "camera_pose_final": None if X_WC is None else {
             "translation": X_WC.translation(),
             "rpy_deg": np.degrees(X_WC.rotation().ToRollPitchYaw().vector()),
         },

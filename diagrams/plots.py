@@ -73,10 +73,13 @@ def load_run(run_dir) -> tuple[dict, dict]:
 
 
 def write_figures(series: dict, metrics: dict, out_dir) -> list[Path]:
-    """Draws every figure the series allow into ``out_dir`` (created); returns the PNG paths."""
+    """Draws every figure the series allow into ``out_dir`` (created); returns the PNG paths.
+    A run that recorded nothing (it failed at once) has no figures."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
+    if len(series.get("t", ())) == 0:
+        return paths
     for stem, keys, draw in FIGURES:
         if all(key in series for key in keys):
             figure = Figure(figsize=(FIGURE_SIZE_PX[0] / DPI, FIGURE_SIZE_PX[1] / DPI), dpi=DPI,

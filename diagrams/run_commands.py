@@ -10,6 +10,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from diagrams.ibvs_run import RunHook, RunResult
 from diagrams.ibvs_scenario import (CAMERA_KINDS, RENDERED_TOLERANCE_PX, IbvsScenario,
                                     load_scenario)
@@ -117,8 +119,9 @@ def save_run(args, name: str, result: RunResult) -> list[Path]:
 
 
 def number(value, spec: str) -> str:
-    """``value`` formatted with ``spec``, or n/a for a value a run could not measure."""
-    return "n/a" if value is None else format(value, spec)
+    """``value`` formatted with ``spec``, or n/a for a value a run could not measure (None,
+    or the infinite start of a running extreme that never got a sample)."""
+    return "n/a" if value is None or not np.isfinite(value) else format(value, spec)
 
 
 def summary(metrics: dict) -> str:

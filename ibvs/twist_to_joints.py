@@ -126,6 +126,8 @@ class CameraTwistToJointTrajectory(LeafSystem):
         the joint velocities themselves."""
         if not self.command_is_twist:
             return command
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(command))):
+            return np.zeros(self.n)  # hold still; the run's monitor reports what went wrong
         return pseudo_inverse_solve(self.jacobian(q), command, JACOBIAN_RANK_THRESHOLD,
                                     self.damping)[0]
 
@@ -143,6 +145,10 @@ class CameraTwistToJointTrajectory(LeafSystem):
                                                 self.v_limit)
         qddot = (command - qdot) / self.smoothing_time
         qdot_next = qdot + dt * qddot
-        q_next = np.clip(q + dt * qdot_next, self.q_lower, self.q_upper)
+        q_next = q + dt * qdot_next
+        # A joint the integration carries past a position limit stops at it.
+        beyond = (q_next < self.q_lower) | (q_next > self.q_upper)
+        q_next = np.clip(q_next, self.q_lower, self.q_upper)
+        qdot_next = np.where(beyond, 0.0, qdot_next)
         discrete_state.set_value(0, np.concatenate(
             [q_next, qdot_next, qddot, [float(limited)], raw_command]))

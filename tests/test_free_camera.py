@@ -27,6 +27,8 @@ def test_default_scenario_converges_to_the_desired_pose(default_run):
     np.testing.assert_allclose(metrics["camera_pose_final"]["translation"], [0, 0, -0.75],
                                atol=1e-5)
     np.testing.assert_allclose(metrics["camera_pose_final"]["rpy_deg"], 0.0, atol=1e-3)
+    # `iterations` of a sampled synthetic run: the sample index of the converged features.
+    assert metrics["sim_time_s"] == pytest.approx(metrics["iterations"] * 0.04)
     for key in ("wall_time_s", "build_time_s", "max_depth", "min_singular_value",
                 "final_error_px"):
         assert metrics[key] > 0
@@ -196,9 +198,14 @@ def test_a_rendered_camera_stops_on_half_a_pixel_unless_told_otherwise():
     assert scenario.convergence(camera, np.zeros(8)).tolerance_px == 0.2
 
 
-def test_a_failure_during_the_run_ends_it_with_status_error_and_its_records():
+@pytest.mark.parametrize("kind", ["synthetic", "rendered"])
+def test_a_failure_during_the_run_ends_it_with_status_error_and_its_records(kind, tmp_path):
     from diagrams.ibvs_run import run_loop
-    loop = build_free_camera(FreeCameraScenario())
+    from diagrams.plots import write_figures
+    from diagrams.run_commands import summary
+    scenario = FreeCameraScenario()
+    scenario.camera.kind = kind
+    loop = build_free_camera(scenario)
     step, calls = loop.law.step, []
 
     def failing_step(*args, **kwargs):
@@ -212,3 +219,17 @@ def test_a_failure_during_the_run_ends_it_with_status_error_and_its_records():
     assert result.status == "error"
     assert result.metrics["error"] == "LinAlgError: Singular matrix"
     assert 0 < len(result.series["t"]) <= 10 and result.metrics["final_error_px"] > 0
+    assert result.metrics["camera_pose_final"] is not None
+    assert "LinAlgError" in summary(result.metrics)
+    assert len(write_figures(result.series, result.metrics, tmp_path)) == 5
+
+
+def test_a_run_that_recorded_nothing_still_reports(tmp_path):
+    from diagrams.plots import write_figures
+    from diagrams.run_commands import summary
+    scenario = FreeCameraScenario(max_time=0.02)  # before the first rendered frame is reported
+    scenario.camera.kind = "rendered"
+    result = run_free_camera(scenario)
+    assert result.status == "max_time" and len(result.series["t"]) == 0
+    assert write_figures(result.series, result.metrics, tmp_path) == []
+    assert "final error n/a px; max depth n/a; min singular value n/a" in summary(result.metrics)

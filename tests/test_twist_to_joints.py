@@ -86,3 +86,16 @@ def test_constant_twist_moves_the_camera_as_commanded(arm_plant):
     np.testing.assert_allclose(X_0.rotation().matrix().T @ (X_1.translation() - X_0.translation()),
                                p, atol=1e-3)
     assert np.max(np.abs(acceleration)) < 0.1  # smooth: no spike from the filter
+
+
+def test_without_damping_a_singular_jacobian_gives_a_finite_command(arm_plant):
+    """At the stretched-out singularity (q = 0 but the shoulder) J_c loses rank; with no damping
+    the pseudo-inverse drops the lost direction instead of failing."""
+    plant, arm = arm_plant
+    layer = CameraTwistToJointTrajectory(plant, arm.tool, np.zeros(6), 1e-3, damping=0.0)
+    context = plant.CreateDefaultContext()
+    q = np.array([0.0, -1.5707963, 0.0, -1.5707963, 0.0, 0.0])  # arm straight up
+    plant.SetPositions(context, q)
+    assert np.linalg.matrix_rank(camera_jacobian(plant, context, arm.tool), tol=1e-9) < 6
+    qdot = layer.joint_velocity_command(q, np.array([0.01, 0.0, 0.02, 0.0, 0.05, 0.0]))
+    assert np.all(np.isfinite(qdot))
