@@ -18,29 +18,36 @@ import numpy as np
 from ibvs.camera import PinholeCamera
 
 
-def point_interaction_matrices(xy: np.ndarray, Z: np.ndarray) -> np.ndarray:
-    """Per-point interaction matrices (N, 2, 6) of normalized image points ``xy`` (N, 2) at
-    depths ``Z`` (N,), eq. 7.9."""
-    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
-    x, y = xy[:, 0], xy[:, 1]
+def interaction_matrix(s: np.ndarray, Z: np.ndarray) -> np.ndarray:
+    """The system interaction matrix L_sys (2N, 6) of stacked normalized features
+    ``s = [x0, y0, x1, y1, ...]`` (2N,) at depths ``Z`` (N,): eq. 7.9 for each point, stacked
+    as eq. 7.16. Filled column by column on the even (x) and odd (y) rows, because this runs
+    at every controller sample."""
+    s = np.asarray(s, dtype=float).reshape(-1)
+    x, y = s[0::2], s[1::2]
     inv_Z = 1.0 / np.asarray(Z, dtype=float).reshape(-1)
-    L = np.zeros((len(x), 2, 6))
-    L[:, 0, 0] = -inv_Z
-    L[:, 0, 2] = x * inv_Z
-    L[:, 0, 3] = x * y
-    L[:, 0, 4] = -(1.0 + x * x)
-    L[:, 0, 5] = y
-    L[:, 1, 1] = -inv_Z
-    L[:, 1, 2] = y * inv_Z
-    L[:, 1, 3] = 1.0 + y * y
-    L[:, 1, 4] = -x * y
-    L[:, 1, 5] = -x
+    xy = x * y
+    L = np.empty((len(s), 6))
+    Lx, Ly = L[0::2], L[1::2]
+    Lx[:, 0] = -inv_Z
+    Lx[:, 1] = 0.0
+    Lx[:, 2] = x * inv_Z
+    Lx[:, 3] = xy
+    Lx[:, 4] = -1.0 - x * x
+    Lx[:, 5] = y
+    Ly[:, 0] = 0.0
+    Ly[:, 1] = -inv_Z
+    Ly[:, 2] = y * inv_Z
+    Ly[:, 3] = 1.0 + y * y
+    Ly[:, 4] = -xy
+    Ly[:, 5] = -x
     return L
 
 
-def interaction_matrix(s: np.ndarray, Z: np.ndarray) -> np.ndarray:
-    """The system interaction matrix L_sys (2N, 6) of stacked normalized features ``s`` (2N,)."""
-    return stack(point_interaction_matrices(np.reshape(s, (-1, 2)), Z))
+def point_interaction_matrices(xy: np.ndarray, Z: np.ndarray) -> np.ndarray:
+    """Per-point interaction matrices (N, 2, 6) of normalized image points ``xy`` (N, 2) at
+    depths ``Z`` (N,), eq. 7.9."""
+    return interaction_matrix(xy, Z).reshape(-1, 2, 6)
 
 
 def focal_interaction_matrices(uv: np.ndarray, Z: np.ndarray, f: float) -> np.ndarray:
