@@ -10,8 +10,8 @@ import json
 import resource
 import sys
 
-from diagrams.eye_in_hand import EyeInHandScenario, run_eye_in_hand
-from diagrams.ibvs_scenario import CameraConfig
+from diagrams.scenarios.eye_in_hand import EyeInHandScenario, run_eye_in_hand
+from diagrams.scenarios.ibvs import CameraConfig
 
 RESOLUTIONS = {"640x480": CameraConfig(kind="rendered", fx=600.0, fy=600.0),
                "320x240": CameraConfig(kind="rendered", width=320, height=240, fx=300.0,

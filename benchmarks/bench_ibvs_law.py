@@ -10,8 +10,8 @@ import timeit
 
 import numpy as np
 
-from diagrams.free_camera import build_free_camera, run_free_camera
-from diagrams.free_camera_config import FreeCameraScenario
+from diagrams.scenarios.free_camera import build_free_camera, run_free_camera
+from diagrams.scenarios.free_camera_config import FreeCameraScenario
 from ibvs.ibvs_law import IbvsLaw, IbvsSettings
 from ibvs.sampled_loop import run_sampled_loop
 

@@ -15,9 +15,9 @@ import json
 import sys
 from dataclasses import replace
 
-from diagrams.chapter6 import (EXAMPLES, JOINT_CONTROLLERS, TASK_CONTROLLERS, simulate,
+from diagrams.scenarios.chapter6 import (EXAMPLES, JOINT_CONTROLLERS, TASK_CONTROLLERS, simulate,
                                six_dof_tracking_run)
-from diagrams.outputs import to_jsonable
+from diagrams.outputs.files import to_jsonable
 
 DURATION = 5.0
 
@@ -41,7 +41,7 @@ def measure(run) -> dict:
 def main() -> None:
     controllers = JOINT_CONTROLLERS + TASK_CONTROLLERS
     runs = [spherical_run(c, 1e-3) for c in controllers]
-    # The discontinuous sliding-mode law needs fixed steps (see diagrams.chapter6.build).
+    # The discontinuous sliding-mode law needs fixed steps (see diagrams.scenarios.chapter6.build).
     runs += [spherical_run(c, 0.0) for c in controllers if c != "sliding-mode"]
     runs += [six_dof_tracking_run(c, duration=DURATION) for c in JOINT_CONTROLLERS]
     print(json.dumps(to_jsonable({"benchmark": "joint_control", "results":

@@ -25,11 +25,11 @@ from pydrake.systems.framework import DiagramBuilder
 from cameras.config import RenderedCameraConfig
 from cameras.rendering import add_rendered_camera
 from cameras.targets import TargetBoardConfig, add_target_board
-from diagrams.free_camera import run_free_camera
-from diagrams.free_camera_config import FreeCameraScenario
-from diagrams.ibvs_scenario import CameraConfig
-from ibvs.dot_detection import acquire, detect_blobs, no_tracks, track
-from ibvs.feature_extractor import ExtractorSettings, FeatureExtractor, to_gray
+from diagrams.scenarios.free_camera import run_free_camera
+from diagrams.scenarios.free_camera_config import FreeCameraScenario
+from diagrams.scenarios.ibvs import CameraConfig
+from cameras.dot_detection import acquire, detect_blobs, no_tracks, track
+from cameras.feature_extractor import ExtractorSettings, FeatureExtractor, to_gray
 
 TARGET = TargetBoardConfig()
 FRAMES = 60

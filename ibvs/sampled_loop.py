@@ -1,5 +1,5 @@
 """The sampled free-camera IBVS loop as a plain numpy loop: the same law and the same exact rigid
-motion as the Drake diagram (diagrams.free_camera), for speed and as a cross-check."""
+motion as the Drake diagram (diagrams.scenarios.free_camera), for speed and as a cross-check."""
 
 from __future__ import annotations
 

@@ -6,9 +6,9 @@ import re
 import numpy as np
 import pytest
 
-from diagrams.chapter6 import EXAMPLES, TrackingRun, analytic_error, build, run_example
-from diagrams.cli import main
-from ibvs.joint_control import sliding_mode_lyapunov_matrix
+from diagrams.scenarios.chapter6 import EXAMPLES, TrackingRun, analytic_error, build, run_example
+from diagrams.cli.main import main
+from diagrams.systems.joint_control import sliding_mode_lyapunov_matrix
 
 
 def norms(series, key, i):

@@ -7,10 +7,10 @@ import sys
 import numpy as np
 import pytest
 
-from diagrams.cli import main
-from diagrams.free_camera import build_free_camera
-from diagrams.free_camera_config import FreeCameraScenario
-from diagrams.ibvs_scenario import load_scenario
+from diagrams.cli.main import main
+from diagrams.scenarios.free_camera import build_free_camera
+from diagrams.scenarios.free_camera_config import FreeCameraScenario
+from diagrams.scenarios.ibvs import load_scenario
 
 REQUIRED_METRICS = ("status", "converged", "iterations", "sim_time_s", "wall_time_s",
                     "build_time_s", "final_error_norm", "final_error_px", "max_depth",
@@ -74,7 +74,7 @@ def test_bad_config_is_one_line_and_status_2(tmp_path, capsys, text, message):
 @pytest.mark.parametrize("argv", [["no-such-scenario"], ["free-camera", "--bogus"],
                                   ["free-camera", "--interaction", "median"]])
 def test_bad_arguments_are_one_line_and_status_2(argv):
-    result = subprocess.run([sys.executable, "-m", "diagrams.cli", *argv],
+    result = subprocess.run([sys.executable, "-m", "diagrams.cli.main", *argv],
                             capture_output=True, text=True)
     assert result.returncode == 2
     assert result.stderr.startswith("ibvs-sim: error:") and result.stderr.count("\n") == 1

@@ -8,15 +8,15 @@ import numpy as np
 import pytest
 from pydrake.multibody.plant import MultibodyPlant
 
-from diagrams.chapter6 import analytic_error
-from diagrams.cli import main
-from diagrams.example_7_5 import (Example75Camera, Example75Scenario, build_example_7_5,
+from diagrams.scenarios.chapter6 import analytic_error
+from diagrams.cli.main import main
+from diagrams.scenarios.example_7_5 import (Example75Camera, Example75Scenario, build_example_7_5,
                                   exact_task_coordinates, run_example_7_5, summary)
-from diagrams.robots import SPHERICAL_ARM_D_PQ, add_spherical_arm
-from ibvs.joint_control import PdGains
-from ibvs.visual_task_control import (VisualTaskSpaceController, camera_jacobian_rate_product,
+from diagrams.plants.robots import SPHERICAL_ARM_D_PQ, add_spherical_arm
+from diagrams.systems.joint_control import PdGains
+from diagrams.systems.visual_task_control import (VisualTaskSpaceController, camera_jacobian_rate_product,
                                       task_interaction_matrix)
-from ibvs.twist_to_joints import camera_jacobian
+from diagrams.systems.twist_to_joints import camera_jacobian
 
 GOAL = np.array([math.pi / 2, math.pi / 2, 2.0])  # u = v = 0, Z = Z_d = 2 m for the default t
 

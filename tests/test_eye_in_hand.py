@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from pydrake.multibody.plant import MultibodyPlant
 
-from diagrams.eye_in_hand import JOINT_CONTROLLERS, EyeInHandScenario, run_eye_in_hand
-from diagrams.robots import add_six_dof_arm
+from diagrams.scenarios.eye_in_hand import JOINT_CONTROLLERS, EyeInHandScenario, run_eye_in_hand
+from diagrams.plants.robots import add_six_dof_arm
 
 N_POINTS = 4
 
@@ -94,7 +94,7 @@ def test_a_joint_limit_that_stops_the_motion_ends_the_run():
     ("plant_time_step", 0.003, "controller.period must be a whole number of plant_time_step"),
 ])
 def test_bad_arm_settings_name_the_field(field, value, message):
-    from diagrams.eye_in_hand import build_eye_in_hand
+    from diagrams.scenarios.eye_in_hand import build_eye_in_hand
     scenario = EyeInHandScenario()
     setattr(scenario, field, value)
     with pytest.raises(ValueError, match=message):
@@ -114,7 +114,7 @@ def test_the_joints_follow_each_camera_sample_one_plant_step_later(kind):
     """The command of sample k (t = 0.04 k) reaches the joint trajectory at t_k + 1 ms, not a
     whole camera period later."""
     from pydrake.systems.analysis import Simulator
-    from diagrams.eye_in_hand import build_eye_in_hand
+    from diagrams.scenarios.eye_in_hand import build_eye_in_hand
     scenario = EyeInHandScenario()
     scenario.camera.kind = kind
     loop = build_eye_in_hand(scenario)

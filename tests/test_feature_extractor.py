@@ -7,8 +7,8 @@ from pydrake.common.yaml import yaml_load_typed
 from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U
 
 from ibvs.camera import PinholeCamera
-from ibvs.dot_detection import PointStatus
-from ibvs.feature_extractor import ExtractorSettings, ExtractorStatus, FeatureExtractor
+from cameras.dot_detection import PointStatus
+from cameras.feature_extractor import ExtractorSettings, ExtractorStatus, FeatureExtractor
 from ibvs.interaction import interaction_matrix
 
 CAMERA = PinholeCamera(640, 480, 600.0, 600.0, 319.5, 239.5)
@@ -287,7 +287,7 @@ def test_bad_construction_names_the_argument():
 def test_acquisition_in_steep_perspective_where_near_dots_outgrow_the_marker():
     """Example 7.2's initial view (45 degree tilt at close range): the near dots' blobs are
     larger than the marker's, so only the homography's local scale tells the marker apart."""
-    from ibvs.dot_detection import acquire_in_perspective
+    from cameras.dot_detection import acquire_in_perspective
     reference = np.array([[450.0, 390.0], [450.0, 90.0], [190.0, 90.0], [190.0, 390.0]])
     relative_areas = np.array([1.0, 2.25, 1.0, 1.0])  # dot 1, a far one, is the marker
     H = np.array([[1.0, 0.0, 0.0], [0.0, 0.35, 60.0], [0.0, -0.0016, 1.0]])  # a steep tilt

@@ -7,10 +7,10 @@ import pytest
 from pydrake.common.schema import Transform
 from pydrake.math import RigidTransform, RotationMatrix
 
-from diagrams.free_camera import build_free_camera, run_free_camera
-from diagrams.free_camera_config import (FreeCameraScenario, example_7_1, example_7_2,
+from diagrams.scenarios.free_camera import build_free_camera, run_free_camera
+from diagrams.scenarios.free_camera_config import (FreeCameraScenario, example_7_1, example_7_2,
                                         example_7_2_rendered)
-from diagrams.free_camera_commands import table_7_1
+from diagrams.cli.free_camera_commands import table_7_1
 from ibvs.sampled_loop import run_sampled_loop
 from ibvs.textbook_ode import initial_conditions, textbook_closed_loop
 
@@ -200,9 +200,9 @@ def test_a_rendered_camera_stops_on_half_a_pixel_unless_told_otherwise():
 
 @pytest.mark.parametrize("kind", ["synthetic", "rendered"])
 def test_a_failure_during_the_run_ends_it_with_status_error_and_its_records(kind, tmp_path):
-    from diagrams.ibvs_run import run_loop
-    from diagrams.plots import write_figures
-    from diagrams.run_commands import summary
+    from diagrams.run.ibvs_run import run_loop
+    from diagrams.outputs.plots import write_figures
+    from diagrams.cli.run_commands import summary
     scenario = FreeCameraScenario()
     scenario.camera.kind = kind
     loop = build_free_camera(scenario)
@@ -225,8 +225,8 @@ def test_a_failure_during_the_run_ends_it_with_status_error_and_its_records(kind
 
 
 def test_a_run_that_recorded_nothing_still_reports(tmp_path):
-    from diagrams.plots import write_figures
-    from diagrams.run_commands import summary
+    from diagrams.outputs.plots import write_figures
+    from diagrams.cli.run_commands import summary
     scenario = FreeCameraScenario(max_time=0.02)  # before the first rendered frame is reported
     scenario.camera.kind = "rendered"
     result = run_free_camera(scenario)

@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 from pydrake.multibody.plant import MultibodyPlant
 
-from diagrams.chapter6 import SIX_DOF_POSTURE, simulate, six_dof_tracking_run
-from diagrams.robots import add_six_dof_arm, add_spherical_arm
-from ibvs.joint_control import (ComputedTorqueController, PassivityController, PassivityGains,
+from diagrams.scenarios.chapter6 import SIX_DOF_POSTURE, simulate, six_dof_tracking_run
+from diagrams.plants.robots import add_six_dof_arm, add_spherical_arm
+from diagrams.systems.joint_control import (ComputedTorqueController, PassivityController, PassivityGains,
                                 PdGains, PdGravityController, SlidingModeController,
                                 SlidingModeSettings, coriolis_product, gain_matrix)
-from ibvs.task_space_control import TaskSpaceComputedTorqueController
+from diagrams.systems.task_space_control import TaskSpaceComputedTorqueController
 
 
 def finalized(add_arm):

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 from matplotlib.image import imread
 
-from diagrams.cli import main
-from diagrams.plots import FIGURE_SIZE_PX, load_run, run_title, write_figures
+from diagrams.cli.main import main
+from diagrams.outputs.plots import FIGURE_SIZE_PX, load_run, run_title, write_figures
 
 CAMERA_FIGURES = {"image_trajectories.png", "camera_coordinates.png", "min_singular_value.png",
                   "error_norm.png", "camera_twist.png"}

@@ -18,8 +18,8 @@ from cameras.rendering import (VTK_CENTROID_OFFSET_PX, ColorImageNoise, add_rend
                                connect_to_extractor, render_camera_info)
 from cameras.targets import TargetBoardConfig, add_target_board
 from ibvs.camera import PinholeCamera
-from ibvs.dot_detection import detect_blobs
-from ibvs.feature_extractor import ExtractorSettings, ExtractorStatus, FeatureExtractor, to_gray
+from cameras.dot_detection import detect_blobs
+from cameras.feature_extractor import ExtractorSettings, ExtractorStatus, FeatureExtractor, to_gray
 
 TARGET = TargetBoardConfig()
 X_WT = RigidTransform(RollPitchYaw(0.1, -0.2, 0.3), [0.4, -0.3, 0.2])

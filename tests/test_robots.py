@@ -6,7 +6,7 @@ from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable
 
-from diagrams.robots import (SPHERICAL_ARM_D_OP, SPHERICAL_ARM_D_PQ, SPHERICAL_ARM_MASS,
+from diagrams.plants.robots import (SPHERICAL_ARM_D_OP, SPHERICAL_ARM_D_PQ, SPHERICAL_ARM_MASS,
                              SPHERICAL_ARM_Y_QC2, add_six_dof_arm, add_spherical_arm,
                              require_within_limits)
 

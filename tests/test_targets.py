@@ -11,7 +11,7 @@ from pydrake.systems.framework import DiagramBuilder
 
 from cameras.targets import (BOARD_RECESS, DOT_THICKNESS, TargetBoardConfig, add_target_board,
                              target_board_sdf)
-from diagrams.free_camera_config import FreeCameraScenario
+from diagrams.scenarios.free_camera_config import FreeCameraScenario
 
 X_WT = RigidTransform(RollPitchYaw(0.3, 0.2, -0.1), [1.0, 0.5, 0.3])
 

@@ -6,9 +6,9 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
-from diagrams.robots import add_six_dof_arm
+from diagrams.plants.robots import add_six_dof_arm
 from ibvs.rigid_motion import exp_body_twist
-from ibvs.twist_to_joints import (CameraTwistToJointTrajectory, camera_jacobian,
+from diagrams.systems.twist_to_joints import (CameraTwistToJointTrajectory, camera_jacobian,
                                   limit_joint_velocity)
 
 Q0 = np.array([0.0, -1.2, 1.5, -1.9, -1.57, 0.3])

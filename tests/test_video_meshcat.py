@@ -12,8 +12,8 @@ import pytest
 from PIL import Image
 
 from cameras import rendering
-from diagrams.cli import main
-from diagrams.plots import FIGURE_SIZE_PX
+from diagrams.cli.main import main
+from diagrams.outputs.plots import FIGURE_SIZE_PX
 
 ARM_FIGURES = {"image_trajectories.png", "camera_coordinates.png", "min_singular_value.png",
                "error_norm.png", "camera_twist.png", "joint_positions.png", "joint_torques.png"}

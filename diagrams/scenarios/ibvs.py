@@ -19,7 +19,7 @@ from pydrake.math import RigidTransform
 from cameras.targets import TargetBoardConfig
 from ibvs.camera import PinholeCamera
 from ibvs.convergence import ConvergenceTest
-from ibvs.feature_extractor import ExtractorSettings
+from cameras.feature_extractor import ExtractorSettings
 from ibvs.ibvs_law import IbvsLaw, IbvsSettings
 from ibvs.validation import require_choice, require_non_negative, require_positive
 

@@ -5,7 +5,7 @@ Drake diagram wired end to end (DESIGN.md, "Data flow of the main diagram"):
     -> CameraTwistToJointTrajectory -> joint-space controller -> torques -> plant
 
 With ``camera.kind: synthetic`` the exact projection replaces the sensor and the extractor.
-Runs end as described in ``diagrams.ibvs_run`` (plus ``joint_limit``).
+Runs end as described in ``diagrams.run.ibvs_run`` (plus ``joint_limit``).
 """
 
 import math
@@ -20,14 +20,14 @@ from pydrake.geometry import Box, FramePoseVector, GeometryFrame, GeometryInstan
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
-from diagrams.chapter6 import JOINT_CONTROLLERS, make_controller, six_dof_tracking_run
-from diagrams.ibvs_run import IbvsLoop, RunResult, add_camera_and_extractor, build_diagram, \
+from diagrams.scenarios.chapter6 import JOINT_CONTROLLERS, make_controller, six_dof_tracking_run
+from diagrams.run.ibvs_run import IbvsLoop, RunResult, add_camera_and_extractor, build_diagram, \
     run_loop, target_scene
-from diagrams.ibvs_scenario import CameraConfig, ControllerConfig, IbvsScenario
-from diagrams.kinematic_camera import SyntheticPointCamera
-from diagrams.robots import add_six_dof_arm, require_within_limits
-from ibvs.ibvs_controller import IbvsController
-from ibvs.twist_to_joints import CameraTwistToJointTrajectory, camera_jacobian
+from diagrams.scenarios.ibvs import CameraConfig, ControllerConfig, IbvsScenario
+from cameras.synthetic import SyntheticPointCamera
+from diagrams.plants.robots import add_six_dof_arm, require_within_limits
+from diagrams.systems.ibvs_controller import IbvsController
+from diagrams.systems.twist_to_joints import CameraTwistToJointTrajectory, camera_jacobian
 from ibvs.validation import require_choice, require_non_negative, require_positive
 
 IBVS_FORMS = ("twist", "direct")

@@ -26,8 +26,8 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
 from pydrake.systems.sensors import ImageRgba8U
 
-from diagrams.ibvs_run import IbvsLoop, RunHook
-from ibvs.feature_extractor import ExtractorStatus, FeatureExtractor
+from diagrams.run.ibvs_run import IbvsLoop, RunHook
+from cameras.feature_extractor import ExtractorStatus, FeatureExtractor
 
 VIDEO_SUFFIXES = (".mp4", ".gif")
 MP4_FOURCC = "mp4v"  # the MP4 codec opencv-python-headless writes (it has no H.264 encoder)

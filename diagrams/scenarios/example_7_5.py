@@ -39,17 +39,17 @@ from pydrake.systems.framework import DiagramBuilder, EventStatus, LeafSystem
 from cameras.config import RenderedCameraConfig
 from cameras.rendering import add_rendered_camera, connect_to_extractor
 from cameras.targets import TargetBoardConfig, add_target_board
-from diagrams.chapter6 import parse_numbers
-from diagrams.ibvs_run import RunResult, advance_until_done
-from diagrams.ibvs_scenario import CAMERA_KINDS
-from diagrams.plots import add_plots_option
-from diagrams.robots import add_spherical_arm, require_within_limits
-from diagrams.run_commands import number, print_progress, report_run
+from diagrams.scenarios.chapter6 import parse_numbers
+from diagrams.run.ibvs_run import RunResult, advance_until_done
+from diagrams.scenarios.ibvs import CAMERA_KINDS
+from diagrams.outputs.plots import add_plots_option
+from diagrams.plants.robots import add_spherical_arm, require_within_limits
+from diagrams.cli.run_commands import number, print_progress, report_run
 from ibvs.camera import PinholeCamera
-from ibvs.feature_extractor import ExtractorSettings, FeatureExtractor
-from ibvs.joint_control import PdGains
+from cameras.feature_extractor import ExtractorSettings, FeatureExtractor
+from diagrams.systems.joint_control import PdGains
 from ibvs.validation import require_choice, require_positive
-from ibvs.visual_task_control import VisualTaskSpaceController
+from diagrams.systems.visual_task_control import VisualTaskSpaceController
 
 NAME = "example-7.5"
 CASES = {1: (math.pi / 4, math.pi / 2, 1.0), 2: (math.pi / 2, math.pi / 4, 1.0)}

@@ -10,11 +10,11 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from diagrams.free_camera import run_free_camera
-from diagrams.free_camera_config import (
+from diagrams.scenarios.free_camera import run_free_camera
+from diagrams.scenarios.free_camera_config import (
     TABLE_7_1_ANGLES, FreeCameraScenario, example_7_1, example_7_2, example_7_2_rendered)
-from diagrams.outputs import write_json
-from diagrams.run_commands import add_camera_option, add_run_options, run_command
+from diagrams.outputs.files import write_json
+from diagrams.cli.run_commands import add_camera_option, add_run_options, run_command
 from ibvs.ibvs_law import INTERACTIONS
 
 

@@ -58,7 +58,7 @@ class CameraTwistToJointTrajectory(LeafSystem):
       With ``command_input="joint_velocity"`` the input is instead ``joint_velocity`` (nq), a
       joint-space command (ViSP's direct form) that the layer limits, smooths and integrates.
     - ``desired_trajectory`` (3 nq): ``[q_d; qdot_d; qddot_d]``, the input of the chapter-6
-      controllers in ``ibvs.joint_control``.
+      controllers in ``diagrams.systems.joint_control``.
     - ``at_joint_limit`` (1): 1 while a position limit stops a joint the twist would move.
     - ``camera_jacobian`` (6 nq, row-major): J_c(q_d), for a direct-form IBVS controller.
 

@@ -12,13 +12,13 @@ from pathlib import Path
 
 import numpy as np
 
-from diagrams.ibvs_run import RunHook, RunResult
-from diagrams.ibvs_scenario import (CAMERA_KINDS, RENDERED_TOLERANCE_PX, IbvsScenario,
+from diagrams.run.ibvs_run import RunHook, RunResult
+from diagrams.scenarios.ibvs import (CAMERA_KINDS, RENDERED_TOLERANCE_PX, IbvsScenario,
                                     load_scenario)
-from diagrams.meshcat_view import MeshcatView, add_meshcat_options
-from diagrams.outputs import new_results_dir, write_json, write_npz
-from diagrams.plots import add_plots_option, write_figures
-from diagrams.video import CameraVideo, add_video_option
+from diagrams.outputs.meshcat import MeshcatView, add_meshcat_options
+from diagrams.outputs.files import new_results_dir, write_json, write_npz
+from diagrams.outputs.plots import add_plots_option, write_figures
+from diagrams.outputs.video import CameraVideo, add_video_option
 from ibvs.ibvs_law import INTERACTIONS
 
 def add_run_options(parser) -> None:

@@ -1,6 +1,6 @@
 """The free-flying camera scenario as a Drake diagram: KinematicCamera -> camera -> IbvsController
 -> back to the camera (chapter 7, section 7.2), with the synthetic camera (exact projection) or
-a rendered camera and the feature extractor. Runs end as described in ``diagrams.ibvs_run``.
+a rendered camera and the feature extractor. Runs end as described in ``diagrams.run.ibvs_run``.
 """
 
 from __future__ import annotations
@@ -10,11 +10,12 @@ import time
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import DiagramBuilder
 
-from diagrams.free_camera_config import FreeCameraScenario
-from diagrams.ibvs_run import (IbvsLoop, RunResult, add_camera_and_extractor, build_diagram,
+from diagrams.scenarios.free_camera_config import FreeCameraScenario
+from diagrams.run.ibvs_run import (IbvsLoop, RunResult, add_camera_and_extractor, build_diagram,
                                run_loop, target_scene)
-from diagrams.kinematic_camera import KinematicCamera, SyntheticPointCamera
-from ibvs.ibvs_controller import IbvsController
+from cameras.synthetic import SyntheticPointCamera
+from diagrams.systems.kinematic_camera import KinematicCamera
+from diagrams.systems.ibvs_controller import IbvsController
 
 
 class FreeCameraLoop(IbvsLoop):

@@ -13,7 +13,7 @@ from pathlib import Path
 
 from pydrake.geometry import Meshcat, MeshcatVisualizer
 
-from diagrams.ibvs_run import IbvsLoop, RunHook
+from diagrams.run.ibvs_run import IbvsLoop, RunHook
 
 
 def add_meshcat_options(parser) -> None:

@@ -24,10 +24,10 @@ from pydrake.systems.framework import DiagramBuilder, EventStatus
 from cameras.config import RenderedCameraConfig
 from cameras.rendering import add_rendered_camera, connect_to_extractor
 from cameras.targets import add_target_board
-from diagrams.ibvs_scenario import IbvsScenario
-from diagrams.kinematic_camera import SyntheticPointCamera
+from diagrams.scenarios.ibvs import IbvsScenario
+from cameras.synthetic import SyntheticPointCamera
 from ibvs.camera import PinholeCamera
-from ibvs.feature_extractor import FeatureExtractor
+from cameras.feature_extractor import FeatureExtractor
 from ibvs.ibvs_law import MIN_POINTS, IbvsLaw
 
 CONTINUOUS_INTEGRATOR = "runge_kutta5"

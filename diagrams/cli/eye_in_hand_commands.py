@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from diagrams.eye_in_hand import (IBVS_FORMS, JOINT_CONTROLLERS, EyeInHandScenario,
+from diagrams.scenarios.eye_in_hand import (IBVS_FORMS, JOINT_CONTROLLERS, EyeInHandScenario,
                                   run_eye_in_hand)
-from diagrams.run_commands import add_camera_option, add_run_options, run_command
+from diagrams.cli.run_commands import add_camera_option, add_run_options, run_command
 
 
 def add_commands(subparsers) -> None:

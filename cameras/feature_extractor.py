@@ -18,7 +18,7 @@ from pydrake.systems.framework import LeafSystem
 from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U
 
 from ibvs.camera import PinholeCamera
-from ibvs.dot_detection import PointStatus, Tracks, detect_blobs, no_tracks, track
+from cameras.dot_detection import PointStatus, Tracks, detect_blobs, no_tracks, track
 from ibvs.interaction import interaction_matrix
 from ibvs.validation import require_choice, require_positive
 

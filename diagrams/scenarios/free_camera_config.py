@@ -2,7 +2,7 @@
 named scenarios: `free-camera` (the default), the textbook's `example-7.1`, `example-7.2`, and
 the rotations of `table-7-1`.
 
-The shared fields are in ``diagrams.ibvs_scenario``.
+The shared fields are in ``diagrams.scenarios.ibvs``.
 """
 
 
@@ -13,7 +13,7 @@ import numpy as np
 from pydrake.common.schema import Transform
 from pydrake.math import RigidTransform, RotationMatrix
 
-from diagrams.ibvs_scenario import CameraConfig, ControllerConfig, IbvsScenario
+from diagrams.scenarios.ibvs import CameraConfig, ControllerConfig, IbvsScenario
 
 @dataclass
 class FreeCameraScenario(IbvsScenario):

@@ -12,11 +12,11 @@ import importlib
 import sys
 
 COMMAND_MODULES = (
-    "diagrams.eye_in_hand_commands",
-    "diagrams.free_camera_commands",
-    "diagrams.chapter6",
-    "diagrams.example_7_5",
-    "diagrams.plot_commands",
+    "diagrams.cli.eye_in_hand_commands",
+    "diagrams.cli.free_camera_commands",
+    "diagrams.scenarios.chapter6",
+    "diagrams.scenarios.example_7_5",
+    "diagrams.cli.plot_commands",
 )
 DEFAULT_COMMAND = "eye-in-hand"
 

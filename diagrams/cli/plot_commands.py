@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from diagrams.plots import load_run, write_figures
+from diagrams.outputs.plots import load_run, write_figures
 
 
 def add_commands(subparsers) -> None:

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.multibody.tree import JacobianWrtVariable
 
-from ibvs.joint_control import PdGains, TorqueController, gain_matrix
+from diagrams.systems.joint_control import PdGains, TorqueController, gain_matrix
 
 TASK_SIZE = 3
 

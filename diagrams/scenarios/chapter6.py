@@ -22,12 +22,12 @@ from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import LogVectorOutput
 from pydrake.multibody.plant import MultibodyPlant
 
-from diagrams.outputs import write_json, write_npz
-from diagrams.robots import add_six_dof_arm, add_spherical_arm, require_within_limits
-from ibvs.joint_control import (ComputedTorqueController, PassivityController, PassivityGains,
+from diagrams.outputs.files import write_json, write_npz
+from diagrams.plants.robots import add_six_dof_arm, add_spherical_arm, require_within_limits
+from diagrams.systems.joint_control import (ComputedTorqueController, PassivityController, PassivityGains,
                                 PdGains, PdGravityController, SlidingModeController,
                                 SlidingModeSettings)
-from ibvs.task_space_control import TaskSpaceComputedTorqueController
+from diagrams.systems.task_space_control import TaskSpaceComputedTorqueController
 from ibvs.validation import require_choice, require_non_negative, require_positive
 
 ARMS = {"spherical": add_spherical_arm, "six-dof": add_six_dof_arm}

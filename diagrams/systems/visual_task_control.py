@@ -20,9 +20,9 @@ from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import LeafSystem
 
 from ibvs.interaction import depth_jacobians, point_interaction_matrices
-from ibvs.joint_control import PdGains, gain_matrix
-from ibvs.task_space_control import TASK_SIZE
-from ibvs.twist_to_joints import camera_jacobian
+from diagrams.systems.joint_control import PdGains, gain_matrix
+from diagrams.systems.task_space_control import TASK_SIZE
+from diagrams.systems.twist_to_joints import camera_jacobian
 
 
 def task_interaction_matrix(x) -> np.ndarray:
