@@ -1,8 +1,11 @@
-"""Offscreen pinhole camera rendering: camera configuration, RgbdSensor mounting, target scenes.
+"""Sensing: the cameras, the targets they see, and turning images into features.
 
-- `cameras.config`: `RenderedCameraConfig` (YAML) and `to_camera_info`.
+- `cameras.config`: `CameraConfig`, the one camera configuration (YAML), and `to_camera_info`.
+- `cameras.synthetic`: `SyntheticPointCamera`, the exact projection (the fast stand-in).
 - `cameras.rendering`: `add_rendered_camera` (RgbdSensor + RenderEngineVtk on any SceneGraph
   frame), `connect_to_extractor`, the half-pixel correction `VTK_CENTROID_OFFSET_PX`,
   `ColorImageNoise`.
 - `cameras.targets`: `TargetBoardConfig` (YAML), `target_board_sdf`, `add_target_board`.
+- `cameras.dot_detection`: blobs, the initial correspondence and tracking (OpenCV, no Drake).
+- `cameras.feature_extractor`: `FeatureExtractor`, the system that turns images into s, Z, L.
 """

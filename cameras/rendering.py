@@ -18,11 +18,11 @@ from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem, OutputPort
 from pydrake.systems.sensors import CameraInfo, ImageRgba8U, RgbdSensor
 
-from cameras.config import RenderedCameraConfig, to_camera_info
+from cameras.config import CameraConfig, to_camera_info
 from ibvs.camera import PinholeCamera
 
 # RenderEngineVtk draws the image of p_CP half a pixel up and left of K p_CP (measured: mean
-# (-0.49, -0.50) px, spread 0.04 px; see drake-notes.md and Drake PR #10190). This is the one
+# (-0.49, -0.50) px, spread 0.04 px, over 45 dots in 5 camera set-ups; Drake PR #10190). This is the one
 # place that accounts for it: the renderer is handed a principal point shifted by its opposite,
 # so rendered images agree with the camera model everywhere else in the code.
 VTK_CENTROID_OFFSET_PX = np.array([-0.5, -0.5])
@@ -45,31 +45,34 @@ class RenderedCamera(NamedTuple):
     period: float  # seconds between frames: the consumer's update period
 
 
-def add_rendered_camera(builder, scene_graph, config: RenderedCameraConfig, parent_id,
+def add_rendered_camera(builder, scene_graph, config: CameraConfig, parent_id,
+                        X_PC: RigidTransform, period: float, depth: bool,
                         name: str = "camera") -> RenderedCamera:
-    """Adds an `RgbdSensor` whose camera frame C sits at ``config.X_BC`` on the SceneGraph frame
-    ``parent_id`` (a FrameId: a plant body's ``plant.GetBodyFrameIdOrThrow(body.index())``, a
-    frame registered by any geometry source, or ``scene_graph.world_frame_id()``).
-    Adds a RenderEngineVtk named ``config.renderer_name`` to ``scene_graph`` if it has none."""
+    """Adds an `RgbdSensor` named ``name`` whose camera frame C sits at ``X_PC`` on the
+    SceneGraph frame ``parent_id`` (a FrameId: a plant body's
+    ``plant.GetBodyFrameIdOrThrow(body.index())``, a frame registered by any geometry source, or
+    ``scene_graph.world_frame_id()``), for frames every ``period`` seconds, with a depth image
+    when ``depth``. Adds a RenderEngineVtk named ``config.renderer_name`` to ``scene_graph`` if
+    it has none."""
     config.validate()
-    camera = config.pinhole()
+    camera = config.model()
     if not scene_graph.HasRenderer(config.renderer_name):
         scene_graph.AddRenderer(config.renderer_name, MakeRenderEngineVtk(RenderEngineVtkParams()))
     core = RenderCameraCore(config.renderer_name, render_camera_info(camera),
                             ClippingRange(config.clipping_near, config.clipping_far),
                             RigidTransform())
     sensor = builder.AddNamedSystem(name, RgbdSensor(
-        parent_id, config.X_BC.GetDeterministicValue(), ColorRenderCamera(core, False),
+        parent_id, X_PC, ColorRenderCamera(core, False),
         DepthRenderCamera(core, DepthRange(config.depth_min, config.depth_max))))
     builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
     color = sensor.color_image_output_port()
     if config.noise_stddev > 0:
         noise = builder.AddNamedSystem(f"{name}_noise", ColorImageNoise(
-            config.width, config.height, config.noise_stddev, config.noise_seed, config.rate_hz))
+            config.width, config.height, config.noise_stddev, config.noise_seed, 1.0 / period))
         builder.Connect(color, noise.get_input_port())
         color = noise.get_output_port()
-    depth = sensor.depth_image_32F_output_port() if config.depth else None
-    return RenderedCamera(sensor, color, depth, camera, config.period)
+    return RenderedCamera(sensor, color, sensor.depth_image_32F_output_port() if depth else None,
+                          camera, period)
 
 
 def connect_to_extractor(builder, camera: RenderedCamera, extractor) -> None:
@@ -80,7 +83,8 @@ def connect_to_extractor(builder, camera: RenderedCamera, extractor) -> None:
                          f"camera {camera.camera}")
     wants_depth = extractor.HasInputPort("depth_image")
     if wants_depth and camera.depth_image is None:
-        raise ValueError("camera.depth must be true when extractor.depth_source is depth_image")
+        raise ValueError("the rendered camera must render depth when extractor.depth_source is "
+                         "depth_image")
     builder.Connect(camera.color_image, extractor.GetInputPort("color_image"))
     if wants_depth:
         builder.Connect(camera.depth_image, extractor.GetInputPort("depth_image"))

@@ -3,7 +3,8 @@
 The board's front face is the plane z = 0 of the target frame T and faces -z of T (the desired
 camera sits at X_TC* = (0, 0, -0.75) looking along +z). The dot centres ``points`` (in T, on
 z = 0) are the scenario's ``target_points``, so the synthetic and the rendered camera see the
-same geometry. Dot 0 is the *marker*: its radius is ``marker_radius_scale`` times the others',
+same geometry: the board config holds the look, the scenario the points. Dot 0 is the
+*marker*: its radius is ``marker_radius_scale`` times the others',
 which breaks the symmetry of a square so that the extractor can tell the dots apart under any
 rotation about the optical axis.
 """
@@ -17,8 +18,6 @@ from pydrake.multibody.parsing import Parser
 
 from ibvs.validation import require_finite, require_non_negative, require_positive
 
-DEFAULT_TARGET_POINTS = [[-0.1, -0.1, 0.0], [0.1, -0.1, 0.0], [0.1, 0.1, 0.0], [-0.1, 0.1, 0.0]]
-
 # The dot discs span z in [0, DOT_THICKNESS] (front face exactly on z = 0) and the board starts
 # BOARD_RECESS behind them, so the dots win the depth test with no visible side wall to speak of.
 DOT_THICKNESS = 2e-4
@@ -27,10 +26,9 @@ BOARD_RECESS = 1e-4
 
 @dataclass
 class TargetBoardConfig:
-    """A board of circular dots. Lengths in metres, colours RGBA in [0, 1]."""
+    """How a board of circular dots looks (its dot centres are the scenario's target points).
+    Lengths in metres, colours RGBA in [0, 1]."""
 
-    points: list[list[float]] = field(default_factory=lambda: [list(p) for p in
-                                                               DEFAULT_TARGET_POINTS])
     dot_radius: float = 0.015
     marker_radius_scale: float = 1.5  # dot 0's radius / dot_radius; 1 = all dots alike
     board_margin: float = 0.05  # board edge beyond the outermost dot's edge
@@ -38,13 +36,10 @@ class TargetBoardConfig:
     dot_rgba: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0, 1.0])
     board_rgba: list[float] = field(default_factory=lambda: [1.0, 1.0, 1.0, 1.0])
 
-    def validate(self, prefix: str = "target") -> None:
-        p = np.asarray(self.points, dtype=float)
-        if p.ndim != 2 or p.shape[1] != 3 or len(p) < 1:
-            raise ValueError(f"{prefix}.points must be a list of [x, y, z] (got {self.points})")
-        if not np.all(np.isfinite(p)) or np.any(np.abs(p[:, 2]) > 1e-12):
-            raise ValueError(f"{prefix}.points must be finite and on the board plane z = 0 "
-                             f"(got {self.points})")
+    def validate(self, points, prefix: str = "target_board") -> None:
+        """Checks the look and that the dots at ``points`` (N, 3) lie on the board plane z = 0
+        without overlapping."""
+        p = board_points(points)
         require_positive(f"{prefix}.dot_radius", self.dot_radius)
         require_positive(f"{prefix}.marker_radius_scale", self.marker_radius_scale)
         require_non_negative(f"{prefix}.board_margin", self.board_margin)
@@ -54,35 +49,42 @@ class TargetBoardConfig:
             if len(rgba) != 4 or not all(0 <= require_finite(f"{prefix}.{name}", c) <= 1
                                          for c in rgba):
                 raise ValueError(f"{prefix}.{name} must be 4 numbers in [0, 1] (got {rgba})")
-        r = self.dot_radii()
+        r = self.dot_radii(len(p))
         gaps = np.linalg.norm(p[:, None, :2] - p[None, :, :2], axis=-1) - r[:, None] - r[None, :]
         np.fill_diagonal(gaps, np.inf)
         if np.any(gaps <= 0):
             raise ValueError(f"{prefix}.dot_radius: dots overlap (radius {self.dot_radius} m, "
                              f"marker scale {self.marker_radius_scale})")
 
-    @property
-    def points_T(self) -> np.ndarray:
-        """The dot centres p_TP (N, 3)."""
-        return np.asarray(self.points, dtype=float).reshape(-1, 3)
-
-    def dot_radii(self) -> np.ndarray:
-        """The radius of each dot (N,), the marker first."""
-        r = np.full(len(self.points), float(self.dot_radius))
+    def dot_radii(self, num_dots: int) -> np.ndarray:
+        """The radius of each of ``num_dots`` dots (N,), the marker first."""
+        r = np.full(num_dots, float(self.dot_radius))
         r[0] *= self.marker_radius_scale
         return r
 
-    def relative_dot_areas(self) -> np.ndarray:
+    def relative_dot_areas(self, num_dots: int) -> np.ndarray:
         """Each dot's area over the smallest dot's area (N,), for the extractor."""
-        r = self.dot_radii()
+        r = self.dot_radii(num_dots)
         return (r / r.min()) ** 2
 
 
-def target_board_sdf(config: TargetBoardConfig, model_name: str = "target_board") -> str:
-    """The board as an SDF model string: one body `board` (frame T), visuals only."""
-    config.validate()
-    p = config.points_T
-    r = config.dot_radii()
+def board_points(points) -> np.ndarray:
+    """The dot centres p_TP (N, 3), checked to be finite and on the board plane z = 0."""
+    p = np.asarray(points, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 3 or len(p) < 1:
+        raise ValueError(f"target_points must be a list of [x, y, z] points (got {p.tolist()})")
+    if not np.all(np.isfinite(p)) or np.any(np.abs(p[:, 2]) > 1e-12):
+        raise ValueError(f"target_points must be finite and on the board plane z = 0 "
+                         f"(got {p.tolist()})")
+    return p
+
+
+def target_board_sdf(config: TargetBoardConfig, points, model_name: str = "target_board") -> str:
+    """The board with dots at ``points`` as an SDF model string: one body `board` (frame T),
+    visuals only."""
+    config.validate(points)
+    p = board_points(points)
+    r = config.dot_radii(len(p))
     lo = (p[:, :2] - r[:, None]).min(axis=0) - config.board_margin
     hi = (p[:, :2] + r[:, None]).max(axis=0) + config.board_margin
     size = hi - lo
@@ -115,10 +117,11 @@ def target_board_sdf(config: TargetBoardConfig, model_name: str = "target_board"
 """
 
 
-def add_target_board(plant, config: TargetBoardConfig, X_WT: RigidTransform,
+def add_target_board(plant, config: TargetBoardConfig, points, X_WT: RigidTransform,
                      model_name: str = "target_board"):
-    """Adds the board to an unfinalized MultibodyPlant, its frame T welded to the world at X_WT.
-    Returns the model instance."""
-    (model,) = Parser(plant).AddModelsFromString(target_board_sdf(config, model_name), "sdf")
+    """Adds the board with dots at ``points`` to an unfinalized MultibodyPlant, its frame T
+    welded to the world at X_WT. Returns the model instance."""
+    (model,) = Parser(plant).AddModelsFromString(target_board_sdf(config, points, model_name),
+                                                 "sdf")
     plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("board", model), X_WT)
     return model

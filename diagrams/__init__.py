@@ -1,1 +1,7 @@
-"""End-to-end diagram builders, scenario configurations and the `ibvs-sim` command line."""
+"""The Drake side of the project: controller systems, plants, scenario kinds and their builders,
+the one run framework, outputs, and the `ibvs-sim` command line.
+
+The facade (``diagrams.notebook``): ``run_scenario``, ``load_scenario``, ``figures``.
+"""
+
+from diagrams.notebook import figures, load_scenario, run_scenario  # noqa: F401

@@ -1,6 +1,6 @@
 """Pinhole camera model (pure numpy): intrinsics K, projection, pixel <-> normalized coordinates.
 
-Conventions (DESIGN.md): the camera frame C has +z along the line of sight, +x right, +y down;
+Conventions: the camera frame C has +z along the line of sight, +x right, +y down;
 pixel (0, 0) is the centre of the top-left pixel; normalized coordinates are
 ``[x, y, 1] = K^-1 [u, v, 1]``, so ``x = (u - cx)/fx`` when the skew is zero.
 """
@@ -109,3 +109,17 @@ class PinholeCamera:
         uv = np.asarray(uv, dtype=float).reshape(-1, 2)
         return ((uv[:, 0] >= -0.5) & (uv[:, 0] <= self.width - 0.5)
                 & (uv[:, 1] >= -0.5) & (uv[:, 1] <= self.height - 0.5))
+
+    def observe(self, p_CP: np.ndarray, bounded_image: bool = True
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """What an ideal camera measures of camera-frame points ``p_CP`` (N, 3): the normalized
+        features s (2N,; (0, 0) for a point with Z <= 0), the depths Z (N,) and the visible
+        mask (N,): in front of the camera and, when ``bounded_image``, inside the image."""
+        Z = p_CP[:, 2]
+        in_front = Z > 0
+        xy = p_CP[:, :2] / np.where(in_front, Z, 1.0)[:, None]
+        xy[~in_front] = 0.0
+        visible = in_front
+        if bounded_image:
+            visible = in_front & self.in_image(self.normalized_to_pixel(xy))
+        return xy.reshape(-1), Z.copy(), visible

@@ -6,9 +6,20 @@ import re
 import numpy as np
 import pytest
 
-from diagrams.scenarios.chapter6 import EXAMPLES, TrackingRun, analytic_error, build, run_example
+from diagrams.cli import tracking_commands
 from diagrams.cli.main import main
+from diagrams.cli.tracking_commands import EXAMPLES
+from diagrams.scenarios.joint_tracking import (JointTrackingScenario, analytic_error,
+                                               build_joint_tracking)
+from diagrams.scenarios.registry import load_scenario
 from diagrams.systems.joint_control import sliding_mode_lyapunov_matrix
+
+
+def run_example(name, gains=None, controller=None, model_scales=None, duration=None):
+    """The example's study over its built-in scenario with these changes."""
+    overrides = {"controller": controller, "max_time": duration}
+    base = load_scenario(name, overrides={k: v for k, v in overrides.items() if v is not None})
+    return tracking_commands.run_example(name, base, gains, model_scales)
 
 
 def norms(series, key, i):
@@ -116,25 +127,28 @@ def test_example_7_4_task_error_decays_exponentially():
 
 
 def test_bad_runs_are_rejected_at_build_time_naming_the_field():
+    def build(**fields):
+        return build_joint_tracking(JointTrackingScenario(**fields))
+
     with pytest.raises(ValueError, match="desired_trajectory.amplitude must be 3 finite"):
-        build(TrackingRun(desired_amplitude=(0.1, 0.1)))
+        build(desired_amplitude=[0.1, 0.1])
     with pytest.raises(ValueError, match="desired_task_trajectory.offset must be 3 finite"):
-        build(TrackingRun(controller="task-computed-torque", desired_offset=(1.0,) * 6))
+        build(controller="task-computed-torque", desired_offset=[1.0] * 6)
     with pytest.raises(ValueError, match="controller must be one of"):
-        build(TrackingRun(controller="lqr"))
+        build(controller="lqr")
     with pytest.raises(ValueError, match="arm must be one of"):
-        build(TrackingRun(arm="scara"))
+        build(arm="scara")
     with pytest.raises(ValueError, match="gains.lam must be > 0"):
-        build(TrackingRun(controller="passivity", gains=(-1.0, 10.0)))
+        build(controller="passivity", gains=[-1.0, 10.0])
     with pytest.raises(ValueError, match=r"q0\[2\] must be within the position limits"):
-        build(TrackingRun(q0=(0.0, 0.0, 0.0)))
+        build(q0=[0.0, 0.0, 0.0])
 
 
 @pytest.mark.parametrize("argv, message", [
     (["example-6.6", "--gains", "1,0"], "gains.g1 must be > 0"),
-    (["example-6.7", "--gains", "1,2,3"], "gains must be 2 comma-separated numbers"),
-    (["example-6.10", "--controller", "bang-bang"], "controller must be one of"),
-    (["example-7.4", "--controller", "passivity"], "controller must be one of"),
+    (["example-6.7", "--gains", "1,2,3"], "--gains must be 2 comma-separated numbers"),
+    (["example-6.10", "--controller", "bang-bang"], "--controller: invalid choice"),
+    (["example-7.4", "--controller", "passivity"], "--controller: invalid choice"),
     (["example-6.8", "--q0", "0,4,1"], r"q0\[1\] must be within the position limits"),
     (["example-6.9", "--model-scale", "0"], "model_scale must be > 0"),
     (["example-6.9", "--time-step", "0"], "time_step must be > 0 for the discontinuous"),

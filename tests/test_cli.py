@@ -9,8 +9,7 @@ import pytest
 
 from diagrams.cli.main import main
 from diagrams.scenarios.free_camera import build_free_camera
-from diagrams.scenarios.free_camera_config import FreeCameraScenario
-from diagrams.scenarios.ibvs import load_scenario
+from diagrams.scenarios.registry import load_scenario
 
 REQUIRED_METRICS = ("status", "converged", "iterations", "sim_time_s", "wall_time_s",
                     "build_time_s", "final_error_norm", "final_error_px", "max_depth",
@@ -50,8 +49,8 @@ BAD_CONFIGS = {
     "camera_pose_desired: {translation: [0, 0, 1]}": "behind the camera",
     "controller: {interaction: median}": "controller.interaction must be one of",
     "target_points: [[0, 0, 0], [0.1, 0, 0]]": "at least 3 points",
-    "controller: {gain: [1": "malformed scenario file",
-    "no_such_field: 1": "malformed scenario file",
+    "controller: {gain: [1": "malformed scenario",
+    "no_such_field: 1": "malformed scenario",
     "camera: {kind: rendered, skew: 3}": "camera.skew must be 0 with camera.kind rendered",
     "camera: {kind: rendered, noise_seed: -1}": "camera.noise_seed must be an integer >= 0",
     "desired_features_px: [[900, 0], [0, 0], [10, 10], [0, 10]]":
@@ -68,7 +67,7 @@ def test_bad_config_is_one_line_and_status_2(tmp_path, capsys, text, message):
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1 and "Traceback" not in err
     with pytest.raises(ValueError, match=message.split(" must")[0]):
-        build_free_camera(load_scenario(path, FreeCameraScenario()))
+        build_free_camera(load_scenario("free-camera", path, validate=False))
 
 
 @pytest.mark.parametrize("argv", [["no-such-scenario"], ["free-camera", "--bogus"],

@@ -6,13 +6,14 @@ import math
 
 import numpy as np
 import pytest
-from pydrake.multibody.plant import MultibodyPlant
 
-from diagrams.scenarios.chapter6 import analytic_error
+from diagrams.cli.example_7_5_commands import summary
 from diagrams.cli.main import main
-from diagrams.scenarios.example_7_5 import (Example75Camera, Example75Scenario, build_example_7_5,
-                                  exact_task_coordinates, run_example_7_5, summary)
-from diagrams.plants.robots import SPHERICAL_ARM_D_PQ, add_spherical_arm
+from diagrams.plants.robots import SPHERICAL_ARM_D_PQ
+from diagrams.run.runner import run
+from diagrams.scenarios.example_7_5 import (Example75Scenario, build_example_7_5,
+                                            exact_task_coordinates)
+from diagrams.scenarios.joint_tracking import analytic_error
 from diagrams.systems.joint_control import PdGains
 from diagrams.systems.visual_task_control import (VisualTaskSpaceController, camera_jacobian_rate_product,
                                       task_interaction_matrix)
@@ -24,7 +25,7 @@ GOAL = np.array([math.pi / 2, math.pi / 2, 2.0])  # u = v = 0, Z = Z_d = 2 m for
 @pytest.fixture(scope="module", params=[1, 2], ids=["case1", "case2"])
 def rendered_run(request):
     scenario = Example75Scenario(case=request.param)
-    return scenario, run_example_7_5(scenario)
+    return scenario, run(scenario)
 
 
 def test_rendered_camera_drives_u_v_to_zero_and_z_to_z_desired(rendered_run):
@@ -66,9 +67,9 @@ def test_task_error_follows_theorem_7_3_with_the_synthetic_camera(rate_hz, bound
     """The true task error follows e'' + G1 e' + G0 e = 0 from (e0, 0): closely with a camera
     at every plant step, and within what holding a 30 Hz frame costs (the deviation scales with
     the camera period)."""
-    scenario = Example75Scenario(case=2, camera=Example75Camera(kind="synthetic",
-                                                                rate_hz=rate_hz))
-    series = run_example_7_5(scenario).series
+    scenario = Example75Scenario(case=2, camera_rate_hz=rate_hz)
+    scenario.camera.kind = "synthetic"
+    series = run(scenario).series
     t, error = series["t"], series["x_true"] - scenario.x_desired
     reference = analytic_error(*scenario.gains, error[0], np.zeros(3), t).T
     deviation = np.abs(error - reference)[t > 0.04].max(axis=0)
@@ -78,9 +79,9 @@ def test_task_error_follows_theorem_7_3_with_the_synthetic_camera(rate_hz, bound
 
 @pytest.mark.parametrize("kind", ["synthetic", "rendered"])
 def test_a_target_out_of_view_ends_features_lost_with_the_arm_held(kind):
-    scenario = Example75Scenario(target_position=[0.1, -4.0, 0.1],  # behind the camera
-                                 camera=Example75Camera(kind=kind))
-    result = run_example_7_5(scenario)
+    scenario = Example75Scenario(target_position=[0.1, -4.0, 0.1])  # behind the camera
+    scenario.camera.kind = kind
+    result = run(scenario)
     assert result.status == "features_lost"
     assert result.metrics["sim_time_s"] == pytest.approx(scenario.lost_grace_time, abs=0.02)
     assert not result.series["visible"].any() and result.metrics["peak_error"] is None
@@ -90,17 +91,9 @@ def test_a_target_out_of_view_ends_features_lost_with_the_arm_held(kind):
 
 
 @pytest.fixture(scope="module")
-def arm():
-    plant = MultibodyPlant(0.0)
-    arm = add_spherical_arm(plant)
-    plant.Finalize()
-    return plant, arm
-
-
-@pytest.fixture(scope="module")
-def task(arm):
+def task(spherical):
     """The controller and the exact task coordinates x(q) = (u, v, Z) of the target point."""
-    plant, arm = arm
+    plant, arm = spherical
     context = plant.CreateDefaultContext()
     p_Wt = Example75Scenario().target_position
     controller = VisualTaskSpaceController(plant, arm.tool, [0.0, 0.0, 2.0], PdGains(1, 1))
@@ -123,10 +116,10 @@ def test_task_jacobian_matches_finite_differences_of_u_v_z(task):
         np.testing.assert_allclose(Jt, numeric, atol=1e-7)
 
 
-def test_task_jacobian_rate_matches_finite_differences(arm, task):
+def test_task_jacobian_rate_matches_finite_differences(spherical, task):
     """Ldot J qdot + L Jdot qdot = d/dt (Jt(q(t))) qdot along q(t) = q + t qdot."""
     controller, x_of = task
-    plant, arm = arm
+    plant, arm = spherical
     context = plant.CreateDefaultContext()
 
     q, qdot, h = np.array([1.3, 1.2, 1.1]), np.array([0.3, -0.5, 0.7]), 1e-6
@@ -147,9 +140,9 @@ def test_task_jacobian_rate_matches_finite_differences(arm, task):
     assert task_interaction_matrix([0.0, 0.0, 2.0])[2].tolist() == [0, 0, -1, 0, 0, 0]
 
 
-def test_camera_jacobian_is_the_books_with_d_pq_in_its_first_entry(arm):
+def test_camera_jacobian_is_the_books_with_d_pq_in_its_first_entry(spherical):
     """Example 7.5's J, with the (1, 1) entry d_pq cos(theta2) (the OCR prints d_qr)."""
-    plant, arm = arm
+    plant, arm = spherical
     context = plant.CreateDefaultContext()
     t1, t2, d = 0.7, 1.1, 1.3
     plant.SetPositions(context, [t1, t2, d])
@@ -167,7 +160,8 @@ def test_camera_jacobian_is_the_books_with_d_pq_in_its_first_entry(arm):
     ("target_position", [0.1, 4.0], "target_position"),
 ])
 def test_bad_scenario_raises_a_value_error_naming_the_field(field, value, message):
-    scenario = Example75Scenario(camera=Example75Camera(kind="synthetic"))
+    scenario = Example75Scenario()
+    scenario.camera.kind = "synthetic"
     setattr(scenario, field, value)
     with pytest.raises(ValueError, match=message):
         build_example_7_5(scenario)
@@ -175,9 +169,9 @@ def test_bad_scenario_raises_a_value_error_naming_the_field(field, value, messag
 
 @pytest.mark.parametrize("argv, message", [
     (["--case", "3"], "case must be 1 or 2"),
-    (["--gains", "1,-2"], "gains.g1"),
-    (["--gains", "1"], "gains must be 2"),
-    (["--camera", "fisheye"], "camera.kind"),
+    (["--gains", "1,-2"], "--gains g1"),
+    (["--gains", "1"], "--gains must be 2"),
+    (["--camera", "fisheye"], "--camera: invalid choice"),
 ])
 def test_bad_arguments_are_one_line_and_status_2(argv, message, capsys):
     assert main(["example-7.5", *argv]) == 2

@@ -6,7 +6,9 @@ import numpy as np
 import pytest
 from pydrake.multibody.plant import MultibodyPlant
 
-from diagrams.scenarios.eye_in_hand import JOINT_CONTROLLERS, EyeInHandScenario, run_eye_in_hand
+from diagrams.run.runner import run as run_eye_in_hand
+from diagrams.scenarios.eye_in_hand import EyeInHandScenario
+from diagrams.systems.joint_controllers import JOINT_CONTROLLERS
 from diagrams.plants.robots import add_six_dof_arm
 
 N_POINTS = 4
@@ -81,9 +83,11 @@ def test_a_joint_limit_that_stops_the_motion_ends_the_run():
     q6 = np.degrees(result.series["q"][:, 5])
     # The desired trajectory stops at the limit; the joint tracking it overshoots by < 1 deg.
     assert np.max(np.abs(q6 - scenario.q0_deg[5])) < 5.0 + 1.0
-    # It ends joint_limit_time after the wrist reached its limit.
+    # It ends joint_limit_time after the wrist reached its limit (the last record's instant;
+    # the monitor reads that sample's results one sample later).
     reached = result.series["t"][np.argmax(np.abs(q6 - scenario.q0_deg[5]) > 4.99)]
-    assert result.metrics["sim_time_s"] == pytest.approx(reached + 0.3, abs=0.05)
+    assert result.series["t"][-1] == pytest.approx(reached + 0.3, abs=0.05)
+    assert result.metrics["sim_time_s"] == pytest.approx(result.series["t"][-1] + 0.04)
 
 
 @pytest.mark.parametrize("field, value, message", [

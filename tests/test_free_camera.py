@@ -7,10 +7,11 @@ import pytest
 from pydrake.common.schema import Transform
 from pydrake.math import RigidTransform, RotationMatrix
 
-from diagrams.scenarios.free_camera import build_free_camera, run_free_camera
-from diagrams.scenarios.free_camera_config import (FreeCameraScenario, example_7_1, example_7_2,
-                                        example_7_2_rendered)
+from conftest import example_7_1
 from diagrams.cli.free_camera_commands import table_7_1
+from diagrams.run.runner import run as run_free_camera, run_loop
+from diagrams.scenarios.free_camera import FreeCameraScenario, build_free_camera
+from diagrams.scenarios.registry import load_scenario
 from ibvs.sampled_loop import run_sampled_loop
 from ibvs.textbook_ode import initial_conditions, textbook_closed_loop
 
@@ -27,8 +28,9 @@ def test_default_scenario_converges_to_the_desired_pose(default_run):
     np.testing.assert_allclose(metrics["camera_pose_final"]["translation"], [0, 0, -0.75],
                                atol=1e-5)
     np.testing.assert_allclose(metrics["camera_pose_final"]["rpy_deg"], 0.0, atol=1e-3)
-    # `iterations` of a sampled synthetic run: the sample index of the converged features.
-    assert metrics["sim_time_s"] == pytest.approx(metrics["iterations"] * 0.04)
+    # `iterations` of a sampled synthetic run: the sample index of the converged features,
+    # whose results the run's monitor reads one sample later.
+    assert metrics["sim_time_s"] == pytest.approx((metrics["iterations"] + 1) * 0.04)
     for key in ("wall_time_s", "build_time_s", "max_depth", "min_singular_value",
                 "final_error_px"):
         assert metrics[key] > 0
@@ -62,12 +64,13 @@ def test_three_points_continuous_law_decays_exactly_exponentially():
     np.testing.assert_allclose(norms, norms[0] * np.exp(-0.8 * t), rtol=1e-6)
 
 
-@pytest.mark.parametrize("scenario, X_CfC0", [
-    (example_7_1(), RigidTransform(RotationMatrix.MakeZRotation(math.pi / 4))),
-    (example_7_2(), RigidTransform(RotationMatrix.MakeXRotation(math.pi / 4),
+@pytest.mark.parametrize("name, X_CfC0", [
+    ("example-7.1", RigidTransform(RotationMatrix.MakeZRotation(math.pi / 4))),
+    ("example-7.2", RigidTransform(RotationMatrix.MakeXRotation(math.pi / 4),
                                    [0, 8 / math.sqrt(2), 8 - 8 / math.sqrt(2)])),
 ])
-def test_continuous_diagram_follows_the_textbook_ode(scenario, X_CfC0):
+def test_continuous_diagram_follows_the_textbook_ode(name, X_CfC0):
+    scenario = load_scenario(name)
     points_Cf = np.array([[4, 4, 8], [4, -4, 8], [-4, -4, 8], [-4, 4, 8.0]])
     R_f0 = X_CfC0.rotation().matrix().T
     e0, u0, X0, u_star = initial_conditions(points_Cf, R_f0, X_CfC0.translation())
@@ -84,7 +87,7 @@ def test_continuous_diagram_follows_the_textbook_ode(scenario, X_CfC0):
 
 
 def test_table_7_1_trend_continuous_law():
-    rows = table_7_1(period=0.0)
+    rows = table_7_1(load_scenario("example-7.1"))
     ranges = [row["max_range"] for row in rows]
     sigmas = [row["min_singular_value"] for row in rows]
     assert all(row["status"] == "converged" for row in rows)
@@ -140,7 +143,7 @@ def test_rendered_free_camera_converges_below_half_a_pixel(rendered_run):
 def test_rendered_example_7_2_geometry_converges():
     """The book's Example 7.2 scaled by 1/20 (0.4 m square at 0.4 m, tilted 45 degrees) for a
     640 x 480 camera with f = 300 px: the steep initial view tests the acquisition."""
-    scenario = example_7_2_rendered()
+    scenario = load_scenario("example-7.2-rendered")
     metrics = run_free_camera(scenario).metrics
     assert metrics["status"] == "converged"
     assert metrics["final_error_px"] / 2.0 < 0.5  # RMS over the 4 points
@@ -200,7 +203,6 @@ def test_a_rendered_camera_stops_on_half_a_pixel_unless_told_otherwise():
 
 @pytest.mark.parametrize("kind", ["synthetic", "rendered"])
 def test_a_failure_during_the_run_ends_it_with_status_error_and_its_records(kind, tmp_path):
-    from diagrams.run.ibvs_run import run_loop
     from diagrams.outputs.plots import write_figures
     from diagrams.cli.run_commands import summary
     scenario = FreeCameraScenario()
@@ -214,7 +216,7 @@ def test_a_failure_during_the_run_ends_it_with_status_error_and_its_records(kind
             raise np.linalg.LinAlgError("Singular matrix")
         return step(*args, **kwargs)
 
-    loop.law.step = failing_step  # the controller and the monitor both evaluate the law
+    loop.law.step = failing_step  # the controller evaluates the law once per sample
     result = run_loop(loop)
     assert result.status == "error"
     assert result.metrics["error"] == "LinAlgError: Singular matrix"

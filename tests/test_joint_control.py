@@ -1,34 +1,16 @@
 """The chapter-6 controllers: gains, model terms, saturation, and the 6-DOF arm closed loop."""
 
-from dataclasses import replace
-
 import numpy as np
 import pytest
-from pydrake.multibody.plant import MultibodyPlant
 
-from diagrams.scenarios.chapter6 import SIX_DOF_POSTURE, simulate, six_dof_tracking_run
-from diagrams.plants.robots import add_six_dof_arm, add_spherical_arm
+from diagrams.plants.robots import SIX_DOF_POSTURE
+from diagrams.run.runner import run
+from diagrams.scenarios.registry import load_scenario
+from diagrams.systems.joint_controllers import DrakeComputedTorque, make_joint_controller
 from diagrams.systems.joint_control import (ComputedTorqueController, PassivityController, PassivityGains,
                                 PdGains, PdGravityController, SlidingModeController,
                                 SlidingModeSettings, coriolis_product, gain_matrix)
 from diagrams.systems.task_space_control import TaskSpaceComputedTorqueController
-
-
-def finalized(add_arm):
-    plant = MultibodyPlant(0.0)
-    arm = add_arm(plant)
-    plant.Finalize()
-    return plant, arm
-
-
-@pytest.fixture(scope="module")
-def six_dof():
-    return finalized(add_six_dof_arm)
-
-
-@pytest.fixture(scope="module")
-def spherical():
-    return finalized(add_spherical_arm)
 
 
 def test_gain_matrix_accepts_scalars_lists_and_spd_matrices():
@@ -143,17 +125,41 @@ def test_sliding_mode_uses_the_books_lyapunov_matrix_and_boundary_layer(spherica
 
 def test_six_dof_arm_holds_a_posture_under_gravity_compensation():
     """PD + gravity from a posture 0.05 rad off on every joint settles back onto it."""
-    run = replace(six_dof_tracking_run("pd-gravity", duration=3.0), desired_amplitude=(0.0,) * 6,
-                  q0=tuple(np.array(SIX_DOF_POSTURE) + 0.05))
-    metrics, series = simulate(run)
+    result = run(load_scenario("six-dof-tracking", overrides={
+        "controller": "pd-gravity", "max_time": 3.0, "desired_amplitude": [0.0] * 6,
+        "q0": (np.array(SIX_DOF_POSTURE) + 0.05).tolist()}))
+    metrics, series = result.metrics, result.series
     assert metrics["final_error_norm"] < 2e-3
     assert np.all(np.abs(series["v"][:, -1]) < 1e-2)
     assert np.all(metrics["peak_torque"] < 0.9 * metrics["effort_limit"])
 
 
 def test_six_dof_arm_tracks_a_smooth_trajectory_with_computed_torque():
-    metrics, series = simulate(six_dof_tracking_run("computed-torque", duration=2.0))
+    result = run(load_scenario("six-dof-tracking"))
+    metrics, series = result.metrics, result.series
     late = series["time"] > 1.0
     assert np.abs(series["error"][:, late]).max() < 1e-4
     assert metrics["peak_error"].max() < 0.05
     assert np.all(metrics["peak_torque"] < 0.9 * metrics["effort_limit"])
+
+
+def test_drake_computed_torque_equals_the_books_law(six_dof):
+    """Drake's InverseDynamicsController (C++), which the main job runs, gives the torques of
+    our Theorem 6.3 implementation, saturation included, at random states and targets."""
+    plant, _ = six_dof
+    gains = (np.linspace(100, 400, 6), np.linspace(20, 40, 6))
+    ours = make_joint_controller("computed-torque", plant, gains)
+    drake = DrakeComputedTorque(plant, PdGains(*gains))
+    rng = np.random.default_rng(4)
+    saturated = 0
+    for _ in range(20):
+        x, desired = rng.uniform(-2, 2, 12), rng.uniform(-2, 2, 18)
+        torques = []
+        for controller in (ours, drake):
+            context = controller.CreateDefaultContext()
+            controller.get_estimated_state_input_port().FixValue(context, x)
+            controller.get_desired_input_port().FixValue(context, desired)
+            torques.append(controller.get_torque_output_port().Eval(context))
+        np.testing.assert_allclose(torques[1], torques[0], rtol=1e-9, atol=1e-9)
+        saturated += np.sum(np.abs(torques[0]) == plant.GetEffortUpperLimits())
+    assert saturated > 0  # the clipping was exercised too

@@ -4,6 +4,7 @@ depth, mounting on a registered frame and on a plant body, image noise, configur
 import numpy as np
 import pytest
 from pydrake.common.value import AbstractValue
+from pydrake.common.schema import Transform
 from pydrake.common.yaml import yaml_load_typed
 from pydrake.geometry import FramePoseVector, GeometryFrame
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
@@ -13,7 +14,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.sensors import ImageRgba8U
 
-from cameras.config import RenderedCameraConfig, to_camera_info
+from cameras.config import CameraConfig, to_camera_info
 from cameras.rendering import (VTK_CENTROID_OFFSET_PX, ColorImageNoise, add_rendered_camera,
                                connect_to_extractor, render_camera_info)
 from cameras.targets import TargetBoardConfig, add_target_board
@@ -22,6 +23,9 @@ from cameras.dot_detection import detect_blobs
 from cameras.feature_extractor import ExtractorSettings, ExtractorStatus, FeatureExtractor, to_gray
 
 TARGET = TargetBoardConfig()
+POINTS = np.array([[-0.1, -0.1, 0.0], [0.1, -0.1, 0.0], [0.1, 0.1, 0.0], [-0.1, 0.1, 0.0]])
+RENDERED = CameraConfig(kind="rendered", fx=600.0, fy=600.0)  # 640 x 480
+PERIOD = 1.0 / 30.0
 X_WT = RigidTransform(RollPitchYaw(0.1, -0.2, 0.3), [0.4, -0.3, 0.2])
 X_TC_DESIRED = RigidTransform([0.0, 0.0, -0.75])
 
@@ -48,26 +52,27 @@ class CameraPoseSource(LeafSystem):
 class Scene:
     """Target board at X_WT, camera on a registered frame, extractor reading color and depth."""
 
-    def __init__(self, config: RenderedCameraConfig):
+    def __init__(self, config: CameraConfig, depth: bool = True):
         builder = DiagramBuilder()
         plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 1e-3)
-        add_target_board(plant, TARGET, X_WT)
+        add_target_board(plant, TARGET, POINTS, X_WT)
         plant.Finalize()
         self.source = builder.AddSystem(CameraPoseSource(scene_graph))
         builder.Connect(self.source.get_output_port(),
                         scene_graph.get_source_pose_port(self.source.source_id))
-        self.camera = add_rendered_camera(builder, scene_graph, config, self.source.frame_id)
+        self.camera = add_rendered_camera(builder, scene_graph, config, self.source.frame_id,
+                                          RigidTransform(), PERIOD, depth)
         self.model = self.camera.camera
         s_desired = self.model.project_normalized(self.points_C(X_TC_DESIRED)).reshape(-1)
         self.extractor = builder.AddSystem(FeatureExtractor(
             self.model, s_desired, self.camera.period, ExtractorSettings(),
-            TARGET.relative_dot_areas()))
+            TARGET.relative_dot_areas(len(POINTS))))
         connect_to_extractor(builder, self.camera, self.extractor)
         self.diagram = builder.Build()
 
     @staticmethod
     def points_C(X_TC):
-        return np.array([X_TC.inverse() @ p for p in TARGET.points_T])
+        return np.array([X_TC.inverse() @ p for p in POINTS])
 
     def context_at(self, X_TC):
         """A fresh root context with the camera at X_TC."""
@@ -89,7 +94,7 @@ class Scene:
 
 @pytest.fixture(scope="module")
 def scene():
-    return Scene(RenderedCameraConfig(depth=True))
+    return Scene(RENDERED)
 
 
 def orbit(tilt_deg, roll_deg=0.0, offset=(0.0, 0.0)):
@@ -176,7 +181,8 @@ def test_a_short_run_renders_at_the_camera_rate(scene):
 
 
 def test_noisy_rendering_keeps_centroids_within_a_fifth_of_a_pixel():
-    noisy = Scene(RenderedCameraConfig(depth=True, noise_stddev=8.0, noise_seed=1))
+    noisy = Scene(CameraConfig(kind="rendered", fx=600.0, fy=600.0, noise_stddev=8.0,
+                               noise_seed=1))
     X_TC = orbit(0.0, roll_deg=7.0)
     board = noisy.color(X_TC).data[230:250, 300:340, :3].astype(float)
     assert np.std(board) > 3.0  # the noise is there (halved by clipping at white)
@@ -186,24 +192,26 @@ def test_noisy_rendering_keeps_centroids_within_a_fifth_of_a_pixel():
 
 
 def test_camera_on_a_plant_body_from_yaml():
-    config = yaml_load_typed(schema=RenderedCameraConfig, data="""
+    config = yaml_load_typed(schema=CameraConfig, data="""
+        kind: rendered
         width: 320
         height: 240
         fov_y_deg: 40.0
-        X_BC: {translation: [0.0, 0.0, 0.05], rotation: !Rpy {deg: [0.0, 0.0, 90.0]}}
         """)
+    X_BC = yaml_load_typed(schema=Transform, data="""
+        {translation: [0.0, 0.0, 0.05], rotation: !Rpy {deg: [0.0, 0.0, 90.0]}}
+        """).GetDeterministicValue()
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 1e-3)
-    add_target_board(plant, TARGET, X_WT)
+    add_target_board(plant, TARGET, POINTS, X_WT)
     mount = plant.AddRigidBody("mount", plant.AddModelInstance("mount"),
                                SpatialInertia.SolidSphereWithMass(0.1, 0.01))
-    X_BC = config.X_BC.GetDeterministicValue()
     X_TC = orbit(10.0, offset=(0.02, 0.0))
     X_WB = X_WT @ X_TC @ X_BC.inverse()
     plant.WeldFrames(plant.world_frame(), mount.body_frame(), X_WB)
     plant.Finalize()
     camera = add_rendered_camera(builder, scene_graph, config,
-                                 plant.GetBodyFrameIdOrThrow(mount.index()))
+                                 plant.GetBodyFrameIdOrThrow(mount.index()), X_BC, PERIOD, False)
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
     image = camera.color_image.Eval(camera.sensor.GetMyContextFromRoot(context))
@@ -219,11 +227,11 @@ def test_connecting_a_mismatched_extractor_fails_at_build_time():
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 1e-3)
     plant.Finalize()
-    camera = add_rendered_camera(builder, scene_graph, RenderedCameraConfig(),
-                                 scene_graph.world_frame_id())
-    s_desired = camera.camera.project_normalized(TARGET.points_T + [0.0, 0.0, 0.75])
+    camera = add_rendered_camera(builder, scene_graph, RENDERED, scene_graph.world_frame_id(),
+                                 RigidTransform(), PERIOD, False)
+    s_desired = camera.camera.project_normalized(POINTS + [0.0, 0.0, 0.75])
     wants_depth = builder.AddSystem(FeatureExtractor(camera.camera, s_desired, camera.period))
-    with pytest.raises(ValueError, match="camera.depth"):
+    with pytest.raises(ValueError, match="must render depth"):
         connect_to_extractor(builder, camera, wants_depth)
     other = PinholeCamera(640, 480, 500.0, 500.0, 319.5, 239.5)
     with pytest.raises(ValueError, match="differs"):
@@ -241,26 +249,29 @@ def test_the_sensor_uses_the_corrected_intrinsics(scene):
 def test_camera_info_round_trip():
     camera = PinholeCamera(320, 240, 410.0, 400.0, 150.25, 130.5)
     assert PinholeCamera.from_camera_info(to_camera_info(camera)) == camera
-    config = RenderedCameraConfig().with_intrinsics(camera)
-    assert config.pinhole() == camera
+    config = CameraConfig(kind="rendered", width=320, height=240, fx=410.0, fy=400.0,
+                          cx=150.25, cy=130.5)
+    assert config.model() == camera
     with pytest.raises(ValueError, match="camera.skew"):
         to_camera_info(PinholeCamera(320, 240, 410.0, 400.0, 150.0, 130.0, skew=1.0))
 
 
 def test_fov_gives_square_pixels_and_centred_principal_point():
-    camera = RenderedCameraConfig(width=640, height=480, fov_y_deg=90.0).pinhole()
+    camera = CameraConfig(width=640, height=480, fov_y_deg=90.0).model()
     assert camera.fx == camera.fy == pytest.approx(240.0)
     assert (camera.cx, camera.cy) == (319.5, 239.5)
 
 
 @pytest.mark.parametrize("field, value", [
     ("fx", 0.0), ("fy", -1.0), ("cx", 700.0), ("cy", -3.0), ("fov_y_deg", 180.0),
-    ("rate_hz", 0.0), ("clipping_near", 0.0), ("clipping_far", 0.001), ("depth_min", 0.001),
-    ("depth_max", 20.0), ("noise_stddev", -1.0), ("width", 0)])
+    ("clipping_near", 0.0), ("clipping_far", 0.001), ("depth_min", 0.001),
+    ("depth_max", 20.0), ("noise_stddev", -1.0), ("width", 0), ("skew", 1.0),
+    ("kind", "fisheye")])
 def test_bad_configuration_names_the_field(field, value):
-    config = RenderedCameraConfig(**{field: value})
+    config = CameraConfig(**{"kind": "rendered", field: value})
     with pytest.raises(ValueError, match=f"camera.{field}"):
-        add_rendered_camera(DiagramBuilder(), None, config, None)
+        add_rendered_camera(DiagramBuilder(), None, config, None, RigidTransform(), PERIOD,
+                            False)
 
 
 def test_image_noise_is_gaussian_and_reproducible():

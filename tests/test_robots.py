@@ -15,10 +15,8 @@ d_pq, y_qc2, d_op, g = SPHERICAL_ARM_D_PQ, SPHERICAL_ARM_Y_QC2, SPHERICAL_ARM_D_
 
 
 @pytest.fixture(scope="module")
-def spherical():
-    plant = MultibodyPlant(0.0)
-    arm = add_spherical_arm(plant)
-    plant.Finalize()
+def spherical_context(spherical):
+    plant, arm = spherical
     return plant, arm, plant.CreateDefaultContext()
 
 
@@ -52,8 +50,8 @@ def book_tip(q):
                      d_op - r * np.cos(t2)])
 
 
-def test_mass_matrix_and_gravity_equal_the_book(spherical):
-    plant, _, context = spherical
+def test_mass_matrix_and_gravity_equal_the_book(spherical_context):
+    plant, _, context = spherical_context
     for q, v in random_states():
         plant.SetPositions(context, q)
         plant.SetVelocities(context, v)
@@ -78,8 +76,8 @@ def christoffel_matrix(q, v, h=1e-5):
     return C, sum(dM[k] * v[k] for k in range(n))
 
 
-def test_bias_term_equals_the_christoffel_form_and_mdot_minus_2c_is_skew(spherical):
-    plant, _, context = spherical
+def test_bias_term_equals_the_christoffel_form_and_mdot_minus_2c_is_skew(spherical_context):
+    plant, _, context = spherical_context
     for q, v in random_states(seed=1):
         plant.SetPositions(context, q)
         plant.SetVelocities(context, v)
@@ -90,8 +88,8 @@ def test_bias_term_equals_the_christoffel_form_and_mdot_minus_2c_is_skew(spheric
         assert np.abs(S).max() > 1e-3  # the test is about a non-trivial matrix
 
 
-def test_tip_frame_is_the_books_frame_3(spherical):
-    plant, arm, context = spherical
+def test_tip_frame_is_the_books_frame_3(spherical_context):
+    plant, arm, context = spherical_context
     for q, v in random_states(seed=2):
         plant.SetPositions(context, q)
         t1, t2, r = q
@@ -150,8 +148,8 @@ def test_six_dof_arm_follows_the_ur5_parameters_and_carries_the_camera():
     np.testing.assert_allclose(masses, [3.7, 8.393, 2.275, 1.219, 1.219, 0.1879])
 
 
-def test_states_outside_the_limits_are_rejected_with_the_field_name(spherical):
-    plant, _, _ = spherical
+def test_states_outside_the_limits_are_rejected_with_the_field_name(spherical_context):
+    plant, _, _ = spherical_context
     np.testing.assert_array_equal(require_within_limits(plant, "q0", [0, 0, 1], "position"),
                                   [0, 0, 1])
     with pytest.raises(ValueError, match=r"q0\[2\] must be within the position limits"):

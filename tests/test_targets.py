@@ -11,7 +11,9 @@ from pydrake.systems.framework import DiagramBuilder
 
 from cameras.targets import (BOARD_RECESS, DOT_THICKNESS, TargetBoardConfig, add_target_board,
                              target_board_sdf)
-from diagrams.scenarios.free_camera_config import FreeCameraScenario
+from diagrams.scenarios.free_camera import FreeCameraScenario
+
+SQUARE = FreeCameraScenario().target_points  # the free camera's dots
 
 X_WT = RigidTransform(RollPitchYaw(0.3, 0.2, -0.1), [1.0, 0.5, 0.3])
 
@@ -29,13 +31,13 @@ ARM_URDF = """<?xml version="1.0"?>
 """
 
 
-def build(config=TargetBoardConfig(), with_arm=False):
+def build(config=TargetBoardConfig(), points=SQUARE, with_arm=False):
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 1e-3)
     if with_arm:
         (arm,) = Parser(plant).AddModelsFromString(ARM_URDF, "urdf")
         plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("base", arm))
-    model = add_target_board(plant, config, X_WT)
+    model = add_target_board(plant, config, points, X_WT)
     plant.Finalize()
     diagram = builder.Build()
     return plant, scene_graph, model, diagram
@@ -56,17 +58,13 @@ def perception_shapes_in_T(plant, scene_graph, diagram, model):
     return shapes, X_WT_actual
 
 
-def test_default_dots_are_the_free_camera_target_points():
-    np.testing.assert_allclose(TargetBoardConfig().points_T, FreeCameraScenario().target_points)
-
-
 def test_board_geometry_in_the_target_frame():
     config = TargetBoardConfig()
     plant, scene_graph, model, diagram = build(config)
     shapes, X_WT_actual = perception_shapes_in_T(plant, scene_graph, diagram, model)
     assert X_WT_actual.IsNearlyEqualTo(X_WT, 1e-12)
     assert sorted(shapes) == ["board", "dot_0", "dot_1", "dot_2", "dot_3"]
-    for i, (p_TP, radius) in enumerate(zip(config.points_T, config.dot_radii())):
+    for i, (p_TP, radius) in enumerate(zip(SQUARE, config.dot_radii(len(SQUARE)))):
         shape, X_TG = shapes[f"dot_{i}"]
         assert shape.radius() == pytest.approx(radius)
         front_face = X_TG.translation() - [0.0, 0.0, shape.length() / 2]
@@ -86,26 +84,32 @@ def test_loads_next_to_a_robot_arm():
 
 def test_marker_dot_is_larger():
     config = TargetBoardConfig(dot_radius=0.01, marker_radius_scale=2.0)
-    np.testing.assert_allclose(config.dot_radii(), [0.02, 0.01, 0.01, 0.01])
-    np.testing.assert_allclose(config.relative_dot_areas(), [4.0, 1.0, 1.0, 1.0])
+    np.testing.assert_allclose(config.dot_radii(4), [0.02, 0.01, 0.01, 0.01])
+    np.testing.assert_allclose(config.relative_dot_areas(4), [4.0, 1.0, 1.0, 1.0])
 
 
 def test_custom_board_from_yaml():
     config = yaml_load_typed(schema=TargetBoardConfig, data="""
-        points: [[0, 0, 0], [0.1, 0, 0], [0, 0.1, 0], [0.1, 0.1, 0], [0.05, 0.2, 0]]
         dot_radius: 0.01
         dot_rgba: [0.1, 0.1, 0.1, 1.0]
         """)
-    assert "dot_4" in target_board_sdf(config)
-    plant, scene_graph, model, diagram = build(config)
+    points = [[0, 0, 0], [0.1, 0, 0], [0, 0.1, 0], [0.1, 0.1, 0], [0.05, 0.2, 0]]
+    assert "dot_4" in target_board_sdf(config, points)
+    plant, scene_graph, model, diagram = build(config, points)
     shapes, _ = perception_shapes_in_T(plant, scene_graph, diagram, model)
     assert len(shapes) == 6
 
 
 @pytest.mark.parametrize("field, value", [
-    ("points", [[0.0, 0.0, 0.01]]), ("points", [[0.0, 0.0]]), ("dot_radius", 0.0),
-    ("dot_radius", 0.2), ("marker_radius_scale", -1.0), ("board_thickness", 0.0),
-    ("board_margin", -0.1), ("dot_rgba", [0.0, 0.0, 2.0, 1.0]), ("board_rgba", [1.0, 1.0])])
+    ("dot_radius", 0.0), ("dot_radius", 0.2), ("marker_radius_scale", -1.0),
+    ("board_thickness", 0.0), ("board_margin", -0.1), ("dot_rgba", [0.0, 0.0, 2.0, 1.0]),
+    ("board_rgba", [1.0, 1.0])])
 def test_bad_board_names_the_field(field, value):
-    with pytest.raises(ValueError, match=f"target.{field}"):
-        target_board_sdf(TargetBoardConfig(**{field: value}))
+    with pytest.raises(ValueError, match=f"target_board.{field}"):
+        target_board_sdf(TargetBoardConfig(**{field: value}), SQUARE)
+
+
+@pytest.mark.parametrize("points", [[[0.0, 0.0, 0.01]], [[0.0, 0.0]]])
+def test_bad_dots_name_the_target_points(points):
+    with pytest.raises(ValueError, match="target_points must be"):
+        target_board_sdf(TargetBoardConfig(), points)

@@ -14,22 +14,14 @@ from diagrams.systems.twist_to_joints import (CameraTwistToJointTrajectory, came
 Q0 = np.array([0.0, -1.2, 1.5, -1.9, -1.57, 0.3])
 
 
-@pytest.fixture(scope="module")
-def arm_plant():
-    plant = MultibodyPlant(0.0)
-    arm = add_six_dof_arm(plant)
-    plant.Finalize()
-    return plant, arm
-
-
 def camera_pose(plant, context, frame, q):
     plant.SetPositions(context, q)
     return frame.CalcPoseInWorld(context)
 
 
-def test_camera_jacobian_gives_the_textbook_twist(arm_plant):
+def test_camera_jacobian_gives_the_textbook_twist(six_dof):
     """[v; w] = J_c qdot, checked against the relative camera motion over a small joint step."""
-    plant, arm = arm_plant
+    plant, arm = six_dof
     context = plant.CreateDefaultContext()
     qdot = np.random.default_rng(3).normal(size=6)
     h = 1e-6
@@ -57,8 +49,8 @@ def test_velocity_limits_keep_the_direction_and_position_limits_stop():
     assert limited
 
 
-def test_constant_twist_moves_the_camera_as_commanded(arm_plant):
-    plant, arm = arm_plant
+def test_constant_twist_moves_the_camera_as_commanded(six_dof):
+    plant, arm = six_dof
     builder = DiagramBuilder()
     layer = builder.AddSystem(CameraTwistToJointTrajectory(plant, arm.tool, Q0, 1e-3,
                                                            damping=1e-4))
@@ -88,10 +80,10 @@ def test_constant_twist_moves_the_camera_as_commanded(arm_plant):
     assert np.max(np.abs(acceleration)) < 0.1  # smooth: no spike from the filter
 
 
-def test_without_damping_a_singular_jacobian_gives_a_finite_command(arm_plant):
+def test_without_damping_a_singular_jacobian_gives_a_finite_command(six_dof):
     """At the stretched-out singularity (q = 0 but the shoulder) J_c loses rank; with no damping
     the pseudo-inverse drops the lost direction instead of failing."""
-    plant, arm = arm_plant
+    plant, arm = six_dof
     layer = CameraTwistToJointTrajectory(plant, arm.tool, np.zeros(6), 1e-3, damping=0.0)
     context = plant.CreateDefaultContext()
     q = np.array([0.0, -1.5707963, 0.0, -1.5707963, 0.0, 0.0])  # arm straight up

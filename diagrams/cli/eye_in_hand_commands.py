@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
-from diagrams.scenarios.eye_in_hand import (IBVS_FORMS, JOINT_CONTROLLERS, EyeInHandScenario,
-                                  run_eye_in_hand)
-from diagrams.cli.run_commands import add_camera_option, add_run_options, run_command
+from diagrams.cli.run_commands import (IBVS_FLAGS, add_camera_option, add_run_options,
+                                       run_command)
+from diagrams.scenarios.eye_in_hand import EYE_IN_HAND_CONTROLLERS, IBVS_FORMS
+
+ARM_FLAGS = IBVS_FLAGS + (("controller", "joint_controller"), ("ibvs_form", "ibvs_form"))
 
 
 def add_commands(subparsers) -> None:
@@ -12,23 +14,19 @@ def add_commands(subparsers) -> None:
         "eye-in-hand", help="the 6-DOF arm with a rendered camera on its flange (the default)")
     add_run_options(parser)
     add_camera_option(parser)
-    parser.add_argument("--controller", choices=JOINT_CONTROLLERS,
+    parser.add_argument("--controller", choices=EYE_IN_HAND_CONTROLLERS,
                         help="override joint_controller (default computed-torque)")
     parser.add_argument("--ibvs-form", choices=IBVS_FORMS,
                         help="twist (the law's camera twist through J_c^+) or direct (ViSP's "
                         "qdot = -lambda pinv(L J_c) e); override ibvs_form")
     parser.add_argument("--occlude", nargs=3, metavar=("DOT", "START", "END"), type=float,
                         help="hide dot DOT from START to END seconds (override occlusion)")
-    parser.set_defaults(run=lambda args: run_command(
-        args, EyeInHandScenario(), run_eye_in_hand, apply_arm_options))
+    parser.set_defaults(run=lambda args: run_command(args, "eye-in-hand", ARM_FLAGS,
+                                                     customize=set_occlusion))
 
 
-def apply_arm_options(scenario: EyeInHandScenario, args) -> None:
-    """This command's own options, over the scenario file's values."""
-    if args.controller is not None:
-        scenario.joint_controller = args.controller
-    if args.ibvs_form is not None:
-        scenario.ibvs_form = args.ibvs_form
+def set_occlusion(scenario, args) -> None:
+    """The --occlude option, over the scenario file's values."""
     if args.occlude is not None:
         dot, start, end = args.occlude
         if dot != int(dot):

@@ -10,38 +10,45 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from diagrams.scenarios.free_camera import run_free_camera
-from diagrams.scenarios.free_camera_config import (
-    TABLE_7_1_ANGLES, FreeCameraScenario, example_7_1, example_7_2, example_7_2_rendered)
+from diagrams.cli.run_commands import (add_camera_option, add_run_options,
+                                       add_scenario_options, run_command, scenario_from_args)
 from diagrams.outputs.files import write_json
-from diagrams.cli.run_commands import add_camera_option, add_run_options, run_command
+from diagrams.run.runner import run
+from diagrams.scenarios.base import scenario_yaml
+from diagrams.scenarios.free_camera import example_7_1_pose, example_7_2_pose
 from ibvs.ibvs_law import INTERACTIONS
+
+# Table 7.1's rotations about the optical axis: pi/4, pi/2, 3pi/4, 7pi/8, 99pi/100.
+TABLE_7_1_ANGLES_DEG = (45.0, 90.0, 135.0, 157.5, 178.2)
+RENDERED_SCALE = 0.05  # example-7.2 --camera rendered: the book's geometry scaled by 1/20
 
 
 def add_commands(subparsers) -> None:
     free = subparsers.add_parser("free-camera", help="free-flying camera servoing on 4 points")
     add_run_options(free)
     add_camera_option(free)
-    free.set_defaults(run=lambda args: run_command(args, FreeCameraScenario(), run_free_camera))
+    free.set_defaults(run=lambda args: run_command(args, "free-camera"))
 
     ex71 = subparsers.add_parser("example-7.1", help="Example 7.1: rotation about the optical axis")
     add_run_options(ex71)
-    ex71.add_argument("--angle-deg", type=float, default=45.0,
-                      help="rotation about the optical axis (Example 7.3: 90, 135, 157.5, 178.2)")
-    ex71.set_defaults(run=lambda args: run_command(
-        args, example_7_1(math.radians(args.angle_deg)), run_free_camera))
+    ex71.add_argument("--angle-deg", type=float, help="rotation about the optical axis "
+                      "(default 45; Example 7.3: 90, 135, 157.5, 178.2); sets "
+                      "camera_pose_initial")
+    ex71.set_defaults(run=lambda args: run_command(args, "example-7.1",
+                                                   customize=set_rotation))
 
     ex72 = subparsers.add_parser("example-7.2", help="Example 7.2: tilted and offset by D")
     add_run_options(ex72)
     add_camera_option(ex72)
-    ex72.add_argument("--distance", type=float, default=8.0, help="the offset D (default 8; "
-                      "with --camera rendered the whole geometry is scaled by 1/20 for a real "
-                      "camera: 8 becomes 0.4 m)")
-    ex72.set_defaults(run=lambda args: run_command(args, (
-        example_7_2_rendered if args.camera == "rendered" else example_7_2)(args.distance),
-        run_free_camera))
+    ex72.add_argument("--distance", type=float, help="the offset D (default 8; with --camera "
+                      "rendered the whole geometry is scaled by 1/20 for a real camera: 8 "
+                      "becomes 0.4 m); sets camera_pose_initial")
+    ex72.set_defaults(run=lambda args: run_command(
+        args, "example-7.2-rendered" if args.camera == "rendered" else "example-7.2",
+        customize=set_distance))
 
     table = subparsers.add_parser("table-7-1", help="Table 7.1: range and singular value vs angle")
+    add_scenario_options(table)
     table.add_argument("--period", type=float, default=0.0,
                        help="sample period of the law in seconds (0 = continuous, the default)")
     table.add_argument("--interaction", choices=INTERACTIONS, default="current")
@@ -50,17 +57,26 @@ def add_commands(subparsers) -> None:
     table.set_defaults(run=run_table)
 
 
-def table_7_1(period: float, interaction: str = "current", max_time: float = 100.0
-              ) -> list[dict]:
-    """Rows of Table 7.1: the runs of Examples 7.1 and 7.3 at each rotation angle."""
+def set_rotation(scenario, args) -> None:
+    if args.angle_deg is not None:
+        scenario.camera_pose_initial = example_7_1_pose(args.angle_deg)
+        scenario.name = f"example-7.1-rot{args.angle_deg:g}deg"
+
+
+def set_distance(scenario, args) -> None:
+    if args.distance is not None:
+        scale = RENDERED_SCALE if args.camera == "rendered" else 1.0
+        scenario.camera_pose_initial = example_7_2_pose(args.distance, scale)
+
+
+def table_7_1(base) -> list[dict]:
+    """Rows of Table 7.1: ``base`` (an Example 7.1 scenario) run at each rotation angle."""
     rows = []
-    for angle in TABLE_7_1_ANGLES:
-        scenario = example_7_1(angle)
-        scenario.controller.period = period
-        scenario.controller.interaction = interaction
-        scenario.max_time = max_time
-        metrics = run_free_camera(scenario).metrics
-        rows.append({"angle_rad": angle, "angle_over_pi": angle / math.pi,
+    for angle in TABLE_7_1_ANGLES_DEG:
+        base.camera_pose_initial = example_7_1_pose(angle)
+        base.name = f"example-7.1-rot{angle:g}deg"
+        metrics = run(base).metrics
+        rows.append({"angle_rad": math.radians(angle), "angle_over_pi": angle / 180.0,
                      "max_range": metrics["max_depth"],
                      "min_singular_value": metrics["min_singular_value"],
                      "status": metrics["status"], "sim_time_s": metrics["sim_time_s"]})
@@ -68,9 +84,16 @@ def table_7_1(period: float, interaction: str = "current", max_time: float = 100
 
 
 def run_table(args) -> int:
-    rows = table_7_1(args.period, args.interaction, args.max_time)
-    law = "continuous" if args.period == 0 else f"sampled, period {args.period:g} s"
-    print(f"Table 7.1 ({law}, {args.interaction} L, gain 1)")
+    flags = (("period", "controller.period"), ("interaction", "controller.interaction"),
+             ("max_time", "max_time"))
+    base = scenario_from_args(args, "example-7.1", flags)
+    if args.print_scenario:
+        print(scenario_yaml(base), end="")
+        return 0
+    rows = table_7_1(base)
+    period = base.controller.period
+    law = "continuous" if period == 0 else f"sampled, period {period:g} s"
+    print(f"Table 7.1 ({law}, {base.controller.interaction} L, gain {base.controller.gain:g})")
     print(f"{'angle':>10}  {'max range':>10}  {'min sing. value':>15}  status")
     for row in rows:
         print(f"{row['angle_over_pi']:>8.4g}pi  {row['max_range']:>10.4g}  "

@@ -1,6 +1,6 @@
 """The `ibvs-sim` command line.
 
-Each scenario module in COMMAND_MODULES has ``add_commands(subparsers)``, which adds its
+Each command module in COMMAND_MODULES has ``add_commands(subparsers)``, which adds its
 subcommands and sets ``run=callable(args) -> int`` on each. Bad input (a ValueError, a malformed
 YAML file) prints one line and exits with status 2, never a traceback.
 """
@@ -14,8 +14,8 @@ import sys
 COMMAND_MODULES = (
     "diagrams.cli.eye_in_hand_commands",
     "diagrams.cli.free_camera_commands",
-    "diagrams.scenarios.chapter6",
-    "diagrams.scenarios.example_7_5",
+    "diagrams.cli.tracking_commands",
+    "diagrams.cli.example_7_5_commands",
     "diagrams.cli.plot_commands",
 )
 DEFAULT_COMMAND = "eye-in-hand"

@@ -1,8 +1,11 @@
 """What every `ibvs-sim` run command shares: its options, the scenario they make, running it,
 writing its results and printing its summary.
 
-Exit status of a run: 0 when it converged, 1 when it ended otherwise (the status is printed),
-2 on bad input.
+The scenario of a command is its built-in scenario file, then ``--config FILE``, then
+``--scenario-text 'YAML'``, then the command's flags, which are sugar over the same fields
+(``--gain`` sets ``controller.gain``). ``--print-scenario`` prints the resolved scenario and
+exits. Exit status of a run: 0 when it converged, 1 when it ended otherwise (the status is
+printed), 2 on bad input.
 """
 
 from __future__ import annotations
@@ -12,29 +15,53 @@ from pathlib import Path
 
 import numpy as np
 
-from diagrams.run.ibvs_run import RunHook, RunResult
-from diagrams.scenarios.ibvs import (CAMERA_KINDS, RENDERED_TOLERANCE_PX, IbvsScenario,
-                                    load_scenario)
+from cameras.config import CAMERA_KINDS
+from diagrams.outputs.files import new_results_dir, save_run, write_json, write_npz
 from diagrams.outputs.meshcat import MeshcatView, add_meshcat_options
-from diagrams.outputs.files import new_results_dir, write_json, write_npz
 from diagrams.outputs.plots import add_plots_option, write_figures
 from diagrams.outputs.video import CameraVideo, add_video_option
+from diagrams.run.loop import RunHook, RunResult
+from diagrams.run.runner import run
+from diagrams.scenarios.base import scenario_yaml
+from diagrams.scenarios.ibvs import RENDERED_TOLERANCE_PX
+from diagrams.scenarios.registry import load_scenario
 from ibvs.ibvs_law import INTERACTIONS
 
+# Flags that set a scenario field: (attribute of args, dotted field).
+IBVS_FLAGS = (("period", "controller.period"), ("interaction", "controller.interaction"),
+              ("gain", "controller.gain"), ("tolerance_px", "controller.tolerance_px"),
+              ("max_time", "max_time"), ("camera", "camera.kind"))
+
+
+def add_scenario_options(parser) -> None:
+    """``--config``, ``--scenario-text`` and ``--print-scenario``: every scenario command's."""
+    parser.add_argument("--config", type=Path, metavar="FILE", help="scenario YAML file, over "
+                        "the command's built-in scenario (a run folder's scenario.yaml "
+                        "reproduces that run)")
+    parser.add_argument("--scenario-text", metavar="YAML", help="scenario fields as YAML, "
+                        "over --config (e.g. '{controller: {gain: 1.0}}')")
+    parser.add_argument("--print-scenario", action="store_true", help="print the fully "
+                        "resolved scenario as YAML and exit")
+
+
+def add_output_options(parser) -> None:
+    parser.add_argument("--json", type=Path, help="write the metrics here")
+    parser.add_argument("--npz", type=Path, help="write the time series here")
+    parser.add_argument("--out", type=Path, help="results folder (default: a new folder under "
+                        "results/ when neither --json nor --npz is given)")
+    add_plots_option(parser)
+
+
 def add_run_options(parser) -> None:
-    parser.add_argument("--config", type=Path, help="scenario YAML file (fields override the "
-                        "scenario's defaults)")
+    """The options of the IBVS run commands (eye-in-hand, free-camera, example-7.x)."""
+    add_scenario_options(parser)
     parser.add_argument("--period", type=float, help="override controller.period (0 = continuous)")
     parser.add_argument("--interaction", choices=INTERACTIONS, help="override "
                         "controller.interaction")
     parser.add_argument("--gain", type=float, help="override controller.gain")
     parser.add_argument("--tolerance-px", type=float, help="override controller.tolerance_px")
     parser.add_argument("--max-time", type=float, help="override max_time (s)")
-    parser.add_argument("--json", type=Path, help="write the metrics here")
-    parser.add_argument("--npz", type=Path, help="write the time series here")
-    parser.add_argument("--out", type=Path, help="results folder (default: a new folder under "
-                        "results/ when neither --json nor --npz is given)")
-    add_plots_option(parser)
+    add_output_options(parser)
     add_video_option(parser)
     add_meshcat_options(parser)
 
@@ -45,51 +72,58 @@ def add_camera_option(parser) -> None:
                         "the scenario or --tolerance-px sets another")
 
 
-def scenario_from_args(args, defaults: IbvsScenario, customize=None) -> IbvsScenario:
-    """The scenario: ``defaults``, then the ``--config`` file, then the command-line options
-    (the shared ones, then ``customize(scenario, args)`` for a command's own)."""
-    scenario = load_scenario(args.config, defaults)
-    for attribute, target, name in (("period", scenario.controller, "period"),
-                                    ("interaction", scenario.controller, "interaction"),
-                                    ("gain", scenario.controller, "gain"),
-                                    ("tolerance_px", scenario.controller, "tolerance_px"),
-                                    ("max_time", scenario, "max_time"),
-                                    ("camera", scenario.camera, "kind")):
-        value = getattr(args, attribute, None)
-        if value is not None:
-            setattr(target, name, value)
+def flag_overrides(args, flags) -> dict:
+    """The dotted fields that the given ``flags`` (attribute, field) set."""
+    return {field: getattr(args, attribute) for attribute, field in flags
+            if getattr(args, attribute, None) is not None}
+
+
+def scenario_from_args(args, name: str, flags=IBVS_FLAGS, customize=None):
+    """The scenario of a command: built-in ``name``, ``--config``, ``--scenario-text``, the
+    ``flags`` and then ``customize(scenario, args)`` for structured ones; validated."""
+    scenario = load_scenario(name, args.config, args.scenario_text,
+                             flag_overrides(args, flags), validate=customize is None)
     if customize is not None:
         customize(scenario, args)
-    scenario.validate()
+        scenario.validate()
     return scenario
 
 
 def hooks_from_args(args) -> list[RunHook]:
     """What the run drives besides its records: the camera video, Meshcat."""
     hooks = []
-    if args.video is not None:
+    if getattr(args, "video", None) is not None:
         hooks.append(CameraVideo(args.video))
-    if args.meshcat or args.meshcat_html is not None:
+    if getattr(args, "meshcat", False) or getattr(args, "meshcat_html", None) is not None:
         hooks.append(MeshcatView(args.meshcat, args.meshcat_html))
     return hooks
 
 
-def run_command(args, defaults: IbvsScenario, runner, customize=None) -> int:
-    """Runs the scenario (``runner(scenario, progress, hooks)``), writes what the options ask
-    for and prints a summary; the exit status says whether it converged."""
-    scenario = scenario_from_args(args, defaults, customize)
+def run_command(args, name: str, flags=IBVS_FLAGS, customize=None, describe=None,
+                summarize=None) -> int:
+    """Runs the scenario of the command, writes what the options ask for and prints a
+    summary; the exit status says whether it converged."""
+    scenario = scenario_from_args(args, name, flags, customize)
+    if args.print_scenario:
+        print(scenario_yaml(scenario), end="")
+        return 0
     hooks = hooks_from_args(args)
-    print(f"ibvs-sim: running {scenario.name} ({scenario.camera.kind} camera, "
-          f"{scenario.controller.interaction} L, period {scenario.controller.period:g} s)")
-    result = runner(scenario, print_progress, hooks)
-    return report_run(args, scenario.name, result, summary)
+    print(f"ibvs-sim: running {scenario.name} ({(describe or describe_ibvs)(scenario)})")
+    result = run(scenario, print_progress, hooks)
+    return report_run(args, result, summarize or summary)
 
 
-def report_run(args, name: str, result: RunResult, summarize) -> int:
+def describe_ibvs(scenario) -> str:
+    controller = scenario.controller
+    return (f"{scenario.camera.kind} camera, {controller.interaction} L, "
+            f"period {controller.period:g} s")
+
+
+def report_run(args, result: RunResult, summarize) -> int:
     """After a run with a progress line: writes what the options ask for, then prints
     ``summarize(metrics)``; the exit status says whether the run converged."""
     print(file=sys.stderr)  # ends the progress line
-    for path in save_run(args, name, result):
+    for path in write_outputs(args, result):
         print(f"  wrote {path}")
     for path in (getattr(args, "video", None), getattr(args, "meshcat_html", None)):
         if path is not None:
@@ -101,16 +135,13 @@ def report_run(args, name: str, result: RunResult, summarize) -> int:
     return 0 if result.metrics["converged"] else 1
 
 
-def save_run(args, name: str, result: RunResult) -> list[Path]:
-    """Writes metrics and time series where the options say; by default into a new results
-    folder as `metrics.json` and `trajectory.npz`."""
+def write_outputs(args, result: RunResult) -> list[Path]:
+    """Writes the run where the options say; by default a new results folder holding
+    `scenario.yaml`, `metrics.json` and `trajectory.npz`."""
     out = args.out
     if out is None and args.json is None and args.npz is None:
-        out = new_results_dir(name)
-    paths = []
-    if out is not None:
-        paths += [write_json(Path(out) / "metrics.json", result.metrics),
-                  write_npz(Path(out) / "trajectory.npz", result.series)]
+        out = new_results_dir(result.scenario.name)
+    paths = [] if out is None else save_run(out, result)
     if args.json is not None:
         paths.append(write_json(args.json, result.metrics))
     if args.npz is not None:

@@ -1,4 +1,5 @@
-"""Writing what a run produces: metrics as JSON, time series as `.npz`, the results folder."""
+"""Writing what a run produces: metrics as JSON, time series as `.npz`, the resolved scenario as
+YAML, and the results folder that holds all three (`save_run`)."""
 
 from __future__ import annotations
 
@@ -8,6 +9,8 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+from diagrams.scenarios.base import scenario_yaml
 
 
 def to_jsonable(value):
@@ -51,3 +54,17 @@ def new_results_dir(scenario: str, root: str | Path = "results") -> Path:
         path = Path(root) / f"{scenario}-{stamp}-{suffix}"
     path.mkdir(parents=True)
     return path
+
+
+SCENARIO_FILE, METRICS_FILE, SERIES_FILE = "scenario.yaml", "metrics.json", "trajectory.npz"
+
+
+def save_run(out_dir, result) -> list[Path]:
+    """Writes a run folder: `scenario.yaml` (the fully resolved scenario, which reproduces the
+    run), `metrics.json` and `trajectory.npz`. Returns the paths written."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    scenario = out_dir / SCENARIO_FILE
+    scenario.write_text(scenario_yaml(result.scenario))
+    return [scenario, write_json(out_dir / METRICS_FILE, result.metrics),
+            write_npz(out_dir / SERIES_FILE, result.series)]

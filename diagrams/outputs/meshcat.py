@@ -13,7 +13,7 @@ from pathlib import Path
 
 from pydrake.geometry import Meshcat, MeshcatVisualizer
 
-from diagrams.run.ibvs_run import IbvsLoop, RunHook
+from diagrams.run.loop import Loop, RunHook
 
 
 def add_meshcat_options(parser) -> None:
@@ -32,21 +32,21 @@ class MeshcatView(RunHook):
         self.html = None if html is None else Path(html)
         self.meshcat = self.visualizer = None
 
-    def add_to_diagram(self, builder, scene_graph, extractor) -> None:
-        if scene_graph is None:
+    def add_to_diagram(self, builder, query_port, extractor) -> None:
+        if query_port is None:
             raise ValueError("--meshcat and --meshcat-html need a scene to show: this run has "
                              "none (a free camera with camera.kind synthetic)")
         self.meshcat = Meshcat()
         if self.live:
             print(f"  Meshcat: {self.meshcat.web_url()}")
-        self.visualizer = MeshcatVisualizer.AddToBuilder(builder, scene_graph, self.meshcat)
+        self.visualizer = MeshcatVisualizer.AddToBuilder(builder, query_port, self.meshcat)
 
-    def start(self, loop: IbvsLoop, simulator) -> None:
+    def start(self, loop: Loop, simulator) -> None:
         if self.live:
             simulator.set_target_realtime_rate(1.0)
         self.visualizer.StartRecording()
 
-    def finish(self, loop: IbvsLoop, root_context) -> dict:
+    def finish(self, loop: Loop, root_context) -> dict:
         self.visualizer.StopRecording()
         self.visualizer.PublishRecording()
         if self.html is None:

@@ -28,6 +28,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Polygon, Rectangle
 
+from diagrams.outputs.files import METRICS_FILE, SERIES_FILE
+
 DPI = 100
 FIGURE_SIZE_PX = (900, 600)  # width, height of every PNG
 # Point colours avoid red and blue, which mark the initial and desired images; line styles
@@ -36,7 +38,6 @@ POINT_COLORS = ("tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink"
                 "tab:cyan", "tab:gray")
 POINT_LINESTYLES = ("-", "--", "-.", ":")
 MAX_LEGEND_POINTS = 8
-METRICS_FILE, SERIES_FILE = "metrics.json", "trajectory.npz"
 # Arrays indexed by time first: load_run checks they match `t`.
 TIME_SERIES = ("features", "features_px", "visible", "p_CP", "twist", "error_norm",
                "error_px_norm", "min_singular_value", "q", "tau")
@@ -72,22 +73,30 @@ def load_run(run_dir) -> tuple[dict, dict]:
     return series, metrics
 
 
-def write_figures(series: dict, metrics: dict, out_dir) -> list[Path]:
-    """Draws every figure the series allow into ``out_dir`` (created); returns the PNG paths.
-    A run that recorded nothing (it failed at once) has no figures."""
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    paths = []
+def draw_figures(series: dict, metrics: dict) -> dict[str, Figure]:
+    """Every figure the series allow, by file stem. A run that recorded nothing (it failed at
+    once) has no figures."""
+    figures = {}
     if len(series.get("t", ())) == 0:
-        return paths
+        return figures
     for stem, keys, draw in FIGURES:
         if all(key in series for key in keys):
             figure = Figure(figsize=(FIGURE_SIZE_PX[0] / DPI, FIGURE_SIZE_PX[1] / DPI), dpi=DPI,
                             layout="constrained")
             FigureCanvasAgg(figure)
             draw(figure, series, metrics)
-            paths.append(out_dir / f"{stem}.png")
-            figure.savefig(paths[-1], dpi=DPI)
+            figures[stem] = figure
+    return figures
+
+
+def write_figures(series: dict, metrics: dict, out_dir) -> list[Path]:
+    """Draws every figure the series allow into ``out_dir`` (created); returns the PNG paths."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for stem, figure in draw_figures(series, metrics).items():
+        paths.append(out_dir / f"{stem}.png")
+        figure.savefig(paths[-1], dpi=DPI)
     return paths
 
 

@@ -26,7 +26,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
 from pydrake.systems.sensors import ImageRgba8U
 
-from diagrams.run.ibvs_run import IbvsLoop, RunHook
+from diagrams.run.loop import Loop, RunHook
 from cameras.feature_extractor import ExtractorStatus, FeatureExtractor
 
 VIDEO_SUFFIXES = (".mp4", ".gif")
@@ -111,7 +111,7 @@ class CameraVideo(RunHook):
         self.frames = self.writer = None
         self.write_time_s = 0.0
 
-    def add_to_diagram(self, builder, scene_graph, extractor) -> None:
+    def add_to_diagram(self, builder, query_port, extractor) -> None:
         if extractor is None:
             raise ValueError("--video needs a rendered camera (camera.kind is synthetic)")
         self.frames = builder.AddNamedSystem("video_frames",
@@ -121,7 +121,7 @@ class CameraVideo(RunHook):
         for name in EXTRACTOR_RESULTS:
             builder.Connect(extractor.GetOutputPort(name), self.frames.GetInputPort(name))
 
-    def start(self, loop: IbvsLoop, simulator) -> None:
+    def start(self, loop: Loop, simulator) -> None:
         camera = loop.camera_model
         open_writer = Mp4Writer if self.path.suffix.lower() == ".mp4" else GifWriter
         self.writer = open_writer(self.path, self.frames.period, (camera.width, camera.height))
@@ -134,7 +134,7 @@ class CameraVideo(RunHook):
         self.writer.write(draw_overlay(rgb, detected, self.desired_px, text))
         self.write_time_s += time.perf_counter() - start
 
-    def finish(self, loop: IbvsLoop, root_context) -> dict:
+    def finish(self, loop: Loop, root_context) -> dict:
         context = self.frames.GetMyContextFromRoot(root_context)
         self.frames.flush(context)
         self.writer.close()

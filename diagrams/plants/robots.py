@@ -28,8 +28,9 @@ SPHERICAL_ARM_D_PQ = 0.1  # offset from the z0 axis to q [m]
 SPHERICAL_ARM_Y_QC2 = 0.05  # from q to the centre of mass c2 of link 2, towards z0 [m]
 SPHERICAL_ARM_D_OP = 0.1  # height of p above o [m]
 
-# Default camera pose in the 6-DOF arm's flange frame F: looking out of the flange (+z).
-X_FLANGE_CAMERA_DEFAULT = RigidTransform([0.0, 0.0, 0.05])
+# A working posture of the 6-DOF arm (rad): where bandwidth gains are tuned and the chapter-6
+# tracking runs of the 6-DOF arm oscillate.
+SIX_DOF_POSTURE = (0.3, -1.2, 1.4, -1.6, -1.5, 0.2)
 
 
 @dataclass
@@ -37,7 +38,7 @@ class Arm:
     """A manipulator in a plant: its model instance and named frames.
 
     ``tool`` is the frame a task or camera is attached to: the book's frame 3 at the tip r
-    (spherical arm) or the camera frame C (6-DOF arm). ``flange`` is the 6-DOF arm's flange F
+    (spherical arm) or the camera frame C (6-DOF arm; its flange when it carries no camera). ``flange`` is the 6-DOF arm's flange F
     (the spherical arm's tip frame, there).
     """
 
@@ -61,12 +62,14 @@ def add_spherical_arm(plant: MultibodyPlant, X_WBase: RigidTransform | None = No
     return Arm(instance, base, tip, tip)
 
 
-def add_six_dof_arm(plant: MultibodyPlant, X_FlangeCamera: RigidTransform | None = None,
+def add_six_dof_arm(plant: MultibodyPlant, X_FC: RigidTransform | None = None,
                     X_WBase: RigidTransform | None = None) -> Arm:
-    """Adds the 6-DOF arm and a frame ``camera`` fixed to its flange at ``X_FlangeCamera``."""
+    """Adds the 6-DOF arm and, when the camera mount ``X_FC`` is given, a frame ``camera``
+    fixed to its flange F there."""
     instance, base = _add_model(plant, SIX_DOF_ARM_SDF, X_WBase or RigidTransform())
     flange = plant.GetFrameByName("flange", instance)
-    X_FC = X_FLANGE_CAMERA_DEFAULT if X_FlangeCamera is None else X_FlangeCamera
+    if X_FC is None:
+        return Arm(instance, base, flange, flange)
     camera = plant.AddFrame(FixedOffsetFrame("camera", flange, X_FC, instance))
     return Arm(instance, base, flange, camera)
 

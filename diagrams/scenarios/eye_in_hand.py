@@ -1,11 +1,13 @@
-"""The project's main job: a camera on the flange of the 6-DOF arm servoing on the dot board, one
-Drake diagram wired end to end (DESIGN.md, "Data flow of the main diagram"):
+"""The project's main job as a scenario kind, ``eye-in-hand``: a camera on the flange of the
+6-DOF arm servoing on the dot board, one Drake diagram wired end to end:
 
     plant (arm + board) -> RgbdSensor on the flange -> FeatureExtractor -> IbvsController
     -> CameraTwistToJointTrajectory -> joint-space controller -> torques -> plant
 
 With ``camera.kind: synthetic`` the exact projection replaces the sensor and the extractor.
-Runs end as described in ``diagrams.run.ibvs_run`` (plus ``joint_limit``).
+Runs end as described in ``diagrams.run.monitor`` (plus ``joint_limit``). The plant side is a
+subdiagram, ``arm_and_board``, exporting the ports a user wires to: ``actuation``,
+``state``, ``query_object`` and, with a rendered camera, ``color_image`` (and ``depth_image``).
 """
 
 import math
@@ -14,23 +16,27 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.common.schema import Transform
-from pydrake.common.value import AbstractValue
-from pydrake.geometry import Box, FramePoseVector, GeometryFrame, GeometryInstance, \
-    MakePhongIllustrationProperties
 from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.systems.framework import DiagramBuilder, LeafSystem
+from pydrake.systems.framework import DiagramBuilder
 
-from diagrams.scenarios.chapter6 import JOINT_CONTROLLERS, make_controller, six_dof_tracking_run
-from diagrams.run.ibvs_run import IbvsLoop, RunResult, add_camera_and_extractor, build_diagram, \
-    run_loop, target_scene
-from diagrams.scenarios.ibvs import CameraConfig, ControllerConfig, IbvsScenario
+from cameras.config import CameraConfig
+from cameras.rendering import add_rendered_camera
 from cameras.synthetic import SyntheticPointCamera
-from diagrams.plants.robots import add_six_dof_arm, require_within_limits
-from diagrams.systems.ibvs_controller import IbvsController
+from diagrams.plants.robots import SIX_DOF_POSTURE, add_six_dof_arm, require_within_limits
+from diagrams.run.loop import build_diagram
+from diagrams.scenarios.ibvs import ControllerConfig, IbvsScenario
+from diagrams.scenarios.ibvs_loop import IbvsLoop, add_extractor, add_ibvs_controller, target_scene
+from diagrams.systems.camera_pose import CameraPose
+from diagrams.systems.joint_control import PdGains
+from diagrams.systems.joint_controllers import (JOINT_CONTROLLERS, DrakeComputedTorque,
+                                                bandwidth_gains, make_joint_controller)
+from diagrams.systems.occluder import Occluder
 from diagrams.systems.twist_to_joints import CameraTwistToJointTrajectory, camera_jacobian
 from ibvs.validation import require_choice, require_non_negative, require_positive
 
+KIND = "eye-in-hand"
 IBVS_FORMS = ("twist", "direct")
+EYE_IN_HAND_CONTROLLERS = JOINT_CONTROLLERS + ("computed-torque-reference",)
 
 
 @dataclass
@@ -52,7 +58,8 @@ class EyeInHandScenario(IbvsScenario):
     (found once by inverse kinematics; ``tests/test_eye_in_hand.py`` checks it).
     """
 
-    name: str = "eye-in-hand"
+    kind: str = KIND
+    name: str = KIND
     # X_WT: the board lies on the floor in front of the arm, its front face up.
     target_pose: Transform = field(default_factory=lambda: Transform(RigidTransform(
         RotationMatrix.MakeXRotation(math.pi), [-0.55, -0.15, 0.0])))
@@ -73,6 +80,8 @@ class EyeInHandScenario(IbvsScenario):
     # `twist`: the camera twist of the IBVS law, mapped to the joints by a damped
     # pseudo-inverse of J_c; `direct`: ViSP's qdot = -lambda pinv(L_hat J_c) e.
     ibvs_form: str = "twist"
+    # `computed-torque` runs Drake's InverseDynamicsController (C++, checked equal to the
+    # book's law); `computed-torque-reference` runs our own implementation of Theorem 6.3.
     joint_controller: str = "computed-torque"
     # `joint_limit` once a position limit has stopped the motion for this long (s).
     joint_limit_time: float = 1.0
@@ -86,7 +95,7 @@ class EyeInHandScenario(IbvsScenario):
 
     def validate(self) -> None:
         super().validate()
-        require_choice("joint_controller", self.joint_controller, JOINT_CONTROLLERS)
+        require_choice("joint_controller", self.joint_controller, EYE_IN_HAND_CONTROLLERS)
         require_choice("ibvs_form", self.ibvs_form, IBVS_FORMS)
         require_positive("joint_bandwidth", self.joint_bandwidth)
         require_non_negative("joint_limit_time", self.joint_limit_time)
@@ -116,73 +125,6 @@ class EyeInHandScenario(IbvsScenario):
         return np.radians(np.asarray(self.q0_deg, dtype=float))
 
 
-class CameraPose(LeafSystem):
-    """X_WC of a plant frame from the plant's state (for the synthetic camera).
-
-    .. pydrake_system::
-
-        name: CameraPose
-        input_ports:
-        - state
-        output_ports:
-        - X_WC
-    """
-
-    def __init__(self, plant, frame):
-        super().__init__()
-        self.plant, self.frame = plant, frame
-        self.plant_context = plant.CreateDefaultContext()
-        self.state_port = self.DeclareVectorInputPort("state", plant.num_multibody_states())
-        self.DeclareAbstractOutputPort(
-            "X_WC", lambda: AbstractValue.Make(RigidTransform()),
-            lambda context, output: output.set_value(self.pose(self.state_port.Eval(context))),
-            prerequisites_of_calc={self.state_port.ticket()})
-
-    def pose(self, x: np.ndarray) -> RigidTransform:
-        self.plant.SetPositionsAndVelocities(self.plant_context, x)
-        return self.frame.CalcPoseInWorld(self.plant_context)
-
-
-class Occluder(LeafSystem):
-    """A board-coloured patch, a geometry source of its own, that covers one dot in front of
-    the board during [start, end] and sits far away otherwise.
-
-    .. pydrake_system::
-
-        name: Occluder
-        output_ports:
-        - geometry_pose
-    """
-
-    FAR_AWAY = RigidTransform([0.0, 0.0, 100.0])
-
-    def __init__(self, scene_graph, X_WT: RigidTransform, p_TP: np.ndarray, radius: float,
-                 rgba, start: float, end: float):
-        super().__init__()
-        self.source_id = scene_graph.RegisterSource("occluder")
-        self.frame_id = scene_graph.RegisterFrame(self.source_id, GeometryFrame("occluder"))
-        side = 3.0 * radius
-        patch = GeometryInstance(RigidTransform(), Box(side, side, 1e-3), "occluder_patch")
-        patch.set_illustration_properties(MakePhongIllustrationProperties(rgba))
-        from pydrake.geometry import PerceptionProperties, Rgba
-        perception = PerceptionProperties()
-        perception.AddProperty("phong", "diffuse", Rgba(*rgba))
-        patch.set_perception_properties(perception)
-        scene_graph.RegisterGeometry(self.source_id, self.frame_id, patch)
-        # 5 mm in front of the board (the front faces -z of T).
-        self.X_W_cover = X_WT @ RigidTransform(np.asarray(p_TP, float) + [0.0, 0.0, -0.005])
-        self.start, self.end = start, end
-        self.DeclareAbstractOutputPort(
-            "geometry_pose", lambda: AbstractValue.Make(FramePoseVector()), self._calc_pose,
-            prerequisites_of_calc={self.time_ticket()})
-
-    def _calc_pose(self, context, output):
-        poses = FramePoseVector()
-        covering = self.start <= context.get_time() < self.end
-        poses.set_value(self.frame_id, self.X_W_cover if covering else self.FAR_AWAY)
-        output.set_value(poses)
-
-
 class EyeInHandLoop(IbvsLoop):
     """The built eye-in-hand diagram."""
 
@@ -198,7 +140,7 @@ class EyeInHandLoop(IbvsLoop):
 
     def state(self, root_context) -> np.ndarray:
         plant_context = self.plant.GetMyContextFromRoot(root_context)
-        return self.plant.GetOutputPort("state").Eval(plant_context)
+        return self.plant.get_state_output_port(self.arm.model_instance).Eval(plant_context)
 
     def camera_pose(self, root_context) -> RigidTransform:
         return self.camera_pose_system.pose(self.state(root_context))
@@ -211,12 +153,13 @@ class EyeInHandLoop(IbvsLoop):
         context = self.resolved_rate.GetMyContextFromRoot(root_context)
         return self.resolved_rate.GetOutputPort("at_joint_limit").Eval(context)[0] > 0.5
 
-    def extra_records(self, root_context) -> dict:
+    def extra_truth(self, root_context) -> dict:
         x = self.state(root_context)
         n = self.plant.num_positions()
-        return {"q": x[:n], "v": x[n:], "tau": self.torque(root_context)}
+        return {"q": x[:n], "v": x[n:], "tau": self.torque(root_context),
+                "at_joint_limit": self.at_joint_limit(root_context)}
 
-    def measurement_records(self, truth: dict, s, Z, visible) -> dict:
+    def extra_records(self, truth: dict, s, Z, visible) -> dict:
         """The smallest singular value of the task Jacobian L_hat J_c (rows of the points
         seen) at the recorded configuration."""
         self.plant.SetPositions(self.task_context, truth["q"])
@@ -227,27 +170,95 @@ class EyeInHandLoop(IbvsLoop):
         return {"task_min_singular_value":
                 float(np.linalg.svd(L_hat @ J_c, compute_uv=False)[-1])}
 
-    def extra_status(self, root_context, t: float) -> str | None:
-        if not np.all(np.isfinite(self.torque(root_context))):
-            return "diverged"
-        if not self.at_joint_limit(root_context):
+    def extra_status(self, truth: dict) -> tuple[bool, str | None]:
+        diverged = not np.all(np.isfinite(truth["tau"]))
+        if not truth["at_joint_limit"]:
             self.limited_since = None
-            return None
+            return diverged, None
+        t = truth["t"]
         self.limited_since = t if self.limited_since is None else self.limited_since
-        return "joint_limit" if t - self.limited_since >= self.scenario.joint_limit_time else None
+        limited = t - self.limited_since >= self.scenario.joint_limit_time
+        return diverged, "joint_limit" if limited else None
 
-    def extra_metrics(self, root_context, series: dict) -> dict:
-        tau = series["tau"]
+    def extra_metrics(self, arrays: dict) -> dict:
+        tau = arrays["tau"]
         limit = self.plant.GetEffortUpperLimits()
-        task_sv = series["task_min_singular_value"]
+        task_sv = arrays["task_min_singular_value"]
         return {
             "joint_controller": self.scenario.joint_controller,
-            "q_final": series["q"][-1],
+            "q_final": arrays["q"][-1],
             "peak_torque": np.max(np.abs(tau), axis=0),
             "peak_torque_fraction_of_limit": float(np.max(np.abs(tau) / limit)),
             "task_min_singular_value": float(np.nanmin(task_sv)) if np.any(
                 np.isfinite(task_sv)) else None,
         }
+
+
+def joint_position_limits(scenario: EyeInHandScenario, plant) -> tuple[np.ndarray, np.ndarray]:
+    """The arm's joint limits, narrowed by ``joint_position_limits_deg``."""
+    lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+    if not scenario.joint_position_limits_deg:
+        return lower, upper
+    limits = np.radians(np.asarray(scenario.joint_position_limits_deg, dtype=float))
+    return np.maximum(limits[:, 0], lower), np.minimum(limits[:, 1], upper)
+
+
+def add_arm_and_board(builder, scenario: EyeInHandScenario, X_WT: RigidTransform):
+    """The plant side as one subdiagram, ``arm_and_board``: the arm with its camera frame, the
+    board, SceneGraph, the rendered camera (when ``camera.kind`` is rendered) and the occluder.
+    It exports ``actuation`` and ``state`` (the arm's), ``query_object`` (for visualizers) and,
+    with a rendered camera, ``color_image`` (and ``depth_image``). Returns (subdiagram, plant,
+    arm, the rendered camera or None)."""
+    inner = DiagramBuilder()
+    plant, scene_graph = target_scene(inner, scenario, X_WT, scenario.plant_time_step)
+    arm = add_six_dof_arm(plant, scenario.camera_mount.GetDeterministicValue())
+    plant.Finalize()
+    q0 = require_within_limits(plant, "q0_deg", scenario.q0, "position")
+    q_lower, q_upper = joint_position_limits(scenario, plant)
+    if np.any(q0 < q_lower) or np.any(q0 > q_upper):
+        raise ValueError("q0_deg must lie within joint_position_limits_deg "
+                         f"(got {scenario.q0_deg})")
+    plant.SetDefaultPositions(arm.model_instance, q0)
+    inner.ExportInput(plant.get_actuation_input_port(arm.model_instance), "actuation")
+    inner.ExportOutput(plant.get_state_output_port(arm.model_instance), "state")
+    inner.ExportOutput(scene_graph.get_query_output_port(), "query_object")
+    camera = None
+    if scenario.camera.kind == "rendered":
+        camera = add_rendered_camera(
+            inner, scene_graph, scenario.camera, plant.GetBodyFrameIdOrThrow(arm.tool.body().index()),
+            arm.tool.GetFixedPoseInBodyFrame(), scenario.controller.period,
+            depth=scenario.extractor.depth_source == "depth_image")
+        inner.ExportOutput(camera.color_image, "color_image")
+        if camera.depth_image is not None:
+            inner.ExportOutput(camera.depth_image, "depth_image")
+        if scenario.occlusion.dot >= 0:
+            board = scenario.target_board
+            dot = scenario.occlusion.dot
+            occluder = inner.AddNamedSystem("occluder", Occluder(
+                scene_graph, X_WT, np.asarray(scenario.target_points[dot], dtype=float),
+                board.dot_radii(len(scenario.target_points))[dot], board.board_rgba,
+                scenario.occlusion.start, scenario.occlusion.end))
+            inner.Connect(occluder.get_output_port(),
+                          scene_graph.get_source_pose_port(occluder.source_id))
+    subdiagram = inner.Build()
+    subdiagram.set_name("arm_and_board")
+    builder.AddSystem(subdiagram)
+    if camera is not None:
+        camera = camera._replace(color_image=subdiagram.GetOutputPort("color_image"),
+                                 depth_image=(subdiagram.GetOutputPort("depth_image")
+                                              if camera.depth_image is not None else None))
+    return subdiagram, plant, arm, camera
+
+
+def make_eye_in_hand_joint_controller(scenario: EyeInHandScenario, plant):
+    """The joint-space controller of ``joint_controller``, tuned to ``joint_bandwidth``."""
+    name = scenario.joint_controller
+    if name == "computed-torque":
+        return DrakeComputedTorque(plant, PdGains(*bandwidth_gains(
+            plant, name, scenario.joint_bandwidth, SIX_DOF_POSTURE)))
+    name = "computed-torque" if name == "computed-torque-reference" else name
+    return make_joint_controller(name, plant, bandwidth_gains(
+        plant, name, scenario.joint_bandwidth, SIX_DOF_POSTURE))
 
 
 def build_eye_in_hand(scenario: EyeInHandScenario, hooks=()) -> EyeInHandLoop:
@@ -256,60 +267,26 @@ def build_eye_in_hand(scenario: EyeInHandScenario, hooks=()) -> EyeInHandLoop:
     start = time.perf_counter()
     camera_model, s_desired, law = scenario.make_law()
     X_WT = scenario.target_pose.GetDeterministicValue()
-    rendered = scenario.camera.kind == "rendered"
-
     builder = DiagramBuilder()
-    plant, scene_graph = target_scene(builder, scenario, X_WT, scenario.plant_time_step)
-    arm = add_six_dof_arm(plant, scenario.camera_mount.GetDeterministicValue())
-    plant.Finalize()
-    if scenario.joint_position_limits_deg:
-        limits = np.radians(np.asarray(scenario.joint_position_limits_deg, dtype=float))
-        q_lower = np.maximum(limits[:, 0], plant.GetPositionLowerLimits())
-        q_upper = np.minimum(limits[:, 1], plant.GetPositionUpperLimits())
-    else:
-        q_lower, q_upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
-    q0 = require_within_limits(plant, "q0_deg", scenario.q0, "position")
-    if np.any(q0 < q_lower) or np.any(q0 > q_upper):
-        raise ValueError("q0_deg must lie within joint_position_limits_deg "
-                         f"(got {scenario.q0_deg})")
-    plant.SetDefaultPositions(arm.model_instance, q0)
+    arm_and_board, plant, arm, rendered = add_arm_and_board(builder, scenario, X_WT)
 
-    camera_pose = builder.AddSystem(CameraPose(plant, arm.tool))
-    builder.Connect(plant.get_state_output_port(), camera_pose.get_input_port())
+    camera_pose = builder.AddNamedSystem("camera_pose", CameraPose(plant, arm.tool))
+    builder.Connect(arm_and_board.GetOutputPort("state"), camera_pose.get_input_port())
     p_WP = (X_WT.rotation().matrix() @ np.asarray(scenario.target_points, float).T).T \
         + X_WT.translation()
-    point_camera = builder.AddSystem(SyntheticPointCamera(
+    point_camera = builder.AddNamedSystem("synthetic_camera", SyntheticPointCamera(
         p_WP, camera_model, scenario.camera.bounded_image))
     builder.Connect(camera_pose.GetOutputPort("X_WC"), point_camera.GetInputPort("X_WC"))
-    extractor = None
-    if rendered:
-        flange_body = arm.tool.body()
-        extractor = add_camera_and_extractor(
-            builder, scene_graph, scenario, camera_model, s_desired,
-            plant.GetBodyFrameIdOrThrow(flange_body.index()),
-            arm.tool.GetFixedPoseInBodyFrame())
-        if scenario.occlusion.dot >= 0:
-            board = scenario.target_board()
-            occluder = builder.AddSystem(Occluder(
-                scene_graph, X_WT, board.points_T[scenario.occlusion.dot],
-                board.dot_radii()[scenario.occlusion.dot], board.board_rgba,
-                scenario.occlusion.start, scenario.occlusion.end))
-            builder.Connect(occluder.get_output_port(),
-                            scene_graph.get_source_pose_port(occluder.source_id))
-    # With a rendered camera the extractor samples and holds; the law is evaluated on its
-    # outputs directly. The synthetic camera is sampled by the controller itself.
+    extractor = None if rendered is None else add_extractor(builder, scenario, s_desired,
+                                                            rendered)
     direct = scenario.ibvs_form == "direct"
-    controller = builder.AddSystem(IbvsController(
-        law, 0.0 if rendered else scenario.controller.period,
-        plant.num_positions() if direct else 0,
-        scenario.convergence(camera_model, s_desired)))
-    measured = extractor or point_camera
-    for name in ("features", "depths", "visible"):
-        builder.Connect(measured.GetOutputPort(name), controller.GetInputPort(name))
-    resolved_rate = builder.AddSystem(CameraTwistToJointTrajectory(
-        plant, arm.tool, q0, scenario.plant_time_step, scenario.resolved_rate_damping,
-        scenario.smoothing_time, (q_lower, q_upper), scenario.controller.period,
-        "joint_velocity" if direct else "camera_twist"))
+    controller = add_ibvs_controller(builder, scenario, camera_model, law,
+                                     extractor or point_camera,
+                                     plant.num_positions() if direct else 0)
+    resolved_rate = builder.AddNamedSystem("resolved_rate", CameraTwistToJointTrajectory(
+        plant, arm.tool, scenario.q0, scenario.plant_time_step, scenario.resolved_rate_damping,
+        scenario.smoothing_time, joint_position_limits(scenario, plant),
+        scenario.controller.period, "joint_velocity" if direct else "camera_twist"))
     if direct:
         builder.Connect(resolved_rate.GetOutputPort("camera_jacobian"),
                         controller.GetInputPort("camera_jacobian"))
@@ -318,21 +295,18 @@ def build_eye_in_hand(scenario: EyeInHandScenario, hooks=()) -> EyeInHandLoop:
     else:
         builder.Connect(controller.GetOutputPort("camera_twist"),
                         resolved_rate.get_input_port())
-    tracking = six_dof_tracking_run(scenario.joint_controller, omega=scenario.joint_bandwidth)
-    joint_controller = builder.AddSystem(make_controller(tracking, plant, arm))
-    builder.Connect(plant.get_state_output_port(arm.model_instance),
+    joint_controller = builder.AddNamedSystem(
+        "joint_controller", make_eye_in_hand_joint_controller(scenario, plant))
+    builder.Connect(arm_and_board.GetOutputPort("state"),
                     joint_controller.get_estimated_state_input_port())
     builder.Connect(resolved_rate.GetOutputPort("desired_trajectory"),
                     joint_controller.get_desired_input_port())
     builder.Connect(joint_controller.get_torque_output_port(),
-                    plant.get_actuation_input_port(arm.model_instance))
-    diagram = build_diagram(builder, scene_graph, extractor, hooks)
+                    arm_and_board.GetInputPort("actuation"))
+    diagram = build_diagram(builder, scenario.name, arm_and_board.GetOutputPort("query_object"),
+                            extractor, hooks)
     return EyeInHandLoop(plant, arm, camera_pose, resolved_rate, joint_controller,
-                         scenario=scenario, camera_model=camera_model, law=law,
-                         diagram=diagram, point_camera=point_camera, extractor=extractor,
-                         build_time_s=time.perf_counter() - start, hooks=hooks)
-
-
-def run_eye_in_hand(scenario: EyeInHandScenario, progress=None, hooks=()) -> RunResult:
-    """Builds and runs ``scenario`` with ``hooks``; returns its metrics and time series."""
-    return run_loop(build_eye_in_hand(scenario, hooks), progress)
+                         scenario=scenario, diagram=diagram,
+                         build_time_s=time.perf_counter() - start, hooks=hooks,
+                         camera_model=camera_model, law=law, controller=controller,
+                         point_camera=point_camera, extractor=extractor)

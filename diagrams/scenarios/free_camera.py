@@ -1,30 +1,76 @@
-"""The free-flying camera scenario as a Drake diagram: KinematicCamera -> camera -> IbvsController
--> back to the camera (chapter 7, section 7.2), with the synthetic camera (exact projection) or
-a rendered camera and the feature extractor. Runs end as described in ``diagrams.run.ibvs_run``.
+"""The free-flying camera (chapter 7, section 7.2) as a scenario kind, ``free-camera``, and its
+builder: KinematicCamera -> camera -> IbvsController -> back to the camera, with the synthetic
+camera (exact projection) or a rendered camera and the feature extractor.
+
+The textbook's examples are built-in scenario files of this kind (``example-7.1.yaml``,
+``example-7.2.yaml``); the functions here give the initial poses their command-line options
+set (``--angle-deg``, ``--distance``).
 """
 
-from __future__ import annotations
-
+import math
 import time
+from dataclasses import dataclass, field
 
-from pydrake.math import RigidTransform
+from pydrake.common.schema import Transform
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.systems.analysis import SimulatorConfig
 from pydrake.systems.framework import DiagramBuilder
 
-from diagrams.scenarios.free_camera_config import FreeCameraScenario
-from diagrams.run.ibvs_run import (IbvsLoop, RunResult, add_camera_and_extractor, build_diagram,
-                               run_loop, target_scene)
 from cameras.synthetic import SyntheticPointCamera
+from diagrams.run.loop import build_diagram
+from diagrams.scenarios.ibvs import IbvsScenario
+from diagrams.scenarios.ibvs_loop import (IbvsLoop, add_camera_and_extractor,
+                                          add_ibvs_controller, target_scene)
 from diagrams.systems.kinematic_camera import KinematicCamera
-from diagrams.systems.ibvs_controller import IbvsController
+
+KIND = "free-camera"
+
+
+def continuous_law_simulator():
+    """The integrator for a continuous-time law: 5th-order Runge-Kutta at accuracy 1e-10 (the
+    textbook's examples are compared with their ODE to 1e-5); sampled laws have no continuous
+    state and ignore it."""
+    return SimulatorConfig(integration_scheme="runge_kutta5", max_step_size=0.05,
+                           accuracy=1e-10)
+
+
+@dataclass
+class FreeCameraScenario(IbvsScenario):
+    """A free-flying camera servoing on points fixed in the target frame T (= world), from
+    ``camera_pose_initial`` (X_TC0)."""
+
+    kind: str = KIND
+    name: str = KIND
+    simulator: SimulatorConfig = field(default_factory=continuous_law_simulator)
+    camera_pose_initial: Transform = field(default_factory=lambda: Transform(RigidTransform(
+        RotationMatrix.MakeZRotation(math.radians(45)), [0.1, 0.0, -1.0])))
+
+
+# Examples 7.1 to 7.3: points at (+-4, +-4, 8) in the final camera frame Cf, which sits at
+# (0, 0, -8) in the target frame T.
+X_T_CF = RigidTransform([0.0, 0.0, -8.0])
+
+
+def example_7_1_pose(angle_deg: float) -> Transform:
+    """Example 7.1 (7.3 for other angles): X_TC0 rotated by ``angle_deg`` about the optical
+    axis from the final camera pose."""
+    return Transform(X_T_CF @ RigidTransform(RotationMatrix.MakeZRotation(math.radians(angle_deg))))
+
+
+def example_7_2_pose(D: float, scale: float = 1.0) -> Transform:
+    """Example 7.2: X_TC0 rotated by pi/4 about x_c(tf) and offset by (0, D/sqrt2, D - D/sqrt2)
+    from the final camera pose; the whole geometry scaled by ``scale`` (the rendered version)."""
+    offset = [0.0, D / math.sqrt(2.0), D - D / math.sqrt(2.0)]
+    X = X_T_CF @ RigidTransform(RotationMatrix.MakeXRotation(math.pi / 4), offset)
+    return Transform(RigidTransform(X.rotation(), scale * X.translation()))
 
 
 class FreeCameraLoop(IbvsLoop):
     """The built free-camera diagram."""
 
-    def __init__(self, kinematic_camera: KinematicCamera, controller: IbvsController, **loop):
+    def __init__(self, kinematic_camera: KinematicCamera, **loop):
         super().__init__(**loop)
         self.kinematic_camera = kinematic_camera
-        self.controller = controller
 
     def camera_pose(self, root_context) -> RigidTransform:
         return self.kinematic_camera.pose(
@@ -37,7 +83,6 @@ def build_free_camera(scenario: FreeCameraScenario, hooks=()) -> FreeCameraLoop:
     start = time.perf_counter()
     camera_model, s_desired, law = scenario.make_law()
     X_TC0 = scenario.camera_pose_initial.GetDeterministicValue()
-    period = scenario.controller.period
     rendered = scenario.camera.kind == "rendered"
 
     builder = DiagramBuilder()
@@ -45,34 +90,24 @@ def build_free_camera(scenario: FreeCameraScenario, hooks=()) -> FreeCameraLoop:
     if rendered:
         plant, scene_graph = target_scene(builder, scenario, RigidTransform())
         plant.Finalize()
-    kinematic_camera = builder.AddSystem(KinematicCamera(X_TC0, period, scene_graph))
-    point_camera = builder.AddSystem(SyntheticPointCamera(
+    kinematic_camera = builder.AddNamedSystem("kinematic_camera", KinematicCamera(
+        X_TC0, scenario.controller.period, scene_graph))
+    point_camera = builder.AddNamedSystem("synthetic_camera", SyntheticPointCamera(
         scenario.target_points, camera_model, scenario.camera.bounded_image))
     builder.Connect(kinematic_camera.GetOutputPort("X_WC"), point_camera.GetInputPort("X_WC"))
     extractor = None
     if rendered:
         builder.Connect(kinematic_camera.GetOutputPort("geometry_pose"),
                         scene_graph.get_source_pose_port(kinematic_camera.source_id))
-        extractor = add_camera_and_extractor(builder, scene_graph, scenario, camera_model,
-                                             s_desired, kinematic_camera.frame_id)
-    # The extractor samples the image at each period and holds its outputs, so with a rendered
-    # camera the law is evaluated on them directly (no second sampler, no added frame of delay).
-    controller = builder.AddSystem(IbvsController(
-        law, 0.0 if rendered else period,
-        convergence=scenario.convergence(camera_model, s_desired)))
-    measured = extractor or point_camera
-    for name in ("features", "depths", "visible"):
-        builder.Connect(measured.GetOutputPort(name), controller.GetInputPort(name))
+        extractor = add_camera_and_extractor(builder, scene_graph, scenario, s_desired,
+                                             kinematic_camera.frame_id)
+    controller = add_ibvs_controller(builder, scenario, camera_model, law,
+                                     extractor or point_camera)
     builder.Connect(controller.GetOutputPort("camera_twist"),
                     kinematic_camera.GetInputPort("camera_twist"))
-    diagram = build_diagram(builder, scene_graph, extractor, hooks)
-    return FreeCameraLoop(kinematic_camera, controller, scenario=scenario,
-                          camera_model=camera_model, law=law, diagram=diagram,
-                          point_camera=point_camera, extractor=extractor,
-                          build_time_s=time.perf_counter() - start, hooks=hooks)
-
-
-def run_free_camera(scenario: FreeCameraScenario, progress=None, hooks=()) -> RunResult:
-    """Builds and runs ``scenario`` with ``hooks``; returns its metrics and time series.
-    ``progress(t, max_time)`` is called about once per simulated second when given."""
-    return run_loop(build_free_camera(scenario, hooks), progress)
+    diagram = build_diagram(builder, scenario.name,
+                            scene_graph and scene_graph.get_query_output_port(), extractor, hooks)
+    return FreeCameraLoop(kinematic_camera, scenario=scenario, diagram=diagram,
+                          build_time_s=time.perf_counter() - start, hooks=hooks,
+                          camera_model=camera_model, law=law, controller=controller,
+                          point_camera=point_camera, extractor=extractor)

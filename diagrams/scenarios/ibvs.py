@@ -1,59 +1,24 @@
-"""What every IBVS scenario is configured with (camera, law, target, run-ending rules), and
-loading a scenario from YAML.
-
-Loaded with ``pydrake.common.yaml.yaml_load_typed`` (no ``from __future__ import annotations``
-here: it needs the field types as classes); every field has a default, so a scenario runs with
-no file at all and a file only names what it changes.
+"""What every IBVS scenario is configured with: the target, the desired image, the camera, the
+law, and the run-ending rules. The free camera and the eye-in-hand arm add how the camera moves.
 """
 
 import dataclasses
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
-import yaml
 from pydrake.common.schema import Transform
-from pydrake.common.yaml import yaml_load_typed
 from pydrake.math import RigidTransform
 
+from cameras.config import CameraConfig
+from cameras.feature_extractor import ExtractorSettings
 from cameras.targets import TargetBoardConfig
+from diagrams.scenarios.base import Scenario
 from ibvs.camera import PinholeCamera
 from ibvs.convergence import ConvergenceTest
-from cameras.feature_extractor import ExtractorSettings
 from ibvs.ibvs_law import IbvsLaw, IbvsSettings
-from ibvs.validation import require_choice, require_non_negative, require_positive
+from ibvs.validation import require_non_negative, require_positive
 
-CAMERA_KINDS = ("synthetic", "rendered")
 RENDERED_TOLERANCE_PX = 0.5
-
-
-@dataclass
-class CameraConfig:
-    """Intrinsics (pixels) and which camera sees the target. ``fov_y_deg > 0`` replaces fx, fy
-    (square pixels, centred principal point)."""
-
-    kind: str = "synthetic"
-    width: int = 640
-    height: int = 480
-    fx: float = 800.0
-    fy: float = 800.0
-    cx: float = 319.5
-    cy: float = 239.5
-    skew: float = 0.0
-    fov_y_deg: float = 0.0
-    # The synthetic camera drops points that leave the image unless this is false (the
-    # textbook's examples assume an unbounded image plane).
-    bounded_image: bool = True
-    # The rendered camera: Gaussian noise on the color image (0-255 levels) and its seed.
-    noise_stddev: float = 0.0
-    noise_seed: int = 0
-
-    def model(self) -> PinholeCamera:
-        require_choice("camera.kind", self.kind, CAMERA_KINDS)
-        if self.fov_y_deg:
-            return PinholeCamera.from_fov(self.width, self.height, self.fov_y_deg)
-        return PinholeCamera(self.width, self.height, self.fx, self.fy, self.cx, self.cy,
-                             self.skew)
 
 
 @dataclass
@@ -77,11 +42,10 @@ class ControllerConfig(IbvsSettings):
 
 
 @dataclass
-class IbvsScenario:
+class IbvsScenario(Scenario):
     """What every IBVS scenario has: the target, the desired image, the camera, the law, and
     the rules that end a run. Scenarios add how the camera moves."""
 
-    name: str = "ibvs"
     target_points: list[list[float]] = field(default_factory=lambda: [
         [-0.1, -0.1, 0.0], [0.1, -0.1, 0.0], [0.1, 0.1, 0.0], [-0.1, 0.1, 0.0]])
     camera_pose_desired: Transform = field(
@@ -89,11 +53,9 @@ class IbvsScenario:
     desired_features_px: list[list[float]] = field(default_factory=list)
     camera: CameraConfig = field(default_factory=CameraConfig)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
-    # The rendered target board: dot radius (m); dot 0 is larger by this factor (the marker).
-    dot_radius: float = 0.015
-    marker_radius_scale: float = 1.5
+    # How the rendered board looks; its dots sit at target_points.
+    target_board: TargetBoardConfig = field(default_factory=TargetBoardConfig)
     extractor: ExtractorSettings = field(default_factory=ExtractorSettings)
-    max_time: float = 100.0
     # `features_lost` once fewer than 3 points were seen for this long (s).
     lost_grace_time: float = 1.0
     # Run-ending rules: `diverged` once a depth exceeds this multiple of the largest desired
@@ -104,27 +66,22 @@ class IbvsScenario:
     stall_tolerance: float = 1e-9
 
     def validate(self) -> None:
+        super().validate()
         points = np.asarray(self.target_points, dtype=float)
         if points.ndim != 2 or points.shape[1] != 3:
             raise ValueError("target_points must be a list of [x, y, z] points in metres")
         if len(points) < 3:
             raise ValueError(f"target_points: the task needs at least 3 points (got {len(points)})")
+        self.camera.validate()
         camera = self.camera.model()
         self.controller.validate()
-        require_positive("max_time", self.max_time)
         require_non_negative("lost_grace_time", self.lost_grace_time)
         if self.camera.kind == "rendered":
             if self.controller.period <= 0:
                 raise ValueError("controller.period must be > 0 with camera.kind rendered (the "
                                  f"camera renders once per period; got {self.controller.period})")
-            if self.camera.skew != 0:
-                raise ValueError("camera.skew must be 0 with camera.kind rendered (the renderer "
-                                 f"has no skew; got {self.camera.skew})")
-            require_non_negative("camera.noise_stddev", self.camera.noise_stddev)
-            if int(self.camera.noise_seed) != self.camera.noise_seed or self.camera.noise_seed < 0:
-                raise ValueError("camera.noise_seed must be an integer >= 0 "
-                                 f"(got {self.camera.noise_seed})")
             self.extractor.validate()
+            self.target_board.validate(self.target_points)
         require_positive("divergence_depth_factor", self.divergence_depth_factor)
         require_positive("stall_time", self.stall_time)
         require_positive("stall_tolerance", self.stall_tolerance)
@@ -138,7 +95,6 @@ class IbvsScenario:
                 raise ValueError(
                     f"desired_features_px must lie inside the {camera.width} x {camera.height} "
                     f"image (got {self.desired_features_px})")
-
 
     def desired_features(self, camera: PinholeCamera) -> tuple[np.ndarray, np.ndarray]:
         """(s*, Z*): the normalized image of the target seen from ``camera_pose_desired``, or
@@ -174,24 +130,3 @@ class IbvsScenario:
         if tolerance_px == 0 and self.camera.kind == "rendered":
             tolerance_px = RENDERED_TOLERANCE_PX
         return ConvergenceTest(camera, s_desired, self.controller.tolerance, tolerance_px)
-
-    def target_board(self) -> TargetBoardConfig:
-        """The rendered board whose dot centres are the target points."""
-        return TargetBoardConfig(points=[list(p) for p in self.target_points],
-                                 dot_radius=self.dot_radius,
-                                 marker_radius_scale=self.marker_radius_scale)
-
-
-def load_scenario(path: str | Path | None, defaults: IbvsScenario) -> IbvsScenario:
-    """The scenario in the YAML file ``path`` over ``defaults`` (of the scenario's own type),
-    validated. Raises ValueError naming the file and the problem."""
-    scenario = defaults
-    if path is not None:
-        try:
-            scenario = yaml_load_typed(schema=type(defaults), filename=str(path),
-                                       defaults=scenario)
-        except (RuntimeError, yaml.YAMLError, OSError) as error:
-            first_line = str(error).strip().splitlines()[0] if str(error).strip() else ""
-            raise ValueError(f"{path}: malformed scenario file: {first_line}") from None
-    scenario.validate()
-    return scenario

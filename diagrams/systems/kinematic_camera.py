@@ -56,7 +56,7 @@ class KinematicCamera(LeafSystem):
             q0 = X_WC0.rotation().ToQuaternion().wxyz()
             self.DeclareContinuousState(BasicVector(np.concatenate([p0, q0])))
             prerequisites = {self.xc_ticket()}
-        self.DeclareAbstractOutputPort(
+        self.pose_port = self.DeclareAbstractOutputPort(
             "X_WC", lambda: AbstractValue.Make(RigidTransform()), self._calc_pose,
             prerequisites_of_calc=prerequisites)
         self.source_id = None
@@ -96,7 +96,7 @@ class KinematicCamera(LeafSystem):
         output.set_value(poses)
 
     def _advance(self, context, discrete_state):
-        X = self.pose(context)
+        X = self.pose_port.Eval(context)  # computed once per sample, shared with its readers
         discrete_state.set_value(0, np.concatenate([
             X.translation(), X.rotation().matrix().reshape(-1), [context.get_time()]]))
 

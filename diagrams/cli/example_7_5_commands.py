@@ -1,0 +1,52 @@
+"""`ibvs-sim example-7.5`: the spherical arm servoing (u, v, Z) of a rendered dot."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from cameras.config import CAMERA_KINDS
+from diagrams.cli.run_commands import add_output_options, add_scenario_options, number, run_command
+from diagrams.cli.tracking_commands import parse_numbers
+from ibvs.validation import require_positive
+
+FLAGS = (("case", "case"), ("camera", "camera.kind"), ("depth_desired", "depth_desired"),
+         ("max_time", "max_time"))
+
+
+def add_commands(subparsers) -> None:
+    title = "Example 7.5: visual task-space computed torque of the spherical arm (u, v, Z)"
+    parser = subparsers.add_parser("example-7.5", help=title, description=title)
+    add_scenario_options(parser)
+    parser.add_argument("--case", type=int, help="initial condition: 1 = (pi/4, pi/2, 1), "
+                        "2 = (pi/2, pi/4, 1) (default 2)")
+    parser.add_argument("--camera", choices=CAMERA_KINDS, help="rendered (RgbdSensor + "
+                        "extractor, the default) or synthetic (exact projection)")
+    parser.add_argument("--gains", metavar="G0,G1", help="task-space gains (default 9,6)")
+    parser.add_argument("--depth-desired", type=float, help="Z_d in m (default 2)")
+    parser.add_argument("--max-time", type=float, help="simulated time limit in s (default 8)")
+    add_output_options(parser)
+    parser.set_defaults(run=lambda args: run_command(
+        args, "example-7.5", FLAGS, customize=set_gains, describe=describe, summarize=summary))
+
+
+def set_gains(scenario, args) -> None:
+    if args.gains is not None:
+        gains = list(parse_numbers("--gains", args.gains, 2))
+        for name, value in zip(("--gains g0", "--gains g1"), gains):
+            require_positive(name, value)
+        scenario.gains = gains
+
+
+def describe(scenario) -> str:
+    return f"case {scenario.case}, {scenario.camera.kind} camera"
+
+
+def summary(metrics: dict) -> str:
+    u, v, dZ = metrics["final_error"]
+    return (f"  status {metrics['status']} after {metrics['sim_time_s']:.2f} s simulated, "
+            f"wall {metrics['wall_time_s']:.2f} s "
+            f"({number(metrics['realtime_factor'], '.2f')}x realtime); "
+            f"final |u| {u:.2g}, |v| {v:.2g}, |Z - Z_d| {dZ:.2g} m; peak torque "
+            f"{np.array2string(np.asarray(metrics['peak_torque']), precision=1)}; min singular "
+            f"value {number(metrics['min_singular_value'], '.3g')}"
+            + (f"; {metrics['error']}" if "error" in metrics else ""))

@@ -1,0 +1,48 @@
+"""The facade for notebooks and scripts: any scenario, by name or from a YAML file, with
+overrides, in one call; its figures in another. Also visible as ``diagrams.run_scenario``,
+``diagrams.load_scenario`` and ``diagrams.figures``:
+
+    import diagrams
+    result = diagrams.run_scenario("example-7.1", {"controller.interaction": "mean"})
+    diagrams.figures(result)
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from diagrams.outputs.plots import draw_figures
+from diagrams.run.loop import RunResult
+from diagrams.run.runner import run
+from diagrams.scenarios import registry
+from diagrams.scenarios.base import Scenario
+
+
+def load_scenario(scenario: str | Path, overrides: dict | None = None,
+                  text: str | None = None) -> Scenario:
+    """The scenario named ``scenario`` (a built-in: ``registry.builtin_scenarios()``) or in the
+    YAML file ``scenario`` (over its kind's defaults), then the YAML ``text``, then the dotted
+    ``overrides`` (``{"controller.gain": 2.0}``); validated."""
+    path = Path(scenario)
+    if path.suffix in (".yaml", ".yml"):
+        if not path.is_file():
+            raise ValueError(f"scenario: no such file {path}")
+        kind = registry.kind_field(path.read_text())
+        if kind not in registry.KINDS:
+            raise ValueError(f"{path}: kind must be one of {', '.join(registry.KINDS)} "
+                             f"(got {kind!r})")
+        return registry.load_scenario(kind, path, text, overrides)
+    return registry.load_scenario(str(scenario), None, text, overrides)
+
+
+def run_scenario(scenario: str | Path | Scenario, overrides: dict | None = None,
+                 text: str | None = None, hooks=()) -> RunResult:
+    """Runs a scenario (an object, a built-in's name or a YAML file, as ``load_scenario``)."""
+    if not isinstance(scenario, Scenario):
+        scenario = load_scenario(scenario, overrides, text)
+    return run(scenario, hooks=hooks)
+
+
+def figures(result: RunResult) -> list:
+    """The run's figures (matplotlib Figures, shown inline by a notebook)."""
+    return list(draw_figures(result.series, result.metrics).values())

@@ -1,0 +1,109 @@
+"""What every built scenario offers a run: the `Loop` (its named diagram and how to read it),
+the `Observation` a loop makes at each record, the `RunHook`s that show a run, and the
+`RunResult`.
+
+Each scenario kind's builder returns a `Loop` subclass; the one monitor
+(``diagrams.run.monitor``) and the one runner (``diagrams.run.runner``) serve them all, and a
+kind plugs in only what is its own: what it records, its extra statuses and its metrics.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+# A continuous-time loop is observed after every integrator step, recorded at most this often.
+CONTINUOUS_RECORD_PERIOD = 0.01
+
+
+class Observation(NamedTuple):
+    """What a loop saw at one record, and what the run's rules need of it."""
+
+    t: float  # the instant the records describe (a rendered frame's, not the monitor's)
+    records: dict  # name -> fresh value, appended to the run's time series
+    diverged: bool = False  # a non-finite value or a runaway: the run ends `diverged`
+    seen: bool = True  # enough features seen; `features_lost` after `lost_grace_time` without
+    converged: bool = False  # the task is done: the run ends `converged`
+    error_norm: float | None = None  # for the `stalled` rule (None: no such rule)
+    status: str | None = None  # a status of the kind's own (e.g. `joint_limit`)
+
+
+class RunHook:
+    """What a run drives besides its records (a video of the camera, Meshcat): it adds its
+    systems to the diagram before it is built, and sees the start and the end of the run.
+    The base class does nothing."""
+
+    def add_to_diagram(self, builder, query_port, extractor) -> None:
+        """Called by the builders just before ``builder.Build()``; ``query_port`` (SceneGraph's
+        query output) and ``extractor`` (the rendered camera's) are None when the diagram has
+        none."""
+
+    def start(self, loop: Loop, simulator) -> None:
+        """Before the simulator is initialized."""
+
+    def finish(self, loop: Loop, root_context) -> dict:
+        """After the run; returns metrics to add to the run's."""
+        return {}
+
+
+def build_diagram(builder, name: str, query_port=None, extractor=None, hooks=()):
+    """``builder.Build()`` once each hook has added its systems, the diagram named ``name``."""
+    for hook in hooks:
+        hook.add_to_diagram(builder, query_port, extractor)
+    diagram = builder.Build()
+    diagram.set_name(name)
+    return diagram
+
+
+class Loop:
+    """A built scenario: its diagram and what a run reads from it.
+
+    ``sample_period > 0``: the loop is observed at each multiple of it (the controller's
+    samples); 0: after every simulator step, at most every ``record_period``.
+    ``lost_grace_time``: how long too few features may be seen before `features_lost`.
+    ``stall_rule``: (seconds, relative change) of the `stalled` rule, or None.
+    """
+
+    sample_period: float = 0.0
+    record_period: float = CONTINUOUS_RECORD_PERIOD
+    lost_grace_time: float = 0.0
+    stall_rule: tuple[float, float] | None = None
+
+    def __init__(self, scenario, diagram, build_time_s: float, hooks=()):
+        self.scenario = scenario
+        self.diagram = diagram
+        self.build_time_s = build_time_s
+        self.hooks = tuple(hooks)
+
+    def initialize(self, root_context) -> None:
+        """Sets the initial conditions that the diagram's defaults do not hold."""
+
+    def observe(self, root_context) -> Observation | None:
+        """What the loop sees now; None when there is nothing to record yet."""
+        raise NotImplementedError
+
+    def series(self, arrays: dict, root_context) -> dict:
+        """Series the loop derives from its records (or logs) at the end of the run."""
+        return {}
+
+    def final_status(self, status: str, arrays: dict) -> str:
+        """The run's status once it has ended with ``status``."""
+        return status
+
+    def metrics(self, run, root_context, arrays: dict) -> dict:
+        """The kind's own metrics; ``run`` is the monitor (status, end_time, error)."""
+        return {}
+
+
+@dataclass
+class RunResult:
+    """What a run produced: its metrics (JSON-ready), time series (for `.npz`) and the fully
+    resolved scenario that produced them."""
+
+    metrics: dict
+    series: dict = field(default_factory=dict)
+    scenario: object = None
+
+    @property
+    def status(self) -> str:
+        return self.metrics["status"]

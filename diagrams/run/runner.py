@@ -1,0 +1,78 @@
+"""The one way to run a scenario: ``run(scenario) -> RunResult``, for every kind.
+
+It builds the scenario's loop (through the registry), simulates it with the scenario's
+``SimulatorConfig`` under the one monitor, and writes the metrics every run has; the loop adds
+its own metrics and series.
+"""
+
+from __future__ import annotations
+
+import time
+
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+
+from diagrams.run.loop import Loop, RunResult
+from diagrams.run.monitor import RunMonitor
+from diagrams.scenarios.registry import build
+
+
+def run(scenario, progress=None, hooks=()) -> RunResult:
+    """Builds (validating it: bad input raises ValueError) and runs ``scenario`` with the
+    `RunHook`s ``hooks``; ``progress(t, max_time)``, when given, is called about once per
+    simulated second."""
+    return run_loop(build(scenario, hooks), progress)
+
+
+def run_loop(loop: Loop, progress=None) -> RunResult:
+    """Runs a built loop until its monitor says it is over, or ``max_time``."""
+    scenario = loop.scenario
+    simulator = Simulator(loop.diagram)
+    ApplySimulatorConfig(scenario.simulator, simulator)
+    loop.initialize(simulator.get_mutable_context())
+    monitor = RunMonitor(loop)
+    simulator.set_monitor(monitor)
+    for hook in loop.hooks:
+        hook.start(loop, simulator)
+    wall_time = advance_until_done(simulator, monitor, scenario.max_time, progress)
+    context = simulator.get_context()
+    arrays = monitor.arrays()
+    arrays.update(loop.series(arrays, context))
+    monitor.status = loop.final_status(monitor.status, arrays)
+    sim_time = context.get_time()
+    metrics = {
+        "scenario": scenario.name,
+        "kind": scenario.kind,
+        "status": monitor.status,
+        "converged": monitor.status == "converged",
+        "sim_time_s": sim_time,
+        "wall_time_s": wall_time,
+        "build_time_s": loop.build_time_s,
+        "realtime_factor": sim_time / wall_time if wall_time > 0 else None,
+        **loop.metrics(monitor, context, arrays),
+    }
+    if monitor.error is not None:
+        metrics["error"] = monitor.error
+    for hook in loop.hooks:
+        metrics.update(hook.finish(loop, context))
+    return RunResult(metrics, arrays, scenario)
+
+
+def advance_until_done(simulator, monitor: RunMonitor, max_time: float, progress=None) -> float:
+    """Initializes and advances ``simulator`` until its monitor ends the run (its ``status``
+    leaves `max_time`) or ``max_time``; ``progress(t, max_time)``, when given, is called about
+    once per simulated second. Returns the wall time of the loop."""
+    start = time.perf_counter()
+    try:
+        simulator.Initialize()
+        t = 0.0
+        while monitor.status == "max_time" and t < max_time:
+            t = min(t + 1.0, max_time) if progress else max_time
+            simulator.AdvanceTo(t)
+            if progress:
+                progress(simulator.get_context().get_time(), max_time)
+    except Exception as error:  # noqa: BLE001 -- a run that fails still reports
+        # A failure inside the simulation (e.g. a singular matrix in a controller) ends the run
+        # with status `error`; its metrics and series are still written.
+        monitor.status = "error"
+        monitor.error = f"{type(error).__name__}: {' '.join(str(error).split())}"
+    return time.perf_counter() - start

@@ -1,0 +1,63 @@
+"""What every scenario kind has, and reading scenarios from YAML.
+
+A scenario is a dataclass loaded with ``pydrake.common.yaml.yaml_load_typed`` (no
+``from __future__ import annotations`` in the kinds' modules: it needs the field types as
+classes). Every field has a default, so a scenario runs with no file, and a file names only
+what it changes. Layers merge in order, as Drake's ``hardware_sim`` does: the kind's defaults,
+a built-in scenario file, ``--config FILE``, ``--scenario-text 'YAML'``, then dotted overrides.
+"""
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
+from pydrake.systems.analysis import SimulatorConfig
+
+from ibvs.validation import require_positive
+
+
+@dataclass
+class Scenario:
+    """The fields every kind has: its kind (the registry's name), a name for its results, the
+    simulated time limit, and Drake's ``SimulatorConfig`` (the integrator)."""
+
+    kind: str = ""
+    name: str = ""
+    max_time: float = 100.0
+    simulator: SimulatorConfig = field(default_factory=SimulatorConfig)
+
+    def validate(self) -> None:
+        require_positive("max_time", self.max_time)
+
+
+def merge_yaml(scenario: Scenario, text: str | None = None, filename: str | Path | None = None,
+               origin: str = "--scenario-text") -> Scenario:
+    """``scenario`` with the fields of the YAML ``text`` (or file ``filename``) written over
+    it (a new object). Raises ValueError naming the source and the problem."""
+    source = str(filename) if filename is not None else origin
+    try:
+        if filename is not None:
+            return yaml_load_typed(schema=type(scenario), filename=str(filename),
+                                   defaults=scenario)
+        return yaml_load_typed(schema=type(scenario), data=text, defaults=scenario)
+    except (RuntimeError, yaml.YAMLError, OSError, TypeError) as error:
+        first_line = str(error).strip().splitlines()[0] if str(error).strip() else ""
+        raise ValueError(f"{source}: malformed scenario: {first_line}") from None
+
+
+def overrides_yaml(overrides: dict) -> str:
+    """Dotted overrides ``{"controller.gain": 2}`` as YAML text (``controller: {gain: 2}``)."""
+    nested = {}
+    for dotted, value in overrides.items():
+        keys = dotted.split(".")
+        node = nested
+        for key in keys[:-1]:
+            node = node.setdefault(key, {})
+        node[keys[-1]] = value
+    return yaml.safe_dump(nested, default_flow_style=None)
+
+
+def scenario_yaml(scenario: Scenario) -> str:
+    """The fully resolved scenario, every field, as YAML that ``merge_yaml`` reads back."""
+    return yaml_dump_typed(scenario)

@@ -1,0 +1,39 @@
+"""Shared fixtures and helpers: the arm plants, and the textbook's scenarios by name."""
+
+import math
+
+import pytest
+from pydrake.multibody.plant import MultibodyPlant
+
+from diagrams.plants.robots import add_six_dof_arm, add_spherical_arm
+from diagrams.scenarios.eye_in_hand import EyeInHandScenario
+from diagrams.scenarios.free_camera import example_7_1_pose
+from diagrams.scenarios.registry import load_scenario
+
+
+def finalized(add_arm, *args):
+    """A continuous plant holding one arm, finalized: (plant, arm)."""
+    plant = MultibodyPlant(0.0)
+    arm = add_arm(plant, *args)
+    plant.Finalize()
+    return plant, arm
+
+
+@pytest.fixture(scope="session")
+def spherical():
+    """The textbook's spherical RRP arm: (plant, arm)."""
+    return finalized(add_spherical_arm)
+
+
+@pytest.fixture(scope="session")
+def six_dof():
+    """The 6-DOF arm with the main job's camera mount: (plant, arm); arm.tool is the camera."""
+    return finalized(add_six_dof_arm, EyeInHandScenario().camera_mount.GetDeterministicValue())
+
+
+def example_7_1(angle: float = math.pi / 4, **overrides):
+    """Example 7.1 (7.3) rotated by ``angle`` (rad) about the optical axis, with dotted
+    overrides."""
+    scenario = load_scenario("example-7.1", overrides=overrides or None)
+    scenario.camera_pose_initial = example_7_1_pose(math.degrees(angle))
+    return scenario
