@@ -23,8 +23,9 @@ class PointProjection(LeafSystem):
         output_ports:
         - measurement
 
-    ``measurement`` (4N) stacks the features s (2N), the depths Z (N) and the visible mask (N)
-    of ``PinholeCamera.observe``.
+    ``measurement`` (7N + 12) stacks ``PinholeCamera.observe``: the features s (2N), the
+    depths Z (N), the visible mask (N), the points in the camera frame p_CP (3N); then the
+    camera pose as a vector (p_WC, then R_WC row by row).
     """
 
     def __init__(self, p_WP: np.ndarray, camera: PinholeCamera, bounded_image: bool):
@@ -32,22 +33,15 @@ class PointProjection(LeafSystem):
         self.p_WP = np.asarray(p_WP, dtype=float).reshape(-1, 3)
         self.camera, self.bounded_image = camera, bounded_image
         self.pose_port = self.DeclareAbstractInputPort("X_WC", AbstractValue.Make(RigidTransform()))
-        self.DeclareVectorOutputPort("measurement", 4 * len(self.p_WP), self._calc,
+        self.DeclareVectorOutputPort("measurement", 7 * len(self.p_WP) + 12, self._calc,
                                      prerequisites_of_calc={self.pose_port.ticket()})
 
-    def points_in_camera(self, X_WC: RigidTransform) -> np.ndarray:
-        """p_CP (N, 3) of the target points seen from X_WC."""
-        R_WC = X_WC.rotation().matrix()
-        return (self.p_WP - X_WC.translation()) @ R_WC  # rows of R_CW (p_WP - p_WC)
-
-    def measure(self, X_WC: RigidTransform):
-        """(s, Z, visible, p_CP) seen from X_WC: what the outputs hold, for direct callers."""
-        p_CP = self.points_in_camera(X_WC)
-        return (*self.camera.observe(p_CP, self.bounded_image), p_CP)
-
     def _calc(self, context, output):
-        s, Z, visible, _ = self.measure(self.pose_port.Eval(context))
-        output.SetFromVector(np.concatenate([s, Z, visible]))
+        X_WC = self.pose_port.Eval(context)
+        R_WC, p_WC = X_WC.rotation().matrix(), X_WC.translation()
+        output.SetFromVector(np.concatenate((
+            self.camera.observe(self.p_WP, R_WC, p_WC, self.bounded_image), p_WC,
+            R_WC.reshape(-1))))
 
 
 class SyntheticPointCamera(Diagram):
@@ -62,11 +56,17 @@ class SyntheticPointCamera(Diagram):
         - features
         - depths
         - visible
+        - p_CP
+        - camera_pose
+        - measurement
 
     - ``features`` (2N): normalized image points ``(X/Z, Y/Z)``; a point with Z <= 0 reports 0.
     - ``depths`` (N): Z of each point in the camera frame.
     - ``visible`` (N): 1 where the point is in front of the camera and, when ``bounded_image``,
       inside the image; else 0.
+    - ``p_CP`` (3N): the points in the camera frame (the truth a run records).
+    - ``camera_pose`` (12): X_WC as a vector, p_WC then R_WC row by row (for loggers).
+    - ``measurement``: all of the above stacked in that order (one logger records them all).
 
     One Python evaluation (``PointProjection``) feeds all three outputs through a
     ``Demultiplexer``.
@@ -77,15 +77,21 @@ class SyntheticPointCamera(Diagram):
         builder = DiagramBuilder()
         self.projection = builder.AddNamedSystem(
             "projection", PointProjection(p_WP, camera, bounded_image))
-        n = len(self.projection.p_WP)
-        split = builder.AddNamedSystem("split", Demultiplexer([2 * n, n, n]))
+        sizes = self.measurement_sizes()
+        split = builder.AddNamedSystem("split", Demultiplexer(list(sizes.values())))
         builder.Connect(self.projection.get_output_port(), split.get_input_port())
         builder.ExportInput(self.projection.get_input_port(), "X_WC")
-        for i, name in enumerate(("features", "depths", "visible")):
+        for i, name in enumerate(sizes):
             builder.ExportOutput(split.get_output_port(i), name)
+        builder.ExportOutput(self.projection.get_output_port(), "measurement")
         builder.BuildInto(self)
         self.camera = camera
 
-    def measure(self, X_WC: RigidTransform):
-        """(s, Z, visible, p_CP) seen from X_WC, computed as the outputs are."""
-        return self.projection.measure(X_WC)
+    def measurement_sizes(self) -> dict[str, int]:
+        """The outputs stacked in ``measurement_port()``, with their sizes, in order."""
+        n = len(self.projection.p_WP)
+        return {"features": 2 * n, "depths": n, "visible": n, "p_CP": 3 * n, "camera_pose": 12}
+
+    def measurement_port(self):
+        """Every output in one vector (for one logger instead of one per output)."""
+        return self.GetOutputPort("measurement")

@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from ibvs.validation import require_finite, require_positive
 
@@ -45,6 +46,12 @@ class PinholeCamera:
                 raise ValueError(
                     f"camera.{name} must lie inside the image, in [-0.5, {size - 0.5}] px "
                     f"(got {value})")
+        # For the per-sample conversions: K's upper-left 2 x 2, the principal point, and the
+        # centre of the bottom-right pixel's far edge.
+        object.__setattr__(self, "_K2", np.array([[self.fx, self.skew], [0.0, self.fy]]))
+        object.__setattr__(self, "_center", np.array([self.cx, self.cy], dtype=float))
+        object.__setattr__(self, "_far_corner",
+                           np.array([self.width - 0.5, self.height - 0.5], dtype=float))
 
     @staticmethod
     def from_fov(width: int, height: int, fov_y_deg: float) -> PinholeCamera:
@@ -77,9 +84,7 @@ class PinholeCamera:
     def normalized_to_pixel(self, xy: np.ndarray) -> np.ndarray:
         """Normalized coordinates (N, 2) -> pixel coordinates (N, 2)."""
         xy = np.asarray(xy, dtype=float).reshape(-1, 2)
-        u = self.fx * xy[:, 0] + self.skew * xy[:, 1] + self.cx
-        v = self.fy * xy[:, 1] + self.cy
-        return np.column_stack([u, v])
+        return xy @ self._K2.T + self._center
 
     def pixel_to_normalized(self, uv: np.ndarray) -> np.ndarray:
         """Pixel coordinates (N, 2) -> normalized coordinates (N, 2), through K^-1."""
@@ -107,19 +112,36 @@ class PinholeCamera:
     def in_image(self, uv: np.ndarray) -> np.ndarray:
         """Boolean mask (N,) of pixel points that fall on the image (pixel centres at integers)."""
         uv = np.asarray(uv, dtype=float).reshape(-1, 2)
-        return ((uv[:, 0] >= -0.5) & (uv[:, 0] <= self.width - 0.5)
-                & (uv[:, 1] >= -0.5) & (uv[:, 1] <= self.height - 0.5))
+        return ((uv >= -0.5) & (uv <= self._far_corner)).all(axis=1)
 
-    def observe(self, p_CP: np.ndarray, bounded_image: bool = True
-                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """What an ideal camera measures of camera-frame points ``p_CP`` (N, 3): the normalized
-        features s (2N,; (0, 0) for a point with Z <= 0), the depths Z (N,) and the visible
-        mask (N,): in front of the camera and, when ``bounded_image``, inside the image."""
-        Z = p_CP[:, 2]
-        in_front = Z > 0
-        xy = p_CP[:, :2] / np.where(in_front, Z, 1.0)[:, None]
-        xy[~in_front] = 0.0
-        visible = in_front
-        if bounded_image:
-            visible = in_front & self.in_image(self.normalized_to_pixel(xy))
-        return xy.reshape(-1), Z.copy(), visible
+    def observe(self, p_WP: np.ndarray, R_WC: np.ndarray, p_WC: np.ndarray,
+                bounded_image: bool = True) -> np.ndarray:
+        """What an ideal camera at (R_WC, p_WC) measures of the world points ``p_WP`` (N, 3),
+        stacked in one vector (7N): the normalized features s (2N; (0, 0) for a point with
+        Z <= 0), the depths Z (N), the visible mask (N; 1 in front of the camera and, when
+        ``bounded_image``, inside the image) and the points in the camera frame p_CP (3N)."""
+        return _observe(np.ascontiguousarray(p_WP, dtype=float),
+                        np.ascontiguousarray(R_WC, dtype=float),
+                        np.ascontiguousarray(p_WC, dtype=float), self.fx, self.fy, self.cx,
+                        self.cy, self.skew, self.width, self.height, bounded_image)
+
+
+@njit(cache=True)
+def _observe(p_WP, R_WC, p_WC, fx, fy, cx, cy, skew, width, height, bounded_image):
+    # Compiled: it runs at every sample of the synthetic camera (and of a sweep's runs).
+    n = p_WP.shape[0]
+    out = np.zeros(7 * n)
+    for i in range(n):
+        d = p_WP[i] - p_WC
+        X = R_WC[0, 0] * d[0] + R_WC[1, 0] * d[1] + R_WC[2, 0] * d[2]  # R_CW d, row by row
+        Y = R_WC[0, 1] * d[0] + R_WC[1, 1] * d[1] + R_WC[2, 1] * d[2]
+        Z = R_WC[0, 2] * d[0] + R_WC[1, 2] * d[1] + R_WC[2, 2] * d[2]
+        out[4 * n + 3 * i], out[4 * n + 3 * i + 1], out[4 * n + 3 * i + 2] = X, Y, Z
+        out[2 * n + i] = Z
+        if Z > 0:
+            x, y = X / Z, Y / Z
+            out[2 * i], out[2 * i + 1] = x, y
+            u, v = fx * x + skew * y + cx, fy * y + cy
+            inside = -0.5 <= u <= width - 0.5 and -0.5 <= v <= height - 0.5
+            out[3 * n + i] = 1.0 if inside or not bounded_image else 0.0
+    return out

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 
 from ibvs.interaction import interaction_matrix
 from ibvs.validation import (require_choice, require_non_negative, require_positive)
@@ -136,17 +137,18 @@ class IbvsLaw:
         Z = np.asarray(Z, dtype=float)
         error = s - self.s_desired
         rows = None
-        if visible is not None and not np.all(visible):
+        if visible is not None and not visible.all():
             visible = np.asarray(visible, dtype=bool)
             rows = np.repeat(visible, 2)
             error = np.where(rows, error, 0.0)
             if np.count_nonzero(visible) < MIN_POINTS:
                 return IbvsStep(np.zeros(6), error, np.nan, 0, "not_enough_features")
-        if not math.isfinite(float(error @ error)):
+        if not math.isfinite(error @ error):
             return IbvsStep(np.zeros(6), np.nan_to_num(error), np.nan, 0, "invalid_depth")
-        if self.settings.interaction in ("current", "mean"):
+        settings = self.settings
+        if settings.interaction in ("current", "mean"):
             used_Z = Z if rows is None else Z[visible]
-            if not used_Z.min() > 0 or not math.isfinite(float(used_Z.max())):
+            if not (used_Z.min() > 0 and math.isfinite(used_Z.sum())):
                 return IbvsStep(np.zeros(6), error, np.nan, 0, "invalid_depth")
         task = self.interaction_estimate(s, Z)
         e = error
@@ -155,15 +157,16 @@ class IbvsLaw:
         if camera_jacobian is not None:
             task = task @ camera_jacobian
         direction, sigma, rank = pseudo_inverse_solve(
-            task, e, self.settings.rank_threshold,
-            self.settings.damping if self.settings.pseudo_inverse == "damped" else 0.0)
+            task, e, settings.rank_threshold,
+            settings.damping if settings.pseudo_inverse == "damped" else 0.0)
         # L_hat has 6 columns: a task through a redundant arm's J_c still has rank <= 6.
         full_rank = min(len(sigma), 6)
-        command = -self.gain(float(np.abs(direction).max())) * direction
+        gain = settings.gain if settings.gain_at_zero <= 0 else self.gain(
+            float(np.abs(direction).max()))
+        command = -gain * direction
         twist = command if camera_jacobian is None else camera_jacobian @ command
-        if self.settings.max_linear_speed > 0 or self.settings.max_angular_speed > 0:
-            limited = saturate(twist, self.settings.max_linear_speed,
-                               self.settings.max_angular_speed)
+        if settings.max_linear_speed > 0 or settings.max_angular_speed > 0:
+            limited = saturate(twist, settings.max_linear_speed, settings.max_angular_speed)
             scale = 1.0 if limited is twist else float(np.linalg.norm(limited)
                                                        / np.linalg.norm(twist))
             twist, command = limited, command * scale
@@ -177,16 +180,28 @@ def pseudo_inverse_solve(A: np.ndarray, b: np.ndarray, rank_threshold: float,
     """``pinv(A) b`` through the SVD, and A's singular values and rank (those above
     ``rank_threshold`` times the largest). Singular values below the threshold are dropped; with
     ``damping > 0`` it is damped least squares instead, ``sigma / (sigma^2 + damping^2)``."""
+    return _pseudo_inverse_solve(np.ascontiguousarray(A, dtype=float),
+                                 np.ascontiguousarray(b, dtype=float), float(rank_threshold),
+                                 float(damping))
+
+
+@njit(cache=True)
+def _pseudo_inverse_solve(A, b, rank_threshold, damping):
+    # Compiled: numpy's SVD wrapper alone costs more than the 8 x 6 factorization it calls.
     U, sigma, Vt = np.linalg.svd(A, full_matrices=False)
     threshold = rank_threshold * sigma[0]
-    rank = len(sigma) if sigma[-1] > threshold else int(np.count_nonzero(sigma > threshold))
-    if damping > 0:
-        inv_sigma = sigma / (sigma * sigma + damping * damping)
-    elif rank == len(sigma):
-        inv_sigma = 1.0 / sigma
-    else:
-        inv_sigma = np.where(sigma > threshold, 1.0 / np.maximum(sigma, threshold), 0.0)
-    return Vt.T @ (inv_sigma * (U.T @ b)), sigma, rank
+    rank = 0
+    for value in sigma:
+        rank += value > threshold
+    coefficients = U.T @ b
+    for i in range(sigma.shape[0]):
+        if damping > 0:
+            coefficients[i] *= sigma[i] / (sigma[i] * sigma[i] + damping * damping)
+        elif sigma[i] > threshold:
+            coefficients[i] /= sigma[i]
+        else:
+            coefficients[i] = 0.0
+    return Vt.T @ coefficients, sigma, rank
 
 
 def saturate(twist: np.ndarray, max_linear: float, max_angular: float) -> np.ndarray:

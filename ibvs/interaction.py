@@ -14,6 +14,7 @@ The target points are fixed in the world.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from ibvs.camera import PinholeCamera
 
@@ -21,26 +22,22 @@ from ibvs.camera import PinholeCamera
 def interaction_matrix(s: np.ndarray, Z: np.ndarray) -> np.ndarray:
     """The system interaction matrix L_sys (2N, 6) of stacked normalized features
     ``s = [x0, y0, x1, y1, ...]`` (2N,) at depths ``Z`` (N,): eq. 7.9 for each point, stacked
-    as eq. 7.16. Filled column by column on the even (x) and odd (y) rows, because this runs
-    at every controller sample."""
-    s = np.asarray(s, dtype=float).reshape(-1)
-    x, y = s[0::2], s[1::2]
-    inv_Z = 1.0 / np.asarray(Z, dtype=float).reshape(-1)
-    xy = x * y
-    L = np.empty((len(s), 6))
-    Lx, Ly = L[0::2], L[1::2]
-    Lx[:, 0] = -inv_Z
-    Lx[:, 1] = 0.0
-    Lx[:, 2] = x * inv_Z
-    Lx[:, 3] = xy
-    Lx[:, 4] = -1.0 - x * x
-    Lx[:, 5] = y
-    Ly[:, 0] = 0.0
-    Ly[:, 1] = -inv_Z
-    Ly[:, 2] = y * inv_Z
-    Ly[:, 3] = 1.0 + y * y
-    Ly[:, 4] = -xy
-    Ly[:, 5] = -x
+    as eq. 7.16."""
+    return _interaction_matrix(np.ascontiguousarray(s, dtype=float).reshape(-1),
+                               np.ascontiguousarray(Z, dtype=float).reshape(-1))
+
+
+@njit(cache=True)
+def _interaction_matrix(s, Z):
+    # Compiled: this runs at every controller sample, where numpy's per-call overhead on
+    # 2N x 6 arrays costs more than the arithmetic (benchmarks/bench_ibvs_law.py).
+    L = np.empty((s.shape[0], 6))
+    for i in range(Z.shape[0]):
+        x, y, inv_Z = s[2 * i], s[2 * i + 1], 1.0 / Z[i]
+        L[2 * i, 0], L[2 * i, 1], L[2 * i, 2] = -inv_Z, 0.0, x * inv_Z
+        L[2 * i, 3], L[2 * i, 4], L[2 * i, 5] = x * y, -1.0 - x * x, y
+        L[2 * i + 1, 0], L[2 * i + 1, 1], L[2 * i + 1, 2] = 0.0, -inv_Z, y * inv_Z
+        L[2 * i + 1, 3], L[2 * i + 1, 4], L[2 * i + 1, 5] = 1.0 + y * y, -x * y, -x
     return L
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 
 def textbook_rows_from_drake(J: np.ndarray) -> np.ndarray:
@@ -22,14 +23,15 @@ def skew(w: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
 
 
+@njit(cache=True)
 def exp_body_twist(twist_C: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """The rigid motion X_C0C1 = exp(dt [v; w]^) produced by holding the body twist ``[v; w]``
     (in the moving frame C) for ``dt`` seconds. Returns (R_C0C1, p_C0C1), exact.
 
     ``R = I + a W + b W^2`` and ``p = (I + b W + c W^2) v dt`` with ``W = [w dt]x`` (Rodrigues),
-    written with scalar math because this runs at every controller sample.
-    """
-    vx, vy, vz, wx, wy, wz = (value * dt for value in np.asarray(twist_C, dtype=float).tolist())
+    compiled because it runs at every controller sample."""
+    vx, vy, vz = twist_C[0] * dt, twist_C[1] * dt, twist_C[2] * dt
+    wx, wy, wz = twist_C[3] * dt, twist_C[4] * dt, twist_C[5] * dt
     theta2 = wx * wx + wy * wy + wz * wz
     if theta2 < 1e-12:
         # Taylor series, accurate to O(theta^4) relative error.
@@ -38,10 +40,23 @@ def exp_body_twist(twist_C: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarr
         theta = math.sqrt(theta2)
         sin, cos = math.sin(theta), math.cos(theta)
         a, b, c = sin / theta, (1.0 - cos) / theta2, (theta - sin) / (theta2 * theta)
-    W = np.array(((0.0, -wz, wy), (wz, 0.0, -wx), (-wy, wx, 0.0)))
-    W2 = W @ W
-    v = np.array((vx, vy, vz))
-    return IDENTITY + a * W + b * W2, v + (b * W + c * W2) @ v
+    # W^2 = w w^T dt^2 - theta^2 I, so W^2 v = w (w . v) - theta^2 v, and W v = w x v.
+    xx, yy, zz, xy, xz, yz = wx * wx, wy * wy, wz * wz, wx * wy, wx * wz, wy * wz
+    R = np.empty((3, 3))
+    R[0, 0], R[0, 1], R[0, 2] = 1.0 - b * (yy + zz), b * xy - a * wz, b * xz + a * wy
+    R[1, 0], R[1, 1], R[1, 2] = b * xy + a * wz, 1.0 - b * (xx + zz), b * yz - a * wx
+    R[2, 0], R[2, 1], R[2, 2] = b * xz - a * wy, b * yz + a * wx, 1.0 - b * (xx + yy)
+    wv = wx * vx + wy * vy + wz * vz
+    p = np.empty(3)
+    p[0] = vx + b * (wy * vz - wz * vy) + c * (wx * wv - theta2 * vx)
+    p[1] = vy + b * (wz * vx - wx * vz) + c * (wy * wv - theta2 * vy)
+    p[2] = vz + b * (wx * vy - wy * vx) + c * (wz * wv - theta2 * vz)
+    return R, p
 
 
-IDENTITY = np.eye(3)
+@njit(cache=True)
+def advance_pose(R_WC: np.ndarray, p_WC: np.ndarray, twist_C: np.ndarray, dt: float
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """X_WC exp(dt [v; w]^): the pose (R_WC, p_WC) after holding the body twist for ``dt``."""
+    R_step, p_step = exp_body_twist(twist_C, dt)
+    return R_WC @ R_step, p_WC + R_WC @ p_step

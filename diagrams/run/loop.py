@@ -12,7 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
-# A continuous-time loop is observed after every integrator step, recorded at most this often.
+# How often a continuous-time loop is recorded (its loggers make the integrator stop there).
 CONTINUOUS_RECORD_PERIOD = 0.01
 
 
@@ -58,14 +58,15 @@ def build_diagram(builder, name: str, query_port=None, extractor=None, hooks=())
 class Loop:
     """A built scenario: its diagram and what a run reads from it.
 
-    ``sample_period > 0``: the loop is observed at each multiple of it (the controller's
-    samples); 0: after every simulator step, at most every ``record_period``.
+    The loop is observed at each multiple of ``record_period`` (its controller's samples).
+    ``lagged``: what the loop's outputs hold at a sample are the results of the sample before
+    (a sampled controller, a camera's extractor), so the first sample has nothing to judge.
     ``lost_grace_time``: how long too few features may be seen before `features_lost`.
     ``stall_rule``: (seconds, relative change) of the `stalled` rule, or None.
     """
 
-    sample_period: float = 0.0
     record_period: float = CONTINUOUS_RECORD_PERIOD
+    lagged: bool = False
     lost_grace_time: float = 0.0
     stall_rule: tuple[float, float] | None = None
 
@@ -78,9 +79,12 @@ class Loop:
     def initialize(self, root_context) -> None:
         """Sets the initial conditions that the diagram's defaults do not hold."""
 
-    def observe(self, root_context) -> Observation | None:
-        """What the loop sees now; None when there is nothing to record yet."""
+    def observe(self, root_context) -> Observation:
+        """What the loop sees now."""
         raise NotImplementedError
+
+    def skip(self, root_context) -> None:
+        """Called instead of ``observe`` at the first sample of a lagged loop."""
 
     def series(self, arrays: dict, root_context) -> dict:
         """Series the loop derives from its records (or logs) at the end of the run."""

@@ -24,30 +24,32 @@ class RunMonitor:
 
     def __init__(self, loop: Loop):
         self.loop = loop
-        self.records = {}
         self.status = "max_time"
         self.end_time = None  # the observed instant that ended the run
         self.error = None  # what an exception raised during the run said
         self.last_record_time = -math.inf
         self.lost_since = None
         self.stall_reference = None
+        self.rows = []  # each observation's records
 
     def record_due(self, t: float) -> bool:
-        period = self.loop.sample_period
-        if period > 0:
-            return abs(t / period - round(t / period)) < 1e-6
-        return t - self.last_record_time >= self.loop.record_period - 1e-12
+        """At each multiple of the loop's record period, once."""
+        period = self.loop.record_period
+        return (abs(t / period - round(t / period)) < 1e-6
+                and t - self.last_record_time > 0.5 * period)
 
     def __call__(self, root_context) -> EventStatus:
         t = root_context.get_time()
         if not self.record_due(t):
             return EventStatus.DidNothing()
+        first = self.last_record_time == -math.inf
         self.last_record_time = t
-        observation = self.loop.observe(root_context)
-        if observation is None:
+        if first and self.loop.lagged:  # no results for a sample yet
+            self.loop.skip(root_context)
             return EventStatus.DidNothing()
-        for name, value in observation.records.items():
-            self.records.setdefault(name, []).append(value)
+        observation = self.loop.observe(root_context)
+        if observation.records:
+            self.rows.append(observation.records)
         status = self.classify(observation)
         if status is None:
             return EventStatus.DidNothing()
@@ -80,4 +82,5 @@ class RunMonitor:
 
     def arrays(self) -> dict:
         """The records as arrays, time first."""
-        return {name: np.asarray(values) for name, values in self.records.items()}
+        return {name: np.asarray([row[name] for row in self.rows])
+                for name in (self.rows[0] if self.rows else ())}

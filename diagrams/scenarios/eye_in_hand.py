@@ -25,7 +25,8 @@ from cameras.synthetic import SyntheticPointCamera
 from diagrams.plants.robots import SIX_DOF_POSTURE, add_six_dof_arm, require_within_limits
 from diagrams.run.loop import build_diagram
 from diagrams.scenarios.ibvs import ControllerConfig, IbvsScenario
-from diagrams.scenarios.ibvs_loop import IbvsLoop, add_extractor, add_ibvs_controller, target_scene
+from diagrams.scenarios.ibvs_loop import (IbvsLoop, add_extractor, add_ibvs_controller,
+                                          add_ibvs_logs, target_scene)
 from diagrams.systems.camera_pose import CameraPose
 from diagrams.systems.joint_control import PdGains
 from diagrams.systems.joint_controllers import (JOINT_CONTROLLERS, DrakeComputedTorque,
@@ -128,57 +129,43 @@ class EyeInHandScenario(IbvsScenario):
 class EyeInHandLoop(IbvsLoop):
     """The built eye-in-hand diagram."""
 
-    def __init__(self, plant, arm, camera_pose: CameraPose, resolved_rate, joint_controller,
-                 **loop):
+    def __init__(self, plant, arm, resolved_rate, joint_controller, **loop):
         super().__init__(**loop)
         self.plant, self.arm = plant, arm
-        self.camera_pose_system = camera_pose
         self.resolved_rate = resolved_rate
         self.joint_controller = joint_controller
         self.task_context = plant.CreateDefaultContext()
         self.limited_since = None
 
-    def state(self, root_context) -> np.ndarray:
-        plant_context = self.plant.GetMyContextFromRoot(root_context)
-        return self.plant.get_state_output_port(self.arm.model_instance).Eval(plant_context)
-
-    def camera_pose(self, root_context) -> RigidTransform:
-        return self.camera_pose_system.pose(self.state(root_context))
-
-    def torque(self, root_context) -> np.ndarray:
-        context = self.joint_controller.GetMyContextFromRoot(root_context)
-        return self.joint_controller.get_torque_output_port().Eval(context)
-
-    def at_joint_limit(self, root_context) -> bool:
-        context = self.resolved_rate.GetMyContextFromRoot(root_context)
-        return self.resolved_rate.GetOutputPort("at_joint_limit").Eval(context)[0] > 0.5
-
-    def extra_truth(self, root_context) -> dict:
-        x = self.state(root_context)
-        n = self.plant.num_positions()
-        return {"q": x[:n], "v": x[n:], "tau": self.torque(root_context),
-                "at_joint_limit": self.at_joint_limit(root_context)}
-
-    def extra_records(self, truth: dict, s, Z, visible) -> dict:
-        """The smallest singular value of the task Jacobian L_hat J_c (rows of the points
-        seen) at the recorded configuration."""
-        self.plant.SetPositions(self.task_context, truth["q"])
-        J_c = camera_jacobian(self.plant, self.task_context, self.arm.tool)
-        L_hat = self.law.interaction_estimate(s, Z)[np.repeat(visible, 2)]
-        if len(L_hat) < 6:
-            return {"task_min_singular_value": math.nan}
-        return {"task_min_singular_value":
-                float(np.linalg.svd(L_hat @ J_c, compute_uv=False)[-1])}
-
-    def extra_status(self, truth: dict) -> tuple[bool, str | None]:
-        diverged = not np.all(np.isfinite(truth["tau"]))
-        if not truth["at_joint_limit"]:
+    def extra_status(self, root_context) -> tuple[bool, str | None]:
+        torque = self.joint_controller.get_torque_output_port().Eval(
+            self.joint_controller.GetMyContextFromRoot(root_context))
+        diverged = not np.all(np.isfinite(torque))
+        limited = self.resolved_rate.GetOutputPort("at_joint_limit").Eval(
+            self.resolved_rate.GetMyContextFromRoot(root_context))[0] > 0.5
+        if not limited:
             self.limited_since = None
             return diverged, None
-        t = truth["t"]
+        t = root_context.get_time()
         self.limited_since = t if self.limited_since is None else self.limited_since
-        limited = t - self.limited_since >= self.scenario.joint_limit_time
-        return diverged, "joint_limit" if limited else None
+        ended = t - self.limited_since >= self.scenario.joint_limit_time
+        return diverged, "joint_limit" if ended else None
+
+    def extra_series(self, arrays: dict) -> dict:
+        """Joint positions, velocities and torques, and the smallest singular value of the task
+        Jacobian L_hat J_c (rows of the points seen) at each record."""
+        n = self.plant.num_positions()
+        state = arrays.pop("state")
+        q, v = state[:, :n], state[:, n:]
+        task_sv = np.full(len(q), math.nan)
+        for k in range(len(q)):
+            self.plant.SetPositions(self.task_context, q[k])
+            J_c = camera_jacobian(self.plant, self.task_context, self.arm.tool)
+            rows = np.repeat(arrays["visible"][k], 2)
+            L_hat = self.law.interaction_estimate(arrays["features"][k], arrays["depths"][k])
+            if np.count_nonzero(rows) >= 6:
+                task_sv[k] = np.linalg.svd(L_hat[rows] @ J_c, compute_uv=False)[-1]
+        return {"q": q, "v": v, "tau": arrays.pop("torque"), "task_min_singular_value": task_sv}
 
     def extra_metrics(self, arrays: dict) -> dict:
         tau = arrays["tau"]
@@ -303,10 +290,13 @@ def build_eye_in_hand(scenario: EyeInHandScenario, hooks=()) -> EyeInHandLoop:
                     joint_controller.get_desired_input_port())
     builder.Connect(joint_controller.get_torque_output_port(),
                     arm_and_board.GetInputPort("actuation"))
+    logs = add_ibvs_logs(builder, scenario, point_camera, controller, extractor, {
+        "state": arm_and_board.GetOutputPort("state"),
+        "torque": joint_controller.get_torque_output_port()})
     diagram = build_diagram(builder, scenario.name, arm_and_board.GetOutputPort("query_object"),
                             extractor, hooks)
-    return EyeInHandLoop(plant, arm, camera_pose, resolved_rate, joint_controller,
+    return EyeInHandLoop(plant, arm, resolved_rate, joint_controller,
                          scenario=scenario, diagram=diagram,
                          build_time_s=time.perf_counter() - start, hooks=hooks,
                          camera_model=camera_model, law=law, controller=controller,
-                         point_camera=point_camera, extractor=extractor)
+                         point_camera=point_camera, extractor=extractor, logs=logs)

@@ -20,7 +20,7 @@ from cameras.synthetic import SyntheticPointCamera
 from diagrams.run.loop import build_diagram
 from diagrams.scenarios.ibvs import IbvsScenario
 from diagrams.scenarios.ibvs_loop import (IbvsLoop, add_camera_and_extractor,
-                                          add_ibvs_controller, target_scene)
+                                          add_ibvs_controller, add_ibvs_logs, target_scene)
 from diagrams.systems.kinematic_camera import KinematicCamera
 
 KIND = "free-camera"
@@ -72,10 +72,6 @@ class FreeCameraLoop(IbvsLoop):
         super().__init__(**loop)
         self.kinematic_camera = kinematic_camera
 
-    def camera_pose(self, root_context) -> RigidTransform:
-        return self.kinematic_camera.pose(
-            self.kinematic_camera.GetMyContextFromRoot(root_context))
-
 
 def build_free_camera(scenario: FreeCameraScenario, hooks=()) -> FreeCameraLoop:
     """Builds the diagram of ``scenario`` (validated here: bad input raises ValueError), with
@@ -105,9 +101,10 @@ def build_free_camera(scenario: FreeCameraScenario, hooks=()) -> FreeCameraLoop:
                                      extractor or point_camera)
     builder.Connect(controller.GetOutputPort("camera_twist"),
                     kinematic_camera.GetInputPort("camera_twist"))
+    logs = add_ibvs_logs(builder, scenario, point_camera, controller, extractor)
     diagram = build_diagram(builder, scenario.name,
                             scene_graph and scene_graph.get_query_output_port(), extractor, hooks)
     return FreeCameraLoop(kinematic_camera, scenario=scenario, diagram=diagram,
                           build_time_s=time.perf_counter() - start, hooks=hooks,
                           camera_model=camera_model, law=law, controller=controller,
-                          point_camera=point_camera, extractor=extractor)
+                          point_camera=point_camera, extractor=extractor, logs=logs)

@@ -1,128 +1,161 @@
-"""The built IBVS loop (free camera or arm): what a run records of it at each controller sample,
-its statuses and metrics, and the builders' shared parts (the target scene, the rendered camera
-with its extractor).
+"""The built IBVS loop (free camera or arm): its recorded series, its statuses and metrics, and
+the builders' shared parts (the target scene, the rendered camera with its extractor, the
+controller and the loggers).
 
-Each record pairs what the controller used with the truth at the instant it was measured. The
-controller's own outputs (twist, error norms, smallest singular value, convergence) are read,
-never recomputed: the law runs once per sample. Drake's simulator calls the monitor at the end
-of each step, before the discrete updates of its end time: at sample k a sampled controller
-(or the rendered camera's extractor) still holds its results for sample k - 1. So with
-``period > 0`` the truth is kept one sample and recorded with them (and nothing is recorded,
-nor judged, before the first sample's results exist).
+The series are recorded by Drake's ``VectorLogSink``s (C++, no Python call per sample) at each
+controller sample; the monitor reads only what decides how the run ends, from the controller's
+own outputs (the law runs once per sample, in the controller). Each record pairs what the
+controller used with the truth at the instant it was measured. Drake's simulator publishes and
+calls the monitor at the end of each step, before the discrete updates of its end time: at
+sample k a sampled controller (or the rendered camera's extractor) still holds its results for
+sample k - 1. So with ``period > 0`` those results are paired with the truth logged one sample
+earlier, and nothing is judged before the first sample's results exist.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+from pydrake.systems.primitives import LogVectorOutput
 
 from cameras.feature_extractor import FeatureExtractor
 from cameras.rendering import RenderedCamera, add_rendered_camera, connect_to_extractor
 from cameras.synthetic import SyntheticPointCamera
 from cameras.targets import add_target_board
-from diagrams.run.loop import Loop, Observation
+from diagrams.run.loop import CONTINUOUS_RECORD_PERIOD, Loop, Observation
 from diagrams.scenarios.ibvs import IbvsScenario
 from diagrams.systems.ibvs_controller import IbvsController
 from ibvs.camera import PinholeCamera
-from ibvs.ibvs_law import MIN_POINTS, IbvsLaw
+from ibvs.ibvs_law import STEP_STATUSES, IbvsLaw
 
 MEASUREMENT_PORTS = ("features", "depths", "visible")
-CONTROLLER_RECORDS = {"twist": "camera_twist", "error_norms": "error_norms",
-                      "min_singular_value": "min_singular_value", "converged": "converged"}
+NOT_ENOUGH_FEATURES = STEP_STATUSES.index("not_enough_features")
+
+
+def record_period(scenario: IbvsScenario) -> float:
+    """Seconds between records: the controller's period, or CONTINUOUS_RECORD_PERIOD."""
+    return scenario.controller.period or CONTINUOUS_RECORD_PERIOD
+
+
+def add_logs(builder, ports: dict, period: float) -> dict:
+    """A ``VectorLogSink`` for each output port of ``ports`` (name -> port), logging every
+    ``period`` seconds, named ``<name>_log``."""
+    loggers = {}
+    for name, port in ports.items():
+        loggers[name] = LogVectorOutput(port, builder, period)
+        loggers[name].set_name(f"{name}_log")
+    return loggers
+
+
+def add_ibvs_logs(builder, scenario: IbvsScenario, point_camera: SyntheticPointCamera,
+                  controller: IbvsController, extractor: FeatureExtractor | None,
+                  truth_ports: dict | None = None) -> tuple[dict, dict]:
+    """The loggers of an IBVS loop: (truth, results). Truth: the exact projection's whole
+    measurement (one logger) and ``truth_ports``; results: the controller's outputs (one
+    logger) and the rendered camera's measurement."""
+    period = record_period(scenario)
+    truth = {"exact": point_camera.measurement_port(), **(truth_ports or {})}
+    results = {"controller": controller.outputs_port()}
+    if extractor is not None:
+        results.update({name: extractor.GetOutputPort(name) for name in MEASUREMENT_PORTS})
+    return add_logs(builder, truth, period), add_logs(builder, results, period)
 
 
 class IbvsLoop(Loop):
-    """A built IBVS diagram. Subclasses say where the camera is and may add records, a status
-    and metrics of their own."""
+    """A built IBVS diagram. Subclasses may add series, a status and metrics of their own."""
 
     def __init__(self, scenario: IbvsScenario, diagram, build_time_s: float, hooks,
                  camera_model: PinholeCamera, law: IbvsLaw, controller: IbvsController,
-                 point_camera: SyntheticPointCamera, extractor: FeatureExtractor | None):
+                 point_camera: SyntheticPointCamera, extractor: FeatureExtractor | None,
+                 logs: tuple[dict, dict]):
         super().__init__(scenario, diagram, build_time_s, hooks)
         self.camera_model = camera_model
         self.law = law
         self.controller = controller
         self.point_camera = point_camera  # exact projection: the truth, whatever the camera
         self.extractor = extractor  # the rendered camera's; None when synthetic
-        self.sample_period = scenario.controller.period
+        self.truth_logs, self.result_logs = logs
+        self.record_period = record_period(scenario)
+        self.lagged = scenario.controller.period > 0
         self.lost_grace_time = scenario.lost_grace_time
         self.stall_rule = (scenario.stall_time, scenario.stall_tolerance)
         self.depth_limit = scenario.divergence_depth_factor * float(np.max(law.Z_desired))
-        self.lagged = self.sample_period > 0
-        self.pending_truth = None
+        # The ports the monitor reads (looked up once: a lookup by name costs more than a read).
+        self._status_ports = [controller.GetOutputPort(name) for name in
+                              ("camera_twist", "error_norms", "step_status", "converged")]
+        self._p_CP_port = point_camera.GetOutputPort("p_CP")
 
-    def camera_pose(self, root_context) -> RigidTransform:
-        """X_WC now."""
-        raise NotImplementedError
-
-    def extra_truth(self, root_context) -> dict:
-        """Truth the loop adds to each record (joint state, torques)."""
-        return {}
-
-    def extra_records(self, truth: dict, s, Z, visible) -> dict:
-        """What the loop derives from a record's truth and measurement together."""
-        return {}
-
-    def extra_status(self, truth: dict) -> tuple[bool, str | None]:
-        """(diverged, a status of the loop's own) from a record's truth."""
+    def extra_status(self, root_context) -> tuple[bool, str | None]:
+        """(diverged, a status of the loop's own) now."""
         return False, None
+
+    def extra_series(self, arrays: dict) -> dict:
+        """Series the loop derives from the recorded ones."""
+        return {}
 
     def extra_metrics(self, arrays: dict) -> dict:
         return {}
 
-    def observe(self, root_context) -> Observation | None:
-        X_WC = self.camera_pose(root_context)
-        truth = {"t": root_context.get_time(),
-                 "p_CP": self.point_camera.projection.points_in_camera(X_WC),
-                 "camera_position": X_WC.translation(),
-                 "camera_rotation": X_WC.rotation().matrix(), **self.extra_truth(root_context)}
-        if self.lagged:
-            truth, self.pending_truth = self.pending_truth, truth
-            if truth is None:  # no results for a sample yet
-                return None
-        if self.extractor is None:
-            s, Z, visible = self.point_camera.camera.observe(
-                truth["p_CP"], self.scenario.camera.bounded_image)
-        else:
-            context = self.extractor.GetMyContextFromRoot(root_context)
-            s, Z, visible = (self.extractor.GetOutputPort(name).Eval(context)
-                             for name in MEASUREMENT_PORTS)
-            visible = visible > 0.5
+    def observe(self, root_context) -> Observation:
         context = self.controller.GetMyContextFromRoot(root_context)
-        out = {key: self.controller.GetOutputPort(name).Eval(context)
-               for key, name in CONTROLLER_RECORDS.items()}
-        error_norm, error_px = out["error_norms"]
-        records = {**truth, "features": s, "visible": visible, "twist": out["twist"],
-                   "error_norm": error_norm, "error_px_norm": error_px,
-                   "min_singular_value": out["min_singular_value"][0],
-                   **self.extra_records(truth, s, Z, visible)}
-        depths = truth["p_CP"][:, 2]
-        diverged, status = self.extra_status(truth)
-        diverged = diverged or not (np.all(np.isfinite(truth["p_CP"]))
-                                    and np.all(np.isfinite(out["twist"]))) \
-            or depths.max() > self.depth_limit
-        return Observation(truth["t"], records, diverged=diverged,
-                           seen=np.count_nonzero(visible) >= MIN_POINTS,
-                           converged=out["converged"][0] > 0.5, error_norm=error_norm,
-                           status=status)
+        twist, (error_norm, _), (status,), (converged,) = (
+            port.Eval(context) for port in self._status_ports)
+        p_CP = self._p_CP_port.Eval(self.point_camera.GetMyContextFromRoot(root_context))
+        truth = (math.isfinite(p_CP.sum()), p_CP[2::3].max())
+        if self.lagged:  # the truth of the sample whose results the controller holds
+            truth, self._pending_truth = self._pending_truth, truth
+        diverged, own_status = self.extra_status(root_context)
+        diverged = (diverged or not (truth[0] and math.isfinite(twist.sum()))
+                    or truth[1] > self.depth_limit)
+        t = root_context.get_time() - (self.record_period if self.lagged else 0.0)
+        return Observation(t, {}, diverged=diverged, seen=status != NOT_ENOUGH_FEATURES,
+                           converged=converged > 0.5, error_norm=error_norm, status=own_status)
+
+    def skip(self, root_context) -> None:
+        """The first sample of a lagged loop: nothing to judge, its truth kept for later."""
+        p_CP = self._p_CP_port.Eval(self.point_camera.GetMyContextFromRoot(root_context))
+        self._pending_truth = (math.isfinite(p_CP.sum()), p_CP[2::3].max())
 
     def series(self, arrays: dict, root_context) -> dict:
-        """The image points also in pixels, the desired image and the camera (for figures)."""
+        """The records from the logs (truth and results paired), the image points also in
+        pixels, the desired image and the camera (for figures)."""
         n = self.law.num_points
+        truth = {name: logger.FindLog(root_context) for name, logger in self.truth_logs.items()}
+        results = {name: logger.FindLog(root_context)
+                   for name, logger in self.result_logs.items()}
+        times = next(iter(truth.values())).sample_times()
+        shift = 1 if self.lagged else 0
+        count = max(0, min(len(times), min(len(log.sample_times()) for log in results.values()))
+                    - shift)
+        logged = {name: log.data().T[:count] for name, log in truth.items()}
+        logged.update({name: log.data().T[shift:shift + count] for name, log in results.items()})
+        exact = split_columns(logged.pop("exact"), self.point_camera.measurement_sizes())
+        outputs = split_columns(logged.pop("controller"), self.controller.output_sizes())
+        if self.extractor is None:
+            logged.update({name: exact[name] for name in MEASUREMENT_PORTS})
+        pose = exact["camera_pose"]
+        series = {
+            "t": times[:count], "p_CP": exact["p_CP"].reshape(-1, n, 3),
+            "camera_position": pose[:, :3], "camera_rotation": pose[:, 3:].reshape(-1, 3, 3),
+            "features": logged.pop("features"), "depths": logged.pop("depths"),
+            "visible": logged.pop("visible") > 0.5, "twist": outputs["camera_twist"],
+            "error_norm": outputs["error_norms"][:, 0],
+            "error_px_norm": outputs["error_norms"][:, 1],
+            "min_singular_value": outputs["min_singular_value"][:, 0], **logged}
         camera = self.camera_model
-        empty = {"t": np.zeros(0), "p_CP": np.zeros((0, n, 3)),
-                 "features": np.zeros((0, 2 * n)), "visible": np.zeros((0, n), bool)}
-        extra = {name: value for name, value in empty.items() if name not in arrays}
-        features = arrays.get("features", empty["features"])
-        return {**extra,
-                "features_px": camera.normalized_to_pixel(
-                    features.reshape(-1, 2)).reshape(-1, n, 2),
-                "desired_features": self.law.s_desired,
-                "desired_features_px": camera.normalized_to_pixel(self.law.s_desired),
-                "camera_K": camera.K,
-                "image_size": np.array([camera.width, camera.height]),
-                "bounded_image": np.array(self.scenario.camera.bounded_image)}
+        series.update({
+            "features_px": camera.normalized_to_pixel(
+                series["features"].reshape(-1, 2)).reshape(-1, n, 2),
+            "desired_features": self.law.s_desired,
+            "desired_features_px": camera.normalized_to_pixel(self.law.s_desired),
+            "camera_K": camera.K,
+            "image_size": np.array([camera.width, camera.height]),
+            "bounded_image": np.array(self.scenario.camera.bounded_image)})
+        series.update(self.extra_series(series))
+        return series
 
     def metrics(self, run, root_context, arrays: dict) -> dict:
         scenario = self.scenario
@@ -134,7 +167,7 @@ class IbvsLoop(Loop):
         if recorded:
             X_WC = RigidTransform(RotationMatrix(arrays["camera_rotation"][-1]),
                                   arrays["camera_position"][-1])
-        sv = arrays.get("min_singular_value", np.zeros(0))
+        sv = arrays["min_singular_value"]
         metrics = {
             "iterations": (int(round(run.end_time / period))
                            if run.status == "converged" and period > 0 else None),
@@ -156,6 +189,12 @@ class IbvsLoop(Loop):
             metrics.update(self.extractor.stats(self.extractor.GetMyContextFromRoot(root_context)))
             metrics["detection_error_px"] = detection_error_px(self.camera_model, arrays)
         return metrics
+
+
+def split_columns(data: np.ndarray, sizes: dict[str, int]) -> dict[str, np.ndarray]:
+    """The columns of ``data`` (T, sum of sizes) as one array per name, in order."""
+    ends = np.cumsum(list(sizes.values()))
+    return {name: data[:, end - size:end] for (name, size), end in zip(sizes.items(), ends)}
 
 
 def detection_error_px(camera: PinholeCamera, arrays: dict) -> float | None:

@@ -3,14 +3,73 @@
 from __future__ import annotations
 
 import numpy as np
-from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import LeafSystem, ValueProducer
+from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import Demultiplexer
 
 from ibvs.convergence import ConvergenceTest
 from ibvs.ibvs_law import STEP_STATUSES, IbvsLaw
 
 
-class IbvsController(LeafSystem):
+def output_sizes(num_points: int, num_joints: int) -> dict[str, int]:
+    """The controller's outputs and their sizes, in order."""
+    sizes = {"camera_twist": 6, "error": 2 * num_points, "error_norms": 2,
+             "min_singular_value": 1, "step_status": 1, "converged": 1}
+    if num_joints:
+        sizes["joint_velocity"] = num_joints
+    return sizes
+
+
+class IbvsLawEvaluation(LeafSystem):
+    """One evaluation of the law on its inputs, every output of ``IbvsController`` stacked in
+    one vector ``outputs`` (sampled: held in discrete state; continuous: computed when the
+    inputs change). ``IbvsController`` splits it into named ports."""
+
+    def __init__(self, law: IbvsLaw, period: float, num_joints: int,
+                 convergence: ConvergenceTest | None):
+        super().__init__()
+        n = law.num_points
+        self.law, self.num_joints, self.convergence = law, num_joints, convergence
+        self.inputs = tuple(self.DeclareVectorInputPort(name, size) for name, size in
+                            (("features", 2 * n), ("depths", n), ("visible", n)))
+        self.jacobian = (self.DeclareVectorInputPort("camera_jacobian", 6 * num_joints)
+                         if num_joints else None)
+        size = sum(output_sizes(n, num_joints).values())
+        if period > 0:
+            state = self.DeclareDiscreteState(size)
+            self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+            self.DeclareStateOutputPort("outputs", state)
+        else:
+            self.DeclareVectorOutputPort(
+                "outputs", size, lambda context, output: output.SetFromVector(
+                    self.evaluate(context)),
+                prerequisites_of_calc={port.ticket() for port in self.inputs
+                                       + ((self.jacobian,) if self.jacobian else ())})
+
+    def evaluate(self, context) -> np.ndarray:
+        """The law's step on the inputs: every output's value, stacked in order."""
+        features, depths, visible = (port.Eval(context) for port in self.inputs)
+        seen = visible > 0.5
+        if self.jacobian is None:
+            step = self.law.step(features, depths, seen)
+            joint_velocity = ()
+        else:
+            J_c = self.jacobian.Eval(context).reshape(6, self.num_joints)
+            step = self.law.step(features, depths, seen, J_c)
+            joint_velocity = (np.zeros(self.num_joints) if step.joint_velocity is None
+                              else step.joint_velocity)
+        norms, converged = (0.0, 0.0), False
+        if self.convergence is not None:
+            norms = self.convergence.error_norms(step.error)
+            converged = self.convergence.converged(*norms, seen)
+        return np.concatenate((step.twist, step.error, norms,
+                               (step.min_singular_value, STEP_STATUSES.index(step.status),
+                                float(converged)), joint_velocity))
+
+    def _update(self, context, discrete_state):
+        discrete_state.get_mutable_vector(0).SetFromVector(self.evaluate(context))
+
+
+class IbvsController(Diagram):
     """Task-space IBVS: camera twist ``[v; w]`` (camera frame, textbook order) from features.
 
     .. pydrake_system::
@@ -29,15 +88,16 @@ class IbvsController(LeafSystem):
         - step_status
         - converged
         - joint_velocity (direct form only)
+        - outputs
 
     - ``features`` (2N): current normalized image points s.
     - ``depths`` (N): their depths Z (> 0), used by the `current` and `mean` estimates.
     - ``visible`` (N): 1 where the point is seen, 0 where not; a point not seen is left out of
       the task, and while fewer than three are seen the twist is zero.
     - ``camera_twist`` (6): ``-lambda pinv(L_hat) e``.
-    - ``error`` (2N): ``s - s*`` of the last evaluation.
+    - ``error`` (2N): ``s - s*`` of the last evaluation (zero rows for points not seen).
     - ``error_norms`` (2): |e| in normalized coordinates and the norm of the pixel error vector,
-      as ``convergence`` measures them (zeros without one).
+      over the points seen, as ``convergence`` measures them (zeros without one).
     - ``min_singular_value`` (1): of L_hat (or L_hat J_c); NaN when none was formed.
     - ``step_status`` (1): index into ``ibvs.ibvs_law.STEP_STATUSES``.
     - ``converged`` (1): 1 when ``convergence`` (an ``ibvs.convergence.ConvergenceTest``) says
@@ -45,68 +105,37 @@ class IbvsController(LeafSystem):
     - ``camera_jacobian`` (6 nq, row-major): J_c with ``twist = J_c qdot``, and
       ``joint_velocity`` (nq): ViSP's direct form ``-lambda pinv(L_hat J_c) e``, declared when
       ``num_joints > 0``; ``camera_twist`` is then ``J_c qdot``.
+    - ``outputs``: all of the above stacked in that order (one logger records them all).
 
     With ``period > 0`` the law is evaluated at ``t = k period`` and its outputs are held in
-    between: each output is a discrete state group, published by a state output port, so reading
-    an output costs no evaluation. With ``period == 0`` it is evaluated continuously (direct
-    feedthrough), once per change of its inputs (a cache entry that every output reads).
+    between (discrete state). With ``period == 0`` it is evaluated continuously (direct
+    feedthrough). Either way one evaluation (``IbvsLawEvaluation``) serves every output,
+    split by a ``Demultiplexer``, so reading an output costs no Python call.
     """
 
     def __init__(self, law: IbvsLaw, period: float, num_joints: int = 0,
                  convergence: ConvergenceTest | None = None):
         super().__init__()
-        n = law.num_points
         self.law = law
         self.period = float(period)
-        self.num_joints = num_joints
-        self.convergence = convergence
-        self._inputs = tuple(self.DeclareVectorInputPort(name, size) for name, size in
-                             (("features", 2 * n), ("depths", n), ("visible", n)))
-        self._jacobian = (self.DeclareVectorInputPort("camera_jacobian", 6 * num_joints)
-                          if num_joints else None)
-        sizes = {"camera_twist": 6, "error": 2 * n, "error_norms": 2, "min_singular_value": 1,
-                 "step_status": 1, "converged": 1}
-        if num_joints:
-            sizes["joint_velocity"] = num_joints
-        self._names = tuple(sizes)
-        if self.period > 0:
-            groups = [self.DeclareDiscreteState(size) for size in sizes.values()]
-            self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._update)
-            for name, group in zip(self._names, groups):
-                self.DeclareStateOutputPort(name, group)
-            return
-        inputs = {port.ticket() for port in self._inputs + (self._jacobian,) if port}
-        self._step = self.DeclareCacheEntry(
-            "step", ValueProducer(allocate=lambda: AbstractValue.Make(()),
-                                  calc=lambda context, value: value.set_value(
-                                      self._evaluate(context))),
-            prerequisites_of_calc=inputs)
-        for i, (name, size) in enumerate(sizes.items()):
-            self.DeclareVectorOutputPort(
-                name, size, lambda context, output, i=i: output.SetFromVector(
-                    self._step.Eval(context)[i]),
-                prerequisites_of_calc={self._step.ticket()})
+        builder = DiagramBuilder()
+        self.evaluation = builder.AddNamedSystem("law", IbvsLawEvaluation(
+            law, self.period, num_joints, convergence))
+        self._sizes = sizes = output_sizes(law.num_points, num_joints)
+        split = builder.AddNamedSystem("outputs", Demultiplexer(list(sizes.values())))
+        builder.Connect(self.evaluation.get_output_port(), split.get_input_port())
+        for port in self.evaluation.inputs + ((self.evaluation.jacobian,)
+                                              if self.evaluation.jacobian else ()):
+            builder.ExportInput(port, port.get_name())
+        for i, name in enumerate(sizes):
+            builder.ExportOutput(split.get_output_port(i), name)
+        builder.ExportOutput(self.evaluation.get_output_port(), "outputs")
+        builder.BuildInto(self)
 
-    def _evaluate(self, context) -> tuple:
-        """The law's step on the inputs: one value per output, in declaration order."""
-        features, depths, visible = (port.Eval(context) for port in self._inputs)
-        seen = visible > 0.5
-        if self._jacobian is None:
-            step = self.law.step(features, depths, seen)
-        else:
-            J_c = self._jacobian.Eval(context).reshape(6, self.num_joints)
-            step = self.law.step(features, depths, seen, J_c)
-        norms, converged = (0.0, 0.0), False
-        if self.convergence is not None:
-            norms = self.convergence.error_norms(features, step.error)
-            converged = self.convergence.converged(*norms, seen)
-        values = (step.twist, step.error, norms, (step.min_singular_value,),
-                  (STEP_STATUSES.index(step.status),), (float(converged),))
-        if self._jacobian is not None:
-            values += (np.zeros(self.num_joints) if step.joint_velocity is None
-                       else step.joint_velocity,)
-        return values
+    def output_sizes(self) -> dict[str, int]:
+        """The outputs stacked in ``outputs_port()``, with their sizes, in order."""
+        return dict(self._sizes)
 
-    def _update(self, context, discrete_state):
-        for i, value in enumerate(self._evaluate(context)):
-            discrete_state.get_mutable_vector(i).SetFromVector(value)
+    def outputs_port(self):
+        """Every output in one vector (for one logger instead of one per output)."""
+        return self.GetOutputPort("outputs")

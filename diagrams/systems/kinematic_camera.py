@@ -11,7 +11,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.common.eigen_geometry import Quaternion
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from ibvs.rigid_motion import exp_body_twist
+from ibvs.rigid_motion import advance_pose
 
 
 class KinematicCamera(LeafSystem):
@@ -80,8 +80,7 @@ class KinematicCamera(LeafSystem):
             R, p = x[3:12].reshape(3, 3), x[0:3]
             dt = context.get_time() - x[12]
             if dt > 0:
-                R_step, p_step = exp_body_twist(self.twist_port.Eval(context), dt)
-                R, p = R @ R_step, p + R @ p_step
+                R, p = advance_pose(R, p, self.twist_port.Eval(context), dt)
             return RigidTransform(RotationMatrix(R), p)
         x = context.get_continuous_state_vector().CopyToVector()
         q = x[3:7] / np.linalg.norm(x[3:7])
