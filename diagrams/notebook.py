@@ -9,6 +9,7 @@ overrides, in one call; its figures in another. Also visible as ``diagrams.run_s
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 from diagrams.outputs.plots import draw_figures
@@ -43,6 +44,19 @@ def run_scenario(scenario: str | Path | Scenario, overrides: dict | None = None,
     return run(scenario, hooks=hooks)
 
 
-def figures(result: RunResult) -> list:
-    """The run's figures (matplotlib Figures, shown inline by a notebook)."""
-    return list(draw_figures(result.series, result.metrics).values())
+class Figures(list):
+    """matplotlib Figures that a notebook shows as PNG images whatever its backend (they are
+    drawn on Agg canvases, which IPython does not display by itself)."""
+
+    def _ipython_display_(self):
+        from IPython.display import Image, display
+        for figure in self:
+            buffer = io.BytesIO()
+            figure.savefig(buffer, format="png")
+            display(Image(buffer.getvalue()))
+
+
+def figures(result: RunResult) -> Figures:
+    """The run's figures (matplotlib Figures, shown inline when a notebook cell ends with
+    them)."""
+    return Figures(draw_figures(result.series, result.metrics).values())

@@ -62,6 +62,7 @@ def test_example_6_6_setpoint_keeps_d_qr_still_and_theta1_equal_theta2():
     np.testing.assert_allclose(q[2], 1.0, atol=1e-6)
 
 
+@pytest.mark.slow
 def test_example_6_8_pd_gravity_converges_with_coupled_joints():
     runs, series = run_example("example-6.8", gains=[(10.0, 10.0), (100.0, 100.0)],
                                duration=20.0)
@@ -101,6 +102,7 @@ def test_example_6_9_discontinuous_law_chatters_and_the_regularized_one_does_not
     assert torque_variation("sliding-mode") > 100 * torque_variation("sliding-mode-regularized")
 
 
+@pytest.mark.slow
 def test_example_6_10_passivity_tracks_the_sinusoids():
     runs, series = run_example("example-6.10", duration=8.0)
     assert [tuple(m["gains"]) for m in runs] == [(1, 10), (2, 10), (4, 10), (20, 100)]

@@ -28,6 +28,7 @@ def test_free_camera_writes_metrics_and_series(tmp_path, capsys):
     assert "status converged" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_table_7_1_sampled_writes_json(tmp_path):
     assert main(["table-7-1", "--period", "0.1", "--max-time", "30",
                  "--json", str(tmp_path / "table.json")]) == 0
@@ -79,6 +80,7 @@ def test_bad_arguments_are_one_line_and_status_2(argv):
     assert result.stderr.startswith("ibvs-sim: error:") and result.stderr.count("\n") == 1
 
 
+@pytest.mark.slow
 def test_plain_ibvs_sim_runs_the_eye_in_hand_main_job(tmp_path, capsys):
     assert main(["--out", str(tmp_path)]) == 0
     metrics = json.loads((tmp_path / "metrics.json").read_text())

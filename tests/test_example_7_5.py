@@ -28,6 +28,7 @@ def rendered_run(request):
     return scenario, run(scenario)
 
 
+@pytest.mark.slow
 def test_rendered_camera_drives_u_v_to_zero_and_z_to_z_desired(rendered_run):
     scenario, result = rendered_run
     metrics, series = result.metrics, result.series
@@ -52,6 +53,7 @@ def test_rendered_camera_drives_u_v_to_zero_and_z_to_z_desired(rendered_run):
     assert seen[1:].all()  # from the first frame on, t stays in view
 
 
+@pytest.mark.slow
 def test_torques_stay_within_the_effort_limits(rendered_run):
     _, result = rendered_run
     metrics = result.metrics
@@ -179,6 +181,7 @@ def test_bad_arguments_are_one_line_and_status_2(argv, message, capsys):
     assert len(err.splitlines()) == 1 and message in err
 
 
+@pytest.mark.slow
 def test_command_writes_metrics_series_and_figures(tmp_path, capsys):
     out = tmp_path / "run"
     assert main(["example-7.5", "--case", "1", "--camera", "synthetic", "--gains", "16,8",

@@ -43,6 +43,7 @@ def check_converged(metrics, series):
         assert np.all(np.isfinite(series[key])), key
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("controller", JOINT_CONTROLLERS)
 def test_rendered_eye_in_hand_converges_with_every_joint_controller(controller):
     scenario = EyeInHandScenario(joint_controller=controller)
@@ -60,6 +61,7 @@ def test_synthetic_eye_in_hand_converges_faster_than_realtime():
     assert result.metrics["task_min_singular_value"] > 0
 
 
+@pytest.mark.slow
 def test_an_occluded_dot_is_reported_and_the_run_recovers():
     scenario = EyeInHandScenario()
     scenario.occlusion.dot, scenario.occlusion.start, scenario.occlusion.end = 2, 1.0, 2.5
@@ -105,6 +107,7 @@ def test_bad_arm_settings_name_the_field(field, value, message):
         build_eye_in_hand(scenario)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", ["synthetic", "rendered"])
 def test_visp_direct_form_converges(kind):
     scenario = EyeInHandScenario(ibvs_form="direct")
@@ -113,6 +116,7 @@ def test_visp_direct_form_converges(kind):
     check_converged(result.metrics, result.series)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", ["synthetic", "rendered"])
 def test_the_joints_follow_each_camera_sample_one_plant_step_later(kind):
     """The command of sample k (t = 0.04 k) reaches the joint trajectory at t_k + 1 ms, not a

@@ -86,6 +86,7 @@ def test_continuous_diagram_follows_the_textbook_ode(name, X_CfC0):
     np.testing.assert_allclose(ode.e, ode.u - u_star, atol=1e-9)  # the book's redundant state
 
 
+@pytest.mark.slow
 def test_table_7_1_trend_continuous_law():
     rows = table_7_1(load_scenario("example-7.1"))
     ranges = [row["max_range"] for row in rows]
@@ -104,6 +105,7 @@ def near_pi(angle, interaction):
     return run_free_camera(scenario).metrics
 
 
+@pytest.mark.slow
 def test_near_pi_mean_converges_in_place_while_current_retreats():
     mean = near_pi(0.99 * math.pi, "mean")
     current = near_pi(0.99 * math.pi, "current")
@@ -127,6 +129,7 @@ def rendered_run():
     return run_free_camera(scenario)
 
 
+@pytest.mark.slow
 def test_rendered_free_camera_converges_below_half_a_pixel(rendered_run):
     metrics = rendered_run.metrics
     assert metrics["status"] == "converged"
@@ -140,6 +143,7 @@ def test_rendered_free_camera_converges_below_half_a_pixel(rendered_run):
     assert 0 < metrics["extract_time_s"] < metrics["render_time_s"] < metrics["wall_time_s"]
 
 
+@pytest.mark.slow
 def test_rendered_example_7_2_geometry_converges():
     """The book's Example 7.2 scaled by 1/20 (0.4 m square at 0.4 m, tilted 45 degrees) for a
     640 x 480 camera with f = 300 px: the steep initial view tests the acquisition."""

@@ -28,6 +28,7 @@ def run_dir(tmp_path_factory):
     return run_dir
 
 
+@pytest.mark.slow
 def test_run_command_writes_every_camera_figure(run_dir):
     paths = sorted((run_dir / "plots").glob("*.png"))
     assert {path.name for path in paths} == CAMERA_FIGURES
@@ -35,6 +36,7 @@ def test_run_command_writes_every_camera_figure(run_dir):
         decoded(path)
 
 
+@pytest.mark.slow
 def test_plot_command_redraws_the_same_figures_from_the_saved_run(run_dir, capsys):
     assert main(["plot", str(run_dir)]) == 0
     redrawn = sorted((run_dir / "figures").glob("*.png"))
@@ -44,11 +46,13 @@ def test_plot_command_redraws_the_same_figures_from_the_saved_run(run_dir, capsy
     assert "image_trajectories.png" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_plot_command_out_option(run_dir, tmp_path):
     assert main(["plot", str(run_dir), "--out", str(tmp_path / "elsewhere")]) == 0
     assert {p.name for p in (tmp_path / "elsewhere").glob("*.png")} == CAMERA_FIGURES
 
 
+@pytest.mark.slow
 def test_joint_figures_are_drawn_when_the_series_hold_q_and_tau(run_dir, tmp_path):
     series, metrics = load_run(run_dir)
     t = series["t"]

@@ -8,6 +8,7 @@ otherwise (the status is printed), 2 on bad input.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 from diagrams.cli.run_commands import (add_camera_option, add_run_options,
@@ -73,9 +74,8 @@ def table_7_1(base) -> list[dict]:
     """Rows of Table 7.1: ``base`` (an Example 7.1 scenario) run at each rotation angle."""
     rows = []
     for angle in TABLE_7_1_ANGLES_DEG:
-        base.camera_pose_initial = example_7_1_pose(angle)
-        base.name = f"example-7.1-rot{angle:g}deg"
-        metrics = run(base).metrics
+        metrics = run(replace(base, camera_pose_initial=example_7_1_pose(angle),
+                              name=f"example-7.1-rot{angle:g}deg")).metrics
         rows.append({"angle_rad": math.radians(angle), "angle_over_pi": angle / 180.0,
                      "max_range": metrics["max_depth"],
                      "min_singular_value": metrics["min_singular_value"],

@@ -20,6 +20,7 @@ from diagrams.run.runner import run
 from diagrams.scenarios.base import scenario_yaml
 from diagrams.scenarios.joint_tracking import TASK_CONTROLLERS
 from diagrams.systems.joint_controllers import JOINT_CONTROLLERS
+from ibvs.validation import require_choice
 
 TRACKING_FLAGS = (("max_time", "max_time"),)
 
@@ -102,6 +103,7 @@ def study_runs(name: str, base, gains=None, model_scales=None) -> list:
     """The scenarios of example ``name``: ``base`` at each gain pair and model scale (the
     book's unless given)."""
     example = EXAMPLES[name]
+    require_choice("controller", base.controller, example.controllers)
     return [replace(base, gains=list(pair), model_scale=scale)
             for scale in model_scales or example.model_scales
             for pair in gains or example.gains]

@@ -12,10 +12,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
-# How often a continuous-time loop is recorded (its loggers make the integrator stop there).
-CONTINUOUS_RECORD_PERIOD = 0.01
-
-
 class Observation(NamedTuple):
     """What a loop saw at one record, and what the run's rules need of it."""
 
@@ -58,14 +54,15 @@ def build_diagram(builder, name: str, query_port=None, extractor=None, hooks=())
 class Loop:
     """A built scenario: its diagram and what a run reads from it.
 
-    The loop is observed at each multiple of ``record_period`` (its controller's samples).
+    The loop is observed at each multiple of ``record_period`` (its controller's samples), or
+    after every simulator step when it is 0 (a continuous-time law).
     ``lagged``: what the loop's outputs hold at a sample are the results of the sample before
     (a sampled controller, a camera's extractor), so the first sample has nothing to judge.
     ``lost_grace_time``: how long too few features may be seen before `features_lost`.
     ``stall_rule``: (seconds, relative change) of the `stalled` rule, or None.
     """
 
-    record_period: float = CONTINUOUS_RECORD_PERIOD
+    record_period: float = 0.0
     lagged: bool = False
     lost_grace_time: float = 0.0
     stall_rule: tuple[float, float] | None = None

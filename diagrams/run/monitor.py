@@ -33,8 +33,10 @@ class RunMonitor:
         self.rows = []  # each observation's records
 
     def record_due(self, t: float) -> bool:
-        """At each multiple of the loop's record period, once."""
+        """At each multiple of the loop's record period, once (every step when it is 0)."""
         period = self.loop.record_period
+        if period == 0:
+            return t > self.last_record_time
         return (abs(t / period - round(t / period)) < 1e-6
                 and t - self.last_record_time > 0.5 * period)
 

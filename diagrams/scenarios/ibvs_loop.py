@@ -25,7 +25,7 @@ from cameras.feature_extractor import FeatureExtractor
 from cameras.rendering import RenderedCamera, add_rendered_camera, connect_to_extractor
 from cameras.synthetic import SyntheticPointCamera
 from cameras.targets import add_target_board
-from diagrams.run.loop import CONTINUOUS_RECORD_PERIOD, Loop, Observation
+from diagrams.run.loop import Loop, Observation
 from diagrams.scenarios.ibvs import IbvsScenario
 from diagrams.systems.ibvs_controller import IbvsController
 from ibvs.camera import PinholeCamera
@@ -36,13 +36,14 @@ NOT_ENOUGH_FEATURES = STEP_STATUSES.index("not_enough_features")
 
 
 def record_period(scenario: IbvsScenario) -> float:
-    """Seconds between records: the controller's period, or CONTINUOUS_RECORD_PERIOD."""
-    return scenario.controller.period or CONTINUOUS_RECORD_PERIOD
+    """Seconds between records: the controller's period; 0 (every integrator step) for a
+    continuous-time law."""
+    return scenario.controller.period
 
 
 def add_logs(builder, ports: dict, period: float) -> dict:
     """A ``VectorLogSink`` for each output port of ``ports`` (name -> port), logging every
-    ``period`` seconds, named ``<name>_log``."""
+    ``period`` seconds (every simulator step when 0), named ``<name>_log``."""
     loggers = {}
     for name, port in ports.items():
         loggers[name] = LogVectorOutput(port, builder, period)
@@ -99,11 +100,16 @@ class IbvsLoop(Loop):
     def extra_metrics(self, arrays: dict) -> dict:
         return {}
 
+    def initialize(self, root_context) -> None:
+        # The monitor's reads, per sample: the subsystems' contexts are found once per run.
+        self._contexts = (self.controller.GetMyContextFromRoot(root_context),
+                          self.point_camera.GetMyContextFromRoot(root_context))
+
     def observe(self, root_context) -> Observation:
-        context = self.controller.GetMyContextFromRoot(root_context)
+        controller, camera = self._contexts
         twist, (error_norm, _), (status,), (converged,) = (
-            port.Eval(context) for port in self._status_ports)
-        p_CP = self._p_CP_port.Eval(self.point_camera.GetMyContextFromRoot(root_context))
+            port.Eval(controller) for port in self._status_ports)
+        p_CP = self._p_CP_port.Eval(camera)
         truth = (math.isfinite(p_CP.sum()), p_CP[2::3].max())
         if self.lagged:  # the truth of the sample whose results the controller holds
             truth, self._pending_truth = self._pending_truth, truth
@@ -116,7 +122,7 @@ class IbvsLoop(Loop):
 
     def skip(self, root_context) -> None:
         """The first sample of a lagged loop: nothing to judge, its truth kept for later."""
-        p_CP = self._p_CP_port.Eval(self.point_camera.GetMyContextFromRoot(root_context))
+        p_CP = self._p_CP_port.Eval(self._contexts[1])
         self._pending_truth = (math.isfinite(p_CP.sum()), p_CP[2::3].max())
 
     def series(self, arrays: dict, root_context) -> dict:
