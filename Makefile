@@ -4,7 +4,7 @@ VENV ?= .venv
 PYTHON ?= python3
 BIN := $(VENV)/bin
 
-.PHONY: run test test-fast bench clean
+.PHONY: run test test-fast bench mvtb-venv clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -21,8 +21,15 @@ test: $(BIN)/.installed
 test-fast: $(BIN)/.installed  # the suite without the long closed-loop runs (marked slow)
 	$(BIN)/python -m pytest -m "not slow" $(PYTEST_ARGS)
 
-bench: $(BIN)/.installed
+bench: $(BIN)/.installed mvtb-venv
 	for b in benchmarks/bench_*.py; do $(BIN)/python $$b || exit 1; done
 
+# Corke's Machine Vision Toolbox in a virtual environment of its own (it needs opencv-python,
+# which clashes with our opencv-python-headless), for bench_ibvs_law.py's comparison.
+mvtb-venv: .venv-mvtb/bin/python
+.venv-mvtb/bin/python:
+	$(PYTHON) -m venv .venv-mvtb
+	.venv-mvtb/bin/pip install --quiet machinevision-toolbox-python==2.4.1
+
 clean:
-	rm -rf $(VENV) results
+	rm -rf $(VENV) .venv-mvtb results

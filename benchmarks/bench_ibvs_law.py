@@ -1,19 +1,36 @@
-"""Speed of the IBVS law and of the sampled free-camera loop. Prints JSON.
+"""Speed of the IBVS law and of the sampled free-camera loop, against Corke's MVTB in the same run.
+Prints JSON.
+
+The case is ViSP's tutorial-ibvs-4pts (the built-in scenario `visp-4pts`), run to |e| < 1e-12
+(about 1330 samples):
 
 - law_us: microseconds per `IbvsLaw.step` (current L, SVD pseudo-inverse) for 4, 16, 64 points.
 - numpy_loop_us_per_sample: one sample of the plain numpy loop (projection, law, exact motion).
-- diagram_us_per_sample: one controller sample of the Drake diagram (with its run monitor).
+- diagram_us_per_sample: one controller sample of the Drake diagram, its run monitor and
+  loggers included (best of 5 runs).
+- mvtb: the same case with MVTB 2.4.1's `IBVS.step` (benchmarks/mvtb_ibvs_step.py), run by the
+  Python of MVTB's own virtual environment (MVTB needs opencv-python, which clashes with the
+  headless OpenCV here): `$MVTB_PYTHON`, or `.venv-mvtb/bin/python` (`make mvtb-venv` makes
+  it). Left out, with a note, when that Python is missing.
+- mvtb_over_diagram: how many times faster a diagram sample is than an MVTB step.
 """
 
 import json
+import os
+import subprocess
+import sys
 import timeit
+from pathlib import Path
 
 import numpy as np
 
-from diagrams.scenarios.free_camera import build_free_camera, run_free_camera
-from diagrams.scenarios.free_camera_config import FreeCameraScenario
+from diagrams.run.runner import run
+from diagrams.scenarios.registry import build, load_scenario
 from ibvs.ibvs_law import IbvsLaw, IbvsSettings
 from ibvs.sampled_loop import run_sampled_loop
+
+HERE = Path(__file__).resolve().parent
+MVTB_PYTHON = Path(os.environ.get("MVTB_PYTHON", HERE.parent / ".venv-mvtb" / "bin" / "python"))
 
 
 def law_microseconds(num_points: int, repeats: int = 5000) -> float:
@@ -21,26 +38,52 @@ def law_microseconds(num_points: int, repeats: int = 5000) -> float:
     s_desired = rng.uniform(-0.2, 0.2, 2 * num_points)
     law = IbvsLaw(IbvsSettings(), s_desired, np.ones(num_points))
     s, Z = s_desired + rng.normal(0, 0.01, 2 * num_points), np.full(num_points, 1.1)
-    return min(timeit.repeat(lambda: law.step(s, Z), number=repeats, repeat=3)) / repeats * 1e6
+    visible = np.ones(num_points, bool)
+    law.step(s, Z, visible)  # compiles the kernels (cached on disk after the first process)
+    return min(timeit.repeat(lambda: law.step(s, Z, visible), number=repeats,
+                             repeat=5)) / repeats * 1e6
+
+
+def diagram_sample_microseconds(scenario) -> tuple[float, dict]:
+    """Per controller sample (the samples simulated, t = 0 included), best of 5 runs."""
+    run(scenario)  # warm-up: compiled kernels, first allocations
+    metrics = min((run(scenario).metrics for _ in range(5)), key=lambda m: m["wall_time_s"])
+    samples = round(metrics["sim_time_s"] / scenario.controller.period) + 1
+    return metrics["wall_time_s"] / samples * 1e6, metrics
+
+
+def mvtb() -> dict:
+    if not MVTB_PYTHON.exists():
+        return {"note": f"no MVTB Python at {MVTB_PYTHON}: run `make mvtb-venv`"}
+    result = subprocess.run([str(MVTB_PYTHON), str(HERE / "mvtb_ibvs_step.py")], check=True,
+                            capture_output=True, text=True, env={**os.environ,
+                                                                 "MPLBACKEND": "Agg"})
+    return json.loads(result.stdout)
 
 
 def main():
-    scenario = FreeCameraScenario()
-    loop = build_free_camera(scenario)
-    X_WC0 = scenario.camera_pose_initial.GetDeterministicValue()
-    samples = 600
+    scenario = load_scenario("visp-4pts")
+    law = build(scenario).law
+    X_TC0 = scenario.camera_pose_initial.GetDeterministicValue()
+    samples = 1331
     loop_s = min(timeit.repeat(lambda: run_sampled_loop(
-        loop.law, np.array(scenario.target_points), X_WC0.rotation().matrix(),
-        X_WC0.translation(), 0.04, samples), number=1, repeat=5))
-    metrics = min((run_free_camera(scenario).metrics for _ in range(3)),
-                  key=lambda m: m["wall_time_s"])
-    print(json.dumps({
+        law, np.array(scenario.target_points), X_TC0.rotation().matrix(), X_TC0.translation(),
+        scenario.controller.period, samples), number=1, repeat=5))
+    diagram_us, metrics = diagram_sample_microseconds(scenario)
+    peer = mvtb()
+    result = {
+        "case": "visp-4pts",
         "law_us": {str(n): round(law_microseconds(n), 2) for n in (4, 16, 64)},
         "numpy_loop_us_per_sample": round(loop_s / samples * 1e6, 2),
-        "diagram_us_per_sample": round(metrics["wall_time_s"] / (metrics["iterations"] + 1)
-                                       * 1e6, 2),
-        "diagram_samples": metrics["iterations"] + 1,
-    }, indent=2))
+        "diagram_us_per_sample": round(diagram_us, 2),
+        "diagram_iterations": metrics["iterations"],
+        "diagram_final_error_norm": metrics["final_error_norm"],
+        "mvtb": peer,
+    }
+    if "us_per_step" in peer:
+        result["mvtb_over_diagram"] = round(peer["us_per_step"] / diagram_us, 2)
+    json.dump(result, sys.stdout, indent=2)
+    print()
 
 
 if __name__ == "__main__":

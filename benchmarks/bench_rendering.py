@@ -17,21 +17,20 @@ import json
 import time
 
 import numpy as np
-from pydrake.common.schema import Transform
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.framework import DiagramBuilder
 
-from cameras.config import RenderedCameraConfig
+from cameras.config import CameraConfig
 from cameras.rendering import add_rendered_camera
 from cameras.targets import TargetBoardConfig, add_target_board
-from diagrams.scenarios.free_camera import run_free_camera
-from diagrams.scenarios.free_camera_config import FreeCameraScenario
-from diagrams.scenarios.ibvs import CameraConfig
+from diagrams.run.runner import run
+from diagrams.scenarios.free_camera import FreeCameraScenario
 from cameras.dot_detection import acquire, detect_blobs, no_tracks, track
 from cameras.feature_extractor import ExtractorSettings, FeatureExtractor, to_gray
 
 TARGET = TargetBoardConfig()
+POINTS = np.asarray(FreeCameraScenario().target_points)
 FRAMES = 60
 
 
@@ -53,13 +52,14 @@ def bench(width: int, height: int) -> dict:
     f = 600.0 * width / 640
     # The board is at the world origin and the camera is mounted on the world frame at X_TC;
     # a new time is a new context state, so each evaluation renders.
-    config = RenderedCameraConfig(width=width, height=height, fx=f, fy=f, depth=True,
-                                  X_BC=Transform(camera_pose_in_target()))
+    config = CameraConfig(kind="rendered", width=width, height=height, fx=f, fy=f,
+                          cx=width / 2 - 0.5, cy=height / 2 - 0.5)
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 1e-3)
-    add_target_board(plant, TARGET, RigidTransform())
+    add_target_board(plant, TARGET, POINTS, RigidTransform())
     plant.Finalize()
-    camera = add_rendered_camera(builder, scene_graph, config, scene_graph.world_frame_id())
+    camera = add_rendered_camera(builder, scene_graph, config, scene_graph.world_frame_id(),
+                                 camera_pose_in_target(), 1.0 / 30.0, depth=True)
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
     sensor_context = camera.sensor.GetMyContextFromRoot(context)
@@ -74,9 +74,9 @@ def bench(width: int, height: int) -> dict:
     color, depth = render([camera.color_image, camera.depth_image])
 
     model = camera.camera
-    s_desired = model.project_normalized(TARGET.points_T + [0.0, 0.0, 0.75]).reshape(-1)
+    s_desired = model.project_normalized(POINTS + [0.0, 0.0, 0.75]).reshape(-1)
     extractor = FeatureExtractor(model, s_desired, camera.period, ExtractorSettings(),
-                                 TARGET.relative_dot_areas())
+                                 TARGET.relative_dot_areas(len(POINTS)))
     ex_context = extractor.CreateDefaultContext()
     extractor.GetInputPort("color_image").FixValue(ex_context, color)
     extractor.GetInputPort("depth_image").FixValue(ex_context, depth)
@@ -95,7 +95,7 @@ def bench(width: int, height: int) -> dict:
     max_area = int(settings.max_area_fraction * width * height)
     blobs = detect_blobs(gray, settings.threshold, settings.min_area_px, max_area)
     reference = model.normalized_to_pixel(s_desired.reshape(-1, 2))
-    tracks = track(blobs, no_tracks(reference), reference, TARGET.relative_dot_areas(),
+    tracks = track(blobs, no_tracks(reference), reference, TARGET.relative_dot_areas(len(POINTS)),
                    (width, height), settings.gate_px, settings.area_ratio)
     assert tracks.visible.all(), "the benchmark scene must show every dot"
     return {
@@ -108,9 +108,9 @@ def bench(width: int, height: int) -> dict:
             "detect_blobs": round(per_call_ms(lambda: detect_blobs(
                 gray, settings.threshold, settings.min_area_px, max_area), 500), 4),
             "acquire": round(per_call_ms(lambda: acquire(
-                blobs, reference, TARGET.relative_dot_areas()), 500), 4),
+                blobs, reference, TARGET.relative_dot_areas(len(POINTS))), 500), 4),
             "track": round(per_call_ms(lambda: track(
-                blobs, tracks, reference, TARGET.relative_dot_areas(), (width, height),
+                blobs, tracks, reference, TARGET.relative_dot_areas(len(POINTS)), (width, height),
                 settings.gate_px, settings.area_ratio), 500), 4),
         },
     }
@@ -122,7 +122,7 @@ def rendered_loop(width: int, height: int) -> dict:
     scenario.camera = CameraConfig(kind="rendered", width=width, height=height, fx=800 * scale,
                                    fy=800 * scale, cx=width / 2 - 0.5, cy=height / 2 - 0.5)
     scenario.controller.tolerance_px = 0.5
-    metrics = run_free_camera(scenario).metrics
+    metrics = run(scenario).metrics
     return {"status": metrics["status"], "frames": metrics["frames_rendered"],
             "overhead_ratio": round(metrics["wall_time_s"] / metrics["render_time_s"], 3),
             "realtime_factor": round(metrics["realtime_factor"], 2)}

@@ -10,6 +10,7 @@ can track.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import BasicVector, LeafSystem
 
@@ -31,14 +32,45 @@ def camera_jacobian(plant, plant_context, camera_frame) -> np.ndarray:
     return textbook_rows_from_drake(J)
 
 
+@njit(cache=True)
 def limit_joint_velocity(qdot: np.ndarray, q: np.ndarray, q_lower, q_upper, v_limit
                          ) -> tuple[np.ndarray, bool]:
     """Scales ``qdot`` as a whole into the speed limits ``v_limit`` and stops joints that sit at a
     position limit and would go beyond it. Returns (qdot, whether a position limit acted)."""
-    stopped = ((q <= q_lower) & (qdot < 0)) | ((q >= q_upper) & (qdot > 0))
-    qdot = np.where(stopped, 0.0, qdot)
-    ratio = np.max(np.abs(qdot) / v_limit)
-    return (qdot / ratio if ratio > 1.0 else qdot), bool(np.any(stopped))
+    limited = qdot.copy()
+    stopped = False
+    ratio = 0.0
+    for i in range(qdot.shape[0]):
+        if (q[i] <= q_lower[i] and qdot[i] < 0) or (q[i] >= q_upper[i] and qdot[i] > 0):
+            limited[i] = 0.0
+            stopped = True
+        ratio = max(ratio, abs(limited[i]) / v_limit[i])
+    if ratio > 1.0:
+        limited /= ratio
+    return limited, stopped
+
+
+@njit(cache=True)
+def filtered_step(x: np.ndarray, raw_command: np.ndarray, q_lower, q_upper, v_limit,
+                  dt: float, smoothing_time: float) -> np.ndarray:
+    """The next state ``[q_d, qdot_d, qddot_d, at_joint_limit, raw_command]`` from ``x``: the
+    command limited, filtered with ``smoothing_time`` and integrated over ``dt``; a joint the
+    integration carries past a position limit stops at it. Compiled: it runs at every plant
+    step."""
+    n = raw_command.shape[0]
+    q, qdot = x[:n], x[n:2 * n]
+    command, limited = limit_joint_velocity(raw_command, q, q_lower, q_upper, v_limit)
+    out = np.empty(4 * n + 1)
+    for i in range(n):
+        qddot = (command[i] - qdot[i]) / smoothing_time
+        qdot_next = qdot[i] + dt * qddot
+        q_next = q[i] + dt * qdot_next
+        if q_next < q_lower[i] or q_next > q_upper[i]:
+            q_next, qdot_next = min(max(q_next, q_lower[i]), q_upper[i]), 0.0
+        out[i], out[n + i], out[2 * n + i] = q_next, qdot_next, qddot
+        out[3 * n + 1 + i] = raw_command[i]
+    out[3 * n] = 1.0 if limited else 0.0
+    return out
 
 
 class CameraTwistToJointTrajectory(LeafSystem):
@@ -132,23 +164,14 @@ class CameraTwistToJointTrajectory(LeafSystem):
                                     self.damping)[0]
 
     def _update(self, context, discrete_state):
-        n, dt = self.n, self.time_step
+        n = self.n
         x = context.get_discrete_state(0).value()
-        q, qdot = x[:n], x[n:2 * n]
         raw_command = x[3 * n + 1:]
         # The command is read one step after each sample: at the sample itself the IBVS
         # controller's (or the extractor's) update of that instant has not taken effect yet.
         samples = (context.get_time() - self.time_step) / self.command_period
         if abs(samples - round(samples)) < 1e-6:
-            raw_command = self.joint_velocity_command(q, self.command_port.Eval(context))
-        command, limited = limit_joint_velocity(raw_command, q, self.q_lower, self.q_upper,
-                                                self.v_limit)
-        qddot = (command - qdot) / self.smoothing_time
-        qdot_next = qdot + dt * qddot
-        q_next = q + dt * qdot_next
-        # A joint the integration carries past a position limit stops at it.
-        beyond = (q_next < self.q_lower) | (q_next > self.q_upper)
-        q_next = np.clip(q_next, self.q_lower, self.q_upper)
-        qdot_next = np.where(beyond, 0.0, qdot_next)
-        discrete_state.set_value(0, np.concatenate(
-            [q_next, qdot_next, qddot, [float(limited)], raw_command]))
+            raw_command = self.joint_velocity_command(x[:n], self.command_port.Eval(context))
+        discrete_state.set_value(0, filtered_step(
+            x, np.ascontiguousarray(raw_command, dtype=float), self.q_lower, self.q_upper,
+            self.v_limit, self.time_step, self.smoothing_time))
