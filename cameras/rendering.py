@@ -22,9 +22,9 @@ from cameras.config import CameraConfig, to_camera_info
 from ibvs.camera import PinholeCamera
 
 # RenderEngineVtk draws the image of p_CP half a pixel up and left of K p_CP (measured: mean
-# (-0.49, -0.50) px, spread 0.04 px, over 45 dots in 5 camera set-ups; Drake PR #10190). This is the one
-# place that accounts for it: the renderer is handed a principal point shifted by its opposite,
-# so rendered images agree with the camera model everywhere else in the code.
+# (-0.49, -0.50) px, spread 0.04 px, over 45 dots in 5 camera set-ups; Drake PR #10190). This is
+# the one place that accounts for it: the renderer is handed a principal point shifted by its
+# opposite, so rendered images agree with the camera model everywhere else in the code.
 VTK_CENTROID_OFFSET_PX = np.array([-0.5, -0.5])
 
 

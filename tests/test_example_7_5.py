@@ -15,8 +15,9 @@ from diagrams.scenarios.example_7_5 import (Example75Scenario, build_example_7_5
                                             exact_task_coordinates)
 from diagrams.scenarios.joint_tracking import analytic_error
 from diagrams.systems.joint_control import PdGains
-from diagrams.systems.visual_task_control import (VisualTaskSpaceController, camera_jacobian_rate_product,
-                                      task_interaction_matrix)
+from diagrams.systems.visual_task_control import (VisualTaskSpaceController,
+                                                  camera_jacobian_rate_product,
+                                                  task_interaction_matrix)
 from diagrams.systems.twist_to_joints import camera_jacobian
 
 GOAL = np.array([math.pi / 2, math.pi / 2, 2.0])  # u = v = 0, Z = Z_d = 2 m for the default t

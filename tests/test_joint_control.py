@@ -7,9 +7,10 @@ from diagrams.plants.robots import SIX_DOF_POSTURE
 from diagrams.run.runner import run
 from diagrams.scenarios.registry import load_scenario
 from diagrams.systems.joint_controllers import DrakeComputedTorque, make_joint_controller
-from diagrams.systems.joint_control import (ComputedTorqueController, PassivityController, PassivityGains,
-                                PdGains, PdGravityController, SlidingModeController,
-                                SlidingModeSettings, coriolis_product, gain_matrix)
+from diagrams.systems.joint_control import (ComputedTorqueController, PassivityController,
+                                            PassivityGains, PdGains, PdGravityController,
+                                            SlidingModeController, SlidingModeSettings,
+                                            coriolis_product, gain_matrix)
 from diagrams.systems.task_space_control import TaskSpaceComputedTorqueController
 
 

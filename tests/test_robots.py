@@ -7,8 +7,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable
 
 from diagrams.plants.robots import (SPHERICAL_ARM_D_OP, SPHERICAL_ARM_D_PQ, SPHERICAL_ARM_MASS,
-                             SPHERICAL_ARM_Y_QC2, add_six_dof_arm, add_spherical_arm,
-                             require_within_limits)
+                                    SPHERICAL_ARM_Y_QC2, add_six_dof_arm, require_within_limits)
 
 m = SPHERICAL_ARM_MASS
 d_pq, y_qc2, d_op, g = SPHERICAL_ARM_D_PQ, SPHERICAL_ARM_Y_QC2, SPHERICAL_ARM_D_OP, 9.81

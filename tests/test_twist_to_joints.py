@@ -1,15 +1,12 @@
 """The resolved-rate layer: the camera Jacobian from the plant and the joint trajectory it makes."""
 
 import numpy as np
-import pytest
-from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
-from diagrams.plants.robots import add_six_dof_arm
-from ibvs.rigid_motion import exp_body_twist
 from diagrams.systems.twist_to_joints import (CameraTwistToJointTrajectory, camera_jacobian,
-                                  limit_joint_velocity)
+                                              limit_joint_velocity)
+from ibvs.rigid_motion import exp_body_twist
 
 Q0 = np.array([0.0, -1.2, 1.5, -1.9, -1.57, 0.3])
 

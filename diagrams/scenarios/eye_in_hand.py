@@ -211,8 +211,9 @@ def add_arm_and_board(builder, scenario: EyeInHandScenario, X_WT: RigidTransform
     inner.ExportOutput(scene_graph.get_query_output_port(), "query_object")
     camera = None
     if scenario.camera.kind == "rendered":
+        flange_id = plant.GetBodyFrameIdOrThrow(arm.tool.body().index())
         camera = add_rendered_camera(
-            inner, scene_graph, scenario.camera, plant.GetBodyFrameIdOrThrow(arm.tool.body().index()),
+            inner, scene_graph, scenario.camera, flange_id,
             arm.tool.GetFixedPoseInBodyFrame(), scenario.controller.period,
             depth=scenario.extractor.depth_source == "depth_image")
         inner.ExportOutput(camera.color_image, "color_image")
