@@ -110,3 +110,47 @@ def test_help_lists_every_scenario(capsys):
     for command in ("eye-in-hand", "free-camera", "example-7.1", "example-7.2", "table-7-1",
                     "example-6.6", "example-6.9", "example-7.4", "example-7.5", "plot"):
         assert command in out
+
+
+def test_progress_off_a_terminal_is_plain_lines_and_quiet_silences_it(tmp_path, capsys):
+    assert main(["free-camera", "--max-time", "3", "--json", str(tmp_path / "m.json")]) == 1
+    err = capsys.readouterr().err
+    assert "\r" not in err
+    lines = err.splitlines()
+    assert lines[0].startswith("ibvs-sim: running free-camera")
+    assert [line.split("of")[0].strip() for line in lines[1:]] == [
+        "t =   1.00 s", "t =   2.00 s", "t =   3.00 s"]
+    assert main(["free-camera", "--max-time", "3", "--quiet",
+                 "--json", str(tmp_path / "m.json")]) == 1
+    captured = capsys.readouterr()
+    assert captured.err == "" and "status max_time" in captured.out
+
+
+def test_progress_on_a_terminal_is_a_bar():
+    import io
+
+    from diagrams.cli.console import Progress
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    stream = Terminal()
+    progress = Progress(stream=stream)
+    for t in (1.0, 2.0, 4.0):
+        progress(t, 4.0)
+    progress.close()
+    assert "100%|" in stream.getvalue() and "4.00/4 s" in stream.getvalue()
+
+
+def test_verbosity_sets_our_logger_and_drakes_alike():
+    import logging
+
+    from diagrams.cli.console import configure_logging
+
+    for options, level in (({}, logging.INFO), ({"verbose": True}, logging.DEBUG),
+                           ({"quiet": True}, logging.WARNING)):
+        configure_logging(**options)
+        assert logging.getLogger("ibvs").level == logging.getLogger("drake").level == level
+        assert len(logging.getLogger().handlers) == 1
+    configure_logging()

@@ -5,8 +5,10 @@ input (exit status 2)."""
 import base64
 import json
 import re
+import subprocess
 
 import cv2
+import imageio_ffmpeg
 import numpy as np
 import pytest
 from PIL import Image
@@ -31,6 +33,13 @@ def video_frames(path) -> list[np.ndarray]:
         if not ok:
             return frames
         frames.append(frame)
+
+
+def video_codec(path) -> str:
+    """The first video stream's codec, as the ffmpeg of imageio-ffmpeg reports it."""
+    probe = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-i", str(path)],
+                           capture_output=True, text=True)
+    return re.search(r"Stream #0:0.*?Video: (\S+)", probe.stderr)[1]
 
 
 def messages(html: str) -> list[bytes]:
@@ -82,6 +91,7 @@ def test_eye_in_hand_writes_figures_video_and_replay(tmp_path):
         assert Image.open(run / "plots" / name).size == FIGURE_SIZE_PX
 
     frames = video_frames(run / "camera.mp4")
+    assert video_codec(run / "camera.mp4").startswith("h264")  # what browsers play
     assert metrics["frames_rendered"] == 25  # t = 0, 0.04, ..., 0.96
     assert len(frames) == metrics["video"]["frames"] == metrics["frames_rendered"]
     assert all(frame.shape == (480, 640, 3) for frame in frames)

@@ -11,6 +11,8 @@ import argparse
 import importlib
 import sys
 
+from diagrams.cli.console import add_verbosity_options, configure_logging
+
 COMMAND_MODULES = (
     "diagrams.cli.eye_in_hand_commands",
     "diagrams.cli.free_camera_commands",
@@ -35,6 +37,8 @@ def build_parser() -> Parser:
     subparsers = parser.add_subparsers(dest="command", metavar="SCENARIO", parser_class=Parser)
     for name in COMMAND_MODULES:
         importlib.import_module(name).add_commands(subparsers)
+    for command in subparsers.choices.values():
+        add_verbosity_options(command)
     return parser
 
 
@@ -45,6 +49,7 @@ def main(argv: list[str] | None = None) -> int:
         if not argv or argv[0].startswith("-") and argv[0] not in ("-h", "--help"):
             argv.insert(0, DEFAULT_COMMAND)
         args = parser.parse_args(argv)
+        configure_logging(args.verbose, args.quiet)
         return int(args.run(args))
     except ArgumentError as error:
         print(f"ibvs-sim: error: {error}", file=sys.stderr)

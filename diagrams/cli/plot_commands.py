@@ -1,12 +1,13 @@
-"""`ibvs-sim plot RUN_DIR [--out DIR]`: redraws the figures of a finished run from its folder
-(`metrics.json`, `trajectory.npz`); a missing or malformed folder is bad input (exit status 2).
-"""
+"""Commands on a finished run's folder (`metrics.json`, `trajectory.npz`): `ibvs-sim plot
+RUN_DIR [--out DIR]` redraws its figures, `ibvs-sim report RUN_DIR` writes its page
+`RUN_DIR/report.html`; a missing or malformed folder is bad input (exit status 2)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 from diagrams.outputs.plots import load_run, write_figures
+from diagrams.outputs.report import write_report
 
 
 def add_commands(subparsers) -> None:
@@ -16,6 +17,10 @@ def add_commands(subparsers) -> None:
     plot.add_argument("--out", type=Path, metavar="DIR",
                       help="where to write the figures (default: RUN_DIR/figures)")
     plot.set_defaults(run=plot_command)
+    report = subparsers.add_parser("report", help="write a finished run's page, report.html")
+    report.add_argument("run_dir", type=Path, metavar="RUN_DIR",
+                        help="a run folder holding metrics.json and trajectory.npz")
+    report.set_defaults(run=lambda args: print(f"  wrote {write_report(args.run_dir)}") or 0)
 
 
 def plot_command(args) -> int:

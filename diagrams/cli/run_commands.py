@@ -10,21 +10,22 @@ printed), 2 on bad input.
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import numpy as np
 
 from cameras.config import CAMERA_KINDS
+from diagrams.cli.console import LOGGER, Progress
 from diagrams.outputs.files import new_results_dir, save_run, write_json, write_npz
 from diagrams.outputs.meshcat import MeshcatView, add_meshcat_options
 from diagrams.outputs.plots import add_plots_option, write_figures
+from diagrams.outputs.report import write_report
 from diagrams.outputs.video import CameraVideo, add_video_option
 from diagrams.run.loop import RunHook, RunResult
-from diagrams.run.runner import run
+from diagrams.run.runner import run_loop
 from diagrams.scenarios.base import scenario_yaml
 from diagrams.scenarios.ibvs import RENDERED_TOLERANCE_PX
-from diagrams.scenarios.registry import load_scenario
+from diagrams.scenarios.registry import build, load_scenario
 from ibvs.ibvs_law import INTERACTIONS
 
 # Flags that set a scenario field: (attribute of args, dotted field).
@@ -49,6 +50,8 @@ def add_output_options(parser) -> None:
     parser.add_argument("--npz", type=Path, help="write the time series here")
     parser.add_argument("--out", type=Path, help="results folder (default: a new folder under "
                         "results/ when neither --json nor --npz is given)")
+    parser.add_argument("--report", action="store_true", help="write the run's page, "
+                        "report.html, into its results folder")
     add_plots_option(parser)
 
 
@@ -107,9 +110,16 @@ def run_command(args, name: str, flags=IBVS_FLAGS, customize=None, describe=None
     if args.print_scenario:
         print(scenario_yaml(scenario), end="")
         return 0
-    hooks = hooks_from_args(args)
-    print(f"ibvs-sim: running {scenario.name} ({(describe or describe_ibvs)(scenario)})")
-    result = run(scenario, print_progress, hooks)
+    if args.report and args.out is None and (args.json is not None or args.npz is not None):
+        raise ValueError("--report needs a results folder: give --out, or neither --json "
+                         "nor --npz")
+    loop = build(scenario, hooks_from_args(args))  # bad input fails here, before any message
+    LOGGER.info("ibvs-sim: running %s (%s)", scenario.name, (describe or describe_ibvs)(scenario))
+    progress = Progress(enabled=not args.quiet)
+    try:
+        result = run_loop(loop, progress)
+    finally:
+        progress.close()
     return report_run(args, result, summarize or summary)
 
 
@@ -120,10 +130,10 @@ def describe_ibvs(scenario) -> str:
 
 
 def report_run(args, result: RunResult, summarize) -> int:
-    """After a run with a progress line: writes what the options ask for, then prints
-    ``summarize(metrics)``; the exit status says whether the run converged."""
-    print(file=sys.stderr)  # ends the progress line
-    for path in write_outputs(args, result):
+    """After a run: writes what the options ask for, then prints ``summarize(metrics)``; the
+    exit status says whether the run converged."""
+    out, paths = write_outputs(args, result)
+    for path in paths:
         print(f"  wrote {path}")
     for path in (getattr(args, "video", None), getattr(args, "meshcat_html", None)):
         if path is not None:
@@ -131,13 +141,16 @@ def report_run(args, result: RunResult, summarize) -> int:
     if args.plots is not None:
         for path in write_figures(result.series, result.metrics, args.plots):
             print(f"  wrote {path}")
+    if args.report:
+        print(f"  wrote {write_report(out)}")
     print(summarize(result.metrics))
     return 0 if result.metrics["converged"] else 1
 
 
-def write_outputs(args, result: RunResult) -> list[Path]:
+def write_outputs(args, result: RunResult) -> tuple[Path | None, list[Path]]:
     """Writes the run where the options say; by default a new results folder holding
-    `scenario.yaml`, `metrics.json` and `trajectory.npz`."""
+    `scenario.yaml`, `metrics.json` and `trajectory.npz`. Returns (the folder or None, the
+    paths written)."""
     out = args.out
     if out is None and args.json is None and args.npz is None:
         out = new_results_dir(result.scenario.name)
@@ -146,7 +159,7 @@ def write_outputs(args, result: RunResult) -> list[Path]:
         paths.append(write_json(args.json, result.metrics))
     if args.npz is not None:
         paths.append(write_npz(args.npz, result.series))
-    return paths
+    return out, paths
 
 
 def number(value, spec: str) -> str:
@@ -165,7 +178,3 @@ def summary(metrics: dict) -> str:
             f"{number(metrics['min_singular_value'], '.3g')}"
             + (f"; {metrics['error']}" if "error" in metrics else ""))
 
-
-def print_progress(t: float, max_time: float) -> None:
-    """One line to stderr, rewritten in place, about once per simulated second."""
-    print(f"\r  t = {t:6.2f} s of at most {max_time:g} s", end="", file=sys.stderr, flush=True)

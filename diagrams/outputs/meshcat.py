@@ -4,13 +4,16 @@ the whole run that opens in a browser with no server.
 
 Both draw the SceneGraph's illustration geometry (the arm, the target board, the free camera's
 body) with `MeshcatVisualizer`, and record the run into a Meshcat animation, published when the
-run ends (so a live browser can replay it too) and saved by `Meshcat.StaticHtml`.
+run ends (so a live browser can replay it too) and saved by `Meshcat.StaticHtml`. The view
+opens framing what the loop names as its scene (`Loop.scene_points`: the target, the camera,
+the arm's base), from the front right and above.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 from pydrake.geometry import Meshcat, MeshcatVisualizer
 
 from diagrams.run.loop import Loop, RunHook
@@ -44,6 +47,8 @@ class MeshcatView(RunHook):
     def start(self, loop: Loop, simulator) -> None:
         if self.live:
             simulator.set_target_realtime_rate(1.0)
+        eye, target = framing_view(loop.scene_points(simulator.get_context()))
+        self.meshcat.SetCameraPose(eye, target)
         self.visualizer.StartRecording()
 
     def finish(self, loop: Loop, root_context) -> dict:
@@ -54,3 +59,18 @@ class MeshcatView(RunHook):
         self.html.parent.mkdir(parents=True, exist_ok=True)
         self.html.write_text(self.meshcat.StaticHtml())
         return {"meshcat_html": str(self.html)}
+
+
+# From where the view looks at the scene: in front of it (-y), to the right (+x) and above.
+VIEW_DIRECTION = np.array([0.9, -1.0, 0.7]) / np.linalg.norm([0.9, -1.0, 0.7])
+VIEW_DISTANCE_FACTOR = 2.5  # times the scene's radius
+MIN_SCENE_RADIUS_M = 0.3
+
+
+def framing_view(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(eye, target) of a view whose target is the centre of ``points`` (N, 3) and which sees
+    them all."""
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    centre = 0.5 * (points.min(axis=0) + points.max(axis=0))
+    radius = max(MIN_SCENE_RADIUS_M, float(np.max(np.linalg.norm(points - centre, axis=1))))
+    return centre + VIEW_DISTANCE_FACTOR * radius * VIEW_DIRECTION, centre

@@ -1,5 +1,6 @@
 """A video of the rendered camera's view with the features drawn over it: `--video FILE.mp4`
-(OpenCV, fourcc ``mp4v``) or `FILE.gif` (Pillow), one video frame per camera frame.
+(H.264, yuv420p, which browsers play: imageio with the ffmpeg that the imageio-ffmpeg wheel
+carries) or `FILE.gif` (Pillow), one video frame per camera frame.
 
 No frame costs a render of its own. `RgbdSensor` renders when its image is evaluated with a new
 context. `ProcessedFrames` evaluates the image in a periodic discrete update at the extractor's
@@ -20,6 +21,7 @@ import time
 from pathlib import Path
 
 import cv2
+import imageio.v2 as imageio
 import numpy as np
 from PIL import Image  # Pillow, which matplotlib (the figures) brings
 from pydrake.common.value import AbstractValue
@@ -30,7 +32,7 @@ from diagrams.run.loop import Loop, RunHook
 from cameras.feature_extractor import ExtractorStatus, FeatureExtractor
 
 VIDEO_SUFFIXES = (".mp4", ".gif")
-MP4_FOURCC = "mp4v"  # the MP4 codec opencv-python-headless writes (it has no H.264 encoder)
+MP4_CODEC, MP4_PIXEL_FORMAT = "libx264", "yuv420p"  # H.264 as browsers play it
 DESIRED_RGB = (0, 90, 255)
 DETECTED_RGB = (0, 255, 0)
 TEXT_RGB = (0, 0, 0)
@@ -161,20 +163,20 @@ def draw_overlay(rgb: np.ndarray, detected_px: np.ndarray, desired_px: np.ndarra
 
 
 class Mp4Writer:
-    """MP4 through cv2.VideoWriter."""
+    """H.264 MP4 through imageio's ffmpeg writer. yuv420p needs even sizes: an odd width or
+    height is padded by one pixel (macro_block_size 2)."""
 
     def __init__(self, path: Path, period: float, size: tuple[int, int]):
         path.parent.mkdir(parents=True, exist_ok=True)
-        self.writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*MP4_FOURCC),
-                                      1.0 / period, size)
-        if not self.writer.isOpened():
-            raise ValueError(f"--video: cannot write {path} with OpenCV's {MP4_FOURCC} codec")
+        self.writer = imageio.get_writer(path, format="FFMPEG", fps=1.0 / period,
+                                         codec=MP4_CODEC, pixelformat=MP4_PIXEL_FORMAT,
+                                         macro_block_size=2, ffmpeg_log_level="error")
 
     def write(self, rgb: np.ndarray) -> None:
-        self.writer.write(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+        self.writer.append_data(rgb)
 
     def close(self) -> None:
-        self.writer.release()
+        self.writer.close()
 
 
 class GifWriter:

@@ -83,6 +83,10 @@ class Loop:
     def skip(self, root_context) -> None:
         """Called instead of ``observe`` at the first sample of a lagged loop."""
 
+    def scene_points(self, root_context):
+        """World points (N, 3) a view of the run should frame; the world origin by default."""
+        return [[0.0, 0.0, 0.0]]
+
     def series(self, arrays: dict, root_context) -> dict:
         """Series the loop derives from its records (or logs) at the end of the run."""
         return {}

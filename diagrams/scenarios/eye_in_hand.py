@@ -137,6 +137,10 @@ class EyeInHandLoop(IbvsLoop):
         self.task_context = plant.CreateDefaultContext()
         self.limited_since = None
 
+    def scene_points(self, root_context):
+        """The target, the camera and the arm's base."""
+        return np.vstack([super().scene_points(root_context), np.zeros(3)])
+
     def extra_status(self, root_context) -> tuple[bool, str | None]:
         torque = self.joint_controller.get_torque_output_port().Eval(
             self.joint_controller.GetMyContextFromRoot(root_context))

@@ -93,6 +93,12 @@ class IbvsLoop(Loop):
         """(diverged, a status of the loop's own) now."""
         return False, None
 
+    def scene_points(self, root_context):
+        """The target points and the camera, where they are in ``root_context``."""
+        context = self.point_camera.GetMyContextFromRoot(root_context)
+        X_WC = self.point_camera.GetInputPort("X_WC").Eval(context)
+        return np.vstack([self.point_camera.projection.p_WP, X_WC.translation()])
+
     def extra_series(self, arrays: dict) -> dict:
         """Series the loop derives from the recorded ones."""
         return {}

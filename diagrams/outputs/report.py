@@ -1,0 +1,138 @@
+"""One page to look at a run: `RUN_DIR/report.html`, a static file beside the run's own files.
+
+It shows the status, the metrics table (the status first), the figures (drawn into
+`RUN_DIR/figures` when the folder has none), the camera video and the Meshcat replay when the
+run wrote them (copied into the folder when they were written elsewhere), and the scenario as
+YAML. Nothing is fetched from the internet and no server is needed. A line at the top says
+what the browser loaded: the figures, and the video's duration once its metadata is read.
+"""
+
+from __future__ import annotations
+
+import html
+import shutil
+from pathlib import Path
+
+from diagrams.outputs.files import SCENARIO_FILE
+from diagrams.outputs.plots import load_run, write_figures
+
+REPORT_FILE = "report.html"
+FIGURES_DIR = "figures"
+STATUS_COLORS = {"converged": "#1b7f3b", "interrupted": "#8a6d00"}  # any other status: red
+
+STYLE = """
+body { font-family: sans-serif; margin: 2em auto; max-width: 1000px; color: #222; }
+h1 { font-size: 1.6em; } h2 { font-size: 1.2em; margin-top: 1.6em; }
+.status { color: white; padding: 0.15em 0.6em; border-radius: 0.3em; }
+table { border-collapse: collapse; } td { padding: 0.2em 0.8em; border-bottom: 1px solid #ddd; }
+td:first-child { font-weight: bold; } pre { background: #f4f4f4; padding: 1em; overflow: auto; }
+img, video { max-width: 100%; border: 1px solid #ccc; margin: 0.4em 0; }
+iframe { width: 100%; height: 600px; border: 1px solid #ccc; } #loaded { color: #555; }
+"""
+
+# What the browser loaded, shown at the top of the page: a person sees a broken figure or video
+# at once (and a headless browser can read it back).
+CHECK_SCRIPT = """
+function report() {
+  const images = [...document.images];
+  const loaded = images.filter(i => i.complete && i.naturalWidth > 0).length;
+  const video = document.querySelector("video");
+  let text = `${loaded} of ${images.length} figures loaded`;
+  if (video) {
+    text += isFinite(video.duration) && video.duration > 0 ?
+        `; video ${video.duration.toFixed(2)} s` : "; video not loaded";
+  }
+  const line = document.getElementById("loaded");
+  line.textContent = text;
+  line.dataset.figures = `${loaded}/${images.length}`;
+  if (video) line.dataset.videoDuration = isFinite(video.duration) ? video.duration : 0;
+}
+window.addEventListener("load", report);
+const video = document.querySelector("video");
+if (video) video.addEventListener("loadedmetadata", report);
+"""
+
+
+def write_report(run_dir) -> Path:
+    """Writes `run_dir/report.html` for the run folder ``run_dir``; returns its path. Raises
+    ValueError with one line when the folder is not a run folder."""
+    run_dir = Path(run_dir)
+    series, metrics = load_run(run_dir)
+    figures = sorted((run_dir / FIGURES_DIR).glob("*.png"))
+    if not figures:
+        figures = write_figures(series, metrics, run_dir / FIGURES_DIR)
+    scenario = run_dir / SCENARIO_FILE
+    parts = [f"<h1>{html.escape(str(metrics.get('scenario', run_dir.name)))} "
+             f"{status_badge(metrics.get('status', 'unknown'))}</h1>",
+             '<p id="loaded">loading...</p>',
+             "<h2>Metrics</h2>", metrics_table(metrics)]
+    if figures:
+        parts.append("<h2>Figures</h2>")
+        parts += [f'<img src="{FIGURES_DIR}/{html.escape(path.name)}" '
+                  f'alt="{html.escape(path.stem)}">' for path in figures]
+    video = sibling(run_dir, (metrics.get("video") or {}).get("file"))
+    if video is not None:
+        tag = ("<video controls muted preload=\"metadata\" "
+               f'src="{html.escape(video)}"></video>' if video.endswith(".mp4") else
+               f'<img src="{html.escape(video)}" alt="camera video">')
+        parts += ["<h2>Camera</h2>", tag]
+    replay = sibling(run_dir, metrics.get("meshcat_html"))
+    if replay is not None:
+        parts += ["<h2>Meshcat replay</h2>",
+                  f'<p><a href="{html.escape(replay)}">open the replay on its own</a></p>',
+                  f'<iframe src="{html.escape(replay)}" title="Meshcat replay"></iframe>']
+    if scenario.is_file():
+        parts += ["<h2>Scenario</h2>", f"<pre>{html.escape(scenario.read_text())}</pre>"]
+    page = (f"<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
+            f"<title>{html.escape(str(metrics.get('scenario', 'run')))}: "
+            f"{html.escape(str(metrics.get('status')))}</title>"
+            f"<style>{STYLE}</style></head><body>\n" + "\n".join(parts)
+            + f"\n<script>{CHECK_SCRIPT}</script>\n</body></html>\n")
+    path = run_dir / REPORT_FILE
+    path.write_text(page)
+    return path
+
+
+def status_badge(status: str) -> str:
+    color = STATUS_COLORS.get(status, "#b3261e")
+    return f'<span class="status" style="background: {color}">{html.escape(status)}</span>'
+
+
+def metrics_table(metrics: dict) -> str:
+    """The metrics as rows, the status first; numbers to 6 significant digits."""
+    keys = ["status"] + [key for key in metrics if key != "status"]
+    rows = [f"<tr><td>{html.escape(key)}</td><td>{html.escape(readable(metrics[key]))}</td></tr>"
+            for key in keys if key in metrics]
+    return "<table>\n" + "\n".join(rows) + "\n</table>"
+
+
+def readable(value) -> str:
+    """A metric as a person reads it: numbers to 6 significant digits, lists and mappings
+    compact, nothing for a value that was not measured."""
+    if value is None:
+        return "n/a"
+    if isinstance(value, bool) or isinstance(value, str):
+        return str(value).lower() if isinstance(value, bool) else value
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    if isinstance(value, list):
+        return "[" + ", ".join(readable(item) for item in value) + "]"
+    if isinstance(value, dict):
+        return ", ".join(f"{key}: {readable(item)}" for key, item in value.items())
+    return str(value)
+
+
+def sibling(run_dir: Path, file) -> str | None:
+    """``file`` as a path relative to ``run_dir``, copied into it when it lies elsewhere; None
+    when there is none."""
+    if not file:
+        return None
+    path = Path(file)
+    if not path.is_file():
+        return None
+    try:
+        return str(path.resolve().relative_to(run_dir.resolve()))
+    except ValueError:
+        shutil.copy2(path, run_dir / path.name)
+        return path.name
+

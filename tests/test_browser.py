@@ -1,0 +1,82 @@
+"""A run's report page and its Meshcat replay, looked at in a real browser (headless Chromium):
+the page loads with no console error, every figure loads, the video plays (its duration), and
+the replay's canvas shows the scene. Skipped, saying how to install it, without Chromium."""
+
+import re
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+from PIL import Image
+from pydrake.geometry import Meshcat
+
+from diagrams.cli.main import main
+
+CHROMIUM = next((path for path in map(shutil.which, ("chromium", "chromium-browser",
+                                                      "google-chrome")) if path), None)
+pytestmark = [pytest.mark.slow, pytest.mark.skipif(
+    CHROMIUM is None, reason="needs Chromium: apt-get install chromium (Debian)")]
+HEADLESS = ["--headless=new", "--no-sandbox", "--use-gl=swiftshader",
+            "--enable-unsafe-swiftshader", "--disable-gpu-sandbox", "--mute-audio"]
+DARK = 60  # gray level: the dots and the camera body; Meshcat's empty scene has none this dark
+
+
+def chromium(*args, timeout=120) -> subprocess.CompletedProcess:
+    return subprocess.run([CHROMIUM, *HEADLESS, *args], capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def load(page) -> tuple[str, list[str]]:
+    """The DOM of ``page`` once its scripts ran, and the console messages it logged."""
+    result = chromium("--enable-logging=stderr", "--v=0", "--virtual-time-budget=10000",
+                      "--dump-dom", page.as_uri())
+    return result.stdout, [line for line in result.stderr.splitlines() if "CONSOLE" in line]
+
+
+def dark_pixels(screenshot) -> int:
+    """Dark pixels of a screenshot below its top bar (Meshcat's controls)."""
+    gray = np.asarray(Image.open(screenshot).convert("L"))[40:]
+    return int(np.count_nonzero(gray < DARK))
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    """A short rendered free-camera run with its video, its replay and its page."""
+    out = tmp_path_factory.mktemp("browser") / "run"
+    status = main(["free-camera", "--camera", "rendered", "--max-time", "1.0", "--quiet",
+                   "--out", str(out), "--video", str(out.parent / "camera.mp4"),
+                   "--meshcat-html", str(out.parent / "replay.html"), "--report"])
+    assert status == 1  # max_time: a second is not enough to converge
+    return out
+
+
+def test_the_console_check_catches_an_error(tmp_path):
+    """The check below would fail: a page with a script error logs it to the console."""
+    page = tmp_path / "broken.html"
+    page.write_text("<html><body><script>undefined_function();</script></body></html>")
+    _, console = load(page)
+    assert any("undefined_function" in line for line in console)
+
+
+def test_the_report_loads_every_figure_and_the_video_with_no_console_error(run_dir):
+    dom, console = load(run_dir / "report.html")
+    assert console == []
+    loaded = re.search(r'id="loaded" data-figures="(\d+)/(\d+)" data-video-duration="([\d.]+)"',
+                       dom)
+    assert loaded, dom[:500]
+    figures, total, duration = int(loaded[1]), int(loaded[2]), float(loaded[3])
+    assert figures == total == 5
+    assert duration == pytest.approx(1.0, abs=0.1)  # 25 frames at 25 frames per second
+    assert "converged" not in dom.split("<h2>")[0] and "max_time" in dom  # the status first
+
+
+def test_the_replay_shows_the_scene(run_dir, tmp_path):
+    empty = tmp_path / "empty.html"
+    empty.write_text(Meshcat().StaticHtml())
+    for page, shot in ((run_dir / "replay.html", tmp_path / "replay.png"),
+                       (empty, tmp_path / "empty.png")):
+        chromium("--window-size=1000,700", "--virtual-time-budget=8000",
+                 f"--screenshot={shot}", page.as_uri())
+    assert dark_pixels(tmp_path / "empty.png") == 0  # the measure sees nothing in no scene
+    assert dark_pixels(tmp_path / "replay.png") > 200  # the board's dots, the camera body
