@@ -58,6 +58,9 @@ def main(argv: list[str] | None = None) -> int:
         message = " ".join(str(error).split())
         print(f"ibvs-sim: error: {message}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # outside a run (a run ends `interrupted` and writes its files)
+        print("ibvs-sim: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -16,13 +16,14 @@ import numpy as np
 
 from cameras.config import CAMERA_KINDS
 from diagrams.cli.console import LOGGER, Progress
-from diagrams.outputs.files import new_results_dir, save_run, write_json, write_npz
+from diagrams.outputs.files import (METRICS_FILE, new_results_dir, save_run, write_json,
+                                   write_npz)
 from diagrams.outputs.meshcat import MeshcatView, add_meshcat_options
 from diagrams.outputs.plots import add_plots_option, write_figures
 from diagrams.outputs.report import write_report
 from diagrams.outputs.video import CameraVideo, add_video_option
 from diagrams.run.loop import RunHook, RunResult
-from diagrams.run.runner import run_loop
+from diagrams.run.runner import one_line, run_loop
 from diagrams.scenarios.base import scenario_yaml
 from diagrams.scenarios.ibvs import RENDERED_TOLERANCE_PX
 from diagrams.scenarios.registry import build, load_scenario
@@ -130,21 +131,43 @@ def describe_ibvs(scenario) -> str:
 
 
 def report_run(args, result: RunResult, summarize) -> int:
-    """After a run: writes what the options ask for, then prints ``summarize(metrics)``; the
-    exit status says whether the run converged."""
+    """After a run: writes its metrics and series first, then the optional outputs the options
+    ask for (one that fails is reported in one line and listed under the metrics'
+    ``output_errors``, never costing the rest), then prints ``summarize(metrics)``; the exit
+    status says how the run ended."""
     out, paths = write_outputs(args, result)
     for path in paths:
         print(f"  wrote {path}")
     for path in (getattr(args, "video", None), getattr(args, "meshcat_html", None)):
-        if path is not None:
+        if path is not None and Path(path).is_file():
             print(f"  wrote {path}")
+    optional = []
     if args.plots is not None:
-        for path in write_figures(result.series, result.metrics, args.plots):
-            print(f"  wrote {path}")
+        optional.append(("--plots", lambda: write_figures(result.series, result.metrics,
+                                                          args.plots)))
     if args.report:
-        print(f"  wrote {write_report(out)}")
+        optional.append(("--report", lambda: [write_report(out)]))
+    failed = False
+    for option, write in optional:
+        try:
+            for path in write():
+                print(f"  wrote {path}")
+        except Exception as error:  # noqa: BLE001 -- reported, and the run's files stay
+            message = f"{option}: {one_line(error)}"
+            LOGGER.warning("ibvs-sim: warning: %s", message)
+            result.metrics.setdefault("output_errors", []).append(message)
+            failed = True
+    if failed or "output_errors" in result.metrics:
+        for path in paths:
+            if path.name == METRICS_FILE or path == args.json:
+                write_json(path, result.metrics)
     print(summarize(result.metrics))
-    return 0 if result.metrics["converged"] else 1
+    return exit_status(result.metrics["status"])
+
+
+def exit_status(status: str) -> int:
+    """0 converged, 130 interrupted (as a shell reports Ctrl-C), 1 any other ending."""
+    return {"converged": 0, "interrupted": 130}.get(status, 1)
 
 
 def write_outputs(args, result: RunResult) -> tuple[Path | None, list[Path]]:

@@ -3,8 +3,11 @@ YAML, and the results folder that holds all three (`save_run`)."""
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
+import os
+import tempfile
 import time
 from pathlib import Path
 
@@ -30,30 +33,48 @@ def to_jsonable(value):
     return value
 
 
-def write_json(path, metrics: dict) -> Path:
+def write_atomically(path, write) -> Path:
+    """Writes ``path`` through ``write(file)`` into a temporary file beside it, then renames it
+    into place: a reader never sees half a file, and a failure leaves the old one."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(to_jsonable(metrics), indent=2) + "\n")
+    with tempfile.NamedTemporaryFile(dir=path.parent, prefix=f".{path.name}.", delete=False
+                                     ) as file:
+        try:
+            write(file)
+            file.flush()
+            os.fsync(file.fileno())
+        except BaseException:
+            file.close()
+            os.unlink(file.name)
+            raise
+    os.replace(file.name, path)
     return path
+
+
+def write_json(path, metrics: dict) -> Path:
+    text = json.dumps(to_jsonable(metrics), indent=2) + "\n"
+    return write_atomically(path, lambda file: file.write(text.encode()))
 
 
 def write_npz(path, arrays: dict) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(path, **{k: np.asarray(v) for k, v in arrays.items()})
-    return path
+    """The arrays as a compressed `.npz` at exactly ``path`` (whatever its suffix)."""
+    return write_atomically(path, lambda file: np.savez_compressed(
+        file, **{k: np.asarray(v) for k, v in arrays.items()}))
 
 
 def new_results_dir(scenario: str, root: str | Path = "results") -> Path:
-    """A fresh folder `results/<scenario>-<YYYYmmdd-HHMMSS>` for a run's files."""
+    """A fresh folder `results/<scenario>-<YYYYmmdd-HHMMSS>[-N]` for a run's files, created
+    atomically: two runs started in the same second get two folders."""
     stamp = time.strftime("%Y%m%d-%H%M%S")
-    path = Path(root) / f"{scenario}-{stamp}"
-    suffix = 1
-    while path.exists():
-        suffix += 1
-        path = Path(root) / f"{scenario}-{stamp}-{suffix}"
-    path.mkdir(parents=True)
-    return path
+    Path(root).mkdir(parents=True, exist_ok=True)
+    for suffix in itertools.count(1):
+        path = Path(root) / (f"{scenario}-{stamp}" + (f"-{suffix}" if suffix > 1 else ""))
+        try:
+            path.mkdir()
+            return path
+        except FileExistsError:
+            continue
 
 
 SCENARIO_FILE, METRICS_FILE, SERIES_FILE = "scenario.yaml", "metrics.json", "trajectory.npz"
@@ -64,7 +85,7 @@ def save_run(out_dir, result) -> list[Path]:
     run), `metrics.json` and `trajectory.npz`. Returns the paths written."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    scenario = out_dir / SCENARIO_FILE
-    scenario.write_text(scenario_yaml(result.scenario))
-    return [scenario, write_json(out_dir / METRICS_FILE, result.metrics),
-            write_npz(out_dir / SERIES_FILE, result.series)]
+    text = scenario_yaml(result.scenario)
+    return [write_json(out_dir / METRICS_FILE, result.metrics),
+            write_npz(out_dir / SERIES_FILE, result.series),
+            write_atomically(out_dir / SCENARIO_FILE, lambda file: file.write(text.encode()))]

@@ -6,7 +6,8 @@ non-finite value or a runaway), ``features_lost`` (too few features seen for the
 ``lost_grace_time``), ``converged``, ``stalled`` (the error norm changed by less than the
 relative tolerance over the stall time without converging, e.g. at a degenerate equilibrium of
 the law), then a status of the loop's own (``joint_limit``). A run that none of them ends stops
-at ``max_time``; one that raises ends ``error``.
+at ``max_time``; one that raises ends ``error``; one interrupted (Ctrl-C) ends ``interrupted``
+at the next step.
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ class RunMonitor:
         self.lost_since = None
         self.stall_reference = None
         self.rows = []  # each observation's records
+        self.interrupted = False
 
     def record_due(self, t: float) -> bool:
         """At each multiple of the loop's record period, once (every step when it is 0)."""
@@ -40,7 +42,14 @@ class RunMonitor:
         return (abs(t / period - round(t / period)) < 1e-6
                 and t - self.last_record_time > 0.5 * period)
 
+    def interrupt(self) -> None:
+        """Ends the run at the next step with status `interrupted` (a SIGINT handler's)."""
+        self.interrupted = True
+
     def __call__(self, root_context) -> EventStatus:
+        if self.interrupted:
+            self.status = "interrupted"
+            return EventStatus.ReachedTermination(self.loop.diagram, "interrupted")
         t = root_context.get_time()
         if not self.record_due(t):
             return EventStatus.DidNothing()

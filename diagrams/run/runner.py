@@ -7,6 +7,9 @@ its own metrics and series.
 
 from __future__ import annotations
 
+import contextlib
+import signal
+import threading
 import time
 
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
@@ -24,7 +27,8 @@ def run(scenario, progress=None, hooks=()) -> RunResult:
 
 
 def run_loop(loop: Loop, progress=None) -> RunResult:
-    """Runs a built loop until its monitor says it is over, or ``max_time``."""
+    """Runs a built loop until its monitor says it is over, or ``max_time``. Ctrl-C (SIGINT)
+    ends it at the next step with status `interrupted`, its records kept."""
     scenario = loop.scenario
     simulator = Simulator(loop.diagram)
     ApplySimulatorConfig(scenario.simulator, simulator)
@@ -33,7 +37,8 @@ def run_loop(loop: Loop, progress=None) -> RunResult:
     simulator.set_monitor(monitor)
     for hook in loop.hooks:
         hook.start(loop, simulator)
-    wall_time = advance_until_done(simulator, monitor, scenario.max_time, progress)
+    with interrupts_to(monitor):
+        wall_time = advance_until_done(simulator, monitor, scenario.max_time, progress)
     context = simulator.get_context()
     arrays = monitor.arrays()
     arrays.update(loop.series(arrays, context))
@@ -53,8 +58,29 @@ def run_loop(loop: Loop, progress=None) -> RunResult:
     if monitor.error is not None:
         metrics["error"] = monitor.error
     for hook in loop.hooks:
-        metrics.update(hook.finish(loop, context))
+        try:
+            metrics.update(hook.finish(loop, context))
+        except Exception as error:  # noqa: BLE001 -- an optional output never costs the run
+            metrics.setdefault("output_errors", []).append(one_line(error))
     return RunResult(metrics, arrays, scenario)
+
+
+def one_line(error: BaseException) -> str:
+    return f"{type(error).__name__}: {' '.join(str(error).split())}"
+
+
+@contextlib.contextmanager
+def interrupts_to(monitor: RunMonitor):
+    """While the block runs, SIGINT asks ``monitor`` to end the run at the next step (in the
+    main thread; elsewhere signals are left as they are)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: monitor.interrupt())
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def advance_until_done(simulator, monitor: RunMonitor, max_time: float, progress=None) -> float:
@@ -74,5 +100,5 @@ def advance_until_done(simulator, monitor: RunMonitor, max_time: float, progress
         # A failure inside the simulation (e.g. a singular matrix in a controller) ends the run
         # with status `error`; its metrics and series are still written.
         monitor.status = "error"
-        monitor.error = f"{type(error).__name__}: {' '.join(str(error).split())}"
+        monitor.error = one_line(error)
     return time.perf_counter() - start

@@ -1,0 +1,67 @@
+"""Nothing is lost: Ctrl-C ends a run `interrupted` with its files, runs started together get
+their own folders, files are written whole, and an optional output that fails costs nothing
+else."""
+
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+from diagrams.cli.main import main
+from diagrams.outputs.files import write_npz
+
+
+def ibvs_sim(*args, cwd) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "diagrams.cli.main", *args], cwd=cwd,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def test_sigint_ends_the_run_interrupted_with_its_files(tmp_path):
+    run = ibvs_sim("eye-in-hand", "--camera", "synthetic", "--max-time", "60", "--out", "run",
+                   cwd=tmp_path)
+    for line in run.stderr:  # the progress lines: one per simulated second
+        if line.strip().startswith("t =   1.00"):
+            break
+    run.send_signal(signal.SIGINT)
+    out, err = run.communicate(timeout=60)
+    assert run.returncode == 130, err
+    assert "Traceback" not in err
+    metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    assert metrics["status"] == "interrupted" and 1.0 <= metrics["sim_time_s"] < 30.0
+    series = np.load(tmp_path / "run" / "trajectory.npz")
+    assert len(series["t"]) > 20 and "status interrupted" in out
+
+
+def test_runs_started_together_get_their_own_folders(tmp_path):
+    runs = [ibvs_sim("free-camera", "--max-time", "0.5", "--quiet", cwd=tmp_path)
+            for _ in range(2)]
+    for run in runs:
+        run.communicate(timeout=120)
+        assert run.returncode == 1  # max_time
+    folders = sorted((tmp_path / "results").iterdir())
+    assert len(folders) == 2
+    for folder in folders:
+        assert json.loads((folder / "metrics.json").read_text())["status"] == "max_time"
+        assert np.load(folder / "trajectory.npz")["t"][-1] == 0.44
+
+
+def test_a_series_file_is_written_whole_at_the_name_given(tmp_path):
+    path = write_npz(tmp_path / "traj.dat", {"t": np.arange(3.0)})
+    assert path.name == "traj.dat" and sorted(p.name for p in tmp_path.iterdir()) == ["traj.dat"]
+    np.testing.assert_array_equal(np.load(path)["t"], [0.0, 1.0, 2.0])
+
+
+def test_a_failing_optional_output_is_listed_and_costs_nothing(tmp_path, capsys):
+    (tmp_path / "afile").write_text("not a folder")
+    status = main(["free-camera", "--out", str(tmp_path / "run"),
+                   "--plots", str(tmp_path / "afile" / "plots")])
+    assert status == 0  # the run converged; its figures could not be written
+    metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    assert metrics["status"] == "converged"
+    (error,) = metrics["output_errors"]
+    assert error.startswith("--plots: ")
+    err = capsys.readouterr().err
+    assert err.count("ibvs-sim: warning: --plots:") == 1
