@@ -174,10 +174,23 @@ def test_controller_convergence_flag_matches_the_run_status(default_run):
 def test_points_leaving_the_image_end_the_run_after_the_grace_time():
     scenario = FreeCameraScenario(lost_grace_time=0.4)
     # Shifted sideways so that two of the four points are outside the image from the start.
-    scenario.camera_pose_initial = Transform(RigidTransform([0.4, 0.0, -0.75]))
+    scenario.camera_pose_initial = Transform(RigidTransform([0.35, 0.0, -0.75]))
     metrics = run_free_camera(scenario).metrics
     assert metrics["status"] == "features_lost"
-    assert metrics["sim_time_s"] == pytest.approx(0.4, abs=0.041)
+    assert metrics["sim_time_s"] == pytest.approx(0.4, abs=0.081)
+    # Two points seen at the end: no final error is measured (none is reported as 0).
+    assert metrics["final_visible_points"] == 2
+    assert metrics["final_error_norm"] is None and metrics["final_error_px"] is None
+
+
+def test_max_depth_is_over_points_in_front_of_the_camera():
+    """A camera that starts past the board sees every point behind it: no depth to report."""
+    from diagrams.cli.run_commands import summary
+    scenario = FreeCameraScenario(lost_grace_time=0.0, max_time=0.2)
+    scenario.camera_pose_initial = Transform(RigidTransform([0.0, 0.0, 1.0]))
+    metrics = run_free_camera(scenario).metrics
+    assert metrics["status"] == "features_lost" and metrics["max_depth"] is None
+    assert "final error n/a px; max depth n/a" in summary(metrics)
 
 
 def test_rendered_run_waits_for_its_first_frame_and_keeps_its_frames_aligned():

@@ -29,7 +29,7 @@ from diagrams.run.loop import Loop, Observation
 from diagrams.scenarios.ibvs import IbvsScenario
 from diagrams.systems.ibvs_controller import IbvsController
 from ibvs.camera import PinholeCamera
-from ibvs.ibvs_law import STEP_STATUSES, IbvsLaw
+from ibvs.ibvs_law import MIN_POINTS, STEP_STATUSES, IbvsLaw
 
 MEASUREMENT_PORTS = ("features", "depths", "visible")
 NOT_ENOUGH_FEATURES = STEP_STATUSES.index("not_enough_features")
@@ -173,8 +173,13 @@ class IbvsLoop(Loop):
         scenario = self.scenario
         period = scenario.controller.period
         recorded = len(arrays["t"]) > 0
-        final = {key: float(arrays[key][-1]) if recorded else None
+        # The final errors are over the points seen in the last record, and only measured
+        # when enough of them were seen to define the task.
+        seen = int(np.count_nonzero(arrays["visible"][-1])) if recorded else 0
+        final = {key: float(arrays[key][-1]) if seen >= MIN_POINTS else None
                  for key in ("error_norm", "error_px_norm")}
+        depths = arrays["p_CP"][..., 2]
+        in_front = depths[depths > 0]
         X_WC = None  # where the camera was at the last record: the final values' instant
         if recorded:
             X_WC = RigidTransform(RotationMatrix(arrays["camera_rotation"][-1]),
@@ -185,7 +190,8 @@ class IbvsLoop(Loop):
                            if run.status == "converged" and period > 0 else None),
             "final_error_norm": final["error_norm"],
             "final_error_px": final["error_px_norm"],
-            "max_depth": float(np.max(arrays["p_CP"][..., 2])) if recorded else None,
+            "final_visible_points": seen,
+            "max_depth": float(in_front.max()) if in_front.size else None,
             "min_singular_value": float(np.nanmin(sv)) if np.any(np.isfinite(sv)) else None,
             "camera_pose_final": None if X_WC is None else {
                 "translation": X_WC.translation(),
