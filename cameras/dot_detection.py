@@ -253,6 +253,7 @@ def track(blobs: Blobs, previous: Tracks, reference_px: np.ndarray, relative_are
     ``gate_px`` of where the dot was and keep its area within a factor ``area_ratio`` of the
     area last seen."""
     n = len(reference_px)
+    relative_areas = np.asarray(relative_areas, dtype=float)
     q = _as_complex(np.asarray(reference_px, dtype=float))
     if np.count_nonzero(previous.visible) < 2:
         assignment = acquire(blobs, reference_px, relative_areas)
@@ -262,7 +263,7 @@ def track(blobs: Blobs, previous: Tracks, reference_px: np.ndarray, relative_are
             s, t = _fit_similarity(q[found], _as_complex(blobs.centroids[assignment[found]]))
             predicted = s * q + t
         return _predict_hidden(q, _classify(blobs, previous, assignment, predicted, area_ratio,
-                                            image_size, fresh=True))
+                                            image_size, relative_areas, fresh=True))
     last = _as_complex(previous.px)
     s, t = _fit_similarity(q[previous.visible], last[previous.visible])
     predicted = np.where(previous.visible, last, s * q + t)
@@ -281,7 +282,7 @@ def track(blobs: Blobs, previous: Tracks, reference_px: np.ndarray, relative_are
         near = (assignment < 0) & (distance[np.arange(n), nearest] < gate_px)
         shared[near] = nearest[near]
     return _predict_hidden(q, _classify(blobs, previous, assignment, predicted, area_ratio,
-                                        image_size, shared=shared))
+                                        image_size, relative_areas, shared=shared))
 
 
 def _predict_hidden(q: np.ndarray, tracks: Tracks) -> Tracks:
@@ -296,11 +297,13 @@ def _predict_hidden(q: np.ndarray, tracks: Tracks) -> Tracks:
 
 
 def _classify(blobs: Blobs, previous: Tracks, assignment: np.ndarray, predicted: np.ndarray,
-              area_ratio: float, image_size: tuple[int, int], fresh: bool = False,
-              shared: np.ndarray | None = None) -> Tracks:
+              area_ratio: float, image_size: tuple[int, int], relative_areas: np.ndarray,
+              fresh: bool = False, shared: np.ndarray | None = None) -> Tracks:
     """The tracks given each dot's blob (``assignment``, -1 = none), its predicted position
     (complex, NaN = unknown) and the blob it shares with another dot (``shared``, -1 = none).
-    ``fresh``: just acquired, so there is no area to compare with."""
+    ``fresh``: just acquired, so there is no area to compare with. A dot not seen keeps the
+    area the seen ones say it has now (their areas scaled by ``relative_areas``), so that it is
+    found again however long it was hidden while the camera moved."""
     n = len(assignment)
     w, h = image_size
     has = assignment >= 0
@@ -330,5 +333,8 @@ def _classify(blobs: Blobs, previous: Tracks, assignment: np.ndarray, predicted:
     estimate = np.where(known[:, None], px_pred, previous.px)
     px = np.where(visible[:, None], centroids, estimate)
     areas = np.where(visible, area, previous.areas)
+    if np.any(visible) and not np.all(visible):
+        scale = float(np.median(area[visible] / relative_areas[visible]))
+        areas = np.where(visible, area, scale * relative_areas)
     spurious = len(blobs.areas) - len(np.unique(assignment[has]))
     return Tracks(px, visible, areas, status, np.where(visible, assignment, -1), spurious)

@@ -25,23 +25,31 @@ class PointProjection(LeafSystem):
 
     ``measurement`` (7N + 12) stacks ``PinholeCamera.observe``: the features s (2N), the
     depths Z (N), the visible mask (N), the points in the camera frame p_CP (3N); then the
-    camera pose as a vector (p_WC, then R_WC row by row).
+    camera pose as a vector (p_WC, then R_WC row by row). ``hidden`` = (point, start, end)
+    makes that point not visible from ``start`` to ``end`` seconds (an occlusion).
     """
 
-    def __init__(self, p_WP: np.ndarray, camera: PinholeCamera, bounded_image: bool):
+    def __init__(self, p_WP: np.ndarray, camera: PinholeCamera, bounded_image: bool,
+                 hidden: tuple[int, float, float] | None = None):
         super().__init__()
         self.p_WP = np.asarray(p_WP, dtype=float).reshape(-1, 3)
-        self.camera, self.bounded_image = camera, bounded_image
+        self.camera, self.bounded_image, self.hidden = camera, bounded_image, hidden
         self.pose_port = self.DeclareAbstractInputPort("X_WC", AbstractValue.Make(RigidTransform()))
+        prerequisites = {self.pose_port.ticket()}
+        if hidden is not None:
+            prerequisites.add(self.time_ticket())
         self.DeclareVectorOutputPort("measurement", 7 * len(self.p_WP) + 12, self._calc,
-                                     prerequisites_of_calc={self.pose_port.ticket()})
+                                     prerequisites_of_calc=prerequisites)
 
     def _calc(self, context, output):
         X_WC = self.pose_port.Eval(context)
         R_WC, p_WC = X_WC.rotation().matrix(), X_WC.translation()
-        output.SetFromVector(np.concatenate((
-            self.camera.observe(self.p_WP, R_WC, p_WC, self.bounded_image), p_WC,
-            R_WC.reshape(-1))))
+        measurement = self.camera.observe(self.p_WP, R_WC, p_WC, self.bounded_image)
+        if self.hidden is not None:
+            point, start, end = self.hidden
+            if start <= context.get_time() < end:
+                measurement[3 * len(self.p_WP) + point] = 0.0  # not visible
+        output.SetFromVector(np.concatenate((measurement, p_WC, R_WC.reshape(-1))))
 
 
 class SyntheticPointCamera(Diagram):
@@ -68,15 +76,16 @@ class SyntheticPointCamera(Diagram):
     - ``camera_pose`` (12): X_WC as a vector, p_WC then R_WC row by row (for loggers).
     - ``measurement``: all of the above stacked in that order (one logger records them all).
 
-    One Python evaluation (``PointProjection``) feeds all three outputs through a
-    ``Demultiplexer``.
+    One Python evaluation (``PointProjection``) feeds every output through a ``Demultiplexer``.
+    ``hidden`` = (point, start, end) hides that point from ``start`` to ``end`` seconds.
     """
 
-    def __init__(self, p_WP: np.ndarray, camera: PinholeCamera, bounded_image: bool = True):
+    def __init__(self, p_WP: np.ndarray, camera: PinholeCamera, bounded_image: bool = True,
+                 hidden: tuple[int, float, float] | None = None):
         super().__init__()
         builder = DiagramBuilder()
         self.projection = builder.AddNamedSystem(
-            "projection", PointProjection(p_WP, camera, bounded_image))
+            "projection", PointProjection(p_WP, camera, bounded_image, hidden))
         sizes = self.measurement_sizes()
         split = builder.AddNamedSystem("split", Demultiplexer(list(sizes.values())))
         builder.Connect(self.projection.get_output_port(), split.get_input_port())

@@ -73,6 +73,30 @@ def test_an_occluded_dot_is_reported_and_the_run_recovers():
     check_converged(result.metrics, result.series)  # three dots carry on; dot 2 comes back
 
 
+@pytest.mark.slow
+def test_a_dot_hidden_through_the_approach_is_found_again():
+    """Hidden for 2.5 s while the camera closes in (its blob grows meanwhile), dot 2 is found
+    again within a few frames of the patch leaving, and the run converges."""
+    scenario = EyeInHandScenario(max_time=12.0)
+    scenario.occlusion.dot, scenario.occlusion.start, scenario.occlusion.end = 2, 0.5, 3.0
+    result = run_eye_in_hand(scenario)
+    t, visible = result.series["t"], result.series["visible"]
+    assert not np.any(visible[(t > 0.6) & (t < 3.0), 2])
+    assert np.all(visible[t > 3.2, 2])  # found again, and kept
+    check_converged(result.metrics, result.series)
+
+
+def test_the_synthetic_camera_hides_an_occluded_point():
+    scenario = EyeInHandScenario(max_time=2.0)
+    scenario.camera.kind = "synthetic"
+    scenario.occlusion.dot, scenario.occlusion.start, scenario.occlusion.end = 1, 0.4, 1.2
+    result = run_eye_in_hand(scenario)
+    t, visible = result.series["t"], result.series["visible"]
+    during = (t >= 0.4) & (t < 1.2)
+    assert not np.any(visible[during, 1]) and np.all(visible[during][:, [0, 2, 3]])
+    assert np.all(visible[~during])
+
+
 def test_a_joint_limit_that_stops_the_motion_ends_the_run():
     scenario = EyeInHandScenario()
     scenario.camera.kind = "synthetic"

@@ -42,8 +42,8 @@ EYE_IN_HAND_CONTROLLERS = JOINT_CONTROLLERS + ("computed-torque-reference",)
 
 @dataclass
 class Occlusion:
-    """A board-coloured patch that hides dot ``dot`` from ``start`` to ``end`` (s); none when
-    ``dot`` is negative."""
+    """Dot ``dot`` hidden from ``start`` to ``end`` (s): by a board-coloured patch before the
+    rendered camera, or left out by the synthetic camera; none when ``dot`` is negative."""
 
     dot: int = -1
     start: float = 0.0
@@ -266,8 +266,11 @@ def build_eye_in_hand(scenario: EyeInHandScenario, hooks=()) -> EyeInHandLoop:
     builder.Connect(arm_and_board.GetOutputPort("state"), camera_pose.get_input_port())
     p_WP = (X_WT.rotation().matrix() @ np.asarray(scenario.target_points, float).T).T \
         + X_WT.translation()
+    occlusion = scenario.occlusion
+    hidden = ((occlusion.dot, occlusion.start, occlusion.end)
+              if occlusion.dot >= 0 and rendered is None else None)  # rendered: the Occluder
     point_camera = builder.AddNamedSystem("synthetic_camera", SyntheticPointCamera(
-        p_WP, camera_model, scenario.camera.bounded_image))
+        p_WP, camera_model, scenario.camera.bounded_image, hidden))
     builder.Connect(camera_pose.GetOutputPort("X_WC"), point_camera.GetInputPort("X_WC"))
     extractor = None if rendered is None else add_extractor(builder, scenario, s_desired,
                                                             rendered)
