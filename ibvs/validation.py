@@ -34,3 +34,11 @@ def require_choice(name: str, value: str, choices) -> str:
     if value not in choices:
         raise ValueError(f"{name} must be one of {', '.join(choices)} (got {value!r})")
     return value
+
+
+def require_at_most(name: str, value: float, limit: float, unit: str = "") -> float:
+    """Returns ``value`` if it is finite and <= ``limit`` (a sanity limit, said in the message)."""
+    value = require_finite(name, value)
+    if value > limit:
+        raise ValueError(f"{name} must be at most {limit:g}{unit} (got {value:g})")
+    return value

@@ -1,6 +1,7 @@
 """The `ibvs-sim` command line: outputs of a run, and bad input as one line with exit status 2."""
 
 import json
+import re
 import subprocess
 import sys
 
@@ -49,9 +50,20 @@ BAD_CONFIGS = {
     "camera: {cx: 1000}": "camera.cx must lie inside the image",
     "camera_pose_desired: {translation: [0, 0, 1]}": "behind the camera",
     "controller: {interaction: median}": "controller.interaction must be one of",
-    "target_points: [[0, 0, 0], [0.1, 0, 0]]": "at least 3 points",
-    "controller: {gain: [1": "malformed scenario",
-    "no_such_field: 1": "malformed scenario",
+    "target_points: [[0, 0, 0], [0.1, 0, 0]]": "at least 3 distinct points",
+    "controller: {gain: [1": "not valid YAML",
+    "no_such_field: 1": "no_such_field: unknown field; allowed: kind, name",
+    "controller: {gain: fast}": "controller.gain: must be a number (got fast)",
+    "camera: 5": "camera: must be a mapping of kind, width",
+    "camera_pose_initial: {rotation: !AngleAxis {angle_deg: 5, axis: [0, 0, 0]}}":
+        "camera_pose_initial.rotation.axis: must not be zero",
+    "camera_pose_initial: {translation: [.nan, 0, -1]}":
+        "camera_pose_initial.translation[0]: must be a finite number",
+    "controller: {gain: 1}\ncontroller: {gain: 2}": "controller: is given twice",
+    "target_points: [[0, 0, 0], [0.1, 0, 0], [0.2, 0, 0]]": "must not lie on one line",
+    "camera_pose_desired: {translation: [0.5, 0, -0.75]}": "falls outside the 640 x 480 image",
+    "controller: {tolerance: 1.0e300}": "controller.tolerance must be < 1",
+    "controller: {gain: 1.0e300}": "controller.gain must be at most 10000",
     "camera: {kind: rendered, skew: 3}": "camera.skew must be 0 with camera.kind rendered",
     "camera: {kind: rendered, noise_seed: -1}": "camera.noise_seed must be an integer >= 0",
     "desired_features_px: [[900, 0], [0, 0], [10, 10], [0, 10]]":
@@ -67,7 +79,7 @@ def test_bad_config_is_one_line_and_status_2(tmp_path, capsys, text, message):
     assert main(["free-camera", "--config", str(path)]) == 2
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1 and "Traceback" not in err
-    with pytest.raises(ValueError, match=message.split(" must")[0]):
+    with pytest.raises(ValueError, match=re.escape(message.split(" must")[0])):
         build_free_camera(load_scenario("free-camera", path, validate=False))
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 from diagrams.cli.run_commands import (IBVS_FLAGS, add_camera_option, add_run_options,
                                        run_command)
 from diagrams.scenarios.eye_in_hand import EYE_IN_HAND_CONTROLLERS, IBVS_FORMS
+from ibvs.validation import require_finite
 
 ARM_FLAGS = IBVS_FLAGS + (("controller", "joint_controller"), ("ibvs_form", "ibvs_form"))
 
@@ -28,7 +29,7 @@ def add_commands(subparsers) -> None:
 def set_occlusion(scenario, args) -> None:
     """The --occlude option, over the scenario file's values."""
     if args.occlude is not None:
-        dot, start, end = args.occlude
+        dot, start, end = (require_finite("--occlude", value) for value in args.occlude)
         if dot != int(dot):
             raise ValueError(f"--occlude DOT must be an integer (got {dot:g})")
         scenario.occlusion.dot, scenario.occlusion.start, scenario.occlusion.end = \

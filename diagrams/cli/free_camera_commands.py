@@ -18,6 +18,7 @@ from diagrams.run.runner import run
 from diagrams.scenarios.base import scenario_yaml
 from diagrams.scenarios.free_camera import example_7_1_pose, example_7_2_pose
 from ibvs.ibvs_law import INTERACTIONS
+from ibvs.validation import require_finite
 
 # Table 7.1's rotations about the optical axis: pi/4, pi/2, 3pi/4, 7pi/8, 99pi/100.
 TABLE_7_1_ANGLES_DEG = (45.0, 90.0, 135.0, 157.5, 178.2)
@@ -60,12 +61,14 @@ def add_commands(subparsers) -> None:
 
 def set_rotation(scenario, args) -> None:
     if args.angle_deg is not None:
+        require_finite("--angle-deg", args.angle_deg)
         scenario.camera_pose_initial = example_7_1_pose(args.angle_deg)
         scenario.name = f"example-7.1-rot{args.angle_deg:g}deg"
 
 
 def set_distance(scenario, args) -> None:
     if args.distance is not None:
+        require_finite("--distance", args.distance)
         scale = RENDERED_SCALE if args.camera == "rendered" else 1.0
         scenario.camera_pose_initial = example_7_2_pose(args.distance, scale)
 

@@ -14,6 +14,7 @@ import yaml
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from pydrake.systems.analysis import SimulatorConfig
 
+from diagrams.scenarios.checks import check_yaml, read_text
 from ibvs.validation import require_positive
 
 
@@ -34,14 +35,14 @@ class Scenario:
 def merge_yaml(scenario: Scenario, text: str | None = None, filename: str | Path | None = None,
                origin: str = "--scenario-text") -> Scenario:
     """``scenario`` with the fields of the YAML ``text`` (or file ``filename``) written over
-    it (a new object). Raises ValueError naming the source and the problem."""
+    it (a new object). Raises ValueError naming the field (or the source) and the problem."""
     source = str(filename) if filename is not None else origin
+    if filename is not None:
+        text = read_text(Path(filename), source)
+    check_yaml(type(scenario), text, source)
     try:
-        if filename is not None:
-            return yaml_load_typed(schema=type(scenario), filename=str(filename),
-                                   defaults=scenario)
         return yaml_load_typed(schema=type(scenario), data=text, defaults=scenario)
-    except (RuntimeError, yaml.YAMLError, OSError, TypeError) as error:
+    except (RuntimeError, yaml.YAMLError, TypeError, AssertionError) as error:
         first_line = str(error).strip().splitlines()[0] if str(error).strip() else ""
         raise ValueError(f"{source}: malformed scenario: {first_line}") from None
 

@@ -33,10 +33,13 @@ from diagrams.systems.joint_controllers import (JOINT_CONTROLLERS, DrakeComputed
                                                 bandwidth_gains, make_joint_controller)
 from diagrams.systems.occluder import Occluder
 from diagrams.systems.twist_to_joints import CameraTwistToJointTrajectory, camera_jacobian
-from ibvs.validation import require_choice, require_non_negative, require_positive
+from ibvs.validation import (require_at_most, require_choice, require_non_negative,
+                             require_positive)
 
 KIND = "eye-in-hand"
 IBVS_FORMS = ("twist", "direct")
+# Below this a run crawls (0.2 s simulated at 1e-7 took 235 s): a sanity limit, not physics.
+MIN_PLANT_TIME_STEP = 1e-5
 EYE_IN_HAND_CONTROLLERS = JOINT_CONTROLLERS + ("computed-torque-reference",)
 
 
@@ -103,6 +106,10 @@ class EyeInHandScenario(IbvsScenario):
         require_non_negative("resolved_rate_damping", self.resolved_rate_damping)
         require_positive("smoothing_time", self.smoothing_time)
         require_positive("plant_time_step", self.plant_time_step)
+        if not MIN_PLANT_TIME_STEP <= self.plant_time_step <= self.controller.period:
+            raise ValueError(f"plant_time_step must be in [{MIN_PLANT_TIME_STEP:g}, "
+                             f"controller.period] s (got {self.plant_time_step:g})")
+        require_at_most("joint_bandwidth", self.joint_bandwidth, 1e4, " rad/s")
         steps = self.controller.period / self.plant_time_step
         if abs(steps - round(steps)) > 1e-9 or round(steps) < 1:
             raise ValueError(f"controller.period must be a whole number of plant_time_step "

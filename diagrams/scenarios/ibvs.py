@@ -3,6 +3,7 @@ law, and the run-ending rules. The free camera and the eye-in-hand arm add how t
 """
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -16,7 +17,8 @@ from diagrams.scenarios.base import Scenario
 from ibvs.camera import PinholeCamera
 from ibvs.convergence import ConvergenceTest
 from ibvs.ibvs_law import IbvsLaw, IbvsSettings
-from ibvs.validation import require_non_negative, require_positive
+from ibvs.interaction import interaction_matrix
+from ibvs.validation import require_at_most, require_non_negative, require_positive
 
 RENDERED_TOLERANCE_PX = 0.5
 
@@ -69,12 +71,13 @@ class IbvsScenario(Scenario):
         super().validate()
         points = np.asarray(self.target_points, dtype=float)
         if points.ndim != 2 or points.shape[1] != 3:
-            raise ValueError("target_points must be a list of [x, y, z] points in metres")
-        if len(points) < 3:
-            raise ValueError(f"target_points: the task needs at least 3 points (got {len(points)})")
+            raise ValueError("target_points must be a list of [x, y, z] points in metres "
+                             f"(got {self.target_points})")
+        check_target_geometry(points)
         self.camera.validate()
         camera = self.camera.model()
         self.controller.validate()
+        check_limits(self)
         require_non_negative("lost_grace_time", self.lost_grace_time)
         if self.camera.kind == "rendered":
             if self.controller.period <= 0:
@@ -95,6 +98,20 @@ class IbvsScenario(Scenario):
                 raise ValueError(
                     f"desired_features_px must lie inside the {camera.width} x {camera.height} "
                     f"image (got {self.desired_features_px})")
+        s_desired, Z_desired = self.desired_features(camera)
+        if self.camera.bounded_image:
+            desired_px = camera.normalized_to_pixel(s_desired)
+            outside = np.flatnonzero(~camera.in_image(desired_px))
+            if outside.size:
+                raise ValueError(
+                    f"camera_pose_desired: target_points[{outside[0]}] falls outside the "
+                    f"{camera.width} x {camera.height} image at the desired pose (got pixel "
+                    f"{np.round(desired_px[outside[0]], 1).tolist()})")
+        sigma = np.linalg.svd(interaction_matrix(s_desired, Z_desired), compute_uv=False)
+        if sigma[-1] <= 1e-9 * sigma[0]:
+            raise ValueError("target_points: the interaction matrix at the desired pose has "
+                             "rank below 6, so the task does not fix the camera (got singular "
+                             f"values {np.array2string(sigma, precision=3)})")
 
     def desired_features(self, camera: PinholeCamera) -> tuple[np.ndarray, np.ndarray]:
         """(s*, Z*): the normalized image of the target seen from ``camera_pose_desired``, or
@@ -130,3 +147,42 @@ class IbvsScenario(Scenario):
         if tolerance_px == 0 and self.camera.kind == "rendered":
             tolerance_px = RENDERED_TOLERANCE_PX
         return ConvergenceTest(camera, s_desired, self.controller.tolerance, tolerance_px)
+
+
+# Sanity limits (generous: large gains, for one, stay open to whoever explores instability).
+LIMITS = {"controller.gain": 1e4, "controller.gain_at_zero": 1e4, "camera.fx": 1e6,
+          "camera.fy": 1e6, "max_time": 1e5, "camera.noise_stddev": 255.0}
+MAX_IMAGE_SIDE = {"rendered": 8192, "synthetic": 1_000_000}
+
+
+def check_limits(scenario: IbvsScenario) -> None:
+    """The sanity limits of LIMITS and MAX_IMAGE_SIDE, and the tolerances' ranges."""
+    for name, limit in LIMITS.items():
+        owner, _, field_name = name.rpartition(".")
+        value = getattr(getattr(scenario, owner) if owner else scenario, field_name)
+        require_at_most(name, value, limit)
+    side = MAX_IMAGE_SIDE[scenario.camera.kind]
+    for name in ("width", "height"):
+        require_at_most(f"camera.{name}", getattr(scenario.camera, name), side, " px")
+    controller = scenario.controller
+    if not controller.rank_threshold < 1:
+        raise ValueError("controller.rank_threshold must be < 1 (relative to the largest "
+                         f"singular value; got {controller.rank_threshold})")
+    if controller.tolerance_px == 0 and not controller.tolerance < 1:
+        raise ValueError("controller.tolerance must be < 1 (normalized image coordinates; got "
+                         f"{controller.tolerance})")
+    diagonal = math.hypot(scenario.camera.width, scenario.camera.height)
+    require_at_most("controller.tolerance_px", controller.tolerance_px, diagonal,
+                    " px (the image diagonal)")
+
+
+def check_target_geometry(points: np.ndarray) -> None:
+    """At least 3 distinct points, not all on one line."""
+    distinct = np.unique(np.round(points, 9), axis=0)
+    if len(distinct) < 3:
+        raise ValueError(f"target_points: the task needs at least 3 distinct points "
+                         f"(got {len(distinct)} distinct of {len(points)})")
+    spread = np.linalg.svd(distinct - distinct.mean(axis=0), compute_uv=False)
+    if spread[1] <= 1e-9 * spread[0]:
+        raise ValueError(f"target_points: the points must not lie on one line "
+                         f"(got {points.tolist()})")

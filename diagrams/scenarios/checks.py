@@ -1,0 +1,192 @@
+"""Checks of a scenario's YAML text against its dataclass before it is loaded, so that every
+mistake is named by its dotted field: a wrong type or shape, NaN or infinity, a duplicate or
+unknown key (with the allowed ones), a rotation axis of zero length, a random value where a
+fixed one is needed. Errors read ``<field>: <what is wrong> (got <value>)``.
+
+Only the structure is checked here; what the values mean (positive focal lengths, a target
+that defines the task) is each kind's ``validate``.
+"""
+
+import dataclasses
+import math
+import types
+import typing
+from pathlib import Path
+
+import yaml
+from pydrake.common.schema import Transform
+
+ROTATION_TAGS = {"!Rpy": {"deg"}, "!AngleAxis": {"angle_deg", "axis"}}
+RANDOM_TAGS = ("!Uniform", "!UniformVector", "!Gaussian", "!GaussianVector", "!Deterministic",
+               "!DeterministicVector")
+MAX_SHOWN = 60  # characters of a bad value shown in a message
+
+
+def read_text(path: Path, name: str = "--config") -> str:
+    """A scenario file's text; a ValueError naming ``name`` and the file when it is missing, a
+    folder, binary or not UTF-8."""
+    if not path.exists():
+        raise ValueError(f"{name}: no such file (got {path})")
+    if not path.is_file():
+        raise ValueError(f"{name}: not a file (got {path})")
+    data = path.read_bytes()
+    if b"\0" in data:
+        raise ValueError(f"{name}: a binary file, not YAML (got {path})")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as error:
+        raise ValueError(f"{name}: not UTF-8 text at byte {error.start} (got {path})") from None
+
+
+def check_yaml(schema: type, text: str, source: str) -> None:
+    """Raises ValueError naming the first field of ``text`` that does not fit ``schema``."""
+    try:
+        root = yaml.compose(text)
+    except yaml.YAMLError as error:
+        mark = getattr(error, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark else ""
+        raise ValueError(f"{source}: not valid YAML{where}: "
+                         f"{getattr(error, 'problem', None) or error}") from None
+    if root is None or isinstance(root, yaml.ScalarNode) and root.value == "":
+        return
+    check_node(root, schema, "")
+
+
+def fail(path: str, what: str, node) -> None:
+    shown = node_text(node)
+    if len(shown) > MAX_SHOWN:
+        shown = shown[:MAX_SHOWN] + "..."
+    raise ValueError(f"{path or 'scenario'}: {what} (got {shown})")
+
+
+def node_text(node) -> str:
+    if isinstance(node, yaml.ScalarNode):
+        return node.value if node.value else "null"
+    if isinstance(node, yaml.SequenceNode):
+        return "[" + ", ".join(node_text(item) for item in node.value) + "]"
+    return "{" + ", ".join(f"{key.value}: {node_text(value)}" for key, value in node.value) + "}"
+
+
+def join(path: str, name) -> str:
+    return f"{path}.{name}" if path else str(name)
+
+
+def fields_of(schema) -> dict:
+    """{name: type} of a dataclass or of a pydrake struct (its ``__fields__``)."""
+    if dataclasses.is_dataclass(schema):
+        hints = typing.get_type_hints(schema)
+        return {field.name: hints[field.name] for field in dataclasses.fields(schema)}
+    return {field.name: field.type for field in schema.__fields__}
+
+
+def check_node(node, schema, path: str) -> None:
+    origin = typing.get_origin(schema)
+    if schema is Transform:
+        return check_transform(node, path)
+    if origin is list:
+        return check_list(node, typing.get_args(schema)[0], path)
+    if origin in (typing.Union, types.UnionType):
+        options = [option for option in typing.get_args(schema) if option is not type(None)]
+        return check_node(node, options[0], path)
+    if dataclasses.is_dataclass(schema) or hasattr(schema, "__fields__"):
+        return check_struct(node, schema, path)
+    if schema is bool:
+        if not (isinstance(node, yaml.ScalarNode) and node.value.lower() in ("true", "false")):
+            fail(path, "must be true or false", node)
+    elif schema is int:
+        check_number(node, path, integer=True)
+    elif schema is float:
+        check_number(node, path)
+    elif schema is str:
+        if not isinstance(node, yaml.ScalarNode) or node.tag.startswith("!"):
+            fail(path, "must be text", node)
+
+
+def check_struct(node, schema, path: str) -> None:
+    fields = fields_of(schema)
+    if not isinstance(node, yaml.MappingNode) or node.tag.startswith("!"):
+        fail(path, f"must be a mapping of {', '.join(fields)}", node)
+    seen = set()
+    for key, value in node.value:
+        name = key.value
+        if name in seen:
+            fail(join(path, name), "is given twice", value)
+        seen.add(name)
+        if name not in fields:
+            fail(join(path, name), f"unknown field; allowed: {', '.join(fields)}", value)
+        check_node(value, fields[name], join(path, name))
+
+
+def check_list(node, item_schema, path: str) -> None:
+    if not isinstance(node, yaml.SequenceNode) or node.tag.startswith("!"):
+        fail(path, "must be a list", node)
+    for i, item in enumerate(node.value):
+        check_node(item, item_schema, f"{path}[{i}]")
+
+
+def check_number(node, path: str, integer: bool = False) -> float:
+    kind = "an integer" if integer else "a number"
+    if not isinstance(node, yaml.ScalarNode) or node.tag.startswith("!"):
+        fail(path, f"must be {kind}", node)
+    if node.value.lower().lstrip("+-") in (".nan", ".inf"):  # YAML's spellings
+        fail(path, "must be a finite number", node)
+    try:
+        value = float(node.value)
+    except ValueError:
+        fail(path, f"must be {kind}", node)
+    if not math.isfinite(value):
+        fail(path, "must be a finite number", node)
+    if integer and value != int(value):
+        fail(path, "must be an integer", node)
+    return value
+
+
+def check_vector(node, path: str, size: int) -> list[float]:
+    if not isinstance(node, yaml.SequenceNode) or len(node.value) != size \
+            or node.tag.startswith("!"):
+        fail(path, f"must be {size} numbers", node)
+    return [check_number(item, f"{path}[{i}]") for i, item in enumerate(node.value)]
+
+
+def check_transform(node, path: str) -> None:
+    """A fixed pose: ``translation`` (3 numbers) and ``rotation`` (!Rpy {deg: [3]} or
+    !AngleAxis {angle_deg, axis: [3], not zero})."""
+    if not isinstance(node, yaml.MappingNode) or node.tag.startswith("!"):
+        fail(path, "must be a pose: {translation: [x, y, z], rotation: !Rpy {deg: [r, p, y]}}",
+             node)
+    for key, value in node.value:
+        name, where = key.value, join(path, key.value)
+        if name == "base_frame":
+            continue
+        if name == "translation":
+            if value.tag in RANDOM_TAGS:
+                fail(where, "must be a fixed translation, 3 numbers", value)
+            check_vector(value, where, 3)
+        elif name == "rotation":
+            check_rotation(value, where)
+        else:
+            fail(where, "unknown field; allowed: translation, rotation, base_frame", value)
+
+
+def check_rotation(node, path: str) -> None:
+    if node.tag not in ROTATION_TAGS:
+        fail(path, "must be !Rpy {deg: [roll, pitch, yaw]} or !AngleAxis {angle_deg: a, "
+             "axis: [x, y, z]}", node)
+    if not isinstance(node, yaml.MappingNode):
+        fail(path, f"{node.tag} must be a mapping of {', '.join(ROTATION_TAGS[node.tag])}", node)
+    values = {key.value: value for key, value in node.value}
+    unknown = set(values) - ROTATION_TAGS[node.tag]
+    if unknown:
+        fail(join(path, sorted(unknown)[0]), f"unknown field of {node.tag}; allowed: "
+             f"{', '.join(sorted(ROTATION_TAGS[node.tag]))}", node)
+    if node.tag == "!Rpy":
+        if "deg" in values:
+            check_vector(values["deg"], join(path, "deg"), 3)
+        return
+    if "angle_deg" in values:
+        check_number(values["angle_deg"], join(path, "angle_deg"))
+    if "axis" in values:
+        axis = check_vector(values["axis"], join(path, "axis"), 3)
+        if math.hypot(*axis) < 1e-12:
+            fail(join(path, "axis"), "must not be zero (a rotation needs a direction)",
+                 values["axis"])
