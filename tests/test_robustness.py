@@ -55,9 +55,10 @@ def test_a_series_file_is_written_whole_at_the_name_given(tmp_path):
 
 
 def test_a_failing_optional_output_is_listed_and_costs_nothing(tmp_path, capsys):
-    (tmp_path / "afile").write_text("not a folder")
+    # A folder where a figure goes: the check before the run cannot see it, writing fails.
+    (tmp_path / "plots" / "image_trajectories.png").mkdir(parents=True)
     status = main(["free-camera", "--out", str(tmp_path / "run"),
-                   "--plots", str(tmp_path / "afile" / "plots")])
+                   "--plots", str(tmp_path / "plots")])
     assert status == 0  # the run converged; its figures could not be written
     metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
     assert metrics["status"] == "converged"
@@ -65,3 +66,36 @@ def test_a_failing_optional_output_is_listed_and_costs_nothing(tmp_path, capsys)
     assert error.startswith("--plots: ")
     err = capsys.readouterr().err
     assert err.count("ibvs-sim: warning: --plots:") == 1
+
+
+def test_output_paths_are_checked_before_the_run(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "afile").write_text("a file")
+    (tmp_path / "config.yaml").write_text("max_time: 0.1\n")
+    cases = {
+        ("--json", "afile/m.json"): "--json: afile is a file",
+        ("--json", "."): "--json: must name a file",
+        ("--json", str(tmp_path)): "is a folder; a file is needed",
+        ("--json", "/dev/null"): "is not a regular file",
+        ("--out", "afile"): "--out: afile is a file",
+        ("--plots", "afile"): "--plots: afile is a file",
+        ("--json", "r.npz", "--npz", "r.npz"): "--npz: the same file as --json",
+        ("--config", "config.yaml", "--json", "config.yaml"): "would overwrite the input",
+    }
+    for options, message in cases.items():
+        assert main(["free-camera", "--max-time", "0.1", *options]) == 2, options
+        err = capsys.readouterr().err
+        assert err.startswith(f"ibvs-sim: error: ") and message in err and err.count("\n") == 1
+    assert sorted(path.name for path in tmp_path.iterdir()) == ["afile", "config.yaml"]
+
+
+def test_a_folder_that_holds_a_run_is_kept_unless_overwrite(tmp_path, capsys):
+    out = str(tmp_path / "run")
+    assert main(["free-camera", "--max-time", "0.1", "--quiet", "--out", out]) == 1
+    first = (tmp_path / "run" / "metrics.json").read_text()
+    assert main(["free-camera", "--max-time", "0.2", "--quiet", "--out", out]) == 2
+    assert "already holds a run; give --overwrite" in capsys.readouterr().err
+    assert (tmp_path / "run" / "metrics.json").read_text() == first
+    assert main(["free-camera", "--max-time", "0.2", "--quiet", "--out", out,
+                 "--overwrite"]) == 1
+    assert json.loads((tmp_path / "run" / "metrics.json").read_text())["sim_time_s"] == 0.2

@@ -12,7 +12,8 @@ from dataclasses import replace
 from pathlib import Path
 
 from diagrams.cli.run_commands import (add_camera_option, add_run_options,
-                                       add_scenario_options, run_command, scenario_from_args)
+                                       add_scenario_options, check_output_paths, run_command,
+                                       scenario_from_args)
 from diagrams.outputs.files import write_json
 from diagrams.run.runner import run
 from diagrams.scenarios.base import scenario_yaml
@@ -93,6 +94,7 @@ def run_table(args) -> int:
     if args.print_scenario:
         print(scenario_yaml(base), end="")
         return 0
+    check_output_paths(args)
     rows = table_7_1(base)
     period = base.controller.period
     law = "continuous" if period == 0 else f"sampled, period {period:g} s"

@@ -10,14 +10,15 @@ printed), 2 on bad input.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
 
 from cameras.config import CAMERA_KINDS
 from diagrams.cli.console import LOGGER, Progress
-from diagrams.outputs.files import (METRICS_FILE, new_results_dir, save_run, write_json,
-                                   write_npz)
+from diagrams.outputs.files import (METRICS_FILE, SCENARIO_FILE, SERIES_FILE, new_results_dir,
+                                   save_run, write_json, write_npz)
 from diagrams.outputs.meshcat import MeshcatView, add_meshcat_options
 from diagrams.outputs.plots import add_plots_option, write_figures
 from diagrams.outputs.report import write_report
@@ -51,6 +52,8 @@ def add_output_options(parser) -> None:
     parser.add_argument("--npz", type=Path, help="write the time series here")
     parser.add_argument("--out", type=Path, help="results folder (default: a new folder under "
                         "results/ when neither --json nor --npz is given)")
+    parser.add_argument("--overwrite", action="store_true", help="let --out replace the run "
+                        "a folder already holds")
     parser.add_argument("--report", action="store_true", help="write the run's page, "
                         "report.html, into its results folder")
     add_plots_option(parser)
@@ -114,6 +117,7 @@ def run_command(args, name: str, flags=IBVS_FLAGS, customize=None, describe=None
     if args.report and args.out is None and (args.json is not None or args.npz is not None):
         raise ValueError("--report needs a results folder: give --out, or neither --json "
                          "nor --npz")
+    check_output_paths(args)
     loop = build(scenario, hooks_from_args(args))  # bad input fails here, before any message
     LOGGER.info("ibvs-sim: running %s (%s)", scenario.name, (describe or describe_ibvs)(scenario))
     progress = Progress(enabled=not args.quiet)
@@ -201,3 +205,51 @@ def summary(metrics: dict) -> str:
             f"{number(metrics['min_singular_value'], '.3g')}"
             + (f"; {metrics['error']}" if "error" in metrics else ""))
 
+
+
+def check_output_paths(args) -> None:
+    """Before a run: every output can be written, none is an input, no two are the same file,
+    and ``--out`` holds no earlier run unless ``--overwrite``. ValueError naming the option."""
+    files = {option: getattr(args, attribute, None) for option, attribute in (
+        ("--json", "json"), ("--npz", "npz"), ("--video", "video"),
+        ("--meshcat-html", "meshcat_html"))}
+    folders = {option: getattr(args, attribute, None) for option, attribute in (
+        ("--out", "out"), ("--plots", "plots"))}
+    for option, path in {**files, **folders}.items():
+        if path is not None:
+            check_writable(option, Path(path), folder=option in folders)
+    written = {option: Path(path) for option, path in files.items() if path is not None}
+    out = getattr(args, "out", None)
+    if out is not None:
+        written.update({f"--out {name}": Path(out) / name
+                        for name in (METRICS_FILE, SERIES_FILE, SCENARIO_FILE)})
+        if (Path(out) / METRICS_FILE).exists() and not getattr(args, "overwrite", False):
+            raise ValueError(f"--out: {out} already holds a run; give --overwrite to replace "
+                             "it, or another folder")
+    inputs = [Path(path) for path in (getattr(args, "config", None),) if path is not None]
+    seen = {}
+    for option, path in written.items():
+        resolved = path.resolve()
+        if any(resolved == source.resolve() for source in inputs):
+            raise ValueError(f"{option}: would overwrite the input {path}")
+        if resolved in seen:
+            raise ValueError(f"{option}: the same file as {seen[resolved]} (got {path})")
+        seen[resolved] = option
+
+
+def check_writable(option: str, path: Path, folder: bool) -> None:
+    if str(path) in ("", "."):
+        raise ValueError(f"{option}: must name a {'folder' if folder else 'file'} (got {str(path)!r})")
+    if path.exists() and path.is_dir() != folder:
+        kind = "a file" if folder else "a folder"
+        raise ValueError(f"{option}: {path} is {kind}; a {'folder' if folder else 'file'} "
+                         "is needed")
+    if not folder and path.exists() and not path.is_file():
+        raise ValueError(f"{option}: {path} is not a regular file (a device or a pipe)")
+    ancestor = path if folder and path.exists() else path.parent
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise ValueError(f"{option}: {ancestor} is a file, so {path} cannot be made")
+    if not os.access(ancestor, os.W_OK):
+        raise ValueError(f"{option}: {ancestor} is not writable (got {path})")

@@ -13,8 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-from diagrams.cli.run_commands import (add_output_options, add_scenario_options, number,
-                                       run_command, scenario_from_args)
+from diagrams.cli.run_commands import (add_output_options, add_scenario_options,
+                                       check_output_paths, number, run_command,
+                                       scenario_from_args)
 from diagrams.outputs.files import write_json, write_npz
 from diagrams.run.runner import run
 from diagrams.scenarios.base import scenario_yaml
@@ -135,6 +136,7 @@ def run_example_command(name: str, args) -> int:
     if args.print_scenario:
         print(scenario_yaml(base), end="")
         return 0
+    check_output_paths(args)
     gains = [parse_numbers("--gains", text, 2) for text in args.gains] if args.gains else None
     runs, series = run_example(name, base, gains, args.model_scale)
     for metrics in runs:
