@@ -12,10 +12,10 @@ from pathlib import Path
 
 import yaml
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
-from pydrake.systems.analysis import SimulatorConfig
+from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 
 from diagrams.scenarios.checks import check_yaml, read_text
-from ibvs.validation import require_positive
+from ibvs.validation import require_choice, require_non_negative, require_positive
 
 
 @dataclass
@@ -30,6 +30,13 @@ class Scenario:
 
     def validate(self) -> None:
         require_positive("max_time", self.max_time)
+        simulator = self.simulator
+        require_choice("simulator.integration_scheme", simulator.integration_scheme,
+                       GetIntegrationSchemes())
+        require_positive("simulator.max_step_size", simulator.max_step_size)
+        require_positive("simulator.accuracy", simulator.accuracy)
+        require_non_negative("simulator.target_realtime_rate", simulator.target_realtime_rate)
+        require_non_negative("simulator.start_time", simulator.start_time)
 
 
 def merge_yaml(scenario: Scenario, text: str | None = None, filename: str | Path | None = None,
