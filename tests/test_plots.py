@@ -83,7 +83,15 @@ def corrupt_series(run_dir):
     (run_dir / "trajectory.npz").write_bytes(b"PK\x03\x04 not a zip")
 
 
+def drop_a_point(run_dir):
+    with np.load(run_dir / "trajectory.npz") as data:
+        series = dict(data)
+    series["features_px"] = series["features_px"][:, 1:]
+    np.savez(run_dir / "trajectory.npz", **series)
+
+
 BREAKAGES = {"malformed metrics.json": (break_metrics, "malformed metrics"),
+             "one point fewer in one array": (drop_a_point, "different numbers of points"),
              "no trajectory.npz": (drop_series, "no trajectory.npz"),
              "a series of the wrong length": (truncate_a_series, "twist has shape"),
              "a corrupt trajectory.npz": (corrupt_series, "malformed time series")}

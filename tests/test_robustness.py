@@ -99,3 +99,26 @@ def test_a_folder_that_holds_a_run_is_kept_unless_overwrite(tmp_path, capsys):
     assert main(["free-camera", "--max-time", "0.2", "--quiet", "--out", out,
                  "--overwrite"]) == 1
     assert json.loads((tmp_path / "run" / "metrics.json").read_text())["sim_time_s"] == 0.2
+
+
+def test_config_files_that_are_not_yaml_text_are_named(tmp_path, capsys):
+    (tmp_path / "binary.yaml").write_bytes(b"\x00\x01\x02")
+    (tmp_path / "latin1.yaml").write_bytes("name: caf\xe9\n".encode("latin-1"))
+    (tmp_path / "folder.yaml").mkdir()
+    cases = {"missing.yaml": "no such file", "folder.yaml": "not a file",
+             "binary.yaml": "a binary file", "latin1.yaml": "not UTF-8"}
+    for name, message in cases.items():
+        assert main(["free-camera", "--config", str(tmp_path / name)]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("ibvs-sim: error: --config: ") and message in err, err
+        assert str(tmp_path / name) in err and err.count("\n") == 1
+
+
+def test_a_stdout_that_cannot_be_written_is_one_line(tmp_path):
+    with open("/dev/full", "w") as full:
+        run = subprocess.run([sys.executable, "-m", "diagrams.cli.main", "free-camera",
+                              "--max-time", "0.2", "--quiet", "--out", str(tmp_path / "run")],
+                             stdout=full, stderr=subprocess.PIPE, text=True)
+    assert run.returncode == 2
+    assert run.stderr == "ibvs-sim: error: stdout: No space left on device\n"
+    assert (tmp_path / "run" / "metrics.json").is_file()  # the run's files are there

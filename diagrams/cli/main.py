@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 from diagrams.cli.console import add_verbosity_options, configure_logging
@@ -50,13 +51,20 @@ def main(argv: list[str] | None = None) -> int:
             argv.insert(0, DEFAULT_COMMAND)
         args = parser.parse_args(argv)
         configure_logging(args.verbose, args.quiet)
-        return int(args.run(args))
+        status = int(args.run(args))
+        sys.stdout.flush()  # a stdout that cannot be written fails here, not at exit
+        return status
     except ArgumentError as error:
         print(f"ibvs-sim: error: {error}", file=sys.stderr)
         return 2
     except (ValueError, RuntimeError) as error:
         message = " ".join(str(error).split())
         print(f"ibvs-sim: error: {message}", file=sys.stderr)
+        return 2
+    except OSError as error:  # a file or stdout that cannot be written
+        print(f"ibvs-sim: error: {error.filename or 'stdout'}: {error.strerror or error}",
+              file=sys.stderr)
+        sys.stdout = open(os.devnull, "w")  # what could not be written is dropped at exit
         return 2
     except KeyboardInterrupt:  # outside a run (a run ends `interrupted` and writes its files)
         print("ibvs-sim: interrupted", file=sys.stderr)

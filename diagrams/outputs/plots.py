@@ -43,6 +43,12 @@ TIME_SERIES = ("features", "features_px", "visible", "p_CP", "twist", "error_nor
                "error_px_norm", "min_singular_value", "q", "tau")
 
 
+# How many image points each array holds: load_run checks that they agree.
+POINT_COUNTS = {"visible": lambda a: a.shape[1], "features_px": lambda a: a.shape[1],
+                "p_CP": lambda a: a.shape[1], "features": lambda a: a.shape[1] // 2,
+                "desired_features_px": lambda a: a.shape[0]}
+
+
 def load_run(run_dir) -> tuple[dict, dict]:
     """(series, metrics) of a finished run folder (`metrics.json`, `trajectory.npz`).
 
@@ -70,6 +76,11 @@ def load_run(run_dir) -> tuple[dict, dict]:
         if key in series and (series[key].ndim == 0 or len(series[key]) != len(series["t"])):
             raise ValueError(f"{run_dir / SERIES_FILE}: malformed time series: {key} has shape "
                              f"{series[key].shape}, expected {len(series['t'])} samples first")
+    counts = {key: count(series[key]) for key, count in POINT_COUNTS.items()
+              if key in series and series[key].ndim >= 2}
+    if len(set(counts.values())) > 1:
+        raise ValueError(f"{run_dir / SERIES_FILE}: malformed time series: the arrays hold "
+                         f"different numbers of points ({counts})")
     return series, metrics
 
 

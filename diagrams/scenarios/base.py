@@ -45,7 +45,7 @@ def merge_yaml(scenario: Scenario, text: str | None = None, filename: str | Path
     it (a new object). Raises ValueError naming the field (or the source) and the problem."""
     source = str(filename) if filename is not None else origin
     if filename is not None:
-        text = read_text(Path(filename), source)
+        text = read_text(Path(filename), origin)
     check_yaml(type(scenario), text, source)
     try:
         return yaml_load_typed(schema=type(scenario), data=text, defaults=scenario)

@@ -84,7 +84,7 @@ class IbvsScenario(Scenario):
                 raise ValueError("controller.period must be > 0 with camera.kind rendered (the "
                                  f"camera renders once per period; got {self.controller.period})")
             self.extractor.validate()
-            self.target_board.validate(self.target_points)
+        self.target_board.validate(self.target_points)
         require_positive("divergence_depth_factor", self.divergence_depth_factor)
         require_positive("stall_time", self.stall_time)
         require_positive("stall_tolerance", self.stall_tolerance)

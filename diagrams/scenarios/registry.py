@@ -73,10 +73,7 @@ def load_scenario(name: str, config=None, scenario_text: str | None = None,
     kind = KINDS[builtin_kind(name)]
     scenario = merge_yaml(kind.schema(), filename=builtin_scenarios()[name])
     if config is not None:
-        path = Path(config)
-        if not path.is_file():
-            raise ValueError(f"--config: no such file {path}")
-        scenario = merge_yaml(scenario, filename=path)
+        scenario = merge_yaml(scenario, filename=Path(config), origin="--config")
     if scenario_text:
         scenario = merge_yaml(scenario, text=scenario_text)
     if overrides:
