@@ -61,9 +61,7 @@ class CameraConfig:
         require_non_negative("camera.noise_stddev", self.noise_stddev)
         if int(self.noise_seed) != self.noise_seed or self.noise_seed < 0:
             raise ValueError(f"camera.noise_seed must be an integer >= 0 (got {self.noise_seed})")
-        if self.kind != "rendered":
-            return
-        if camera.skew != 0:
+        if self.kind == "rendered" and camera.skew != 0:
             raise ValueError("camera.skew must be 0 with camera.kind rendered (the renderer "
                              f"has no skew; got {camera.skew})")
         require_positive("camera.clipping_near", self.clipping_near)

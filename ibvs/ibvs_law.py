@@ -57,9 +57,11 @@ class IbvsSettings:
         require_non_negative(f"{prefix}.constant_depth", self.constant_depth)
         require_choice(f"{prefix}.pseudo_inverse", self.pseudo_inverse, PSEUDO_INVERSES)
         require_positive(f"{prefix}.rank_threshold", self.rank_threshold)
+        require_non_negative(f"{prefix}.damping", self.damping)
         if self.pseudo_inverse == "damped":
             require_positive(f"{prefix}.damping", self.damping)
         require_non_negative(f"{prefix}.gain_at_zero", self.gain_at_zero)
+        require_non_negative(f"{prefix}.gain_slope_at_zero", self.gain_slope_at_zero)
         if self.gain_at_zero > 0:
             if self.gain_at_zero <= self.gain:
                 raise ValueError(

@@ -79,11 +79,10 @@ class IbvsScenario(Scenario):
         self.controller.validate()
         check_limits(self)
         require_non_negative("lost_grace_time", self.lost_grace_time)
-        if self.camera.kind == "rendered":
-            if self.controller.period <= 0:
-                raise ValueError("controller.period must be > 0 with camera.kind rendered (the "
-                                 f"camera renders once per period; got {self.controller.period})")
-            self.extractor.validate()
+        if self.camera.kind == "rendered" and self.controller.period <= 0:
+            raise ValueError("controller.period must be > 0 with camera.kind rendered (the "
+                             f"camera renders once per period; got {self.controller.period})")
+        self.extractor.validate()
         self.target_board.validate(self.target_points)
         require_positive("divergence_depth_factor", self.divergence_depth_factor)
         require_positive("stall_time", self.stall_time)
@@ -151,7 +150,8 @@ class IbvsScenario(Scenario):
 
 # Sanity limits (generous: large gains, for one, stay open to whoever explores instability).
 LIMITS = {"controller.gain": 1e4, "controller.gain_at_zero": 1e4, "camera.fx": 1e6,
-          "camera.fy": 1e6, "max_time": 1e5, "camera.noise_stddev": 255.0}
+          "camera.fy": 1e6, "max_time": 1e5, "controller.period": 1e5,
+          "camera.noise_stddev": 255.0}
 MAX_IMAGE_SIDE = {"rendered": 8192, "synthetic": 1_000_000}
 
 

@@ -25,7 +25,8 @@ from diagrams.systems.joint_controllers import (JOINT_CONTROLLERS, bandwidth_gai
                                                 make_joint_controller)
 from diagrams.systems.task_space_control import TaskSpaceComputedTorqueController
 from diagrams.systems.trajectories import SinusoidTrajectory
-from ibvs.validation import require_choice, require_non_negative, require_positive
+from ibvs.validation import (require_at_most, require_choice, require_non_negative,
+                             require_positive)
 
 KIND = "joint-tracking"
 ARMS = {"spherical": add_spherical_arm, "six-dof": add_six_dof_arm}
@@ -75,6 +76,7 @@ class JointTrackingScenario(Scenario):
         if len(self.gains) != 2:
             raise ValueError(f"gains must be a pair (got {list(self.gains)})")
         require_non_negative("joint_bandwidth", self.joint_bandwidth)
+        require_at_most("joint_bandwidth", self.joint_bandwidth, 1e4, " rad/s")
         require_non_negative("time_step", self.time_step)
         if self.controller == "sliding-mode" and self.time_step == 0:
             raise ValueError("time_step must be > 0 for the discontinuous sliding-mode "
