@@ -147,13 +147,13 @@ def test_bad_runs_are_rejected_at_build_time_naming_the_field():
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["example-6.6", "--gains", "1,0"], "gains.g1 must be > 0"),
-    (["example-6.7", "--gains", "1,2,3"], "--gains must be 2 comma-separated numbers"),
+    (["example-6.6", "--gains", "1,0"], "gains.g1: must be > 0"),
+    (["example-6.7", "--gains", "1,2,3"], "--gains: must be 2 comma-separated numbers"),
     (["example-6.10", "--controller", "bang-bang"], "--controller: invalid choice"),
     (["example-7.4", "--controller", "passivity"], "--controller: invalid choice"),
-    (["example-6.8", "--q0", "0,4,1"], r"q0\[1\] must be within the position limits"),
-    (["example-6.9", "--model-scale", "0"], "model_scale must be > 0"),
-    (["example-6.9", "--time-step", "0"], "time_step must be > 0 for the discontinuous"),
+    (["example-6.8", "--q0", "0,4,1"], r"q0\[1\]: must be within the position limits"),
+    (["example-6.9", "--model-scale", "0"], "model_scale: must be > 0"),
+    (["example-6.9", "--time-step", "0"], "time_step: must be > 0 for the discontinuous"),
 ])
 def test_command_line_bad_input_exits_2_naming_the_field(argv, message, capsys):
     assert main(argv) == 2

@@ -78,7 +78,8 @@ def test_bad_config_is_one_line_and_status_2(tmp_path, capsys, text, message):
     path.write_text(text + "\n")
     assert main(["free-camera", "--config", str(path)]) == 2
     err = capsys.readouterr().err
-    assert message in err and err.count("\n") == 1 and "Traceback" not in err
+    cli_message = re.sub(r"^([^\s:]+) must", r"\1: must", message)  # the field first, then what
+    assert cli_message in err and err.count("\n") == 1 and "Traceback" not in err
     with pytest.raises(ValueError, match=re.escape(message.split(" must")[0])):
         build_free_camera(load_scenario("free-camera", path, validate=False))
 
@@ -111,7 +112,7 @@ def test_eye_in_hand_options_override_the_config_file(tmp_path, capsys):
     metrics = json.loads((tmp_path / "m.json").read_text())
     assert metrics["joint_controller"] == "pd-gravity" and metrics["status"] == "max_time"
     assert main(["eye-in-hand", "--occlude", "9", "1", "2"]) == 2
-    assert "occlusion.dot must be < 4" in capsys.readouterr().err
+    assert "occlusion.dot: must be < 4" in capsys.readouterr().err
 
 
 def test_help_lists_every_scenario(capsys):

@@ -171,9 +171,9 @@ def test_bad_scenario_raises_a_value_error_naming_the_field(field, value, messag
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["--case", "3"], "case must be 1 or 2"),
+    (["--case", "3"], "case: must be 1 or 2"),
     (["--gains", "1,-2"], "--gains g1"),
-    (["--gains", "1"], "--gains must be 2"),
+    (["--gains", "1"], "--gains: must be 2"),
     (["--camera", "fisheye"], "--camera: invalid choice"),
 ])
 def test_bad_arguments_are_one_line_and_status_2(argv, message, capsys):

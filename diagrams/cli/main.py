@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import re
 import sys
 
 from diagrams.cli.console import add_verbosity_options, configure_logging
@@ -31,6 +32,16 @@ class ArgumentError(Exception):
 class Parser(argparse.ArgumentParser):
     def error(self, message):
         raise ArgumentError(message)
+
+
+# "camera.fx must be > 0 (got 0)", as the library says it, reads "camera.fx: must be > 0 (got 0)"
+# on the command line: the field first, then what is wrong.
+FIELD_FIRST = re.compile(r"^(--?[\w-]+|[A-Za-z_][\w]*(?:\[\d+\])?(?:\.[\w]+(?:\[\d+\])?)*) (must|is|are) ")
+
+
+def one_line_error(error: Exception) -> str:
+    """The error as the one line ``<field>: <what is wrong> (got <value>)``."""
+    return FIELD_FIRST.sub(r"\1: \2 ", " ".join(str(error).split()), count=1)
 
 
 def build_parser() -> Parser:
@@ -58,8 +69,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"ibvs-sim: error: {error}", file=sys.stderr)
         return 2
     except (ValueError, RuntimeError) as error:
-        message = " ".join(str(error).split())
-        print(f"ibvs-sim: error: {message}", file=sys.stderr)
+        print(f"ibvs-sim: error: {one_line_error(error)}", file=sys.stderr)
         return 2
     except OSError as error:  # a file or stdout that cannot be written
         print(f"ibvs-sim: error: {error.filename or 'stdout'}: {error.strerror or error}",
