@@ -3,7 +3,7 @@ on any SceneGraph frame.
 
 The sensor renders whenever its output is evaluated with a new context, so nothing here pulls
 it: the consumer (the `FeatureExtractor`) evaluates the image inside its periodic update at
-``config.period``, and that is the only render per frame.
+the camera's period, and that is the only render per frame.
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ class RenderedCamera(NamedTuple):
 
     sensor: RgbdSensor
     color_image: OutputPort  # ImageRgba8U (with noise when configured)
-    depth_image: OutputPort | None  # ImageDepth32F in metres, when config.depth
+    depth_image: OutputPort | None  # ImageDepth32F in metres, when asked for
     camera: PinholeCamera  # the intrinsics every consumer should use
     period: float  # seconds between frames: the consumer's update period
 

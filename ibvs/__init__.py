@@ -1,2 +1,2 @@
-"""The IBVS core: camera model, interaction matrices, control laws (pure numpy), and the
-Drake systems for feature extraction and control."""
+"""The visual-servoing math, with no Drake and no OpenCV: camera model, interaction matrices,
+the IBVS law, rigid motion, convergence, the textbook ODE and the numpy loop."""

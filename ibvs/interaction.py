@@ -27,7 +27,7 @@ def interaction_matrix(s: np.ndarray, Z: np.ndarray) -> np.ndarray:
                                np.ascontiguousarray(Z, dtype=float).reshape(-1))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")  # a zero depth gives inf, as numpy does, not an error
 def _interaction_matrix(s, Z):
     # Compiled: this runs at every controller sample, where numpy's per-call overhead on
     # 2N x 6 arrays costs more than the arithmetic (benchmarks/bench_ibvs_law.py).

@@ -9,7 +9,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 
 from conftest import example_7_1
 from diagrams.cli.free_camera_commands import table_7_1
-from diagrams.run.runner import run as run_free_camera, run_loop
+from diagrams.run.runner import run, run_loop
 from diagrams.scenarios.free_camera import FreeCameraScenario, build_free_camera
 from diagrams.scenarios.registry import load_scenario
 from ibvs.sampled_loop import run_sampled_loop
@@ -18,7 +18,7 @@ from ibvs.textbook_ode import initial_conditions, textbook_closed_loop
 
 @pytest.fixture(scope="module")
 def default_run():
-    return run_free_camera(FreeCameraScenario())
+    return run(FreeCameraScenario())
 
 
 def test_default_scenario_converges_to_the_desired_pose(default_run):
@@ -59,7 +59,7 @@ def test_three_points_continuous_law_decays_exactly_exponentially():
     scenario.controller.period = 0.0
     scenario.controller.gain = 0.8
     scenario.max_time = 5.0
-    result = run_free_camera(scenario)
+    result = run(scenario)
     t, norms = result.series["t"], result.series["error_norm"]
     np.testing.assert_allclose(norms, norms[0] * np.exp(-0.8 * t), rtol=1e-6)
 
@@ -78,11 +78,11 @@ def test_continuous_diagram_follows_the_textbook_ode(name, X_CfC0):
     ode = textbook_closed_loop(points_Cf, R_f0, X_CfC0.translation(), gain=1.0, t_final=4.0,
                                dt=1e-3, record_every=1)
     scenario.max_time = 4.0
-    run = run_free_camera(scenario).series
-    np.testing.assert_allclose(run["p_CP"][0], X0, atol=1e-12)
-    X_ode = np.stack([np.interp(run["t"], ode.t, ode.X[:, i, j])
+    recorded = run(scenario).series
+    np.testing.assert_allclose(recorded["p_CP"][0], X0, atol=1e-12)
+    X_ode = np.stack([np.interp(recorded["t"], ode.t, ode.X[:, i, j])
                       for i in range(4) for j in range(3)], axis=1).reshape(-1, 4, 3)
-    np.testing.assert_allclose(run["p_CP"], X_ode, atol=1e-5)
+    np.testing.assert_allclose(recorded["p_CP"], X_ode, atol=1e-5)
     np.testing.assert_allclose(ode.e, ode.u - u_star, atol=1e-9)  # the book's redundant state
 
 
@@ -102,7 +102,7 @@ def near_pi(angle, interaction):
     scenario.controller.period = 0.04
     scenario.controller.gain = 0.25
     scenario.controller.interaction = interaction
-    return run_free_camera(scenario).metrics
+    return run(scenario).metrics
 
 
 @pytest.mark.slow
@@ -126,7 +126,7 @@ def rendered_run():
     scenario = FreeCameraScenario()
     scenario.camera.kind = "rendered"
     scenario.controller.tolerance_px = 0.5
-    return run_free_camera(scenario)
+    return run(scenario)
 
 
 @pytest.mark.slow
@@ -148,7 +148,7 @@ def test_rendered_example_7_2_geometry_converges():
     """The book's Example 7.2 scaled by 1/20 (0.4 m square at 0.4 m, tilted 45 degrees) for a
     640 x 480 camera with f = 300 px: the steep initial view tests the acquisition."""
     scenario = load_scenario("example-7.2-rendered")
-    metrics = run_free_camera(scenario).metrics
+    metrics = run(scenario).metrics
     assert metrics["status"] == "converged"
     assert metrics["final_error_px"] / 2.0 < 0.5  # RMS over the 4 points
     np.testing.assert_allclose(metrics["camera_pose_final"]["translation"], [0, 0, -0.4],
@@ -175,7 +175,7 @@ def test_points_leaving_the_image_end_the_run_after_the_grace_time():
     scenario = FreeCameraScenario(lost_grace_time=0.4)
     # Shifted sideways so that two of the four points are outside the image from the start.
     scenario.camera_pose_initial = Transform(RigidTransform([0.35, 0.0, -0.75]))
-    metrics = run_free_camera(scenario).metrics
+    metrics = run(scenario).metrics
     assert metrics["status"] == "features_lost"
     assert metrics["sim_time_s"] == pytest.approx(0.4, abs=0.081)
     # Two points seen at the end: no final error is measured (none is reported as 0).
@@ -188,7 +188,7 @@ def test_max_depth_is_over_points_in_front_of_the_camera():
     from diagrams.cli.run_commands import summary
     scenario = FreeCameraScenario(lost_grace_time=0.0, max_time=0.2)
     scenario.camera_pose_initial = Transform(RigidTransform([0.0, 0.0, 1.0]))
-    metrics = run_free_camera(scenario).metrics
+    metrics = run(scenario).metrics
     assert metrics["status"] == "features_lost" and metrics["max_depth"] is None
     assert "final error n/a px; max depth n/a" in summary(metrics)
 
@@ -199,7 +199,7 @@ def test_rendered_run_waits_for_its_first_frame_and_keeps_its_frames_aligned():
     scenario = FreeCameraScenario(lost_grace_time=0.0, max_time=0.5)
     scenario.camera.kind = "rendered"
     scenario.controller.period = 0.013
-    result = run_free_camera(scenario)
+    result = run(scenario)
     assert result.metrics["status"] == "max_time"
     t = result.series["t"]
     # One record per frame; the last frame (t = 0.494) would be recorded at t = 0.507.
@@ -248,7 +248,7 @@ def test_a_run_that_recorded_nothing_still_reports(tmp_path):
     from diagrams.cli.run_commands import summary
     scenario = FreeCameraScenario(max_time=0.02)  # before the first rendered frame is reported
     scenario.camera.kind = "rendered"
-    result = run_free_camera(scenario)
+    result = run(scenario)
     assert result.status == "max_time" and len(result.series["t"]) == 0
     assert write_figures(result.series, result.metrics, tmp_path) == []
     assert "final error n/a px; max depth n/a; min singular value n/a" in summary(result.metrics)

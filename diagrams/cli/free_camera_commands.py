@@ -12,8 +12,8 @@ from dataclasses import replace
 from pathlib import Path
 
 from diagrams.cli.run_commands import (add_camera_option, add_run_options,
-                                       add_scenario_options, check_output_paths, run_command,
-                                       scenario_from_args)
+                                       add_scenario_options, check_output_paths, number,
+                                       run_command, scenario_from_args)
 from diagrams.outputs.files import write_json
 from diagrams.run.runner import run
 from diagrams.scenarios.base import scenario_yaml
@@ -52,10 +52,10 @@ def add_commands(subparsers) -> None:
 
     table = subparsers.add_parser("table-7-1", help="Table 7.1: range and singular value vs angle")
     add_scenario_options(table)
-    table.add_argument("--period", type=float, default=0.0,
+    table.add_argument("--period", type=float,
                        help="sample period of the law in seconds (0 = continuous, the default)")
-    table.add_argument("--interaction", choices=INTERACTIONS, default="current")
-    table.add_argument("--max-time", type=float, default=100.0)
+    table.add_argument("--interaction", choices=INTERACTIONS, help="the L_hat (default current)")
+    table.add_argument("--max-time", type=float, help="simulated time limit (default 100 s)")
     table.add_argument("--json", type=Path, help="write the table as JSON here")
     table.set_defaults(run=run_table)
 
@@ -84,6 +84,8 @@ def table_7_1(base) -> list[dict]:
                      "max_range": metrics["max_depth"],
                      "min_singular_value": metrics["min_singular_value"],
                      "status": metrics["status"], "sim_time_s": metrics["sim_time_s"]})
+        if metrics["status"] == "interrupted":  # Ctrl-C ends the study, not just one run
+            break
     return rows
 
 
@@ -101,8 +103,8 @@ def run_table(args) -> int:
     print(f"Table 7.1 ({law}, {base.controller.interaction} L, gain {base.controller.gain:g})")
     print(f"{'angle':>10}  {'max range':>10}  {'min sing. value':>15}  status")
     for row in rows:
-        print(f"{row['angle_over_pi']:>8.4g}pi  {row['max_range']:>10.4g}  "
-              f"{row['min_singular_value']:>15.3e}  {row['status']}")
+        print(f"{row['angle_over_pi']:>8.4g}pi  {number(row['max_range'], '>10.4g')}  "
+              f"{number(row['min_singular_value'], '>15.3e')}  {row['status']}")
     if args.json is not None:
         print(f"  wrote {write_json(args.json, {'law': law, 'rows': rows})}")
-    return 0
+    return 130 if rows and rows[-1]["status"] == "interrupted" else 0

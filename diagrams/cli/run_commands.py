@@ -119,13 +119,16 @@ def run_command(args, name: str, flags=IBVS_FLAGS, customize=None, describe=None
                          "nor --npz")
     check_output_paths(args)
     loop = build(scenario, hooks_from_args(args))  # bad input fails here, before any message
+    out = args.out
+    if out is None and args.json is None and args.npz is None:
+        out = new_results_dir(scenario.name)  # before the run: a folder that fails costs none
     LOGGER.info("ibvs-sim: running %s (%s)", scenario.name, (describe or describe_ibvs)(scenario))
     progress = Progress(enabled=not args.quiet)
     try:
         result = run_loop(loop, progress)
     finally:
         progress.close()
-    return report_run(args, result, summarize or summary)
+    return report_run(args, result, summarize or summary, out)
 
 
 def describe_ibvs(scenario) -> str:
@@ -134,12 +137,12 @@ def describe_ibvs(scenario) -> str:
             f"period {controller.period:g} s")
 
 
-def report_run(args, result: RunResult, summarize) -> int:
+def report_run(args, result: RunResult, summarize, out: Path | None) -> int:
     """After a run: writes its metrics and series first, then the optional outputs the options
     ask for (one that fails is reported in one line and listed under the metrics'
     ``output_errors``, never costing the rest), then prints ``summarize(metrics)``; the exit
     status says how the run ended."""
-    out, paths = write_outputs(args, result)
+    paths = write_outputs(args, result, out)
     for path in paths:
         print(f"  wrote {path}")
     for path in (getattr(args, "video", None), getattr(args, "meshcat_html", None)):
@@ -174,24 +177,21 @@ def exit_status(status: str) -> int:
     return {"converged": 0, "interrupted": 130}.get(status, 1)
 
 
-def write_outputs(args, result: RunResult) -> tuple[Path | None, list[Path]]:
-    """Writes the run where the options say; by default a new results folder holding
-    `scenario.yaml`, `metrics.json` and `trajectory.npz`. Returns (the folder or None, the
-    paths written)."""
-    out = args.out
-    if out is None and args.json is None and args.npz is None:
-        out = new_results_dir(result.scenario.name)
+def write_outputs(args, result: RunResult, out: Path | None) -> list[Path]:
+    """Writes the run where the options say: the results folder ``out`` (when there is one)
+    holding `scenario.yaml`, `metrics.json` and `trajectory.npz`, and ``--json``, ``--npz``.
+    Returns the paths written."""
     paths = [] if out is None else save_run(out, result)
     if args.json is not None:
         paths.append(write_json(args.json, result.metrics))
     if args.npz is not None:
         paths.append(write_npz(args.npz, result.series))
-    return out, paths
+    return paths
 
 
 def number(value, spec: str) -> str:
-    """``value`` formatted with ``spec``, or n/a for a value a run could not measure (None,
-    or the infinite start of a running extreme that never got a sample)."""
+    """``value`` formatted with ``spec``, or n/a for a value a run could not measure (None or
+    not finite)."""
     return "n/a" if value is None or not np.isfinite(value) else format(value, spec)
 
 

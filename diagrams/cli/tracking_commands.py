@@ -118,6 +118,8 @@ def run_example(name: str, base, gains=None, model_scales=None) -> tuple[list[di
         result = run(scenario)
         series.update({f"run{len(runs)}_{key}": value for key, value in result.series.items()})
         runs.append(result.metrics)
+        if result.status == "interrupted":  # Ctrl-C ends the study, not just one run
+            break
     return runs, series
 
 
@@ -146,6 +148,8 @@ def run_example_command(name: str, args) -> int:
         print(f"  wrote {write_json(args.json, result)}")
     if args.npz is not None:
         print(f"  wrote {write_npz(args.npz, series)}")
+    if runs and runs[-1]["status"] == "interrupted":
+        return 130
     return 0 if all(metrics["converged"] for metrics in runs) else 1
 
 

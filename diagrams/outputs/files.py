@@ -44,12 +44,19 @@ def write_atomically(path, write) -> Path:
             write(file)
             file.flush()
             os.fsync(file.fileno())
+            os.chmod(file.name, 0o666 & ~current_umask())
         except BaseException:
             file.close()
             os.unlink(file.name)
             raise
     os.replace(file.name, path)
     return path
+
+
+def current_umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def write_json(path, metrics: dict) -> Path:

@@ -58,7 +58,7 @@ class MeshcatView(RunHook):
             return {}
         self.html.parent.mkdir(parents=True, exist_ok=True)
         self.html.write_text(self.meshcat.StaticHtml())
-        return {"meshcat_html": str(self.html)}
+        return {"meshcat_html": str(self.html.resolve())}
 
 
 # From where the view looks at the scene: in front of it (-y), to the right (+x) and above.

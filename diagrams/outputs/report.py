@@ -1,7 +1,7 @@
 """One page to look at a run: `RUN_DIR/report.html`, a static file beside the run's own files.
 
-It shows the status, the metrics table (the status first), the figures (drawn into
-`RUN_DIR/figures` when the folder has none), the camera video and the Meshcat replay when the
+It shows the status, the metrics table (the status first), the figures (drawn anew into
+`RUN_DIR/figures`), the camera video and the Meshcat replay when the
 run wrote them (copied into the folder when they were written elsewhere), and the scenario as
 YAML. Nothing is fetched from the internet and no server is needed. A line at the top says
 what the browser loaded: the figures, and the video's duration once its metadata is read.
@@ -13,7 +13,7 @@ import html
 import shutil
 from pathlib import Path
 
-from diagrams.outputs.files import SCENARIO_FILE
+from diagrams.outputs.files import SCENARIO_FILE, write_atomically
 from diagrams.outputs.plots import load_run, write_figures
 
 REPORT_FILE = "report.html"
@@ -58,9 +58,7 @@ def write_report(run_dir) -> Path:
     ValueError with one line when the folder is not a run folder."""
     run_dir = Path(run_dir)
     series, metrics = load_run(run_dir)
-    figures = sorted((run_dir / FIGURES_DIR).glob("*.png"))
-    if not figures:
-        figures = write_figures(series, metrics, run_dir / FIGURES_DIR)
+    figures = write_figures(series, metrics, run_dir / FIGURES_DIR)  # of this run, always
     scenario = run_dir / SCENARIO_FILE
     parts = [f"<h1>{html.escape(str(metrics.get('scenario', run_dir.name)))} "
              f"{status_badge(metrics.get('status', 'unknown'))}</h1>",
@@ -82,15 +80,14 @@ def write_report(run_dir) -> Path:
                   f'<p><a href="{html.escape(replay)}">open the replay on its own</a></p>',
                   f'<iframe src="{html.escape(replay)}" title="Meshcat replay"></iframe>']
     if scenario.is_file():
-        parts += ["<h2>Scenario</h2>", f"<pre>{html.escape(scenario.read_text())}</pre>"]
+        parts += ["<h2>Scenario</h2>",
+                  f"<pre>{html.escape(scenario.read_text(encoding='utf-8'))}</pre>"]
     page = (f"<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
             f"<title>{html.escape(str(metrics.get('scenario', 'run')))}: "
             f"{html.escape(str(metrics.get('status')))}</title>"
             f"<style>{STYLE}</style></head><body>\n" + "\n".join(parts)
             + f"\n<script>{CHECK_SCRIPT}</script>\n</body></html>\n")
-    path = run_dir / REPORT_FILE
-    path.write_text(page)
-    return path
+    return write_atomically(run_dir / REPORT_FILE, lambda file: file.write(page.encode()))
 
 
 def status_badge(status: str) -> str:

@@ -110,7 +110,7 @@ class CameraVideo(RunHook):
         if self.path.suffix.lower() not in VIDEO_SUFFIXES:
             raise ValueError(f"--video must end in {' or '.join(VIDEO_SUFFIXES)} "
                              f"(got {self.path})")
-        self.frames = self.writer = None
+        self.frames = self.writer = self.error = None
         self.write_time_s = 0.0
 
     def add_to_diagram(self, builder, query_port, extractor) -> None:
@@ -125,22 +125,40 @@ class CameraVideo(RunHook):
 
     def start(self, loop: Loop, simulator) -> None:
         camera = loop.camera_model
-        open_writer = Mp4Writer if self.path.suffix.lower() == ".mp4" else GifWriter
-        self.writer = open_writer(self.path, self.frames.period, (camera.width, camera.height))
         self.desired_px = camera.normalized_to_pixel(loop.law.s_desired)
+        open_writer = Mp4Writer if self.path.suffix.lower() == ".mp4" else GifWriter
+        self.guarded(lambda: open_writer(self.path, self.frames.period,
+                                         (camera.width, camera.height)))
+
+    def guarded(self, action):
+        """``action()``'s value; a failure stops the video (reported by ``finish``), never the
+        run: the writer runs inside the simulation's updates."""
+        try:
+            self.writer = action()
+        except Exception as error:  # noqa: BLE001 -- an optional output never costs the run
+            self.error, self.writer = f"{type(error).__name__}: {error}", None
 
     def write(self, t, rgb, features_px, visible, status) -> None:
+        if self.writer is None:
+            return
         start = time.perf_counter()
         detected = features_px.reshape(-1, 2)[visible > 0.5]
         text = f"t = {t:.2f} s  {ExtractorStatus(int(status[0])).name}"
-        self.writer.write(draw_overlay(rgb, detected, self.desired_px, text))
+        writer = self.writer
+        self.guarded(lambda: writer.write(draw_overlay(rgb, detected, self.desired_px, text))
+                     or writer)
         self.write_time_s += time.perf_counter() - start
 
     def finish(self, loop: Loop, root_context) -> dict:
         context = self.frames.GetMyContextFromRoot(root_context)
         self.frames.flush(context)
-        self.writer.close()
-        return {"video": {"file": str(self.path), "frames": self.frames.frames_taken(context),
+        if self.writer is not None:
+            writer = self.writer
+            self.guarded(lambda: writer.close())
+        if self.error is not None:
+            raise RuntimeError(f"--video: {self.error}")
+        return {"video": {"file": str(self.path.resolve()),
+                          "frames": self.frames.frames_taken(context),
                           "write_time_s": self.write_time_s}}
 
 

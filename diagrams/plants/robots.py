@@ -1,6 +1,6 @@
 """The manipulator plants: the textbook's spherical RRP arm and a 6-DOF (UR5) arm with a camera.
 
-Both are SDF files shipped in ``diagrams/models`` (nothing is fetched at run time). Each
+Both are SDF files shipped in ``diagrams/plants/models`` (nothing is fetched at run time). Each
 ``add_*`` function parses its model into a (not yet finalized) ``MultibodyPlant``, welds the base
 to the world at ``X_WBase`` and returns an ``Arm`` naming the model instance and the frames a
 diagram needs. Joint-limit checks live here too, so every scenario rejects a bad initial state

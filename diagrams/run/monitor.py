@@ -21,7 +21,7 @@ from diagrams.run.loop import Loop, Observation
 
 
 class RunMonitor:
-    """Records ``loop`` at each of its samples (``Loop.sample_period``) and ends the run."""
+    """Records ``loop`` at each of its samples (``Loop.record_period``) and ends the run."""
 
     def __init__(self, loop: Loop):
         self.loop = loop

@@ -36,7 +36,12 @@ class Scenario:
         require_positive("simulator.max_step_size", simulator.max_step_size)
         require_positive("simulator.accuracy", simulator.accuracy)
         require_non_negative("simulator.target_realtime_rate", simulator.target_realtime_rate)
-        require_non_negative("simulator.start_time", simulator.start_time)
+        if simulator.start_time != 0:
+            raise ValueError("simulator.start_time must be 0 (a run starts at t = 0; got "
+                             f"{simulator.start_time})")
+        if not self.name or "/" in self.name or self.name.startswith(".") or "\\" in self.name:
+            raise ValueError("name must be a plain name for the results folder: no '/', no "
+                             f"leading '.' (got {self.name!r})")
 
 
 def merge_yaml(scenario: Scenario, text: str | None = None, filename: str | Path | None = None,
@@ -55,9 +60,11 @@ def merge_yaml(scenario: Scenario, text: str | None = None, filename: str | Path
 
 
 def overrides_yaml(overrides: dict) -> str:
-    """Dotted overrides ``{"controller.gain": 2}`` as YAML text (``controller: {gain: 2}``)."""
+    """Dotted overrides ``{"controller.gain": 2}`` as YAML text (``controller: {gain: 2}``);
+    numpy numbers and arrays are given as plain ones."""
     nested = {}
     for dotted, value in overrides.items():
+        value = value.tolist() if hasattr(value, "tolist") else value
         keys = dotted.split(".")
         node = nested
         for key in keys[:-1]:

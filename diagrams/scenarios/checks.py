@@ -118,10 +118,13 @@ def check_struct(node, schema, path: str) -> None:
 
 
 def check_list(node, item_schema, path: str) -> None:
+    """A list of ``item_schema``; a list of lists must be a table (rows of one length)."""
     if not isinstance(node, yaml.SequenceNode) or node.tag.startswith("!"):
         fail(path, "must be a list", node)
     for i, item in enumerate(node.value):
         check_node(item, item_schema, f"{path}[{i}]")
+    if typing.get_origin(item_schema) is list and len({len(row.value) for row in node.value}) > 1:
+        fail(path, "must have rows of one length", node)
 
 
 def check_number(node, path: str, integer: bool = False) -> float:
@@ -136,8 +139,11 @@ def check_number(node, path: str, integer: bool = False) -> float:
         fail(path, f"must be {kind}", node)
     if not math.isfinite(value):
         fail(path, "must be a finite number", node)
-    if integer and value != int(value):
-        fail(path, "must be an integer", node)
+    if integer:
+        try:
+            int(node.value)
+        except ValueError:
+            fail(path, "must be an integer, written as one", node)
     return value
 
 

@@ -165,6 +165,8 @@ class Example75Loop(Loop):
 
     def series(self, arrays: dict, root_context) -> dict:
         """The image of t also in pixels (for `ibvs-sim plot`)."""
+        if not arrays:  # nothing recorded (the run failed at once)
+            return {"t": np.zeros(0)}
         x = arrays["x"]
         x_desired = self.scenario.x_desired
         return {"x_desired": np.broadcast_to(x_desired, x.shape).copy(),
@@ -177,6 +179,9 @@ class Example75Loop(Loop):
 
     def metrics(self, run, root_context, arrays: dict) -> dict:
         scenario = self.scenario
+        if "x" not in arrays:  # nothing recorded (the run failed at once)
+            return {"case": scenario.case, "camera_kind": scenario.camera.kind,
+                    "final_error": None}
         seen = arrays["visible"][:, 0]
         error = np.abs(arrays["x"] - scenario.x_desired)
         true_error = np.abs(arrays["x_true"] - scenario.x_desired)

@@ -66,7 +66,7 @@ def example_7_2_pose(D: float, scale: float = 1.0) -> Transform:
 
 
 class FreeCameraLoop(IbvsLoop):
-    """The built free-camera diagram."""
+    """The built free-camera diagram; ``kinematic_camera`` is the camera body."""
 
     def __init__(self, kinematic_camera: KinematicCamera, **loop):
         super().__init__(**loop)

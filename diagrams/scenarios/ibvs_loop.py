@@ -8,8 +8,9 @@ own outputs (the law runs once per sample, in the controller). Each record pairs
 controller used with the truth at the instant it was measured. Drake's simulator publishes and
 calls the monitor at the end of each step, before the discrete updates of its end time: at
 sample k a sampled controller (or the rendered camera's extractor) still holds its results for
-sample k - 1. So with ``period > 0`` those results are paired with the truth logged one sample
-earlier, and nothing is judged before the first sample's results exist.
+sample k - 1. So with ``period > 0`` the truth is sampled by a hold in the controller's own
+update and everything is read one sample later; nothing is judged before the first sample's
+results exist.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import math
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
-from pydrake.systems.primitives import LogVectorOutput
+from pydrake.systems.primitives import LogVectorOutput, ZeroOrderHold
 
 from cameras.feature_extractor import FeatureExtractor
 from cameras.rendering import RenderedCamera, add_rendered_camera, connect_to_extractor
@@ -53,16 +54,24 @@ def add_logs(builder, ports: dict, period: float) -> dict:
 
 def add_ibvs_logs(builder, scenario: IbvsScenario, point_camera: SyntheticPointCamera,
                   controller: IbvsController, extractor: FeatureExtractor | None,
-                  truth_ports: dict | None = None) -> tuple[dict, dict]:
-    """The loggers of an IBVS loop: (truth, results). Truth: the exact projection's whole
-    measurement (one logger) and ``truth_ports``; results: the controller's outputs (one
-    logger) and the rendered camera's measurement."""
+                  truth_ports: dict | None = None) -> dict:
+    """The loggers of an IBVS loop: the exact projection's whole measurement (one logger), the
+    ``truth_ports``, the controller's outputs (one logger) and the rendered camera's
+    measurement. With a sampled controller the truth goes through a ``ZeroOrderHold`` of the
+    controller's period: the hold samples it in the same update as the controller (after a
+    discrete plant's step of that instant), so each record pairs the controller's results with
+    the very truth they were computed from, both logged one sample later."""
     period = record_period(scenario)
     truth = {"exact": point_camera.measurement_port(), **(truth_ports or {})}
+    if period > 0:
+        for name, port in truth.items():
+            hold = builder.AddNamedSystem(f"{name}_sample", ZeroOrderHold(period, port.size()))
+            builder.Connect(port, hold.get_input_port())
+            truth[name] = hold.get_output_port()
     results = {"controller": controller.outputs_port()}
     if extractor is not None:
         results.update({name: extractor.GetOutputPort(name) for name in MEASUREMENT_PORTS})
-    return add_logs(builder, truth, period), add_logs(builder, results, period)
+    return add_logs(builder, {**truth, **results}, period)
 
 
 class IbvsLoop(Loop):
@@ -71,14 +80,14 @@ class IbvsLoop(Loop):
     def __init__(self, scenario: IbvsScenario, diagram, build_time_s: float, hooks,
                  camera_model: PinholeCamera, law: IbvsLaw, controller: IbvsController,
                  point_camera: SyntheticPointCamera, extractor: FeatureExtractor | None,
-                 logs: tuple[dict, dict]):
+                 logs: dict):
         super().__init__(scenario, diagram, build_time_s, hooks)
         self.camera_model = camera_model
         self.law = law
         self.controller = controller
         self.point_camera = point_camera  # exact projection: the truth, whatever the camera
         self.extractor = extractor  # the rendered camera's; None when synthetic
-        self.truth_logs, self.result_logs = logs
+        self.logs = logs
         self.record_period = record_period(scenario)
         self.lagged = scenario.controller.period > 0
         self.lost_grace_time = scenario.lost_grace_time
@@ -135,15 +144,11 @@ class IbvsLoop(Loop):
         """The records from the logs (truth and results paired), the image points also in
         pixels, the desired image and the camera (for figures)."""
         n = self.law.num_points
-        truth = {name: logger.FindLog(root_context) for name, logger in self.truth_logs.items()}
-        results = {name: logger.FindLog(root_context)
-                   for name, logger in self.result_logs.items()}
-        times = next(iter(truth.values())).sample_times()
-        shift = 1 if self.lagged else 0
-        count = max(0, min(len(times), min(len(log.sample_times()) for log in results.values()))
-                    - shift)
-        logged = {name: log.data().T[:count] for name, log in truth.items()}
-        logged.update({name: log.data().T[shift:shift + count] for name, log in results.items()})
+        logs = {name: logger.FindLog(root_context) for name, logger in self.logs.items()}
+        times = logs["exact"].sample_times()
+        shift = 1 if self.lagged else 0  # a sample's results are logged one sample later
+        count = max(0, min(len(log.sample_times()) for log in logs.values()) - shift)
+        logged = {name: log.data().T[shift:shift + count] for name, log in logs.items()}
         exact = split_columns(logged.pop("exact"), self.point_camera.measurement_sizes())
         outputs = split_columns(logged.pop("controller"), self.controller.output_sizes())
         if self.extractor is None:

@@ -2,9 +2,9 @@
 a scenario kind, ``joint-tracking``: an arm in a ``MultibodyPlant``, a sinusoidal desired
 trajectory (a setpoint when its amplitude is zero) and a torque controller.
 
-Its series come from Drake's ``VectorLogSink`` (``LogVectorOutput``) at ``log_period``; it has
-no early end: a run lasts ``max_time`` and counts as `converged` when its final tracking error
-norm is below ``CONVERGED_ERROR``.
+Its series come from Drake's ``VectorLogSink`` (``LogVectorOutput``) at ``log_period``, joint
+first (n, T). A run lasts ``max_time`` (unless its state diverges) and counts as `converged`
+when its final tracking error norm is below ``CONVERGED_ERROR``.
 """
 
 import time
@@ -83,10 +83,6 @@ class JointTrackingScenario(Scenario):
                              "controller (an error-controlled integrator stalls on its switching)")
         require_positive("log_period", self.log_period)
 
-    @property
-    def duration(self) -> float:
-        return self.max_time
-
 
 class JointTrackingLoop(Loop):
     """The built tracking diagram; its series are the loggers'."""
@@ -131,6 +127,8 @@ class JointTrackingLoop(Loop):
                 and self.scenario.model_scale == 1.0)
 
     def final_status(self, status: str, arrays: dict) -> str:
+        if arrays["error"].shape[1] == 0:  # nothing logged (the run failed at once)
+            return status
         if status == "max_time" and np.linalg.norm(arrays["error"][:, -1]) < CONVERGED_ERROR:
             return "converged"
         return status
@@ -138,6 +136,9 @@ class JointTrackingLoop(Loop):
     def metrics(self, run, root_context, arrays: dict) -> dict:
         scenario = self.scenario
         error, torque = arrays["error"], arrays["torque"]
+        if error.shape[1] == 0:  # nothing logged (the run failed at once)
+            return {"arm": scenario.arm, "controller": scenario.controller,
+                    "final_error_norm": None}
         metrics = {
             "arm": scenario.arm, "controller": scenario.controller,
             "gains": [np.asarray(g).tolist() for g in self.gains],

@@ -30,7 +30,8 @@ class KinematicCamera(LeafSystem):
     ``sample_period > 0``: the twist is sampled and held, as a real controller's is, and the
     motion is the exact rigid motion ``X_WC(t) = X_WC(t_k) exp((t - t_k) twist_k)``. The state
     keeps (X_WC(t_k), t_k); X_WC depends directly on the input, so the twist must come from a
-    system that holds it over the same period (a sampled IbvsController).
+    system that holds it over the same period (a sampled IbvsController, or one evaluated on a
+    rendered camera's extractor, which holds its results).
 
     ``sample_period == 0``: continuous-time kinematics, position and unit quaternion integrated
     by the simulator's integrator (``p' = R v``, ``q' = q (0, w) / 2``); X_WC is computed from the
