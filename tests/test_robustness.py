@@ -122,3 +122,34 @@ def test_a_stdout_that_cannot_be_written_is_one_line(tmp_path):
     assert run.returncode == 2
     assert run.stderr == "ibvs-sim: error: stdout: No space left on device\n"
     assert (tmp_path / "run" / "metrics.json").is_file()  # the run's files are there
+
+
+def test_review_cases_exit_2_naming_the_field(tmp_path, capsys):
+    cases = {("free-camera", "--scenario-text", "{simulator: {start_time: 5}}"):
+             "simulator.start_time: must be 0",
+             ("free-camera", "--scenario-text", "{name: a/b}"): "name: must be a plain name",
+             ("free-camera", "--scenario-text", "{camera: {noise_seed: 1.0e30}}"):
+             "camera.noise_seed: must be an integer",
+             ("free-camera", "--scenario-text", "{target_points: [[0, 0, 0], [1, 0]]}"):
+             "target_points: must have rows of one length"}
+    for argv, message in cases.items():
+        assert main([*argv, "--json", str(tmp_path / "m.json")]) == 2
+        err = capsys.readouterr().err
+        assert err == f"ibvs-sim: error: {err.split('error: ')[1]}" and message in err, err
+    assert not (tmp_path / "m.json").exists()
+
+
+def test_table_7_1_flags_leave_the_scenario_alone_unless_given(capsys):
+    assert main(["table-7-1", "--scenario-text", "{controller: {period: 0.04}, max_time: 5}",
+                 "--print-scenario"]) == 0
+    text = capsys.readouterr().out
+    assert "period: 0.04" in text and "max_time: 5.0" in text
+
+
+def test_a_hidden_point_at_zero_depth_does_not_stop_the_law():
+    from ibvs.ibvs_law import IbvsLaw, IbvsSettings
+    s_desired = np.array([-0.1, -0.1, 0.1, -0.1, 0.1, 0.1, -0.1, 0.1])
+    law = IbvsLaw(IbvsSettings(), s_desired, np.ones(4))
+    step = law.step(s_desired + 0.01, np.array([1.0, 1.0, 1.0, 0.0]),
+                    np.array([True, True, True, False]))
+    assert step.status == "ok" and np.all(np.isfinite(step.twist))
