@@ -307,7 +307,7 @@ def build_eye_in_hand(scenario: EyeInHandScenario, hooks=()) -> EyeInHandLoop:
                     arm_and_board.GetInputPort("actuation"))
     logs = add_ibvs_logs(builder, scenario, point_camera, controller, extractor, {
         "state": arm_and_board.GetOutputPort("state"),
-        "torque": joint_controller.get_torque_output_port()})
+        "torque": joint_controller.get_torque_output_port()}, discrete_plant=True)
     diagram = build_diagram(builder, scenario.name, arm_and_board.GetOutputPort("query_object"),
                             extractor, hooks)
     return EyeInHandLoop(plant, arm, resolved_rate, joint_controller,

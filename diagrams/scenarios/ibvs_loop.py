@@ -54,16 +54,21 @@ def add_logs(builder, ports: dict, period: float) -> dict:
 
 def add_ibvs_logs(builder, scenario: IbvsScenario, point_camera: SyntheticPointCamera,
                   controller: IbvsController, extractor: FeatureExtractor | None,
-                  truth_ports: dict | None = None) -> dict:
-    """The loggers of an IBVS loop: the exact projection's whole measurement (one logger), the
-    ``truth_ports``, the controller's outputs (one logger) and the rendered camera's
-    measurement. With a sampled controller the truth goes through a ``ZeroOrderHold`` of the
-    controller's period: the hold samples it in the same update as the controller (after a
-    discrete plant's step of that instant), so each record pairs the controller's results with
-    the very truth they were computed from, both logged one sample later."""
+                  truth_ports: dict | None = None, discrete_plant: bool = False
+                  ) -> tuple[dict, dict]:
+    """The loggers of an IBVS loop and how many samples late each logs its record: the exact
+    projection's whole measurement (one logger), the ``truth_ports``, the controller's outputs
+    (one logger) and the rendered camera's measurement.
+
+    A sampled controller's results are logged one sample late. The truth is logged as it is,
+    unless a ``discrete_plant`` steps at the controller's instants: then the truth the
+    controller used is the plant's state after that step, so it goes through a
+    ``ZeroOrderHold`` that samples it in the controller's own update, and is one sample late
+    too. Either way each record pairs the controller's results with the truth they came from."""
     period = record_period(scenario)
     truth = {"exact": point_camera.measurement_port(), **(truth_ports or {})}
-    if period > 0:
+    held = period > 0 and discrete_plant
+    if held:
         for name, port in truth.items():
             hold = builder.AddNamedSystem(f"{name}_sample", ZeroOrderHold(period, port.size()))
             builder.Connect(port, hold.get_input_port())
@@ -71,7 +76,8 @@ def add_ibvs_logs(builder, scenario: IbvsScenario, point_camera: SyntheticPointC
     results = {"controller": controller.outputs_port()}
     if extractor is not None:
         results.update({name: extractor.GetOutputPort(name) for name in MEASUREMENT_PORTS})
-    return add_logs(builder, {**truth, **results}, period)
+    shifts = {**{name: int(held) for name in truth}, **{name: int(period > 0) for name in results}}
+    return add_logs(builder, {**truth, **results}, period), shifts
 
 
 class IbvsLoop(Loop):
@@ -80,14 +86,14 @@ class IbvsLoop(Loop):
     def __init__(self, scenario: IbvsScenario, diagram, build_time_s: float, hooks,
                  camera_model: PinholeCamera, law: IbvsLaw, controller: IbvsController,
                  point_camera: SyntheticPointCamera, extractor: FeatureExtractor | None,
-                 logs: dict):
+                 logs: tuple[dict, dict]):
         super().__init__(scenario, diagram, build_time_s, hooks)
         self.camera_model = camera_model
         self.law = law
         self.controller = controller
         self.point_camera = point_camera  # exact projection: the truth, whatever the camera
         self.extractor = extractor  # the rendered camera's; None when synthetic
-        self.logs = logs
+        self.logs, self.log_shifts = logs
         self.record_period = record_period(scenario)
         self.lagged = scenario.controller.period > 0
         self.lost_grace_time = scenario.lost_grace_time
@@ -146,9 +152,10 @@ class IbvsLoop(Loop):
         n = self.law.num_points
         logs = {name: logger.FindLog(root_context) for name, logger in self.logs.items()}
         times = logs["exact"].sample_times()
-        shift = 1 if self.lagged else 0  # a sample's results are logged one sample later
-        count = max(0, min(len(log.sample_times()) for log in logs.values()) - shift)
-        logged = {name: log.data().T[shift:shift + count] for name, log in logs.items()}
+        shifts = self.log_shifts  # how many samples late each logs its record
+        count = max(0, min(len(log.sample_times()) - shifts[name] for name, log in logs.items()))
+        logged = {name: log.data().T[shifts[name]:shifts[name] + count]
+                  for name, log in logs.items()}
         exact = split_columns(logged.pop("exact"), self.point_camera.measurement_sizes())
         outputs = split_columns(logged.pop("controller"), self.controller.output_sizes())
         if self.extractor is None:
