@@ -28,11 +28,7 @@ def load_scenario(scenario: str | Path, overrides: dict | None = None,
     if path.suffix in (".yaml", ".yml"):
         if not path.is_file():
             raise ValueError(f"scenario: no such file {path}")
-        kind = registry.kind_field(path.read_text())
-        if kind not in registry.KINDS:
-            raise ValueError(f"{path}: kind must be one of {', '.join(registry.KINDS)} "
-                             f"(got {kind!r})")
-        return registry.load_scenario(kind, path, text, overrides)
+        return registry.load_scenario(registry.file_kind(path), path, text, overrides)
     return registry.load_scenario(str(scenario), None, text, overrides)
 
 

@@ -12,6 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
+from pydrake.systems.primitives import LogVectorOutput
+
 class Observation(NamedTuple):
     """What a loop saw at one record, and what the run's rules need of it."""
 
@@ -49,6 +51,16 @@ def build_diagram(builder, name: str, query_port=None, extractor=None, hooks=())
     diagram = builder.Build()
     diagram.set_name(name)
     return diagram
+
+
+def add_logs(builder, ports: dict, period: float) -> dict:
+    """A ``VectorLogSink`` for each output port of ``ports`` (name -> port), logging every
+    ``period`` seconds (every simulator step when 0), named ``<name>_log``."""
+    loggers = {}
+    for name, port in ports.items():
+        loggers[name] = LogVectorOutput(port, builder, period)
+        loggers[name].set_name(f"{name}_log")
+    return loggers
 
 
 class Loop:

@@ -20,13 +20,13 @@ import math
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
-from pydrake.systems.primitives import LogVectorOutput, ZeroOrderHold
+from pydrake.systems.primitives import ZeroOrderHold
 
 from cameras.feature_extractor import FeatureExtractor
 from cameras.rendering import RenderedCamera, add_rendered_camera, connect_to_extractor
 from cameras.synthetic import SyntheticPointCamera
 from cameras.targets import add_target_board
-from diagrams.run.loop import Loop, Observation
+from diagrams.run.loop import Loop, Observation, add_logs
 from diagrams.scenarios.ibvs import IbvsScenario
 from diagrams.systems.ibvs_controller import IbvsController
 from ibvs.camera import PinholeCamera
@@ -40,16 +40,6 @@ def record_period(scenario: IbvsScenario) -> float:
     """Seconds between records: the controller's period; 0 (every integrator step) for a
     continuous-time law."""
     return scenario.controller.period
-
-
-def add_logs(builder, ports: dict, period: float) -> dict:
-    """A ``VectorLogSink`` for each output port of ``ports`` (name -> port), logging every
-    ``period`` seconds (every simulator step when 0), named ``<name>_log``."""
-    loggers = {}
-    for name, port in ports.items():
-        loggers[name] = LogVectorOutput(port, builder, period)
-        loggers[name].set_name(f"{name}_log")
-    return loggers
 
 
 def add_ibvs_logs(builder, scenario: IbvsScenario, point_camera: SyntheticPointCamera,

@@ -14,11 +14,10 @@ import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.analysis import SimulatorConfig
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import LogVectorOutput
 
 from diagrams.plants.robots import (SIX_DOF_POSTURE, add_six_dof_arm, add_spherical_arm,
                                     require_within_limits)
-from diagrams.run.loop import Loop, Observation, build_diagram
+from diagrams.run.loop import Loop, Observation, add_logs, build_diagram
 from diagrams.scenarios.base import Scenario
 from diagrams.systems.joint_control import PdGains
 from diagrams.systems.joint_controllers import (JOINT_CONTROLLERS, bandwidth_gains,
@@ -189,10 +188,7 @@ def build_joint_tracking(scenario: JointTrackingScenario, hooks=()) -> JointTrac
                "desired": desired.get_output_port()}
     if task:
         outputs["task_state"] = controller.get_task_state_output_port()
-    loggers = {}
-    for key, port in outputs.items():
-        loggers[key] = LogVectorOutput(port, builder, scenario.log_period)
-        loggers[key].set_name(f"{key}_log")
+    loggers = add_logs(builder, outputs, scenario.log_period)
     diagram = build_diagram(builder, scenario.name, hooks=hooks)
     return JointTrackingLoop(scenario, diagram, time.perf_counter() - start, plant, controller,
                              loggers, q0, v0, gains)

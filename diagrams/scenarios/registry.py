@@ -48,9 +48,14 @@ def builtin_kind(name: str) -> str:
     files = builtin_scenarios()
     if name not in files:
         raise ValueError(f"scenario must be one of {', '.join(files)} (got {name!r})")
-    kind = kind_field(files[name].read_text())
+    return file_kind(files[name])
+
+
+def file_kind(path: Path) -> str:
+    """The registered kind a scenario file's ``kind`` field names."""
+    kind = kind_field(path.read_text())
     if kind not in KINDS:
-        raise ValueError(f"{files[name]}: kind must be one of {', '.join(KINDS)} (got {kind!r})")
+        raise ValueError(f"{path}: kind must be one of {', '.join(KINDS)} (got {kind!r})")
     return kind
 
 
