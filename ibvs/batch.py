@@ -231,12 +231,11 @@ def _simulate_run(p_WP, s_desired, Z_desired, R_WC0, p_WC0, prm):
                     work[r, j] = value
             symmetric_eigenvalues_into(work, 6, d, scratch)
             low, high = d.min(), d.max()
+            # sqrt(low) is accurate to about eps high / low (relative), and so is the solve.
             damping2 = prm.damping * prm.damping
-            if damping2 > 0:
-                fast = low + damping2 > FAST_PATH_CONDITION * (high + damping2)
-            else:
-                fast = low > max(FAST_PATH_CONDITION,
-                                 1.000001 * prm.rank_threshold * prm.rank_threshold) * high
+            fast = low > FAST_PATH_CONDITION * high
+            if damping2 == 0:  # and the rank threshold must not be near
+                fast = fast and low > 1.000001 * prm.rank_threshold ** 2 * high
             if fast:
                 for r in range(6):
                     G[r, r] += damping2

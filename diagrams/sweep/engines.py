@@ -1,0 +1,99 @@
+"""The two engines a sweep's runs go to, each a function of plain data (scenario YAML text and
+numbers) so that it runs in any Dask worker: the batch engine (``ibvs.batch``) for the runs it
+covers, and full Drake diagram runs (``diagrams.run.runner.run``) for every other.
+
+Both give a run the same row: its ``status``, ``converged``, ``iterations``, ``max_depth``,
+``min_singular_value``, ``final_error_norm``, ``final_error_px``, ``sim_time_s`` and
+``wall_time_s`` (a batch run's share of its task's wall time), or status ``error`` and the
+``error`` message when its scenario is bad or the run raised.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from diagrams.run.runner import one_line, run
+from diagrams.scenarios.free_camera import FreeCameraScenario
+from diagrams.sweep.overrides import apply_values
+from ibvs.batch import BatchRun, simulate_batch
+
+ENGINES = ("auto", "batch", "diagram")
+METRICS = ("status", "converged", "iterations", "max_depth", "min_singular_value",
+           "final_error_norm", "final_error_px", "sim_time_s", "wall_time_s")
+
+
+def batch_gap(scenario) -> str | None:
+    """Why the batch engine does not cover ``scenario``, or None when it does: it runs the
+    synthetic free camera with a sampled law."""
+    if not isinstance(scenario, FreeCameraScenario):
+        return f"it runs the free camera (got a {scenario.kind} scenario)"
+    if scenario.camera.kind != "synthetic":
+        return f"it runs the synthetic camera (got camera.kind {scenario.camera.kind})"
+    if not scenario.controller.period > 0:
+        return f"it runs a sampled law (got controller.period {scenario.controller.period})"
+    return None
+
+
+def batch_run(scenario: FreeCameraScenario) -> BatchRun:
+    """The batch engine's run of a covered free-camera scenario (validated here)."""
+    camera, _, law = scenario.make_law()
+    X_TC0 = scenario.camera_pose_initial.GetDeterministicValue()
+    controller = scenario.controller
+    return BatchRun(
+        law=law, camera=camera, bounded_image=scenario.camera.bounded_image,
+        p_WP=np.asarray(scenario.target_points, dtype=float),
+        R_WC0=X_TC0.rotation().matrix(), p_WC0=X_TC0.translation(),
+        period=controller.period, max_time=scenario.max_time, tolerance=controller.tolerance,
+        tolerance_px=controller.tolerance_px, lost_grace_time=scenario.lost_grace_time,
+        depth_limit=scenario.divergence_depth_factor * float(np.max(law.Z_desired)),
+        stall_time=scenario.stall_time, stall_tolerance=scenario.stall_tolerance)
+
+
+def error_row(error: BaseException) -> dict:
+    return {"status": "error", "converged": False, "error": one_line(error)}
+
+
+def number(value):
+    """A metric as a plain number, NaN for none."""
+    return np.nan if value is None else value
+
+
+def batch_task(template, runs: list[tuple[int, dict]], threads: int = 1) -> list[dict]:
+    """Rows of the runs ``(run, values)``: the scenario ``template`` (a `Template`) with each
+    run's dotted ``values``, all on the batch engine in one call."""
+    start = time.perf_counter()
+    rows, covered = {}, []
+    for index, values in runs:
+        try:
+            covered.append((index, batch_run(apply_values(template.scenario(), values))))
+        except (ValueError, TypeError) as error:
+            rows[index] = error_row(error)
+    results = simulate_batch([batch for _, batch in covered], threads)
+    share = (time.perf_counter() - start) / max(len(runs), 1)
+    for position, (index, _) in enumerate(covered):
+        rows[index] = {
+            "status": results["status"][position],
+            "converged": results["status"][position] == "converged",
+            "iterations": (int(results["iterations"][position])
+                           if results["iterations"][position] >= 0 else np.nan),
+            **{name: float(results[name][position]) for name in (
+                "max_depth", "min_singular_value", "final_error_norm", "final_error_px",
+                "sim_time_s")},
+            "wall_time_s": share}
+    return [{"run": index, **rows[index]} for index, _ in runs]
+
+
+def diagram_task(template, index: int, values: dict) -> dict:
+    """The row of run ``index``: the scenario ``template`` with its dotted ``values``, run as a
+    full Drake diagram."""
+    try:
+        scenario = apply_values(template.scenario(), values)
+        metrics = run(scenario).metrics
+    except (ValueError, TypeError) as error:
+        return {"run": index, **error_row(error)}
+    row = {"run": index, **{name: number(metrics.get(name)) for name in METRICS}}
+    if "error" in metrics:
+        row["error"] = metrics["error"]
+    return row

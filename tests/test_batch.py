@@ -1,0 +1,129 @@
+"""The batch engine (ibvs.batch) against the single-run Drake diagram, and its small-matrix
+kernels against LAPACK."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from diagrams.run.runner import run
+from diagrams.scenarios.registry import load_scenario
+from diagrams.sweep.engines import batch_gap, batch_run
+from ibvs.batch import STATUSES, simulate_batch
+from ibvs.small_matrices import cholesky_solve_into, symmetric_eigenvalues
+
+AGREEMENT_RUNS = 240
+
+
+@settings(max_examples=200, deadline=None)
+@given(arrays(float, (7, 6), elements=st.floats(-10, 10)),
+       arrays(float, 6, elements=st.floats(0.01, 100)))
+def test_symmetric_eigenvalues_match_lapack(M, column_scales):
+    G = (M * column_scales).T @ (M * column_scales)
+    expected = np.linalg.eigvalsh(G)
+    assert np.allclose(symmetric_eigenvalues(G), expected,
+                       atol=1e-13 * max(expected[-1], 1e-300), rtol=0)
+
+
+def test_cholesky_solve_matches_numpy_and_refuses_a_singular_matrix():
+    rng = np.random.default_rng(3)
+    M = rng.normal(size=(8, 6))
+    G, b, x = M.T @ M, rng.normal(size=6), np.empty(6)
+    assert cholesky_solve_into(G.copy(), 6, b, x)
+    assert np.allclose(x, np.linalg.solve(G, b), rtol=1e-12)
+    singular = np.outer(M[0], M[0])
+    assert not cholesky_solve_into(singular, 6, b, x)
+
+
+def random_overrides(rng: np.random.Generator) -> dict:
+    """A free-camera scenario drawn across the law's settings and the run-ending rules."""
+    n = int(rng.integers(4, 7))
+    corners = [[-0.1, -0.1], [0.1, -0.1], [0.1, 0.1], [-0.1, 0.1]]  # never collinear
+    extra = rng.permutation([[0.0, 0.0], [0.0, -0.15], [0.16, 0.02]])[:n - 4].tolist()
+    points = np.column_stack([corners + extra, np.zeros(n)])  # dots on a board
+    interaction = str(rng.choice(["current", "desired", "mean", "constant_depth"]))
+    controller = {
+        "interaction": interaction,
+        "gain": float(rng.uniform(0.2, 1.5)),
+        "period": float(rng.choice([0.02, 0.04, 0.05, 0.1])),
+        "constant_depth": float(rng.choice([0.0, rng.uniform(0.4, 1.5)])),
+    }
+    if rng.random() < 0.3:
+        controller.update(pseudo_inverse="damped", damping=float(rng.uniform(1e-3, 0.3)))
+    else:
+        controller["rank_threshold"] = float(rng.choice([1e-9, 1e-3, 0.05]))
+    if rng.random() < 0.3:
+        controller.update(gain_at_zero=controller["gain"] * float(rng.uniform(1.5, 4.0)),
+                          gain_slope_at_zero=float(rng.uniform(1.0, 30.0)))
+    if rng.random() < 0.3:
+        controller.update(max_linear_speed=float(rng.uniform(0.02, 0.3)),
+                          max_angular_speed=float(rng.uniform(0.1, 2.0)))
+    if rng.random() < 0.5:
+        controller["tolerance"] = float(10 ** rng.uniform(-6, -3))
+    else:
+        controller["tolerance_px"] = float(rng.uniform(0.1, 3.0))
+    return {
+        "target_points": points.tolist(),
+        "camera_pose_desired.translation": [0.0, 0.0, float(-rng.uniform(0.5, 1.0))],
+        "camera_pose_initial.translation": [*rng.uniform(-0.3, 0.3, 2).tolist(),
+                                            float(-rng.uniform(0.5, 1.6))],
+        "camera_pose_initial.rotation": {"deg": [*rng.uniform(-35, 35, 2).tolist(),
+                                                 float(rng.uniform(-180, 180))]},
+        "camera.bounded_image": bool(rng.random() < 0.7),
+        "camera.fx": float(rng.uniform(400, 1000)), "camera.fy": float(rng.uniform(400, 1000)),
+        "controller": controller,
+        "max_time": float(rng.choice([1.0, 2.0, 3.3, 4.0])),
+        "lost_grace_time": float(rng.choice([0.0, 0.2, 0.5])),
+        "divergence_depth_factor": float(rng.choice([1.3, 2.0, 1000.0])),
+        "stall_time": float(rng.choice([0.2, 0.5, 2.0])),
+        "stall_tolerance": float(rng.choice([1e-9, 1e-3, 0.05])),
+    }
+
+
+def scenario_of(overrides: dict):
+    flat = {key: value for key, value in overrides.items() if key != "controller"}
+    flat.update({f"controller.{key}": value for key, value in overrides["controller"].items()})
+    rotation = flat.pop("camera_pose_initial.rotation")
+    scenario = load_scenario("free-camera", overrides=flat, validate=False)
+    scenario.camera_pose_initial.set_rotation_rpy_deg(rotation["deg"])
+    scenario.validate()
+    return scenario
+
+
+def close(a, b, rtol) -> bool:
+    a, b = (math.nan if value is None else value for value in (a, b))
+    return (math.isnan(a) and math.isnan(b)) or abs(a - b) <= rtol * max(abs(a), abs(b), 1e-300)
+
+
+def test_the_batch_engine_agrees_with_the_diagram_on_random_scenarios():
+    rng = np.random.default_rng(2026)
+    scenarios = [scenario_of(random_overrides(rng)) for _ in range(AGREEMENT_RUNS)]
+    assert all(batch_gap(scenario) is None for scenario in scenarios)
+    batch = simulate_batch([batch_run(scenario) for scenario in scenarios])
+    statuses = {}
+    for i, scenario in enumerate(scenarios):
+        metrics = run(scenario).metrics
+        where = f"run {i}: {metrics['status']} vs batch {batch['status'][i]}"
+        assert batch["status"][i] == metrics["status"], where
+        statuses[metrics["status"]] = statuses.get(metrics["status"], 0) + 1
+        iterations = metrics["iterations"]
+        assert batch["iterations"][i] == (-1 if iterations is None else iterations), where
+        assert close(batch["sim_time_s"][i], metrics["sim_time_s"], 1e-12), where
+        assert close(batch["max_depth"][i], metrics["max_depth"], 1e-9), where
+        assert close(batch["min_singular_value"][i], metrics["min_singular_value"], 1e-6), where
+        for name in ("final_error_norm", "final_error_px"):
+            assert close(batch[name][i], metrics[name], 1e-6), (where, name)
+        assert batch["final_visible_points"][i] == metrics["final_visible_points"], where
+    assert set(statuses) == set(STATUSES), statuses  # every status was exercised
+
+
+@pytest.mark.parametrize("overrides, gap", [
+    ({"camera.kind": "rendered"}, "synthetic camera"),
+    ({"controller.period": 0.0}, "sampled law"),
+])
+def test_the_batch_engine_says_what_it_does_not_cover(overrides, gap):
+    assert gap in batch_gap(load_scenario("visp-4pts", overrides=overrides))
+    assert "free camera" in batch_gap(load_scenario("eye-in-hand"))
