@@ -1,0 +1,336 @@
+"""A sweep file and the runs it asks for.
+
+The file names a built-in scenario (a kind, or any file of ``diagrams/scenarios/builtin``),
+the base layer written over it (``base`` inline, or ``base_file`` relative to the sweep file),
+optional ``cases`` (one run each; dotted keys allowed), an optional ``grid`` (each listed value
+crossed with every case and sample), ``samples`` random draws of the distributions written in
+the base (Drake's ``!Uniform``, ``!UniformVector``, ``!Gaussian``, ``!GaussianVector``,
+``!UniformDiscrete``, and ``rotation: !Uniform {}`` for a uniformly random rotation) from
+``seed``, and the ``engine``. The runs are the cases (or the base alone) crossed with the
+samples (or none) and the grid.
+
+Each case crossed with a grid point is a `Template`, the fully resolved scenario YAML; each
+sample is a set of plain numbers at dotted paths that the worker sets on it. Sample ``j`` draws
+the same values under every case and grid point (common random numbers).
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+import yaml
+from pydrake.math import RollPitchYaw, RotationMatrix
+from pydrake.common.eigen_geometry import Quaternion
+
+from diagrams.scenarios.base import merge_yaml, scenario_yaml
+from diagrams.scenarios.checks import read_text
+from diagrams.scenarios.registry import builtin_scenarios, load_scenario
+from diagrams.sweep.engines import ENGINES, batch_gap
+from diagrams.sweep.overrides import Template, apply_values
+from ibvs.validation import require_choice
+
+BUILTIN_DIR = Path(__file__).resolve().parent / "builtin"
+FIELDS = ("scenario", "base", "base_file", "cases", "grid", "samples", "seed", "engine")
+DISTRIBUTIONS = ("Uniform", "UniformVector", "Gaussian", "GaussianVector", "UniformDiscrete")
+
+
+class Tagged(NamedTuple):
+    """A YAML node with a tag (``!Rpy {deg: [...]}``), kept as it is for the scenario loader."""
+
+    tag: str
+    value: object
+
+
+class _Loader(yaml.SafeLoader):
+    pass
+
+
+class _Dumper(yaml.SafeDumper):
+    pass
+
+
+def _construct_tagged(loader, suffix, node):
+    if isinstance(node, yaml.MappingNode):
+        return Tagged(suffix, loader.construct_mapping(node, deep=True))
+    if isinstance(node, yaml.SequenceNode):
+        return Tagged(suffix, loader.construct_sequence(node, deep=True))
+    return Tagged(suffix, loader.construct_scalar(node))
+
+
+def _represent_tagged(dumper, tagged: Tagged):
+    tag = f"!{tagged.tag}"
+    if isinstance(tagged.value, dict):
+        return dumper.represent_mapping(tag, tagged.value)
+    if isinstance(tagged.value, list):
+        return dumper.represent_sequence(tag, tagged.value)
+    return dumper.represent_scalar(tag, str(tagged.value))
+
+
+_Loader.add_multi_constructor("!", _construct_tagged)
+_Dumper.add_representer(Tagged, _represent_tagged)
+_Dumper.add_representer(np.float64, lambda dumper, value: dumper.represent_float(float(value)))
+
+
+def dump(data) -> str:
+    return yaml.dump(data, Dumper=_Dumper, default_flow_style=None, sort_keys=False)
+
+
+@dataclass
+class SweepSpec:
+    """A sweep file's fields (``base`` and each case as data, tags kept as `Tagged`), its name
+    (the file's stem) and the folder ``base_file`` is relative to."""
+
+    scenario: str = "free-camera"
+    base: dict = field(default_factory=dict)
+    base_file: str = ""
+    cases: list[dict] = field(default_factory=list)
+    grid: dict[str, list] = field(default_factory=dict)
+    samples: int = 0
+    seed: int = 0
+    engine: str = "auto"
+    name: str = "sweep"
+    folder: Path = Path(".")
+
+    def resolved_text(self) -> str:
+        """The sweep as a self-contained file (``base_file`` read into ``base``)."""
+        base = self.base
+        if self.base_file:
+            base = load_yaml(read_text(self.folder / self.base_file, "base_file"), "base_file")
+        data = {"scenario": self.scenario, "base": base, "cases": self.cases,
+                "grid": self.grid, "samples": self.samples, "seed": self.seed,
+                "engine": self.engine}
+        return dump(data)
+
+
+def builtin_sweeps() -> dict[str, Path]:
+    return {path.stem: path for path in sorted(BUILTIN_DIR.glob("*.yaml"))}
+
+
+def load_yaml(text: str, source: str):
+    try:
+        return yaml.load(text, Loader=_Loader)
+    except yaml.YAMLError as error:
+        raise ValueError(f"{source}: malformed YAML: {str(error).splitlines()[0]}") from None
+
+
+def load_sweep(source: str | Path) -> SweepSpec:
+    """The sweep of the file ``source`` (or of the built-in sweep of that name). Raises
+    ValueError naming the field and what it allows."""
+    path = builtin_sweeps().get(str(source), Path(source))
+    data = load_yaml(read_text(path, "sweep"), str(path))
+    data = {} if data is None else data
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: a sweep file is a mapping of {', '.join(FIELDS)}")
+    unknown = [key for key in data if key not in FIELDS]
+    if unknown:
+        raise ValueError(f"{unknown[0]}: not a sweep field (allowed: {', '.join(FIELDS)})")
+    spec = SweepSpec(name=path.stem, folder=path.parent)
+    for name, kind in (("scenario", str), ("base", dict), ("base_file", str),
+                       ("cases", list), ("grid", dict), ("samples", int), ("seed", int),
+                       ("engine", str)):
+        if name in data:
+            value = data[name]
+            if not isinstance(value, kind) or isinstance(value, bool):
+                raise ValueError(f"{name} must be a {kind.__name__} (got {value!r})")
+            setattr(spec, name, value)
+    require_choice("scenario", spec.scenario, tuple(builtin_scenarios()))
+    require_choice("engine", spec.engine, ENGINES)
+    for name in ("samples", "seed"):
+        if getattr(spec, name) < 0:
+            raise ValueError(f"{name} must be >= 0 (got {getattr(spec, name)})")
+    if spec.base and spec.base_file:
+        raise ValueError("base_file: give the base inline (base) or as a file, not both")
+    for i, case in enumerate(spec.cases):
+        if not isinstance(case, dict):
+            raise ValueError(f"cases[{i}] must be a mapping of fields (got {case!r})")
+    for name, values in spec.grid.items():
+        if not isinstance(values, list) or not values:
+            raise ValueError(f"grid.{name} must be a non-empty list of values (got {values!r})")
+    return spec
+
+
+class Run(NamedTuple):
+    """One run of a sweep: its index, its case and sample (None when there are none), its
+    template's index and the sampled values at dotted paths."""
+
+    run: int
+    case: int | None
+    sample: int | None
+    template: int
+    values: dict
+
+
+@dataclass
+class SweepPlan:
+    """What a sweep runs: its templates (each with its grid point, engine and case) and runs."""
+
+    spec: SweepSpec
+    templates: list[Template]
+    grid_points: list[dict]  # per template: grid field -> value
+    engines: list[str]  # per template: "batch" or "diagram"
+    runs: list[Run]
+
+    def columns(self, run: Run) -> dict:
+        """The run's identifying columns: run, case, sample, its grid values, its samples."""
+        row = {"run": run.run, "case": run.case, "sample": run.sample}
+        for name, value in self.grid_points[run.template].items():
+            row[name] = column_value(value)
+        for path, value in run.values.items():
+            if np.ndim(value):
+                row.update({f"{path}.{i}": float(v) for i, v in enumerate(value)})
+            else:
+                row[path] = value
+        return row
+
+
+def column_value(value):
+    """A grid value as a table cell: itself when it is a number or a word, else its YAML."""
+    return value if isinstance(value, (int, float, str, bool)) else dump(value).strip()
+
+
+def plan_sweep(spec: SweepSpec) -> SweepPlan:
+    """The templates and runs of ``spec``, each template loaded and validated, and its engine
+    chosen. Raises ValueError naming the field of a bad sweep."""
+    base = spec.base
+    if spec.base_file:
+        base = load_yaml(read_text(spec.folder / spec.base_file, "base_file"), "base_file")
+        base = {} if base is None else base
+        if not isinstance(base, dict):
+            raise ValueError(f"base_file: {spec.base_file} must hold a mapping of fields")
+    distributions = find_distributions(nested(base, "base"), "")
+    if spec.samples and not distributions:
+        raise ValueError(f"samples: {spec.samples} draws asked, but base has no distribution "
+                         f"to draw ({', '.join('!' + tag for tag in DISTRIBUTIONS)})")
+    if distributions and not spec.samples:
+        raise ValueError(f"samples: base draws {distributions[0][0] or 'a value'} from a "
+                         "distribution; give samples > 0")
+    draws = [draw_sample(distributions, spec.seed, j) for j in range(spec.samples)]
+    first_values = {path: value for path, value in draws[0]} if draws else {}
+    base_text = dump(substitute(nested(base, "base"), first_values, "")) if base else ""
+    grid_names = list(spec.grid)
+    grid_points = [dict(zip(grid_names, values))
+                   for values in itertools.product(*spec.grid.values())]
+    cases = spec.cases or [None]
+    templates, points, engines, runs = [], [], [], []
+    for c, case in enumerate(cases):
+        for point in grid_points:
+            scenario = load_scenario(spec.scenario, validate=False)
+            if base_text:
+                scenario = merge_yaml(scenario, text=base_text, origin="base")
+            if case is not None:
+                scenario = merge_yaml(scenario, text=dump(nested(case, f"cases[{c}]")),
+                                      origin=f"cases[{c}]")
+            if point:
+                scenario = merge_yaml(scenario, text=dump(nested(point, "grid")), origin="grid")
+            apply_values(scenario, first_values)
+            scenario.validate()
+            engines.append(choose_engine(spec.engine, scenario))
+            templates.append(Template(scenario.kind, scenario_yaml(scenario)))
+            points.append(point)
+            for j in (range(spec.samples) if spec.samples else [None]):
+                values = {} if j is None else dict(draws[j])
+                runs.append(Run(len(runs), None if case is None else c, j, len(templates) - 1,
+                                values))
+    return SweepPlan(spec, templates, points, engines, runs)
+
+
+def choose_engine(engine: str, scenario) -> str:
+    gap = batch_gap(scenario)
+    if engine == "batch" and gap is not None:
+        raise ValueError(f"engine: batch does not cover this scenario: {gap}; use auto or "
+                         "diagram")
+    return "diagram" if engine == "diagram" or gap is not None else "batch"
+
+
+def nested(mapping: dict, source: str) -> dict:
+    """``mapping`` with its dotted keys (``controller.gain``) made nested mappings."""
+    out: dict = {}
+    for key, value in mapping.items():
+        if not isinstance(key, str):
+            raise ValueError(f"{source}: field names are strings (got {key!r})")
+        keys = key.split(".")
+        if any(part.isdigit() for part in keys):
+            raise ValueError(f"{source}.{key}: a list entry cannot be set alone; give the "
+                             "whole list")
+        node = out
+        for part in keys[:-1]:
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise ValueError(f"{source}.{key}: {part} is set twice")
+        leaf = nested(value, f"{source}.{key}") if isinstance(value, dict) else value
+        if isinstance(node.get(keys[-1]), dict) and isinstance(leaf, dict):
+            node[keys[-1]].update(leaf)
+        else:
+            node[keys[-1]] = leaf
+    return out
+
+
+def find_distributions(node, path: str) -> list[tuple[str, Tagged]]:
+    """Every distribution in ``node`` with its dotted path, in document order."""
+    if isinstance(node, Tagged) and node.tag in DISTRIBUTIONS:
+        return [(path, node)]
+    children = node.value if isinstance(node, Tagged) else node
+    if isinstance(children, dict):
+        return [found for key, value in children.items()
+                for found in find_distributions(value, f"{path}.{key}" if path else str(key))]
+    if isinstance(children, list):
+        return [found for i, value in enumerate(children)
+                for found in find_distributions(value, f"{path}.{i}")]
+    return []
+
+
+def draw_sample(distributions, seed: int, sample: int) -> list[tuple[str, object]]:
+    """Sample ``sample``'s values, (dotted path, value), one per distribution; a random
+    rotation becomes its roll-pitch-yaw in degrees at ``<path>.deg``."""
+    rng = np.random.default_rng([seed, sample])
+    return [draw(rng, path, tagged) for path, tagged in distributions]
+
+
+def draw(rng: np.random.Generator, path: str, tagged: Tagged):
+    spec = tagged.value if isinstance(tagged.value, dict) else {}
+    fields = {"Uniform": ("min", "max"), "UniformVector": ("min", "max"),
+              "Gaussian": ("mean", "stddev"), "GaussianVector": ("mean", "stddev"),
+              "UniformDiscrete": ("values",)}[tagged.tag]
+    if tagged.tag == "Uniform" and not spec:
+        if path.rsplit(".", 1)[-1] != "rotation":
+            raise ValueError(f"base.{path}: !Uniform {{}} (no min, max) is a random rotation, "
+                             "for a rotation field only")
+        q = rng.normal(size=4)
+        rpy = RollPitchYaw(RotationMatrix(Quaternion(q / np.linalg.norm(q))))
+        return f"{path}.deg", np.degrees(rpy.vector()).tolist()
+    missing = [name for name in fields if name not in spec]
+    if missing or set(spec) - set(fields):
+        raise ValueError(f"base.{path}: !{tagged.tag} takes {', '.join(fields)} "
+                         f"(got {', '.join(spec) or 'none'})")
+    try:
+        if tagged.tag == "UniformDiscrete":
+            return path, float(rng.choice(np.asarray(spec["values"], dtype=float)))
+        a, b = (np.asarray(spec[name], dtype=float) for name in fields)
+        value = rng.uniform(a, b) if tagged.tag.startswith("Uniform") else rng.normal(a, b)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"base.{path}: !{tagged.tag}: {error}") from None
+    if tagged.tag.endswith("Vector") != bool(np.ndim(value)):
+        raise ValueError(f"base.{path}: !{tagged.tag} takes "
+                         f"{'lists' if tagged.tag.endswith('Vector') else 'numbers'}")
+    return path, value.tolist() if np.ndim(value) else float(value)
+
+
+def substitute(node, values: dict, path: str):
+    """``node`` with each distribution replaced by its value in ``values`` (a random rotation
+    by ``!Rpy {deg: ...}``)."""
+    if isinstance(node, Tagged) and node.tag in DISTRIBUTIONS:
+        if f"{path}.deg" in values:
+            return Tagged("Rpy", {"deg": values[f"{path}.deg"]})
+        return values[path]
+    if isinstance(node, Tagged):
+        return Tagged(node.tag, substitute(node.value, values, path))
+    if isinstance(node, dict):
+        return {key: substitute(value, values, f"{path}.{key}" if path else str(key))
+                for key, value in node.items()}
+    if isinstance(node, list):
+        return [substitute(value, values, f"{path}.{i}") for i, value in enumerate(node)]
+    return node
