@@ -12,7 +12,7 @@ ends at the first such instant that decides it, and ``max_time`` when none does.
 The one difference is numerical: the twist solves the 6 x 6 normal equations by Cholesky
 and the smallest singular value comes from their eigenvalues, where the law takes an SVD of
 L_hat. They agree to about ``cond(L_hat)^2`` ulps; when L_hat is ill-conditioned (cond above
-1e4) or its smallest singular value is near the rank threshold, the step takes the law's own
+1e3) or its smallest singular value is near the rank threshold, the step takes the law's own
 SVD instead (``ibvs.ibvs_law._pseudo_inverse_solve``).
 """
 
@@ -36,7 +36,7 @@ CONVERGED, MAX_TIME, DIVERGED, FEATURES_LOST, STALLED = range(len(STATUSES))
 CURRENT, DESIRED, MEAN, CONSTANT_DEPTH = (INTERACTIONS.index(name) for name in (
     "current", "desired", "mean", "constant_depth"))
 # The Cholesky path's condition: lambda_min > FAST_PATH_CONDITION * lambda_max of L^T L.
-FAST_PATH_CONDITION = 1e-8
+FAST_PATH_CONDITION = 1e-6
 
 PARAMETERS = np.dtype([(name, np.float64) for name in (
     "fx", "fy", "cx", "cy", "skew", "width", "height", "bounded_image",

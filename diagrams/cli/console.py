@@ -34,6 +34,8 @@ def configure_logging(verbose: bool = False, quiet: bool = False) -> None:
     root.setLevel(logging.WARNING)
     for name in ("ibvs", "drake"):
         logging.getLogger(name).setLevel(level)
+    # Dask's scheduler and workers (a sweep) say what they do at INFO: only with --verbose.
+    logging.getLogger("distributed").setLevel(logging.DEBUG if verbose else logging.WARNING)
 
 
 class Progress:

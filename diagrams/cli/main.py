@@ -21,6 +21,7 @@ COMMAND_MODULES = (
     "diagrams.cli.tracking_commands",
     "diagrams.cli.example_7_5_commands",
     "diagrams.cli.plot_commands",
+    "diagrams.cli.sweep_commands",
 )
 DEFAULT_COMMAND = "eye-in-hand"
 

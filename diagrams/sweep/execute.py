@@ -20,6 +20,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from diagrams.cli.console import LOGGER
 from diagrams.outputs.files import write_atomically
 from diagrams.sweep.engines import METRICS, batch_task, diagram_task
 from diagrams.sweep.spec import SweepPlan, SweepSpec, plan_sweep
@@ -80,9 +81,11 @@ class connect:
         else:
             cluster = LocalCluster(n_workers=self.workers or default_workers(),
                                    threads_per_worker=1, processes=True,
-                                   dashboard_address=None)
+                                   dashboard_address=":0")
             self.owned.append(cluster)
             client = Client(cluster)
+        LOGGER.info("Dask: %d workers, dashboard %s", len(client.scheduler_info()["workers"]),
+                    client.dashboard_link)
         self.owned.insert(0, client)
         return client
 
@@ -152,5 +155,5 @@ def read_table(path: Path) -> pd.DataFrame:
     table = pd.read_csv(path, keep_default_na=True)
     table = table.drop_duplicates("run", keep="last").sort_values("run").reset_index(drop=True)
     table["converged"] = table["converged"].astype(str).str.lower() == "true"
-    table["error"] = table["error"].fillna("").astype(str)
+    table["error"] = table["error"].astype(object).fillna("").astype(str)
     return table

@@ -55,7 +55,7 @@ def set_path(node, keys: list[str], value, path: str):
         node[int(key)] = set_path(node[int(key)], rest, value, path) if rest else value
         return node
     holder = node
-    if not hasattr(node, key) and hasattr(node, "value"):
+    if hasattr(node, "value") and hasattr(node.value, key):
         holder = node.value  # a variant (schema.Rotation): its alternative holds the field
     if not hasattr(holder, key) or key.startswith("_"):
         raise ValueError(f"{path}: {type(holder).__name__} has no field {key!r}")

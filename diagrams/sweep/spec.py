@@ -220,14 +220,12 @@ def plan_sweep(spec: SweepSpec) -> SweepPlan:
         for point in grid_points:
             scenario = load_scenario(spec.scenario, validate=False)
             if base_text:
-                scenario = merge_yaml(scenario, text=base_text, origin="base")
+                scenario = merge_layer(scenario, base_text, "base")
             if case is not None:
-                scenario = merge_yaml(scenario, text=dump(nested(case, f"cases[{c}]")),
-                                      origin=f"cases[{c}]")
+                scenario = merge_layer(scenario, dump(nested(case, f"cases[{c}]")), f"cases[{c}]")
             if point:
-                scenario = merge_yaml(scenario, text=dump(nested(point, "grid")), origin="grid")
-            apply_values(scenario, first_values)
-            scenario.validate()
+                scenario = merge_layer(scenario, dump(nested(point, "grid")), "grid")
+            validate_with_a_draw(scenario, draws)
             engines.append(choose_engine(spec.engine, scenario))
             templates.append(Template(scenario.kind, scenario_yaml(scenario)))
             points.append(point)
@@ -236,6 +234,30 @@ def plan_sweep(spec: SweepSpec) -> SweepPlan:
                 runs.append(Run(len(runs), None if case is None else c, j, len(templates) - 1,
                                 values))
     return SweepPlan(spec, templates, points, engines, runs)
+
+
+def validate_with_a_draw(scenario, draws: list) -> None:
+    """Validates ``scenario`` with the first draw that makes it valid, if any does; a draw
+    that makes it invalid is that run's error (status `error`), not the sweep's."""
+    first_error = None
+    for values in draws or [{}]:
+        try:
+            apply_values(scenario, dict(values))
+            scenario.validate()
+            return
+        except ValueError as error:
+            first_error = first_error or error
+    raise first_error
+
+
+def merge_layer(scenario, text: str, where: str):
+    """``scenario`` with the YAML ``text`` of the sweep's ``where`` written over it; its errors
+    name the field as ``where.field``."""
+    try:
+        return merge_yaml(scenario, text=text, origin=where)
+    except ValueError as error:
+        message = str(error)
+        raise ValueError(message if message.startswith(where) else f"{where}.{message}") from None
 
 
 def choose_engine(engine: str, scenario) -> str:

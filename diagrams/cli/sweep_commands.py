@@ -1,0 +1,55 @@
+"""`ibvs-sim sweep SWEEP [--out DIR] [--workers N] [--scheduler ADDRESS] [--resume]`: many runs
+of a scenario on Dask (diagrams.sweep). SWEEP is a sweep file or a built-in sweep's name; a bad
+sweep file is bad input (exit status 2). The status is 0 when every run ran (whatever its own
+status), 1 when one raised (status `error`)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from diagrams.cli.console import LOGGER
+from diagrams.sweep.execute import default_out_dir, sweep
+from diagrams.sweep.spec import builtin_sweeps, load_sweep
+
+
+def positive_int(text: str) -> int:
+    value = int(text) if text.strip().lstrip("+").isdigit() else 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer (got {text!r})")
+    return value
+
+
+def add_commands(subparsers) -> None:
+    command = subparsers.add_parser(
+        "sweep", help="many runs of a scenario on Dask: cases, grid and random samples",
+        description="Runs a sweep file (or a built-in sweep: "
+                    f"{', '.join(builtin_sweeps())}) on a Dask LocalCluster or cluster.")
+    command.add_argument("sweep_file", metavar="SWEEP",
+                         help="a sweep YAML file, or the name of a built-in sweep")
+    command.add_argument("--out", type=Path, metavar="DIR",
+                         help="the output folder (default: results/sweep-<name>-<time>)")
+    command.add_argument("--workers", type=positive_int, metavar="N",
+                         help="worker processes of the local cluster (default: the cores)")
+    command.add_argument("--scheduler", metavar="ADDRESS",
+                         help="an existing Dask scheduler (tcp://host:8786) instead")
+    command.add_argument("--resume", action="store_true",
+                         help="skip the runs already in DIR/runs.csv (needs --out)")
+    command.set_defaults(run=sweep_command)
+
+
+def sweep_command(args) -> int:
+    if args.resume and args.out is None:
+        raise ValueError("--resume needs --out DIR, the folder of the sweep to resume")
+    if args.scheduler and args.workers:
+        raise ValueError("--workers is for the local cluster; an existing cluster "
+                         "(--scheduler) has its own workers")
+    spec = load_sweep(args.sweep_file)
+    out = args.out if args.out is not None else default_out_dir(spec)
+    table = sweep(spec, out, args.workers, args.scheduler, args.resume, progress=not args.quiet)
+    errors = int((table["status"] == "error").sum()) if len(table) else 0
+    converged = int(table["converged"].sum()) if len(table) else 0
+    LOGGER.info("%s: %d runs, %d converged, %d errors", spec.name, len(table), converged, errors)
+    for path in sorted(out.iterdir()):
+        print(f"  wrote {path}")
+    return 1 if errors else 0
