@@ -5,7 +5,6 @@ The case is ViSP's tutorial-ibvs-4pts (the built-in scenario `visp-4pts`), run t
 (about 1330 samples):
 
 - law_us: microseconds per `IbvsLaw.step` (current L, SVD pseudo-inverse) for 4, 16, 64 points.
-- numpy_loop_us_per_sample: one sample of the plain numpy loop (projection, law, exact motion).
 - diagram_us_per_sample: one controller sample of the Drake diagram, its run monitor and
   loggers included (best of 5 runs).
 - mvtb: the same case with MVTB 2.4.1's `IBVS.step` (benchmarks/mvtb_ibvs_step.py), run by the
@@ -27,7 +26,6 @@ import numpy as np
 from diagrams.run.runner import run
 from diagrams.scenarios.registry import build, load_scenario
 from ibvs.ibvs_law import IbvsLaw, IbvsSettings
-from ibvs.sampled_loop import run_sampled_loop
 
 HERE = Path(__file__).resolve().parent
 MVTB_PYTHON = Path(os.environ.get("MVTB_PYTHON", HERE.parent / ".venv-mvtb" / "bin" / "python"))
@@ -63,18 +61,11 @@ def mvtb() -> dict:
 
 def main():
     scenario = load_scenario("visp-4pts")
-    law = build(scenario).law
-    X_TC0 = scenario.camera_pose_initial.GetDeterministicValue()
-    samples = 1331
-    loop_s = min(timeit.repeat(lambda: run_sampled_loop(
-        law, np.array(scenario.target_points), X_TC0.rotation().matrix(), X_TC0.translation(),
-        scenario.controller.period, samples), number=1, repeat=5))
     diagram_us, metrics = diagram_sample_microseconds(scenario)
     peer = mvtb()
     result = {
         "case": "visp-4pts",
         "law_us": {str(n): round(law_microseconds(n), 2) for n in (4, 16, 64)},
-        "numpy_loop_us_per_sample": round(loop_s / samples * 1e6, 2),
         "diagram_us_per_sample": round(diagram_us, 2),
         "diagram_iterations": metrics["iterations"],
         "diagram_final_error_norm": metrics["final_error_norm"],

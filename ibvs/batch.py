@@ -9,11 +9,13 @@ rules (``diagrams.run.monitor``) on what it gives, and the exact rigid motion of
 to X_k+1. Like the diagram, sample k is judged when the simulator reaches (k + 1) T, so a run
 ends at the first such instant that decides it, and ``max_time`` when none does.
 
-The one difference is numerical: the twist solves the 6 x 6 normal equations by Cholesky
-and the smallest singular value comes from their eigenvalues, where the law takes an SVD of
-L_hat. They agree to about ``cond(L_hat)^2`` ulps; when L_hat is ill-conditioned (cond above
-1e3) or its smallest singular value is near the rank threshold, the step takes the law's own
-SVD instead (``ibvs.ibvs_law._pseudo_inverse_solve``).
+The one difference is numerical: the twist solves the 6 x 6 normal equations by Cholesky,
+and the smallest singular value is the square root of their smallest eigenvalue, found by
+subspace inverse iteration from the previous sample's and certified to 1e-7
+(``ibvs.small_matrices``), where the law takes an SVD of L_hat. They agree to about
+``cond(L_hat)^2`` ulps; when L_hat is ill-conditioned (cond above about 1e3), its smallest
+singular value is near the rank threshold, or the eigenvalue is not certified, the step takes
+the law's own SVD instead (``ibvs.ibvs_law._pseudo_inverse_solve``).
 """
 
 from __future__ import annotations
@@ -28,15 +30,17 @@ from numba import njit, prange
 from ibvs.camera import PinholeCamera
 from ibvs.ibvs_law import INTERACTIONS, MIN_POINTS, IbvsLaw, _pseudo_inverse_solve
 from ibvs.interaction import _interaction_matrix
-from ibvs.rigid_motion import exp_body_twist
-from ibvs.small_matrices import cholesky_solve_into, symmetric_eigenvalues_into
+from ibvs.rigid_motion import exp_body_twist_into
+from ibvs.small_matrices import (CERTIFIED_RELATIVE, cholesky_into, smallest_eigenvalue_into,
+                                 solve_factored_into)
 
 STATUSES = ("converged", "max_time", "diverged", "features_lost", "stalled")
 CONVERGED, MAX_TIME, DIVERGED, FEATURES_LOST, STALLED = range(len(STATUSES))
 CURRENT, DESIRED, MEAN, CONSTANT_DEPTH = (INTERACTIONS.index(name) for name in (
     "current", "desired", "mean", "constant_depth"))
-# The Cholesky path's condition: lambda_min > FAST_PATH_CONDITION * lambda_max of L^T L.
+# The Cholesky path's condition: lambda_min > FAST_PATH_CONDITION * trace of L^T L.
 FAST_PATH_CONDITION = 1e-6
+EIGEN_ITERATIONS = 8  # inverse iterations for lambda_min before the step takes the SVD
 
 PARAMETERS = np.dtype([(name, np.float64) for name in (
     "fx", "fy", "cx", "cy", "skew", "width", "height", "bounded_image",
@@ -139,7 +143,7 @@ def _simulate(p_WP, s_desired, Z_desired, R_WC0, p_WC0, parameters):
             visible_points)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, fastmath={"contract"}, error_model="numpy")
 def _simulate_run(p_WP, s_desired, Z_desired, R_WC0, p_WC0, prm):
     n = p_WP.shape[0]
     T = prm.period
@@ -149,9 +153,12 @@ def _simulate_run(p_WP, s_desired, Z_desired, R_WC0, p_WC0, prm):
     s, Z, visible = np.empty(2 * n), np.empty(n), np.empty(n, dtype=np.bool_)
     error = np.empty(2 * n)
     A, b = np.empty((2 * n, 6)), np.empty(2 * n)
-    G, c, work = np.empty((6, 6)), np.empty(6), np.empty((6, 6))
-    d, scratch = np.empty(6), np.empty(6)
+    G, c, factor = np.empty((6, 6)), np.empty(6), np.empty((6, 6))
+    subspace, scratch = np.zeros((2, 6)), np.empty((2, 6))  # lambda_min's, warm start
+    subspace[0, 0] = subspace[1, 1] = 1.0
+    pivots_l, pivots_d, inverse_diagonal = np.empty((6, 6)), np.empty(6), np.empty(6)
     direction, twist = np.empty(6), np.zeros(6)
+    R_step, p_step, R_new = np.empty((3, 3)), np.empty(3), np.empty((3, 3))
     max_depth, min_sigma = -np.inf, np.inf
     final_norm, final_px, final_seen = np.nan, np.nan, 0
     lost_since, stall_t, stall_e = np.nan, np.nan, np.nan
@@ -227,20 +234,28 @@ def _simulate_run(p_WP, s_desired, Z_desired, R_WC0, p_WC0, prm):
                     value = 0.0
                     for q in range(rows):
                         value += A[q, r] * A[q, j]
-                    G[r, j] = value
-                    work[r, j] = value
-            symmetric_eigenvalues_into(work, 6, d, scratch)
-            low, high = d.min(), d.max()
-            # sqrt(low) is accurate to about eps high / low (relative), and so is the solve.
+                    G[r, j], G[j, r], factor[r, j] = value, value, value
+            # The Cholesky path where L_hat is well conditioned and its rank is not in doubt:
+            # lambda_min of G certified, against trace(G) >= lambda_max.
+            trace = G[0, 0] + G[1, 1] + G[2, 2] + G[3, 3] + G[4, 4] + G[5, 5]
+            low = -1.0
+            if cholesky_into(factor, 6, inverse_diagonal):
+                low = smallest_eigenvalue_into(G, factor, inverse_diagonal, 6, subspace,
+                                               scratch, pivots_l, pivots_d, EIGEN_ITERATIONS)
+            bound = low * (1.0 - CERTIFIED_RELATIVE)
             damping2 = prm.damping * prm.damping
-            fast = low > FAST_PATH_CONDITION * high
-            if damping2 == 0:  # and the rank threshold must not be near
-                fast = fast and low > 1.000001 * prm.rank_threshold ** 2 * high
+            fast = bound > FAST_PATH_CONDITION * trace
+            if damping2 == 0:
+                fast = fast and bound > 1.000001 * prm.rank_threshold ** 2 * trace
             if fast:
-                for r in range(6):
-                    G[r, r] += damping2
-                fast = cholesky_solve_into(G, 6, c, direction)
                 sigma = math.sqrt(low)
+                if damping2 > 0:
+                    for r in range(6):
+                        for j in range(r + 1):
+                            factor[r, j] = G[r, j] + (damping2 if r == j else 0.0)
+                    fast = cholesky_into(factor, 6, inverse_diagonal)
+            if fast:
+                solve_factored_into(factor, inverse_diagonal, 6, c, direction)
             if not fast:
                 solved, sigmas, _ = _pseudo_inverse_solve(A[:rows].copy(), error_rows(
                     error, visible), prm.rank_threshold, prm.damping)
@@ -309,10 +324,13 @@ def _simulate_run(p_WP, s_desired, Z_desired, R_WC0, p_WC0, prm):
             k += 1
             break
         # The kinematic camera's exact motion to X_k+1 (dt as the diagram's clock gives it).
-        R_step, p_step = exp_body_twist(twist, t_monitor - k * T)
-        p_new = p + R @ p_step
-        R = R @ R_step
-        p = p_new
+        exp_body_twist_into(twist, t_monitor - k * T, R_step, p_step)
+        for i in range(3):
+            p[i] += R[i, 0] * p_step[0] + R[i, 1] * p_step[1] + R[i, 2] * p_step[2]
+            for j in range(3):
+                R_new[i, j] = (R[i, 0] * R_step[0, j] + R[i, 1] * R_step[1, j]
+                               + R[i, 2] * R_step[2, j])
+        R[:, :] = R_new
         k += 1
     if final_seen < MIN_POINTS:
         final_norm, final_px = np.nan, np.nan

@@ -26,7 +26,16 @@ def skew(w: np.ndarray) -> np.ndarray:
 @njit(cache=True)
 def exp_body_twist(twist_C: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """The rigid motion X_C0C1 = exp(dt [v; w]^) produced by holding the body twist ``[v; w]``
-    (in the moving frame C) for ``dt`` seconds. Returns (R_C0C1, p_C0C1), exact.
+    (in the moving frame C) for ``dt`` seconds. Returns (R_C0C1, p_C0C1), exact."""
+    R, p = np.empty((3, 3)), np.empty(3)
+    exp_body_twist_into(twist_C, dt, R, p)
+    return R, p
+
+
+@njit(cache=True, error_model="numpy")  # theta > 0 where it divides: no checks needed
+def exp_body_twist_into(twist_C, dt, R, p):
+    """``exp_body_twist`` into the caller's arrays ``R`` (3 x 3) and ``p`` (3,), for loops
+    that allocate nothing.
 
     ``R = I + a W + b W^2`` and ``p = (I + b W + c W^2) v dt`` with ``W = [w dt]x`` (Rodrigues),
     compiled because it runs at every controller sample."""
@@ -42,16 +51,13 @@ def exp_body_twist(twist_C: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarr
         a, b, c = sin / theta, (1.0 - cos) / theta2, (theta - sin) / (theta2 * theta)
     # W^2 = w w^T dt^2 - theta^2 I, so W^2 v = w (w . v) - theta^2 v, and W v = w x v.
     xx, yy, zz, xy, xz, yz = wx * wx, wy * wy, wz * wz, wx * wy, wx * wz, wy * wz
-    R = np.empty((3, 3))
     R[0, 0], R[0, 1], R[0, 2] = 1.0 - b * (yy + zz), b * xy - a * wz, b * xz + a * wy
     R[1, 0], R[1, 1], R[1, 2] = b * xy + a * wz, 1.0 - b * (xx + zz), b * yz - a * wx
     R[2, 0], R[2, 1], R[2, 2] = b * xz - a * wy, b * yz + a * wx, 1.0 - b * (xx + yy)
     wv = wx * vx + wy * vy + wz * vz
-    p = np.empty(3)
     p[0] = vx + b * (wy * vz - wz * vy) + c * (wx * wv - theta2 * vx)
     p[1] = vy + b * (wz * vx - wx * vz) + c * (wy * wv - theta2 * vy)
     p[2] = vz + b * (wx * vy - wy * vx) + c * (wz * wv - theta2 * vz)
-    return R, p
 
 
 @njit(cache=True)

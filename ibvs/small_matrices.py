@@ -1,8 +1,10 @@
-"""Compiled kernels for the small matrices of one IBVS step (a 6 x 6 normal matrix), written
+"""Compiled kernels for the 6 x 6 normal matrix ``G = L_hat^T L_hat`` of one IBVS step, written
 out because a LAPACK call through numba costs microseconds of overhead on matrices this small
-(benchmarks/bench_batch.py): the extreme eigenvalues of a symmetric matrix and a Cholesky
-solve, both in place on caller-owned scratch arrays so that a loop over samples allocates
-nothing."""
+(benchmarks/bench_batch.py): a Cholesky factorization and solve, and G's smallest eigenvalue
+by subspace inverse iteration from a warm start, certified by the factorization of a shifted
+G. All
+work in place on caller-owned arrays so that a loop over samples allocates nothing; the factorizations
+read only the lower triangle of a symmetric matrix."""
 
 from __future__ import annotations
 
@@ -11,115 +13,15 @@ import math
 import numpy as np
 from numba import njit
 
-
-def symmetric_eigenvalues(a: np.ndarray) -> np.ndarray:
-    """The eigenvalues (ascending) of the symmetric matrix ``a``, read from its lower
-    triangle."""
-    work = np.array(a, dtype=float)
-    n = work.shape[0]
-    d, e = np.empty(n), np.empty(n)
-    symmetric_eigenvalues_into(work, n, d, e)
-    return np.sort(d)
+# A certified smallest eigenvalue r satisfies r (1 - CERTIFIED_RELATIVE) < lambda_min <= r.
+CERTIFIED_RELATIVE = 1e-7
 
 
-@njit(cache=True)
-def symmetric_eigenvalues_into(a, n, d, e):
-    """The eigenvalues of the symmetric ``n x n`` leading block of ``a`` (its lower triangle;
-    overwritten) into ``d`` (unsorted; ``e`` is scratch): Householder reduction to tridiagonal
-    form, then the implicit QL iteration with Wilkinson shifts (tred2 and tqli without
-    eigenvectors). Returns False if the QL iteration did not converge (never seen in practice)."""
-    for i in range(n - 1, 0, -1):
-        h = 0.0
-        if i > 1:
-            scale = 0.0
-            for k in range(i):
-                scale += abs(a[i, k])
-            if scale == 0.0:
-                e[i] = a[i, i - 1]
-            else:
-                for k in range(i):
-                    a[i, k] /= scale
-                    h += a[i, k] * a[i, k]
-                f = a[i, i - 1]
-                g = -math.sqrt(h) if f >= 0.0 else math.sqrt(h)
-                e[i] = scale * g
-                h -= f * g
-                a[i, i - 1] = f - g
-                f = 0.0
-                for j in range(i):
-                    g = 0.0
-                    for k in range(j + 1):
-                        g += a[j, k] * a[i, k]
-                    for k in range(j + 1, i):
-                        g += a[k, j] * a[i, k]
-                    e[j] = g / h
-                    f += e[j] * a[i, j]
-                hh = f / (h + h)
-                for j in range(i):
-                    f = a[i, j]
-                    g = e[j] - hh * f
-                    e[j] = g
-                    for k in range(j + 1):
-                        a[j, k] -= f * e[k] + g * a[i, k]
-        else:
-            e[i] = a[i, i - 1]
-        d[i] = h
-    for i in range(n):
-        d[i] = a[i, i]
-    for i in range(1, n):
-        e[i - 1] = e[i]
-    e[n - 1] = 0.0
-    for l in range(n):
-        iterations = 0
-        while True:
-            m = l
-            while m < n - 1:
-                dd = abs(d[m]) + abs(d[m + 1])
-                if abs(e[m]) <= 2.2e-16 * dd:
-                    break
-                m += 1
-            if m == l:
-                break
-            iterations += 1
-            if iterations > 60:
-                return False
-            g = (d[l + 1] - d[l]) / (2.0 * e[l])
-            r = math.hypot(g, 1.0)
-            g = d[m] - d[l] + e[l] / (g + (r if g >= 0.0 else -r))
-            s, c, p = 1.0, 1.0, 0.0
-            underflow = False
-            i = m - 1
-            while i >= l:
-                f = s * e[i]
-                b = c * e[i]
-                r = math.hypot(f, g)
-                e[i + 1] = r
-                if r == 0.0:
-                    d[i + 1] -= p
-                    e[m] = 0.0
-                    underflow = True
-                    break
-                s = f / r
-                c = g / r
-                g = d[i + 1] - p
-                r = (d[i] - g) * s + 2.0 * c * b
-                p = s * r
-                d[i + 1] = g + p
-                g = c * r - b
-                i -= 1
-            if underflow:
-                continue
-            d[l] -= p
-            e[l] = g
-            e[m] = 0.0
-    return True
-
-
-@njit(cache=True)
-def cholesky_solve_into(a, n, b, x):
-    """Solves ``a x = b`` for the symmetric positive definite ``n x n`` leading block of ``a``
-    (its lower triangle; overwritten by the Cholesky factor). Returns False (``x`` unset) when
-    ``a`` is not numerically positive definite."""
+@njit(cache=True, fastmath={"contract"}, error_model="numpy")
+def cholesky_into(a, n, inverse_diagonal):
+    """Overwrites the lower triangle of the ``n x n`` block of ``a`` with its Cholesky factor,
+    and ``inverse_diagonal`` with the reciprocals of its diagonal (multiplications are
+    cheaper than divisions). Returns False when ``a`` is not numerically positive definite."""
     for j in range(n):
         diagonal = a[j, j]
         for k in range(j):
@@ -128,19 +30,107 @@ def cholesky_solve_into(a, n, b, x):
             return False
         diagonal = math.sqrt(diagonal)
         a[j, j] = diagonal
+        inverse = 1.0 / diagonal
+        inverse_diagonal[j] = inverse
         for r in range(j + 1, n):
             value = a[r, j]
             for k in range(j):
                 value -= a[r, k] * a[j, k]
-            a[r, j] = value / diagonal
-    for r in range(n):  # L y = b
+            a[r, j] = value * inverse
+    return True
+
+
+@njit(cache=True, fastmath={"contract"}, error_model="numpy")
+def solve_factored_into(factor, inverse_diagonal, n, b, x):
+    """``x = (F F^T)^-1 b`` for the lower-triangular Cholesky factor F in ``factor``."""
+    for r in range(n):  # F y = b
         value = b[r]
         for k in range(r):
-            value -= a[r, k] * x[k]
-        x[r] = value / a[r, r]
-    for r in range(n - 1, -1, -1):  # L^T x = y
+            value -= factor[r, k] * x[k]
+        x[r] = value * inverse_diagonal[r]
+    for r in range(n - 1, -1, -1):  # F^T x = y
         value = x[r]
         for k in range(r + 1, n):
-            value -= a[k, r] * x[k]
-        x[r] = value / a[r, r]
+            value -= factor[k, r] * x[k]
+        x[r] = value * inverse_diagonal[r]
+
+
+@njit(cache=True, fastmath={"contract"}, error_model="numpy")
+def positive_definite_after_shift(a, n, shift, l, d):
+    """Whether ``a - shift I`` is positive definite: the pivots ``d`` of its LDL^T
+    factorization (``l``: scratch; ``a`` is not written) are all > 0."""
+    for j in range(n):
+        pivot = a[j, j] - shift
+        for k in range(j):
+            pivot -= l[j, k] * l[j, k] * d[k]
+        if not pivot > 0.0:
+            return False
+        d[j] = pivot
+        inverse = 1.0 / pivot
+        for r in range(j + 1, n):
+            value = a[r, j]
+            for k in range(j):
+                value -= l[r, k] * l[j, k] * d[k]
+            l[r, j] = value * inverse
     return True
+
+
+@njit(cache=True, fastmath={"contract"}, error_model="numpy")
+def smallest_eigenvalue_into(a, factor, inverse_diagonal, n, V, W, l, d, max_iterations):
+    """The smallest eigenvalue of the positive definite ``a`` (every entry; ``factor`` and
+    ``inverse_diagonal``: its Cholesky factor, from ``cholesky_into``) by inverse iteration on a two-dimensional subspace with Rayleigh-Ritz, from the
+    orthonormal rows of ``V`` (2 x n), at most ``max_iterations``. Two vectors, because the
+    two smallest eigenvalues of an IBVS normal matrix come in near-equal pairs (a symmetric
+    target), where one vector's Rayleigh quotient converges at their ratio, near 1; the pair
+    converges at its ratio to the third. On return ``V`` spans the estimate, the next call's
+    warm start. Returns the smallest Ritz value r (>= lambda_min) once ``a - r (1 -
+    CERTIFIED_RELATIVE) I`` is positive definite, or -1.0 when no iterate was (``W``, ``l``,
+    ``d``: scratch)."""
+    first, second = W[0], W[1]
+    for _ in range(max_iterations):
+        solve_factored_into(factor, inverse_diagonal, n, V[0], first)
+        solve_factored_into(factor, inverse_diagonal, n, V[1], second)
+        norm = 0.0
+        for i in range(n):
+            norm += first[i] * first[i]
+        norm = math.sqrt(norm)
+        overlap = 0.0
+        for i in range(n):
+            first[i] /= norm
+            overlap += first[i] * second[i]
+        norm = 0.0
+        for i in range(n):
+            second[i] -= overlap * first[i]
+            norm += second[i] * second[i]
+        norm = math.sqrt(norm)
+        for i in range(n):
+            second[i] /= norm
+        h11, h12, h22 = 0.0, 0.0, 0.0
+        for i in range(n):
+            row1, row2 = 0.0, 0.0
+            for j in range(n):
+                row1 += a[i, j] * first[j]
+                row2 += a[i, j] * second[j]
+            h11 += first[i] * row1
+            h12 += first[i] * row2
+            h22 += second[i] * row2
+        ritz = 0.5 * (h11 + h22) - math.sqrt(0.25 * (h11 - h22) ** 2 + h12 * h12)
+        for i in range(n):
+            V[0, i], V[1, i] = first[i], second[i]
+        if positive_definite_after_shift(a, n, ritz * (1.0 - CERTIFIED_RELATIVE), l, d):
+            return ritz
+    return -1.0
+
+
+def smallest_eigenvalue(a: np.ndarray, max_iterations: int = 50) -> float:
+    """The smallest eigenvalue of the symmetric positive definite ``a``, certified to
+    CERTIFIED_RELATIVE; -1.0 when ``a`` is not positive definite or no iterate was certified."""
+    n = a.shape[0]
+    factor, inverse_diagonal = np.array(a, dtype=float), np.empty(n)
+    if not cholesky_into(factor, n, inverse_diagonal):
+        return -1.0
+    V = np.zeros((2, n))
+    V[0, 0] = V[1, 1] = 1.0
+    return smallest_eigenvalue_into(np.asarray(a, dtype=float), factor, inverse_diagonal, n, V,
+                                    np.empty((2, n)),
+                                    np.empty((n, n)), np.empty(n), max_iterations)

@@ -13,7 +13,8 @@ from diagrams.run.runner import run
 from diagrams.scenarios.registry import load_scenario
 from diagrams.sweep.engines import batch_gap, batch_run
 from ibvs.batch import STATUSES, simulate_batch
-from ibvs.small_matrices import cholesky_solve_into, symmetric_eigenvalues
+from ibvs.small_matrices import (CERTIFIED_RELATIVE, cholesky_into, smallest_eigenvalue,
+                                 solve_factored_into)
 
 AGREEMENT_RUNS = 240
 
@@ -21,21 +22,33 @@ AGREEMENT_RUNS = 240
 @settings(max_examples=200, deadline=None)
 @given(arrays(float, (7, 6), elements=st.floats(-10, 10)),
        arrays(float, 6, elements=st.floats(0.01, 100)))
-def test_symmetric_eigenvalues_match_lapack(M, column_scales):
+def test_the_certified_smallest_eigenvalue_matches_lapack(M, column_scales):
     G = (M * column_scales).T @ (M * column_scales)
     expected = np.linalg.eigvalsh(G)
-    assert np.allclose(symmetric_eigenvalues(G), expected,
-                       atol=1e-13 * max(expected[-1], 1e-300), rtol=0)
+    found = smallest_eigenvalue(G)
+    rounding = 1e-13 * expected[-1]  # LAPACK's own error on lambda_min is eps * lambda_max
+    if found != -1.0:  # certified: from above, to CERTIFIED_RELATIVE
+        assert expected[0] - rounding <= found <= expected[0] * (1 + CERTIFIED_RELATIVE) + rounding
+    assert found != -1.0 or expected[0] <= 1e-6 * expected[-1]  # only refused when ill-posed
 
 
 def test_cholesky_solve_matches_numpy_and_refuses_a_singular_matrix():
     rng = np.random.default_rng(3)
     M = rng.normal(size=(8, 6))
-    G, b, x = M.T @ M, rng.normal(size=6), np.empty(6)
-    assert cholesky_solve_into(G.copy(), 6, b, x)
+    G, b, x, inverse_diagonal = M.T @ M, rng.normal(size=6), np.empty(6), np.empty(6)
+    factor = G.copy()
+    assert cholesky_into(factor, 6, inverse_diagonal)
+    solve_factored_into(factor, inverse_diagonal, 6, b, x)
     assert np.allclose(x, np.linalg.solve(G, b), rtol=1e-12)
-    singular = np.outer(M[0], M[0])
-    assert not cholesky_solve_into(singular, 6, b, x)
+    assert not cholesky_into(np.outer(M[0], M[0]), 6, inverse_diagonal)
+    assert smallest_eigenvalue(np.outer(M[0], M[0])) == -1.0
+
+
+def test_the_smallest_eigenvalue_of_a_near_equal_pair_is_certified():
+    """A symmetric target's normal matrix: its two smallest eigenvalues 1 and 1 + 1e-9."""
+    Q = np.linalg.qr(np.random.default_rng(4).normal(size=(6, 6)))[0]
+    G = Q @ np.diag([1.0, 1.0 + 1e-9, 180.0, 320.0, 1.4e4, 1.4e4]) @ Q.T
+    assert smallest_eigenvalue(G) == pytest.approx(1.0, rel=CERTIFIED_RELATIVE)
 
 
 def random_overrides(rng: np.random.Generator) -> dict:

@@ -10,9 +10,10 @@ from pydrake.math import RigidTransform, RotationMatrix
 from conftest import example_7_1
 from diagrams.cli.free_camera_commands import table_7_1
 from diagrams.run.runner import run, run_loop
+from diagrams.sweep.engines import batch_run
 from diagrams.scenarios.free_camera import FreeCameraScenario, build_free_camera
 from diagrams.scenarios.registry import load_scenario
-from ibvs.sampled_loop import run_sampled_loop
+from ibvs.batch import simulate_batch
 from ibvs.textbook_ode import initial_conditions, textbook_closed_loop
 
 
@@ -36,20 +37,17 @@ def test_default_scenario_converges_to_the_desired_pose(default_run):
         assert metrics[key] > 0
 
 
-def test_sampled_diagram_matches_the_plain_numpy_loop(default_run):
-    """Same law, same exact rigid motion: the diagram's k-th sample is the loop's k-th."""
-    scenario = FreeCameraScenario()
-    loop = build_free_camera(scenario)
-    X_WC0 = scenario.camera_pose_initial.GetDeterministicValue()
-    k = default_run.metrics["iterations"]
-    _, p_WC, error_norms = run_sampled_loop(
-        loop.law, np.array(scenario.target_points), X_WC0.rotation().matrix(),
-        X_WC0.translation(), 0.04, k + 1)
-    # `iterations` is the first sample whose error norm is below the tolerance.
-    assert error_norms[k] < 1e-6 <= error_norms[k - 1]
-    np.testing.assert_allclose(default_run.series["error_norm"], error_norms, rtol=1e-9,
-                               atol=1e-15)
-    assert np.all(np.diff(error_norms) < 0)  # monotone decay, as e' = -lambda e promises
+def test_sampled_diagram_matches_the_batch_engine(default_run):
+    """Same law, same exact rigid motion: the batch engine's run is the diagram's, sample for
+    sample (tests/test_batch.py checks it on random scenarios)."""
+    batch = simulate_batch([batch_run(FreeCameraScenario())])
+    metrics = default_run.metrics
+    assert batch["status"][0] == metrics["status"] == "converged"
+    assert batch["iterations"][0] == metrics["iterations"]
+    assert batch["final_error_norm"][0] == pytest.approx(metrics["final_error_norm"], rel=1e-9)
+    norms = default_run.series["error_norm"]
+    assert norms[-1] < 1e-6 <= norms[-2]  # `iterations` is the first sample below tolerance
+    assert np.all(np.diff(norms) < 0)  # monotone decay, as e' = -lambda e promises
 
 
 def test_three_points_continuous_law_decays_exactly_exponentially():
