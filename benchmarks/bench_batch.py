@@ -4,9 +4,9 @@
   motion, the monitor's rules) for N runs of ViSP's 4-point tutorial geometry from random
   initial poses, to |e| < 1e-4, on all cores and on one; beside it diagram_us_per_sample, one
   sample of the same scenario's Drake diagram, measured in this process.
-- lapack_us: why the engine has its own 6 x 6 kernels: one call through numba of LAPACK's SVD
-  (8 x 6) and symmetric eigenvalues (6 x 6), and numpy's batched SVD per matrix, against the
-  engine's whole run-step.
+- lapack_us: why the engine has its own 6 x 6 kernels (ibvs.small_matrices): one call
+  through numba of LAPACK's SVD (8 x 6) and symmetric eigenvalues (6 x 6), and numpy's
+  batched SVD per matrix, each more than the engine's whole run-step.
 - sweep_30000_runs_s: `sweep` of 10,000 random poses for each of current, desired and mean
   (30,000 runs to |e| < 1e-4) on a new 2-worker LocalCluster, start-up included.
 - rendered_8_runs: a diagram-engine sweep of 8 rendered free-camera runs on 1 and on 2 workers,
@@ -50,7 +50,7 @@ base:
   camera_pose_initial:
     translation: !UniformVector {min: [-0.03, 0.25, -0.3], max: [0.03, 0.3, -0.26]}
     rotation: !Rpy {deg: [45.0, 0.0, 0.0]}
-  max_time: 8.0
+  max_time: 15.0
 samples: 8
 engine: diagram
 """

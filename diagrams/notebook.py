@@ -1,10 +1,12 @@
 """The facade for notebooks and scripts: any scenario, by name or from a YAML file, with
-overrides, in one call; its figures in another. Also visible as ``diagrams.run_scenario``,
-``diagrams.load_scenario`` and ``diagrams.figures``:
+overrides, in one call; its figures in another; a sweep in a third. Also visible as
+``diagrams.run_scenario``, ``diagrams.load_scenario``, ``diagrams.figures`` and
+``diagrams.run_sweep``:
 
     import diagrams
     result = diagrams.run_scenario("example-7.1", {"controller.interaction": "mean"})
     diagrams.figures(result)
+    table = diagrams.run_sweep("basin-rotation", samples=200)  # a pandas DataFrame
 """
 
 from __future__ import annotations
@@ -50,6 +52,22 @@ class Figures(list):
             buffer = io.BytesIO()
             figure.savefig(buffer, format="png")
             display(Image(buffer.getvalue()))
+
+
+def run_sweep(sweep: str | Path, out_dir: str | Path | None = None, workers: int | None = None,
+              client=None, **fields):
+    """Runs the sweep file (or built-in sweep) ``sweep``, with its ``fields`` changed
+    (``samples=200``), on a new LocalCluster of ``workers`` processes or on ``client``; returns
+    its table (a pandas DataFrame, one row per run). Its files go to ``out_dir`` (default
+    ``results/sweep-<name>-<time>``), its page to ``out_dir/report.html``."""
+    from diagrams.sweep.execute import sweep as run_sweep_spec
+    from diagrams.sweep.spec import load_sweep
+    spec = load_sweep(sweep)
+    for name, value in fields.items():
+        if not hasattr(spec, name) or name in ("name", "folder"):
+            raise ValueError(f"{name}: not a sweep field")
+        setattr(spec, name, value)
+    return run_sweep_spec(spec, out_dir, workers, client=client, progress=False)
 
 
 def figures(result: RunResult) -> Figures:

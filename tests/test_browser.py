@@ -80,3 +80,27 @@ def test_the_replay_shows_the_scene(run_dir, tmp_path):
                  f"--screenshot={shot}", page.as_uri())
     assert dark_pixels(tmp_path / "empty.png") == 0  # the measure sees nothing in no scene
     assert dark_pixels(tmp_path / "replay.png") > 200  # the board's dots, the camera body
+
+
+def test_a_sweep_page_loads_its_figures_with_no_console_error(tmp_path):
+    from dask.distributed import Client
+
+    from diagrams.sweep.execute import sweep
+    from diagrams.sweep.spec import load_sweep
+    spec_file = tmp_path / "small.yaml"
+    spec_file.write_text("""
+scenario: visp-4pts
+base:
+  camera_pose_initial:
+    translation: !UniformVector {min: [-0.3, -0.2, -1.1], max: [0.2, 0.2, -0.8]}
+  controller.tolerance: 1.0e-4
+grid: {controller.interaction: [current, desired]}
+samples: 30
+""")
+    with Client(processes=False, dashboard_address=None) as client:
+        sweep(load_sweep(spec_file), tmp_path / "out", client=client, progress=False)
+    dom, console = load(tmp_path / "out" / "report.html")
+    assert console == []
+    loaded = re.search(r'id="loaded" data-figures="(\d+)/(\d+)"', dom)
+    assert loaded and int(loaded[1]) == int(loaded[2]) == 4, dom[:500]
+    assert "controller.interaction=desired" in dom and "60 runs" in dom

@@ -17,9 +17,11 @@ def add_commands(subparsers) -> None:
     plot.add_argument("--out", type=Path, metavar="DIR",
                       help="where to write the figures (default: RUN_DIR/figures)")
     plot.set_defaults(run=plot_command)
-    report = subparsers.add_parser("report", help="write a finished run's page, report.html")
+    report = subparsers.add_parser("report", help="write a finished run's (or sweep's) page, "
+                                                  "report.html")
     report.add_argument("run_dir", type=Path, metavar="RUN_DIR",
-                        help="a run folder holding metrics.json and trajectory.npz")
+                        help="a run folder holding metrics.json and trajectory.npz, or a sweep "
+                             "folder holding summary.json and runs.csv")
     report.set_defaults(run=lambda args: print(f"  wrote {write_report(args.run_dir)}") or 0)
 
 

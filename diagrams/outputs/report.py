@@ -1,17 +1,22 @@
-"""One page to look at a run: `RUN_DIR/report.html`, a static file beside the run's own files.
+"""One page to look at a run, or a sweep: `report.html`, a static file beside their own files.
 
 It shows the status, the metrics table (the status first), the figures (drawn anew into
 `RUN_DIR/figures`), the camera video and the Meshcat replay when the
 run wrote them (copied into the folder when they were written elsewhere), and the scenario as
-YAML. Nothing is fetched from the internet and no server is needed. A line at the top says
-what the browser loaded: the figures, and the video's duration once its metadata is read.
+YAML. A sweep's page (its folder holds `summary.json` and `runs.csv`) shows its summary per
+group, its figures, the runs that did not converge, and the sweep file. Nothing is fetched from
+the internet and no server is needed. A line at the top says what the browser loaded: the
+figures, and the video's duration once its metadata is read.
 """
 
 from __future__ import annotations
 
 import html
+import json
 import shutil
 from pathlib import Path
+
+import pandas as pd
 
 from diagrams.outputs.files import SCENARIO_FILE, write_atomically
 from diagrams.outputs.plots import load_run, write_figures
@@ -25,7 +30,7 @@ body { font-family: sans-serif; margin: 2em auto; max-width: 1000px; color: #222
 h1 { font-size: 1.6em; } h2 { font-size: 1.2em; margin-top: 1.6em; }
 .status { color: white; padding: 0.15em 0.6em; border-radius: 0.3em; }
 table { border-collapse: collapse; } td { padding: 0.2em 0.8em; border-bottom: 1px solid #ddd; }
-td:first-child { font-weight: bold; } pre { background: #f4f4f4; padding: 1em; overflow: auto; }
+td:first-child { font-weight: bold; } th { text-align: left; padding: 0.2em 0.8em; } pre { background: #f4f4f4; padding: 1em; overflow: auto; }
 img, video { max-width: 100%; border: 1px solid #ccc; margin: 0.4em 0; }
 iframe { width: 100%; height: 600px; border: 1px solid #ccc; } #loaded { color: #555; }
 """
@@ -53,10 +58,19 @@ if (video) video.addEventListener("loadedmetadata", report);
 """
 
 
+SWEEP_FILES = ("summary.json", "runs.csv", "sweep.yaml")
+SWEEP_FIGURES = ("convergence_rate", "basin", "max_depth", "iterations")
+SUMMARY_COLUMNS = ("group", "count", "convergence_rate", "iterations_median", "iterations_p95",
+                   "max_depth_median", "max_depth_max", "statuses")
+MAX_LISTED_FAILURES = 200
+
+
 def write_report(run_dir) -> Path:
-    """Writes `run_dir/report.html` for the run folder ``run_dir``; returns its path. Raises
-    ValueError with one line when the folder is not a run folder."""
+    """Writes `run_dir/report.html` for the run (or sweep) folder ``run_dir``; returns its
+    path. Raises ValueError with one line when the folder is neither."""
     run_dir = Path(run_dir)
+    if all((run_dir / name).is_file() for name in SWEEP_FILES[:2]):
+        return write_sweep_report(run_dir)
     series, metrics = load_run(run_dir)
     figures = write_figures(series, metrics, run_dir / FIGURES_DIR)  # of this run, always
     scenario = run_dir / SCENARIO_FILE
@@ -82,12 +96,51 @@ def write_report(run_dir) -> Path:
     if scenario.is_file():
         parts += ["<h2>Scenario</h2>",
                   f"<pre>{html.escape(scenario.read_text(encoding='utf-8'))}</pre>"]
+    return write_page(run_dir, f"{metrics.get('scenario', 'run')}: {metrics.get('status')}",
+                      parts)
+
+
+def write_sweep_report(sweep_dir: Path) -> Path:
+    """Writes the sweep folder's page: the summary per group, the figures it holds, the runs
+    that did not converge (at most MAX_LISTED_FAILURES) and the resolved sweep file."""
+    summary = json.loads((sweep_dir / "summary.json").read_text())
+    runs = pd.read_csv(sweep_dir / "runs.csv")
+    groups = summary.get("groups") or []
+    header = "".join(f"<th>{html.escape(name)}</th>" for name in SUMMARY_COLUMNS)
+    rows = "".join("<tr>" + "".join(f"<td>{html.escape(readable(group.get(name)))}</td>"
+                                    for name in SUMMARY_COLUMNS) + "</tr>\n" for group in groups)
+    rate = (summary.get("overall") or {}).get("convergence_rate")
+    parts = [f"<h1>sweep {html.escape(str(summary.get('sweep')))}: "
+             f"{int(summary.get('runs', len(runs)))} runs, "
+             f"{'n/a' if rate is None else f'{100 * rate:.1f} %'} converged</h1>",
+             '<p id="loaded">loading...</p>',
+             "<h2>Summary per group</h2>", f"<table><tr>{header}</tr>\n{rows}</table>",
+             "<h2>Sweep</h2>", metrics_table({key: value for key, value in summary.items()
+                                              if key not in ("groups", "overall")})]
+    figures = [name for name in SWEEP_FIGURES if (sweep_dir / f"{name}.png").is_file()]
+    if figures:
+        parts.append("<h2>Figures</h2>")
+        parts += [f'<img src="{name}.png" alt="{name}">' for name in figures]
+    failed = runs[runs["status"].astype(str) != "converged"] if len(runs) else runs
+    if len(failed):
+        shown = failed.head(MAX_LISTED_FAILURES)
+        parts += [f"<h2>Runs that did not converge ({len(failed)})</h2>",
+                  shown.to_html(index=False, na_rep="", float_format=lambda v: f"{v:.6g}",
+                                border=0)]
+    sweep_file = sweep_dir / "sweep.yaml"
+    if sweep_file.is_file():
+        parts += ["<h2>Sweep file</h2>",
+                  f"<pre>{html.escape(sweep_file.read_text(encoding='utf-8'))}</pre>"]
+    return write_page(sweep_dir, f"sweep {summary.get('sweep')}", parts)
+
+
+def write_page(folder: Path, title: str, parts: list[str]) -> Path:
+    """``folder/report.html``: the page of ``parts`` with the style and the load check."""
     page = (f"<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
-            f"<title>{html.escape(str(metrics.get('scenario', 'run')))}: "
-            f"{html.escape(str(metrics.get('status')))}</title>"
+            f"<title>{html.escape(title)}</title>"
             f"<style>{STYLE}</style></head><body>\n" + "\n".join(parts)
             + f"\n<script>{CHECK_SCRIPT}</script>\n</body></html>\n")
-    return write_atomically(run_dir / REPORT_FILE, lambda file: file.write(page.encode()))
+    return write_atomically(folder / REPORT_FILE, lambda file: file.write(page.encode()))
 
 
 def status_badge(status: str) -> str:

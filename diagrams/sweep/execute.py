@@ -27,6 +27,12 @@ from diagrams.sweep.spec import SweepPlan, SweepSpec, plan_sweep
 from diagrams.sweep.summary import write_outputs
 
 BATCH_CHUNK = 2000  # runs per batch task at most
+# A local worker computes on one thread: numba and BLAS would otherwise each start a thread
+# per core in every worker. The CPU renderer (Mesa's llvmpipe) keeps its threads: with them, 8
+# rendered runs took 62 s on 2 workers here, and 76 s with one renderer thread per worker
+# (benchmarks/bench_batch.py), since one worker's Python work leaves the other's renderer
+# the cores.
+SINGLE_THREADED = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
 
 
 def default_out_dir(spec: SweepSpec, root: str | Path = "results") -> Path:
@@ -81,7 +87,7 @@ class connect:
         else:
             cluster = LocalCluster(n_workers=self.workers or default_workers(),
                                    threads_per_worker=1, processes=True,
-                                   dashboard_address=":0")
+                                   dashboard_address=":0", env=SINGLE_THREADED)
             self.owned.append(cluster)
             client = Client(cluster)
         LOGGER.info("Dask: %d workers, dashboard %s", len(client.scheduler_info()["workers"]),

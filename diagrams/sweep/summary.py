@@ -18,6 +18,7 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from diagrams.outputs.files import to_jsonable, write_atomically, write_json  # noqa: E402
+from diagrams.outputs.report import write_report  # noqa: E402
 from diagrams.sweep.spec import column_value  # noqa: E402
 
 
@@ -84,7 +85,7 @@ def varied_quantities(plan, table: pd.DataFrame) -> list[str]:
 
 
 def write_outputs(out: Path, plan, table: pd.DataFrame, stats: dict) -> list[Path]:
-    """summary.json and the figures (PNG) in ``out``."""
+    """summary.json, the figures (PNG) and the page (report.html) in ``out``."""
     groups = grid_groups(plan, table)
     summary = {
         "sweep": plan.spec.name, "scenario": plan.spec.scenario, "runs": int(len(table)),
@@ -100,7 +101,7 @@ def write_outputs(out: Path, plan, table: pd.DataFrame, stats: dict) -> list[Pat
                                                                              dpi=110))
             plt.close(figure)
             paths.append(path)
-    return paths
+    return paths + [write_report(out)]
 
 
 def draw_sweep_figures(plan, table: pd.DataFrame, groups) -> dict:
