@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from diagrams.run.runner import run
-from diagrams.scenarios.registry import build, load_scenario
+from diagrams.scenarios.registry import load_scenario
 from ibvs.ibvs_law import IbvsLaw, IbvsSettings
 
 HERE = Path(__file__).resolve().parent

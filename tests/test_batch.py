@@ -111,6 +111,7 @@ def close(a, b, rtol) -> bool:
     return (math.isnan(a) and math.isnan(b)) or abs(a - b) <= rtol * max(abs(a), abs(b), 1e-300)
 
 
+@pytest.mark.slow  # 240 diagram runs
 def test_the_batch_engine_agrees_with_the_diagram_on_random_scenarios():
     rng = np.random.default_rng(2026)
     scenarios = [scenario_of(random_overrides(rng)) for _ in range(AGREEMENT_RUNS)]

@@ -96,6 +96,7 @@ samples: 400
     assert np.allclose((z_axes ** 2).mean(axis=0), 1 / 3, atol=0.06)
 
 
+@pytest.mark.slow  # a cluster of its own, or runs one at a time
 def test_the_command_runs_a_sweep_on_two_workers_as_runs_one_at_a_time_would(tmp_path):
     out = tmp_path / "out"
     command = [sys.executable, "-m", "diagrams.cli.main", "sweep", str(write(tmp_path, POSES)),
@@ -164,6 +165,7 @@ seed: 3
     assert (table["status"][~negative] != "error").all()
 
 
+@pytest.mark.slow  # a cluster of its own, or runs one at a time
 def test_a_killed_worker_costs_no_run(tmp_path, client):
     text = POSES.replace("samples: 20", "samples: 12") + "engine: diagram\n"
     spec = load_sweep(write(tmp_path, text))
@@ -214,3 +216,14 @@ def test_the_builtin_sweeps_plan(tmp_path):
     assert len(basin.runs) == 6000 and set(basin.engines) == {"batch"}
     noise = plan_sweep(load_sweep("noise-rendered"))
     assert len(noise.runs) == 27 and set(noise.engines) == {"diagram"}
+
+
+def test_the_command_runs_on_an_existing_cluster(tmp_path, client, capsys):
+    out = tmp_path / "out"
+    spec_file = write(tmp_path, POSES.replace("samples: 20", "samples: 3"))
+    assert main(["sweep", str(spec_file), "--scheduler", client.scheduler.address,
+                 "--out", str(out), "--quiet"]) == 0
+    assert f"wrote {out / 'runs.csv'}" in capsys.readouterr().out
+    assert len(pd.read_csv(out / "runs.csv")) == 6
+    assert main(["sweep", str(spec_file), "--resume"]) == 2
+    assert "--resume needs --out" in capsys.readouterr().err

@@ -9,7 +9,6 @@ import argparse
 from pathlib import Path
 
 from diagrams.cli.console import LOGGER
-from diagrams.sweep.execute import default_out_dir, sweep
 from diagrams.sweep.spec import builtin_sweeps, load_sweep
 
 
@@ -44,6 +43,7 @@ def sweep_command(args) -> int:
     if args.scheduler and args.workers:
         raise ValueError("--workers is for the local cluster; an existing cluster "
                          "(--scheduler) has its own workers")
+    from diagrams.sweep.execute import default_out_dir, sweep  # pandas, only for a sweep
     spec = load_sweep(args.sweep_file)
     out = args.out if args.out is not None else default_out_dir(spec)
     table = sweep(spec, out, args.workers, args.scheduler, args.resume, progress=not args.quiet)

@@ -16,8 +16,6 @@ import json
 import shutil
 from pathlib import Path
 
-import pandas as pd
-
 from diagrams.outputs.files import SCENARIO_FILE, write_atomically
 from diagrams.outputs.plots import load_run, write_figures
 
@@ -103,6 +101,7 @@ def write_report(run_dir) -> Path:
 def write_sweep_report(sweep_dir: Path) -> Path:
     """Writes the sweep folder's page: the summary per group, the figures it holds, the runs
     that did not converge (at most MAX_LISTED_FAILURES) and the resolved sweep file."""
+    import pandas as pd  # only here: the command line starts faster without it
     summary = json.loads((sweep_dir / "summary.json").read_text())
     runs = pd.read_csv(sweep_dir / "runs.csv")
     groups = summary.get("groups") or []

@@ -7,19 +7,16 @@ run at two of its varied quantities: converged, coloured by its iterations, or f
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+import pandas as pd
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-
-from diagrams.outputs.files import to_jsonable, write_atomically, write_json  # noqa: E402
-from diagrams.outputs.report import write_report  # noqa: E402
-from diagrams.sweep.spec import column_value  # noqa: E402
+from diagrams.outputs.files import to_jsonable, write_atomically, write_json
+from diagrams.outputs.report import write_report
+from diagrams.sweep.spec import column_value
 
 
 def grid_groups(plan, table: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
@@ -99,7 +96,6 @@ def write_outputs(out: Path, plan, table: pd.DataFrame, stats: dict) -> list[Pat
             path = out / f"{name}.png"
             write_atomically(path, lambda f, figure=figure: figure.savefig(f, format="png",
                                                                              dpi=110))
-            plt.close(figure)
             paths.append(path)
     return paths + [write_report(out)]
 
@@ -109,7 +105,7 @@ def draw_sweep_figures(plan, table: pd.DataFrame, groups) -> dict:
     figures = {}
     labels = [label for label, _ in groups]
     rates = [group_summary(rows)["convergence_rate"] or 0.0 for _, rows in groups]
-    figure, ax = plt.subplots(figsize=(max(4.0, 1.2 * len(groups) + 2), 3.2))
+    figure, ax = subplots(figsize=(max(4.0, 1.2 * len(groups) + 2), 3.2))
     ax.bar(range(len(groups)), rates, color="tab:green")
     ax.set_xticks(range(len(groups)), [wrap(label) for label in labels], fontsize=7)
     ax.set_ylim(0, 1.05)
@@ -118,7 +114,7 @@ def draw_sweep_figures(plan, table: pd.DataFrame, groups) -> dict:
     figure.tight_layout()
     figures["convergence_rate"] = figure
 
-    figure, ax = plt.subplots(figsize=(6, 3.2))
+    figure, ax = subplots(figsize=(6, 3.2))
     for label, rows in groups:
         iterations = pd.to_numeric(rows[rows["converged"]]["iterations"], errors="coerce")
         if iterations.notna().any():
@@ -135,8 +131,8 @@ def draw_sweep_figures(plan, table: pd.DataFrame, groups) -> dict:
     if len(axes_names) >= 2:
         x_name, y_name = axes_names[:2]
         columns = len(groups)
-        figure, axes = plt.subplots(1, columns, figsize=(4.2 * columns, 3.8), squeeze=False,
-                                    sharex=True, sharey=True)
+        figure, axes = subplots(columns, figsize=(4.2 * columns, 3.8), squeeze=False,
+                                sharex=True, sharey=True)
         finite = pd.to_numeric(table["iterations"], errors="coerce").dropna()
         vmax = float(finite.max()) if len(finite) else 1.0
         scatter = None
@@ -156,7 +152,7 @@ def draw_sweep_figures(plan, table: pd.DataFrame, groups) -> dict:
         figures["basin"] = figure
     if axes_names:
         x_name = axes_names[-1] if len(axes_names) >= 2 else axes_names[0]
-        figure, ax = plt.subplots(figsize=(6, 3.4))
+        figure, ax = subplots(figsize=(6, 3.4))
         for label, rows in groups:
             ax.scatter(rows[x_name], rows["max_depth"], s=6, alpha=0.6, label=wrap(label))
         ax.set_yscale("log")
@@ -167,6 +163,14 @@ def draw_sweep_figures(plan, table: pd.DataFrame, groups) -> dict:
         figure.tight_layout()
         figures["max_depth"] = figure
     return figures
+
+
+def subplots(columns: int = 1, figsize=(6, 3.2), **options):
+    """A Figure on its own Agg canvas (no pyplot state, safe in any worker) and its axes."""
+    figure = Figure(figsize=figsize)
+    FigureCanvasAgg(figure)
+    axes = figure.subplots(1, columns, **options)
+    return figure, axes
 
 
 def wrap(label: str, width: int = 28) -> str:
