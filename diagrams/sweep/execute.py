@@ -27,12 +27,12 @@ from diagrams.sweep.spec import SweepPlan, SweepSpec, plan_sweep
 from diagrams.sweep.summary import write_outputs
 
 BATCH_CHUNK = 2000  # runs per batch task at most
-# A local worker computes on one thread: numba and BLAS would otherwise each start a thread
-# per core in every worker. The CPU renderer (Mesa's llvmpipe) keeps its threads: with them, 8
-# rendered runs took 62 s on 2 workers here, and 76 s with one renderer thread per worker
-# (benchmarks/bench_batch.py), since one worker's Python work leaves the other's renderer
-# the cores.
-SINGLE_THREADED = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+# A local worker is one process on one thread: the CPU renderer (Mesa's llvmpipe), numba and
+# BLAS would otherwise each start a thread per core in every worker, cores x workers threads
+# on a large machine. On 2 workers here it costs nothing (8 rendered runs: 40.4 s with the
+# renderer's own threads, 40.9 s without; benchmarks/bench_batch.py).
+SINGLE_THREADED = {"LP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1",
+                   "OPENBLAS_NUM_THREADS": "1"}
 
 
 def default_out_dir(spec: SweepSpec, root: str | Path = "results") -> Path:
