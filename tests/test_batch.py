@@ -52,15 +52,17 @@ def test_the_smallest_eigenvalue_of_a_near_equal_pair_is_certified():
 
 
 def random_overrides(rng: np.random.Generator) -> dict:
-    """A free-camera scenario drawn across the law's settings and the run-ending rules."""
+    """A free-camera scenario drawn across the law's settings and the run-ending rules: half
+    near the goal with time to converge, half far from it with tight run-ending rules."""
+    near = rng.random() < 0.5
     n = int(rng.integers(4, 7))
     corners = [[-0.1, -0.1], [0.1, -0.1], [0.1, 0.1], [-0.1, 0.1]]  # never collinear
-    extra = rng.permutation([[0.0, 0.0], [0.0, -0.15], [0.16, 0.02]])[:n - 4].tolist()
+    extra = rng.permutation([[0.0, 0.0], [0.0, -0.12], [0.12, 0.02]])[:n - 4].tolist()
     points = np.column_stack([corners + extra, np.zeros(n)])  # dots on a board
     interaction = str(rng.choice(["current", "desired", "mean", "constant_depth"]))
     controller = {
         "interaction": interaction,
-        "gain": float(rng.uniform(0.2, 1.5)),
+        "gain": float(rng.uniform(0.6, 1.5) if near else rng.uniform(0.2, 1.5)),
         "period": float(rng.choice([0.02, 0.04, 0.05, 0.1])),
         "constant_depth": float(rng.choice([0.0, rng.uniform(0.4, 1.5)])),
     }
@@ -75,24 +77,26 @@ def random_overrides(rng: np.random.Generator) -> dict:
         controller.update(max_linear_speed=float(rng.uniform(0.02, 0.3)),
                           max_angular_speed=float(rng.uniform(0.1, 2.0)))
     if rng.random() < 0.5:
-        controller["tolerance"] = float(10 ** rng.uniform(-6, -3))
+        controller["tolerance"] = float(10 ** (rng.uniform(-4, -2.5) if near
+                                               else rng.uniform(-6, -3)))
     else:
         controller["tolerance_px"] = float(rng.uniform(0.1, 3.0))
+    spread, angle = (0.1, 60) if near else (0.3, 180)
     return {
         "target_points": points.tolist(),
-        "camera_pose_desired.translation": [0.0, 0.0, float(-rng.uniform(0.5, 1.0))],
-        "camera_pose_initial.translation": [*rng.uniform(-0.3, 0.3, 2).tolist(),
-                                            float(-rng.uniform(0.5, 1.6))],
-        "camera_pose_initial.rotation": {"deg": [*rng.uniform(-35, 35, 2).tolist(),
-                                                 float(rng.uniform(-180, 180))]},
+        "camera_pose_desired.translation": [0.0, 0.0, float(-rng.uniform(0.6, 1.0))],
+        "camera_pose_initial.translation": [*rng.uniform(-spread, spread, 2).tolist(),
+                                            float(-rng.uniform(0.5, 1.3 if near else 1.6))],
+        "camera_pose_initial.rotation": {"deg": [*rng.uniform(-spread * 100, spread * 100, 2)
+                                                 .tolist(), float(rng.uniform(-angle, angle))]},
         "camera.bounded_image": bool(rng.random() < 0.7),
         "camera.fx": float(rng.uniform(400, 1000)), "camera.fy": float(rng.uniform(400, 1000)),
         "controller": controller,
-        "max_time": float(rng.choice([1.0, 2.0, 3.3, 4.0])),
+        "max_time": float(rng.choice([6.0, 10.0]) if near else rng.choice([1.0, 2.0, 3.3, 4.0])),
         "lost_grace_time": float(rng.choice([0.0, 0.2, 0.5])),
-        "divergence_depth_factor": float(rng.choice([1.3, 2.0, 1000.0])),
+        "divergence_depth_factor": float(1000.0 if near else rng.choice([1.3, 2.0, 1000.0])),
         "stall_time": float(rng.choice([0.2, 0.5, 2.0])),
-        "stall_tolerance": float(rng.choice([1e-9, 1e-3, 0.05])),
+        "stall_tolerance": float(1e-9 if near else rng.choice([1e-9, 1e-3, 0.05])),
     }
 
 
@@ -132,6 +136,7 @@ def test_the_batch_engine_agrees_with_the_diagram_on_random_scenarios():
             assert close(batch[name][i], metrics[name], 1e-6), (where, name)
         assert batch["final_visible_points"][i] == metrics["final_visible_points"], where
     assert set(statuses) == set(STATUSES), statuses  # every status was exercised
+    assert statuses["converged"] >= AGREEMENT_RUNS // 4, statuses  # iterations compared
 
 
 @pytest.mark.parametrize("overrides, gap", [
