@@ -40,6 +40,7 @@ def test_analytic_error_solves_the_error_equation():
         assert e[0] == pytest.approx(0.5) and edot[0] == pytest.approx(-1.0, abs=5e-2)
 
 
+@pytest.mark.slow  # a few seconds: out of `make test-fast`
 @pytest.mark.parametrize("name", ["example-6.6", "example-6.7"])
 def test_exact_computed_torque_error_follows_the_analytic_solution(name):
     """Each joint obeys e'' + g1 e' + g0 e = 0 within 1e-4 for the book's four gain pairs
@@ -75,6 +76,7 @@ def test_example_6_8_pd_gravity_converges_with_coupled_joints():
     assert runs[1]["final_error_norm"] < runs[0]["final_error_norm"]
 
 
+@pytest.mark.slow  # a few seconds: out of `make test-fast`
 @pytest.mark.parametrize("controller", ["sliding-mode", "sliding-mode-regularized"])
 def test_example_6_9_sliding_mode_reaches_the_surface_then_converges(controller):
     """With a 20% mass error either way: |B^T P x| drops by 20x within about 1 s, then the
@@ -114,6 +116,7 @@ def test_example_6_10_passivity_tracks_the_sinusoids():
         assert norms(series, "error", i).max() > 0.02  # starts at rest on a moving target
 
 
+@pytest.mark.slow  # a few seconds: out of `make test-fast`
 def test_example_7_4_task_error_decays_exponentially():
     runs, series = run_example("example-7.4", gains=[(5.0, 5.0), (100.0, 100.0)], duration=5.0)
     for i, metrics in enumerate(runs):

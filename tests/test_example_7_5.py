@@ -65,6 +65,7 @@ def test_torques_stay_within_the_effort_limits(rendered_run):
     assert metrics["min_singular_value"] > 0.1
 
 
+@pytest.mark.slow  # a few seconds: out of `make test-fast`
 @pytest.mark.parametrize("rate_hz, bound", [(1000.0, 1e-3), (30.0, 2e-2)])
 def test_task_error_follows_theorem_7_3_with_the_synthetic_camera(rate_hz, bound):
     """The true task error follows e'' + G1 e' + G0 e = 0 from (e0, 0): closely with a camera

@@ -53,6 +53,7 @@ def test_rendered_eye_in_hand_converges_with_every_joint_controller(controller):
     assert result.metrics["frames_rendered"] == result.metrics["iterations"] + 1
 
 
+@pytest.mark.slow  # a few seconds: out of `make test-fast`
 def test_synthetic_eye_in_hand_converges_faster_than_realtime():
     scenario = EyeInHandScenario()
     scenario.camera.kind = "synthetic"

@@ -62,6 +62,7 @@ def test_three_points_continuous_law_decays_exactly_exponentially():
     np.testing.assert_allclose(norms, norms[0] * np.exp(-0.8 * t), rtol=1e-6)
 
 
+@pytest.mark.slow  # a few seconds: out of `make test-fast`
 @pytest.mark.parametrize("name, X_CfC0", [
     ("example-7.1", RigidTransform(RotationMatrix.MakeZRotation(math.pi / 4))),
     ("example-7.2", RigidTransform(RotationMatrix.MakeXRotation(math.pi / 4),
@@ -216,6 +217,7 @@ def test_a_rendered_camera_stops_on_half_a_pixel_unless_told_otherwise():
     assert scenario.convergence(camera, np.zeros(8)).tolerance_px == 0.2
 
 
+@pytest.mark.slow  # a few seconds: out of `make test-fast`
 @pytest.mark.parametrize("kind", ["synthetic", "rendered"])
 def test_a_failure_during_the_run_ends_it_with_status_error_and_its_records(kind, tmp_path):
     from diagrams.outputs.plots import write_figures

@@ -3,9 +3,12 @@ test_browser.py)."""
 
 import re
 
+import pytest
+
 from diagrams.cli.main import main
 
 
+@pytest.mark.slow  # a few seconds: out of `make test-fast`
 def test_report_command_writes_one_page_with_the_run(tmp_path, capsys):
     run = tmp_path / "run"
     assert main(["example-7.1", "--max-time", "2", "--out", str(run), "--quiet"]) == 1
@@ -21,6 +24,7 @@ def test_report_command_writes_one_page_with_the_run(tmp_path, capsys):
     assert "<video" not in page and "<iframe" not in page  # none was written
 
 
+@pytest.mark.slow  # a few seconds: out of `make test-fast`
 def test_report_after_a_run_and_its_siblings(tmp_path):
     run = tmp_path / "run"
     assert main(["eye-in-hand", "--camera", "synthetic", "--max-time", "0.2", "--quiet",

@@ -9,6 +9,7 @@ import sys
 import time
 
 import numpy as np
+import pytest
 
 from diagrams.cli.main import main
 from diagrams.outputs.files import write_npz
@@ -19,6 +20,7 @@ def ibvs_sim(*args, cwd) -> subprocess.Popen:
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
+@pytest.mark.slow  # a few seconds: out of `make test-fast`
 def test_sigint_ends_the_run_interrupted_with_its_files(tmp_path):
     run = ibvs_sim("eye-in-hand", "--camera", "synthetic", "--max-time", "60", "--out", "run",
                    cwd=tmp_path)
@@ -35,6 +37,7 @@ def test_sigint_ends_the_run_interrupted_with_its_files(tmp_path):
     assert len(series["t"]) > 20 and "status interrupted" in out
 
 
+@pytest.mark.slow  # a few seconds: out of `make test-fast`
 def test_runs_started_together_get_their_own_folders(tmp_path):
     runs = [ibvs_sim("free-camera", "--max-time", "0.5", "--quiet", cwd=tmp_path)
             for _ in range(2)]

@@ -133,6 +133,7 @@ def test_the_command_runs_a_sweep_on_two_workers_as_runs_one_at_a_time_would(tmp
         assert (out / f"{figure}.png").stat().st_size > 10_000
 
 
+@pytest.mark.slow  # a few seconds: out of `make test-fast`
 def test_resume_skips_the_runs_already_written(tmp_path, client):
     spec = load_sweep(write(tmp_path, POSES.replace("samples: 20", "samples: 5")))
     out = tmp_path / "out"
