@@ -68,9 +68,12 @@ def batch_task(template, runs: list[tuple[int, dict]], threads: int = 1) -> list
     for index, values in runs:
         try:
             covered.append((index, batch_run(apply_values(template.scenario(), values))))
-        except (ValueError, TypeError) as error:
+        except Exception as error:  # noqa: BLE001 -- a run that raises is a row, not the sweep
             rows[index] = error_row(error)
-    results = simulate_batch([batch for _, batch in covered], threads)
+    try:
+        results = simulate_batch([batch for _, batch in covered], threads)
+    except Exception as error:  # noqa: BLE001 -- the engine failing costs these rows only
+        return [{"run": index, **rows.get(index, error_row(error))} for index, _ in runs]
     share = (time.perf_counter() - start) / max(len(runs), 1)
     for position, (index, _) in enumerate(covered):
         rows[index] = {
@@ -91,7 +94,7 @@ def diagram_task(template, index: int, values: dict) -> dict:
     try:
         scenario = apply_values(template.scenario(), values)
         metrics = run(scenario).metrics
-    except (ValueError, TypeError) as error:
+    except Exception as error:  # noqa: BLE001 -- a run that raises is a row, not the sweep
         return {"run": index, **error_row(error)}
     row = {"run": index, **{name: number(metrics.get(name)) for name in METRICS}}
     if "error" in metrics:

@@ -107,11 +107,11 @@ def run_pending(client, plan: SweepPlan, pending, csv_path: Path, progress: bool
     from tqdm import tqdm
 
     workers = max(1, len(client.scheduler_info()["workers"]))
-    futures = []
-    for index, template in enumerate(plan.templates):
-        runs = [run for run in pending if run.template == index]
-        if not runs:
-            continue
+    futures, by_template = [], {}
+    for run in pending:
+        by_template.setdefault(run.template, []).append(run)
+    for index, runs in by_template.items():
+        template = plan.templates[index]
         if plan.engines[index] == "batch":
             size = max(1, min(BATCH_CHUNK, math.ceil(len(runs) / (4 * workers))))
             for first in range(0, len(runs), size):
