@@ -257,8 +257,8 @@ def _simulate_run(p_WP, s_desired, Z_desired, R_WC0, p_WC0, prm):
             if fast:
                 solve_factored_into(factor, inverse_diagonal, 6, c, direction)
             if not fast:
-                solved, sigmas, _ = _pseudo_inverse_solve(A[:rows].copy(), error_rows(
-                    error, visible), prm.rank_threshold, prm.damping)
+                solved, sigmas, _ = _pseudo_inverse_solve(A[:rows].copy(), b[:rows].copy(),
+                                                          prm.rank_threshold, prm.damping)
                 direction[:] = solved
                 sigma = sigmas[5]
             gain = prm.gain
@@ -338,14 +338,3 @@ def _simulate_run(p_WP, s_desired, Z_desired, R_WC0, p_WC0, prm):
             max_depth if max_depth > -np.inf else np.nan,
             min_sigma if min_sigma < np.inf else np.nan, final_norm, final_px)
 
-
-@njit(cache=True)
-def error_rows(error, visible):
-    """The error's rows of the visible points."""
-    rows = np.empty(2 * np.count_nonzero(visible))
-    r = 0
-    for i in range(visible.shape[0]):
-        if visible[i]:
-            rows[r], rows[r + 1] = error[2 * i], error[2 * i + 1]
-            r += 2
-    return rows

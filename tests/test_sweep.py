@@ -228,3 +228,14 @@ def test_the_command_runs_on_an_existing_cluster(tmp_path, client, capsys):
     assert len(pd.read_csv(out / "runs.csv")) == 6
     assert main(["sweep", str(spec_file), "--resume"]) == 2
     assert "--resume needs --out" in capsys.readouterr().err
+
+
+def test_a_base_file_is_read_relative_to_the_sweep_file_and_inlined_when_resolved(tmp_path):
+    (tmp_path / "poses").mkdir()
+    write(tmp_path / "poses", "controller: {gain: 0.7, tolerance: 1.0e-3}\n", "base.yaml")
+    spec = load_sweep(write(tmp_path / "poses", "scenario: visp-4pts\nbase_file: base.yaml\n"))
+    plan = plan_sweep(spec)
+    assert plan.templates[0].scenario().controller.gain == 0.7
+    resolved = load_sweep(write(tmp_path, spec.resolved_text(), "resolved.yaml"))
+    assert resolved.base == {"controller": {"gain": 0.7, "tolerance": 1.0e-3}}
+    assert plan_sweep(resolved).templates == plan.templates

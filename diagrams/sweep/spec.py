@@ -95,12 +95,19 @@ class SweepSpec:
     name: str = "sweep"
     folder: Path = Path(".")
 
+    def base_layer(self) -> dict:
+        """The base: ``base``, or the mapping read from ``base_file``."""
+        if not self.base_file:
+            return self.base
+        base = load_yaml(read_text(self.folder / self.base_file, "base_file"), "base_file")
+        base = {} if base is None else base
+        if not isinstance(base, dict):
+            raise ValueError(f"base_file: {self.base_file} must hold a mapping of fields")
+        return base
+
     def resolved_text(self) -> str:
         """The sweep as a self-contained file (``base_file`` read into ``base``)."""
-        base = self.base
-        if self.base_file:
-            base = load_yaml(read_text(self.folder / self.base_file, "base_file"), "base_file")
-        data = {"scenario": self.scenario, "base": base, "cases": self.cases,
+        data = {"scenario": self.scenario, "base": self.base_layer(), "cases": self.cases,
                 "grid": self.grid, "samples": self.samples, "seed": self.seed,
                 "engine": self.engine}
         return dump(data)
@@ -195,12 +202,7 @@ def column_value(value):
 def plan_sweep(spec: SweepSpec) -> SweepPlan:
     """The templates and runs of ``spec``, each template loaded and validated, and its engine
     chosen. Raises ValueError naming the field of a bad sweep."""
-    base = spec.base
-    if spec.base_file:
-        base = load_yaml(read_text(spec.folder / spec.base_file, "base_file"), "base_file")
-        base = {} if base is None else base
-        if not isinstance(base, dict):
-            raise ValueError(f"base_file: {spec.base_file} must hold a mapping of fields")
+    base = spec.base_layer()
     distributions = find_distributions(nested(base, "base"), "")
     if spec.samples and not distributions:
         raise ValueError(f"samples: {spec.samples} draws asked, but base has no distribution "

@@ -92,7 +92,8 @@ def write_outputs(out: Path, plan, table: pd.DataFrame, stats: dict) -> list[Pat
     }
     paths = [write_json(out / "summary.json", summary)]
     if len(table):
-        for name, figure in draw_sweep_figures(plan, table, groups).items():
+        rates = [group["convergence_rate"] or 0.0 for group in summary["groups"]]
+        for name, figure in draw_sweep_figures(plan, table, groups, rates).items():
             path = out / f"{name}.png"
             write_atomically(path, lambda f, figure=figure: figure.savefig(f, format="png",
                                                                              dpi=110))
@@ -100,11 +101,10 @@ def write_outputs(out: Path, plan, table: pd.DataFrame, stats: dict) -> list[Pat
     return paths + [write_report(out)]
 
 
-def draw_sweep_figures(plan, table: pd.DataFrame, groups) -> dict:
-    """The figures of a sweep, by file stem."""
+def draw_sweep_figures(plan, table: pd.DataFrame, groups, rates: list[float]) -> dict:
+    """The figures of a sweep, by file stem; ``rates``: each group's convergence rate."""
     figures = {}
     labels = [label for label, _ in groups]
-    rates = [group_summary(rows)["convergence_rate"] or 0.0 for _, rows in groups]
     figure, ax = subplots(figsize=(max(4.0, 1.2 * len(groups) + 2), 3.2))
     ax.bar(range(len(groups)), rates, color="tab:green")
     ax.set_xticks(range(len(groups)), [wrap(label) for label in labels], fontsize=7)
