@@ -10,9 +10,13 @@ keeps Drake's field names where they overlap (``width``, ``height``, ``renderer_
 ``clipping_near``, ``clipping_far``).
 """
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
+from typing import Optional
 
 from pydrake.systems.sensors import CameraInfo
+
+from cameras.lens import check_distortion
 
 from ibvs.camera import PinholeCamera
 from ibvs.validation import require_choice, require_non_negative, require_positive
@@ -28,6 +32,8 @@ class CameraConfig:
     ``bounded_image``: the synthetic camera drops points that leave the image unless this is
     false (the textbook's examples assume an unbounded image plane). The rendered camera adds
     Gaussian noise of ``noise_stddev`` (0-255 levels) from ``noise_seed`` to its color image.
+    ``distortion``: the lens's OpenCV coefficients (k1, k2, p1, p2[, k3]); empty = none.
+    ``latency``: seconds from taking an image to its measurement reaching the controller.
     """
 
     kind: str = "synthetic"
@@ -47,6 +53,8 @@ class CameraConfig:
     depth_min: float = 0.05
     depth_max: float = 5.0
     renderer_name: str = "ibvs_vtk"
+    distortion: list[float] = field(default_factory=list)
+    latency: float = 0.0
 
     def model(self) -> PinholeCamera:
         """The camera model (validates the kind and the intrinsics)."""
@@ -76,6 +84,49 @@ class CameraConfig:
                              f"({self.depth_min}, {self.clipping_far}] (got {self.depth_max})")
         if not self.renderer_name:
             raise ValueError("camera.renderer_name must not be empty")
+        check_distortion("camera.distortion", self.distortion)
+        require_non_negative("camera.latency", self.latency)
+
+
+@dataclass
+class BelievedIntrinsics:
+    """What the controller believes of the camera's intrinsics (YAML ``controller.intrinsics``):
+    each of fx, fy, cx, cy is the camera's unless given as a value, or as a relative error
+    (``fx_error: 0.1`` believes fx 10 % larger); ``distortion`` is the camera's unless given."""
+
+    fx: Optional[float] = None
+    fy: Optional[float] = None
+    cx: Optional[float] = None
+    cy: Optional[float] = None
+    fx_error: float = 0.0
+    fy_error: float = 0.0
+    cx_error: float = 0.0
+    cy_error: float = 0.0
+    distortion: Optional[list[float]] = None
+
+    def model(self, camera: PinholeCamera, prefix: str = "controller.intrinsics"
+              ) -> PinholeCamera:
+        """The believed camera model for the true ``camera`` (validated)."""
+        values = {}
+        for name in ("fx", "fy", "cx", "cy"):
+            error = getattr(self, f"{name}_error")
+            if not math.isfinite(error) or error <= -1:
+                raise ValueError(f"{prefix}.{name}_error must be a finite number > -1 "
+                                 f"(relative; got {error})")
+            given = getattr(self, name)
+            if given is not None and error:
+                raise ValueError(f"{prefix}: give {name} or {name}_error, not both")
+            values[name] = (getattr(camera, name) * (1 + error) if given is None
+                            else float(given))
+        try:
+            return PinholeCamera(camera.width, camera.height, skew=camera.skew, **values)
+        except ValueError as error:
+            raise ValueError(f"{prefix}: {error}".replace("camera.", "")) from None
+
+    def lens(self, camera_distortion) -> tuple[float, ...]:
+        """The believed distortion coefficients."""
+        coefficients = camera_distortion if self.distortion is None else self.distortion
+        return tuple(check_distortion("controller.intrinsics.distortion", coefficients))
 
 
 def to_camera_info(camera: PinholeCamera) -> CameraInfo:

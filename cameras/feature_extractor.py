@@ -17,12 +17,15 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
 from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U
 
-from ibvs.camera import PinholeCamera
+from cameras.depth_estimator import EstimatedDepths
 from cameras.dot_detection import PointStatus, Tracks, detect_blobs, no_tracks, track
+from cameras.lens import undistort_pixels
+from ibvs.camera import PinholeCamera
+from ibvs.depth_estimation import DEPTH_ESTIMATORS, DepthEstimation
 from ibvs.interaction import interaction_matrix
 from ibvs.validation import require_choice, require_positive
 
-DEPTH_SOURCES = ("depth_image", "constant", "input")
+DEPTH_SOURCES = ("depth_image", "constant", "input", "estimated")
 
 
 class ExtractorStatus(IntEnum):
@@ -54,8 +57,15 @@ class ExtractorSettings:
     max_elongation: float = 4.0  # longer blobs (major / minor axis) are edges, not dots
     gate_px: float = 25.0  # a dot moves less than this between frames
     area_ratio: float = 1.5  # a dot's blob area changes by less than this factor per frame
-    depth_source: str = "depth_image"  # depth_image, constant, or input (`depth_estimate`)
-    constant_depth: float = 0.75  # m: the depth for `constant`, and before one is measured
+    # depth_image, constant, input (`depth_estimate`), or estimated (from the motion)
+    depth_source: str = "depth_image"
+    # m: the depth for `constant`, before one is measured, and the estimator's initial guess
+    constant_depth: float = 0.75
+    depth_estimator: str = "observer"  # for `estimated`: least_squares or observer
+    observer_gain: float = 20.0  # 1/s: the observer's k (its error decays at k/2)
+    # A point whose image moves less than this over a frame through the camera's translation
+    # gets no depth information from it (its estimate is carried along with the motion).
+    min_parallax_px: float = 0.05
 
     def validate(self, prefix: str = "extractor") -> None:
         if not 0 < self.threshold <= 255:
@@ -73,6 +83,18 @@ class ExtractorSettings:
             raise ValueError(f"{prefix}.area_ratio must be > 1 (got {self.area_ratio})")
         require_choice(f"{prefix}.depth_source", self.depth_source, DEPTH_SOURCES)
         require_positive(f"{prefix}.constant_depth", self.constant_depth)
+        require_choice(f"{prefix}.depth_estimator", self.depth_estimator, DEPTH_ESTIMATORS)
+        require_positive(f"{prefix}.observer_gain", self.observer_gain)
+        require_positive(f"{prefix}.min_parallax_px", self.min_parallax_px)
+
+    def depth_estimation(self, num_points: int, period: float, fx: float
+                         ) -> DepthEstimation | None:
+        """The estimator of ``depth_source: estimated`` for a camera of focal length ``fx``
+        (px) seeing a frame every ``period`` seconds; None for the other sources."""
+        if self.depth_source != "estimated":
+            return None
+        return DepthEstimation(self.depth_estimator, num_points, period, self.constant_depth,
+                               self.min_parallax_px / fx, self.observer_gain)
 
 
 class FeatureExtractor(LeafSystem):
@@ -86,6 +108,7 @@ class FeatureExtractor(LeafSystem):
         - color_image
         - depth_image (when depth_source is depth_image)
         - depth_estimate (when depth_source is input)
+        - camera_twist (when depth_source is estimated)
         output_ports:
         - features
         - depths
@@ -94,11 +117,17 @@ class FeatureExtractor(LeafSystem):
         - status
         - features_px
         - point_status
+        - depth_status (when depth_source is estimated)
 
     - ``color_image``: ImageRgba8U, dark dots on a light background.
     - ``depth_image``: ImageDepth32F (m); a dot's depth is the median over its blob.
     - ``depth_estimate``: N depths (m) from elsewhere (an observer, the plant).
-    - ``features``: s (2N), normalized ``[x0, y0, x1, y1, ...]`` through K^-1.
+    - ``camera_twist``: the camera's body twist ``[v; w]`` (6) over the last frame period,
+      from which ``estimated`` depths come (``ibvs.depth_estimation``); ``depth_status`` says
+      whether the last frame gave depth information.
+    - ``features``: s (2N), normalized ``[x0, y0, x1, y1, ...]``: the centroids undistorted
+      through ``believed`` (intrinsics) and ``distortion`` (OpenCV's k1, k2, p1, p2, k3), what
+      the controller believes of the camera (by default, the camera itself).
     - ``depths``: Z (N), m. The last valid depth where there is none now.
     - ``interaction_matrix``: L_sys (2N x 6) of eq. 7.16, row-major (12N); reshape(2N, 6).
     - ``visible``: N values, 1 where the dot was measured in the last frame, else 0.
@@ -112,7 +141,8 @@ class FeatureExtractor(LeafSystem):
     """
 
     def __init__(self, camera: PinholeCamera, desired_features, period: float,
-                 settings: ExtractorSettings | None = None, relative_areas=None):
+                 settings: ExtractorSettings | None = None, relative_areas=None,
+                 believed: PinholeCamera | None = None, distortion=()):
         super().__init__()
         self._settings = settings = settings or ExtractorSettings()
         settings.validate()
@@ -122,7 +152,8 @@ class FeatureExtractor(LeafSystem):
             raise ValueError(f"extractor.desired_features must be 2N finite numbers "
                              f"(got {s_desired.tolist()})")
         n = len(s_desired) // 2
-        reference_px = camera.normalized_to_pixel(s_desired.reshape(n, 2))
+        self._believed, self._distortion = believed or camera, tuple(distortion)
+        reference_px = self._believed.normalized_to_pixel(s_desired.reshape(n, 2))
         spacing = np.linalg.norm(reference_px[:, None] - reference_px[None], axis=2)
         if n < 2 or np.min(spacing + np.diag(np.full(n, np.inf))) < 1.0:
             raise ValueError(f"extractor.desired_features must be at least 2 points at least "
@@ -162,6 +193,8 @@ class FeatureExtractor(LeafSystem):
         self._state["areas"] = self.DeclareDiscreteState(n)
         # frames processed, seconds evaluating the images (rendering), seconds extracting
         self._state["stats"] = self.DeclareDiscreteState(3)
+        estimation = settings.depth_estimation(n, period, self._believed.fx)
+        self._estimated = None if estimation is None else EstimatedDepths(self, estimation)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
 
     @property
@@ -194,8 +227,13 @@ class FeatureExtractor(LeafSystem):
         tracks = track(blobs, previous, self._reference_px, self._relative_areas,
                        (gray.shape[1], gray.shape[0]), self._settings.gate_px,
                        self._settings.area_ratio)
-        Z = self._depths(context, depth, blobs, tracks)
-        s = self._camera.pixel_to_normalized(tracks.px).reshape(-1)
+        s = undistort_pixels(tracks.px, self._believed, self._distortion)
+        unmapped = ~np.isfinite(s).all(axis=1)  # where the believed lens has no inverse
+        if unmapped.any():
+            tracks = tracks._replace(visible=tracks.visible & ~unmapped)
+            s[unmapped] = self._value(context, "features").reshape(n, 2)[unmapped]
+        s = s.reshape(-1)
+        Z = self._depths(context, discrete_state, depth, blobs, tracks, s)
         values = {
             "features": s,
             "depths": Z,
@@ -213,8 +251,10 @@ class FeatureExtractor(LeafSystem):
         discrete_state.get_mutable_vector(self._state["stats"]).SetFromVector(
             [frames + 1, render_s + rendered - start, extract_s + done - rendered])
 
-    def _depths(self, context, depth, blobs, tracks) -> np.ndarray:
-        """Each dot's depth: measured where possible, else the last valid one."""
+    def _depths(self, context, discrete_state, depth, blobs, tracks, s) -> np.ndarray:
+        """Each dot's depth: measured (or estimated) where possible, else the last valid one."""
+        if self._estimated is not None:
+            return self._estimated.update(context, discrete_state, s, tracks.visible)
         Z = self._value(context, "depths").copy()
         if self._estimate is not None:
             estimate = self._estimate.Eval(context)

@@ -19,6 +19,7 @@ from pydrake.systems.framework import LeafSystem, OutputPort
 from pydrake.systems.sensors import CameraInfo, ImageRgba8U, RgbdSensor
 
 from cameras.config import CameraConfig, to_camera_info
+from cameras.lens import ImageDistortion
 from ibvs.camera import PinholeCamera
 
 # RenderEngineVtk draws the image of p_CP half a pixel up and left of K p_CP (measured: mean
@@ -53,7 +54,8 @@ def add_rendered_camera(builder, scene_graph, config: CameraConfig, parent_id,
     ``plant.GetBodyFrameIdOrThrow(body.index())``, a frame registered by any geometry source, or
     ``scene_graph.world_frame_id()``), for frames every ``period`` seconds, with a depth image
     when ``depth``. Adds a RenderEngineVtk named ``config.renderer_name`` to ``scene_graph`` if
-    it has none."""
+    it has none. With ``config.distortion`` the images are warped into what that lens gives.
+    """
     config.validate()
     camera = config.model()
     if not scene_graph.HasRenderer(config.renderer_name):
@@ -66,13 +68,23 @@ def add_rendered_camera(builder, scene_graph, config: CameraConfig, parent_id,
         DepthRenderCamera(core, DepthRange(config.depth_min, config.depth_max))))
     builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
     color = sensor.color_image_output_port()
+    depth_image = sensor.depth_image_32F_output_port() if depth else None
+    if any(config.distortion):  # the lens, before the sensor's noise
+        color_lens = builder.AddNamedSystem(f"{name}_lens", ImageDistortion(
+            camera, config.distortion, "color"))
+        builder.Connect(color, color_lens.get_input_port())
+        color = color_lens.get_output_port()
+        if depth:
+            depth_lens = builder.AddNamedSystem(f"{name}_depth_lens", ImageDistortion(
+                camera, config.distortion, "depth"))
+            builder.Connect(depth_image, depth_lens.get_input_port())
+            depth_image = depth_lens.get_output_port()
     if config.noise_stddev > 0:
         noise = builder.AddNamedSystem(f"{name}_noise", ColorImageNoise(
             config.width, config.height, config.noise_stddev, config.noise_seed, 1.0 / period))
         builder.Connect(color, noise.get_input_port())
         color = noise.get_output_port()
-    return RenderedCamera(sensor, color, sensor.depth_image_32F_output_port() if depth else None,
-                          camera, period)
+    return RenderedCamera(sensor, color, depth_image, camera, period)
 
 
 def connect_to_extractor(builder, camera: RenderedCamera, extractor) -> None:

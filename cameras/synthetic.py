@@ -9,6 +9,7 @@ from pydrake.math import RigidTransform
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Demultiplexer
 
+from cameras.lens import read_through_lens
 from ibvs.camera import PinholeCamera
 
 
@@ -26,14 +27,18 @@ class PointProjection(LeafSystem):
     ``measurement`` (7N + 12) stacks ``PinholeCamera.observe``: the features s (2N), the
     depths Z (N), the visible mask (N), the points in the camera frame p_CP (3N); then the
     camera pose as a vector (p_WC, then R_WC row by row). ``hidden`` = (point, start, end)
-    makes that point not visible from ``start`` to ``end`` seconds (an occlusion).
+    makes that point not visible from ``start`` to ``end`` seconds (an occlusion). With a
+    ``lens`` = (distortion, believed camera, believed distortion) the features are what a
+    controller believing the latter reads of the image the lens gives (``read_through_lens``),
+    and a point is visible where its distorted pixel is in the image.
     """
 
     def __init__(self, p_WP: np.ndarray, camera: PinholeCamera, bounded_image: bool,
-                 hidden: tuple[int, float, float] | None = None):
+                 hidden: tuple[int, float, float] | None = None, lens: tuple | None = None):
         super().__init__()
         self.p_WP = np.asarray(p_WP, dtype=float).reshape(-1, 3)
         self.camera, self.bounded_image, self.hidden = camera, bounded_image, hidden
+        self.lens = lens
         self.pose_port = self.DeclareAbstractInputPort("X_WC", AbstractValue.Make(RigidTransform()))
         prerequisites = {self.pose_port.ticket()}
         if hidden is not None:
@@ -45,12 +50,25 @@ class PointProjection(LeafSystem):
         X_WC = self.pose_port.Eval(context)
         R_WC, p_WC = X_WC.rotation().matrix(), X_WC.translation()
         measurement = self.camera.observe(self.p_WP, R_WC, p_WC, self.bounded_image)
+        if self.lens is not None:
+            self._read_through_lens(measurement)
         if self.hidden is not None:
             point, start, end = self.hidden
             if start <= context.get_time() < end:
                 measurement[3 * len(self.p_WP) + point] = 0.0  # not visible
         output.SetFromVector(np.concatenate((measurement, p_WC, R_WC.reshape(-1))))
 
+    def _read_through_lens(self, measurement: np.ndarray) -> None:
+        n = len(self.p_WP)
+        in_front = measurement[4 * n + 2:7 * n:3] > 0
+        px, features = read_through_lens(measurement[:2 * n].reshape(n, 2), self.camera,
+                                         *self.lens)
+        visible = in_front & np.isfinite(features).all(axis=1)
+        if self.bounded_image:
+            visible &= self.camera.in_image(px)
+        measurement[:2 * n] = np.where(in_front[:, None] & np.isfinite(features), features,
+                                       0.0).reshape(-1)
+        measurement[3 * n:4 * n] = visible
 
 class SyntheticPointCamera(Diagram):
     """Exact pinhole projection of points fixed in the world, with the extractor's ports.
@@ -77,15 +95,16 @@ class SyntheticPointCamera(Diagram):
     - ``measurement``: all of the above stacked in that order (one logger records them all).
 
     One Python evaluation (``PointProjection``) feeds every output through a ``Demultiplexer``.
-    ``hidden`` = (point, start, end) hides that point from ``start`` to ``end`` seconds.
+    ``hidden`` = (point, start, end) hides that point from ``start`` to ``end`` seconds;
+    ``lens`` is `PointProjection`'s (distortion and calibration error).
     """
 
     def __init__(self, p_WP: np.ndarray, camera: PinholeCamera, bounded_image: bool = True,
-                 hidden: tuple[int, float, float] | None = None):
+                 hidden: tuple[int, float, float] | None = None, lens: tuple | None = None):
         super().__init__()
         builder = DiagramBuilder()
         self.projection = builder.AddNamedSystem(
-            "projection", PointProjection(p_WP, camera, bounded_image, hidden))
+            "projection", PointProjection(p_WP, camera, bounded_image, hidden, lens))
         sizes = self.measurement_sizes()
         split = builder.AddNamedSystem("split", Demultiplexer(list(sizes.values())))
         builder.Connect(self.projection.get_output_port(), split.get_input_port())

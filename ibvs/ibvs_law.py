@@ -14,6 +14,11 @@ Settings, each a parameter rather than a rewrite:
   ``lambda(x) = (l0 - linf) exp(-l0p / (l0 - linf) x) + linf`` with ``x`` the infinity norm of
   ``pinv(L_hat) e``, ``l0 = gain_at_zero``, ``linf = gain``, ``l0p = gain_slope_at_zero``.
 - speed limits: the twist is scaled as a whole, so its direction is kept.
+- a smooth start (``smooth_start`` = mu > 0, Mansard & Chaumette 2007, ViSP's
+  ``computeControlLaw(t)``): the law servos on ``e - e(0) exp(-mu t)``, so the twist starts
+  from zero; the caller keeps e(0) and t (``error_offset``).
+- acceleration limits: the change of the twist between samples is scaled as a whole
+  (``limit_change``), so its direction is kept; the caller keeps the previous twist.
 """
 
 
@@ -50,6 +55,9 @@ class IbvsSettings:
     gain_slope_at_zero: float = 0.0
     max_linear_speed: float = 0.0  # m/s; 0 = unlimited
     max_angular_speed: float = 0.0  # rad/s; 0 = unlimited
+    smooth_start: float = 0.0  # mu (1/s); 0 = none
+    max_linear_acceleration: float = 0.0  # m/s^2 between samples; 0 = unlimited
+    max_angular_acceleration: float = 0.0  # rad/s^2 between samples; 0 = unlimited
 
     def validate(self, prefix: str = "controller") -> None:
         require_positive(f"{prefix}.gain", self.gain)
@@ -70,6 +78,14 @@ class IbvsSettings:
             require_positive(f"{prefix}.gain_slope_at_zero", self.gain_slope_at_zero)
         require_non_negative(f"{prefix}.max_linear_speed", self.max_linear_speed)
         require_non_negative(f"{prefix}.max_angular_speed", self.max_angular_speed)
+        require_non_negative(f"{prefix}.smooth_start", self.smooth_start)
+        require_non_negative(f"{prefix}.max_linear_acceleration", self.max_linear_acceleration)
+        require_non_negative(f"{prefix}.max_angular_acceleration",
+                             self.max_angular_acceleration)
+
+    @property
+    def limits_acceleration(self) -> bool:
+        return self.max_linear_acceleration > 0 or self.max_angular_acceleration > 0
 
 
 class IbvsStep(NamedTuple):
@@ -127,14 +143,17 @@ class IbvsLaw:
         return span * np.exp(-st.gain_slope_at_zero / span * x) + st.gain
 
     def step(self, s: np.ndarray, Z: np.ndarray, visible: np.ndarray | None = None,
-             camera_jacobian: np.ndarray | None = None) -> IbvsStep:
+             camera_jacobian: np.ndarray | None = None,
+             error_offset: np.ndarray | None = None) -> IbvsStep:
         """The camera twist for features ``s`` (2N,) at depths ``Z`` (N,), using only the points
         flagged in ``visible`` (N,) when given. Never raises and never returns NaN: a step it
         cannot take returns a zero twist and says why in ``status``.
 
         With ``camera_jacobian`` J_c (6 x nq, ``twist = J_c qdot``) it is ViSP's direct form
         ``qdot = -lambda pinv(L_hat J_c) e``: ``joint_velocity`` is qdot and ``twist`` is
-        ``J_c qdot``; the speed limits scale both alike."""
+        ``J_c qdot``; the speed limits scale both alike. With ``error_offset`` (2N) the law
+        servos on ``e - error_offset`` (a smooth start's ``e(0) exp(-mu t)``); ``error`` is
+        still ``s - s*``."""
         s = np.asarray(s, dtype=float)
         Z = np.asarray(Z, dtype=float)
         error = s - self.s_desired
@@ -153,9 +172,9 @@ class IbvsLaw:
             if not (used_Z.min() > 0 and math.isfinite(used_Z.sum())):
                 return IbvsStep(np.zeros(6), error, np.nan, 0, "invalid_depth")
         task = self.interaction_estimate(s, Z)
-        e = error
+        e = error if error_offset is None else error - error_offset
         if rows is not None:
-            task, e = task[rows], error[rows]
+            task, e = task[rows], e[rows]
         if camera_jacobian is not None:
             task = task @ camera_jacobian
         direction, sigma, rank = pseudo_inverse_solve(
@@ -204,6 +223,21 @@ def _pseudo_inverse_solve(A, b, rank_threshold, damping):
         else:
             coefficients[i] = 0.0
     return Vt.T @ coefficients, sigma, rank
+
+
+def limit_change(new: np.ndarray, previous: np.ndarray, dt: float, max_linear: float,
+                 max_angular: float) -> float:
+    """The fraction (0 to 1) of the change ``new - previous`` of a twist that keeps its linear
+    and angular parts' changes within ``max_linear dt`` and ``max_angular dt`` (0 = no limit):
+    scaling the change as a whole keeps its direction."""
+    change = new - previous
+    scale = 1.0
+    for limit, part in ((max_linear, change[0:3]), (max_angular, change[3:6])):
+        if limit > 0:
+            norm = float(np.linalg.norm(part))
+            if norm > limit * dt:
+                scale = min(scale, limit * dt / norm)
+    return scale
 
 
 def saturate(twist: np.ndarray, max_linear: float, max_angular: float) -> np.ndarray:

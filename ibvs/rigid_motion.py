@@ -66,3 +66,21 @@ def advance_pose(R_WC: np.ndarray, p_WC: np.ndarray, twist_C: np.ndarray, dt: fl
     """X_WC exp(dt [v; w]^): the pose (R_WC, p_WC) after holding the body twist for ``dt``."""
     R_step, p_step = exp_body_twist(twist_C, dt)
     return R_WC @ R_step, p_WC + R_WC @ p_step
+
+
+def log_body_twist(R: np.ndarray, p: np.ndarray, dt: float) -> np.ndarray:
+    """The body twist ``[v; w]`` that, held for ``dt`` seconds, produces the rigid motion
+    X_C0C1 = (R, p): the inverse of `exp_body_twist` for rotations below pi."""
+    cos = 0.5 * (np.trace(R) - 1.0)
+    vee = 0.5 * np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    theta = math.atan2(float(np.linalg.norm(vee)), cos)  # |vee| = sin(theta)
+    theta2 = theta * theta
+    w = vee * (1.0 + theta2 / 6.0 if theta < 1e-6 else theta / math.sin(theta))
+    if theta < 1e-2:  # the W^2 coefficient of V^-1 by its series (it cancels otherwise)
+        d = 1.0 / 12.0 + theta2 / 720.0
+    else:
+        a, b = math.sin(theta) / theta, (1.0 - cos) / theta2
+        d = (1.0 - a / (2.0 * b)) / theta2
+    W = skew(w)
+    v = p - 0.5 * W @ p + d * W @ (W @ p)
+    return np.concatenate([v, w]) / dt

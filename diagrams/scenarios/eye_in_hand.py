@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from pydrake.common.schema import Transform
 from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.tree import FixedOffsetFrame
 from pydrake.systems.framework import DiagramBuilder
 
 from cameras.config import CameraConfig
@@ -26,8 +27,8 @@ from diagrams.plants.robots import SIX_DOF_POSTURE, add_six_dof_arm, require_wit
 from diagrams.run.loop import build_diagram
 from diagrams.scenarios.ibvs import ControllerConfig, IbvsScenario
 from diagrams.scenarios.ibvs_loop import (IbvsLoop, add_extractor, add_ibvs_controller,
-                                          add_ibvs_logs, target_scene)
-from diagrams.systems.camera_pose import CameraPose
+                                          add_ibvs_logs, add_measurement, target_scene)
+from diagrams.systems.camera_pose import CameraMotion, CameraPose
 from diagrams.systems.joint_control import PdGains
 from diagrams.systems.joint_controllers import (JOINT_CONTROLLERS, DrakeComputedTorque,
                                                 bandwidth_gains, make_joint_controller)
@@ -206,10 +207,16 @@ def add_arm_and_board(builder, scenario: EyeInHandScenario, X_WT: RigidTransform
     board, SceneGraph, the rendered camera (when ``camera.kind`` is rendered) and the occluder.
     It exports ``actuation`` and ``state`` (the arm's), ``query_object`` (for visualizers) and,
     with a rendered camera, ``color_image`` (and ``depth_image``). Returns (subdiagram, plant,
-    arm, the rendered camera or None)."""
+    arm, the camera frame the controller believes in, the rendered camera or None)."""
     inner = DiagramBuilder()
     plant, scene_graph = target_scene(inner, scenario, X_WT, scenario.plant_time_step)
-    arm = add_six_dof_arm(plant, scenario.camera_mount.GetDeterministicValue())
+    X_FC = scenario.camera_mount.GetDeterministicValue()
+    arm = add_six_dof_arm(plant, X_FC)
+    believed_frame = arm.tool
+    if scenario.controller.camera_mount is not None:  # a hand-eye calibration error
+        X_FC_believed = scenario.controller.camera_mount.GetDeterministicValue()
+        believed_frame = plant.AddFrame(FixedOffsetFrame(
+            "camera_believed", arm.flange, X_FC_believed, arm.model_instance))
     plant.Finalize()
     q0 = require_within_limits(plant, "q0_deg", scenario.q0, "position")
     q_lower, q_upper = joint_position_limits(scenario, plant)
@@ -246,7 +253,7 @@ def add_arm_and_board(builder, scenario: EyeInHandScenario, X_WT: RigidTransform
         camera = camera._replace(color_image=subdiagram.GetOutputPort("color_image"),
                                  depth_image=(subdiagram.GetOutputPort("depth_image")
                                               if camera.depth_image is not None else None))
-    return subdiagram, plant, arm, camera
+    return subdiagram, plant, arm, believed_frame, camera
 
 
 def make_eye_in_hand_joint_controller(scenario: EyeInHandScenario, plant):
@@ -267,7 +274,8 @@ def build_eye_in_hand(scenario: EyeInHandScenario, hooks=()) -> EyeInHandLoop:
     camera_model, s_desired, law = scenario.make_law()
     X_WT = scenario.target_pose.GetDeterministicValue()
     builder = DiagramBuilder()
-    arm_and_board, plant, arm, rendered = add_arm_and_board(builder, scenario, X_WT)
+    arm_and_board, plant, arm, believed_frame, rendered = add_arm_and_board(builder, scenario,
+                                                                            X_WT)
 
     camera_pose = builder.AddNamedSystem("camera_pose", CameraPose(plant, arm.tool))
     builder.Connect(arm_and_board.GetOutputPort("state"), camera_pose.get_input_port())
@@ -277,16 +285,23 @@ def build_eye_in_hand(scenario: EyeInHandScenario, hooks=()) -> EyeInHandLoop:
     hidden = ((occlusion.dot, occlusion.start, occlusion.end)
               if occlusion.dot >= 0 and rendered is None else None)  # rendered: the Occluder
     point_camera = builder.AddNamedSystem("synthetic_camera", SyntheticPointCamera(
-        p_WP, camera_model, scenario.camera.bounded_image, hidden))
+        p_WP, camera_model, scenario.camera.bounded_image, hidden,
+        None if rendered else scenario.synthetic_lens()))
     builder.Connect(camera_pose.GetOutputPort("X_WC"), point_camera.GetInputPort("X_WC"))
     extractor = None if rendered is None else add_extractor(builder, scenario, s_desired,
                                                             rendered)
+    measurement = add_measurement(builder, scenario, point_camera, extractor)
+    if measurement.depth_estimator is not None:  # the camera's motion, measured
+        motion = builder.AddNamedSystem("camera_motion", CameraMotion(
+            plant, believed_frame, scenario.controller.period))
+        builder.Connect(arm_and_board.GetOutputPort("state"), motion.get_input_port())
+        builder.Connect(motion.get_output_port(),
+                        measurement.depth_estimator.GetInputPort("camera_twist"))
     direct = scenario.ibvs_form == "direct"
-    controller = add_ibvs_controller(builder, scenario, camera_model, law,
-                                     extractor or point_camera,
+    controller = add_ibvs_controller(builder, scenario, law, measurement,
                                      plant.num_positions() if direct else 0)
     resolved_rate = builder.AddNamedSystem("resolved_rate", CameraTwistToJointTrajectory(
-        plant, arm.tool, scenario.q0, scenario.plant_time_step, scenario.resolved_rate_damping,
+        plant, believed_frame, scenario.q0, scenario.plant_time_step, scenario.resolved_rate_damping,
         scenario.smoothing_time, joint_position_limits(scenario, plant),
         scenario.controller.period, "joint_velocity" if direct else "camera_twist"))
     if direct:
@@ -305,7 +320,7 @@ def build_eye_in_hand(scenario: EyeInHandScenario, hooks=()) -> EyeInHandLoop:
                     joint_controller.get_desired_input_port())
     builder.Connect(joint_controller.get_torque_output_port(),
                     arm_and_board.GetInputPort("actuation"))
-    logs = add_ibvs_logs(builder, scenario, point_camera, controller, extractor, {
+    logs = add_ibvs_logs(builder, scenario, point_camera, controller, measurement, {
         "state": arm_and_board.GetOutputPort("state"),
         "torque": joint_controller.get_torque_output_port()}, discrete_plant=True)
     diagram = build_diagram(builder, scenario.name, arm_and_board.GetOutputPort("query_object"),

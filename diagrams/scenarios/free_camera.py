@@ -20,7 +20,8 @@ from cameras.synthetic import SyntheticPointCamera
 from diagrams.run.loop import build_diagram
 from diagrams.scenarios.ibvs import IbvsScenario
 from diagrams.scenarios.ibvs_loop import (IbvsLoop, add_camera_and_extractor,
-                                          add_ibvs_controller, add_ibvs_logs, target_scene)
+                                          add_ibvs_controller, add_ibvs_logs, add_measurement,
+                                          target_scene)
 from diagrams.systems.kinematic_camera import KinematicCamera
 
 KIND = "free-camera"
@@ -44,6 +45,12 @@ class FreeCameraScenario(IbvsScenario):
     simulator: SimulatorConfig = field(default_factory=continuous_law_simulator)
     camera_pose_initial: Transform = field(default_factory=lambda: Transform(RigidTransform(
         RotationMatrix.MakeZRotation(math.radians(45)), [0.1, 0.0, -1.0])))
+
+    def validate(self) -> None:
+        super().validate()
+        if self.controller.camera_mount is not None:
+            raise ValueError("controller.camera_mount must not be set for the free camera (it "
+                             "is the hand-eye transform an arm's controller believes)")
 
 
 # Examples 7.1 to 7.3: points at (+-4, +-4, 8) in the final camera frame Cf, which sits at
@@ -89,7 +96,8 @@ def build_free_camera(scenario: FreeCameraScenario, hooks=()) -> FreeCameraLoop:
     kinematic_camera = builder.AddNamedSystem("kinematic_camera", KinematicCamera(
         X_TC0, scenario.controller.period, scene_graph))
     point_camera = builder.AddNamedSystem("synthetic_camera", SyntheticPointCamera(
-        scenario.target_points, camera_model, scenario.camera.bounded_image))
+        scenario.target_points, camera_model, scenario.camera.bounded_image,
+        lens=None if rendered else scenario.synthetic_lens()))
     builder.Connect(kinematic_camera.GetOutputPort("X_WC"), point_camera.GetInputPort("X_WC"))
     extractor = None
     if rendered:
@@ -97,11 +105,13 @@ def build_free_camera(scenario: FreeCameraScenario, hooks=()) -> FreeCameraLoop:
                         scene_graph.get_source_pose_port(kinematic_camera.source_id))
         extractor = add_camera_and_extractor(builder, scene_graph, scenario, s_desired,
                                              kinematic_camera.frame_id)
-    controller = add_ibvs_controller(builder, scenario, camera_model, law,
-                                     extractor or point_camera)
-    builder.Connect(controller.GetOutputPort("camera_twist"),
-                    kinematic_camera.GetInputPort("camera_twist"))
-    logs = add_ibvs_logs(builder, scenario, point_camera, controller, extractor)
+    measurement = add_measurement(builder, scenario, point_camera, extractor)
+    controller = add_ibvs_controller(builder, scenario, law, measurement)
+    twist = controller.GetOutputPort("camera_twist")  # commanded, and executed exactly
+    builder.Connect(twist, kinematic_camera.GetInputPort("camera_twist"))
+    if measurement.depth_estimator is not None:
+        builder.Connect(twist, measurement.depth_estimator.GetInputPort("camera_twist"))
+    logs = add_ibvs_logs(builder, scenario, point_camera, controller, measurement)
     diagram = build_diagram(builder, scenario.name,
                             scene_graph and scene_graph.get_query_output_port(), extractor, hooks)
     return FreeCameraLoop(kinematic_camera, scenario=scenario, diagram=diagram,

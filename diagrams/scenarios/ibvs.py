@@ -5,12 +5,14 @@ law, and the run-ending rules. The free camera and the eye-in-hand arm add how t
 import dataclasses
 import math
 from dataclasses import dataclass, field
+from typing import Optional
 
 import numpy as np
 from pydrake.common.schema import Transform
 from pydrake.math import RigidTransform
 
-from cameras.config import CameraConfig
+from cameras.config import BelievedIntrinsics, CameraConfig
+from cameras.lens import read_through_lens, undistort_pixels
 from cameras.feature_extractor import ExtractorSettings
 from cameras.targets import TargetBoardConfig
 from diagrams.scenarios.base import Scenario
@@ -25,11 +27,15 @@ RENDERED_TOLERANCE_PX = 0.5
 
 @dataclass
 class ControllerConfig(IbvsSettings):
-    """The IBVS law's settings plus its sampling and stopping rule."""
+    """The IBVS law's settings plus its sampling and stopping rule, and what it believes of
+    the camera: its ``intrinsics`` and, on an arm, its mount ``camera_mount`` (X_FC; None =
+    the true mount). The law converts pixels and forms L_hat with what it believes."""
 
     period: float = 0.04  # seconds between samples; 0 = continuous-time law
     tolerance: float = 1e-6  # stop when the norm of e (normalized coordinates) falls below
     tolerance_px: float = 0.0  # if > 0: stop on the norm of the pixel error vector instead
+    intrinsics: BelievedIntrinsics = field(default_factory=BelievedIntrinsics)
+    camera_mount: Optional[Transform] = None
 
     def law_settings(self) -> IbvsSettings:
         names = [f.name for f in dataclasses.fields(IbvsSettings)]
@@ -41,6 +47,11 @@ class ControllerConfig(IbvsSettings):
         require_non_negative(f"{prefix}.tolerance_px", self.tolerance_px)
         if self.tolerance_px == 0:
             require_positive(f"{prefix}.tolerance", self.tolerance)
+        if self.period == 0:
+            for name in ("max_linear_acceleration", "max_angular_acceleration"):
+                if getattr(self, name) > 0:
+                    raise ValueError(f"{prefix}.{name} needs {prefix}.period > 0 (it limits the "
+                                     f"change between samples; got {getattr(self, name)})")
 
 
 @dataclass
@@ -82,7 +93,12 @@ class IbvsScenario(Scenario):
         if self.camera.kind == "rendered" and self.controller.period <= 0:
             raise ValueError("controller.period must be > 0 with camera.kind rendered (the "
                              f"camera renders once per period; got {self.controller.period})")
+        self.controller_camera()
+        self.latency_frames()
         self.extractor.validate()
+        if self.extractor.depth_source == "estimated" and self.controller.period <= 0:
+            raise ValueError("extractor.depth_source estimated needs controller.period > 0 (it "
+                             f"estimates from frame to frame; got {self.controller.period})")
         self.target_board.validate(self.target_points)
         require_positive("divergence_depth_factor", self.divergence_depth_factor)
         require_positive("stall_time", self.stall_time)
@@ -98,6 +114,9 @@ class IbvsScenario(Scenario):
                     f"desired_features_px must lie inside the {camera.width} x {camera.height} "
                     f"image (got {self.desired_features_px})")
         s_desired, Z_desired = self.desired_features(camera)
+        if not np.all(np.isfinite(s_desired)):
+            raise ValueError("controller.intrinsics.distortion has no inverse at the desired "
+                             "image: the believed lens model folds over there")
         if self.camera.bounded_image:
             desired_px = camera.normalized_to_pixel(s_desired)
             outside = np.flatnonzero(~camera.in_image(desired_px))
@@ -112,9 +131,48 @@ class IbvsScenario(Scenario):
                              "rank below 6, so the task does not fix the camera (got singular "
                              f"values {np.array2string(sigma, precision=3)})")
 
+    def controller_camera(self) -> tuple[PinholeCamera, tuple[float, ...]]:
+        """The camera model and distortion the controller believes (``controller.intrinsics``
+        over the camera's)."""
+        return (self.controller.intrinsics.model(self.camera.model()),
+                self.controller.intrinsics.lens(self.camera.distortion))
+
+    def synthetic_lens(self) -> tuple | None:
+        """The synthetic camera's ``lens`` (``cameras.synthetic.PointProjection``): None when
+        the controller reads the exact normalized features (no distortion, no calibration
+        error)."""
+        believed, distortion = self.controller_camera()
+        if believed == self.camera.model() and not any(distortion) \
+                and not any(self.camera.distortion):
+            return None
+        return (tuple(self.camera.distortion), believed, distortion)
+
+    def latency_frames(self) -> int:
+        """``camera.latency`` in controller periods (validated: a whole number of them)."""
+        latency, period = self.camera.latency, self.controller.period
+        require_non_negative("camera.latency", latency)
+        if latency == 0:
+            return 0
+        if period <= 0:
+            raise ValueError("camera.latency needs controller.period > 0 (a delay of whole "
+                             f"frames; got controller.period {period})")
+        frames = latency / period
+        if abs(frames - round(frames)) > 1e-9 or round(frames) < 1:
+            raise ValueError(f"camera.latency must be a whole number of controller.period "
+                             f"({period:g} s; got {latency:g} s)")
+        return int(round(frames))
+
+    def measured_features(self, s_true: np.ndarray) -> np.ndarray:
+        """The features the controller measures of the ideal normalized ones ``s_true`` (2N):
+        the camera's (distorted) pixels read through what the controller believes."""
+        _, features = read_through_lens(s_true.reshape(-1, 2), self.camera.model(),
+                                        self.camera.distortion, *self.controller_camera())
+        return features.reshape(-1)
+
     def desired_features(self, camera: PinholeCamera) -> tuple[np.ndarray, np.ndarray]:
         """(s*, Z*): the normalized image of the target seen from ``camera_pose_desired``, or
-        the ``desired_features_px`` when given (their depths still come from the desired pose)."""
+        the ``desired_features_px`` when given (their depths still come from the desired pose),
+        as the controller reads them (``measured_features``)."""
         X_CT = self.camera_pose_desired.GetDeterministicValue().inverse()
         p_CP = (X_CT.rotation().matrix() @ np.asarray(self.target_points, float).T).T \
             + X_CT.translation()
@@ -123,21 +181,24 @@ class IbvsScenario(Scenario):
             raise ValueError(f"target_points[{i}] is behind the camera at camera_pose_desired "
                              f"(depth {p_CP[i, 2]:.3g} m); the depth must be > 0")
         if self.desired_features_px:
-            s_desired = camera.pixel_to_normalized(self.desired_features_px).reshape(-1)
+            believed, distortion = self.controller_camera()
+            s_desired = undistort_pixels(self.desired_features_px, believed,
+                                         distortion).reshape(-1)
         else:
-            s_desired = camera.project_normalized(p_CP).reshape(-1)
+            s_desired = self.measured_features(camera.project_normalized(p_CP).reshape(-1))
         return s_desired, p_CP[:, 2]
 
     def make_law(self) -> tuple[PinholeCamera, np.ndarray, IbvsLaw]:
         """Validates the scenario; returns its camera model, the desired features s* and the
-        IBVS law for them, what every builder starts from."""
+        IBVS law for them, what every builder starts from. s* is what the controller reads of
+        the desired image (through its believed intrinsics)."""
         self.validate()
         camera_model = self.camera.model()
         s_desired, Z_desired = self.desired_features(camera_model)
         return camera_model, s_desired, IbvsLaw(self.controller.law_settings(), s_desired,
                                                 Z_desired)
 
-    def convergence(self, camera: PinholeCamera, s_desired: np.ndarray) -> ConvergenceTest:
+    def convergence(self, s_desired: np.ndarray) -> ConvergenceTest:
         """The stopping rule of ``controller.tolerance`` / ``controller.tolerance_px``. A
         rendered camera with no ``tolerance_px`` stops on RENDERED_TOLERANCE_PX: the normalized
         tolerance (1e-6 by default) is below what centroids in a rendered image resolve (about
@@ -145,7 +206,8 @@ class IbvsScenario(Scenario):
         tolerance_px = self.controller.tolerance_px
         if tolerance_px == 0 and self.camera.kind == "rendered":
             tolerance_px = RENDERED_TOLERANCE_PX
-        return ConvergenceTest(camera, s_desired, self.controller.tolerance, tolerance_px)
+        return ConvergenceTest(self.controller_camera()[0], s_desired,
+                               self.controller.tolerance, tolerance_px)
 
 
 # Sanity limits (generous: large gains, for one, stay open to whoever explores instability).

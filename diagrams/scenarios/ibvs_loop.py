@@ -16,12 +16,14 @@ results exist.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.primitives import ZeroOrderHold
 
+from cameras.depth_estimator import SampledMeasurement
 from cameras.feature_extractor import FeatureExtractor
 from cameras.rendering import RenderedCamera, add_rendered_camera, connect_to_extractor
 from cameras.synthetic import SyntheticPointCamera
@@ -29,6 +31,7 @@ from cameras.targets import add_target_board
 from diagrams.run.loop import Loop, Observation, add_logs
 from diagrams.scenarios.ibvs import IbvsScenario
 from diagrams.systems.ibvs_controller import IbvsController
+from diagrams.systems.measurement_delay import MeasurementDelay
 from ibvs.camera import PinholeCamera
 from ibvs.ibvs_law import MIN_POINTS, STEP_STATUSES, IbvsLaw
 
@@ -42,13 +45,59 @@ def record_period(scenario: IbvsScenario) -> float:
     return scenario.controller.period
 
 
+class Measurement(NamedTuple):
+    """What the controller reads: ``ports`` (features, depths, visible), ``held`` by their
+    source over each period (then the controller samples nothing itself), the system whose
+    ``camera_twist`` input the builder connects when the depth is estimated, and how many
+    samples late a log of the ports records a frame (None: the ports are the exact
+    projection's, which is logged anyway)."""
+
+    ports: dict
+    held: bool
+    depth_estimator: object | None
+    log_shift: int | None
+
+
+def add_measurement(builder, scenario: IbvsScenario, point_camera: SyntheticPointCamera,
+                    extractor: FeatureExtractor | None) -> Measurement:
+    """The measurement chain from the camera to the controller: the rendered camera's
+    extractor, or the synthetic camera (sampled and held with an estimated or constant depth
+    when ``extractor.depth_source`` asks for one; it measures the exact depth otherwise), then
+    the camera's latency."""
+    source, held = extractor, True
+    depth_estimator = extractor if scenario.extractor.depth_source == "estimated" else None
+    period, n = scenario.controller.period, len(scenario.target_points)
+    if extractor is None:
+        source, held = point_camera, False
+        if scenario.extractor.depth_source in ("estimated", "constant"):
+            believed, _ = scenario.controller_camera()
+            source = depth_estimator = builder.AddNamedSystem(
+                "sampled_measurement", SampledMeasurement(
+                    n, period, scenario.extractor.constant_depth,
+                    scenario.extractor.depth_estimation(n, period, believed.fx)))
+            for name in ("features", "visible"):
+                builder.Connect(point_camera.GetOutputPort(name), source.GetInputPort(name))
+            held = True
+            depth_estimator = depth_estimator if scenario.extractor.depth_source == \
+                "estimated" else None
+    ports = {name: source.GetOutputPort(name) for name in MEASUREMENT_PORTS}
+    frames = scenario.latency_frames()
+    if frames:
+        delay = builder.AddNamedSystem("camera_latency", MeasurementDelay(n, period, frames))
+        for name, port in ports.items():
+            builder.Connect(port, delay.GetInputPort(name))
+        ports = {name: delay.GetOutputPort(name) for name in MEASUREMENT_PORTS}
+    logged = source is not point_camera or frames > 0
+    return Measurement(ports, held, depth_estimator, frames + held if logged else None)
+
+
 def add_ibvs_logs(builder, scenario: IbvsScenario, point_camera: SyntheticPointCamera,
-                  controller: IbvsController, extractor: FeatureExtractor | None,
+                  controller: IbvsController, measurement: Measurement,
                   truth_ports: dict | None = None, discrete_plant: bool = False
                   ) -> tuple[dict, dict]:
     """The loggers of an IBVS loop and how many samples late each logs its record: the exact
     projection's whole measurement (one logger), the ``truth_ports``, the controller's outputs
-    (one logger) and the rendered camera's measurement.
+    (one logger) and what the controller measured, when it is not the exact projection.
 
     A sampled controller's results are logged one sample late. The truth is logged as it is,
     unless a ``discrete_plant`` steps at the controller's instants: then the truth the
@@ -63,10 +112,12 @@ def add_ibvs_logs(builder, scenario: IbvsScenario, point_camera: SyntheticPointC
             hold = builder.AddNamedSystem(f"{name}_sample", ZeroOrderHold(period, port.size()))
             builder.Connect(port, hold.get_input_port())
             truth[name] = hold.get_output_port()
+    shifts = {name: int(held) for name in truth}
+    shifts["controller"] = int(period > 0) + scenario.latency_frames()
     results = {"controller": controller.outputs_port()}
-    if extractor is not None:
-        results.update({name: extractor.GetOutputPort(name) for name in MEASUREMENT_PORTS})
-    shifts = {**{name: int(held) for name in truth}, **{name: int(period > 0) for name in results}}
+    if measurement.log_shift is not None:
+        results.update(measurement.ports)
+        shifts.update({name: measurement.log_shift for name in measurement.ports})
     return add_logs(builder, {**truth, **results}, period), shifts
 
 
@@ -148,7 +199,7 @@ class IbvsLoop(Loop):
                   for name, log in logs.items()}
         exact = split_columns(logged.pop("exact"), self.point_camera.measurement_sizes())
         outputs = split_columns(logged.pop("controller"), self.controller.output_sizes())
-        if self.extractor is None:
+        if "features" not in logged:  # the controller read the exact projection
             logged.update({name: exact[name] for name in MEASUREMENT_PORTS})
         pose = exact["camera_pose"]
         series = {
@@ -249,24 +300,27 @@ def add_camera_and_extractor(builder, scene_graph, scenario: IbvsScenario, s_des
 
 def add_extractor(builder, scenario: IbvsScenario, s_desired, camera: RenderedCamera
                   ) -> FeatureExtractor:
-    """The extractor reading the images of ``camera`` at the controller's period."""
+    """The extractor reading the images of ``camera`` at the controller's period, converting
+    its centroids with what the controller believes of the camera."""
+    believed, distortion = scenario.controller_camera()
     extractor = builder.AddNamedSystem("feature_extractor", FeatureExtractor(
         camera.camera, s_desired, scenario.controller.period, scenario.extractor,
-        scenario.target_board.relative_dot_areas(len(scenario.target_points))))
+        scenario.target_board.relative_dot_areas(len(scenario.target_points)),
+        believed, distortion))
     connect_to_extractor(builder, camera, extractor)
     return extractor
 
 
-def add_ibvs_controller(builder, scenario: IbvsScenario, camera_model, law, measured,
+def add_ibvs_controller(builder, scenario: IbvsScenario, law, measurement: Measurement,
                         num_joints: int = 0) -> IbvsController:
-    """The IBVS controller reading the features, depths and visible mask of ``measured``. The
-    extractor samples the image at each period and holds its outputs, so with a rendered camera
-    the law is evaluated on them directly (no second sampler, no added frame of delay); the
-    synthetic camera is sampled by the controller itself."""
-    rendered = scenario.camera.kind == "rendered"
+    """The IBVS controller reading ``measurement``. A measurement held by its source (the
+    extractor samples the image at each period and holds its outputs) is read directly (no
+    second sampler, no added frame of delay); the synthetic camera is sampled by the
+    controller itself."""
+    period = scenario.controller.period
     controller = builder.AddNamedSystem("ibvs_controller", IbvsController(
-        law, 0.0 if rendered else scenario.controller.period, num_joints,
-        scenario.convergence(camera_model, law.s_desired)))
-    for name in MEASUREMENT_PORTS:
-        builder.Connect(measured.GetOutputPort(name), controller.GetInputPort(name))
+        law, 0.0 if measurement.held else period, num_joints,
+        scenario.convergence(law.s_desired), period if measurement.held else 0.0))
+    for name, port in measurement.ports.items():
+        builder.Connect(port, controller.GetInputPort(name))
     return controller

@@ -1,11 +1,13 @@
-"""The pose of a plant frame as a system output."""
+"""The pose of a plant frame, and its motion over a period, as system outputs."""
 
 from __future__ import annotations
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.math import RigidTransform
+from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import LeafSystem
+
+from ibvs.rigid_motion import log_body_twist
 
 
 class CameraPose(LeafSystem):
@@ -33,3 +35,50 @@ class CameraPose(LeafSystem):
     def pose(self, x: np.ndarray) -> RigidTransform:
         self.plant.SetPositionsAndVelocities(self.plant_context, x)
         return self.frame.CalcPoseInWorld(self.plant_context)
+
+
+class CameraMotion(LeafSystem):
+    """The camera's mean body twist over the last ``period`` from the plant's measured state:
+    the twist ``[v; w]`` (textbook order, camera frame) whose exact motion carries the camera
+    from its pose at the last sample to its pose now (what a depth estimator needs of the
+    motion between two frames).
+
+    .. pydrake_system::
+
+        name: CameraMotion
+        input_ports:
+        - state
+        output_ports:
+        - camera_twist
+
+    ``frame`` is the camera frame the controller believes in (its hand-eye calibration); the
+    pose at the last sample is kept in discrete state, updated every ``period``.
+    """
+
+    def __init__(self, plant, frame, period: float):
+        super().__init__()
+        self._pose = CameraPose(plant, frame)
+        self.period = float(period)
+        X0 = frame.CalcPoseInWorld(plant.CreateDefaultContext())
+        self.state_port = self.DeclareVectorInputPort("state", plant.num_multibody_states())
+        self._last = self.DeclareDiscreteState(pose_vector(X0))
+        self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._sample)
+        self.DeclareVectorOutputPort("camera_twist", 6, self._calc_twist,
+                                     prerequisites_of_calc={self.state_port.ticket(),
+                                                            self.xd_ticket()})
+
+    def _calc_twist(self, context, output):
+        last = context.get_discrete_state(self._last).value()
+        X_WC0 = RigidTransform(RotationMatrix(last[3:].reshape(3, 3)), last[:3])
+        X_C0C1 = X_WC0.InvertAndCompose(self._pose.pose(self.state_port.Eval(context)))
+        output.SetFromVector(log_body_twist(X_C0C1.rotation().matrix(),
+                                            X_C0C1.translation(), self.period))
+
+    def _sample(self, context, discrete_state):
+        discrete_state.get_mutable_vector(self._last).SetFromVector(
+            pose_vector(self._pose.pose(self.state_port.Eval(context))))
+
+
+def pose_vector(X: RigidTransform) -> np.ndarray:
+    """X as 12 numbers: the translation, then the rotation matrix row by row."""
+    return np.concatenate([X.translation(), X.rotation().matrix().reshape(-1)])

@@ -7,7 +7,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Demultiplexer
 
 from ibvs.convergence import ConvergenceTest
-from ibvs.ibvs_law import STEP_STATUSES, IbvsLaw
+from ibvs.ibvs_law import STEP_STATUSES, IbvsLaw, limit_change
 
 
 def output_sizes(num_points: int, num_joints: int) -> dict[str, int]:
@@ -22,51 +22,127 @@ def output_sizes(num_points: int, num_joints: int) -> dict[str, int]:
 class IbvsLawEvaluation(LeafSystem):
     """One evaluation of the law on its inputs, every output of ``IbvsController`` stacked in
     one vector ``outputs`` (sampled: held in discrete state; continuous: computed when the
-    inputs change). ``IbvsController`` splits it into named ports."""
+    inputs change). ``IbvsController`` splits it into named ports.
+
+    A smooth start and acceleration limits need a memory (the first error e(0) and its time,
+    the last sample's time and twist), kept in discrete state and updated at each sample: the
+    law's own (sampled) or, for a law evaluated continuously on inputs held by their source,
+    the source's (``memory_period``); a continuous law's e(0) is taken at initialization."""
 
     def __init__(self, law: IbvsLaw, period: float, num_joints: int,
-                 convergence: ConvergenceTest | None):
+                 convergence: ConvergenceTest | None, memory_period: float = 0.0):
         super().__init__()
         n = law.num_points
         self.law, self.num_joints, self.convergence = law, num_joints, convergence
+        settings = law.settings
+        self._memory = None
+        self._memory_period = period or memory_period
+        # Inputs held by their source: at a sample they still hold the sample before's frame.
+        self._held_inputs = period == 0 and memory_period > 0
+        if settings.smooth_start > 0 or settings.limits_acceleration:
+            # [e(0) taken, its time, the last sample's time, e(0) (2N), twist (6), command]
+            self._memory = self.DeclareDiscreteState(np.zeros(3 + 2 * n + 6 + num_joints))
         self.inputs = tuple(self.DeclareVectorInputPort(name, size) for name, size in
                             (("features", 2 * n), ("depths", n), ("visible", n)))
         self.jacobian = (self.DeclareVectorInputPort("camera_jacobian", 6 * num_joints)
                          if num_joints else None)
         size = sum(output_sizes(n, num_joints).values())
         if period > 0:
-            state = self.DeclareDiscreteState(size)
+            self._outputs = self.DeclareDiscreteState(size)
             self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
-            self.DeclareStateOutputPort("outputs", state)
+            self.DeclareStateOutputPort("outputs", self._outputs)
         else:
-            self.DeclareVectorOutputPort(
+            prerequisites = {port.ticket() for port in self.inputs
+                             + ((self.jacobian,) if self.jacobian else ())}
+            if self._memory is not None:
+                prerequisites |= {self.discrete_state_ticket(self._memory), self.time_ticket()}
+                if memory_period > 0:
+                    self.DeclarePeriodicDiscreteUpdateEvent(memory_period, 0.0,
+                                                            self._update_memory)
+                else:
+                    self.DeclareInitializationDiscreteUpdateEvent(self._update_memory)
+            self._output = self.DeclareVectorOutputPort(
                 "outputs", size, lambda context, output: output.SetFromVector(
-                    self.evaluate(context)),
-                prerequisites_of_calc={port.ticket() for port in self.inputs
-                                       + ((self.jacobian,) if self.jacobian else ())})
+                    self.evaluate(context)), prerequisites_of_calc=prerequisites)
 
     def evaluate(self, context) -> np.ndarray:
         """The law's step on the inputs: every output's value, stacked in order."""
         features, depths, visible = (port.Eval(context) for port in self.inputs)
         seen = visible > 0.5
+        memory = None if self._memory is None else context.get_discrete_state(
+            self._memory).value()
+        offset = self._error_offset(context, memory, features)
+        J_c = None
         if self.jacobian is None:
-            step = self.law.step(features, depths, seen)
+            step = self.law.step(features, depths, seen, error_offset=offset)
             joint_velocity = ()
         else:
             J_c = self.jacobian.Eval(context).reshape(6, self.num_joints)
-            step = self.law.step(features, depths, seen, J_c)
+            step = self.law.step(features, depths, seen, J_c, offset)
             joint_velocity = (np.zeros(self.num_joints) if step.joint_velocity is None
                               else step.joint_velocity)
+        twist = step.twist
+        settings = self.law.settings
+        if memory is not None and settings.limits_acceleration:
+            n = self.law.num_points
+            previous_twist = memory[3 + 2 * n:9 + 2 * n]
+            scale = limit_change(twist, previous_twist, self._memory_period,
+                                 settings.max_linear_acceleration,
+                                 settings.max_angular_acceleration)
+            twist = previous_twist + scale * (twist - previous_twist)
+            if J_c is not None:
+                previous_command = memory[9 + 2 * n:]
+                joint_velocity = previous_command + scale * (joint_velocity - previous_command)
         norms, converged = (0.0, 0.0), False
         if self.convergence is not None:
             norms = self.convergence.error_norms(step.error)
             converged = self.convergence.converged(*norms, seen)
-        return np.concatenate((step.twist, step.error, norms,
+        return np.concatenate((twist, step.error, norms,
                                (step.min_singular_value, STEP_STATUSES.index(step.status),
                                 float(converged)), joint_velocity))
 
+    def _error_offset(self, context, memory, features) -> np.ndarray | None:
+        """A smooth start's ``e(0) exp(-mu (t - t0))``, t the last sample's time (a held twist);
+        before e(0) is taken, the current error (so the twist is zero)."""
+        mu = self.law.settings.smooth_start
+        if memory is None or mu <= 0:
+            return None
+        if memory[0] < 0.5:
+            return features - self.law.s_desired
+        n = self.law.num_points
+        t = memory[2] if self._held_inputs else context.get_time()
+        return memory[3:3 + 2 * n] * np.exp(-mu * (t - memory[1]))
+
+    def _next_memory(self, context, memory, outputs) -> np.ndarray:
+        """The memory after a sample whose outputs are ``outputs``: e(0) taken at the first
+        sample that saw enough features, this sample's time, and the twist (and command)."""
+        n, t = self.law.num_points, context.get_time()
+        memory = memory.copy()
+        features = self.inputs[0].Eval(context)
+        status = outputs[6 + 2 * n + 3]
+        if memory[0] < 0.5 and status != STEP_STATUSES.index("not_enough_features"):
+            taken_at = t - self._memory_period if self._held_inputs else t
+            memory[0:2] = 1.0, taken_at
+            memory[3:3 + 2 * n] = features - self.law.s_desired
+        memory[2] = t
+        memory[3 + 2 * n:9 + 2 * n] = outputs[:6]
+        if self.num_joints:
+            memory[9 + 2 * n:] = outputs[-self.num_joints:]
+        return memory
+
     def _update(self, context, discrete_state):
-        discrete_state.get_mutable_vector(0).SetFromVector(self.evaluate(context))
+        outputs = self.evaluate(context)
+        discrete_state.get_mutable_vector(self._outputs).SetFromVector(outputs)
+        if self._memory is not None:
+            memory = context.get_discrete_state(self._memory).value()
+            discrete_state.get_mutable_vector(self._memory).SetFromVector(
+                self._next_memory(context, memory, outputs))
+
+    def _update_memory(self, context, discrete_state):
+        memory = context.get_discrete_state(self._memory).value()
+        outputs = self._output.Eval(context)
+        discrete_state.get_mutable_vector(self._memory).SetFromVector(
+            self._next_memory(context, memory, outputs))
 
 
 class IbvsController(Diagram):
@@ -94,7 +170,8 @@ class IbvsController(Diagram):
     - ``depths`` (N): their depths Z (> 0), used by the `current` and `mean` estimates.
     - ``visible`` (N): 1 where the point is seen, 0 where not; a point not seen is left out of
       the task, and while fewer than three are seen the twist is zero.
-    - ``camera_twist`` (6): ``-lambda pinv(L_hat) e``.
+    - ``camera_twist`` (6): ``-lambda pinv(L_hat) e`` (``e - e(0) exp(-mu t)`` with a smooth
+      start), its change between samples limited by the acceleration limits.
     - ``error`` (2N): ``s - s*`` of the last evaluation (zero rows for points not seen).
     - ``error_norms`` (2): |e| in normalized coordinates and the norm of the pixel error vector,
       over the points seen, as ``convergence`` measures them (zeros without one).
@@ -109,18 +186,20 @@ class IbvsController(Diagram):
 
     With ``period > 0`` the law is evaluated at ``t = k period`` and its outputs are held in
     between (discrete state). With ``period == 0`` it is evaluated continuously (direct
-    feedthrough). Either way one evaluation (``IbvsLawEvaluation``) serves every output,
+    feedthrough); ``memory_period`` > 0 says that its inputs are held by their source over
+    that period (a camera's extractor), which is when a smooth start and acceleration limits
+    take their samples. Either way one evaluation (``IbvsLawEvaluation``) serves every output,
     split by a ``Demultiplexer``, so reading an output costs no Python call.
     """
 
     def __init__(self, law: IbvsLaw, period: float, num_joints: int = 0,
-                 convergence: ConvergenceTest | None = None):
+                 convergence: ConvergenceTest | None = None, memory_period: float = 0.0):
         super().__init__()
         self.law = law
         self.period = float(period)
         builder = DiagramBuilder()
         self.evaluation = builder.AddNamedSystem("law", IbvsLawEvaluation(
-            law, self.period, num_joints, convergence))
+            law, self.period, num_joints, convergence, memory_period))
         self._sizes = sizes = output_sizes(law.num_points, num_joints)
         split = builder.AddNamedSystem("outputs", Demultiplexer(list(sizes.values())))
         builder.Connect(self.evaluation.get_output_port(), split.get_input_port())
