@@ -62,10 +62,10 @@ class ExtractorSettings:
     # m: the depth for `constant`, before one is measured, and the estimator's initial guess
     constant_depth: float = 0.75
     depth_estimator: str = "observer"  # for `estimated`: least_squares or observer
-    observer_gain: float = 20.0  # 1/s: the observer's k (its error decays at k/2)
+    observer_gain: float = 30.0  # 1/s: the observer's k (its error decays at k/2)
     # A point whose image moves less than this over a frame through the camera's translation
     # gets no depth information from it (its estimate is carried along with the motion).
-    min_parallax_px: float = 0.05
+    min_parallax_px: float = 0.5
 
     def validate(self, prefix: str = "extractor") -> None:
         if not 0 < self.threshold <= 255:

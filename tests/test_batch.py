@@ -142,6 +142,13 @@ def test_the_batch_engine_agrees_with_the_diagram_on_random_scenarios():
 @pytest.mark.parametrize("overrides, gap", [
     ({"camera.kind": "rendered"}, "synthetic camera"),
     ({"controller.period": 0.0}, "sampled law"),
+    ({"extractor.depth_source": "estimated"}, "exact depth"),
+    ({"extractor.depth_source": "constant"}, "exact depth"),
+    ({"controller.smooth_start": 2.0}, "smooth_start"),
+    ({"controller.max_angular_acceleration": 2.0}, "max_angular_acceleration"),
+    ({"camera.latency": 0.04}, "latency"),
+    ({"camera.distortion": [-0.1, 0, 0, 0]}, "exact normalized features"),
+    ({"controller.intrinsics.fx_error": 0.1}, "exact normalized features"),
 ])
 def test_the_batch_engine_says_what_it_does_not_cover(overrides, gap):
     assert gap in batch_gap(load_scenario("visp-4pts", overrides=overrides))

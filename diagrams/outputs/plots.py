@@ -266,6 +266,28 @@ def draw_camera_twist(figure, series, metrics) -> None:
     figure.suptitle(f"Camera twist (camera frame)\n{run_title(metrics)}")
 
 
+def draw_depth_estimate(figure, series, metrics) -> None:
+    """Each point's estimated depth against its true depth, and the relative error (a
+    monocular camera's depth, estimated or assumed constant)."""
+    t, style = series["t"], draw_style(metrics)
+    true, estimated = series["p_CP"][..., 2], finite(series["depths"])
+    axes = figure.subplots(2, 1, sharex=True)
+    for i in range(true.shape[1]):
+        colour = point_style(i)["color"]
+        axes[0].plot(t, true[:, i], color=colour, label=f"point {i + 1}, true")
+        axes[0].plot(t, estimated[:, i], color=colour, linestyle="--", drawstyle=style,
+                     label=f"point {i + 1}, estimated")
+    axes[0].set_ylabel("depth Z (m)")
+    point_legend(axes[0], 2 * true.shape[1], loc="best", ncols=2)
+    axes[0].grid(True, alpha=0.3)
+    for i in range(true.shape[1]):
+        axes[1].plot(t, 100 * series["depth_error"][:, i], drawstyle=style, **point_style(i))
+    axes[1].set_ylabel("estimated / true - 1 (%)")
+    axes[1].set_xlabel("time t (s)")
+    axes[1].grid(True, alpha=0.3)
+    figure.suptitle(f"Estimated and true depth\n{run_title(metrics)}")
+
+
 def joint_panels(figure, series, metrics, key: str, symbol: str, unit: str, what: str) -> None:
     """One panel per joint of ``series[key]`` (T, nq) against time (the book's Fig 6.11)."""
     t, values = series["t"], finite(series[key]).reshape(len(series["t"]), -1)
@@ -300,6 +322,7 @@ FIGURES = (
     ("min_singular_value", ("min_singular_value",), draw_min_singular_value),
     ("error_norm", ("error_norm",), draw_error_norm),
     ("camera_twist", ("twist",), draw_camera_twist),
+    ("depth_estimate", ("depth_error",), draw_depth_estimate),
     ("joint_positions", ("q",), draw_joint_positions),
     ("joint_torques", ("tau",), draw_joint_torques),
 )

@@ -124,7 +124,7 @@ class CameraVideo(RunHook):
             builder.Connect(extractor.GetOutputPort(name), self.frames.GetInputPort(name))
 
     def start(self, loop: Loop, simulator) -> None:
-        camera = loop.camera_model
+        camera = loop.believed_camera
         self.desired_px = camera.normalized_to_pixel(loop.law.s_desired)
         open_writer = Mp4Writer if self.path.suffix.lower() == ".mp4" else GifWriter
         self.guarded(lambda: open_writer(self.path, self.frames.period,

@@ -36,6 +36,7 @@ from ibvs.camera import PinholeCamera
 from ibvs.ibvs_law import MIN_POINTS, STEP_STATUSES, IbvsLaw
 
 MEASUREMENT_PORTS = ("features", "depths", "visible")
+MONOCULAR_DEPTHS = ("estimated", "constant")  # depth sources that measure no depth
 NOT_ENOUGH_FEATURES = STEP_STATUSES.index("not_enough_features")
 
 
@@ -129,7 +130,9 @@ class IbvsLoop(Loop):
                  point_camera: SyntheticPointCamera, extractor: FeatureExtractor | None,
                  logs: tuple[dict, dict]):
         super().__init__(scenario, diagram, build_time_s, hooks)
-        self.camera_model = camera_model
+        self.camera_model = camera_model  # the camera's true intrinsics
+        # What the controller believes: its pixels are the measured ones, undistorted.
+        self.believed_camera = scenario.controller_camera()[0]
         self.law = law
         self.controller = controller
         self.point_camera = point_camera  # exact projection: the truth, whatever the camera
@@ -210,7 +213,7 @@ class IbvsLoop(Loop):
             "error_norm": outputs["error_norms"][:, 0],
             "error_px_norm": outputs["error_norms"][:, 1],
             "min_singular_value": outputs["min_singular_value"][:, 0], **logged}
-        camera = self.camera_model
+        camera = self.believed_camera
         series.update({
             "features_px": camera.normalized_to_pixel(
                 series["features"].reshape(-1, 2)).reshape(-1, n, 2),
@@ -219,6 +222,9 @@ class IbvsLoop(Loop):
             "camera_K": camera.K,
             "image_size": np.array([camera.width, camera.height]),
             "bounded_image": np.array(self.scenario.camera.bounded_image)})
+        if self.scenario.extractor.depth_source in MONOCULAR_DEPTHS:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                series["depth_error"] = series["depths"] / series["p_CP"][..., 2] - 1.0
         series.update(self.extra_series(series))
         return series
 
@@ -256,6 +262,8 @@ class IbvsLoop(Loop):
         }
         if recorded:
             metrics.update(self.extra_metrics(arrays))
+        if "depth_error" in arrays:
+            metrics.update(depth_errors(arrays))
         if self.extractor is not None:
             metrics.update(self.extractor.stats(self.extractor.GetMyContextFromRoot(root_context)))
             metrics["detection_error_px"] = detection_error_px(self.camera_model, arrays)
@@ -268,9 +276,21 @@ def split_columns(data: np.ndarray, sizes: dict[str, int]) -> dict[str, np.ndarr
     return {name: data[:, end - size:end] for (name, size), end in zip(sizes.items(), ends)}
 
 
+def depth_errors(arrays: dict) -> dict:
+    """The largest relative error of the depth the controller used, over the points seen, at
+    the record closest to 1 s (None if the run ended before) and at the last record."""
+    error = np.where(arrays["visible"], np.abs(arrays["depth_error"]), 0.0)
+    t = arrays["t"]
+    at_1s = int(np.argmin(np.abs(t - 1.0))) if len(t) and t[-1] >= 1.0 else None
+    return {"depth_error_at_1s": None if at_1s is None else float(error[at_1s].max()),
+            "depth_error_final": float(error[-1].max()) if len(t) else None}
+
+
 def detection_error_px(camera: PinholeCamera, arrays: dict) -> float | None:
-    """RMS distance between the extractor's centroids of the points it saw and the exact
-    projection of the dot centres when each frame was taken (the records pair them)."""
+    """RMS distance between the extractor's centroids of the points it saw, undistorted and
+    in pixels as the controller reads them, and the exact pinhole projection through
+    ``camera`` of the dot centres when each frame was taken (the records pair them): the
+    detection error, plus the calibration error if the controller's beliefs are wrong."""
     p_CP, visible = arrays["p_CP"], arrays["visible"].astype(bool)
     seen = visible & (p_CP[..., 2] > 0)
     if not np.any(seen):

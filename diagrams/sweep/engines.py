@@ -33,6 +33,18 @@ def batch_gap(scenario) -> str | None:
         return f"it runs the synthetic camera (got camera.kind {scenario.camera.kind})"
     if not scenario.controller.period > 0:
         return f"it runs a sampled law (got controller.period {scenario.controller.period})"
+    if scenario.extractor.depth_source in ("estimated", "constant"):
+        return ("it measures the exact depth (got extractor.depth_source "
+                f"{scenario.extractor.depth_source})")
+    controller = scenario.controller
+    for name in ("smooth_start", "max_linear_acceleration", "max_angular_acceleration"):
+        if getattr(controller, name) > 0:
+            return f"it has no controller.{name} (got {getattr(controller, name)})"
+    if scenario.camera.latency > 0:
+        return f"it has no camera.latency (got {scenario.camera.latency})"
+    if scenario.synthetic_lens() is not None:
+        return ("it reads the exact normalized features (got camera.distortion or "
+                "controller.intrinsics)")
     return None
 
 
