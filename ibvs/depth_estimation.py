@@ -43,6 +43,9 @@ DEPTH_STATUSES = ("estimating", "holding")
 # observer's feature estimate.
 STATE_COLUMNS = 6
 _PREV_X, _PREV_Y, _SEEN, _INV_Z, _HAT_X, _HAT_Y = range(STATE_COLUMNS)
+# RK4 steps of the observer per frame at most (k h <= 0.5 below it): a bound on the work a
+# frame costs whatever the speed.
+MAX_OBSERVER_STEPS = 200
 
 
 @dataclass(frozen=True)
@@ -57,7 +60,7 @@ class DepthEstimation:
     period: float
     initial_depth: float
     min_parallax: float
-    observer_gain: float = 10.0
+    observer_gain: float
 
     def __post_init__(self):
         require_choice("extractor.depth_estimator", self.method, DEPTH_ESTIMATORS)
@@ -84,11 +87,11 @@ class DepthEstimation:
         Returns (new state, frame status). Never raises and never divides by zero."""
         state = state.reshape(-1, STATE_COLUMNS).copy()
         s = np.asarray(s, dtype=float).reshape(-1, 2)
-        visible = np.asarray(visible) > 0.5
+        visible = (np.asarray(visible) > 0.5) & np.all(np.isfinite(s), axis=1)
         twist = np.asarray(twist, dtype=float)
         if not np.all(np.isfinite(twist)):
             twist = np.zeros(6)
-        tracked = visible & (state[:, _SEEN] > 0.5) & np.all(np.isfinite(s), axis=1)
+        tracked = visible & (state[:, _SEEN] > 0.5)
         informed = np.zeros(len(state), dtype=bool)
         if np.any(tracked):
             previous = state[tracked, _PREV_X:_PREV_Y + 1]
@@ -132,7 +135,7 @@ class DepthEstimation:
         v, w = twist[:3], twist[3:]
         own_rate = np.abs(2 * v[2] * x[:, 2] + s0[:, 1] * w[0] - s0[:, 0] * w[1])
         k = np.maximum(self.observer_gain, 4 * own_rate)
-        steps = max(1, math.ceil(k.max() * self.period / 0.5))
+        steps = min(MAX_OBSERVER_STEPS, max(1, math.ceil(k.max() * self.period / 0.5)))
         h = self.period / steps
         eps2 = (self.min_parallax / self.period) ** 2
 
