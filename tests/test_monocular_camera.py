@@ -51,13 +51,16 @@ def test_constant_depth_on_the_synthetic_camera_is_what_the_law_reads():
 
 
 def test_the_estimator_says_when_the_motion_gives_no_depth():
-    scenario = load_scenario("corke-ibvs", {"extractor.depth_source": "estimated"})
-    loop = build_scenario(scenario)
-    estimator = loop.diagram.GetSubsystemByName("sampled_measurement")
-    context = loop.diagram.CreateDefaultContext()
-    status = estimator.GetOutputPort("depth_status").Eval(
-        estimator.GetMyContextFromRoot(context))
-    assert DEPTH_STATUSES[int(status[0])] == "holding"  # no frame yet
+    # The camera turns about its optical axis, retreating a little along it: too little
+    # parallax for depth, so the observer carries its guess (exact here) along and says so.
+    text = ("camera_pose_initial: {translation: [0, 0, -0.75], rotation: !Rpy {deg: [0, 0, "
+            "30]}}\nextractor: {depth_source: estimated, constant_depth: 0.75}")
+    result = run_scenario(load_scenario("visp-4pts", None, text))
+    assert result.status == "converged"
+    statuses = result.series["depth_status"]
+    assert set(statuses[1:]) == {DEPTH_STATUSES.index("holding")}
+    assert result.metrics["depth_frames_holding"] == len(statuses)
+    assert result.metrics["depth_error_final"] < 1e-3
 
 
 def test_intrinsics_the_controller_believes_are_values_or_relative_errors():

@@ -33,6 +33,7 @@ from diagrams.scenarios.ibvs import IbvsScenario
 from diagrams.systems.ibvs_controller import IbvsController
 from diagrams.systems.measurement_delay import MeasurementDelay
 from ibvs.camera import PinholeCamera
+from ibvs.depth_estimation import DEPTH_STATUSES
 from ibvs.ibvs_law import MIN_POINTS, STEP_STATUSES, IbvsLaw
 
 MEASUREMENT_PORTS = ("features", "depths", "visible")
@@ -119,6 +120,9 @@ def add_ibvs_logs(builder, scenario: IbvsScenario, point_camera: SyntheticPointC
     if measurement.log_shift is not None:
         results.update(measurement.ports)
         shifts.update({name: measurement.log_shift for name in measurement.ports})
+    if measurement.depth_estimator is not None:  # held by the estimator: one sample late
+        results["depth_status"] = measurement.depth_estimator.GetOutputPort("depth_status")
+        shifts["depth_status"] = 1
     return add_logs(builder, {**truth, **results}, period), shifts
 
 
@@ -225,6 +229,8 @@ class IbvsLoop(Loop):
         if self.scenario.extractor.depth_source in MONOCULAR_DEPTHS:
             with np.errstate(divide="ignore", invalid="ignore"):
                 series["depth_error"] = series["depths"] / series["p_CP"][..., 2] - 1.0
+        if "depth_status" in series:  # an index into ibvs.depth_estimation.DEPTH_STATUSES
+            series["depth_status"] = series["depth_status"][:, 0].astype(int)
         series.update(self.extra_series(series))
         return series
 
@@ -278,12 +284,17 @@ def split_columns(data: np.ndarray, sizes: dict[str, int]) -> dict[str, np.ndarr
 
 def depth_errors(arrays: dict) -> dict:
     """The largest relative error of the depth the controller used, over the points seen, at
-    the record closest to 1 s (None if the run ended before) and at the last record."""
+    the record closest to 1 s (None if the run ended before) and at the last record; with an
+    estimator, how many frames gave it no depth information (``holding``)."""
     error = np.where(arrays["visible"], np.abs(arrays["depth_error"]), 0.0)
     t = arrays["t"]
     at_1s = int(np.argmin(np.abs(t - 1.0))) if len(t) and t[-1] >= 1.0 else None
-    return {"depth_error_at_1s": None if at_1s is None else float(error[at_1s].max()),
-            "depth_error_final": float(error[-1].max()) if len(t) else None}
+    metrics = {"depth_error_at_1s": None if at_1s is None else float(error[at_1s].max()),
+               "depth_error_final": float(error[-1].max()) if len(t) else None}
+    if "depth_status" in arrays:
+        metrics["depth_frames_holding"] = int(np.count_nonzero(
+            arrays["depth_status"] == DEPTH_STATUSES.index("holding")))
+    return metrics
 
 
 def detection_error_px(camera: PinholeCamera, arrays: dict) -> float | None:

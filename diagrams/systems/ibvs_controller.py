@@ -55,7 +55,9 @@ class IbvsLawEvaluation(LeafSystem):
             prerequisites = {port.ticket() for port in self.inputs
                              + ((self.jacobian,) if self.jacobian else ())}
             if self._memory is not None:
-                prerequisites |= {self.discrete_state_ticket(self._memory), self.time_ticket()}
+                prerequisites.add(self.discrete_state_ticket(self._memory))
+                if not self._held_inputs:  # a continuous law's smooth start reads the time
+                    prerequisites.add(self.time_ticket())
                 if memory_period > 0:
                     self.DeclarePeriodicDiscreteUpdateEvent(memory_period, 0.0,
                                                             self._update_memory)
