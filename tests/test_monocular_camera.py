@@ -179,6 +179,20 @@ def test_a_smooth_start_servos_on_the_decaying_offset():
     assert np.all(series["twist"][0] == 0.0) and np.abs(series["twist"][-1]).max() > 0
 
 
+def test_a_continuous_law_takes_its_smooth_start_error_at_t_0():
+    mu = 2.0
+    scenario = load_scenario("example-7.1", {"controller.smooth_start": mu, "max_time": 0.5})
+    result = run_scenario(scenario)
+    _, _, law = scenario.make_law()
+    series = result.series
+    e0 = series["features"][0] - law.s_desired
+    assert np.abs(series["twist"][0]).max() < 1e-12
+    for k in range(0, len(series["t"]), 7):
+        expected = law.step(series["features"][k], series["depths"][k],
+                            error_offset=e0 * math.exp(-mu * series["t"][k])).twist
+        np.testing.assert_allclose(series["twist"][k], expected, atol=1e-9)
+
+
 @pytest.mark.parametrize("limits", [(0.05, 0.0), (0.0, 0.5), (0.05, 0.5)])
 def test_acceleration_limits_bound_each_twist_change_and_keep_its_direction(limits):
     linear, angular = limits
