@@ -8,6 +8,9 @@ Distortion acts on normalized coordinates, so a distorted pixel is ``K [x_d, y_d
 
 from __future__ import annotations
 
+import functools
+import math
+
 import cv2
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -76,7 +79,12 @@ def undistort_pixels(uv, camera: PinholeCamera, coefficients) -> np.ndarray:
 def distortion_maps(camera: PinholeCamera, coefficients) -> tuple[np.ndarray, np.ndarray]:
     """The ``cv2.remap`` maps (map_x, map_y), float32 (H, W), that turn an ideal pinhole image
     of ``camera`` into the distorted one: for each distorted pixel, the ideal pixel that the
-    lens images there."""
+    lens images there (shared: do not write to them)."""
+    return _distortion_maps(camera, tuple(check_distortion("camera.distortion", coefficients)))
+
+
+@functools.lru_cache(maxsize=8)  # the color and the depth image share them
+def _distortion_maps(camera: PinholeCamera, coefficients: tuple) -> tuple[np.ndarray, np.ndarray]:
     u, v = np.meshgrid(np.arange(camera.width, dtype=float),
                        np.arange(camera.height, dtype=float))
     uv = np.column_stack([u.ravel(), v.ravel()])
@@ -92,10 +100,13 @@ def distortion_maps(camera: PinholeCamera, coefficients) -> tuple[np.ndarray, np
 
 
 class ImageDistortion(LeafSystem):
-    """Turns an ideal pinhole image of ``camera`` into the image a lens with ``coefficients``
-    gives (same size and K). ``kind`` "color" (ImageRgba8U) interpolates bilinearly; "depth"
+    """Turns an ideal pinhole image into the image of ``camera`` through a lens with
+    ``coefficients``. ``kind`` "color" (ImageRgba8U) interpolates bilinearly; "depth"
     (ImageDepth32F) takes the nearest pixel, so depths are never blended across an edge.
-    Where the lens sees past the ideal image's border, its border pixels are repeated.
+
+    A barrel lens sees past the pinhole image's border, so the input is the pinhole image of
+    ``ideal_camera``: ``camera`` with a border of ``margin`` pixels on every side, as far as
+    the lens sees (the renderer draws that one).
 
     .. pydrake_system::
 
@@ -111,10 +122,18 @@ class ImageDistortion(LeafSystem):
         require_choice("kind", kind, IMAGE_KINDS)
         image_type = ImageRgba8U if kind == "color" else ImageDepth32F
         self._interpolation = cv2.INTER_LINEAR if kind == "color" else cv2.INTER_NEAREST
-        self._maps = distortion_maps(camera, coefficients)
-        self._size = (camera.width, camera.height)
-        model = AbstractValue.Make(image_type(*self._size))
-        self.DeclareAbstractInputPort("image", model)
+        map_x, map_y = distortion_maps(camera, coefficients)
+        beyond = max(-map_x.min(), -map_y.min(), map_x.max() - (camera.width - 1),
+                     map_y.max() - (camera.height - 1), 0.0)
+        self.margin = math.ceil(beyond) + 1 if beyond > 0 else 0  # +1: bilinear neighbours
+        m = self.margin
+        self.ideal_camera = PinholeCamera(camera.width + 2 * m, camera.height + 2 * m,
+                                          camera.fx, camera.fy, camera.cx + m, camera.cy + m,
+                                          camera.skew)
+        self._maps = (map_x + m, map_y + m)
+        self._size = (self.ideal_camera.width, self.ideal_camera.height)
+        self.DeclareAbstractInputPort("image", AbstractValue.Make(image_type(*self._size)))
+        model = AbstractValue.Make(image_type(camera.width, camera.height))
         self.DeclareAbstractOutputPort("image", lambda: model.Clone(), self._calc,
                                        {self.all_input_ports_ticket()})
 
@@ -122,7 +141,8 @@ class ImageDistortion(LeafSystem):
         ideal = self.get_input_port().Eval(context)
         if (ideal.width(), ideal.height()) != self._size:
             raise ValueError(f"ImageDistortion: the input image is {ideal.width()} x "
-                             f"{ideal.height()}, the camera {self._size[0]} x {self._size[1]}")
+                             f"{ideal.height()}, the ideal camera's {self._size[0]} x "
+                             f"{self._size[1]}")
         image = output.get_mutable_value()
         image.mutable_data[...] = cv2.remap(
             ideal.data, *self._maps, self._interpolation,

@@ -54,13 +54,20 @@ def add_rendered_camera(builder, scene_graph, config: CameraConfig, parent_id,
     ``plant.GetBodyFrameIdOrThrow(body.index())``, a frame registered by any geometry source, or
     ``scene_graph.world_frame_id()``), for frames every ``period`` seconds, with a depth image
     when ``depth``. Adds a RenderEngineVtk named ``config.renderer_name`` to ``scene_graph`` if
-    it has none. With ``config.distortion`` the images are warped into what that lens gives.
+    it has none. With ``config.distortion`` the renderer draws a pinhole image wide enough for
+    what the lens sees, warped into the image that lens gives (`ImageDistortion`).
     """
     config.validate()
     camera = config.model()
+    lenses = {}
+    if any(config.distortion):  # the lens, before the sensor's noise
+        lenses = {kind: builder.AddNamedSystem(f"{name}_{kind}_lens", ImageDistortion(
+            camera, config.distortion, kind)) for kind in (("color", "depth") if depth
+                                                           else ("color",))}
+    rendered = lenses["color"].ideal_camera if lenses else camera
     if not scene_graph.HasRenderer(config.renderer_name):
         scene_graph.AddRenderer(config.renderer_name, MakeRenderEngineVtk(RenderEngineVtkParams()))
-    core = RenderCameraCore(config.renderer_name, render_camera_info(camera),
+    core = RenderCameraCore(config.renderer_name, render_camera_info(rendered),
                             ClippingRange(config.clipping_near, config.clipping_far),
                             RigidTransform())
     sensor = builder.AddNamedSystem(name, RgbdSensor(
@@ -69,16 +76,12 @@ def add_rendered_camera(builder, scene_graph, config: CameraConfig, parent_id,
     builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
     color = sensor.color_image_output_port()
     depth_image = sensor.depth_image_32F_output_port() if depth else None
-    if any(config.distortion):  # the lens, before the sensor's noise
-        color_lens = builder.AddNamedSystem(f"{name}_lens", ImageDistortion(
-            camera, config.distortion, "color"))
-        builder.Connect(color, color_lens.get_input_port())
-        color = color_lens.get_output_port()
+    if lenses:
+        builder.Connect(color, lenses["color"].get_input_port())
+        color = lenses["color"].get_output_port()
         if depth:
-            depth_lens = builder.AddNamedSystem(f"{name}_depth_lens", ImageDistortion(
-                camera, config.distortion, "depth"))
-            builder.Connect(depth_image, depth_lens.get_input_port())
-            depth_image = depth_lens.get_output_port()
+            builder.Connect(depth_image, lenses["depth"].get_input_port())
+            depth_image = lenses["depth"].get_output_port()
     if config.noise_stddev > 0:
         noise = builder.AddNamedSystem(f"{name}_noise", ColorImageNoise(
             config.width, config.height, config.noise_stddev, config.noise_seed, 1.0 / period))

@@ -76,15 +76,15 @@ def test_a_model_that_folds_over_inside_the_image_is_refused_at_build_time_only(
     assert np.all(np.isnan(xy[0])) and np.allclose(xy[1], 0.0)
 
 
-def disc_image(center, radius: float = 5.0, samples: int = 8) -> ImageRgba8U:
+def disc_image(center, radius: float = 5.0, samples: int = 8, camera=CAMERA) -> ImageRgba8U:
     """A dark disc centred at the pixel ``center`` on a light background, antialiased by
     ``samples`` x ``samples`` supersampling of each pixel."""
     offsets = (np.arange(samples) + 0.5) / samples - 0.5
-    u = (np.arange(CAMERA.width)[:, None] + offsets).ravel()
-    v = (np.arange(CAMERA.height)[:, None] + offsets).ravel()
+    u = (np.arange(camera.width)[:, None] + offsets).ravel()
+    v = (np.arange(camera.height)[:, None] + offsets).ravel()
     inside = (u[None, :] - center[0]) ** 2 + (v[:, None] - center[1]) ** 2 <= radius ** 2
-    coverage = inside.reshape(CAMERA.height, samples, CAMERA.width, samples).mean(axis=(1, 3))
-    image = ImageRgba8U(CAMERA.width, CAMERA.height)
+    coverage = inside.reshape(camera.height, samples, camera.width, samples).mean(axis=(1, 3))
+    image = ImageRgba8U(camera.width, camera.height)
     image.mutable_data[:, :, :3] = np.rint(LIGHT - (LIGHT - DARK) * coverage)[:, :, None]
     image.mutable_data[:, :, 3] = 255
     return image
@@ -105,20 +105,26 @@ def warp(system: ImageDistortion, image):
 
 def test_color_image_dots_land_where_the_model_puts_them():
     system = ImageDistortion(CAMERA, BARREL, "color")
+    m = system.margin
+    assert system.ideal_camera.width == CAMERA.width + 2 * m and m > 30
+    # The last two are past the pinhole image's corner, in what the barrel lens sees.
     for p in ([319.5, 239.5], [40.0, 35.0], [600.3, 30.7], [45.2, 444.6], [598.0, 447.0],
-              [200.0, 120.0]):
-        ideal = disc_image(p)
-        assert np.linalg.norm(dark_centroid(ideal) - p) < 0.02  # the measurement itself
+              [200.0, 120.0], [-20.0, -15.0], [655.0, 490.0]):
+        ideal = disc_image(np.add(p, m), camera=system.ideal_camera)
+        assert np.linalg.norm(dark_centroid(ideal) - np.add(p, m)) < 0.02  # the measurement
         centroid = dark_centroid(warp(system, ideal))
         seen = CAMERA.normalized_to_pixel(undistort_pixels(centroid, CAMERA, BARREL))[0]
         assert np.linalg.norm(seen - p) < 0.3, (p, seen)
 
 
 def test_depth_image_is_never_blended():
-    ideal = ImageDepth32F(CAMERA.width, CAMERA.height)
+    system = ImageDistortion(CAMERA, BARREL, "depth")
+    m = system.margin
+    ideal = ImageDepth32F(system.ideal_camera.width, system.ideal_camera.height)
     ideal.mutable_data[:] = 2.0
-    ideal.mutable_data[30:90, 20:100] = 1.0  # rows v 30..89, columns u 20..99, near a corner
-    depth = warp(ImageDistortion(CAMERA, BARREL, "depth"), ideal).data[:, :, 0]
+    # Rows v 30..89, columns u 20..99 of CAMERA, near a corner.
+    ideal.mutable_data[30 + m:90 + m, 20 + m:100 + m] = 1.0
+    depth = warp(system, ideal).data[:, :, 0]
     assert set(np.unique(depth)) == {1.0, 2.0}
     map_x, map_y = distortion_maps(CAMERA, BARREL)
     in_patch = (map_x >= 20.5) & (map_x <= 98.5) & (map_y >= 30.5) & (map_y <= 88.5)
