@@ -95,13 +95,14 @@ class DepthEstimation:
         informed = np.zeros(len(state), dtype=bool)
         if np.any(tracked):
             previous = state[tracked, _PREV_X:_PREV_Y + 1]
-            parallax = (np.linalg.norm(omega(previous, twist[:3]), axis=1)
-                        * state[tracked, _INV_Z] * self.period)
-            informed[tracked] = parallax >= self.min_parallax
             if self.method == "least_squares":
-                state[tracked, _INV_Z] = self._two_frame_inverse_depths(
-                    previous, s[tracked], state[tracked, _INV_Z], informed[tracked], twist)
+                state[tracked, _INV_Z], informed[tracked] = self._two_frame_inverse_depths(
+                    previous, s[tracked], state[tracked, _INV_Z], twist)
             else:
+                # The image motion the translation causes, at the depth estimated so far.
+                parallax = (np.linalg.norm(omega(previous, twist[:3]), axis=1)
+                            * state[tracked, _INV_Z] * self.period)
+                informed[tracked] = parallax >= self.min_parallax
                 state[tracked] = self._observe(state[tracked], s[tracked], twist)
         fresh = visible & ~tracked  # first seen, or reacquired: restart from the estimate held
         state[fresh, _HAT_X:_HAT_Y + 1] = s[fresh]
@@ -110,9 +111,11 @@ class DepthEstimation:
         return state.reshape(-1), DEPTH_STATUSES[0 if np.any(informed) else 1]
 
     def _two_frame_inverse_depths(self, m0: np.ndarray, m1: np.ndarray, inverse_depths,
-                                  informed: np.ndarray, twist: np.ndarray) -> np.ndarray:
-        """1/Z1 from Z0 R^T m0 - Z1 m1 = R^T p where the frame is informative; elsewhere the
-        previous estimate carried along with the motion."""
+                                  twist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(1/Z1, informed): 1/Z1 from Z0 R^T m0 - Z1 m1 = R^T p where the frame is
+        informative (the two bearings, the rotation taken out, are at least ``min_parallax``
+        apart: the parallax measured, whatever the estimate), elsewhere the previous estimate
+        carried along with the motion."""
         R, p = exp_body_twist(twist, self.period)
         a = np.column_stack([m0, np.ones(len(m0))]) @ R  # rows: (R^T m0)^T
         b = R.T @ p
@@ -122,11 +125,12 @@ class DepthEstimation:
         aa, am, mm = np.sum(a * a, 1), np.sum(a * m, 1), np.sum(m * m, 1)
         ab, mb = a @ b, m @ b
         determinant = aa * mm - am * am  # |a x m|^2
+        informed = (determinant >= self.min_parallax ** 2 * aa * mm) & (b @ b > 0)
         with np.errstate(divide="ignore", invalid="ignore"):
             Z1 = (aa * -mb + am * ab) / determinant  # Cramer on the 2 x 2 normal equations
         good = informed & np.isfinite(Z1) & (Z1 > 0)
         inverse[good] = 1.0 / Z1[good]
-        return np.where(np.isfinite(inverse) & (inverse > 0), inverse, inverse_depths)
+        return np.where(np.isfinite(inverse) & (inverse > 0), inverse, inverse_depths), good
 
     def _observe(self, rows: np.ndarray, s1: np.ndarray, twist: np.ndarray) -> np.ndarray:
         """The observer integrated over one period, s interpolated from the previous frame."""

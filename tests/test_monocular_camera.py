@@ -41,6 +41,19 @@ def test_corke_classic_example_converges_with_estimated_depth_from_1_m(method):
     assert result.metrics["iterations"] <= 1.15 * exact.metrics["iterations"]
 
 
+@pytest.mark.parametrize("method", ["least_squares", "observer"])
+def test_the_synthetic_arm_estimates_its_depth_from_the_measured_joints(method):
+    # A point near the focus of expansion moves little in the image: the two-frame estimate
+    # must judge its parallax by what it measured, not by the wrong guess (it once kept the
+    # guess all run and never converged).
+    result = run_scenario("eye-in-hand", {**SYNTHETIC, "extractor.depth_source": "estimated",
+                                          "extractor.depth_estimator": method,
+                                          "extractor.constant_depth": 1.14})
+    assert result.status == "converged"
+    assert result.metrics["depth_error_at_1s"] < 0.01
+    assert result.metrics["depth_error_final"] < 0.005
+
+
 def test_constant_depth_on_the_synthetic_camera_is_what_the_law_reads():
     result = run_scenario("corke-ibvs", {"extractor.depth_source": "constant",
                                          "extractor.constant_depth": 2.0})
