@@ -84,7 +84,8 @@ def distortion_maps(camera: PinholeCamera, coefficients) -> tuple[np.ndarray, np
 
 
 @functools.lru_cache(maxsize=8)  # the color and the depth image share them
-def _distortion_maps(camera: PinholeCamera, coefficients: tuple) -> tuple[np.ndarray, np.ndarray]:
+def _distortion_maps(camera: PinholeCamera, coefficients: tuple
+                     ) -> tuple[np.ndarray, np.ndarray]:
     u, v = np.meshgrid(np.arange(camera.width, dtype=float),
                        np.arange(camera.height, dtype=float))
     uv = np.column_stack([u.ravel(), v.ravel()])

@@ -19,6 +19,7 @@ from diagrams.run.runner import run
 from diagrams.sweep.execute import sweep
 from diagrams.sweep.overrides import apply_values
 from diagrams.sweep.spec import builtin_sweeps, load_sweep, plan_sweep
+from diagrams.sweep.summary import run_groups
 
 POSES = """
 scenario: visp-4pts
@@ -239,3 +240,28 @@ def test_a_base_file_is_read_relative_to_the_sweep_file_and_inlined_when_resolve
     resolved = load_sweep(write(tmp_path, spec.resolved_text(), "resolved.yaml"))
     assert resolved.base == {"controller": {"gain": 0.7, "tolerance": 1.0e-3}}
     assert plan_sweep(resolved).templates == plan.templates
+
+
+def test_the_summary_has_a_group_per_case_and_grid_value(tmp_path):
+    spec = load_sweep(write(tmp_path, """
+scenario: visp-4pts
+cases:
+  - {controller.gain: 0.5}
+  - {controller: {gain: 1.0, interaction: mean}}
+grid: {controller.period: [0.04, 0.02]}
+samples: 3
+base:
+  camera_pose_initial:
+    translation: !UniformVector {min: [-0.1, -0.1, -1], max: [0.1, 0.1, -0.9]}
+"""))
+    plan = plan_sweep(spec)
+    table = pd.DataFrame([{**plan.columns(r), "converged": r.run % 2 == 0} for r in plan.runs])
+    groups = run_groups(plan, table)
+    assert [label for label, _ in groups] == [
+        "controller.gain=0.5, controller.period=0.04",
+        "controller.gain=0.5, controller.period=0.02",
+        "controller.gain=1.0, controller.interaction=mean, controller.period=0.04",
+        "controller.gain=1.0, controller.interaction=mean, controller.period=0.02"]
+    for c, (label, rows) in enumerate(groups):
+        assert len(rows) == 3 and set(rows["case"]) == {c // 2}
+        assert set(rows["controller.period"]) == {[0.04, 0.02][c % 2]}

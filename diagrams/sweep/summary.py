@@ -1,5 +1,5 @@
-"""A sweep's summary and figures, from its table: per grid group (one per combination of the
-grid's values, or one group of every run), the count, the convergence rate, the iterations'
+"""A sweep's summary and figures, from its table: per group (one per case, when there are
+several, and combination of the grid's values, or one group of every run), the count, the convergence rate, the iterations'
 median and 95th percentile (of the runs that converged) and the max depth's median and
 maximum; figures of the convergence rate per group, the iterations, and the basin map (each
 run at two of its varied quantities: converged, coloured by its iterations, or failed)."""
@@ -17,6 +17,32 @@ from matplotlib.figure import Figure
 from diagrams.outputs.files import to_jsonable, write_atomically, write_json
 from diagrams.outputs.report import write_report
 from diagrams.sweep.spec import column_value
+
+
+def run_groups(plan, table: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
+    """(label, rows) per case (when the sweep has several) and grid group, in the file's
+    order; a case is labelled by its fields."""
+    cases = plan.spec.cases
+    if len(cases) < 2 or table.empty:
+        return grid_groups(plan, table)
+    groups = []
+    for c, case in enumerate(cases):
+        label = ", ".join(f"{name}={column_value(value)}" for name, value in flat(case).items())
+        for grid_label, rows in grid_groups(plan, table[table["case"] == c]):
+            groups.append((label if grid_label == "all runs" else f"{label}, {grid_label}",
+                           rows))
+    return groups
+
+
+def flat(fields: dict, prefix: str = "") -> dict:
+    """A case's fields as dotted names (``{"a": {"b": 1}}`` -> ``{"a.b": 1}``)."""
+    out = {}
+    for name, value in fields.items():
+        if isinstance(value, dict) and value:
+            out.update(flat(value, f"{prefix}{name}."))
+        else:
+            out[f"{prefix}{name}"] = value
+    return out
 
 
 def grid_groups(plan, table: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
@@ -83,7 +109,7 @@ def varied_quantities(plan, table: pd.DataFrame) -> list[str]:
 
 def write_outputs(out: Path, plan, table: pd.DataFrame, stats: dict) -> list[Path]:
     """summary.json, the figures (PNG) and the page (report.html) in ``out``."""
-    groups = grid_groups(plan, table)
+    groups = run_groups(plan, table)
     summary = {
         "sweep": plan.spec.name, "scenario": plan.spec.scenario, "runs": int(len(table)),
         "engines": sorted(set(plan.engines)), **stats,
