@@ -92,9 +92,8 @@ def _distortion_maps(camera: PinholeCamera, coefficients: tuple
     ideal = camera.normalized_to_pixel(undistort_pixels(uv, camera, coefficients))
     folded = np.flatnonzero(~np.isfinite(ideal[:, 0]))
     if folded.size:
-        raise ValueError(f"camera.distortion {check_distortion('camera.distortion', coefficients).tolist()} "
-                         f"has no inverse at pixel {uv[folded[0]].tolist()}: the model folds "
-                         "over inside the image")
+        raise ValueError(f"camera.distortion {list(coefficients)} has no inverse at pixel "
+                         f"{uv[folded[0]].tolist()}: the model folds over inside the image")
     shape = (camera.height, camera.width)
     return (ideal[:, 0].reshape(shape).astype(np.float32),
             ideal[:, 1].reshape(shape).astype(np.float32))
