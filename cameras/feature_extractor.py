@@ -20,12 +20,13 @@ from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U
 from cameras.depth_estimator import EstimatedDepths
 from cameras.dot_detection import PointStatus, Tracks, detect_blobs, no_tracks, track
 from cameras.lens import undistort_pixels
+from cameras.pose_estimation import POSE_SOURCES
 from ibvs.camera import PinholeCamera
 from ibvs.depth_estimation import DEPTH_ESTIMATORS, DepthEstimation
 from ibvs.interaction import interaction_matrix
 from ibvs.validation import require_choice, require_positive
 
-DEPTH_SOURCES = ("depth_image", "constant", "input", "estimated")
+DEPTH_SOURCES = ("depth_image", "constant", "input", "estimated", "pose")
 
 
 class ExtractorStatus(IntEnum):
@@ -57,7 +58,8 @@ class ExtractorSettings:
     max_elongation: float = 4.0  # longer blobs (major / minor axis) are edges, not dots
     gate_px: float = 25.0  # a dot moves less than this between frames
     area_ratio: float = 1.5  # a dot's blob area changes by less than this factor per frame
-    # depth_image, constant, input (`depth_estimate`), or estimated (from the motion)
+    # depth_image, constant, input (`depth_estimate`), estimated (from the motion), or pose
+    # (from the target's pose: cameras.pose_estimation)
     depth_source: str = "depth_image"
     # m: the depth for `constant`, before one is measured, and the estimator's initial guess
     constant_depth: float = 0.75
@@ -66,6 +68,9 @@ class ExtractorSettings:
     # A point whose image moves less than this over a frame through the camera's translation
     # gets no depth information from it (its estimate is carried along with the motion).
     min_parallax_px: float = 0.5
+    # The target's pose for the pose-based laws: pnp (cv2.solvePnP on the measured points) or
+    # truth (the synthetic camera's true pose, no PnP).
+    pose_source: str = "pnp"
 
     def validate(self, prefix: str = "extractor") -> None:
         if not 0 < self.threshold <= 255:
@@ -86,6 +91,7 @@ class ExtractorSettings:
         require_choice(f"{prefix}.depth_estimator", self.depth_estimator, DEPTH_ESTIMATORS)
         require_positive(f"{prefix}.observer_gain", self.observer_gain)
         require_positive(f"{prefix}.min_parallax_px", self.min_parallax_px)
+        require_choice(f"{prefix}.pose_source", self.pose_source, POSE_SOURCES)
 
     def depth_estimation(self, num_points: int, period: float, fx: float
                          ) -> DepthEstimation | None:

@@ -33,11 +33,15 @@ from ibvs.interaction import interaction_matrix
 from ibvs.validation import (require_choice, require_non_negative, require_positive)
 
 INTERACTIONS = ("current", "desired", "mean", "constant_depth")
+# `ibvs` servos on image points; `pbvs` and `2.5d` on errors from the target's pose
+# (ibvs.pose_laws), through the same pseudo-inverse, gain and limits.
+LAWS = ("ibvs", "pbvs", "2.5d")
 PSEUDO_INVERSES = ("svd", "damped")
 MIN_POINTS = 3
 
 # Step statuses: `ok`; `rank_deficient` (L_hat lost rank: the twist uses what is left);
-# `not_enough_features` and `invalid_depth` (the twist is held at zero).
+# `not_enough_features` (too few points, or no pose for a pose-based law) and `invalid_depth`
+# (the twist is held at zero).
 STEP_STATUSES = ("ok", "rank_deficient", "not_enough_features", "invalid_depth")
 
 
@@ -46,6 +50,7 @@ class IbvsSettings:
     """Settings of the IBVS law. Field names are those of the scenario YAML ``controller``."""
 
     gain: float = 0.5
+    law: str = "ibvs"
     interaction: str = "current"
     constant_depth: float = 0.0  # Z_c for `constant_depth`; 0 = the mean desired depth
     pseudo_inverse: str = "svd"
@@ -61,6 +66,7 @@ class IbvsSettings:
 
     def validate(self, prefix: str = "controller") -> None:
         require_positive(f"{prefix}.gain", self.gain)
+        require_choice(f"{prefix}.law", self.law, LAWS)
         require_choice(f"{prefix}.interaction", self.interaction, INTERACTIONS)
         require_non_negative(f"{prefix}.constant_depth", self.constant_depth)
         require_choice(f"{prefix}.pseudo_inverse", self.pseudo_inverse, PSEUDO_INVERSES)
@@ -92,11 +98,12 @@ class IbvsStep(NamedTuple):
     """One evaluation of the law."""
 
     twist: np.ndarray  # (6,) textbook [v; w] in the camera frame
-    error: np.ndarray  # (2N,) s - s* (zero rows for features not visible)
+    error: np.ndarray  # the task's error: (2N,) s - s* (zero rows for features not visible)
     min_singular_value: float  # of L_hat, or of L_hat J_c (NaN when none was formed)
     rank: int
     status: str
     joint_velocity: np.ndarray | None = None  # (nq,) with a camera Jacobian (direct form)
+    image_error: np.ndarray | None = None  # (2N,) s - s* when the task's error is another
 
 
 class IbvsLaw:
@@ -124,6 +131,27 @@ class IbvsLaw:
     def num_points(self) -> int:
         return len(self.Z_desired)
 
+    @property
+    def error_size(self) -> int:
+        """The size of the task's error vector."""
+        return 2 * self.num_points
+
+    needs_pose = False  # whether `step` needs the target's pose
+
+    def task(self, s: np.ndarray, Z: np.ndarray, image_error: np.ndarray, visible, pose
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | str:
+        """(the task's matrix and error over the points seen, its whole error) at this
+        sample, or the status of a step it cannot take: here L_hat and s - s*."""
+        rows = None if visible is None else np.repeat(visible, 2)
+        if self.settings.interaction in ("current", "mean"):
+            used_Z = Z if rows is None else Z[visible]
+            if not (used_Z.min() > 0 and math.isfinite(used_Z.sum())):
+                return "invalid_depth"
+        task = self.interaction_estimate(s, Z)
+        if rows is None:
+            return task, image_error, image_error
+        return task[rows], image_error[rows], image_error
+
     def interaction_estimate(self, s: np.ndarray, Z: np.ndarray) -> np.ndarray:
         """L_hat (2N, 6) for the current features ``s`` and depths ``Z``."""
         kind = self.settings.interaction
@@ -142,39 +170,45 @@ class IbvsLaw:
         span = st.gain_at_zero - st.gain
         return span * np.exp(-st.gain_slope_at_zero / span * x) + st.gain
 
+    def stopped(self, image_error: np.ndarray, status: str) -> IbvsStep:
+        """A step not taken: a zero twist, the image error as the task's (a pose-based law's
+        task error is then zero: it is not known)."""
+        error = np.zeros(self.error_size) if self.needs_pose else image_error
+        return IbvsStep(np.zeros(6), error, np.nan, 0, status, image_error=image_error)
+
     def step(self, s: np.ndarray, Z: np.ndarray, visible: np.ndarray | None = None,
              camera_jacobian: np.ndarray | None = None,
-             error_offset: np.ndarray | None = None) -> IbvsStep:
+             error_offset: np.ndarray | None = None, pose=None) -> IbvsStep:
         """The camera twist for features ``s`` (2N,) at depths ``Z`` (N,), using only the points
         flagged in ``visible`` (N,) when given. Never raises and never returns NaN: a step it
         cannot take returns a zero twist and says why in ``status``.
 
         With ``camera_jacobian`` J_c (6 x nq, ``twist = J_c qdot``) it is ViSP's direct form
         ``qdot = -lambda pinv(L_hat J_c) e``: ``joint_velocity`` is qdot and ``twist`` is
-        ``J_c qdot``; the speed limits scale both alike. With ``error_offset`` (2N) the law
-        servos on ``e - error_offset`` (a smooth start's ``e(0) exp(-mu t)``); ``error`` is
-        still ``s - s*``."""
+        ``J_c qdot``; the speed limits scale both alike. With ``error_offset`` (the task
+        error's size) the law servos on ``e - error_offset`` (a smooth start's
+        ``e(0) exp(-mu t)``); ``error`` is still the task's error. ``pose`` = (R_CT, p_CT), the
+        target's pose, for the laws that need it (None: not known)."""
         s = np.asarray(s, dtype=float)
         Z = np.asarray(Z, dtype=float)
         error = s - self.s_desired
-        rows = None
-        if visible is not None and not visible.all():
+        if visible is not None and visible.all():
+            visible = None
+        if visible is not None:
             visible = np.asarray(visible, dtype=bool)
-            rows = np.repeat(visible, 2)
-            error = np.where(rows, error, 0.0)
-            if np.count_nonzero(visible) < MIN_POINTS:
-                return IbvsStep(np.zeros(6), error, np.nan, 0, "not_enough_features")
+            error = np.where(np.repeat(visible, 2), error, 0.0)
+        if visible is not None and np.count_nonzero(visible) < MIN_POINTS:
+            return self.stopped(error, "not_enough_features")
         if not math.isfinite(error @ error):
-            return IbvsStep(np.zeros(6), np.nan_to_num(error), np.nan, 0, "invalid_depth")
+            return self.stopped(np.nan_to_num(error), "invalid_depth")
+        task = self.task(s, Z, error, visible, pose)
+        if isinstance(task, str):
+            return self.stopped(error, task)
+        task, e, task_error = task
         settings = self.settings
-        if settings.interaction in ("current", "mean"):
-            used_Z = Z if rows is None else Z[visible]
-            if not (used_Z.min() > 0 and math.isfinite(used_Z.sum())):
-                return IbvsStep(np.zeros(6), error, np.nan, 0, "invalid_depth")
-        task = self.interaction_estimate(s, Z)
-        e = error if error_offset is None else error - error_offset
-        if rows is not None:
-            task, e = task[rows], e[rows]
+        if error_offset is not None:
+            e = e - (error_offset if visible is None or self.needs_pose
+                     else error_offset[np.repeat(visible, 2)])
         if camera_jacobian is not None:
             task = task @ camera_jacobian
         direction, sigma, rank = pseudo_inverse_solve(
@@ -191,9 +225,9 @@ class IbvsLaw:
             scale = 1.0 if limited is twist else float(np.linalg.norm(limited)
                                                        / np.linalg.norm(twist))
             twist, command = limited, command * scale
-        return IbvsStep(twist, error, float(sigma[full_rank - 1]), min(rank, full_rank),
+        return IbvsStep(twist, task_error, float(sigma[full_rank - 1]), min(rank, full_rank),
                         "ok" if rank >= full_rank else "rank_deficient",
-                        None if camera_jacobian is None else command)
+                        None if camera_jacobian is None else command, error)
 
 
 def pseudo_inverse_solve(A: np.ndarray, b: np.ndarray, rank_threshold: float,

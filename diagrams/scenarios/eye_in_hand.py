@@ -290,7 +290,8 @@ def build_eye_in_hand(scenario: EyeInHandScenario, hooks=()) -> EyeInHandLoop:
     builder.Connect(camera_pose.GetOutputPort("X_WC"), point_camera.GetInputPort("X_WC"))
     extractor = None if rendered is None else add_extractor(builder, scenario, s_desired,
                                                             rendered)
-    measurement = add_measurement(builder, scenario, point_camera, extractor)
+    measurement = add_measurement(builder, scenario, point_camera, extractor,
+                                  camera_pose.GetOutputPort("X_WC"), X_WT)
     if measurement.depth_estimator is not None:  # the camera's motion, measured
         motion = builder.AddNamedSystem("camera_motion", CameraMotion(
             plant, believed_frame, scenario.controller.period))

@@ -105,7 +105,8 @@ def build_free_camera(scenario: FreeCameraScenario, hooks=()) -> FreeCameraLoop:
                         scene_graph.get_source_pose_port(kinematic_camera.source_id))
         extractor = add_camera_and_extractor(builder, scene_graph, scenario, s_desired,
                                              kinematic_camera.frame_id)
-    measurement = add_measurement(builder, scenario, point_camera, extractor)
+    measurement = add_measurement(builder, scenario, point_camera, extractor,
+                                  kinematic_camera.GetOutputPort("X_WC"), RigidTransform())
     controller = add_ibvs_controller(builder, scenario, law, measurement)
     twist = controller.GetOutputPort("camera_twist")  # commanded, and executed exactly
     builder.Connect(twist, kinematic_camera.GetInputPort("camera_twist"))

@@ -20,6 +20,7 @@ from ibvs.camera import PinholeCamera
 from ibvs.convergence import ConvergenceTest
 from ibvs.ibvs_law import IbvsLaw, IbvsSettings
 from ibvs.interaction import interaction_matrix
+from ibvs.pose_laws import POSE_LAWS, PoseBasedLaw
 from ibvs.validation import require_at_most, require_non_negative, require_positive
 
 RENDERED_TOLERANCE_PX = 0.5
@@ -195,19 +196,26 @@ class IbvsScenario(Scenario):
         self.validate()
         camera_model = self.camera.model()
         s_desired, Z_desired = self.desired_features(camera_model)
-        return camera_model, s_desired, IbvsLaw(self.controller.law_settings(), s_desired,
-                                                Z_desired)
+        settings = self.controller.law_settings()
+        if settings.law not in POSE_LAWS:
+            return camera_model, s_desired, IbvsLaw(settings, s_desired, Z_desired)
+        X_DT = self.camera_pose_desired.GetDeterministicValue().inverse()
+        return camera_model, s_desired, PoseBasedLaw(
+            settings, s_desired, Z_desired, X_DT.rotation().matrix(), X_DT.translation(),
+            np.mean(np.asarray(self.target_points, float), axis=0))
 
     def convergence(self, s_desired: np.ndarray) -> ConvergenceTest:
         """The stopping rule of ``controller.tolerance`` / ``controller.tolerance_px``. A
         rendered camera with no ``tolerance_px`` stops on RENDERED_TOLERANCE_PX: the normalized
         tolerance (1e-6 by default) is below what centroids in a rendered image resolve (about
-        0.05 px)."""
+        0.05 px). A pose-based law stops on the norm of its own error below
+        ``controller.tolerance`` (metres and radians)."""
         tolerance_px = self.controller.tolerance_px
         if tolerance_px == 0 and self.camera.kind == "rendered":
             tolerance_px = RENDERED_TOLERANCE_PX
         return ConvergenceTest(self.controller_camera()[0], s_desired,
-                               self.controller.tolerance, tolerance_px)
+                               self.controller.tolerance, tolerance_px,
+                               on_task_error=self.controller.law in POSE_LAWS)
 
 
 # Sanity limits (generous: large gains, for one, stay open to whoever explores instability).

@@ -25,6 +25,7 @@ from pydrake.systems.primitives import ZeroOrderHold
 
 from cameras.depth_estimator import SampledMeasurement
 from cameras.feature_extractor import FeatureExtractor
+from cameras.pose_estimation import PoseEstimation, TruePose
 from cameras.rendering import RenderedCamera, add_rendered_camera, connect_to_extractor
 from cameras.synthetic import SyntheticPointCamera
 from cameras.targets import add_target_board
@@ -35,9 +36,11 @@ from diagrams.systems.measurement_delay import MeasurementDelay
 from ibvs.camera import PinholeCamera
 from ibvs.depth_estimation import DEPTH_STATUSES
 from ibvs.ibvs_law import MIN_POINTS, STEP_STATUSES, IbvsLaw
+from ibvs.pose_laws import POSE_LAWS
 
 MEASUREMENT_PORTS = ("features", "depths", "visible")
-MONOCULAR_DEPTHS = ("estimated", "constant")  # depth sources that measure no depth
+# Depth sources that measure no depth: the records keep their error.
+MONOCULAR_DEPTHS = ("estimated", "constant", "pose")
 NOT_ENOUGH_FEATURES = STEP_STATUSES.index("not_enough_features")
 
 
@@ -58,14 +61,17 @@ class Measurement(NamedTuple):
     held: bool
     depth_estimator: object | None
     log_shift: int | None
+    pose: object | None  # the target pose port (13) for a pose-based law or depth
 
 
 def add_measurement(builder, scenario: IbvsScenario, point_camera: SyntheticPointCamera,
-                    extractor: FeatureExtractor | None) -> Measurement:
+                    extractor: FeatureExtractor | None, X_WC_port, X_WT: RigidTransform
+                    ) -> Measurement:
     """The measurement chain from the camera to the controller: the rendered camera's
     extractor, or the synthetic camera (sampled and held with an estimated or constant depth
     when ``extractor.depth_source`` asks for one; it measures the exact depth otherwise), then
-    the camera's latency."""
+    the camera's latency, then the target's pose when a law or the depth needs it (PnP on
+    what arrived, or the true pose from ``X_WC_port``, the camera's, and the target's X_WT)."""
     source, held = extractor, True
     depth_estimator = extractor if scenario.extractor.depth_source == "estimated" else None
     period, n = scenario.controller.period, len(scenario.target_points)
@@ -89,8 +95,23 @@ def add_measurement(builder, scenario: IbvsScenario, point_camera: SyntheticPoin
         for name, port in ports.items():
             builder.Connect(port, delay.GetInputPort(name))
         ports = {name: delay.GetOutputPort(name) for name in MEASUREMENT_PORTS}
-    logged = source is not point_camera or frames > 0
-    return Measurement(ports, held, depth_estimator, frames + held if logged else None)
+    pose = None
+    settings = scenario.extractor
+    if scenario.controller.law in POSE_LAWS or settings.depth_source == "pose":
+        p_TP = np.asarray(scenario.target_points, dtype=float)
+        if settings.pose_source == "truth":
+            estimator = builder.AddNamedSystem("true_pose", TruePose(X_WT, p_TP))
+            builder.Connect(X_WC_port, estimator.GetInputPort("X_WC"))
+        else:
+            estimator = builder.AddNamedSystem("pose_estimation", PoseEstimation(
+                p_TP, settings.constant_depth))
+            for name in ("features", "visible"):
+                builder.Connect(ports[name], estimator.GetInputPort(name))
+        pose = estimator.GetOutputPort("target_pose")
+        if settings.depth_source == "pose":
+            ports["depths"] = estimator.GetOutputPort("depths")
+    logged = source is not point_camera or frames > 0 or settings.depth_source == "pose"
+    return Measurement(ports, held, depth_estimator, frames + held if logged else None, pose)
 
 
 def add_ibvs_logs(builder, scenario: IbvsScenario, point_camera: SyntheticPointCamera,
@@ -354,4 +375,6 @@ def add_ibvs_controller(builder, scenario: IbvsScenario, law, measurement: Measu
         scenario.convergence(law.s_desired), period if measurement.held else 0.0))
     for name, port in measurement.ports.items():
         builder.Connect(port, controller.GetInputPort(name))
+    if law.needs_pose:
+        builder.Connect(measurement.pose, controller.GetInputPort("target_pose"))
     return controller

@@ -1,4 +1,5 @@
-"""The IBVS law (ibvs.ibvs_law) as a Drake system, continuous-time or sampled."""
+"""The visual-servoing law (ibvs.ibvs_law, or ibvs.pose_laws for PBVS and 2 1/2-D) as a Drake
+system, continuous-time or sampled."""
 
 from __future__ import annotations
 
@@ -6,13 +7,17 @@ import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Demultiplexer
 
+from cameras.pose_estimation import pose_from_vector
 from ibvs.convergence import ConvergenceTest
 from ibvs.ibvs_law import STEP_STATUSES, IbvsLaw, limit_change
 
 
-def output_sizes(num_points: int, num_joints: int) -> dict[str, int]:
-    """The controller's outputs and their sizes, in order."""
-    sizes = {"camera_twist": 6, "error": 2 * num_points, "error_norms": 2,
+POSE_SIZE = 13  # a target pose input: [valid, p_CT (3), R_CT row by row (9)]
+
+
+def output_sizes(error_size: int, num_joints: int) -> dict[str, int]:
+    """The controller's outputs and their sizes, in order (``error_size``: the task's)."""
+    sizes = {"camera_twist": 6, "error": error_size, "error_norms": 2,
              "min_singular_value": 1, "step_status": 1, "converged": 1}
     if num_joints:
         sizes["joint_velocity"] = num_joints
@@ -40,20 +45,23 @@ class IbvsLawEvaluation(LeafSystem):
         # Inputs held by their source: at a sample they still hold the sample before's frame.
         self._held_inputs = period == 0 and memory_period > 0
         if settings.smooth_start > 0 or settings.limits_acceleration:
-            # [e(0) taken, its time, the last sample's time, e(0) (2N), twist (6), command]
-            self._memory = self.DeclareDiscreteState(np.zeros(3 + 2 * n + 6 + num_joints))
+            # [e(0) taken, its time, the last sample's time, e(0), twist (6), command]
+            self._memory = self.DeclareDiscreteState(
+                np.zeros(3 + law.error_size + 6 + num_joints))
         self.inputs = tuple(self.DeclareVectorInputPort(name, size) for name, size in
                             (("features", 2 * n), ("depths", n), ("visible", n)))
         self.jacobian = (self.DeclareVectorInputPort("camera_jacobian", 6 * num_joints)
                          if num_joints else None)
-        size = sum(output_sizes(n, num_joints).values())
+        self.pose = (self.DeclareVectorInputPort("target_pose", POSE_SIZE) if law.needs_pose
+                     else None)
+        size = sum(output_sizes(law.error_size, num_joints).values())
         if period > 0:
             self._outputs = self.DeclareDiscreteState(size)
             self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
             self.DeclareStateOutputPort("outputs", self._outputs)
         else:
             prerequisites = {port.ticket() for port in self.inputs
-                             + ((self.jacobian,) if self.jacobian else ())}
+                             + tuple(port for port in (self.jacobian, self.pose) if port)}
             if self._memory is not None:
                 prerequisites.add(self.discrete_state_ticket(self._memory))
                 if not self._held_inputs:  # a continuous law's smooth start reads the time
@@ -73,61 +81,57 @@ class IbvsLawEvaluation(LeafSystem):
         seen = visible > 0.5
         memory = None if self._memory is None else context.get_discrete_state(
             self._memory).value()
-        offset = self._error_offset(context, memory, features)
-        J_c = None
-        if self.jacobian is None:
-            step = self.law.step(features, depths, seen, error_offset=offset)
-            joint_velocity = ()
-        else:
-            J_c = self.jacobian.Eval(context).reshape(6, self.num_joints)
-            step = self.law.step(features, depths, seen, J_c, offset)
-            joint_velocity = (np.zeros(self.num_joints) if step.joint_velocity is None
-                              else step.joint_velocity)
+        offset = self._error_offset(context, memory)
+        pose = None if self.pose is None else pose_from_vector(self.pose.Eval(context))
+        J_c = None if self.jacobian is None else self.jacobian.Eval(context).reshape(
+            6, self.num_joints)
+        step = self.law.step(features, depths, seen, J_c, offset, pose)
+        joint_velocity = () if J_c is None else (
+            np.zeros(self.num_joints) if step.joint_velocity is None else step.joint_velocity)
         twist = step.twist
         settings = self.law.settings
+        if settings.smooth_start > 0 and memory[0] < 0.5:
+            # Before e(0) is taken the law servos on e - e(0) = 0: it stays at rest.
+            twist, joint_velocity = np.zeros(6), np.zeros_like(joint_velocity)
         if memory is not None and settings.limits_acceleration:
-            n = self.law.num_points
-            previous_twist = memory[3 + 2 * n:9 + 2 * n]
+            size = self.law.error_size
+            previous_twist = memory[3 + size:9 + size]
             scale = limit_change(twist, previous_twist, self._memory_period,
                                  settings.max_linear_acceleration,
                                  settings.max_angular_acceleration)
             twist = previous_twist + scale * (twist - previous_twist)
             if J_c is not None:
-                previous_command = memory[9 + 2 * n:]
+                previous_command = memory[9 + size:]
                 joint_velocity = previous_command + scale * (joint_velocity - previous_command)
         norms, converged = (0.0, 0.0), False
         if self.convergence is not None:
-            norms = self.convergence.error_norms(step.error)
+            norms = self.convergence.error_norms(step.error, step.image_error)
             converged = self.convergence.converged(*norms, seen)
         return np.concatenate((twist, step.error, norms,
                                (step.min_singular_value, STEP_STATUSES.index(step.status),
                                 float(converged)), joint_velocity))
 
-    def _error_offset(self, context, memory, features) -> np.ndarray | None:
-        """A smooth start's ``e(0) exp(-mu (t - t0))``, t the last sample's time (a held twist);
-        before e(0) is taken, the current error (so the twist is zero)."""
+    def _error_offset(self, context, memory) -> np.ndarray | None:
+        """A smooth start's ``e(0) exp(-mu (t - t0))``, t the last sample's time (a held
+        twist); None before e(0) is taken."""
         mu = self.law.settings.smooth_start
-        if memory is None or mu <= 0:
+        if memory is None or mu <= 0 or memory[0] < 0.5:
             return None
-        if memory[0] < 0.5:
-            return features - self.law.s_desired
-        n = self.law.num_points
         t = memory[2] if self._held_inputs else context.get_time()
-        return memory[3:3 + 2 * n] * np.exp(-mu * (t - memory[1]))
+        return memory[3:3 + self.law.error_size] * np.exp(-mu * (t - memory[1]))
 
     def _next_memory(self, context, memory, outputs) -> np.ndarray:
         """The memory after a sample whose outputs are ``outputs``: e(0) taken at the first
         sample that saw enough features, this sample's time, and the twist (and command)."""
-        n, t = self.law.num_points, context.get_time()
+        size, t = self.law.error_size, context.get_time()
         memory = memory.copy()
-        features = self.inputs[0].Eval(context)
-        status = outputs[6 + 2 * n + 3]
+        status = outputs[6 + size + 3]
         if memory[0] < 0.5 and status != STEP_STATUSES.index("not_enough_features"):
             taken_at = t - self._memory_period if self._held_inputs else t
             memory[0:2] = 1.0, taken_at
-            memory[3:3 + 2 * n] = features - self.law.s_desired
+            memory[3:3 + size] = outputs[6:6 + size]  # the task's error
         memory[2] = t
-        memory[3 + 2 * n:9 + 2 * n] = outputs[:6]
+        memory[3 + size:9 + size] = outputs[:6]
         if self.num_joints:
             memory[9 + 2 * n:] = outputs[-self.num_joints:]
         return memory
@@ -158,6 +162,7 @@ class IbvsController(Diagram):
         - depths
         - visible
         - camera_jacobian (direct form only)
+        - target_pose (pose-based laws only)
         output_ports:
         - camera_twist
         - error
@@ -174,9 +179,12 @@ class IbvsController(Diagram):
       the task, and while fewer than three are seen the twist is zero.
     - ``camera_twist`` (6): ``-lambda pinv(L_hat) e`` (``e - e(0) exp(-mu t)`` with a smooth
       start), its change between samples limited by the acceleration limits.
-    - ``error`` (2N): ``s - s*`` of the last evaluation (zero rows for points not seen).
-    - ``error_norms`` (2): |e| in normalized coordinates and the norm of the pixel error vector,
-      over the points seen, as ``convergence`` measures them (zeros without one).
+    - ``target_pose`` (13): X_CT as [valid, p_CT, R_CT row by row], for `pbvs` and `2.5d`.
+    - ``error``: the task's error of the last evaluation: ``s - s*`` (2N; zero rows for points
+      not seen) for IBVS, the law's 6-vector for a pose-based one.
+    - ``error_norms`` (2): |e| of the task's error (normalized coordinates for IBVS) and the
+      norm of the pixel error vector s - s*, over the points seen, as ``convergence`` measures
+      them (zeros without one).
     - ``min_singular_value`` (1): of L_hat (or L_hat J_c); NaN when none was formed.
     - ``step_status`` (1): index into ``ibvs.ibvs_law.STEP_STATUSES``.
     - ``converged`` (1): 1 when ``convergence`` (an ``ibvs.convergence.ConvergenceTest``) says
@@ -202,11 +210,12 @@ class IbvsController(Diagram):
         builder = DiagramBuilder()
         self.evaluation = builder.AddNamedSystem("law", IbvsLawEvaluation(
             law, self.period, num_joints, convergence, memory_period))
-        self._sizes = sizes = output_sizes(law.num_points, num_joints)
+        self._sizes = sizes = output_sizes(law.error_size, num_joints)
         split = builder.AddNamedSystem("outputs", Demultiplexer(list(sizes.values())))
         builder.Connect(self.evaluation.get_output_port(), split.get_input_port())
-        for port in self.evaluation.inputs + ((self.evaluation.jacobian,)
-                                              if self.evaluation.jacobian else ()):
+        evaluation = self.evaluation
+        for port in evaluation.inputs + tuple(port for port in (evaluation.jacobian,
+                                                                 evaluation.pose) if port):
             builder.ExportInput(port, port.get_name())
         for i, name in enumerate(sizes):
             builder.ExportOutput(split.get_output_port(i), name)

@@ -1,0 +1,301 @@
+"""Fiducial-marker targets: square ArUco / AprilTag markers printed on a board, generated as a
+textured mesh at build time.
+
+Like the dot board (`cameras.targets`), the board's front face is the plane z = 0 of the target
+frame T and faces -z of T: a camera at X_TC = (0, 0, -0.75) looking along +z sees T's +x to its
+right and T's +y down. A marker's image, as `cv2.aruco.generateImageMarker` draws it, is printed
+upright there: its columns along the marker's +x, its rows along its +y, the marker frame being
+T turned by ``yaw_deg`` about z. The features are the markers' corners, in one fixed order
+(`corner_points`), which is the order `cv2.aruco.ArucoDetector.detectMarkers` returns them.
+
+RenderEngineVtk textures a mesh through its OBJ material (``map_Kd``), so the board's printed
+face is an OBJ quad whose PNG texture is drawn here (each texel the area average of the marker
+cells it covers: edges at their exact sub-texel place) and the board's body a box just behind
+it, as the dot board's is. The files go in a folder named by a hash of what they show, written
+once and shared by every process that builds the same board.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import tempfile
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+from pydrake.math import RigidTransform
+from pydrake.multibody.parsing import Parser
+
+from cameras.targets import BOARD_RECESS
+from ibvs.validation import require_finite, require_positive
+
+DICTIONARY_NAMES = tuple(sorted(name for name in dir(cv2.aruco) if name.startswith("DICT_")))
+MAX_TEXTURE_PX = 8192  # per side: within every OpenGL's texture limit
+MIN_TEXELS_PER_CELL = 4  # so that the texture draws a cell's edges, not a blur
+SUPERSAMPLING = 4  # samples per texel side when drawing the texture (16 per texel)
+_FORMAT = 1  # bump when the generated files change for the same configuration
+
+
+@dataclass
+class MarkerConfig:
+    """One marker: its dictionary ``id``, ``size`` (m, the side of its black square, border
+    included), ``position`` [x, y] (m) of its centre on the board plane of T, and ``yaw_deg``,
+    its turn about T's z axis (from T's +x towards +y)."""
+
+    id: int = 0
+    size: float = 0.1
+    position: list[float] = field(default_factory=lambda: [0.0, 0.0])
+    yaw_deg: float = 0.0
+
+    def cell(self, dictionary) -> float:
+        """The side of one of the marker's cells (m): its bits plus a one-cell border."""
+        return self.size / (dictionary.markerSize + 2)
+
+    def corners(self) -> np.ndarray:
+        """The marker's corners p_T (4, 3) in cv2.aruco's order: the top-left, top-right,
+        bottom-right and bottom-left corners of its generated image."""
+        h = 0.5 * self.size
+        local = np.array([[-h, -h], [h, -h], [h, h], [-h, h]])
+        c, s = math.cos(math.radians(self.yaw_deg)), math.sin(math.radians(self.yaw_deg))
+        xy = local @ np.array([[c, s], [-s, c]]) + np.asarray(self.position, dtype=float)
+        return np.column_stack([xy, np.zeros(4)])
+
+
+@dataclass
+class MarkerBoardConfig:
+    """A board of square fiducial markers from one of cv2.aruco's predefined dictionaries
+    (YAML-loadable). Lengths in metres, the colour RGBA in [0, 1].
+
+    ``margin``: the board's edge beyond the outermost marker corner, white (the board colour):
+    the quiet zone the detector needs, at least one cell of the largest marker.
+    ``texture_px_per_m``: the resolution of the printed face's texture.
+    """
+
+    dictionary: str = "DICT_APRILTAG_36h11"
+    markers: list[MarkerConfig] = field(default_factory=lambda: [MarkerConfig()])
+    margin: float = 0.02
+    board_rgba: list[float] = field(default_factory=lambda: [1.0, 1.0, 1.0, 1.0])
+    board_thickness: float = 0.005
+    texture_px_per_m: float = 4000.0
+
+    def validate(self, prefix: str = "marker_board") -> None:
+        """Checks the dictionary, every marker (id, size, place, no overlap, quiet zone) and the
+        board's look; each error names its field."""
+        if self.dictionary not in DICTIONARY_NAMES:
+            raise ValueError(f"{prefix}.dictionary must be a cv2.aruco predefined dictionary, "
+                             f"e.g. DICT_4X4_50, DICT_6X6_250, DICT_ARUCO_ORIGINAL, "
+                             f"DICT_APRILTAG_36h11 (one of {len(DICTIONARY_NAMES)}; got "
+                             f"{self.dictionary!r})")
+        dictionary = self.aruco_dictionary()
+        count = len(dictionary.bytesList)
+        if not self.markers:
+            raise ValueError(f"{prefix}.markers must hold at least one marker")
+        first_of = {}
+        for k, marker in enumerate(self.markers):
+            name = f"{prefix}.markers[{k}]"
+            if int(marker.id) != marker.id or not 0 <= marker.id < count:
+                raise ValueError(f"{name}.id must be an integer in [0, {count - 1}] for "
+                                 f"{self.dictionary} (got {marker.id})")
+            if marker.id in first_of:
+                raise ValueError(f"{name}.id: id {marker.id} is also markers"
+                                 f"[{first_of[marker.id]}]'s (ids must be distinct)")
+            first_of[marker.id] = k
+            require_positive(f"{name}.size", marker.size)
+            if len(marker.position) != 2:
+                raise ValueError(f"{name}.position must be [x, y] (got {marker.position})")
+            for value in marker.position:
+                require_finite(f"{name}.position", value)
+            require_finite(f"{name}.yaw_deg", marker.yaw_deg)
+        for j, b in enumerate(self.markers):
+            for i, a in enumerate(self.markers[:j]):
+                quiet = max(a.cell(dictionary), b.cell(dictionary))
+                if _squares_overlap(a, b, quiet):
+                    raise ValueError(f"{prefix}.markers[{j}].position: markers[{i}] and "
+                                     f"markers[{j}] overlap, or are closer than the {quiet:g} m "
+                                     f"quiet zone (one cell) the detector needs between them")
+        quiet = max(m.cell(dictionary) for m in self.markers)
+        if not require_finite(f"{prefix}.margin", self.margin) >= quiet:
+            raise ValueError(f"{prefix}.margin must be >= {quiet:g} m, one cell of the largest "
+                             f"marker (the quiet zone the detector needs) (got {self.margin})")
+        if len(self.board_rgba) != 4 or not all(
+                0 <= require_finite(f"{prefix}.board_rgba", c) <= 1 for c in self.board_rgba):
+            raise ValueError(f"{prefix}.board_rgba must be 4 numbers in [0, 1] "
+                             f"(got {self.board_rgba})")
+        require_positive(f"{prefix}.board_thickness", self.board_thickness)
+        ppm = require_positive(f"{prefix}.texture_px_per_m", self.texture_px_per_m)
+        smallest = min(m.cell(dictionary) for m in self.markers)
+        if smallest * ppm < MIN_TEXELS_PER_CELL:
+            raise ValueError(f"{prefix}.texture_px_per_m must be >= "
+                             f"{MIN_TEXELS_PER_CELL / smallest:g}, {MIN_TEXELS_PER_CELL} texels "
+                             f"per cell of the smallest marker (got {self.texture_px_per_m})")
+        lo, hi = self._extent()
+        largest = math.ceil(float(np.max(hi - lo)) * ppm)
+        if largest > MAX_TEXTURE_PX:
+            raise ValueError(f"{prefix}.texture_px_per_m: the board's texture would be "
+                             f"{largest} px wide, more than {MAX_TEXTURE_PX} (got "
+                             f"{self.texture_px_per_m})")
+
+    def aruco_dictionary(self):
+        """The cv2.aruco dictionary named by ``dictionary``."""
+        return cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, self.dictionary))
+
+    def ordered_markers(self) -> list[MarkerConfig]:
+        """The markers by ascending id: the order of `corner_points`."""
+        return sorted(self.markers, key=lambda m: m.id)
+
+    def texture_shape(self) -> tuple[int, int]:
+        """The texture's (rows, columns): the board's extent in whole texels."""
+        lo, hi = self._extent()
+        cols, rows = np.ceil((hi - lo) * self.texture_px_per_m - 1e-9).astype(int)
+        return int(rows), int(cols)
+
+    def extent(self) -> tuple[np.ndarray, np.ndarray]:
+        """The board face's corners [x, y] (m) in T, lowest then highest: the markers' corners
+        plus the margin, grown to whole texels about its centre."""
+        lo, hi = self._extent()
+        rows, cols = self.texture_shape()
+        grow = 0.5 * (np.array([cols, rows]) / self.texture_px_per_m - (hi - lo))
+        return lo - grow, hi + grow
+
+    def _extent(self) -> tuple[np.ndarray, np.ndarray]:
+        xy = np.vstack([m.corners()[:, :2] for m in self.markers])
+        return xy.min(axis=0) - self.margin, xy.max(axis=0) + self.margin
+
+
+def _squares_overlap(a: MarkerConfig, b: MarkerConfig, gap: float) -> bool:
+    """Whether marker ``a``'s square grown by ``gap`` on every side and ``b``'s square intersect
+    (separating axes: the edge directions of both squares)."""
+    def square(m, grow):
+        c = np.asarray(m.position, dtype=float)
+        return c + (m.corners()[:, :2] - c) * (m.size + 2 * grow) / m.size
+
+    pa, pb = square(a, gap), square(b, 0.0)
+    for p in (pa, pb):
+        for axis in (p[1] - p[0], p[3] - p[0]):
+            sa, sb = pa @ axis, pb @ axis
+            if sa.max() <= sb.min() or sb.max() <= sa.min():
+                return False
+    return True
+
+
+def corner_points(board: MarkerBoardConfig) -> np.ndarray:
+    """Every marker corner p_T (4M, 3), on z = 0: the markers by ascending id, each marker's
+    four corners in cv2.aruco's order (top-left, top-right, bottom-right, bottom-left of its
+    generated image)."""
+    return np.vstack([m.corners() for m in board.ordered_markers()])
+
+
+def board_texture(board: MarkerBoardConfig) -> np.ndarray:
+    """The printed face as an RGB image (rows, cols, 3) uint8: row 0 along T's lowest y,
+    column 0 along its lowest x, one texel 1 / ``texture_px_per_m`` m; the markers' cells
+    from `cv2.aruco.generateImageMarker` on the board colour."""
+    board.validate()
+    dictionary = board.aruco_dictionary()
+    rows, cols = board.texture_shape()
+    lo, _ = board.extent()
+    ppm, n = board.texture_px_per_m, SUPERSAMPLING
+    black = np.zeros((rows, cols))
+    offsets = (np.arange(n) + 0.5) / n
+    for marker in board.markers:
+        cells = dictionary.markerSize + 2
+        white = cv2.aruco.generateImageMarker(dictionary, marker.id, cells, borderBits=1) > 0
+        centre = np.asarray(marker.position, dtype=float)
+        c, s = math.cos(math.radians(marker.yaw_deg)), math.sin(math.radians(marker.yaw_deg))
+        (c0, r0), (c1, r1) = np.floor((marker.corners()[:, :2].min(axis=0) - lo) * ppm), \
+            np.ceil((marker.corners()[:, :2].max(axis=0) - lo) * ppm)
+        r0, c0, r1, c1 = max(int(r0), 0), max(int(c0), 0), min(int(r1), rows), min(int(c1), cols)
+        for r in range(r0, r1):  # a row of texels at a time: n x n samples each
+            y = lo[1] + (r + offsets) / ppm - centre[1]
+            x = lo[0] + (np.arange(c0, c1)[:, None] + offsets[None, :]).ravel() / ppm - \
+                centre[0]
+            X, Y = np.meshgrid(x, y)
+            u = (c * X + s * Y) / marker.size + 0.5  # the marker's own frame, in [0, 1)
+            v = (-s * X + c * Y) / marker.size + 0.5
+            inside = (u >= 0) & (u < 1) & (v >= 0) & (v < 1)
+            iu = np.clip((u * cells).astype(int), 0, cells - 1)
+            iv = np.clip((v * cells).astype(int), 0, cells - 1)
+            dark = inside & ~white[iv, iu]
+            black[r, c0:c1] += dark.reshape(n, c1 - c0, n).mean(axis=(0, 2))
+    rgb = np.asarray(board.board_rgba[:3]) * 255.0
+    return np.rint((1.0 - np.clip(black, 0.0, 1.0))[:, :, None] * rgb).astype(np.uint8)
+
+
+def board_mesh_folder(board: MarkerBoardConfig) -> Path:
+    """The folder of the board's printed face: ``face.obj`` (a quad on z = 0 facing -z),
+    ``face.mtl`` and ``face.png``; written on first use in a folder named by a hash of the
+    board's look, under the system's temporary folder."""
+    board.validate()
+    key = json.dumps({"format": _FORMAT, **asdict(board)}, sort_keys=True)
+    folder = Path(tempfile.gettempdir()) / "ibvs_marker_boards" / hashlib.sha256(
+        key.encode()).hexdigest()[:16]
+    if (folder / "face.obj").exists():
+        return folder
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=folder.parent))
+    texture = board_texture(board)
+    cv2.imwrite(str(staging / "face.png"), cv2.cvtColor(texture, cv2.COLOR_RGB2BGR))
+    (staging / "face.mtl").write_text(
+        f"newmtl face\nKd 1 1 1\nd {board.board_rgba[3]:g}\nmap_Kd face.png\n")
+    (x0, y0), (x1, y1) = board.extent()
+    # The texture's row 0 (its top) is v = 1 in OBJ's texture coordinates.
+    (staging / "face.obj").write_text(f"""mtllib face.mtl
+v {x0:.12g} {y0:.12g} 0
+v {x1:.12g} {y0:.12g} 0
+v {x1:.12g} {y1:.12g} 0
+v {x0:.12g} {y1:.12g} 0
+vt 0 1
+vt 1 1
+vt 1 0
+vt 0 0
+vn 0 0 -1
+usemtl face
+f 1/1/1 4/4/1 3/3/1
+f 1/1/1 3/3/1 2/2/1
+""")
+    try:
+        os.rename(staging, folder)
+    except OSError:  # another process wrote the same board first
+        for path in staging.iterdir():
+            path.unlink()
+        staging.rmdir()
+    return folder
+
+
+def marker_board_sdf(board: MarkerBoardConfig, model_name: str = "marker_board") -> str:
+    """The board as an SDF model string: one body `board` (frame T), visuals only: the printed
+    face (a textured quad on z = 0) and the board's body behind it."""
+    folder = board_mesh_folder(board)
+    (x0, y0), (x1, y1) = board.extent()
+    rgba = " ".join(f"{c:g}" for c in board.board_rgba)
+    return f"""<?xml version="1.0"?>
+<sdf version="1.9">
+  <model name="{model_name}">
+    <link name="board">
+      <visual name="face">
+        <geometry><mesh><uri>{(folder / "face.obj").as_uri()}</uri></mesh></geometry>
+      </visual>
+      <visual name="board">
+        <pose>{0.5 * (x0 + x1):.12g} {0.5 * (y0 + y1):.12g} \
+{BOARD_RECESS + 0.5 * board.board_thickness:.12g} 0 0 0</pose>
+        <geometry><box><size>{x1 - x0:.12g} {y1 - y0:.12g} {board.board_thickness:g}</size>
+        </box></geometry>
+        <material><diffuse>{rgba}</diffuse></material>
+      </visual>
+    </link>
+  </model>
+</sdf>
+"""
+
+
+def add_marker_board(plant, board: MarkerBoardConfig, X_WT: RigidTransform,
+                     model_name: str = "marker_board"):
+    """Adds the board to an unfinalized MultibodyPlant, its frame T welded to the world at
+    X_WT; its visuals have the illustration and perception roles. Returns the model
+    instance."""
+    (model,) = Parser(plant).AddModelsFromString(marker_board_sdf(board, model_name), "sdf")
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("board", model), X_WT)
+    return model

@@ -1,0 +1,133 @@
+"""The target's pose X_CT for the pose-based laws: from the measured image points by
+``cv2.solvePnP``, or the truth (``extractor.pose_source: truth``, the synthetic camera's
+bypass). Either gives every point's depth too (``extractor.depth_source: pose``).
+
+A pose is published as 13 numbers, ``[valid, p_CT (3), R_CT row by row (9)]``
+(``diagrams.systems.ibvs_controller.POSE_SIZE``).
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform
+from pydrake.systems.framework import LeafSystem
+
+POSE_SOURCES = ("pnp", "truth")
+MIN_PNP_POINTS = 4
+
+
+def estimate_pose(p_TP: np.ndarray, xy: np.ndarray, visible: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray] | None:
+    """(R_CT, p_CT) from the normalized image points ``xy`` (N, 2) of the target points
+    ``p_TP`` (N, 3) seen where ``visible``, by ``cv2.solvePnP`` (SQPnP, refined by
+    Levenberg-Marquardt); None with fewer than 4 points or when it fails."""
+    seen = np.asarray(visible, dtype=bool) & np.all(np.isfinite(xy), axis=1)
+    if np.count_nonzero(seen) < MIN_PNP_POINTS:
+        return None
+    objects = np.ascontiguousarray(p_TP[seen], dtype=np.float64)
+    images = np.ascontiguousarray(xy[seen], dtype=np.float64)
+    K, no_distortion = np.eye(3), np.zeros(5)
+    try:
+        ok, rvec, tvec = cv2.solvePnP(objects, images, K, no_distortion,
+                                      flags=cv2.SOLVEPNP_SQPNP)
+        if ok:
+            rvec, tvec = cv2.solvePnPRefineLM(objects, images, K, no_distortion, rvec, tvec)
+    except cv2.error:
+        return None
+    if not ok or not np.all(np.isfinite(tvec)):
+        return None
+    return cv2.Rodrigues(rvec)[0], tvec.reshape(3)
+
+
+def pose_vector(pose) -> np.ndarray:
+    """A pose (R_CT, p_CT), or None, as the 13 numbers of a pose port."""
+    if pose is None:
+        return np.zeros(13)
+    R, p = pose
+    return np.concatenate([[1.0], p, np.asarray(R).reshape(-1)])
+
+
+def pose_from_vector(x: np.ndarray):
+    """(R_CT, p_CT) from the 13 numbers of a pose port, or None when it says it is not valid."""
+    if not x[0] > 0.5:
+        return None
+    return x[4:13].reshape(3, 3), x[1:4]
+
+
+def point_depths(pose, p_TP: np.ndarray, fallback: np.ndarray) -> np.ndarray:
+    """Each point's depth Z from the pose; ``fallback`` where there is no pose."""
+    if pose is None:
+        return fallback
+    R, p = pose
+    return (p_TP @ R.T + p)[:, 2]
+
+
+class PoseEstimation(LeafSystem):
+    """X_CT and the points' depths from their measured image, by PnP (`estimate_pose`).
+
+    .. pydrake_system::
+
+        name: PoseEstimation
+        input_ports:
+        - features
+        - visible
+        output_ports:
+        - target_pose
+        - depths
+
+    ``features`` (2N, normalized) and ``visible`` (N) of the target points ``p_TP`` (N, 3);
+    ``target_pose`` (13) is not valid while fewer than 4 points are seen, and ``depths`` (N)
+    then hold ``fallback_depth``.
+    """
+
+    def __init__(self, p_TP: np.ndarray, fallback_depth: float):
+        super().__init__()
+        self.p_TP = np.asarray(p_TP, dtype=float).reshape(-1, 3)
+        n = len(self.p_TP)
+        self._fallback = np.full(n, float(fallback_depth))
+        self._features = self.DeclareVectorInputPort("features", 2 * n)
+        self._visible = self.DeclareVectorInputPort("visible", n)
+        self._pose = self.DeclareVectorOutputPort(
+            "target_pose", 13, self._calc_pose,
+            prerequisites_of_calc={self.all_input_ports_ticket()})
+        self.DeclareVectorOutputPort(  # from the pose port, which is cached: one PnP
+            "depths", n, lambda context, output: output.SetFromVector(point_depths(
+                pose_from_vector(self._pose.Eval(context)), self.p_TP, self._fallback)),
+            prerequisites_of_calc={self.all_input_ports_ticket()})
+
+    def _calc_pose(self, context, output):
+        xy = self._features.Eval(context).reshape(-1, 2)
+        output.SetFromVector(pose_vector(estimate_pose(self.p_TP, xy,
+                                                       self._visible.Eval(context) > 0.5)))
+
+
+class TruePose(LeafSystem):
+    """X_CT = X_WC^-1 X_WT from the camera's true pose, and the points' depths.
+
+    .. pydrake_system::
+
+        name: TruePose
+        input_ports:
+        - X_WC
+        output_ports:
+        - target_pose
+        - depths
+    """
+
+    def __init__(self, X_WT: RigidTransform, p_TP: np.ndarray):
+        super().__init__()
+        self.X_WT, self.p_TP = X_WT, np.asarray(p_TP, dtype=float).reshape(-1, 3)
+        self._X_WC = self.DeclareAbstractInputPort("X_WC", AbstractValue.Make(RigidTransform()))
+        ticket = {self._X_WC.ticket()}
+        self.DeclareVectorOutputPort(
+            "target_pose", 13, lambda context, output: output.SetFromVector(
+                pose_vector(self.pose(context))), prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort(
+            "depths", len(self.p_TP), lambda context, output: output.SetFromVector(
+                point_depths(self.pose(context), self.p_TP, None)), prerequisites_of_calc=ticket)
+
+    def pose(self, context) -> tuple[np.ndarray, np.ndarray]:
+        X_CT = self._X_WC.Eval(context).InvertAndCompose(self.X_WT)
+        return X_CT.rotation().matrix(), X_CT.translation()
