@@ -144,6 +144,8 @@ def test_the_batch_engine_agrees_with_the_diagram_on_random_scenarios():
     ({"controller.period": 0.0}, "sampled law"),
     ({"extractor.depth_source": "estimated"}, "exact depth"),
     ({"extractor.depth_source": "constant"}, "exact depth"),
+    ({"extractor.depth_source": "pose"}, "exact depth"),
+    ({"controller.law": "pbvs"}, "IBVS law"),
     ({"controller.smooth_start": 2.0}, "smooth_start"),
     ({"controller.max_angular_acceleration": 2.0}, "max_angular_acceleration"),
     ({"camera.latency": 0.04}, "latency"),

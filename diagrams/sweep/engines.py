@@ -33,7 +33,9 @@ def batch_gap(scenario) -> str | None:
         return f"it runs the synthetic camera (got camera.kind {scenario.camera.kind})"
     if not scenario.controller.period > 0:
         return f"it runs a sampled law (got controller.period {scenario.controller.period})"
-    if scenario.extractor.depth_source in ("estimated", "constant"):
+    if scenario.controller.law != "ibvs":
+        return f"it runs the IBVS law (got controller.law {scenario.controller.law})"
+    if scenario.extractor.depth_source in ("estimated", "constant", "pose"):
         return ("it measures the exact depth (got extractor.depth_source "
                 f"{scenario.extractor.depth_source})")
     controller = scenario.controller
