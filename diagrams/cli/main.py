@@ -22,6 +22,7 @@ COMMAND_MODULES = (
     "diagrams.cli.example_7_5_commands",
     "diagrams.cli.plot_commands",
     "diagrams.cli.sweep_commands",
+    "diagrams.cli.compare_laws_commands",
 )
 DEFAULT_COMMAND = "eye-in-hand"
 

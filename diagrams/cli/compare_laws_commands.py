@@ -1,0 +1,45 @@
+"""`ibvs-sim compare-laws`: IBVS, PBVS and 2 1/2-D on the classic cases (diagrams.compare_laws).
+
+Prints one row per run (status, iterations, retreat, path deviation, whether the target stayed
+in view) and writes `comparison.json` and the figures into `--out`. Exit status: 0 when every
+run ran (whatever its status), 1 when one failed with an error, 2 on bad input.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from diagrams.cli.run_commands import check_writable
+from diagrams.compare_laws import CASES, compare_laws, summary_rows, write_comparison
+from ibvs.ibvs_law import LAWS
+
+
+def add_commands(subparsers) -> None:
+    command = subparsers.add_parser(
+        "compare-laws", help="IBVS, PBVS and 2.5-D servoing on the classic cases")
+    command.add_argument("--case", action="append", choices=list(CASES),
+                         help="a case to run (repeatable; default all)")
+    command.add_argument("--law", action="append", choices=list(LAWS),
+                         help="a law to run (repeatable; default all)")
+    command.add_argument("--out", type=Path, default=Path("results/compare-laws"),
+                         help="folder for comparison.json and the figures "
+                              "(default results/compare-laws)")
+    command.set_defaults(run=run_comparison)
+
+
+def run_comparison(args) -> int:
+    check_writable("--out", args.out, folder=True)
+    results = compare_laws(tuple(args.case or CASES), tuple(args.law or LAWS))
+    paths = write_comparison(results, args.out)
+    print(f"{'case':<14}{'law':<6}{'status':<11}{'iterations':>10}{'retreat':>9}"
+          f"{'off line (m)':>13}  target in view  reference in view")
+    rows = summary_rows(results)
+    for row in rows:
+        iterations = "-" if row["iterations"] is None else str(row["iterations"])
+        print(f"{row['case']:<14}{row['law']:<6}{row['status']:<11}{iterations:>10}"
+              f"{row['retreat']:>9.3g}{row['line_deviation_m']:>13.3g}  "
+              f"{'yes' if row['target_stayed_in_view'] else 'no':<15} "
+              f"{'yes' if row['reference_stayed_in_view'] else 'no'}")
+    for path in paths:
+        print(f"  wrote {path}")
+    return 1 if any(row["status"] == "error" for row in rows) else 0

@@ -1,0 +1,184 @@
+"""The classic comparison of IBVS, PBVS and 2 1/2-D servoing (Chaumette, "Potential problems
+of stability and convergence in image-based and position-based visual servoing", 1998), on the
+free camera and Example 7.1's target: rotations of 90 and 170 degrees about the optical axis,
+where IBVS retreats, and a large combined motion, where PBVS's straight path takes the target
+out of the image. 2 1/2-D keeps both.
+
+The camera's image is 1600 x 1600 px at f = 1000 px and unbounded (a point that leaves it is
+still measured), so every run goes on and the comparison says when the target left the view.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.patches import Rectangle
+from pydrake.common.schema import Transform
+from pydrake.math import RigidTransform, RollPitchYaw
+
+from diagrams.notebook import load_scenario
+from diagrams.outputs.files import write_json
+from diagrams.run.runner import run
+from diagrams.scenarios.free_camera import X_T_CF
+from ibvs.ibvs_law import LAWS
+
+IMAGE_SIDE_PX = 1600
+# Each case: the initial camera pose relative to the desired one, (roll, pitch, yaw) degrees
+# and the offset (m) in the desired camera frame.
+CASES = {
+    "rotation-90": ((0.0, 0.0, 90.0), (0.0, 0.0, 0.0)),
+    "rotation-170": ((0.0, 0.0, 170.0), (0.0, 0.0, 0.0)),
+    "combined": ((-20.0, 10.0, 130.0), (3.5, 1.5, -2.5)),
+}
+SETTINGS = {"controller.period": 0.01, "controller.gain": 1.0, "controller.tolerance": 1e-4,
+            "max_time": 30.0, "camera.width": IMAGE_SIDE_PX, "camera.height": IMAGE_SIDE_PX,
+            "camera.cx": (IMAGE_SIDE_PX - 1) / 2, "camera.cy": (IMAGE_SIDE_PX - 1) / 2,
+            "camera.bounded_image": False}
+LAW_COLORS = {"ibvs": "tab:blue", "pbvs": "tab:orange", "2.5d": "tab:green"}
+
+
+def comparison_scenario(case: str, law: str):
+    """The free-camera scenario of ``case`` (a name of CASES) under ``law``."""
+    if case not in CASES:
+        raise ValueError(f"case must be one of {', '.join(CASES)} (got {case!r})")
+    scenario = load_scenario("example-7.1", {**SETTINGS, "controller.law": law})
+    rpy_deg, offset = CASES[case]
+    scenario.camera_pose_initial = Transform(
+        X_T_CF @ RigidTransform(RollPitchYaw(np.radians(rpy_deg)), offset))
+    scenario.name = f"{case}-{law}"
+    scenario.validate()
+    return scenario
+
+
+def compare_laws(cases=tuple(CASES), laws=LAWS) -> dict:
+    """Every case under every law: {(case, law): RunResult}."""
+    return {(case, law): run(comparison_scenario(case, law)) for case in cases for law in laws}
+
+
+def out_of_view(series: dict) -> tuple[np.ndarray, np.ndarray]:
+    """Per record: whether a target point was out of the image (or behind the camera), and
+    whether the image of the target's centroid (2 1/2-D's reference point) was."""
+    size = series["image_size"]
+    p_CP, px = series["p_CP"], series["features_px"]
+    points_out = (np.any((px < -0.5) | (px > size - 0.5), axis=2) | (p_CP[..., 2] <= 0)).any(1)
+    centroid = p_CP.mean(axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        reference = centroid[:, :2] / centroid[:, 2:] @ series["camera_K"][:2, :2].T \
+            + series["camera_K"][:2, 2]
+    reference_out = np.any((reference < -0.5) | (reference > size - 0.5), axis=1) \
+        | (centroid[:, 2] <= 0)
+    return points_out, reference_out
+
+
+def line_deviation(series: dict, goal: np.ndarray) -> float:
+    """The camera centre's largest distance from the straight segment from its start to
+    ``goal`` (m); from the start itself when it starts at the goal (a pure rotation)."""
+    path = series["camera_position"]
+    segment = goal - path[0]
+    length2 = float(segment @ segment)
+    along = np.clip((path - path[0]) @ segment / length2, 0.0, 1.0) if length2 > 0 \
+        else np.zeros(len(path))
+    return float(np.linalg.norm(path - path[0] - along[:, None] * segment, axis=1).max())
+
+
+def summary_rows(results: dict) -> list[dict]:
+    """One row per run: its status and iterations, the retreat (max depth over the initial
+    one), the camera path's deviation from the straight line, and whether the target (and the
+    reference point) stayed in view."""
+    rows = []
+    for (case, law), result in results.items():
+        series, metrics = result.series, result.metrics
+        goal = result.scenario.camera_pose_desired.GetDeterministicValue().translation()
+        points_out, reference_out = out_of_view(series)
+        initial_depth = float(series["p_CP"][0, :, 2].max())
+        rows.append({
+            "case": case, "law": law, "status": metrics["status"],
+            "iterations": metrics["iterations"], "initial_depth": initial_depth,
+            "max_depth": metrics["max_depth"],
+            "retreat": metrics["max_depth"] / initial_depth,
+            "line_deviation_m": line_deviation(series, goal),
+            "target_stayed_in_view": not bool(points_out.any()),
+            "reference_stayed_in_view": not bool(reference_out.any()),
+        })
+    return rows
+
+
+def figure(width: float, height: float) -> Figure:
+    fig = Figure(figsize=(width, height), dpi=100, layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def draw_comparison(results: dict) -> dict[str, Figure]:
+    """The comparison's figures by file stem: the camera's 3-D paths, the image trajectories
+    with the image border, and the max depth per case and law."""
+    cases = list(dict.fromkeys(case for case, _ in results))
+    laws = list(dict.fromkeys(law for _, law in results))
+    figures = {}
+
+    paths = figure(4.2 * len(cases), 4.2)
+    for i, case in enumerate(cases):
+        ax = paths.add_subplot(1, len(cases), i + 1, projection="3d")
+        for law in laws:
+            p = results[case, law].series["camera_position"]
+            ax.plot(p[:, 0], p[:, 1], p[:, 2], color=LAW_COLORS[law], label=law)
+        ax.scatter(*p[-1], color="black", s=12)
+        everything = np.vstack([results[case, law].series["camera_position"] for law in laws])
+        middle = 0.5 * (everything.min(axis=0) + everything.max(axis=0))
+        half = max(0.5, 0.5 * float(np.ptp(everything, axis=0).max()))  # one scale, >= 1 m
+        for axis, centre in zip("xyz", middle):
+            getattr(ax, f"set_{axis}lim")(centre - half, centre + half)
+        ax.set_title(case)
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
+        ax.set_zlabel("z (m)")
+        ax.legend(fontsize="small")
+    paths.suptitle("Camera paths in the target frame (goal: the black dot)")
+    figures["camera_paths"] = paths
+
+    images = figure(3.2 * len(laws), 3.2 * len(cases))
+    axes = images.subplots(len(cases), len(laws), squeeze=False)
+    for i, case in enumerate(cases):
+        for j, law in enumerate(laws):
+            ax, series = axes[i, j], results[case, law].series
+            size = series["image_size"]
+            ax.add_patch(Rectangle((-0.5, -0.5), size[0], size[1], fill=False, color="gray"))
+            for k in range(series["features_px"].shape[1]):
+                ax.plot(*series["features_px"][:, k].T, color=LAW_COLORS[law], lw=1)
+            ax.plot(*series["desired_features_px"].T, "k+", ms=8)
+            ax.plot(*series["features_px"][0].T, "o", color="gray", ms=3)
+            ax.set_xlim(-0.6 * size[0], 1.6 * size[0])
+            ax.set_ylim(1.6 * size[1], -0.6 * size[1])
+            ax.set_aspect("equal")
+            ax.set_title(f"{case}, {law}", fontsize="small")
+    images.suptitle("Image trajectories (grey box: the image; +: desired; o: start)")
+    figures["image_trajectories"] = images
+
+    depth = figure(1.6 * len(cases) * len(laws) / 2 + 2, 3.2)
+    ax = depth.add_subplot()
+    width = 0.8 / len(laws)
+    for j, law in enumerate(laws):
+        values = [results[case, law].metrics["max_depth"] for case in cases]
+        ax.bar(np.arange(len(cases)) + j * width, values, width, color=LAW_COLORS[law],
+               label=law)
+    ax.set_xticks(np.arange(len(cases)) + width * (len(laws) - 1) / 2, cases)
+    ax.set_yscale("log")
+    ax.set_ylabel("max depth of a point (m)")
+    ax.legend()
+    ax.set_title("The retreat: the largest depth of a target point during the run")
+    figures["max_depth"] = depth
+    return figures
+
+
+def write_comparison(results: dict, out_dir) -> list[Path]:
+    """``comparison.json`` (the rows) and the figures (PNG) in ``out_dir`` (created)."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = [write_json(out_dir / "comparison.json", summary_rows(results))]
+    for stem, fig in draw_comparison(results).items():
+        paths.append(out_dir / f"{stem}.png")
+        fig.savefig(paths[-1])
+    return paths
