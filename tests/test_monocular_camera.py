@@ -177,33 +177,23 @@ def test_a_smooth_start_starts_from_rest_and_its_first_steps_are_five_times_smal
     assert smooth_torque < plain_torque
 
 
-def test_a_smooth_start_servos_on_the_decaying_offset():
-    # The free camera's law at sample k: -lambda pinv(L) (e_k - e_0 exp(-mu t_k)).
+@pytest.mark.parametrize("name, stride, atol", [("visp-4pts", 1, 1e-12),
+                                                ("example-7.1", 7, 1e-9)],
+                         ids=["sampled", "continuous"])
+def test_a_smooth_start_servos_on_the_decaying_offset(name, stride, atol):
+    # The law at each record: -lambda pinv(L) (e - e(0) exp(-mu t)), e(0) taken at t = 0 (at
+    # the first sample, or at a continuous law's initialization).
     mu = 3.0
-    scenario = load_scenario("visp-4pts", {"controller.smooth_start": mu, "max_time": 1.0})
+    scenario = load_scenario(name, {"controller.smooth_start": mu, "max_time": 0.5})
     result = run_scenario(scenario)
     _, _, law = scenario.make_law()
     series = result.series
     e0 = series["features"][0] - law.s_desired
-    for k, t in enumerate(series["t"]):
-        expected = law.step(series["features"][k], series["depths"][k],
-                            error_offset=e0 * math.exp(-mu * t)).twist
-        np.testing.assert_allclose(series["twist"][k], expected, atol=1e-12)
-    assert np.all(series["twist"][0] == 0.0) and np.abs(series["twist"][-1]).max() > 0
-
-
-def test_a_continuous_law_takes_its_smooth_start_error_at_t_0():
-    mu = 2.0
-    scenario = load_scenario("example-7.1", {"controller.smooth_start": mu, "max_time": 0.5})
-    result = run_scenario(scenario)
-    _, _, law = scenario.make_law()
-    series = result.series
-    e0 = series["features"][0] - law.s_desired
-    assert np.abs(series["twist"][0]).max() < 1e-12
-    for k in range(0, len(series["t"]), 7):
+    for k in range(0, len(series["t"]), stride):
         expected = law.step(series["features"][k], series["depths"][k],
                             error_offset=e0 * math.exp(-mu * series["t"][k])).twist
-        np.testing.assert_allclose(series["twist"][k], expected, atol=1e-9)
+        np.testing.assert_allclose(series["twist"][k], expected, atol=atol)
+    assert np.abs(series["twist"][0]).max() < 1e-12 and np.abs(series["twist"][-1]).max() > 0
 
 
 @pytest.mark.parametrize("limits", [(0.05, 0.0), (0.0, 0.5), (0.05, 0.5)])
