@@ -147,3 +147,7 @@ def test_an_unknown_law_is_refused_naming_the_field():
         load_scenario("visp-4pts", {"controller.law": "hybrid"}).validate()
     with pytest.raises(ValueError, match="extractor.pose_source must be one of pnp, truth"):
         load_scenario("visp-4pts", {"extractor.pose_source": "guess"}).validate()
+    for overrides in ({"camera.latency": 0.04}, {"camera.kind": "rendered"}):
+        with pytest.raises(ValueError, match="extractor.pose_source truth is the synthetic"):
+            load_scenario("visp-4pts", {"extractor.pose_source": "truth", **overrides}
+                          ).validate()

@@ -13,6 +13,7 @@ from pydrake.math import RigidTransform
 
 from cameras.config import BelievedIntrinsics, CameraConfig
 from cameras.lens import read_through_lens, undistort_pixels
+from cameras.markers import MarkerBoardConfig, corner_points
 from cameras.feature_extractor import ExtractorSettings
 from cameras.targets import TargetBoardConfig
 from diagrams.scenarios.base import Scenario
@@ -21,9 +22,13 @@ from ibvs.convergence import ConvergenceTest
 from ibvs.ibvs_law import IbvsLaw, IbvsSettings
 from ibvs.interaction import interaction_matrix
 from ibvs.pose_laws import POSE_LAWS, PoseBasedLaw
-from ibvs.validation import require_at_most, require_non_negative, require_positive
+from ibvs.validation import (require_at_most, require_choice, require_non_negative,
+                             require_positive)
 
 RENDERED_TOLERANCE_PX = 0.5
+# What the camera servos on: a board of dots at target_points, or a board of fiducial markers
+# whose corners are the target points.
+TARGETS = ("dots", "markers")
 
 
 @dataclass
@@ -67,8 +72,11 @@ class IbvsScenario(Scenario):
     desired_features_px: list[list[float]] = field(default_factory=list)
     camera: CameraConfig = field(default_factory=CameraConfig)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
-    # How the rendered board looks; its dots sit at target_points.
+    target: str = "dots"
+    # How the rendered board of dots looks; its dots sit at target_points.
     target_board: TargetBoardConfig = field(default_factory=TargetBoardConfig)
+    # The markers of `target: markers`: their corners replace target_points.
+    marker_board: MarkerBoardConfig = field(default_factory=MarkerBoardConfig)
     extractor: ExtractorSettings = field(default_factory=ExtractorSettings)
     # `features_lost` once fewer than 3 points were seen for this long (s).
     lost_grace_time: float = 1.0
@@ -81,6 +89,10 @@ class IbvsScenario(Scenario):
 
     def validate(self) -> None:
         super().validate()
+        require_choice("target", self.target, TARGETS)
+        if self.target == "markers":
+            self.marker_board.validate()
+            self.target_points = corner_points(self.marker_board).tolist()
         points = np.asarray(self.target_points, dtype=float)
         if points.ndim != 2 or points.shape[1] != 3:
             raise ValueError("target_points must be a list of [x, y, z] points in metres "
@@ -100,7 +112,14 @@ class IbvsScenario(Scenario):
         if self.extractor.depth_source == "estimated" and self.controller.period <= 0:
             raise ValueError("extractor.depth_source estimated needs controller.period > 0 (it "
                              f"estimates from frame to frame; got {self.controller.period})")
-        self.target_board.validate(self.target_points)
+        if self.extractor.pose_source == "truth" and (self.camera.kind != "synthetic"
+                                                      or self.camera.latency > 0):
+            raise ValueError("extractor.pose_source truth is the synthetic camera's bypass of "
+                             "PnP: it needs camera.kind synthetic and no camera.latency (the "
+                             f"true pose is not delayed; got camera.kind {self.camera.kind}, "
+                             f"camera.latency {self.camera.latency})")
+        if self.target == "dots":
+            self.target_board.validate(self.target_points)
         require_positive("divergence_depth_factor", self.divergence_depth_factor)
         require_positive("stall_time", self.stall_time)
         require_positive("stall_tolerance", self.stall_tolerance)
