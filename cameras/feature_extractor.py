@@ -27,6 +27,9 @@ from ibvs.interaction import interaction_matrix
 from ibvs.validation import require_choice, require_positive
 
 DEPTH_SOURCES = ("depth_image", "constant", "input", "estimated", "pose")
+# How a marker's corners are refined (cameras.marker_extractor): its fitted sides, or one of
+# cv2.aruco's refinements.
+CORNER_REFINEMENTS = ("edges", "subpix", "contour", "apriltag")
 
 
 class ExtractorStatus(IntEnum):
@@ -71,6 +74,7 @@ class ExtractorSettings:
     # The target's pose for the pose-based laws: pnp (cv2.solvePnP on the measured points) or
     # truth (the synthetic camera's true pose, no PnP).
     pose_source: str = "pnp"
+    corner_refinement: str = "edges"  # a marker board's: edges, subpix, contour or apriltag
 
     def validate(self, prefix: str = "extractor") -> None:
         if not 0 < self.threshold <= 255:
@@ -92,6 +96,8 @@ class ExtractorSettings:
         require_positive(f"{prefix}.observer_gain", self.observer_gain)
         require_positive(f"{prefix}.min_parallax_px", self.min_parallax_px)
         require_choice(f"{prefix}.pose_source", self.pose_source, POSE_SOURCES)
+        require_choice(f"{prefix}.corner_refinement", self.corner_refinement,
+                       CORNER_REFINEMENTS)
 
     def depth_estimation(self, num_points: int, period: float, fx: float
                          ) -> DepthEstimation | None:

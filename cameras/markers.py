@@ -9,13 +9,11 @@ T turned by ``yaw_deg`` about z. The features are the markers' corners, in one f
 (`corner_points`), which is the order `cv2.aruco.ArucoDetector.detectMarkers` returns them.
 
 RenderEngineVtk textures a mesh through its OBJ material (``map_Kd``), so the board's printed
-face is an OBJ quad whose PNG texture is drawn here (each texel the area average of the marker
-cells it covers: edges at their exact sub-texel place) and the board's body a box just behind
-it, as the dot board's is. The files go in a folder named by a hash of what they show, written
-once and shared by every process that builds the same board.
+face is an OBJ quad whose PNG texture is drawn here (each texel shaded by the share of it the
+black cells cover, so that edges keep their sub-texel place) and the board's body a box just
+behind it, as the dot board's is. The files go in a folder named by a hash of what they show,
+written once and shared by every process that builds the same board.
 """
-
-from __future__ import annotations
 
 import hashlib
 import json
@@ -36,8 +34,7 @@ from ibvs.validation import require_finite, require_positive
 DICTIONARY_NAMES = tuple(sorted(name for name in dir(cv2.aruco) if name.startswith("DICT_")))
 MAX_TEXTURE_PX = 8192  # per side: within every OpenGL's texture limit
 MIN_TEXELS_PER_CELL = 4  # so that the texture draws a cell's edges, not a blur
-SUPERSAMPLING = 4  # samples per texel side when drawing the texture (16 per texel)
-_FORMAT = 1  # bump when the generated files change for the same configuration
+SUPERSAMPLING = 4  # samples per texel side for a marker turned off T's axes
 
 
 @dataclass
@@ -72,7 +69,12 @@ class MarkerBoardConfig:
 
     ``margin``: the board's edge beyond the outermost marker corner, white (the board colour):
     the quiet zone the detector needs, at least one cell of the largest marker.
-    ``texture_px_per_m``: the resolution of the printed face's texture.
+    ``texture_px_per_m``: the resolution of the printed face's texture. RenderEngineVtk
+    samples textures bilinearly without mipmaps, so a texture finer than the image aliases
+    (its edges land on whole pixels) while a coarser one only blurs them, which the corner
+    refinement does not mind: with a 600 px focal length, 0.25 m to 2 m away, 1000 px/m gave
+    corners within 0.002 to 0.09 px RMS, 500 px/m within 0.003 to 0.04, 4000 px/m within
+    0.006 to 0.19. A texel of 1 mm still draws a 5 cm AprilTag's cells 6 texels wide.
     """
 
     dictionary: str = "DICT_APRILTAG_36h11"
@@ -80,7 +82,7 @@ class MarkerBoardConfig:
     margin: float = 0.02
     board_rgba: list[float] = field(default_factory=lambda: [1.0, 1.0, 1.0, 1.0])
     board_thickness: float = 0.005
-    texture_px_per_m: float = 4000.0
+    texture_px_per_m: float = 1000.0
 
     def validate(self, prefix: str = "marker_board") -> None:
         """Checks the dictionary, every marker (id, size, place, no overlap, quiet zone) and the
@@ -192,44 +194,74 @@ def corner_points(board: MarkerBoardConfig) -> np.ndarray:
 def board_texture(board: MarkerBoardConfig) -> np.ndarray:
     """The printed face as an RGB image (rows, cols, 3) uint8: row 0 along T's lowest y,
     column 0 along its lowest x, one texel 1 / ``texture_px_per_m`` m; the markers' cells
-    from `cv2.aruco.generateImageMarker` on the board colour."""
+    from `cv2.aruco.generateImageMarker` on the board colour, each texel shaded by the share
+    of it that black cells cover."""
     board.validate()
     dictionary = board.aruco_dictionary()
-    rows, cols = board.texture_shape()
+    cells = dictionary.markerSize + 2
+    shape = board.texture_shape()
     lo, _ = board.extent()
-    ppm, n = board.texture_px_per_m, SUPERSAMPLING
-    black = np.zeros((rows, cols))
-    offsets = (np.arange(n) + 0.5) / n
+    black = np.zeros(shape)
     for marker in board.markers:
-        cells = dictionary.markerSize + 2
-        white = cv2.aruco.generateImageMarker(dictionary, marker.id, cells, borderBits=1) > 0
-        centre = np.asarray(marker.position, dtype=float)
-        c, s = math.cos(math.radians(marker.yaw_deg)), math.sin(math.radians(marker.yaw_deg))
-        (c0, r0), (c1, r1) = np.floor((marker.corners()[:, :2].min(axis=0) - lo) * ppm), \
-            np.ceil((marker.corners()[:, :2].max(axis=0) - lo) * ppm)
-        r0, c0, r1, c1 = max(int(r0), 0), max(int(c0), 0), min(int(r1), rows), min(int(c1), cols)
-        for r in range(r0, r1):  # a row of texels at a time: n x n samples each
-            y = lo[1] + (r + offsets) / ppm - centre[1]
-            x = lo[0] + (np.arange(c0, c1)[:, None] + offsets[None, :]).ravel() / ppm - \
-                centre[0]
-            X, Y = np.meshgrid(x, y)
-            u = (c * X + s * Y) / marker.size + 0.5  # the marker's own frame, in [0, 1)
-            v = (-s * X + c * Y) / marker.size + 0.5
-            inside = (u >= 0) & (u < 1) & (v >= 0) & (v < 1)
-            iu = np.clip((u * cells).astype(int), 0, cells - 1)
-            iv = np.clip((v * cells).astype(int), 0, cells - 1)
-            dark = inside & ~white[iv, iu]
-            black[r, c0:c1] += dark.reshape(n, c1 - c0, n).mean(axis=(0, 2))
+        dark = cv2.aruco.generateImageMarker(dictionary, marker.id, cells, borderBits=1) == 0
+        turns = marker.yaw_deg / 90.0
+        if abs(turns - round(turns)) < 1e-9:  # cells along T's axes: exact shares
+            black += _aligned_cover(np.rot90(dark, -round(turns)), marker, lo,
+                                    board.texture_px_per_m, shape)
+        else:
+            black += _sampled_cover(dark, marker, lo, board.texture_px_per_m, shape)
     rgb = np.asarray(board.board_rgba[:3]) * 255.0
     return np.rint((1.0 - np.clip(black, 0.0, 1.0))[:, :, None] * rgb).astype(np.uint8)
+
+
+def _aligned_cover(dark: np.ndarray, marker: MarkerConfig, lo: np.ndarray, ppm: float,
+                   shape: tuple[int, int]) -> np.ndarray:
+    """The share of each texel (rows, cols) covered by the marker's ``dark`` cells, laid out
+    along T's axes (row i at the i-th lowest y): the product of the overlaps along x and y."""
+    cell_edges = np.linspace(-0.5, 0.5, len(dark) + 1) * marker.size
+
+    def overlaps(n, axis):  # (texels, cells): the share of each texel's side in each cell
+        texel = lo[axis] + np.arange(n + 1) / ppm
+        cell = marker.position[axis] + cell_edges
+        return np.clip(np.minimum(texel[1:, None], cell[None, 1:])
+                       - np.maximum(texel[:-1, None], cell[None, :-1]), 0.0, None) * ppm
+
+    return overlaps(shape[0], 1) @ dark.astype(float) @ overlaps(shape[1], 0).T
+
+
+def _sampled_cover(dark: np.ndarray, marker: MarkerConfig, lo: np.ndarray, ppm: float,
+                   shape: tuple[int, int]) -> np.ndarray:
+    """The share of each texel covered by the marker's ``dark`` cells, turned by its yaw,
+    from SUPERSAMPLING x SUPERSAMPLING samples per texel (a slanted edge's errors average out
+    along it)."""
+    cells, n = len(dark), SUPERSAMPLING
+    rows, cols = shape
+    black = np.zeros(shape)
+    centre = np.asarray(marker.position, dtype=float)
+    c, s = math.cos(math.radians(marker.yaw_deg)), math.sin(math.radians(marker.yaw_deg))
+    corners = marker.corners()[:, :2]
+    c0, r0 = np.maximum(np.floor((corners.min(axis=0) - lo) * ppm).astype(int), 0)
+    c1, r1 = np.minimum(np.ceil((corners.max(axis=0) - lo) * ppm).astype(int), [cols, rows])
+    offsets = (np.arange(n) + 0.5) / n
+    x = lo[0] + (np.arange(c0, c1)[:, None] + offsets[None, :]).ravel() / ppm - centre[0]
+    for r in range(r0, r1):  # a row of texels at a time
+        X, Y = np.meshgrid(x, lo[1] + (r + offsets) / ppm - centre[1])
+        u = (c * X + s * Y) / marker.size + 0.5  # the marker's own frame, in [0, 1)
+        v = (-s * X + c * Y) / marker.size + 0.5
+        inside = (u >= 0) & (u < 1) & (v >= 0) & (v < 1)
+        cell = dark[np.clip((v * cells).astype(int), 0, cells - 1),
+                    np.clip((u * cells).astype(int), 0, cells - 1)]
+        black[r, c0:c1] = (inside & cell).reshape(n, c1 - c0, n).mean(axis=(0, 2))
+    return black
 
 
 def board_mesh_folder(board: MarkerBoardConfig) -> Path:
     """The folder of the board's printed face: ``face.obj`` (a quad on z = 0 facing -z),
     ``face.mtl`` and ``face.png``; written on first use in a folder named by a hash of the
-    board's look, under the system's temporary folder."""
+    board's look and of the code that draws it, under the system's temporary folder."""
     board.validate()
-    key = json.dumps({"format": _FORMAT, **asdict(board)}, sort_keys=True)
+    key = json.dumps({"code": hashlib.sha256(Path(__file__).read_bytes()).hexdigest(),
+                      "opencv": cv2.__version__, **asdict(board)}, sort_keys=True)
     folder = Path(tempfile.gettempdir()) / "ibvs_marker_boards" / hashlib.sha256(
         key.encode()).hexdigest()[:16]
     if (folder / "face.obj").exists():

@@ -121,6 +121,9 @@ class EyeInHandScenario(IbvsScenario):
             raise ValueError(
                 f"joint_position_limits_deg must be empty or {len(self.q0_deg)} pairs "
                 f"[lower, upper] with lower < upper (got {self.joint_position_limits_deg})")
+        if self.occlusion.dot >= 0 and self.target != "dots":
+            raise ValueError(f"occlusion.dot must be negative (none) with target {self.target} "
+                             f"(it hides a dot; got {self.occlusion.dot})")
         if self.occlusion.dot >= len(self.target_points):
             raise ValueError(f"occlusion.dot must be < {len(self.target_points)} (the number of "
                              f"dots) or negative for none (got {self.occlusion.dot})")

@@ -135,8 +135,11 @@ class IbvsScenario(Scenario):
                     f"image (got {self.desired_features_px})")
         s_desired, Z_desired = self.desired_features(camera)
         if not np.all(np.isfinite(s_desired)):
-            raise ValueError("controller.intrinsics.distortion has no inverse at the desired "
-                             "image: the believed lens model folds over there")
+            name = ("camera.distortion" if self.controller.intrinsics.distortion is None
+                    else "controller.intrinsics.distortion")
+            raise ValueError(f"{name} must have an inverse at the desired image (the lens "
+                             f"model the controller believes folds over there; got "
+                             f"{list(self.controller_camera()[1])})")
         if self.camera.bounded_image:
             desired_px = camera.normalized_to_pixel(s_desired)
             outside = np.flatnonzero(~camera.in_image(desired_px))

@@ -25,9 +25,11 @@ from pydrake.systems.primitives import ZeroOrderHold
 
 from cameras.depth_estimator import SampledMeasurement
 from cameras.feature_extractor import FeatureExtractor
+from cameras.marker_extractor import MarkerExtractor
 from cameras.pose_estimation import PoseEstimation, TruePose
 from cameras.rendering import RenderedCamera, add_rendered_camera, connect_to_extractor
 from cameras.synthetic import SyntheticPointCamera
+from cameras.markers import add_marker_board
 from cameras.targets import add_target_board
 from diagrams.run.loop import Loop, Observation, add_logs
 from diagrams.scenarios.ibvs import IbvsScenario
@@ -104,7 +106,7 @@ def add_measurement(builder, scenario: IbvsScenario, point_camera: SyntheticPoin
             builder.Connect(X_WC_port, estimator.GetInputPort("X_WC"))
         else:
             estimator = builder.AddNamedSystem("pose_estimation", PoseEstimation(
-                p_TP, settings.constant_depth))
+                p_TP, settings.constant_depth, squares=scenario.target == "markers"))
             for name in ("features", "visible"):
                 builder.Connect(ports[name], estimator.GetInputPort(name))
         pose = estimator.GetOutputPort("target_pose")
@@ -333,9 +335,13 @@ def detection_error_px(camera: PinholeCamera, arrays: dict) -> float | None:
 
 
 def target_scene(builder, scenario: IbvsScenario, X_WT: RigidTransform, time_step: float = 0.0):
-    """A plant and SceneGraph holding the scenario's target board at X_WT (not finalized)."""
+    """A plant and SceneGraph holding the scenario's target board (of dots or markers) at X_WT
+    (not finalized)."""
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step)
-    add_target_board(plant, scenario.target_board, scenario.target_points, X_WT)
+    if scenario.target == "markers":
+        add_marker_board(plant, scenario.marker_board, X_WT)
+    else:
+        add_target_board(plant, scenario.target_board, scenario.target_points, X_WT)
     return plant, scene_graph
 
 
@@ -352,13 +358,19 @@ def add_camera_and_extractor(builder, scene_graph, scenario: IbvsScenario, s_des
 
 def add_extractor(builder, scenario: IbvsScenario, s_desired, camera: RenderedCamera
                   ) -> FeatureExtractor:
-    """The extractor reading the images of ``camera`` at the controller's period, converting
-    its centroids with what the controller believes of the camera."""
+    """The extractor reading the images of ``camera`` at the controller's period (of dots or
+    of markers), converting its points with what the controller believes of the camera."""
     believed, distortion = scenario.controller_camera()
-    extractor = builder.AddNamedSystem("feature_extractor", FeatureExtractor(
-        camera.camera, s_desired, scenario.controller.period, scenario.extractor,
-        scenario.target_board.relative_dot_areas(len(scenario.target_points)),
-        believed, distortion))
+    period = scenario.controller.period
+    if scenario.target == "markers":
+        extractor = MarkerExtractor(camera.camera, scenario.marker_board, period,
+                                    scenario.extractor, believed, distortion)
+    else:
+        extractor = FeatureExtractor(
+            camera.camera, s_desired, period, scenario.extractor,
+            scenario.target_board.relative_dot_areas(len(scenario.target_points)),
+            believed, distortion)
+    extractor = builder.AddNamedSystem("feature_extractor", extractor)
     connect_to_extractor(builder, camera, extractor)
     return extractor
 
