@@ -41,7 +41,8 @@ def test_corke_classic_example_converges_with_estimated_depth_from_1_m(method):
     assert result.metrics["iterations"] <= 1.15 * exact.metrics["iterations"]
 
 
-@pytest.mark.parametrize("method", ["least_squares", "observer"])
+@pytest.mark.parametrize("method", ["least_squares",
+                                    pytest.param("observer", marks=pytest.mark.slow)])
 def test_the_synthetic_arm_estimates_its_depth_from_the_measured_joints(method):
     # A point near the focus of expansion moves little in the image: the two-frame estimate
     # must judge its parallax by what it measured, not by the wrong guess (it once kept the

@@ -84,6 +84,7 @@ def test_ibvs_retreats_past_600_at_0_99_pi():
     assert result.status == "converged" and result.metrics["max_depth"] > 600
 
 
+@pytest.mark.slow
 def test_the_classic_comparison_pbvs_loses_the_target_where_2_5d_keeps_it():
     results = {(case, law): run(comparison_scenario(case, law))
                for case in ("rotation-170", "combined") for law in ("pbvs", "2.5d")}
@@ -151,3 +152,47 @@ def test_an_unknown_law_is_refused_naming_the_field():
         with pytest.raises(ValueError, match="extractor.pose_source truth is the synthetic"):
             load_scenario("visp-4pts", {"extractor.pose_source": "truth", **overrides}
                           ).validate()
+
+
+def test_2_5d_on_visp_tutorial_converges_with_no_retreat():
+    result = run_scenario("visp-4pts", {"controller.law": "2.5d", "controller.tolerance": 1e-4})
+    assert result.status == "converged"
+    assert result.metrics["max_depth"] <= 1.001 * result.series["p_CP"][0, :, 2].max()
+
+
+# The main job on a fiducial marker.
+
+def goal_errors(result) -> tuple[float, float]:
+    """(m, degrees) between the camera's final pose and its desired pose."""
+    scenario = result.scenario
+    X_WC_goal = (scenario.target_pose.GetDeterministicValue()
+                 @ scenario.camera_pose_desired.GetDeterministicValue())
+    R_final = result.series["camera_rotation"][-1]
+    p_final = result.series["camera_position"][-1]
+    cos = (np.trace(X_WC_goal.rotation().matrix().T @ R_final) - 1) / 2
+    return (float(np.linalg.norm(p_final - X_WC_goal.translation())),
+            float(np.degrees(np.arccos(np.clip(cos, -1, 1)))))
+
+
+@pytest.mark.parametrize("law", ["pbvs", pytest.param("2.5d", marks=pytest.mark.slow),
+                                 pytest.param("ibvs", marks=pytest.mark.slow)])
+def test_the_synthetic_arm_servos_on_the_tag_corners_with_each_law(law):
+    result = run_scenario("eye-in-hand-apriltag", {"camera.kind": "synthetic",
+                                                   "controller.law": law})
+    assert result.status == "converged"
+    position, angle = goal_errors(result)
+    assert position < 1e-3 and angle < 0.1
+    assert result.series["features"].shape[1] == 8  # the tag's four corners
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("law", ["pbvs", "ibvs"])
+def test_the_rendered_arm_servos_on_an_apriltag(law):
+    result = run_scenario("eye-in-hand-apriltag", {"controller.law": law})
+    assert result.status == "converged"
+    position, angle = goal_errors(result)
+    if law == "pbvs":
+        assert position < 1e-3 and angle < 0.1
+    else:
+        assert result.metrics["final_error_px"] < 0.5
+    assert result.metrics["detection_error_px"] < 0.1  # the corners, refined
