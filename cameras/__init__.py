@@ -7,5 +7,11 @@
   `ColorImageNoise`.
 - `cameras.targets`: `TargetBoardConfig` (YAML), `target_board_sdf`, `add_target_board`.
 - `cameras.dot_detection`: blobs, the initial correspondence and tracking (OpenCV, no Drake).
-- `cameras.feature_extractor`: `FeatureExtractor`, the system that turns images into s, Z, L.
+- `cameras.feature_extractor`: `FeatureExtractor`, the system that turns images into s, Z, L,
+  and the settings every extractor shares.
+- `cameras.markers`: `MarkerBoardConfig` (YAML), AprilTag/ArUco boards and their textures.
+- `cameras.marker_extractor`: `MarkerExtractor`, marker corners with the dot extractor's ports.
+- `cameras.lens`: OpenCV's distortion model, `ImageDistortion`, `read_through_lens`.
+- `cameras.depth_estimator`: estimated depth in a system; `SampledMeasurement`.
+- `cameras.pose_estimation`: the target's pose by PnP (`PoseEstimation`) or the truth.
 """

@@ -51,6 +51,26 @@ _POINT_TO_FRAME = {PointStatus.OUT_OF_VIEW: ExtractorStatus.OUT_OF_VIEW,
                    PointStatus.LOST: ExtractorStatus.LOST}
 
 
+class FrameTimes:
+    """The counters behind an extractor's ``stats``, in discrete state on ``system``: frames
+    processed (the camera renders once for each), seconds evaluating the input images (so
+    rendering) and seconds on the image work."""
+
+    def __init__(self, system: LeafSystem):
+        self.index = system.DeclareDiscreteState(3)
+
+    def stats(self, context) -> dict:
+        frames, render, extract = context.get_discrete_state(self.index).value()
+        return {"frames_rendered": int(frames), "render_time_s": float(render),
+                "extract_time_s": float(extract)}
+
+    def add(self, context, discrete_state, render_s: float, extract_s: float) -> None:
+        """Counts one more frame, which took these times."""
+        frames, render, extract = context.get_discrete_state(self.index).value()
+        discrete_state.get_mutable_vector(self.index).SetFromVector(
+            [frames + 1, render + render_s, extract + extract_s])
+
+
 @dataclass
 class ExtractorSettings:
     """Settings of the extractor (YAML-loadable). Intensities in 0-255 gray levels."""
@@ -203,8 +223,7 @@ class FeatureExtractor(LeafSystem):
             self._state[name] = self.DeclareDiscreteState(np.asarray(value, dtype=float))
             self.DeclareStateOutputPort(name, self._state[name])
         self._state["areas"] = self.DeclareDiscreteState(n)
-        # frames processed, seconds evaluating the images (rendering), seconds extracting
-        self._state["stats"] = self.DeclareDiscreteState(3)
+        self._times = FrameTimes(self)
         estimation = settings.depth_estimation(n, period, self._believed.fx)
         self._estimated = None if estimation is None else EstimatedDepths(self, estimation)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
@@ -217,9 +236,7 @@ class FeatureExtractor(LeafSystem):
         """``frames_rendered`` (frames processed: the camera renders once for each),
         ``render_time_s`` (evaluating the input images, so rendering) and ``extract_time_s``
         (the image work), so far in ``context``."""
-        frames, render, extract = context.get_discrete_state(self._state["stats"]).value()
-        return {"frames_rendered": int(frames), "render_time_s": float(render),
-                "extract_time_s": float(extract)}
+        return self._times.stats(context)
 
     def _value(self, context, name) -> np.ndarray:
         return context.get_discrete_state(self._state[name]).value()
@@ -258,10 +275,8 @@ class FeatureExtractor(LeafSystem):
         }
         for name, value in values.items():
             discrete_state.get_mutable_vector(self._state[name]).SetFromVector(value)
-        frames, render_s, extract_s = self._value(context, "stats")
-        done = time.perf_counter()
-        discrete_state.get_mutable_vector(self._state["stats"]).SetFromVector(
-            [frames + 1, render_s + rendered - start, extract_s + done - rendered])
+        self._times.add(context, discrete_state, rendered - start,
+                        time.perf_counter() - rendered)
 
     def _depths(self, context, discrete_state, depth, blobs, tracks, s) -> np.ndarray:
         """Each dot's depth: measured (or estimated) where possible, else the last valid one."""

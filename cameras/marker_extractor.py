@@ -26,7 +26,7 @@ from pydrake.systems.framework import LeafSystem
 from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U
 
 from cameras.depth_estimator import EstimatedDepths
-from cameras.feature_extractor import ExtractorSettings, to_gray
+from cameras.feature_extractor import ExtractorSettings, FrameTimes, to_gray
 from cameras.lens import distort_normalized, undistort_pixels
 from cameras.markers import MarkerBoardConfig, corner_points
 from ibvs.camera import PinholeCamera
@@ -145,8 +145,7 @@ class MarkerExtractor(LeafSystem):
         for name, value in initial.items():
             self._state[name] = self.DeclareDiscreteState(np.asarray(value, dtype=float))
             self.DeclareStateOutputPort(name, self._state[name])
-        # frames processed, seconds evaluating the images (rendering), seconds extracting
-        self._state["stats"] = self.DeclareDiscreteState(3)
+        self._times = FrameTimes(self)
         estimation = settings.depth_estimation(n, period, self._believed.fx)
         self._estimated = None if estimation is None else EstimatedDepths(self, estimation)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
@@ -158,9 +157,7 @@ class MarkerExtractor(LeafSystem):
     def stats(self, context) -> dict:
         """``frames_rendered``, ``render_time_s`` (evaluating the input images, so rendering)
         and ``extract_time_s`` (detection, refinement, depths), so far in ``context``."""
-        frames, render, extract = context.get_discrete_state(self._state["stats"]).value()
-        return {"frames_rendered": int(frames), "render_time_s": float(render),
-                "extract_time_s": float(extract)}
+        return self._times.stats(context)
 
     def _value(self, context, name) -> np.ndarray:
         return context.get_discrete_state(self._state[name]).value()
@@ -199,10 +196,8 @@ class MarkerExtractor(LeafSystem):
         }
         for name, value in values.items():
             discrete_state.get_mutable_vector(self._state[name]).SetFromVector(value)
-        frames, render_s, extract_s = self._value(context, "stats")
-        done = time.perf_counter()
-        discrete_state.get_mutable_vector(self._state["stats"]).SetFromVector(
-            [frames + 1, render_s + rendered - start, extract_s + done - rendered])
+        self._times.add(context, discrete_state, rendered - start,
+                        time.perf_counter() - rendered)
 
     def _find(self, gray: np.ndarray) -> dict:
         """{marker index: (its corners normalized (4, 2), in pixels (4, 2))} for the board's
