@@ -16,7 +16,9 @@ from typing import Optional
 
 from pydrake.systems.sensors import CameraInfo
 
-from cameras.lens import check_distortion
+import numpy as np
+
+from cameras.lens import check_distortion, undistort_pixels
 
 from ibvs.camera import PinholeCamera
 from ibvs.validation import require_choice, require_non_negative, require_positive
@@ -85,6 +87,11 @@ class CameraConfig:
         if not self.renderer_name:
             raise ValueError("camera.renderer_name must not be empty")
         check_distortion("camera.distortion", self.distortion)
+        if any(self.distortion):
+            border = image_border(camera)
+            if not np.all(np.isfinite(undistort_pixels(border, camera, self.distortion))):
+                raise ValueError(f"camera.distortion must have an inverse over the whole image "
+                                 f"(the model folds over inside it; got {self.distortion})")
         require_non_negative("camera.latency", self.latency)
 
 
@@ -127,6 +134,16 @@ class BelievedIntrinsics:
         """The believed distortion coefficients."""
         coefficients = camera_distortion if self.distortion is None else self.distortion
         return tuple(check_distortion("controller.intrinsics.distortion", coefficients))
+
+
+def image_border(camera: PinholeCamera, step: float = 4.0) -> np.ndarray:
+    """Pixels along the image's edge (N, 2), every ``step`` px: where a lens bends most."""
+    u = np.arange(0.0, camera.width - 1 + step, step).clip(max=camera.width - 1)
+    v = np.arange(0.0, camera.height - 1 + step, step).clip(max=camera.height - 1)
+    return np.vstack([np.column_stack([u, np.zeros_like(u)]),
+                      np.column_stack([u, np.full_like(u, camera.height - 1)]),
+                      np.column_stack([np.zeros_like(v), v]),
+                      np.column_stack([np.full_like(v, camera.width - 1), v])])
 
 
 def to_camera_info(camera: PinholeCamera) -> CameraInfo:

@@ -19,7 +19,7 @@ from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U
 
 from cameras.depth_estimator import EstimatedDepths
 from cameras.dot_detection import PointStatus, Tracks, detect_blobs, no_tracks, track
-from cameras.lens import undistort_pixels
+from cameras.lens import distort_normalized, undistort_pixels
 from cameras.pose_estimation import POSE_SOURCES
 from ibvs.camera import PinholeCamera
 from ibvs.depth_estimation import DEPTH_ESTIMATORS, DepthEstimation
@@ -172,6 +172,8 @@ class FeatureExtractor(LeafSystem):
     it is how the initial correspondence tells the dots of a symmetric pattern apart.
     """
 
+    Status = ExtractorStatus  # the values of the ``status`` output
+
     def __init__(self, camera: PinholeCamera, desired_features, period: float,
                  settings: ExtractorSettings | None = None, relative_areas=None,
                  believed: PinholeCamera | None = None, distortion=()):
@@ -185,7 +187,8 @@ class FeatureExtractor(LeafSystem):
                              f"(got {s_desired.tolist()})")
         n = len(s_desired) // 2
         self._believed, self._distortion = believed or camera, tuple(distortion)
-        reference_px = self._believed.normalized_to_pixel(s_desired.reshape(n, 2))
+        reference_px = self._believed.normalized_to_pixel(
+            distort_normalized(s_desired.reshape(n, 2), self._distortion))
         spacing = np.linalg.norm(reference_px[:, None] - reference_px[None], axis=2)
         if n < 2 or np.min(spacing + np.diag(np.full(n, np.inf))) < 1.0:
             raise ValueError(f"extractor.desired_features must be at least 2 points at least "

@@ -104,6 +104,8 @@ class MarkerExtractor(LeafSystem):
     X_TC = (0, 0, -constant_depth), unrotated.
     """
 
+    Status = MarkerStatus  # the values of the ``status`` output
+
     def __init__(self, camera: PinholeCamera, board: MarkerBoardConfig, period: float,
                  settings: ExtractorSettings | None = None,
                  believed: PinholeCamera | None = None, distortion=()):

@@ -2,8 +2,7 @@
 ``cv2.solvePnP``, or the truth (``extractor.pose_source: truth``, the synthetic camera's
 bypass). Either gives every point's depth too (``extractor.depth_source: pose``).
 
-A pose is published as 13 numbers, ``[valid, p_CT (3), R_CT row by row (9)]``
-(``diagrams.systems.ibvs_controller.POSE_SIZE``).
+A pose is published as POSE_SIZE = 13 numbers, ``[valid, p_CT (3), R_CT row by row (9)]``.
 """
 
 from __future__ import annotations
@@ -15,6 +14,7 @@ from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
 
 POSE_SOURCES = ("pnp", "truth")
+POSE_SIZE = 13
 MIN_PNP_POINTS = 4
 
 
@@ -73,7 +73,7 @@ def square_frame(p_T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def pose_vector(pose) -> np.ndarray:
     """A pose (R_CT, p_CT), or None, as the 13 numbers of a pose port."""
     if pose is None:
-        return np.zeros(13)
+        return np.zeros(POSE_SIZE)
     R, p = pose
     return np.concatenate([[1.0], p, np.asarray(R).reshape(-1)])
 
@@ -121,7 +121,7 @@ class PoseEstimation(LeafSystem):
         self._features = self.DeclareVectorInputPort("features", 2 * n)
         self._visible = self.DeclareVectorInputPort("visible", n)
         self._pose = self.DeclareVectorOutputPort(
-            "target_pose", 13, self._calc_pose,
+            "target_pose", POSE_SIZE, self._calc_pose,
             prerequisites_of_calc={self.all_input_ports_ticket()})
         self.DeclareVectorOutputPort(  # from the pose port, which is cached: one PnP
             "depths", n, lambda context, output: output.SetFromVector(point_depths(
@@ -155,7 +155,7 @@ class TruePose(LeafSystem):
         self._X_WC = self.DeclareAbstractInputPort("X_WC", AbstractValue.Make(RigidTransform()))
         ticket = {self._X_WC.ticket()}
         self.DeclareVectorOutputPort(
-            "target_pose", 13, lambda context, output: output.SetFromVector(
+            "target_pose", POSE_SIZE, lambda context, output: output.SetFromVector(
                 pose_vector(self.pose(context))), prerequisites_of_calc=ticket)
         self.DeclareVectorOutputPort(
             "depths", len(self.p_TP), lambda context, output: output.SetFromVector(

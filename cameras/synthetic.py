@@ -9,7 +9,7 @@ from pydrake.math import RigidTransform
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Demultiplexer
 
-from cameras.lens import read_through_lens
+from cameras.lens import read_through_lens, undistort_pixels
 from ibvs.camera import PinholeCamera
 
 
@@ -61,9 +61,12 @@ class PointProjection(LeafSystem):
     def _read_through_lens(self, measurement: np.ndarray) -> None:
         n = len(self.p_WP)
         in_front = measurement[4 * n + 2:7 * n:3] > 0
-        px, features = read_through_lens(measurement[:2 * n].reshape(n, 2), self.camera,
-                                         *self.lens)
-        visible = in_front & np.isfinite(features).all(axis=1)
+        ideal = measurement[:2 * n].reshape(n, 2)
+        px, features = read_through_lens(ideal, self.camera, *self.lens)
+        # Past the lens model's fold a point far outside lands back inside the image: the
+        # lens does not see it there, so it is visible only where the true lens inverts.
+        seen = np.linalg.norm(undistort_pixels(px, self.camera, self.lens[0]) - ideal, axis=1)
+        visible = in_front & np.isfinite(features).all(axis=1) & (seen < 1e-6)
         if self.bounded_image:
             visible &= self.camera.in_image(px)
         measurement[:2 * n] = np.where(in_front[:, None] & np.isfinite(features), features,

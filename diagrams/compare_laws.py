@@ -91,6 +91,12 @@ def summary_rows(results: dict) -> list[dict]:
     rows = []
     for (case, law), result in results.items():
         series, metrics = result.series, result.metrics
+        if len(series.get("t", ())) == 0:  # it failed before its first record
+            rows.append({"case": case, "law": law, "status": metrics["status"],
+                         "iterations": None, "initial_depth": None, "max_depth": None,
+                         "retreat": None, "line_deviation_m": None,
+                         "target_stayed_in_view": None, "reference_stayed_in_view": None})
+            continue
         goal = result.scenario.camera_pose_desired.GetDeterministicValue().translation()
         points_out, reference_out = out_of_view(series)
         initial_depth = float(series["p_CP"][0, :, 2].max())

@@ -172,8 +172,8 @@ class IbvsLaw:
 
     def stopped(self, image_error: np.ndarray, status: str) -> IbvsStep:
         """A step not taken: a zero twist, the image error as the task's (a pose-based law's
-        task error is then zero: it is not known)."""
-        error = np.zeros(self.error_size) if self.needs_pose else image_error
+        task error is then not known: NaN)."""
+        error = np.full(self.error_size, np.nan) if self.needs_pose else image_error
         return IbvsStep(np.zeros(6), error, np.nan, 0, status, image_error=image_error)
 
     def step(self, s: np.ndarray, Z: np.ndarray, visible: np.ndarray | None = None,

@@ -8,7 +8,9 @@ import numpy as np
 import pytest
 
 from diagrams.notebook import load_scenario, run_scenario
+from cameras.synthetic import SyntheticPointCamera
 from diagrams.run.loop import RunHook
+from pydrake.math import RigidTransform
 from diagrams.scenarios.registry import build as build_scenario
 from ibvs.depth_estimation import DEPTH_STATUSES
 
@@ -232,10 +234,43 @@ def test_acceleration_limits_bound_each_twist_change_and_keep_its_direction(limi
     ({"controller.intrinsics.fx": 700.0, "controller.intrinsics.fx_error": 0.1},
      "give fx or fx_error, not both"),
     ({"controller.intrinsics.cx": 1e4}, "controller.intrinsics: cx must lie inside the image"),
+    ({"extractor.depth_source": "constant", "controller.period": 0.0},
+     "extractor.depth_source constant needs controller.period > 0"),
+    ({"camera.distortion": [-0.8, 0.0, 0.0, 0.0]},
+     "camera.distortion must have an inverse over the whole image"),
 ])
 def test_bad_monocular_settings_name_the_field(overrides, message):
     with pytest.raises(ValueError, match=message):
         load_scenario("visp-4pts", overrides).validate()
+
+
+def test_a_lens_sees_only_what_it_inverts_and_the_desired_image_is_where_it_puts_it():
+    # Past k1 = -0.3's fold (r = 1.05) a point far outside lands back inside the image.
+    scenario = load_scenario("visp-4pts", {"camera.distortion": [-0.3, 0.0, 0.0, 0.0],
+                                           "camera.fx": 600.0, "camera.fy": 600.0})
+    camera = scenario.camera.model()
+    projection = SyntheticPointCamera(np.array([[1.5, 0.0, 1.0], [0.1, 0.0, 1.0]]), camera,
+                                      lens=scenario.synthetic_lens()).projection
+    context = projection.CreateDefaultContext()
+    projection.get_input_port().FixValue(context, RigidTransform())
+    visible = projection.get_output_port().Eval(context)[6:8]
+    assert visible.tolist() == [0.0, 1.0]
+    # A barrel lens pulls a wide target into the image: the desired image is checked there.
+    wide = {"target_points": (2.35 * np.array(load_scenario("free-camera").target_points)
+                              ).tolist()}
+    with pytest.raises(ValueError, match="falls outside"):
+        load_scenario("free-camera", wide).validate()
+    load_scenario("free-camera", {**wide, "camera.distortion": [-0.4, 0.0, 0.0, 0.0]}
+                  ).validate()
+
+
+def test_the_direct_form_keeps_a_memory_of_its_joint_command():
+    result = run_scenario("eye-in-hand", {**SYNTHETIC, "ibvs_form": "direct",
+                                          "controller.smooth_start": 4.0,
+                                          "controller.max_angular_acceleration": 2.0})
+    assert result.status == "converged"
+    change = np.diff(np.vstack([np.zeros(6), result.series["twist"]]), axis=0)[:, 3:] / 0.04
+    assert np.linalg.norm(change, axis=1)[1:].max() < 3.0  # J_c moves between samples
 
 
 def test_the_free_camera_has_no_hand_eye_transform():

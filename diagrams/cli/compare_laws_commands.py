@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from diagrams.cli.run_commands import check_writable
+from diagrams.cli.run_commands import check_writable, number
 from diagrams.compare_laws import CASES, compare_laws, summary_rows, write_comparison
 from ibvs.ibvs_law import LAWS
 
@@ -37,9 +37,13 @@ def run_comparison(args) -> int:
     for row in rows:
         iterations = "-" if row["iterations"] is None else str(row["iterations"])
         print(f"{row['case']:<14}{row['law']:<6}{row['status']:<11}{iterations:>10}"
-              f"{row['retreat']:>9.3g}{row['line_deviation_m']:>13.3g}  "
-              f"{'yes' if row['target_stayed_in_view'] else 'no':<15} "
-              f"{'yes' if row['reference_stayed_in_view'] else 'no'}")
+              f"{number(row['retreat'], '>9.3g')}{number(row['line_deviation_m'], '>13.3g')}  "
+              f"{yes_no(row['target_stayed_in_view']):<15} "
+              f"{yes_no(row['reference_stayed_in_view'])}")
     for path in paths:
         print(f"  wrote {path}")
     return 1 if any(row["status"] == "error" for row in rows) else 0
+
+
+def yes_no(value: bool | None) -> str:
+    return "-" if value is None else "yes" if value else "no"

@@ -29,7 +29,8 @@ from pydrake.systems.framework import LeafSystem
 from pydrake.systems.sensors import ImageRgba8U
 
 from diagrams.run.loop import Loop, RunHook
-from cameras.feature_extractor import ExtractorStatus, FeatureExtractor
+from cameras.feature_extractor import FeatureExtractor
+from cameras.lens import distort_normalized
 
 VIDEO_SUFFIXES = (".mp4", ".gif")
 MP4_CODEC, MP4_PIXEL_FORMAT = "libx264", "yuv420p"  # H.264 as browsers play it
@@ -118,14 +119,16 @@ class CameraVideo(RunHook):
             raise ValueError("--video needs a rendered camera (camera.kind is synthetic)")
         self.frames = builder.AddNamedSystem("video_frames",
                                              ProcessedFrames(extractor, self.write))
+        self.status_type = extractor.Status  # the extractor's own status values
         builder.ConnectToSame(extractor.GetInputPort("color_image"),
                               self.frames.GetInputPort("color_image"))
         for name in EXTRACTOR_RESULTS:
             builder.Connect(extractor.GetOutputPort(name), self.frames.GetInputPort(name))
 
     def start(self, loop: Loop, simulator) -> None:
-        camera = loop.believed_camera
-        self.desired_px = camera.normalized_to_pixel(loop.law.s_desired)
+        camera = loop.believed_camera  # the desired image drawn where the lens puts it
+        self.desired_px = camera.normalized_to_pixel(distort_normalized(
+            loop.law.s_desired.reshape(-1, 2), loop.scenario.controller_camera()[1]))
         open_writer = Mp4Writer if self.path.suffix.lower() == ".mp4" else GifWriter
         self.guarded(lambda: open_writer(self.path, self.frames.period,
                                          (camera.width, camera.height)))
@@ -143,7 +146,7 @@ class CameraVideo(RunHook):
             return
         start = time.perf_counter()
         detected = features_px.reshape(-1, 2)[visible > 0.5]
-        text = f"t = {t:.2f} s  {ExtractorStatus(int(status[0])).name}"
+        text = f"t = {t:.2f} s  {self.status_type(int(status[0])).name}"
         writer = self.writer
         self.guarded(lambda: writer.write(draw_overlay(rgb, detected, self.desired_px, text))
                      or writer)

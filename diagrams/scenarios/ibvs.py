@@ -12,8 +12,10 @@ from pydrake.common.schema import Transform
 from pydrake.math import RigidTransform
 
 from cameras.config import BelievedIntrinsics, CameraConfig
-from cameras.lens import read_through_lens, undistort_pixels
+from cameras.lens import distort_normalized, undistort_pixels
+from cameras.marker_extractor import DEPTH_SOURCES as MARKER_DEPTH_SOURCES
 from cameras.markers import MarkerBoardConfig, corner_points
+from cameras.pose_estimation import MIN_PNP_POINTS
 from cameras.feature_extractor import ExtractorSettings
 from cameras.targets import TargetBoardConfig
 from diagrams.scenarios.base import Scenario
@@ -109,15 +111,7 @@ class IbvsScenario(Scenario):
         self.controller_camera()
         self.latency_frames()
         self.extractor.validate()
-        if self.extractor.depth_source == "estimated" and self.controller.period <= 0:
-            raise ValueError("extractor.depth_source estimated needs controller.period > 0 (it "
-                             f"estimates from frame to frame; got {self.controller.period})")
-        if self.extractor.pose_source == "truth" and (self.camera.kind != "synthetic"
-                                                      or self.camera.latency > 0):
-            raise ValueError("extractor.pose_source truth is the synthetic camera's bypass of "
-                             "PnP: it needs camera.kind synthetic and no camera.latency (the "
-                             f"true pose is not delayed; got camera.kind {self.camera.kind}, "
-                             f"camera.latency {self.camera.latency})")
+        self.check_measurement(len(points))
         if self.target == "dots":
             self.target_board.validate(self.target_points)
         require_positive("divergence_depth_factor", self.divergence_depth_factor)
@@ -141,7 +135,7 @@ class IbvsScenario(Scenario):
                              f"model the controller believes folds over there; got "
                              f"{list(self.controller_camera()[1])})")
         if self.camera.bounded_image:
-            desired_px = camera.normalized_to_pixel(s_desired)
+            desired_px, _ = self.desired_image_px(camera)
             outside = np.flatnonzero(~camera.in_image(desired_px))
             if outside.size:
                 raise ValueError(
@@ -153,6 +147,34 @@ class IbvsScenario(Scenario):
             raise ValueError("target_points: the interaction matrix at the desired pose has "
                              "rank below 6, so the task does not fix the camera (got singular "
                              f"values {np.array2string(sigma, precision=3)})")
+
+    def check_measurement(self, num_points: int) -> None:
+        """The measurement's settings against the camera, the law and the target."""
+        extractor, period = self.extractor, self.controller.period
+        if extractor.depth_source in ("estimated", "constant") and period <= 0:
+            raise ValueError(f"extractor.depth_source {extractor.depth_source} needs "
+                             f"controller.period > 0 (a camera's frames; a continuous law "
+                             f"takes controller.interaction constant_depth instead; got "
+                             f"{period})")
+        held = self.camera.kind == "rendered" or extractor.depth_source in ("estimated",
+                                                                            "constant")
+        if extractor.pose_source == "truth" and (held or self.camera.latency > 0):
+            raise ValueError("extractor.pose_source truth is the synthetic camera's bypass of "
+                             "PnP: it needs camera.kind synthetic, a measured depth and no "
+                             "camera.latency (the true pose is neither held nor delayed; got "
+                             f"camera.kind {self.camera.kind}, extractor.depth_source "
+                             f"{extractor.depth_source}, camera.latency {self.camera.latency})")
+        if (self.controller.law in POSE_LAWS or extractor.depth_source == "pose") \
+                and num_points < MIN_PNP_POINTS:
+            raise ValueError(f"target_points must be at least {MIN_PNP_POINTS} for a pose by "
+                             f"PnP (controller.law {self.controller.law}, extractor."
+                             f"depth_source {extractor.depth_source}; got {num_points})")
+        if self.controller.law in POSE_LAWS:
+            require_positive("controller.tolerance", self.controller.tolerance)
+        if self.target == "markers" and extractor.depth_source not in MARKER_DEPTH_SOURCES:
+            raise ValueError(f"extractor.depth_source must be one of "
+                             f"{', '.join(MARKER_DEPTH_SOURCES)} with target markers (got "
+                             f"{extractor.depth_source!r})")
 
     def controller_camera(self) -> tuple[PinholeCamera, tuple[float, ...]]:
         """The camera model and distortion the controller believes (``controller.intrinsics``
@@ -185,17 +207,10 @@ class IbvsScenario(Scenario):
                              f"({period:g} s; got {latency:g} s)")
         return int(round(frames))
 
-    def measured_features(self, s_true: np.ndarray) -> np.ndarray:
-        """The features the controller measures of the ideal normalized ones ``s_true`` (2N):
-        the camera's (distorted) pixels read through what the controller believes."""
-        _, features = read_through_lens(s_true.reshape(-1, 2), self.camera.model(),
-                                        self.camera.distortion, *self.controller_camera())
-        return features.reshape(-1)
-
-    def desired_features(self, camera: PinholeCamera) -> tuple[np.ndarray, np.ndarray]:
-        """(s*, Z*): the normalized image of the target seen from ``camera_pose_desired``, or
-        the ``desired_features_px`` when given (their depths still come from the desired pose),
-        as the controller reads them (``measured_features``)."""
+    def desired_image_px(self, camera: PinholeCamera) -> tuple[np.ndarray, np.ndarray]:
+        """(the desired image in the camera's pixels, through its lens, (N, 2); the points in
+        the camera frame at the desired pose p_CP (N, 3)): ``desired_features_px`` when given,
+        else the target seen from ``camera_pose_desired``."""
         X_CT = self.camera_pose_desired.GetDeterministicValue().inverse()
         p_CP = (X_CT.rotation().matrix() @ np.asarray(self.target_points, float).T).T \
             + X_CT.translation()
@@ -204,12 +219,15 @@ class IbvsScenario(Scenario):
             raise ValueError(f"target_points[{i}] is behind the camera at camera_pose_desired "
                              f"(depth {p_CP[i, 2]:.3g} m); the depth must be > 0")
         if self.desired_features_px:
-            believed, distortion = self.controller_camera()
-            s_desired = undistort_pixels(self.desired_features_px, believed,
-                                         distortion).reshape(-1)
-        else:
-            s_desired = self.measured_features(camera.project_normalized(p_CP).reshape(-1))
-        return s_desired, p_CP[:, 2]
+            return np.asarray(self.desired_features_px, dtype=float), p_CP
+        ideal = camera.project_normalized(p_CP)
+        return camera.normalized_to_pixel(distort_normalized(ideal, self.camera.distortion)), p_CP
+
+    def desired_features(self, camera: PinholeCamera) -> tuple[np.ndarray, np.ndarray]:
+        """(s*, Z*): the desired image (``desired_image_px``) as the controller reads it,
+        through what it believes of the camera, and the depths at the desired pose."""
+        px, p_CP = self.desired_image_px(camera)
+        return undistort_pixels(px, *self.controller_camera()).reshape(-1), p_CP[:, 2]
 
     def make_law(self) -> tuple[PinholeCamera, np.ndarray, IbvsLaw]:
         """Validates the scenario; returns its camera model, the desired features s* and the

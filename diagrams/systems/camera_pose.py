@@ -61,7 +61,7 @@ class CameraMotion(LeafSystem):
         self.period = float(period)
         X0 = frame.CalcPoseInWorld(plant.CreateDefaultContext())
         self.state_port = self.DeclareVectorInputPort("state", plant.num_multibody_states())
-        self._last = self.DeclareDiscreteState(pose_vector(X0))
+        self._last = self.DeclareDiscreteState(transform_numbers(X0))
         self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._sample)
         self.DeclareVectorOutputPort("camera_twist", 6, self._calc_twist,
                                      prerequisites_of_calc={self.state_port.ticket(),
@@ -76,9 +76,9 @@ class CameraMotion(LeafSystem):
 
     def _sample(self, context, discrete_state):
         discrete_state.get_mutable_vector(self._last).SetFromVector(
-            pose_vector(self._pose.pose(self.state_port.Eval(context))))
+            transform_numbers(self._pose.pose(self.state_port.Eval(context))))
 
 
-def pose_vector(X: RigidTransform) -> np.ndarray:
+def transform_numbers(X: RigidTransform) -> np.ndarray:
     """X as 12 numbers: the translation, then the rotation matrix row by row."""
     return np.concatenate([X.translation(), X.rotation().matrix().reshape(-1)])

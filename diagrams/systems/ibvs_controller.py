@@ -7,12 +7,11 @@ import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Demultiplexer
 
-from cameras.pose_estimation import pose_from_vector
+from cameras.pose_estimation import POSE_SIZE, pose_from_vector
 from ibvs.convergence import ConvergenceTest
 from ibvs.ibvs_law import STEP_STATUSES, IbvsLaw, limit_change
 
 
-POSE_SIZE = 13  # a target pose input: [valid, p_CT (3), R_CT row by row (9)]
 
 
 def output_sizes(error_size: int, num_joints: int) -> dict[str, int]:
@@ -126,14 +125,14 @@ class IbvsLawEvaluation(LeafSystem):
         size, t = self.law.error_size, context.get_time()
         memory = memory.copy()
         status = outputs[6 + size + 3]
-        if memory[0] < 0.5 and status != STEP_STATUSES.index("not_enough_features"):
+        if memory[0] < 0.5 and STEP_STATUSES[int(status)] in ("ok", "rank_deficient"):
             taken_at = t - self._memory_period if self._held_inputs else t
             memory[0:2] = 1.0, taken_at
             memory[3:3 + size] = outputs[6:6 + size]  # the task's error
         memory[2] = t
         memory[3 + size:9 + size] = outputs[:6]
         if self.num_joints:
-            memory[9 + 2 * n:] = outputs[-self.num_joints:]
+            memory[9 + size:] = outputs[-self.num_joints:]
         return memory
 
     def _update(self, context, discrete_state):
