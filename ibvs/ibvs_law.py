@@ -221,10 +221,9 @@ class IbvsLaw:
         command = -gain * direction
         twist = command if camera_jacobian is None else camera_jacobian @ command
         if settings.max_linear_speed > 0 or settings.max_angular_speed > 0:
-            limited = saturate(twist, settings.max_linear_speed, settings.max_angular_speed)
-            scale = 1.0 if limited is twist else float(np.linalg.norm(limited)
-                                                       / np.linalg.norm(twist))
-            twist, command = limited, command * scale
+            scale = scale_within(twist, settings.max_linear_speed, settings.max_angular_speed)
+            if scale < 1.0:
+                twist, command = twist * scale, command * scale
         return IbvsStep(twist, task_error, float(sigma[full_rank - 1]), min(rank, full_rank),
                         "ok" if rank >= full_rank else "rank_deficient",
                         None if camera_jacobian is None else command, error)
@@ -259,28 +258,29 @@ def _pseudo_inverse_solve(A, b, rank_threshold, damping):
     return Vt.T @ coefficients, sigma, rank
 
 
-def limit_change(new: np.ndarray, previous: np.ndarray, dt: float, max_linear: float,
-                 max_angular: float) -> float:
-    """The fraction (0 to 1) of the change ``new - previous`` of a twist that keeps its linear
-    and angular parts' changes within ``max_linear dt`` and ``max_angular dt`` (0 = no limit):
-    scaling the change as a whole keeps its direction."""
-    change = new - previous
-    scale = 1.0
-    for limit, part in ((max_linear, change[0:3]), (max_angular, change[3:6])):
-        if limit > 0:
-            norm = float(np.linalg.norm(part))
-            if norm > limit * dt:
-                scale = min(scale, limit * dt / norm)
-    return scale
-
-
-def saturate(twist: np.ndarray, max_linear: float, max_angular: float) -> np.ndarray:
-    """Scales the whole twist so that |v| <= max_linear and |w| <= max_angular (0 = no limit),
-    keeping its direction."""
+def scale_within(twist: np.ndarray, max_linear: float, max_angular: float) -> float:
+    """The fraction (0 to 1) of ``twist`` whose linear and angular parts have norms within
+    ``max_linear`` and ``max_angular`` (0 = no limit): scaling it as a whole keeps its
+    direction. One rule for the speed limits (of a twist) and the acceleration limits (of its
+    change between samples)."""
     scale = 1.0
     for limit, part in ((max_linear, twist[0:3]), (max_angular, twist[3:6])):
         if limit > 0:
             norm = float(np.linalg.norm(part))
             if norm > limit:
                 scale = min(scale, limit / norm)
+    return scale
+
+
+def limit_change(new: np.ndarray, previous: np.ndarray, dt: float, max_linear: float,
+                 max_angular: float) -> float:
+    """The fraction of the change ``new - previous`` of a twist over ``dt`` seconds that keeps
+    it within the accelerations ``max_linear`` and ``max_angular`` (`scale_within`)."""
+    return scale_within(new - previous, max_linear * dt, max_angular * dt)
+
+
+def saturate(twist: np.ndarray, max_linear: float, max_angular: float) -> np.ndarray:
+    """Scales the whole twist so that |v| <= max_linear and |w| <= max_angular (0 = no limit),
+    keeping its direction."""
+    scale = scale_within(twist, max_linear, max_angular)
     return twist * scale if scale < 1.0 else twist
