@@ -32,7 +32,7 @@ from ibvs.ibvs_law import INTERACTIONS, MIN_POINTS, IbvsLaw, _pseudo_inverse_sol
 from ibvs.interaction import _interaction_matrix
 from ibvs.rigid_motion import exp_body_twist_into
 from ibvs.small_matrices import (CERTIFIED_RELATIVE, cholesky_into, smallest_eigenvalue_into,
-                                 solve_factored_into)
+                                 solve_factored_into, starting_subspace)
 
 STATUSES = ("converged", "max_time", "diverged", "features_lost", "stalled")
 CONVERGED, MAX_TIME, DIVERGED, FEATURES_LOST, STALLED = range(len(STATUSES))
@@ -154,8 +154,7 @@ def _simulate_run(p_WP, s_desired, Z_desired, R_WC0, p_WC0, prm):
     error = np.empty(2 * n)
     A, b = np.empty((2 * n, 6)), np.empty(2 * n)
     G, c, factor = np.empty((6, 6)), np.empty(6), np.empty((6, 6))
-    subspace, scratch = np.zeros((2, 6)), np.empty((2, 6))  # lambda_min's, warm start
-    subspace[0, 0] = subspace[1, 1] = 1.0
+    subspace, scratch = starting_subspace(6), np.empty((2, 6))  # lambda_min's, warm start
     pivots_l, pivots_d, inverse_diagonal = np.empty((6, 6)), np.empty(6), np.empty(6)
     direction, twist = np.empty(6), np.zeros(6)
     R_step, p_step, R_new = np.empty((3, 3)), np.empty(3), np.empty((3, 3))

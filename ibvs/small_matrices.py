@@ -122,6 +122,23 @@ def smallest_eigenvalue_into(a, factor, inverse_diagonal, n, V, W, l, d, max_ite
     return -1.0
 
 
+@njit(cache=True)
+def starting_subspace(n: int) -> np.ndarray:
+    """Two orthonormal vectors (2 x n) to start `smallest_eigenvalue_into` from, with no zero
+    entry: coordinate vectors can lie in an invariant subspace of a matrix with block
+    structure (diag(4, 4, 1, 1, 1, 1) from e0, e1), where the iteration never sees its
+    smallest eigenvalue and certifies nothing."""
+    V = np.empty((2, n))
+    for i in range(n):
+        V[0, i] = math.sin(1.0 + i)
+        V[1, i] = math.cos(2.0 + 3.0 * i)
+    norm = math.sqrt(np.sum(V[0] * V[0]))
+    V[0] /= norm
+    V[1] -= np.sum(V[0] * V[1]) * V[0]
+    V[1] /= math.sqrt(np.sum(V[1] * V[1]))
+    return V
+
+
 def smallest_eigenvalue(a: np.ndarray, max_iterations: int = 50) -> float:
     """The smallest eigenvalue of the symmetric positive definite ``a``, certified to
     CERTIFIED_RELATIVE; -1.0 when ``a`` is not positive definite or no iterate was certified."""
@@ -129,8 +146,7 @@ def smallest_eigenvalue(a: np.ndarray, max_iterations: int = 50) -> float:
     factor, inverse_diagonal = np.array(a, dtype=float), np.empty(n)
     if not cholesky_into(factor, n, inverse_diagonal):
         return -1.0
-    V = np.zeros((2, n))
-    V[0, 0] = V[1, 1] = 1.0
+    V = starting_subspace(n)
     return smallest_eigenvalue_into(np.asarray(a, dtype=float), factor, inverse_diagonal, n, V,
                                     np.empty((2, n)),
                                     np.empty((n, n)), np.empty(n), max_iterations)
