@@ -20,27 +20,10 @@ import math
 import numpy as np
 
 from ibvs.ibvs_law import IbvsLaw, IbvsSettings
-from ibvs.rigid_motion import skew
+from ibvs.rigid_motion import skew, theta_u
 from ibvs.validation import require_choice
 
 POSE_LAWS = ("pbvs", "2.5d")
-
-
-def theta_u(R: np.ndarray) -> np.ndarray:
-    """The angle-axis vector theta u of a rotation matrix (theta in [0, pi])."""
-    cos = 0.5 * (np.trace(R) - 1.0)
-    vee = 0.5 * np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    sin = float(np.linalg.norm(vee))
-    theta = math.atan2(sin, cos)
-    if sin > 1e-6 or cos > 0:  # away from theta = pi, vee = sin(theta) u
-        return vee * (theta / sin if sin > 1e-12 else 1.0)
-    # Near pi: u from the symmetric part, R + I = 2 u u^T (1 - cos) + ... ; its sign from vee.
-    M = 0.5 * (R + np.eye(3))
-    u = M[:, int(np.argmax(np.diag(M)))]
-    u = u / np.linalg.norm(u)
-    if vee @ u < 0:
-        u = -u
-    return theta * u
 
 
 def theta_u_interaction(tu: np.ndarray) -> np.ndarray:

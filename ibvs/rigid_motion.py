@@ -68,18 +68,33 @@ def advance_pose(R_WC: np.ndarray, p_WC: np.ndarray, twist_C: np.ndarray, dt: fl
     return R_WC @ R_step, p_WC + R_WC @ p_step
 
 
-def log_body_twist(R: np.ndarray, p: np.ndarray, dt: float) -> np.ndarray:
-    """The body twist ``[v; w]`` that, held for ``dt`` seconds, produces the rigid motion
-    X_C0C1 = (R, p): the inverse of `exp_body_twist` for rotations below pi."""
+def theta_u(R: np.ndarray) -> np.ndarray:
+    """The angle-axis vector theta u of a rotation matrix (theta in [0, pi])."""
     cos = 0.5 * (np.trace(R) - 1.0)
     vee = 0.5 * np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    theta = math.atan2(float(np.linalg.norm(vee)), cos)  # |vee| = sin(theta)
+    sin = float(np.linalg.norm(vee))
+    theta = math.atan2(sin, cos)
+    if sin > 1e-6 or cos > 0:  # away from theta = pi, vee = sin(theta) u
+        return vee * (theta / sin if sin > 1e-12 else 1.0)
+    # Near pi: u from the symmetric part, R + I = 2 u u^T (1 - cos) + ... ; its sign from vee.
+    M = 0.5 * (R + np.eye(3))
+    u = M[:, int(np.argmax(np.diag(M)))]
+    u = u / np.linalg.norm(u)
+    if vee @ u < 0:
+        u = -u
+    return theta * u
+
+
+def log_body_twist(R: np.ndarray, p: np.ndarray, dt: float) -> np.ndarray:
+    """The body twist ``[v; w]`` that, held for ``dt`` seconds, produces the rigid motion
+    X_C0C1 = (R, p): the inverse of `exp_body_twist`."""
+    w = theta_u(R)
+    theta = float(np.linalg.norm(w))
     theta2 = theta * theta
-    w = vee * (1.0 + theta2 / 6.0 if theta < 1e-6 else theta / math.sin(theta))
     if theta < 1e-2:  # the W^2 coefficient of V^-1 by its series (it cancels otherwise)
         d = 1.0 / 12.0 + theta2 / 720.0
     else:
-        a, b = math.sin(theta) / theta, (1.0 - cos) / theta2
+        a, b = math.sin(theta) / theta, (1.0 - math.cos(theta)) / theta2
         d = (1.0 - a / (2.0 * b)) / theta2
     W = skew(w)
     v = p - 0.5 * W @ p + d * W @ (W @ p)

@@ -13,8 +13,8 @@ from diagrams.compare_laws import comparison_scenario, out_of_view, line_deviati
 from diagrams.notebook import load_scenario, run_scenario
 from diagrams.run.runner import run
 from diagrams.scenarios.free_camera import example_7_1_pose
-from ibvs.pose_laws import hybrid_task, pbvs_task, theta_u
-from ibvs.rigid_motion import exp_body_twist
+from ibvs.pose_laws import hybrid_task, pbvs_task
+from ibvs.rigid_motion import exp_body_twist, theta_u
 
 RNG = np.random.default_rng(7)
 
