@@ -12,6 +12,7 @@
 - `cameras.markers`: `MarkerBoardConfig` (YAML), AprilTag/ArUco boards and their textures.
 - `cameras.marker_extractor`: `MarkerExtractor`, marker corners with the dot extractor's ports.
 - `cameras.lens`: OpenCV's distortion model, `ImageDistortion`, `read_through_lens`.
+- `cameras.held_state`: `HeldState`, what a measurement system holds between frames.
 - `cameras.depth_estimator`: estimated depth in a system; `SampledMeasurement`.
 - `cameras.pose_estimation`: the target's pose by PnP (`PoseEstimation`) or the truth.
 """

@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
+from cameras.held_state import HeldState
 from ibvs.depth_estimation import DEPTH_STATUSES, DepthEstimation
 
 
@@ -65,11 +66,9 @@ class SampledMeasurement(LeafSystem):
         n = num_points
         self._features = self.DeclareVectorInputPort("features", 2 * n)
         self._visible = self.DeclareVectorInputPort("visible", n)
-        self._held = {name: self.DeclareDiscreteState(value) for name, value in (
-            ("features", np.zeros(2 * n)), ("depths", np.full(n, constant_depth)),
-            ("visible", np.zeros(n)))}
-        for name, index in self._held.items():
-            self.DeclareStateOutputPort(name, index)
+        self._held = HeldState(self, {"features": np.zeros(2 * n),
+                                      "depths": np.full(n, constant_depth),
+                                      "visible": np.zeros(n)})
         self._estimated = None if estimation is None else EstimatedDepths(self, estimation)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
 
@@ -78,5 +77,4 @@ class SampledMeasurement(LeafSystem):
         values = {"features": s, "visible": visible}
         if self._estimated is not None:
             values["depths"] = self._estimated.update(context, discrete_state, s, visible)
-        for name, value in values.items():
-            discrete_state.get_mutable_vector(self._held[name]).SetFromVector(value)
+        self._held.set(discrete_state, values)

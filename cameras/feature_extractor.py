@@ -19,6 +19,7 @@ from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U
 
 from cameras.depth_estimator import EstimatedDepths
 from cameras.dot_detection import PointStatus, Tracks, detect_blobs, no_tracks, track
+from cameras.held_state import HeldState
 from cameras.lens import distort_normalized, undistort_pixels
 from cameras.pose_estimation import POSE_SOURCES
 from ibvs.camera import PinholeCamera
@@ -221,11 +222,7 @@ class FeatureExtractor(LeafSystem):
             "features_px": first.px.reshape(-1),
             "point_status": first.status.astype(float),
         }
-        self._state = {}
-        for name, value in initial.items():
-            self._state[name] = self.DeclareDiscreteState(np.asarray(value, dtype=float))
-            self.DeclareStateOutputPort(name, self._state[name])
-        self._state["areas"] = self.DeclareDiscreteState(n)
+        self._held = HeldState(self, initial, {"areas": np.zeros(n)})
         self._times = FrameTimes(self)
         estimation = settings.depth_estimation(n, period, self._believed.fx)
         self._estimated = None if estimation is None else EstimatedDepths(self, estimation)
@@ -241,18 +238,16 @@ class FeatureExtractor(LeafSystem):
         (the image work), so far in ``context``."""
         return self._times.stats(context)
 
-    def _value(self, context, name) -> np.ndarray:
-        return context.get_discrete_state(self._state[name]).value()
-
     def _update(self, context, discrete_state):
         start = time.perf_counter()
         color = self._color.Eval(context)
         depth = self._depth.Eval(context) if self._depth is not None else None
         rendered = time.perf_counter()
         n = self._n
-        previous = Tracks(self._value(context, "features_px").reshape(n, 2),
-                          self._value(context, "visible") > 0.5, self._value(context, "areas"),
-                          self._value(context, "point_status").astype(int), np.full(n, -1), 0)
+        held = {name: self._held.value(context, name)
+                for name in ("features_px", "visible", "areas", "point_status")}
+        previous = Tracks(held["features_px"].reshape(n, 2), held["visible"] > 0.5,
+                          held["areas"], held["point_status"].astype(int), np.full(n, -1), 0)
         gray = to_gray(color.data)
         blobs = detect_blobs(gray, self._settings.threshold, self._settings.min_area_px,
                              self._max_area, self._settings.max_elongation)
@@ -263,7 +258,7 @@ class FeatureExtractor(LeafSystem):
         unmapped = ~np.isfinite(s).all(axis=1)  # where the believed lens has no inverse
         if unmapped.any():
             tracks = tracks._replace(visible=tracks.visible & ~unmapped)
-            s[unmapped] = self._value(context, "features").reshape(n, 2)[unmapped]
+            s[unmapped] = self._held.value(context, "features").reshape(n, 2)[unmapped]
         s = s.reshape(-1)
         Z = self._depths(context, discrete_state, depth, blobs, tracks, s)
         values = {
@@ -276,8 +271,7 @@ class FeatureExtractor(LeafSystem):
             "point_status": tracks.status.astype(float),
             "areas": tracks.areas,
         }
-        for name, value in values.items():
-            discrete_state.get_mutable_vector(self._state[name]).SetFromVector(value)
+        self._held.set(discrete_state, values)
         self._times.add(context, discrete_state, rendered - start,
                         time.perf_counter() - rendered)
 
@@ -285,7 +279,7 @@ class FeatureExtractor(LeafSystem):
         """Each dot's depth: measured (or estimated) where possible, else the last valid one."""
         if self._estimated is not None:
             return self._estimated.update(context, discrete_state, s, tracks.visible)
-        Z = self._value(context, "depths").copy()
+        Z = self._held.value(context, "depths").copy()
         if self._estimate is not None:
             estimate = self._estimate.Eval(context)
             valid = np.isfinite(estimate) & (estimate > 0)

@@ -27,6 +27,7 @@ from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U
 
 from cameras.depth_estimator import EstimatedDepths
 from cameras.feature_extractor import ExtractorSettings, FrameTimes, to_gray
+from cameras.held_state import HeldState
 from cameras.lens import distort_normalized, undistort_pixels
 from cameras.markers import MarkerBoardConfig, corner_points
 from ibvs.camera import PinholeCamera
@@ -143,10 +144,7 @@ class MarkerExtractor(LeafSystem):
             "status": [float(MarkerStatus.NO_IMAGE)],
             "features_px": self._to_pixels(s0).reshape(-1),
         }
-        self._state = {}
-        for name, value in initial.items():
-            self._state[name] = self.DeclareDiscreteState(np.asarray(value, dtype=float))
-            self.DeclareStateOutputPort(name, self._state[name])
+        self._held = HeldState(self, initial)
         self._times = FrameTimes(self)
         estimation = settings.depth_estimation(n, period, self._believed.fx)
         self._estimated = None if estimation is None else EstimatedDepths(self, estimation)
@@ -161,9 +159,6 @@ class MarkerExtractor(LeafSystem):
         and ``extract_time_s`` (detection, refinement, depths), so far in ``context``."""
         return self._times.stats(context)
 
-    def _value(self, context, name) -> np.ndarray:
-        return context.get_discrete_state(self._state[name]).value()
-
     def _to_pixels(self, xy) -> np.ndarray:
         return self._believed.normalized_to_pixel(distort_normalized(xy, self._distortion))
 
@@ -173,9 +168,9 @@ class MarkerExtractor(LeafSystem):
         depth = self._depth.Eval(context) if self._depth is not None else None
         rendered = time.perf_counter()
         n = len(self._points)
-        xy = self._value(context, "features").reshape(n, 2).copy()
-        px = self._value(context, "features_px").reshape(n, 2).copy()
-        Z = self._value(context, "depths").copy()
+        xy = self._held.value(context, "features").reshape(n, 2).copy()
+        px = self._held.value(context, "features_px").reshape(n, 2).copy()
+        Z = self._held.value(context, "depths").copy()
         visible = np.zeros(n, dtype=bool)
         found = self._find(to_gray(color.data))
         for k, (xy_k, px_k) in found.items():
@@ -196,8 +191,7 @@ class MarkerExtractor(LeafSystem):
             "status": [float(status)],
             "features_px": px.reshape(-1),
         }
-        for name, value in values.items():
-            discrete_state.get_mutable_vector(self._state[name]).SetFromVector(value)
+        self._held.set(discrete_state, values)
         self._times.add(context, discrete_state, rendered - start,
                         time.perf_counter() - rendered)
 
