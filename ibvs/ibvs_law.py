@@ -103,7 +103,7 @@ class IbvsStep(NamedTuple):
     rank: int
     status: str
     joint_velocity: np.ndarray | None = None  # (nq,) with a camera Jacobian (direct form)
-    image_error: np.ndarray | None = None  # (2N,) s - s* when the task's error is another
+    image_error: np.ndarray | None = None  # (2N,) s - s* (the task's error too, for IBVS)
 
 
 class IbvsLaw:

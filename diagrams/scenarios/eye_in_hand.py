@@ -305,8 +305,8 @@ def build_eye_in_hand(scenario: EyeInHandScenario, hooks=()) -> EyeInHandLoop:
     controller = add_ibvs_controller(builder, scenario, law, measurement,
                                      plant.num_positions() if direct else 0)
     resolved_rate = builder.AddNamedSystem("resolved_rate", CameraTwistToJointTrajectory(
-        plant, believed_frame, scenario.q0, scenario.plant_time_step, scenario.resolved_rate_damping,
-        scenario.smoothing_time, joint_position_limits(scenario, plant),
+        plant, believed_frame, scenario.q0, scenario.plant_time_step,
+        scenario.resolved_rate_damping, scenario.smoothing_time, joint_position_limits(scenario, plant),
         scenario.controller.period, "joint_velocity" if direct else "camera_twist"))
     if direct:
         builder.Connect(resolved_rate.GetOutputPort("camera_jacobian"),

@@ -12,11 +12,11 @@ from pydrake.common.schema import Transform
 from pydrake.math import RigidTransform
 
 from cameras.config import BelievedIntrinsics, CameraConfig
+from cameras.feature_extractor import ExtractorSettings
 from cameras.lens import distort_normalized, undistort_pixels
 from cameras.marker_extractor import DEPTH_SOURCES as MARKER_DEPTH_SOURCES
 from cameras.markers import MarkerBoardConfig, corner_points
 from cameras.pose_estimation import MIN_PNP_POINTS
-from cameras.feature_extractor import ExtractorSettings
 from cameras.targets import TargetBoardConfig
 from diagrams.scenarios.base import Scenario
 from ibvs.camera import PinholeCamera
@@ -31,6 +31,9 @@ RENDERED_TOLERANCE_PX = 0.5
 # What the camera servos on: a board of dots at target_points, or a board of fiducial markers
 # whose corners are the target points.
 TARGETS = ("dots", "markers")
+# Depth sources for which the synthetic camera's measurement is sampled and held
+# (cameras.depth_estimator.SampledMeasurement), as the rendered camera's extractor holds its.
+SAMPLED_DEPTHS = ("estimated", "constant")
 
 
 @dataclass
@@ -151,14 +154,13 @@ class IbvsScenario(Scenario):
     def check_measurement(self, num_points: int) -> None:
         """The measurement's settings against the camera, the law and the target."""
         extractor, period = self.extractor, self.controller.period
-        if extractor.depth_source in ("estimated", "constant") and period <= 0:
+        if extractor.depth_source in SAMPLED_DEPTHS and period <= 0:
             raise ValueError(f"extractor.depth_source {extractor.depth_source} needs "
                              f"controller.period > 0 (a camera's frames; a continuous law "
                              f"takes controller.interaction constant_depth instead; got "
                              f"{period})")
-        held = self.camera.kind == "rendered" or extractor.depth_source in ("estimated",
-                                                                            "constant")
-        if extractor.pose_source == "truth" and (held or self.camera.latency > 0):
+        if extractor.pose_source == "truth" and (self.measurement_held
+                                                 or self.camera.latency > 0):
             raise ValueError("extractor.pose_source truth is the synthetic camera's bypass of "
                              "PnP: it needs camera.kind synthetic, a measured depth and no "
                              "camera.latency (the true pose is neither held nor delayed; got "
@@ -175,6 +177,12 @@ class IbvsScenario(Scenario):
             raise ValueError(f"extractor.depth_source must be one of "
                              f"{', '.join(MARKER_DEPTH_SOURCES)} with target markers (got "
                              f"{extractor.depth_source!r})")
+
+    @property
+    def measurement_held(self) -> bool:
+        """Whether the measurement is held by its source over each period: the rendered
+        camera's extractor, or the synthetic camera sampled with a monocular depth."""
+        return self.camera.kind == "rendered" or self.extractor.depth_source in SAMPLED_DEPTHS
 
     def controller_camera(self) -> tuple[PinholeCamera, tuple[float, ...]]:
         """The camera model and distortion the controller believes (``controller.intrinsics``

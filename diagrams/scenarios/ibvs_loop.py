@@ -74,22 +74,18 @@ def add_measurement(builder, scenario: IbvsScenario, point_camera: SyntheticPoin
     when ``extractor.depth_source`` asks for one; it measures the exact depth otherwise), then
     the camera's latency, then the target's pose when a law or the depth needs it (PnP on
     what arrived, or the true pose from ``X_WC_port``, the camera's, and the target's X_WT)."""
-    source, held = extractor, True
-    depth_estimator = extractor if scenario.extractor.depth_source == "estimated" else None
+    settings = scenario.extractor
     period, n = scenario.controller.period, len(scenario.target_points)
-    if extractor is None:
-        source, held = point_camera, False
-        if scenario.extractor.depth_source in ("estimated", "constant"):
-            believed, _ = scenario.controller_camera()
-            source = depth_estimator = builder.AddNamedSystem(
-                "sampled_measurement", SampledMeasurement(
-                    n, period, scenario.extractor.constant_depth,
-                    scenario.extractor.depth_estimation(n, period, believed.fx)))
-            for name in ("features", "visible"):
-                builder.Connect(point_camera.GetOutputPort(name), source.GetInputPort(name))
-            held = True
-            depth_estimator = depth_estimator if scenario.extractor.depth_source == \
-                "estimated" else None
+    held = scenario.measurement_held
+    source = extractor or point_camera
+    if extractor is None and held:
+        believed, _ = scenario.controller_camera()
+        source = builder.AddNamedSystem("sampled_measurement", SampledMeasurement(
+            n, period, settings.constant_depth,
+            settings.depth_estimation(n, period, believed.fx)))
+        for name in ("features", "visible"):
+            builder.Connect(point_camera.GetOutputPort(name), source.GetInputPort(name))
+    depth_estimator = source if settings.depth_source == "estimated" else None
     ports = {name: source.GetOutputPort(name) for name in MEASUREMENT_PORTS}
     frames = scenario.latency_frames()
     if frames:
@@ -98,7 +94,6 @@ def add_measurement(builder, scenario: IbvsScenario, point_camera: SyntheticPoin
             builder.Connect(port, delay.GetInputPort(name))
         ports = {name: delay.GetOutputPort(name) for name in MEASUREMENT_PORTS}
     pose = None
-    settings = scenario.extractor
     if scenario.controller.law in POSE_LAWS or settings.depth_source == "pose":
         p_TP = np.asarray(scenario.target_points, dtype=float)
         if settings.pose_source == "truth":

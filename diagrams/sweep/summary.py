@@ -1,8 +1,9 @@
 """A sweep's summary and figures, from its table: per group (one per case, when there are
-several, and combination of the grid's values, or one group of every run), the count, the convergence rate, the iterations'
-median and 95th percentile (of the runs that converged) and the max depth's median and
-maximum; figures of the convergence rate per group, the iterations, and the basin map (each
-run at two of its varied quantities: converged, coloured by its iterations, or failed)."""
+several, and combination of the grid's values, or one group of every run), the count, the
+convergence rate, the iterations' median and 95th percentile (of the runs that converged) and
+the max depth's median and maximum; figures of the convergence rate per group, the
+iterations, and the basin map (each run at two of its varied quantities: converged, coloured
+by its iterations, or failed)."""
 
 from __future__ import annotations
 

@@ -12,8 +12,6 @@ from ibvs.convergence import ConvergenceTest
 from ibvs.ibvs_law import STEP_STATUSES, IbvsLaw, limit_change
 
 
-
-
 def output_sizes(error_size: int, num_joints: int) -> dict[str, int]:
     """The controller's outputs and their sizes, in order (``error_size``: the task's)."""
     sizes = {"camera_twist": 6, "error": error_size, "error_norms": 2,
