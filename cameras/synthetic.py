@@ -9,7 +9,7 @@ from pydrake.math import RigidTransform
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Demultiplexer
 
-from cameras.lens import read_through_lens, undistort_pixels
+from cameras.lens import check_distortion, read_through_lens, undistort_pixels
 from ibvs.camera import PinholeCamera
 
 
@@ -39,6 +39,9 @@ class PointProjection(LeafSystem):
         self.p_WP = np.asarray(p_WP, dtype=float).reshape(-1, 3)
         self.camera, self.bounded_image, self.hidden = camera, bounded_image, hidden
         self.lens = lens
+        # When the controller believes the truth, what it reads is the true lens's inverse.
+        self._believes_truth = lens is not None and lens[1] == camera and tuple(
+            check_distortion("camera.distortion", lens[0])) == tuple(lens[2])
         self.pose_port = self.DeclareAbstractInputPort("X_WC", AbstractValue.Make(RigidTransform()))
         prerequisites = {self.pose_port.ticket()}
         if hidden is not None:
@@ -65,7 +68,9 @@ class PointProjection(LeafSystem):
         px, features = read_through_lens(ideal, self.camera, *self.lens)
         # Past the lens model's fold a point far outside lands back inside the image: the
         # lens does not see it there, so it is visible only where the true lens inverts.
-        seen = np.linalg.norm(undistort_pixels(px, self.camera, self.lens[0]) - ideal, axis=1)
+        inverted = features if self._believes_truth else undistort_pixels(px, self.camera,
+                                                                          self.lens[0])
+        seen = np.linalg.norm(inverted - ideal, axis=1)
         visible = in_front & np.isfinite(features).all(axis=1) & (seen < 1e-6)
         if self.bounded_image:
             visible &= self.camera.in_image(px)
