@@ -13,7 +13,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 from pydrake.common.schema import Transform
@@ -21,6 +20,7 @@ from pydrake.math import RigidTransform, RollPitchYaw
 
 from diagrams.notebook import load_scenario
 from diagrams.outputs.files import write_json
+from diagrams.outputs.plots import agg_figure
 from diagrams.run.runner import run
 from diagrams.scenarios.free_camera import X_T_CF
 from ibvs.ibvs_law import LAWS
@@ -113,9 +113,7 @@ def summary_rows(results: dict) -> list[dict]:
 
 
 def figure(width: float, height: float) -> Figure:
-    fig = Figure(figsize=(width, height), dpi=100, layout="constrained")
-    FigureCanvasAgg(fig)
-    return fig
+    return agg_figure((width, height), dpi=100, layout="constrained")
 
 
 def draw_comparison(results: dict) -> dict[str, Figure]:

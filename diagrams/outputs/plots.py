@@ -84,6 +84,14 @@ def load_run(run_dir) -> tuple[dict, dict]:
     return series, metrics
 
 
+def agg_figure(figsize, **options) -> Figure:
+    """A Figure on its own Agg canvas: no pyplot state, so safe in any worker or notebook
+    (``options``: Figure's)."""
+    figure = Figure(figsize=figsize, **options)
+    FigureCanvasAgg(figure)
+    return figure
+
+
 def draw_figures(series: dict, metrics: dict) -> dict[str, Figure]:
     """Every figure the series allow, by file stem. A run that recorded nothing (it failed at
     once) has no figures."""
@@ -92,9 +100,8 @@ def draw_figures(series: dict, metrics: dict) -> dict[str, Figure]:
         return figures
     for stem, keys, draw in FIGURES:
         if all(key in series for key in keys):
-            figure = Figure(figsize=(FIGURE_SIZE_PX[0] / DPI, FIGURE_SIZE_PX[1] / DPI), dpi=DPI,
-                            layout="constrained")
-            FigureCanvasAgg(figure)
+            figure = agg_figure((FIGURE_SIZE_PX[0] / DPI, FIGURE_SIZE_PX[1] / DPI), dpi=DPI,
+                                layout="constrained")
             draw(figure, series, metrics)
             figures[stem] = figure
     return figures

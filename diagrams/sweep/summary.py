@@ -12,10 +12,9 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
 
 from diagrams.outputs.files import to_jsonable, write_atomically, write_json
+from diagrams.outputs.plots import agg_figure
 from diagrams.outputs.report import write_report
 from diagrams.sweep.spec import column_value
 
@@ -194,8 +193,7 @@ def draw_sweep_figures(plan, table: pd.DataFrame, groups, rates: list[float]) ->
 
 def subplots(columns: int = 1, figsize=(6, 3.2), **options):
     """A Figure on its own Agg canvas (no pyplot state, safe in any worker) and its axes."""
-    figure = Figure(figsize=figsize)
-    FigureCanvasAgg(figure)
+    figure = agg_figure(figsize)
     axes = figure.subplots(1, columns, **options)
     return figure, axes
 
