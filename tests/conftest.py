@@ -1,4 +1,5 @@
-"""Shared fixtures and helpers: the arm plants, and the textbook's scenarios by name."""
+"""Shared fixtures and helpers: the arm plants, the textbook's scenarios by name, and an
+extractor stepped frame by frame."""
 
 import math
 
@@ -9,6 +10,32 @@ from diagrams.plants.robots import add_six_dof_arm, add_spherical_arm
 from diagrams.scenarios.eye_in_hand import EyeInHandScenario
 from diagrams.scenarios.free_camera import example_7_1_pose
 from diagrams.scenarios.registry import load_scenario
+
+
+class ExtractorFrames:
+    """An extractor (of dots or of markers) and its context; ``frame(images)`` fixes the
+    inputs ``images`` (port name -> value) and runs one periodic update."""
+
+    def __init__(self, system):
+        self.system = system
+        self.context = system.CreateDefaultContext()
+
+    def frame(self, images: dict):
+        for name, image in images.items():
+            self.system.GetInputPort(name).FixValue(self.context, image)
+        self.context.SetDiscreteState(self.system.EvalUniquePeriodicDiscreteUpdate(self.context))
+        return self
+
+    def out(self, name):
+        return self.system.GetOutputPort(name).Eval(self.context)
+
+    @property
+    def status(self):
+        return self.system.Status(int(self.out("status")[0]))
+
+    @property
+    def px(self):
+        return self.out("features_px").reshape(-1, 2)
 
 
 def finalized(add_arm, *args):

@@ -6,6 +6,7 @@ import pytest
 from pydrake.common.yaml import yaml_load_typed
 from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U
 
+from conftest import ExtractorFrames
 from ibvs.camera import PinholeCamera
 from cameras.dot_detection import PointStatus
 from cameras.feature_extractor import ExtractorSettings, ExtractorStatus, FeatureExtractor
@@ -41,39 +42,23 @@ def rotate(px, angle_deg, centre=(319.5, 239.5)):
     return np.column_stack([c * d[:, 0] - s * d[:, 1], s * d[:, 0] + c * d[:, 1]]) + centre
 
 
-class Runner:
-    """An extractor and its context; ``frame(image)`` runs one periodic update."""
+class Runner(ExtractorFrames):
+    """A dot extractor; ``frame(image)`` runs one periodic update."""
 
     def __init__(self, reference_px=SQUARE_PX, radii=RADII, **settings):
         settings.setdefault("depth_source", "constant")
-        self.system = FeatureExtractor(
+        super().__init__(FeatureExtractor(
             CAMERA, CAMERA.pixel_to_normalized(reference_px).reshape(-1), PERIOD,
-            ExtractorSettings(**settings), (radii / radii.min()) ** 2)
-        self.context = self.system.CreateDefaultContext()
+            ExtractorSettings(**settings), (radii / radii.min()) ** 2))
 
     def frame(self, image, depth=None, estimate=None):
-        self.system.GetInputPort("color_image").FixValue(self.context, image)
-        if depth is not None:
-            self.system.GetInputPort("depth_image").FixValue(self.context, depth)
-        if estimate is not None:
-            self.system.GetInputPort("depth_estimate").FixValue(self.context, estimate)
-        self.context.SetDiscreteState(self.system.EvalUniquePeriodicDiscreteUpdate(self.context))
-        return self
-
-    def out(self, name):
-        return self.system.GetOutputPort(name).Eval(self.context)
-
-    @property
-    def status(self):
-        return ExtractorStatus(int(self.out("status")[0]))
+        images = {"color_image": image, "depth_image": depth, "depth_estimate": estimate}
+        return super().frame({name: value for name, value in images.items()
+                              if value is not None})
 
     @property
     def visible(self):
         return self.out("visible").astype(bool).tolist()
-
-    @property
-    def px(self):
-        return self.out("features_px").reshape(-1, 2)
 
 
 def test_before_the_first_frame_nothing_is_visible():

@@ -14,6 +14,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U
 
+from conftest import ExtractorFrames
 from cameras.config import CameraConfig
 from cameras.feature_extractor import CORNER_REFINEMENTS, ExtractorSettings
 from cameras.lens import distort_normalized, undistort_pixels
@@ -64,30 +65,13 @@ def render(board, X_TC, config=RENDERED, depth=False) -> dict:
             for name, port in ports.items() if port is not None}
 
 
-class Frames:
-    """A MarkerExtractor and its context; ``frame(images)`` runs one periodic update."""
+class Frames(ExtractorFrames):
+    """A MarkerExtractor; ``frame(images)`` runs one periodic update."""
 
     def __init__(self, board, settings=None, camera=CAMERA, distortion=()):
-        self.system = MarkerExtractor(camera, board, PERIOD, settings, distortion=distortion)
+        super().__init__(MarkerExtractor(camera, board, PERIOD, settings,
+                                         distortion=distortion))
         self.points = corner_points(board)
-        self.context = self.system.CreateDefaultContext()
-
-    def frame(self, images):
-        for name, image in images.items():
-            self.system.GetInputPort(name).FixValue(self.context, image)
-        self.context.SetDiscreteState(self.system.EvalUniquePeriodicDiscreteUpdate(self.context))
-        return self
-
-    def out(self, name):
-        return self.system.GetOutputPort(name).Eval(self.context)
-
-    @property
-    def status(self):
-        return MarkerStatus(int(self.out("status")[0]))
-
-    @property
-    def px(self):
-        return self.out("features_px").reshape(-1, 2)
 
     @property
     def pose(self):
