@@ -1,15 +1,17 @@
 # Two commands on a fresh machine: `make run` (the main job) and `make test` (the whole suite).
-# Both create .venv from pyproject.toml the first time.
+# Both create .venv the first time, with the versions the suite passed with (constraints.txt);
+# `make test VENV=.venv-latest CONSTRAINTS=` tests a fresh resolve of pyproject.toml's bounds.
 VENV ?= .venv
 PYTHON ?= python3
+CONSTRAINTS ?= -c constraints.txt
 BIN := $(VENV)/bin
 
 .PHONY: run test test-fast bench mvtb-venv clean
 
-$(BIN)/.installed: pyproject.toml
+$(BIN)/.installed: pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[test]'
+	$(BIN)/pip install --quiet $(CONSTRAINTS) -e '.[test]'
 	touch $@
 
 run: $(BIN)/.installed

@@ -1,9 +1,11 @@
 """Planar target boards: high-contrast circular dots on a board, generated as SDF at build time.
 
-The board's front face is the plane z = 0 of the target frame T and faces -z of T (the desired
-camera sits at X_TC* = (0, 0, -0.75) looking along +z). The dot centres ``points`` (in T, on
-z = 0) are the scenario's ``target_points``, so the synthetic and the rendered camera see the
-same geometry: the board config holds the look, the scenario the points. Dot 0 is the
+The board lies in the plane of the dot centres ``points`` (the scenario's ``target_points``, in
+the target frame T), so the synthetic and the rendered camera see the same geometry: the board
+config holds the look, the scenario the points. Its frame B (``board_frame``) has that plane as
+z = 0 and its front face towards -z of B, turned to the camera; for points on T's plane z = 0
+seen from -z (the desired camera at X_TC* = (0, 0, -0.75) looking along +z), B is T. Dots that
+are not on one plane cannot be drawn on a board. Dot 0 is the
 *marker*: its radius is ``marker_radius_scale`` times the others',
 which breaks the symmetry of a square so that the extractor can tell the dots apart under any
 rotation about the optical axis.
@@ -13,7 +15,7 @@ rotation about the optical axis.
 from dataclasses import dataclass, field
 
 import numpy as np
-from pydrake.math import RigidTransform
+from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.parsing import Parser
 
 from ibvs.validation import require_finite, require_non_negative, require_positive
@@ -36,10 +38,11 @@ class TargetBoardConfig:
     dot_rgba: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0, 1.0])
     board_rgba: list[float] = field(default_factory=lambda: [1.0, 1.0, 1.0, 1.0])
 
-    def validate(self, points, prefix: str = "target_board") -> None:
-        """Checks the look and that the dots at ``points`` (N, 3) lie on the board plane z = 0
-        without overlapping."""
-        p = board_points(points)
+    def validate(self, points, p_TC=None, prefix: str = "target_board") -> None:
+        """Checks the look and that the dots at ``points`` (N, 3, in T) lie on one plane
+        (``board_frame``, for a camera at ``p_TC``) without overlapping."""
+        X_TB = board_frame(points, p_TC)
+        p = (X_TB.inverse().multiply(np.asarray(points, dtype=float).T)).T
         require_positive(f"{prefix}.dot_radius", self.dot_radius)
         require_positive(f"{prefix}.marker_radius_scale", self.marker_radius_scale)
         require_non_negative(f"{prefix}.board_margin", self.board_margin)
@@ -68,22 +71,61 @@ class TargetBoardConfig:
         return (r / r.min()) ** 2
 
 
+# How far (relative to the points' spread) a dot may lie off the board's plane.
+PLANE_TOLERANCE = 1e-9
+
+
+class NotPlanar(ValueError):
+    """Dots that no plane holds: a board cannot carry them."""
+
+
+def board_frame(points, p_TC=None) -> RigidTransform:
+    """X_TB: the frame of the board that carries dots at ``points`` (N, 3, in T). Its plane
+    z = 0 holds the points and its front (facing -z of B) faces the camera at ``p_TC`` (default:
+    on the -z side of T); its x axis is T's x projected on that plane (T's y when x is normal to
+    it); its origin is T's origin projected on it. B is T for points on T's plane z = 0 seen from
+    -z. Raises NotPlanar when the points are not on one plane."""
+    p = np.asarray(points, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 3 or len(p) < 1 or not np.all(np.isfinite(p)):
+        raise ValueError(f"points must be a list of finite [x, y, z] points (got {p.tolist()})")
+    toward = np.array([0.0, 0.0, -1.0]) if p_TC is None else np.asarray(p_TC, float)
+    centre = p.mean(axis=0)
+    if np.all(p[:, 2] == 0.0) and toward[2] < 0:
+        return RigidTransform()
+    spread = max(float(np.max(np.linalg.norm(p - centre, axis=1))), 1e-300)
+    _, sigma, Vt = np.linalg.svd(p - centre)
+    normal = Vt[-1] if len(p) >= 3 else np.array([0.0, 0.0, 1.0])
+    if abs(normal[2]) > 1.0 - 1e-12:
+        normal = np.array([0.0, 0.0, 1.0])
+    off_plane = float(np.max(np.abs((p - centre) @ normal)))
+    if off_plane > PLANE_TOLERANCE * spread:
+        raise NotPlanar(f"points are not on one plane: {off_plane:.3g} m off their best plane")
+    if np.dot(toward - centre, normal) > 0:  # the front (-z of B) faces the camera
+        normal = -normal
+    x_axis = np.array([1.0, 0.0, 0.0]) if abs(normal[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x_axis = x_axis - np.dot(x_axis, normal) * normal
+    x_axis /= np.linalg.norm(x_axis)
+    R_TB = RotationMatrix(np.column_stack([x_axis, np.cross(normal, x_axis), normal]))
+    return RigidTransform(R_TB, np.dot(centre, normal) * normal)
+
+
 def board_points(points) -> np.ndarray:
-    """The dot centres p_TP (N, 3), checked to be finite and on the board plane z = 0."""
+    """The dot centres p_BP (N, 3) in the board's frame, checked to be finite and on its
+    plane z = 0."""
     p = np.asarray(points, dtype=float)
     if p.ndim != 2 or p.shape[1] != 3 or len(p) < 1:
-        raise ValueError(f"target_points must be a list of [x, y, z] points (got {p.tolist()})")
-    if not np.all(np.isfinite(p)) or np.any(np.abs(p[:, 2]) > 1e-12):
-        raise ValueError(f"target_points must be finite and on the board plane z = 0 "
+        raise ValueError(f"points must be a list of [x, y, z] points (got {p.tolist()})")
+    if not np.all(np.isfinite(p)) or np.any(np.abs(p[:, 2]) > 1e-9):
+        raise ValueError(f"points must be finite and on the board plane z = 0 "
                          f"(got {p.tolist()})")
     return p
 
 
 def target_board_sdf(config: TargetBoardConfig, points, model_name: str = "target_board") -> str:
-    """The board with dots at ``points`` as an SDF model string: one body `board` (frame T),
-    visuals only."""
-    config.validate(points)
+    """The board with dots at ``points`` (p_BP, on the plane z = 0 of the board's frame B) as an
+    SDF model string: one body `board` (frame B), visuals only."""
     p = board_points(points)
+    config.validate(p)
     r = config.dot_radii(len(p))
     lo = (p[:, :2] - r[:, None]).min(axis=0) - config.board_margin
     hi = (p[:, :2] + r[:, None]).max(axis=0) + config.board_margin
@@ -118,10 +160,13 @@ def target_board_sdf(config: TargetBoardConfig, points, model_name: str = "targe
 
 
 def add_target_board(plant, config: TargetBoardConfig, points, X_WT: RigidTransform,
-                     model_name: str = "target_board"):
-    """Adds the board with dots at ``points`` to an unfinalized MultibodyPlant, its frame T
-    welded to the world at X_WT. Returns the model instance."""
-    (model,) = Parser(plant).AddModelsFromString(target_board_sdf(config, points, model_name),
+                     p_TC=None, model_name: str = "target_board"):
+    """Adds the board with dots at ``points`` (p_TP) to an unfinalized MultibodyPlant, its frame
+    B (``board_frame``, facing a camera at ``p_TC``) welded to the world at X_WT X_TB. Returns
+    the model instance."""
+    X_TB = board_frame(points, p_TC)
+    p_BP = X_TB.inverse().multiply(np.asarray(points, dtype=float).T).T
+    (model,) = Parser(plant).AddModelsFromString(target_board_sdf(config, p_BP, model_name),
                                                  "sdf")
-    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("board", model), X_WT)
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("board", model), X_WT @ X_TB)
     return model

@@ -100,6 +100,11 @@ def simulate_batch(runs: list[BatchRun], threads: int | None = None) -> dict[str
     by_size = {}
     for index, run in enumerate(runs):
         by_size.setdefault(len(run.p_WP), []).append(index)
+    # numba read its thread settings (NUMBA_NUM_THREADS) when it was imported, which may have
+    # been before this process's environment was set (a Dask worker's `env` is applied after the
+    # worker has started and imported its modules). Read them again before the thread pool
+    # starts, or the first compile reads them and refuses to change a pool already started.
+    numba.config.reload_config()
     previous = numba.get_num_threads()
     if threads is not None:
         numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))

@@ -150,7 +150,9 @@ def test_bad_runs_are_rejected_at_build_time_naming_the_field():
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["example-6.6", "--gains", "1,0"], "gains.g1: must be > 0"),
+    (["example-6.6", "--gains", "1,0"], "--gains: g1 of 1,0 must be > 0"),
+    (["example-6.9", "--gains", "2,1e280"], r"--gains: g1 of 2,1e280 must be at most 1e\+08"),
+    (["example-6.6", "--gains", "-1,4"], "--gains: g0 of -1,4 must be > 0"),
     (["example-6.7", "--gains", "1,2,3"], "--gains: must be 2 comma-separated numbers"),
     (["example-6.10", "--controller", "bang-bang"], "--controller: invalid choice"),
     (["example-7.4", "--controller", "passivity"], "--controller: invalid choice"),

@@ -69,6 +69,11 @@ BAD_CONFIGS = {
     "desired_features_px: [[900, 0], [0, 0], [10, 10], [0, 10]]":
         "desired_features_px must lie inside the 640 x 480 image",
     "desired_features_px: [[1, 2]]": "desired_features_px must hold one finite",
+    "desired_features_px: [[300, 200], [300, 200], [400, 300], [400, 300]]":
+        "desired_features_px: the desired image's interaction matrix",
+    "camera: {kind: rendered, depth_max: 0.5}": "camera.depth_max: extractor.depth_source",
+    "camera: {kind: rendered}\ntarget_points: [[0, 0, 0], [0.1, 0, 0.02], [0, 0.1, 0], "
+    "[0.1, 0.1, 0]]": "target_points: camera.kind rendered draws the dots on one planar board",
 }
 
 
@@ -167,3 +172,34 @@ def test_verbosity_sets_our_logger_and_drakes_alike():
         assert logging.getLogger("ibvs").level == logging.getLogger("drake").level == level
         assert len(logging.getLogger().handlers) == 1
     configure_logging()
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["example-7.5", "--camera", "synthetic", "--gains", "-1,4"],
+     "--gains: g0 of -1,4 must be > 0"),
+    (["free-camera", "--gain", "-1e3"], "controller.gain: must be > 0 (got -1000.0)"),
+    (["free-camera", "--max-time", "-.5"], "max_time: must be > 0 (got -0.5)"),
+])
+def test_a_value_that_starts_with_a_minus_is_a_value(argv, message, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+
+
+def test_plot_names_a_damaged_member_of_the_series(tmp_path, capsys):
+    import io
+    import zipfile
+
+    assert main(["free-camera", "--max-time", "0.2", "--out", str(tmp_path / "run"), "-q"]) == 1
+    path = tmp_path / "run" / "trajectory.npz"
+    members = dict(np.load(path))
+    with zipfile.ZipFile(path, "w") as archive:
+        for name, value in members.items():
+            data = io.BytesIO()
+            np.save(data, value)
+            archive.writestr(f"{name}.npy", b"not an array" if name == "features"
+                             else data.getvalue())
+    capsys.readouterr()
+    assert main(["plot", str(tmp_path / "run")]) == 2
+    err = capsys.readouterr().err
+    assert "trajectory.npz: member features is not an array" in err and err.count("\n") == 1

@@ -265,3 +265,21 @@ base:
     for c, (label, rows) in enumerate(groups):
         assert len(rows) == 3 and set(rows["case"]) == {c // 2}
         assert set(rows["controller.period"]) == {[0.04, 0.02][c % 2]}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_first_sweep_on_a_cold_cache_converges_every_run(tmp_path, workers):
+    """As a user meets it after a fresh install: the console command, numba's cache empty (the
+    batch kernel is compiled in each worker), several workers. Every run must converge."""
+    sweep_file = write(tmp_path, POSES.replace("samples: 20", "samples: 3").replace(
+        "[-10, -10, -80], max: [10, 10, 80]", "[-5, -5, -40], max: [5, 5, 40]"))
+    command = Path(sys.executable).with_name("ibvs-sim")
+    environment = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba-cache")}
+    finished = subprocess.run([str(command), "sweep", str(sweep_file), "--out",
+                               str(tmp_path / "out"), "--workers", str(workers), "-q"],
+                              env=environment, capture_output=True, text=True, timeout=600)
+    assert finished.returncode == 0, finished.stderr
+    table = pd.read_csv(tmp_path / "out" / "runs.csv")
+    assert len(table) == 6 and table["status"].eq("converged").all(), table[["status", "error"]]
+    assert finished.stderr == ""  # quiet: no Dask chatter, no warning

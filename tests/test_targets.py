@@ -110,6 +110,6 @@ def test_bad_board_names_the_field(field, value):
 
 
 @pytest.mark.parametrize("points", [[[0.0, 0.0, 0.01]], [[0.0, 0.0]]])
-def test_bad_dots_name_the_target_points(points):
-    with pytest.raises(ValueError, match="target_points must be"):
+def test_bad_dots_name_the_points(points):
+    with pytest.raises(ValueError, match="^points must be"):
         target_board_sdf(TargetBoardConfig(), points)

@@ -6,6 +6,7 @@ so that a log file or a notebook cell stays readable."""
 from __future__ import annotations
 
 import logging
+import os
 import sys
 
 from tqdm import tqdm
@@ -35,7 +36,10 @@ def configure_logging(verbose: bool = False, quiet: bool = False) -> None:
     for name in ("ibvs", "drake"):
         logging.getLogger(name).setLevel(level)
     # Dask's scheduler and workers (a sweep) say what they do at INFO: only with --verbose.
-    logging.getLogger("distributed").setLevel(logging.DEBUG if verbose else logging.WARNING)
+    # Dask configures its logger when it is imported, in this process and in each worker it
+    # spawns (which inherits this environment), from its configuration.
+    os.environ["DASK_LOGGING__DISTRIBUTED"] = "info" if verbose else "warning"
+    logging.getLogger("distributed").setLevel(logging.INFO if verbose else logging.WARNING)
 
 
 class Progress:

@@ -31,7 +31,18 @@ class ArgumentError(Exception):
     """Bad command-line usage (unknown option or scenario)."""
 
 
+# A value that starts with a minus is a value when it reads as numbers (``-1``, ``-1e3``,
+# ``-1,4``: the lists that --gains and --q0 take), not an option; argparse's own rule knows
+# only plain negative integers and decimals.
+NEGATIVE_NUMBERS = re.compile(
+    r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?(,[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?)*$")
+
+
 class Parser(argparse.ArgumentParser):
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = NEGATIVE_NUMBERS
+
     def error(self, message):
         raise ArgumentError(message)
 

@@ -140,6 +140,15 @@ def run_example_command(name: str, args) -> int:
         return 0
     check_output_paths(args)
     gains = [parse_numbers("--gains", text, 2) for text in args.gains] if args.gains else None
+    for scenario, text in zip(study_runs(name, base, gains, args.model_scale), args.gains or ()):
+        try:
+            scenario.validate()
+        except ValueError as error:  # a gain of --gains: say which, in the option's terms
+            field, _, what = str(error).partition(" ")
+            if field.startswith("gains."):
+                raise ValueError(f"--gains: {field.removeprefix('gains.')} of {text} {what}"
+                                 ) from None
+            raise
     runs, series = run_example(name, base, gains, args.model_scale)
     for metrics in runs:
         print(summary(metrics))

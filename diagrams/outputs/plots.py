@@ -70,6 +70,10 @@ def load_run(run_dir) -> tuple[dict, dict]:
             series = {key: data[key] for key in data.files}
     except (ValueError, OSError, EOFError, zipfile.BadZipFile) as error:
         raise ValueError(f"{run_dir / SERIES_FILE}: malformed time series: {error}") from None
+    for key, value in series.items():
+        if not isinstance(value, np.ndarray):  # a member with no .npy header reads as bytes
+            raise ValueError(f"{run_dir / SERIES_FILE}: member {key} is not an array (a "
+                             "damaged file)")
     if "t" not in series or series["t"].ndim != 1:
         raise ValueError(f"{run_dir / SERIES_FILE}: malformed time series: no 1-D time array t")
     for key in TIME_SERIES:

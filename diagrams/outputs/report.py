@@ -109,17 +109,27 @@ def write_sweep_report(sweep_dir: Path) -> Path:
     rows = "".join("<tr>" + "".join(f"<td>{html.escape(readable(group.get(name)))}</td>"
                                     for name in SUMMARY_COLUMNS) + "</tr>\n" for group in groups)
     rate = (summary.get("overall") or {}).get("convergence_rate")
+    errors = summary.get("errors") or {}
+    errored = f", {errors['count']} ended with an error" if errors.get("count") else ""
     parts = [f"<h1>sweep {html.escape(str(summary.get('sweep')))}: "
              f"{int(summary.get('runs', len(runs)))} runs, "
-             f"{'n/a' if rate is None else f'{100 * rate:.1f} %'} converged</h1>",
+             f"{'n/a' if rate is None else f'{100 * rate:.1f} %'} converged{errored}</h1>",
              '<p id="loaded">loading...</p>',
              "<h2>Summary per group</h2>", f"<table><tr>{header}</tr>\n{rows}</table>",
              "<h2>Sweep</h2>", metrics_table({key: value for key, value in summary.items()
                                               if key not in ("groups", "overall")})]
+    if errors.get("count"):
+        items = "".join(f"<li>{count} &times; <code>{html.escape(message)}</code></li>"
+                        for message, count in (errors.get("messages") or {}).items())
+        parts += [f'<h2 id="errors">Runs that ended with an error ({errors["count"]})</h2>',
+                  f"<ul>{items}</ul>"]
     figures = [name for name in SWEEP_FIGURES if (sweep_dir / f"{name}.png").is_file()]
-    if figures:
+    skipped = summary.get("figures_skipped") or {}
+    if figures or skipped:
         parts.append("<h2>Figures</h2>")
         parts += [f'<img src="{name}.png" alt="{name}">' for name in figures]
+        parts += [f'<p class="skipped">No {html.escape(name)} figure: {html.escape(why)}.</p>'
+                  for name, why in skipped.items()]
     failed = runs[runs["status"].astype(str) != "converged"] if len(runs) else runs
     if len(failed):
         shown = failed.head(MAX_LISTED_FAILURES)

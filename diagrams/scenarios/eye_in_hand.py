@@ -23,6 +23,7 @@ from pydrake.systems.framework import DiagramBuilder
 from cameras.config import CameraConfig
 from cameras.rendering import add_rendered_camera
 from cameras.synthetic import SyntheticPointCamera
+from cameras.targets import board_frame
 from diagrams.plants.robots import SIX_DOF_POSTURE, add_six_dof_arm, require_within_limits
 from diagrams.run.loop import build_diagram
 from diagrams.scenarios.ibvs import ControllerConfig, IbvsScenario
@@ -243,8 +244,10 @@ def add_arm_and_board(builder, scenario: EyeInHandScenario, X_WT: RigidTransform
         if scenario.occlusion.dot >= 0:
             board = scenario.target_board
             dot = scenario.occlusion.dot
+            X_TB = board_frame(scenario.target_points, scenario.desired_camera_position())
             occluder = inner.AddNamedSystem("occluder", Occluder(
-                scene_graph, X_WT, np.asarray(scenario.target_points[dot], dtype=float),
+                scene_graph, X_WT @ X_TB,
+                X_TB.inverse() @ np.asarray(scenario.target_points[dot], dtype=float),
                 board.dot_radii(len(scenario.target_points))[dot], board.board_rgba,
                 scenario.occlusion.start, scenario.occlusion.end))
             inner.Connect(occluder.get_output_port(),

@@ -17,7 +17,7 @@ from cameras.lens import distort_normalized, undistort_pixels
 from cameras.marker_extractor import DEPTH_SOURCES as MARKER_DEPTH_SOURCES
 from cameras.markers import MarkerBoardConfig, corner_points
 from cameras.pose_estimation import MIN_PNP_POINTS
-from cameras.targets import TargetBoardConfig
+from cameras.targets import NotPlanar, TargetBoardConfig
 from diagrams.scenarios.base import Scenario
 from ibvs.camera import PinholeCamera
 from ibvs.convergence import ConvergenceTest
@@ -115,8 +115,8 @@ class IbvsScenario(Scenario):
         self.latency_frames()
         self.extractor.validate()
         self.check_measurement(len(points))
-        if self.target == "dots":
-            self.target_board.validate(self.target_points)
+        if self.target == "dots" and self.camera.kind == "rendered":
+            self.check_board()
         require_positive("divergence_depth_factor", self.divergence_depth_factor)
         require_positive("stall_time", self.stall_time)
         require_positive("stall_tolerance", self.stall_tolerance)
@@ -131,6 +131,8 @@ class IbvsScenario(Scenario):
                     f"desired_features_px must lie inside the {camera.width} x {camera.height} "
                     f"image (got {self.desired_features_px})")
         s_desired, Z_desired = self.desired_features(camera)
+        if self.camera.kind == "rendered":
+            self.check_render_range(Z_desired)
         if not np.all(np.isfinite(s_desired)):
             name = ("camera.distortion" if self.controller.intrinsics.distortion is None
                     else "controller.intrinsics.distortion")
@@ -147,7 +149,9 @@ class IbvsScenario(Scenario):
                     f"{np.round(desired_px[outside[0]], 1).tolist()})")
         sigma = np.linalg.svd(interaction_matrix(s_desired, Z_desired), compute_uv=False)
         if sigma[-1] <= 1e-9 * sigma[0]:
-            raise ValueError("target_points: the interaction matrix at the desired pose has "
+            where = ("desired_features_px: the desired image's" if self.desired_features_px
+                     else "target_points: the")
+            raise ValueError(f"{where} interaction matrix at the desired pose has "
                              "rank below 6, so the task does not fix the camera (got singular "
                              f"values {np.array2string(sigma, precision=3)})")
 
@@ -177,6 +181,40 @@ class IbvsScenario(Scenario):
             raise ValueError(f"extractor.depth_source must be one of "
                              f"{', '.join(MARKER_DEPTH_SOURCES)} with target markers (got "
                              f"{extractor.depth_source!r})")
+
+    def check_board(self) -> None:
+        """The rendered camera's board of dots: the dots on one plane (a board carries them),
+        not overlapping."""
+        try:
+            self.target_board.validate(self.target_points, self.desired_camera_position())
+        except NotPlanar as error:
+            raise ValueError(f"target_points: camera.kind rendered draws the dots on one planar "
+                             f"board, but these {error}; a 3-D target needs camera.kind "
+                             f"synthetic (got {self.target_points})") from None
+
+    def check_render_range(self, Z_desired: np.ndarray) -> None:
+        """The rendered camera sees the target at the desired pose: its depths lie within the
+        clipping range, and within the depth image's range when the extractor reads it."""
+        camera = self.camera
+        near, far = float(Z_desired.min()), float(Z_desired.max())
+        if not (camera.clipping_near < near and far < camera.clipping_far):
+            which = "clipping_near" if near <= camera.clipping_near else "clipping_far"
+            raise ValueError(f"camera.{which}: the renderer draws depths in "
+                             f"({camera.clipping_near:g}, {camera.clipping_far:g}) m, but the "
+                             f"target lies at {near:.4g} to {far:.4g} m at camera_pose_desired "
+                             f"(got clipping_near {camera.clipping_near:g}, clipping_far "
+                             f"{camera.clipping_far:g})")
+        if self.extractor.depth_source == "depth_image" and not (
+                camera.depth_min <= near and far <= camera.depth_max):
+            which = "depth_min" if near < camera.depth_min else "depth_max"
+            raise ValueError(f"camera.{which}: extractor.depth_source depth_image reads depths "
+                             f"in [{camera.depth_min:g}, {camera.depth_max:g}] m, but the target "
+                             f"lies at {near:.4g} to {far:.4g} m at camera_pose_desired (got "
+                             f"depth_min {camera.depth_min:g}, depth_max {camera.depth_max:g})")
+
+    def desired_camera_position(self) -> np.ndarray:
+        """p_TC*: where the camera is at the goal, in the target frame (the board faces it)."""
+        return self.camera_pose_desired.GetDeterministicValue().translation()
 
     @property
     def measurement_held(self) -> bool:

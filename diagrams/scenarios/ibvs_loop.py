@@ -336,7 +336,8 @@ def target_scene(builder, scenario: IbvsScenario, X_WT: RigidTransform, time_ste
     if scenario.target == "markers":
         add_marker_board(plant, scenario.marker_board, X_WT)
     else:
-        add_target_board(plant, scenario.target_board, scenario.target_points, X_WT)
+        add_target_board(plant, scenario.target_board, scenario.target_points, X_WT,
+                         scenario.desired_camera_position())
     return plant, scene_graph
 
 

@@ -32,6 +32,9 @@ ARMS = {"spherical": add_spherical_arm, "six-dof": add_six_dof_arm}
 TASK_CONTROLLERS = ("task-computed-torque",)
 EXACT_CONTROLLERS = ("computed-torque", "task-computed-torque")
 CONVERGED_ERROR = 1e-3  # final tracking error norm below which a run counts as converged
+# A sanity limit on each gain (a natural frequency of 1e4 rad/s squared): far past it the
+# sliding mode's Lyapunov equation has no accurate solution.
+MAX_GAIN = 1e8
 
 
 @dataclass
@@ -74,6 +77,10 @@ class JointTrackingScenario(Scenario):
         require_choice("controller", self.controller, JOINT_CONTROLLERS + TASK_CONTROLLERS)
         if len(self.gains) != 2:
             raise ValueError(f"gains must be a pair (got {list(self.gains)})")
+        names = ("lam", "k") if self.controller == "passivity" else ("g0", "g1")
+        for name, gain in zip(names, self.gains):
+            require_positive(f"gains.{name}", gain)
+            require_at_most(f"gains.{name}", gain, MAX_GAIN)
         require_non_negative("joint_bandwidth", self.joint_bandwidth)
         require_at_most("joint_bandwidth", self.joint_bandwidth, 1e4, " rad/s")
         require_non_negative("time_step", self.time_step)

@@ -116,20 +116,39 @@ def write_outputs(out: Path, plan, table: pd.DataFrame, stats: dict) -> list[Pat
         "overall": group_summary(table) if len(table) else None,
         "groups": [{"group": label, **group_summary(rows)} for label, rows in groups],
     }
-    paths = [write_json(out / "summary.json", summary)]
+    figures, skipped = {}, {}
     if len(table):
         rates = [group["convergence_rate"] or 0.0 for group in summary["groups"]]
-        for name, figure in draw_sweep_figures(plan, table, groups, rates).items():
-            path = out / f"{name}.png"
-            write_atomically(path, lambda f, figure=figure: figure.savefig(f, format="png",
-                                                                             dpi=110))
-            paths.append(path)
+        figures, skipped = draw_sweep_figures(plan, table, groups, rates)
+    summary["errors"] = error_summary(table)
+    summary["figures_skipped"] = skipped
+    for name in SWEEP_FIGURE_NAMES:  # a figure this sweep does not draw is not an older one's
+        (out / f"{name}.png").unlink(missing_ok=True)
+    paths = [write_json(out / "summary.json", summary)]
+    for name, figure in figures.items():
+        path = out / f"{name}.png"
+        write_atomically(path, lambda f, figure=figure: figure.savefig(f, format="png", dpi=110))
+        paths.append(path)
     return paths + [write_report(out)]
 
 
-def draw_sweep_figures(plan, table: pd.DataFrame, groups, rates: list[float]) -> dict:
-    """The figures of a sweep, by file stem; ``rates``: each group's convergence rate."""
-    figures = {}
+def error_summary(table: pd.DataFrame) -> dict:
+    """How many runs ended ``error``, and each message with its count, most frequent first."""
+    errored = table[table["status"].astype(str) == "error"] if len(table) else table
+    messages = errored["error"].astype(str).value_counts() if len(errored) else {}
+    return {"count": int(len(errored)),
+            "messages": {str(message): int(count) for message, count in dict(messages).items()}}
+
+
+SWEEP_FIGURE_NAMES = ("convergence_rate", "iterations", "basin", "max_depth")
+
+
+def draw_sweep_figures(plan, table: pd.DataFrame, groups, rates: list[float]
+                       ) -> tuple[dict, dict]:
+    """The figures of a sweep, by file stem, and those it cannot draw with why (no run
+    converged, no depth measured, fewer than two varied quantities); ``rates``: each group's
+    convergence rate."""
+    figures, skipped = {}, {}
     labels = [label for label, _ in groups]
     figure, ax = subplots(figsize=(max(4.0, 1.2 * len(groups) + 2), 3.2))
     ax.bar(range(len(groups)), rates, color="tab:green")
@@ -140,21 +159,27 @@ def draw_sweep_figures(plan, table: pd.DataFrame, groups, rates: list[float]) ->
     figure.tight_layout()
     figures["convergence_rate"] = figure
 
-    figure, ax = subplots(figsize=(6, 3.2))
-    for label, rows in groups:
-        iterations = pd.to_numeric(rows[rows["converged"]]["iterations"], errors="coerce")
-        if iterations.notna().any():
-            ax.hist(iterations.dropna(), bins=30, alpha=0.5, label=wrap(label))
-    ax.set_xlabel("iterations to converge")
-    ax.set_ylabel("runs")
-    ax.set_title("iterations of the runs that converged")
-    if ax.get_legend_handles_labels()[0]:
+    iterations = pd.to_numeric(table["iterations"], errors="coerce")
+    if not (table["converged"] & iterations.notna()).any():
+        skipped["iterations"] = "no run converged"
+    else:
+        figure, ax = subplots(figsize=(6, 3.2))
+        for label, rows in groups:
+            converged = pd.to_numeric(rows[rows["converged"]]["iterations"], errors="coerce")
+            if converged.notna().any():
+                ax.hist(converged.dropna(), bins=30, alpha=0.5, label=wrap(label))
+        ax.set_xlabel("iterations to converge")
+        ax.set_ylabel("runs")
+        ax.set_title("iterations of the runs that converged")
         ax.legend(fontsize=7)
-    figure.tight_layout()
-    figures["iterations"] = figure
+        figure.tight_layout()
+        figures["iterations"] = figure
 
     axes_names = varied_quantities(plan, table)
-    if len(axes_names) >= 2:
+    if len(axes_names) < 2:
+        skipped["basin"] = ("fewer than two quantities vary over the runs "
+                            f"({', '.join(axes_names) or 'none'})")
+    else:
         x_name, y_name = axes_names[:2]
         columns = len(groups)
         figure, axes = subplots(columns, figsize=(4.2 * columns, 3.8), squeeze=False,
@@ -176,11 +201,18 @@ def draw_sweep_figures(plan, table: pd.DataFrame, groups, rates: list[float]) ->
             figure.colorbar(scatter, ax=list(axes[0]), label="iterations")
         figure.suptitle("basin of convergence (x: failed)")
         figures["basin"] = figure
-    if axes_names:
+    depth = pd.to_numeric(table["max_depth"], errors="coerce")
+    if not axes_names:
+        skipped["max_depth"] = "no quantity varies over the runs"
+    elif not (depth > 0).any():
+        skipped["max_depth"] = "no run measured a depth"
+    else:
         x_name = axes_names[-1] if len(axes_names) >= 2 else axes_names[0]
         figure, ax = subplots(figsize=(6, 3.4))
         for label, rows in groups:
-            ax.scatter(rows[x_name], rows["max_depth"], s=6, alpha=0.6, label=wrap(label))
+            measured = rows[pd.to_numeric(rows["max_depth"], errors="coerce") > 0]
+            ax.scatter(measured[x_name], measured["max_depth"], s=6, alpha=0.6,
+                       label=wrap(label))
         ax.set_yscale("log")
         ax.set_xlabel(x_name)
         ax.set_ylabel("max depth (m)")
@@ -188,7 +220,7 @@ def draw_sweep_figures(plan, table: pd.DataFrame, groups, rates: list[float]) ->
         ax.legend(fontsize=7)
         figure.tight_layout()
         figures["max_depth"] = figure
-    return figures
+    return figures, skipped
 
 
 def subplots(columns: int = 1, figsize=(6, 3.2), **options):

@@ -11,8 +11,9 @@ from pydrake.systems.framework import LeafSystem
 
 
 class Occluder(LeafSystem):
-    """A board-coloured patch, a geometry source of its own, that covers one dot in front of
-    the board during [start, end] and sits far away otherwise.
+    """A board-coloured patch, a geometry source of its own, that covers the dot at p_BP on the
+    board at X_WB (``cameras.targets.board_frame``) during [start, end] and sits far away
+    otherwise.
 
     .. pydrake_system::
 
@@ -23,7 +24,7 @@ class Occluder(LeafSystem):
 
     FAR_AWAY = RigidTransform([0.0, 0.0, 100.0])
 
-    def __init__(self, scene_graph, X_WT: RigidTransform, p_TP: np.ndarray, radius: float,
+    def __init__(self, scene_graph, X_WB: RigidTransform, p_BP: np.ndarray, radius: float,
                  rgba, start: float, end: float):
         super().__init__()
         self.source_id = scene_graph.RegisterSource("occluder")
@@ -35,8 +36,8 @@ class Occluder(LeafSystem):
         perception.AddProperty("phong", "diffuse", Rgba(*rgba))
         patch.set_perception_properties(perception)
         scene_graph.RegisterGeometry(self.source_id, self.frame_id, patch)
-        # 5 mm in front of the board (the front faces -z of T).
-        self.X_W_cover = X_WT @ RigidTransform(np.asarray(p_TP, float) + [0.0, 0.0, -0.005])
+        # 5 mm in front of the board (its front faces -z of its frame B).
+        self.X_W_cover = X_WB @ RigidTransform(np.asarray(p_BP, float) + [0.0, 0.0, -0.005])
         self.start, self.end = start, end
         self.DeclareAbstractOutputPort(
             "geometry_pose", lambda: AbstractValue.Make(FramePoseVector()), self._calc_pose,

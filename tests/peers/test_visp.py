@@ -1,0 +1,210 @@
+"""ViSP 3.5 (Debian's libvisp-dev 3.5.0-4), vpServo + vpFeaturePoint/vpFeatureTranslation/
+vpFeatureThetaU on a vpSimulatorCamera, run once by the programs in `visp/` (ours; build with
+`visp/build_and_run.sh`). The numbers below are what they printed. ViSP's conventions, as those
+programs use them: iteration k computes e_k = s - s* at the pose after k steps, then applies
+v_k for dt with the exact SE(3) exponential; its simulator caps each velocity axis (1 m/s,
+90 deg/s), disabled in the cases marked "no cap", where the law is v = -lambda L^+ e alone, as
+here."""
+
+import math
+
+import numpy as np
+import pytest
+
+from peer_helpers import (UNBOUNDED, camera_in_target, first_below, pose_from_cMo,
+                          run_free_camera)
+
+# tutorial-ibvs-4pts: cdMo (0, 0, 0.75), cMo (0.15, -0.1, 1; theta-u (10, -10, 50) deg),
+# lambda 0.5, dt 0.04 s. Written in ViSP's own terms: the object frame is the target's, the
+# camera's pose given as cMo (our X_CT).
+TUTORIAL = """
+target_points: [[-0.1, -0.1, 0], [0.1, -0.1, 0], [0.1, 0.1, 0], [-0.1, 0.1, 0]]
+camera_pose_desired: {translation: [0, 0, -0.75]}
+controller: {gain: 0.5, period: 0.04, tolerance: 1.0e-8}
+max_time: 60
+"""
+
+# ViSP, case A (caseA.cpp): per interaction, |e_0|, |e_50|, |e_149|, the first k with |e_k|
+# below 1e-2, 1e-4, 1e-6 and 1e-8, v_0 = [v; w], cMo at k = 149 (t, theta-u).
+CASE_A = {
+    "current": (0.46910834244102045, 0.1705395965249038, 0.022999042086145574,
+                (191, 419, 647, 875),
+                [0.010033090113674148, -0.04475670204268756, -0.06391670757058644,
+                 0.0751236901974035, 0.0011638611444083624, 0.5158536868953214],
+                [0.005834396463445912, -0.003813060933576015, 0.7700907900010946],
+                [0.00015333172085803457, -0.014260128788900485, 0.02910623164871742]),
+    "desired": (0.46910834244102045, 0.25116855762070267, 0.0347624835862728,
+                (211, 439, 667, 895),
+                [0.09978442091717254, -0.06550805295801493, 0.20116637202056326,
+                 -0.03560056244812567, -0.05737487004134101, 0.29080412080573087],
+                [0.00243809851082874, -0.010373034008184664, 0.7480550973390216],
+                [0.02808271249215738, 0.002944448948182811, 0.048566634604220865]),
+    "mean": (0.46910834244102045, 0.2013339829474566, 0.029262272059792243,
+             (203, 431, 659, 887),
+             [0.18908099481896357, 0.00235142332561189, 0.13424639566286797,
+              0.09401708525392083, -0.15595807281235974, 0.45171921991358455],
+             [0.005866528087632605, -0.006912006938433607, 0.7615928892393307],
+             [0.009032325989626526, -0.005421979408172469, 0.042221133710013715]),
+}
+
+
+def tutorial_text(extra: str = "") -> str:
+    """The tutorial's scenario with cMo0 as X_TC0 = cMo0^-1 (the visp-4pts built-in's pose)."""
+    return TUTORIAL + """
+camera_pose_initial:
+  translation: [-0.2428447698970662, 0.0983553890621852, -0.9817599682081497]
+  rotation: !AngleAxis
+    angle_deg: 51.96152422706632
+    axis: [-0.19245008972987523, 0.19245008972987523, -0.9622504486493763]
+""" + extra
+
+
+@pytest.mark.parametrize("interaction", CASE_A)
+def test_tutorial_4pts_equals_visp_iteration_for_iteration(interaction):
+    e0, e50, e149, thresholds, v0, t149, tu149 = CASE_A[interaction]
+    result = run_free_camera(tutorial_text(), {"controller.interaction": interaction})
+    series = result.series
+    e = series["error_norm"]
+    assert result.metrics["status"] == "converged"
+    np.testing.assert_allclose([e[0], e[50], e[149]], [e0, e50, e149], rtol=1e-9)
+    assert [first_below(e, threshold) for threshold in (1e-2, 1e-4, 1e-6, 1e-8)] == \
+        list(thresholds)
+    assert result.metrics["iterations"] == thresholds[-1]
+    np.testing.assert_allclose(series["twist"][0], v0, rtol=1e-8, atol=1e-12)
+    t, tu = camera_in_target(series, 149)
+    np.testing.assert_allclose(t, t149, atol=1e-10)
+    np.testing.assert_allclose(tu, tu149, atol=1e-10)
+
+
+def test_tutorial_4pts_adaptive_gain_equals_visp():
+    """vpAdaptiveGain(4, 0.4, 30), evaluated by vpServo at |L^+ e|_inf."""
+    result = run_free_camera(tutorial_text(), {"controller.gain_at_zero": 4.0,
+                                               "controller.gain": 0.4,
+                                               "controller.gain_slope_at_zero": 30.0})
+    e = result.series["error_norm"]
+    assert [first_below(e, threshold) for threshold in (1e-2, 1e-4, 1e-6, 1e-8)] == \
+        [91, 118, 144, 170]
+    np.testing.assert_allclose([e[50], e[149]], [0.194947044, 3.88351319e-07], rtol=1e-8)
+    np.testing.assert_allclose(result.series["twist"][0], [
+        0.00803980404, -0.0358648343, -0.0512182985, 0.0601987764, 0.000932635452,
+        0.413368415], rtol=1e-8)
+
+
+# Case B (caseB.cpp, no cap): the textbook's points at (+-4, +-4, 8) in the desired camera
+# frame, the camera turned by psi about its optical axis, lambda 1, dt 0.01 s, current L.
+# Written in the book's frame: the camera at the origin, the target plane at z = 8.
+# psi: (max Z over the run, first k with |e| < 1e-6, min over the run of sigma_min(L)).
+CASE_B = {
+    math.pi / 4: (8.66588944, 1383, 0.0397548933),
+    math.pi / 2: (11.3502416, 1444, 0.0192912434),
+    3 * math.pi / 4: (21.0996597, 1471, 0.00328303265),
+    7 * math.pi / 8: (41.8207597, 1477, 0.000433390678),
+}
+
+BOOK_FRAME = """
+target_points: [[4.0, 4.0, 8.0], [4.0, -4.0, 8.0], [-4.0, -4.0, 8.0], [-4.0, 4.0, 8.0]]
+camera_pose_desired: {translation: [0, 0, 0]}
+controller: {gain: 1.0, period: 0.01, tolerance: 1.0e-6}
+max_time: 100
+""" + UNBOUNDED
+
+
+def book_frame_rotated(psi: float) -> str:
+    return BOOK_FRAME + (f"camera_pose_initial: {{translation: [0, 0, 0], rotation: !Rpy "
+                         f"{{deg: [0, 0, {math.degrees(psi)!r}]}}}}\n")
+
+
+@pytest.mark.parametrize("psi", CASE_B, ids=["pi/4", "pi/2", "3pi/4", "7pi/8"])
+def test_book_geometry_rotation_equals_visp(psi):
+    max_z, iterations, sigma = CASE_B[psi]
+    metrics = run_free_camera(book_frame_rotated(psi)).metrics
+    assert metrics["status"] == "converged"
+    assert metrics["iterations"] == iterations
+    assert metrics["max_depth"] == pytest.approx(max_z, rel=1e-8)
+    assert metrics["min_singular_value"] == pytest.approx(sigma, rel=1e-8)
+
+
+# Case C (caseC.cpp, no cap): a 0.5 m square, the desired view 1 m away, the camera starting
+# at Trans(1, 1, -6) Rz(0.6) in the square's frame, lambda 2, dt 0.04 s: |e| < 1e-6 at
+# k = 161, the pixel error (f = 800 px) under 0.5 px at k = 84.
+CORKE_GEOMETRY = """
+target_points: [[-0.25, -0.25, 0], [-0.25, 0.25, 0], [0.25, 0.25, 0], [0.25, -0.25, 0]]
+camera_pose_desired: {translation: [0, 0, -1]}
+camera_pose_initial: {translation: [1, 1, -6], rotation: !Rpy {deg: [0, 0, 34.37746770784939]}}
+camera: {width: 1000, height: 1000, fx: 800, fy: 800, cx: 500, cy: 500}
+controller: {gain: 2.0, period: 0.04}
+max_time: 30
+"""
+
+
+def test_far_start_equals_visp_in_normalized_and_pixel_error():
+    normalized = run_free_camera(CORKE_GEOMETRY, {"controller.tolerance": 1e-6})
+    pixels = run_free_camera(CORKE_GEOMETRY, {"controller.tolerance_px": 0.5})
+    assert normalized.metrics["iterations"] == 161
+    assert pixels.metrics["iterations"] == 84
+    assert normalized.metrics["max_depth"] == pytest.approx(6.0)
+
+
+# Case D (caseD.cpp): PBVS, vpFeatureTranslation(cdMc) + vpFeatureThetaU(cdRc), on the
+# tutorial's geometry with the true pose: |e_0|, |e_149|, first k with |e| < 1e-4, and the
+# camera centre's largest distance from the straight line to its goal (m).
+def test_pbvs_on_the_tutorial_equals_visp():
+    result = run_free_camera(tutorial_text(), {"controller.law": "pbvs",
+                                               "controller.tolerance": 1e-4,
+                                               "extractor.pose_source": "truth"})
+    e = result.series["error_norm"]
+    np.testing.assert_allclose([e[0], e[149]], [0.972022, 0.0479029], rtol=1e-5)
+    assert result.metrics["iterations"] == 455
+    centre = result.series["camera_position"]
+    start, goal = centre[0], np.array([0.0, 0.0, -0.75])
+    direction = (goal - start) / np.linalg.norm(goal - start)
+    offsets = (centre - start) - np.outer((centre - start) @ direction, direction)
+    assert np.max(np.linalg.norm(offsets, axis=1)) == pytest.approx(4.57023e-4, rel=1e-4)
+
+
+# Case E (visp2/caseE.cpp): a 3-D target (five points off one plane), cdMo (0.02, -0.01, 0.8),
+# cMo0 (-0.05, 0.08, 1.1; theta-u (5, -8, 40) deg), lambda 0.5, dt 0.04 s. Per interaction:
+# |e_0|, |e_149|, the first k below 1e-2, 1e-4, 1e-6, 1e-8, and v_0.
+THREE_D = f"""
+target_points: [[-0.1, -0.1, 0], [0.1, -0.1, 0.05], [0.1, 0.1, -0.03], [-0.1, 0.1, 0.02],
+                [0, 0, 0.08]]
+camera_pose_desired: {pose_from_cMo([0.02, -0.01, 0.8], [0, 0, 0])}
+camera_pose_initial: {pose_from_cMo([-0.05, 0.08, 1.1], np.radians([5, -8, 40]))}
+controller: {{gain: 0.5, period: 0.04, tolerance: 1.0e-8}}
+max_time: 60
+"""
+CASE_E = {
+    "current": (0.3262131272388625, 0.01600830519712805, (173, 401, 629, 857),
+                [0.07928531250144799, 0.08470740999908277, 0.03095549847476224,
+                 0.013128328785840027, -0.077177739768384, 0.44155738939505174]),
+    "desired": (0.3262131272388625, 0.026134502596508687, (198, 426, 654, 882),
+                [0.027909328816673587, 0.052958585551129894, 0.17775075552099023,
+                 0.031978950660586924, -0.06621322240113386, 0.23141444561933985]),
+    "mean": (0.3262131272388625, 0.02088433054373364, (186, 415, 643, 871),
+             [0.04223834867704922, 0.08038209516449374, 0.16210539312694425,
+              0.036749645042858825, -0.07099557839934655, 0.34291369125204524]),
+}
+
+
+@pytest.mark.parametrize("interaction", CASE_E)
+def test_3d_target_equals_visp(interaction):
+    e0, e149, thresholds, v0 = CASE_E[interaction]
+    result = run_free_camera(THREE_D, {"controller.interaction": interaction})
+    e = result.series["error_norm"]
+    np.testing.assert_allclose([e[0], e[149]], [e0, e149], rtol=1e-9)
+    assert [first_below(e, threshold) for threshold in (1e-2, 1e-4, 1e-6, 1e-8)] == \
+        list(thresholds)
+    np.testing.assert_allclose(result.series["twist"][0], v0, rtol=1e-8, atol=1e-12)
+    assert result.metrics["max_depth"] == pytest.approx(1.1789612670528664, rel=1e-12)
+
+
+# Case F (visp2/caseF.cpp): case B at psi = 0.99 pi. Current L retreats to 625.893757 m and
+# needs 1478 iterations to |e| < 1e-6; the mean of L and L* turns in place (max Z 8) in 1456.
+@pytest.mark.parametrize("interaction, max_z, iterations",
+                         [("current", 625.8937572606492, 1478), ("mean", 8.0, 1456)])
+def test_book_geometry_near_pi_equals_visp(interaction, max_z, iterations):
+    metrics = run_free_camera(book_frame_rotated(0.99 * math.pi),
+                              {"controller.interaction": interaction}).metrics
+    assert metrics["status"] == "converged"
+    assert metrics["iterations"] == iterations
+    assert metrics["max_depth"] == pytest.approx(max_z, rel=1e-8)
