@@ -21,9 +21,12 @@ import numpy as np
 from cameras.lens import check_distortion, undistort_pixels
 
 from ibvs.camera import PinholeCamera
-from ibvs.validation import require_choice, require_non_negative, require_positive
+from ibvs.validation import (FieldError, require_at_most, require_choice,
+                             require_non_negative, require_positive, shown)
 
 CAMERA_KINDS = ("synthetic", "rendered")
+# Sanity limits on the image's sides (px): the renderer's, and the exact projection's.
+MAX_IMAGE_SIDE = {"rendered": 8192, "synthetic": 1_000_000}
 
 
 @dataclass
@@ -59,40 +62,48 @@ class CameraConfig:
     latency: float = 0.0
 
     def model(self) -> PinholeCamera:
-        """The camera model (validates the kind and the intrinsics)."""
-        require_choice("camera.kind", self.kind, CAMERA_KINDS)
+        """The camera model: every field checked, in the config's own terms (``fx``)."""
+        require_choice("kind", self.kind, CAMERA_KINDS)
+        for name in ("width", "height"):
+            require_at_most(name, getattr(self, name), MAX_IMAGE_SIDE[self.kind], " px")
         if self.fov_y_deg:
-            return PinholeCamera.from_fov(self.width, self.height, self.fov_y_deg)
-        return PinholeCamera(self.width, self.height, self.fx, self.fy, self.cx, self.cy,
-                             self.skew)
+            camera = PinholeCamera.from_fov(self.width, self.height, self.fov_y_deg)
+        else:
+            camera = PinholeCamera(self.width, self.height, self.fx, self.fy, self.cx, self.cy,
+                                   self.skew)
+        self.check_rendering(camera)
+        return camera
 
-    def validate(self) -> None:
-        camera = self.model()
-        require_non_negative("camera.noise_stddev", self.noise_stddev)
+    def check_rendering(self, camera: PinholeCamera) -> None:
+        require_non_negative("noise_stddev", self.noise_stddev)
+        require_at_most("noise_stddev", self.noise_stddev, 255.0)
         if int(self.noise_seed) != self.noise_seed or self.noise_seed < 0:
-            raise ValueError(f"camera.noise_seed must be an integer >= 0 (got {self.noise_seed})")
+            raise FieldError("noise_seed", f"must be an integer >= 0 (got {self.noise_seed})")
         if self.kind == "rendered" and camera.skew != 0:
-            raise ValueError("camera.skew must be 0 with camera.kind rendered (the renderer "
-                             f"has no skew; got {camera.skew})")
-        require_positive("camera.clipping_near", self.clipping_near)
+            raise FieldError("skew", "must be 0 with kind rendered (the renderer has no skew; "
+                             f"got {camera.skew})")
+        require_positive("clipping_near", self.clipping_near)
         if not self.clipping_far > self.clipping_near:
-            raise ValueError(f"camera.clipping_far must be > clipping_near "
-                             f"({self.clipping_near}) (got {self.clipping_far})")
+            raise FieldError("clipping_far", f"must be > clipping_near ({self.clipping_near}) "
+                             f"(got {self.clipping_far})")
         if not self.clipping_near <= self.depth_min < self.clipping_far:
-            raise ValueError(f"camera.depth_min must be in [clipping_near, clipping_far) = "
+            raise FieldError("depth_min", f"must be in [clipping_near, clipping_far) = "
                              f"[{self.clipping_near}, {self.clipping_far}) (got {self.depth_min})")
         if not self.depth_min < self.depth_max <= self.clipping_far:
-            raise ValueError(f"camera.depth_max must be in (depth_min, clipping_far] = "
+            raise FieldError("depth_max", f"must be in (depth_min, clipping_far] = "
                              f"({self.depth_min}, {self.clipping_far}] (got {self.depth_max})")
         if not self.renderer_name:
-            raise ValueError("camera.renderer_name must not be empty")
-        check_distortion("camera.distortion", self.distortion)
+            raise FieldError("renderer_name", "must not be empty")
+        check_distortion(self.distortion)
         if any(self.distortion):
             border = image_border(camera)
             if not np.all(np.isfinite(undistort_pixels(border, camera, self.distortion))):
-                raise ValueError(f"camera.distortion must have an inverse over the whole image "
-                                 f"(the model folds over inside it; got {self.distortion})")
-        require_non_negative("camera.latency", self.latency)
+                raise FieldError("distortion", "must have an inverse over the whole image (the "
+                                 f"model folds over inside it; got {shown(self.distortion)})")
+        require_non_negative("latency", self.latency)
+
+    def validate(self) -> None:
+        self.model()
 
 
 @dataclass
@@ -111,29 +122,25 @@ class BelievedIntrinsics:
     cy_error: float = 0.0
     distortion: Optional[list[float]] = None
 
-    def model(self, camera: PinholeCamera, prefix: str = "controller.intrinsics"
-              ) -> PinholeCamera:
+    def model(self, camera: PinholeCamera) -> PinholeCamera:
         """The believed camera model for the true ``camera`` (validated)."""
         values = {}
         for name in ("fx", "fy", "cx", "cy"):
             error = getattr(self, f"{name}_error")
             if not math.isfinite(error) or error <= -1:
-                raise ValueError(f"{prefix}.{name}_error must be a finite number > -1 "
-                                 f"(relative; got {error})")
+                raise FieldError(f"{name}_error", f"must be a finite number > -1 (relative; "
+                                 f"got {error})")
             given = getattr(self, name)
             if given is not None and error:
-                raise ValueError(f"{prefix}: give {name} or {name}_error, not both")
+                raise FieldError(name, f"give {name} or {name}_error, not both")
             values[name] = (getattr(camera, name) * (1 + error) if given is None
                             else float(given))
-        try:
-            return PinholeCamera(camera.width, camera.height, skew=camera.skew, **values)
-        except ValueError as error:
-            raise ValueError(f"{prefix}: {error}".replace("camera.", "")) from None
+        return PinholeCamera(camera.width, camera.height, skew=camera.skew, **values)
 
     def lens(self, camera_distortion) -> tuple[float, ...]:
         """The believed distortion coefficients."""
-        coefficients = camera_distortion if self.distortion is None else self.distortion
-        return tuple(check_distortion("controller.intrinsics.distortion", coefficients))
+        return tuple(check_distortion(camera_distortion if self.distortion is None
+                                      else self.distortion))
 
 
 def image_border(camera: PinholeCamera, step: float = 4.0) -> np.ndarray:
@@ -150,9 +157,9 @@ def to_camera_info(camera: PinholeCamera) -> CameraInfo:
     """Drake's `CameraInfo` with the same K. Raises a ValueError for what it cannot hold
     (skew, a principal point on the image border)."""
     if camera.skew != 0:
-        raise ValueError(f"camera.skew: Drake's CameraInfo has no skew (got {camera.skew})")
+        raise FieldError("skew", f"Drake's CameraInfo has no skew (got {camera.skew})")
     for name, value, size in (("cx", camera.cx, camera.width), ("cy", camera.cy, camera.height)):
         if not 0 < value < size:
-            raise ValueError(f"camera.{name} must be in (0, {size}) px for CameraInfo "
+            raise FieldError(name, f"must be in (0, {size}) px for CameraInfo "
                              f"(got {value})")
     return CameraInfo(camera.width, camera.height, camera.fx, camera.fy, camera.cx, camera.cy)

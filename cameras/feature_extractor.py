@@ -25,7 +25,7 @@ from cameras.pose_estimation import POSE_SOURCES
 from ibvs.camera import PinholeCamera
 from ibvs.depth_estimation import DEPTH_ESTIMATORS, DepthEstimation
 from ibvs.interaction import interaction_matrix
-from ibvs.validation import require_choice, require_positive
+from ibvs.validation import FieldError, require_choice, require_positive
 
 DEPTH_SOURCES = ("depth_image", "constant", "input", "estimated", "pose")
 # How a marker's corners are refined (cameras.marker_extractor): its fitted sides, or one of
@@ -97,28 +97,26 @@ class ExtractorSettings:
     pose_source: str = "pnp"
     corner_refinement: str = "edges"  # a marker board's: edges, subpix, contour or apriltag
 
-    def validate(self, prefix: str = "extractor") -> None:
+    def validate(self) -> None:
         if not 0 < self.threshold <= 255:
-            raise ValueError(f"{prefix}.threshold must be in (0, 255] (got {self.threshold})")
+            raise FieldError("threshold", f"must be in (0, 255] (got {self.threshold})")
         if int(self.min_area_px) != self.min_area_px or self.min_area_px < 1:
-            raise ValueError(f"{prefix}.min_area_px must be an integer >= 1 "
-                             f"(got {self.min_area_px})")
+            raise FieldError("min_area_px", f"must be an integer >= 1 (got {self.min_area_px})")
         if not 0 < self.max_area_fraction <= 1:
-            raise ValueError(f"{prefix}.max_area_fraction must be in (0, 1] "
+            raise FieldError("max_area_fraction", f"must be in (0, 1] "
                              f"(got {self.max_area_fraction})")
         if not self.max_elongation >= 1:
-            raise ValueError(f"{prefix}.max_elongation must be >= 1 (got {self.max_elongation})")
-        require_positive(f"{prefix}.gate_px", self.gate_px)
+            raise FieldError("max_elongation", f"must be >= 1 (got {self.max_elongation})")
+        require_positive("gate_px", self.gate_px)
         if not self.area_ratio > 1:
-            raise ValueError(f"{prefix}.area_ratio must be > 1 (got {self.area_ratio})")
-        require_choice(f"{prefix}.depth_source", self.depth_source, DEPTH_SOURCES)
-        require_positive(f"{prefix}.constant_depth", self.constant_depth)
-        require_choice(f"{prefix}.depth_estimator", self.depth_estimator, DEPTH_ESTIMATORS)
-        require_positive(f"{prefix}.observer_gain", self.observer_gain)
-        require_positive(f"{prefix}.min_parallax_px", self.min_parallax_px)
-        require_choice(f"{prefix}.pose_source", self.pose_source, POSE_SOURCES)
-        require_choice(f"{prefix}.corner_refinement", self.corner_refinement,
-                       CORNER_REFINEMENTS)
+            raise FieldError("area_ratio", f"must be > 1 (got {self.area_ratio})")
+        require_choice("depth_source", self.depth_source, DEPTH_SOURCES)
+        require_positive("constant_depth", self.constant_depth)
+        require_choice("depth_estimator", self.depth_estimator, DEPTH_ESTIMATORS)
+        require_positive("observer_gain", self.observer_gain)
+        require_positive("min_parallax_px", self.min_parallax_px)
+        require_choice("pose_source", self.pose_source, POSE_SOURCES)
+        require_choice("corner_refinement", self.corner_refinement, CORNER_REFINEMENTS)
 
     def depth_estimation(self, num_points: int, period: float, fx: float
                          ) -> DepthEstimation | None:
@@ -171,20 +169,23 @@ class FeatureExtractor(LeafSystem):
 
     ``relative_areas`` (N): each dot's area relative to the others (the marker is larger);
     it is how the initial correspondence tells the dots of a symmetric pattern apart.
+    ``estimation``: the depth estimator of ``depth_source: estimated`` (by default, the one
+    ``settings`` make).
     """
 
     Status = ExtractorStatus  # the values of the ``status`` output
 
     def __init__(self, camera: PinholeCamera, desired_features, period: float,
                  settings: ExtractorSettings | None = None, relative_areas=None,
-                 believed: PinholeCamera | None = None, distortion=()):
+                 believed: PinholeCamera | None = None, distortion=(),
+                 estimation: DepthEstimation | None = None):
         super().__init__()
         self._settings = settings = settings or ExtractorSettings()
         settings.validate()
-        require_positive("extractor.period", period)
+        require_positive("period", period)
         s_desired = np.asarray(desired_features, dtype=float).reshape(-1)
         if len(s_desired) < 2 or len(s_desired) % 2 or not np.all(np.isfinite(s_desired)):
-            raise ValueError(f"extractor.desired_features must be 2N finite numbers "
+            raise FieldError("desired_features", f"must be 2N finite numbers "
                              f"(got {s_desired.tolist()})")
         n = len(s_desired) // 2
         self._believed, self._distortion = believed or camera, tuple(distortion)
@@ -192,11 +193,11 @@ class FeatureExtractor(LeafSystem):
             distort_normalized(s_desired.reshape(n, 2), self._distortion))
         spacing = np.linalg.norm(reference_px[:, None] - reference_px[None], axis=2)
         if n < 2 or np.min(spacing + np.diag(np.full(n, np.inf))) < 1.0:
-            raise ValueError(f"extractor.desired_features must be at least 2 points at least "
+            raise FieldError("desired_features", f"must be at least 2 points at least "
                              f"1 px apart (got {s_desired.tolist()})")
         areas = np.ones(n) if relative_areas is None else np.asarray(relative_areas, float)
         if areas.shape != (n,) or not np.all(areas > 0):
-            raise ValueError(f"extractor.relative_areas must be {n} positive numbers "
+            raise FieldError("relative_areas", f"must be {n} positive numbers "
                              f"(got {areas.tolist()})")
         self._camera, self._n, self._relative_areas = camera, n, areas
         self._reference_px = reference_px
@@ -224,7 +225,7 @@ class FeatureExtractor(LeafSystem):
         }
         self._held = HeldState(self, initial, {"areas": np.zeros(n)})
         self._times = FrameTimes(self)
-        estimation = settings.depth_estimation(n, period, self._believed.fx)
+        estimation = estimation or settings.depth_estimation(n, period, self._believed.fx)
         self._estimated = None if estimation is None else EstimatedDepths(self, estimation)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
 

@@ -18,7 +18,7 @@ from pydrake.systems.framework import LeafSystem
 from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U
 
 from ibvs.camera import PinholeCamera
-from ibvs.validation import require_choice
+from ibvs.validation import FieldError, require_choice
 
 DISTORTION_SIZES = (0, 4, 5)
 IMAGE_KINDS = ("color", "depth")
@@ -31,24 +31,23 @@ _UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-
 ROUND_TRIP_TOLERANCE_PX = 1e-6
 
 
-def check_distortion(name: str, coefficients) -> np.ndarray:
-    """The coefficients as 5 floats (k1, k2, p1, p2, k3), zeros padded; raises a ValueError
-    naming the field ``name`` for a length other than 0, 4 or 5, or a value that is not
-    finite."""
+def check_distortion(coefficients, name: str = "distortion") -> np.ndarray:
+    """The coefficients as 5 floats (k1, k2, p1, p2, k3), zeros padded; raises a FieldError
+    naming ``name`` for a length other than 0, 4 or 5, or a value that is not finite."""
     values = np.asarray(coefficients, dtype=float).ravel()
     if values.size not in DISTORTION_SIZES:
         *sizes, last = DISTORTION_SIZES
-        raise ValueError(f"{name} must have {', '.join(map(str, sizes))} or {last} "
+        raise FieldError(name, f"must have {', '.join(map(str, sizes))} or {last} "
                          f"coefficients (k1, k2, p1, p2[, k3]) (got {values.size})")
     if not np.isfinite(values).all():
-        raise ValueError(f"{name} must be finite numbers (got {values.tolist()})")
+        raise FieldError(name, f"must be finite numbers (got {values.tolist()})")
     return np.concatenate([values, np.zeros(5 - values.size)])
 
 
 def distort_normalized(xy, coefficients) -> np.ndarray:
     """Ideal normalized points (N, 2) -> where the lens puts them, distorted normalized
     points (N, 2)."""
-    k1, k2, p1, p2, k3 = check_distortion("distortion", coefficients)
+    k1, k2, p1, p2, k3 = check_distortion(coefficients)
     xy = np.asarray(xy, dtype=float).reshape(-1, 2)
     x, y = xy[:, 0], xy[:, 1]
     r2 = x * x + y * y
@@ -62,7 +61,7 @@ def undistort_pixels(uv, camera: PinholeCamera, coefficients) -> np.ndarray:
     """Distorted pixels (N, 2) of ``camera`` -> ideal normalized points (N, 2), the inverse of
     `distort_normalized` then K; NaN where the model has no inverse (it folds over there), so
     that a measurement never raises at run time."""
-    coefficients = check_distortion("distortion", coefficients)
+    coefficients = check_distortion(coefficients)
     uv = np.asarray(uv, dtype=float).reshape(-1, 2)
     xy_d = camera.pixel_to_normalized(uv)
     if not coefficients.any():
@@ -80,7 +79,7 @@ def distortion_maps(camera: PinholeCamera, coefficients) -> tuple[np.ndarray, np
     """The ``cv2.remap`` maps (map_x, map_y), float32 (H, W), that turn an ideal pinhole image
     of ``camera`` into the distorted one: for each distorted pixel, the ideal pixel that the
     lens images there (shared: do not write to them)."""
-    return _distortion_maps(camera, tuple(check_distortion("camera.distortion", coefficients)))
+    return _distortion_maps(camera, tuple(check_distortion(coefficients)))
 
 
 @functools.lru_cache(maxsize=8)  # the color and the depth image share them
@@ -92,8 +91,8 @@ def _distortion_maps(camera: PinholeCamera, coefficients: tuple
     ideal = camera.normalized_to_pixel(undistort_pixels(uv, camera, coefficients))
     folded = np.flatnonzero(~np.isfinite(ideal[:, 0]))
     if folded.size:
-        raise ValueError(f"camera.distortion {list(coefficients)} has no inverse at pixel "
-                         f"{uv[folded[0]].tolist()}: the model folds over inside the image")
+        raise FieldError("distortion", f"has no inverse at pixel {uv[folded[0]].tolist()}: the "
+                         f"model folds over inside the image (got {list(coefficients)})")
     shape = (camera.height, camera.width)
     return (ideal[:, 0].reshape(shape).astype(np.float32),
             ideal[:, 1].reshape(shape).astype(np.float32))
@@ -140,7 +139,7 @@ class ImageDistortion(LeafSystem):
     def _calc(self, context, output):
         ideal = self.get_input_port().Eval(context)
         if (ideal.width(), ideal.height()) != self._size:
-            raise ValueError(f"ImageDistortion: the input image is {ideal.width()} x "
+            raise FieldError("ImageDistortion", f"the input image is {ideal.width()} x "
                              f"{ideal.height()}, the ideal camera's {self._size[0]} x "
                              f"{self._size[1]}")
         image = output.get_mutable_value()

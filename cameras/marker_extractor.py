@@ -31,7 +31,8 @@ from cameras.held_state import HeldState
 from cameras.lens import distort_normalized, undistort_pixels
 from cameras.markers import MarkerBoardConfig, corner_points
 from ibvs.camera import PinholeCamera
-from ibvs.validation import require_positive
+from ibvs.depth_estimation import DepthEstimation
+from ibvs.validation import FieldError, require_positive
 
 # Where the depths come from: the depth image (the board's plane fitted to it), the motion
 # (estimated), else the constant (`pose`: the measurement chain replaces them).
@@ -109,15 +110,16 @@ class MarkerExtractor(LeafSystem):
 
     def __init__(self, camera: PinholeCamera, board: MarkerBoardConfig, period: float,
                  settings: ExtractorSettings | None = None,
-                 believed: PinholeCamera | None = None, distortion=()):
+                 believed: PinholeCamera | None = None, distortion=(),
+                 estimation: DepthEstimation | None = None):
         super().__init__()
         board.validate()
         self._settings = settings = settings or ExtractorSettings(depth_source="constant")
         settings.validate()
         if settings.depth_source not in DEPTH_SOURCES:
-            raise ValueError(f"extractor.depth_source must be one of {', '.join(DEPTH_SOURCES)} "
+            raise FieldError("depth_source", f"must be one of {', '.join(DEPTH_SOURCES)} "
                              f"with a marker board (got {settings.depth_source!r})")
-        require_positive("extractor.period", period)
+        require_positive("period", period)
         self._camera, self._believed = camera, believed or camera
         self._distortion = tuple(distortion)
         self._points = corner_points(board)
@@ -146,7 +148,7 @@ class MarkerExtractor(LeafSystem):
         }
         self._held = HeldState(self, initial)
         self._times = FrameTimes(self)
-        estimation = settings.depth_estimation(n, period, self._believed.fx)
+        estimation = estimation or settings.depth_estimation(n, period, self._believed.fx)
         self._estimated = None if estimation is None else EstimatedDepths(self, estimation)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
 

@@ -29,7 +29,7 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser
 
 from cameras.targets import BOARD_RECESS
-from ibvs.validation import require_finite, require_positive
+from ibvs.validation import FieldError, require_finite, require_positive
 
 DICTIONARY_NAMES = tuple(sorted(name for name in dir(cv2.aruco) if name.startswith("DICT_")))
 MAX_TEXTURE_PX = 8192  # per side: within every OpenGL's texture limit
@@ -84,31 +84,31 @@ class MarkerBoardConfig:
     board_thickness: float = 0.005
     texture_px_per_m: float = 1000.0
 
-    def validate(self, prefix: str = "marker_board") -> None:
+    def validate(self) -> None:
         """Checks the dictionary, every marker (id, size, place, no overlap, quiet zone) and the
         board's look; each error names its field."""
         if self.dictionary not in DICTIONARY_NAMES:
-            raise ValueError(f"{prefix}.dictionary must be a cv2.aruco predefined dictionary, "
+            raise FieldError(f"dictionary", f"must be a cv2.aruco predefined dictionary, "
                              f"e.g. DICT_4X4_50, DICT_6X6_250, DICT_ARUCO_ORIGINAL, "
                              f"DICT_APRILTAG_36h11 (one of {len(DICTIONARY_NAMES)}; got "
                              f"{self.dictionary!r})")
         dictionary = self.aruco_dictionary()
         count = len(dictionary.bytesList)
         if not self.markers:
-            raise ValueError(f"{prefix}.markers must hold at least one marker")
+            raise FieldError(f"markers", f"must hold at least one marker")
         first_of = {}
         for k, marker in enumerate(self.markers):
-            name = f"{prefix}.markers[{k}]"
+            name = f"markers[{k}]"
             if int(marker.id) != marker.id or not 0 <= marker.id < count:
-                raise ValueError(f"{name}.id must be an integer in [0, {count - 1}] for "
+                raise FieldError(f"{name}.id", f"must be an integer in [0, {count - 1}] for "
                                  f"{self.dictionary} (got {marker.id})")
             if marker.id in first_of:
-                raise ValueError(f"{name}.id: id {marker.id} is also markers"
+                raise FieldError(f"{name}.id", f"id {marker.id} is also markers"
                                  f"[{first_of[marker.id]}]'s (ids must be distinct)")
             first_of[marker.id] = k
             require_positive(f"{name}.size", marker.size)
             if len(marker.position) != 2:
-                raise ValueError(f"{name}.position must be [x, y] (got {marker.position})")
+                raise FieldError(f"{name}.position", f"must be [x, y] (got {marker.position})")
             for value in marker.position:
                 require_finite(f"{name}.position", value)
             require_finite(f"{name}.yaw_deg", marker.yaw_deg)
@@ -116,28 +116,28 @@ class MarkerBoardConfig:
             for i, a in enumerate(self.markers[:j]):
                 quiet = max(a.cell(dictionary), b.cell(dictionary))
                 if _squares_overlap(a, b, quiet):
-                    raise ValueError(f"{prefix}.markers[{j}].position: markers[{i}] and "
+                    raise FieldError(f"markers[{j}].position", f"markers[{i}] and "
                                      f"markers[{j}] overlap, or are closer than the {quiet:g} m "
                                      f"quiet zone (one cell) the detector needs between them")
         quiet = max(m.cell(dictionary) for m in self.markers)
-        if not require_finite(f"{prefix}.margin", self.margin) >= quiet:
-            raise ValueError(f"{prefix}.margin must be >= {quiet:g} m, one cell of the largest "
+        if not require_finite(f"margin", self.margin) >= quiet:
+            raise FieldError(f"margin", f"must be >= {quiet:g} m, one cell of the largest "
                              f"marker (the quiet zone the detector needs) (got {self.margin})")
         if len(self.board_rgba) != 4 or not all(
-                0 <= require_finite(f"{prefix}.board_rgba", c) <= 1 for c in self.board_rgba):
-            raise ValueError(f"{prefix}.board_rgba must be 4 numbers in [0, 1] "
+                0 <= require_finite(f"board_rgba", c) <= 1 for c in self.board_rgba):
+            raise FieldError(f"board_rgba", f"must be 4 numbers in [0, 1] "
                              f"(got {self.board_rgba})")
-        require_positive(f"{prefix}.board_thickness", self.board_thickness)
-        ppm = require_positive(f"{prefix}.texture_px_per_m", self.texture_px_per_m)
+        require_positive(f"board_thickness", self.board_thickness)
+        ppm = require_positive(f"texture_px_per_m", self.texture_px_per_m)
         smallest = min(m.cell(dictionary) for m in self.markers)
         if smallest * ppm < MIN_TEXELS_PER_CELL:
-            raise ValueError(f"{prefix}.texture_px_per_m must be >= "
+            raise FieldError(f"texture_px_per_m", f"must be >= "
                              f"{MIN_TEXELS_PER_CELL / smallest:g}, {MIN_TEXELS_PER_CELL} texels "
                              f"per cell of the smallest marker (got {self.texture_px_per_m})")
         lo, hi = self._extent()
         largest = math.ceil(float(np.max(hi - lo)) * ppm)
         if largest > MAX_TEXTURE_PX:
-            raise ValueError(f"{prefix}.texture_px_per_m: the board's texture would be "
+            raise FieldError(f"texture_px_per_m", f"the board's texture would be "
                              f"{largest} px wide, more than {MAX_TEXTURE_PX} (got "
                              f"{self.texture_px_per_m})")
 

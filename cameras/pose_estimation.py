@@ -2,7 +2,7 @@
 ``cv2.solvePnP``, or the truth (``extractor.pose_source: truth``, the synthetic camera's
 bypass). Either gives every point's depth too (``extractor.depth_source: pose``).
 
-A pose is published as POSE_SIZE = 13 numbers, ``[valid, p_CT (3), R_CT row by row (9)]``.
+A pose is published as the 13 numbers of POSE_LAYOUT: ``[valid, p_CT (3), R_CT row by row (9)]``.
 """
 
 from __future__ import annotations
@@ -13,8 +13,12 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
 
+from ibvs.layout import Layout
+from ibvs.validation import FieldError
+
 POSE_SOURCES = ("pnp", "truth")
-POSE_SIZE = 13
+POSE_LAYOUT = Layout(valid=1, p_CT=3, R_CT=9)
+POSE_SIZE = POSE_LAYOUT.size
 MIN_PNP_POINTS = 4
 
 
@@ -64,7 +68,7 @@ def square_frame(p_T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     side = np.linalg.norm(x)
     if not (side > 0 and abs(np.linalg.norm(y) - side) < 1e-9 * max(side, 1.0)
             and abs(x @ y) < 1e-9 * side * side):
-        raise ValueError(f"single_square: the 4 points are not a square's corners in "
+        raise FieldError("single_square", f"the 4 points are not a square's corners in "
                          f"cv2.aruco's order (got {p_T.tolist()})")
     x, y = x / side, y / side
     return np.column_stack([x, y, np.cross(x, y)]), p_T.mean(axis=0)
@@ -73,16 +77,17 @@ def square_frame(p_T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def pose_vector(pose) -> np.ndarray:
     """A pose (R_CT, p_CT), or None, as the 13 numbers of a pose port."""
     if pose is None:
-        return np.zeros(POSE_SIZE)
+        return POSE_LAYOUT.stack()
     R, p = pose
-    return np.concatenate([[1.0], p, np.asarray(R).reshape(-1)])
+    return POSE_LAYOUT.stack(valid=1.0, p_CT=p, R_CT=np.asarray(R).reshape(-1))
 
 
 def pose_from_vector(x: np.ndarray):
     """(R_CT, p_CT) from the 13 numbers of a pose port, or None when it says it is not valid."""
-    if not x[0] > 0.5:
+    parts = POSE_LAYOUT.split(x)
+    if not parts["valid"][0] > 0.5:
         return None
-    return x[4:13].reshape(3, 3), x[1:4]
+    return parts["R_CT"].reshape(3, 3), parts["p_CT"]
 
 
 def point_depths(pose, p_TP: np.ndarray, fallback: np.ndarray) -> np.ndarray:

@@ -21,6 +21,7 @@ from pydrake.systems.sensors import CameraInfo, ImageRgba8U, RgbdSensor
 from cameras.config import CameraConfig, to_camera_info
 from cameras.lens import ImageDistortion
 from ibvs.camera import PinholeCamera
+from ibvs.validation import FieldError
 
 # RenderEngineVtk draws the image of p_CP half a pixel up and left of K p_CP (measured: mean
 # (-0.49, -0.50) px, spread 0.04 px, over 45 dots in 5 camera set-ups; Drake PR #10190). This is
@@ -48,7 +49,8 @@ class RenderedCamera(NamedTuple):
 
 def add_rendered_camera(builder, scene_graph, config: CameraConfig, parent_id,
                         X_PC: RigidTransform, period: float, depth: bool,
-                        name: str = "camera") -> RenderedCamera:
+                        name: str = "camera", camera: PinholeCamera | None = None
+                        ) -> RenderedCamera:
     """Adds an `RgbdSensor` named ``name`` whose camera frame C sits at ``X_PC`` on the
     SceneGraph frame ``parent_id`` (a FrameId: a plant body's
     ``plant.GetBodyFrameIdOrThrow(body.index())``, a frame registered by any geometry source, or
@@ -56,9 +58,9 @@ def add_rendered_camera(builder, scene_graph, config: CameraConfig, parent_id,
     when ``depth``. Adds a RenderEngineVtk named ``config.renderer_name`` to ``scene_graph`` if
     it has none. With ``config.distortion`` the renderer draws a pinhole image wide enough for
     what the lens sees, warped into the image that lens gives (`ImageDistortion`).
+    ``camera``: the model of ``config`` when the caller has made it (``config.model()``).
     """
-    config.validate()
-    camera = config.model()
+    camera = camera or config.model()
     lenses = {}
     if any(config.distortion):  # the lens, before the sensor's noise
         lenses = {kind: builder.AddNamedSystem(f"{name}_{kind}_lens", ImageDistortion(
@@ -94,12 +96,12 @@ def connect_to_extractor(builder, camera: RenderedCamera, extractor) -> None:
     """Connects the camera's images to a `FeatureExtractor`'s inputs, checking at build time
     that they agree: same intrinsics, and a depth image when the extractor wants one."""
     if extractor.camera != camera.camera:
-        raise ValueError(f"extractor camera {extractor.camera} differs from the rendered "
-                         f"camera {camera.camera}")
+        raise FieldError("camera", f"the extractor's ({extractor.camera}) differs from the "
+                         f"rendered camera's ({camera.camera})")
     wants_depth = extractor.HasInputPort("depth_image")
     if wants_depth and camera.depth_image is None:
-        raise ValueError("the rendered camera must render depth when extractor.depth_source is "
-                         "depth_image")
+        raise FieldError("depth", "the rendered camera must render a depth image for an "
+                         "extractor that reads one")
     builder.Connect(camera.color_image, extractor.GetInputPort("color_image"))
     if wants_depth:
         builder.Connect(camera.depth_image, extractor.GetInputPort("depth_image"))

@@ -10,7 +10,14 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Demultiplexer
 
 from cameras.lens import check_distortion, read_through_lens, undistort_pixels
-from ibvs.camera import PinholeCamera
+from ibvs.camera import PinholeCamera, observation_layout
+from ibvs.layout import Layout
+
+
+def measurement_layout(num_points: int) -> Layout:
+    """What the synthetic camera's ``measurement`` stacks: the observation
+    (``ibvs.camera.observation_layout``), then the camera pose (p_WC, R_WC row by row)."""
+    return Layout(**observation_layout(num_points).sizes, camera_pose=12)
 
 
 class PointProjection(LeafSystem):
@@ -24,9 +31,9 @@ class PointProjection(LeafSystem):
         output_ports:
         - measurement
 
-    ``measurement`` (7N + 12) stacks ``PinholeCamera.observe``: the features s (2N), the
-    depths Z (N), the visible mask (N), the points in the camera frame p_CP (3N); then the
-    camera pose as a vector (p_WC, then R_WC row by row). ``hidden`` = (point, start, end)
+    ``measurement`` (``measurement_layout(N)``) stacks ``PinholeCamera.observe``: the
+    features s (2N), the depths Z (N), the visible mask (N), the points in the camera frame
+    p_CP (3N); then the camera pose as a vector (p_WC, then R_WC row by row). ``hidden`` = (point, start, end)
     makes that point not visible from ``start`` to ``end`` seconds (an occlusion). With a
     ``lens`` = (distortion, believed camera, believed distortion) the features are what a
     controller believing the latter reads of the image the lens gives (``read_through_lens``),
@@ -41,30 +48,35 @@ class PointProjection(LeafSystem):
         self.lens = lens
         # When the controller believes the truth, what it reads is the true lens's inverse.
         self._believes_truth = lens is not None and lens[1] == camera and tuple(
-            check_distortion("camera.distortion", lens[0])) == tuple(lens[2])
+            check_distortion(lens[0])) == tuple(lens[2])
         self.pose_port = self.DeclareAbstractInputPort("X_WC", AbstractValue.Make(RigidTransform()))
         prerequisites = {self.pose_port.ticket()}
         if hidden is not None:
             prerequisites.add(self.time_ticket())
-        self.DeclareVectorOutputPort("measurement", 7 * len(self.p_WP) + 12, self._calc,
+        self.layout = measurement_layout(len(self.p_WP))
+        self.DeclareVectorOutputPort("measurement", self.layout.size, self._calc,
                                      prerequisites_of_calc=prerequisites)
 
     def _calc(self, context, output):
         X_WC = self.pose_port.Eval(context)
         R_WC, p_WC = X_WC.rotation().matrix(), X_WC.translation()
-        measurement = self.camera.observe(self.p_WP, R_WC, p_WC, self.bounded_image)
+        measurement = np.concatenate((
+            self.camera.observe(self.p_WP, R_WC, p_WC, self.bounded_image),
+            p_WC, R_WC.reshape(-1)))
+        observed = self.layout.split(measurement)  # views: changed in place
         if self.lens is not None:
-            self._read_through_lens(measurement)
+            self._read_through_lens(observed)
         if self.hidden is not None:
             point, start, end = self.hidden
             if start <= context.get_time() < end:
-                measurement[3 * len(self.p_WP) + point] = 0.0  # not visible
-        output.SetFromVector(np.concatenate((measurement, p_WC, R_WC.reshape(-1))))
+                observed["visible"][point] = 0.0
+        output.SetFromVector(measurement)
 
-    def _read_through_lens(self, measurement: np.ndarray) -> None:
+    def _read_through_lens(self, observed: dict) -> None:
+        """``observed`` (its parts, changed in place) as read through the lens."""
         n = len(self.p_WP)
-        in_front = measurement[4 * n + 2:7 * n:3] > 0
-        ideal = measurement[:2 * n].reshape(n, 2)
+        in_front = observed["p_CP"][2::3] > 0
+        ideal = observed["features"].reshape(n, 2)
         px, features = read_through_lens(ideal, self.camera, *self.lens)
         # Past the lens model's fold a point far outside lands back inside the image: the
         # lens does not see it there, so it is visible only where the true lens inverts.
@@ -74,9 +86,9 @@ class PointProjection(LeafSystem):
         visible = in_front & np.isfinite(features).all(axis=1) & (seen < 1e-6)
         if self.bounded_image:
             visible &= self.camera.in_image(px)
-        measurement[:2 * n] = np.where(in_front[:, None] & np.isfinite(features), features,
-                                       0.0).reshape(-1)
-        measurement[3 * n:4 * n] = visible
+        observed["features"][:] = np.where(in_front[:, None] & np.isfinite(features),
+                                           features, 0.0).reshape(-1)
+        observed["visible"][:] = visible
 
 class SyntheticPointCamera(Diagram):
     """Exact pinhole projection of points fixed in the world, with the extractor's ports.
@@ -113,20 +125,15 @@ class SyntheticPointCamera(Diagram):
         builder = DiagramBuilder()
         self.projection = builder.AddNamedSystem(
             "projection", PointProjection(p_WP, camera, bounded_image, hidden, lens))
-        sizes = self.measurement_sizes()
-        split = builder.AddNamedSystem("split", Demultiplexer(list(sizes.values())))
+        layout = self.projection.layout
+        split = builder.AddNamedSystem("split", Demultiplexer(list(layout.sizes.values())))
         builder.Connect(self.projection.get_output_port(), split.get_input_port())
         builder.ExportInput(self.projection.get_input_port(), "X_WC")
-        for i, name in enumerate(sizes):
+        for i, name in enumerate(layout):
             builder.ExportOutput(split.get_output_port(i), name)
         builder.ExportOutput(self.projection.get_output_port(), "measurement")
         builder.BuildInto(self)
         self.camera = camera
-
-    def measurement_sizes(self) -> dict[str, int]:
-        """The outputs stacked in ``measurement_port()``, with their sizes, in order."""
-        n = len(self.projection.p_WP)
-        return {"features": 2 * n, "depths": n, "visible": n, "p_CP": 3 * n, "camera_pose": 12}
 
     def measurement_port(self):
         """Every output in one vector (for one logger instead of one per output)."""

@@ -18,7 +18,7 @@ import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.parsing import Parser
 
-from ibvs.validation import require_finite, require_non_negative, require_positive
+from ibvs.validation import FieldError, require_finite, require_non_negative, require_positive
 
 # The dot discs span z in [0, DOT_THICKNESS] (front face exactly on z = 0) and the board starts
 # BOARD_RECESS behind them, so the dots win the depth test with no visible side wall to speak of.
@@ -38,25 +38,24 @@ class TargetBoardConfig:
     dot_rgba: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0, 1.0])
     board_rgba: list[float] = field(default_factory=lambda: [1.0, 1.0, 1.0, 1.0])
 
-    def validate(self, points, p_TC=None, prefix: str = "target_board") -> None:
-        """Checks the look and that the dots at ``points`` (N, 3, in T) lie on one plane
-        (``board_frame``, for a camera at ``p_TC``) without overlapping."""
-        X_TB = board_frame(points, p_TC)
-        p = (X_TB.inverse().multiply(np.asarray(points, dtype=float).T)).T
-        require_positive(f"{prefix}.dot_radius", self.dot_radius)
-        require_positive(f"{prefix}.marker_radius_scale", self.marker_radius_scale)
-        require_non_negative(f"{prefix}.board_margin", self.board_margin)
-        require_positive(f"{prefix}.board_thickness", self.board_thickness)
+    def validate(self, points) -> None:
+        """Checks the look and that the dots at ``points`` (p_BP, on the board's plane z = 0)
+        do not overlap."""
+        p = board_points(points)
+        require_positive(f"dot_radius", self.dot_radius)
+        require_positive(f"marker_radius_scale", self.marker_radius_scale)
+        require_non_negative(f"board_margin", self.board_margin)
+        require_positive(f"board_thickness", self.board_thickness)
         for name in ("dot_rgba", "board_rgba"):
             rgba = getattr(self, name)
-            if len(rgba) != 4 or not all(0 <= require_finite(f"{prefix}.{name}", c) <= 1
+            if len(rgba) != 4 or not all(0 <= require_finite(f"{name}", c) <= 1
                                          for c in rgba):
-                raise ValueError(f"{prefix}.{name} must be 4 numbers in [0, 1] (got {rgba})")
+                raise FieldError(f"{name}", f"must be 4 numbers in [0, 1] (got {rgba})")
         r = self.dot_radii(len(p))
         gaps = np.linalg.norm(p[:, None, :2] - p[None, :, :2], axis=-1) - r[:, None] - r[None, :]
         np.fill_diagonal(gaps, np.inf)
         if np.any(gaps <= 0):
-            raise ValueError(f"{prefix}.dot_radius: dots overlap (radius {self.dot_radius} m, "
+            raise FieldError(f"dot_radius", f"dots overlap (radius {self.dot_radius} m, "
                              f"marker scale {self.marker_radius_scale})")
 
     def dot_radii(self, num_dots: int) -> np.ndarray:
@@ -87,7 +86,7 @@ def board_frame(points, p_TC=None) -> RigidTransform:
     -z. Raises NotPlanar when the points are not on one plane."""
     p = np.asarray(points, dtype=float)
     if p.ndim != 2 or p.shape[1] != 3 or len(p) < 1 or not np.all(np.isfinite(p)):
-        raise ValueError(f"points must be a list of finite [x, y, z] points (got {p.tolist()})")
+        raise FieldError("points", f"must be a list of finite [x, y, z] points (got {p.tolist()})")
     toward = np.array([0.0, 0.0, -1.0]) if p_TC is None else np.asarray(p_TC, float)
     centre = p.mean(axis=0)
     if np.all(p[:, 2] == 0.0) and toward[2] < 0:
@@ -109,14 +108,19 @@ def board_frame(points, p_TC=None) -> RigidTransform:
     return RigidTransform(R_TB, np.dot(centre, normal) * normal)
 
 
+def in_board_frame(points, X_TB: RigidTransform) -> np.ndarray:
+    """The dot centres p_TP (N, 3) in the board's frame: p_BP."""
+    return X_TB.inverse().multiply(np.asarray(points, dtype=float).T).T
+
+
 def board_points(points) -> np.ndarray:
     """The dot centres p_BP (N, 3) in the board's frame, checked to be finite and on its
     plane z = 0."""
     p = np.asarray(points, dtype=float)
     if p.ndim != 2 or p.shape[1] != 3 or len(p) < 1:
-        raise ValueError(f"points must be a list of [x, y, z] points (got {p.tolist()})")
+        raise FieldError("points", f"must be a list of [x, y, z] points (got {p.tolist()})")
     if not np.all(np.isfinite(p)) or np.any(np.abs(p[:, 2]) > 1e-9):
-        raise ValueError(f"points must be finite and on the board plane z = 0 "
+        raise FieldError("points", f"must be finite and on the board plane z = 0 "
                          f"(got {p.tolist()})")
     return p
 
@@ -160,12 +164,11 @@ def target_board_sdf(config: TargetBoardConfig, points, model_name: str = "targe
 
 
 def add_target_board(plant, config: TargetBoardConfig, points, X_WT: RigidTransform,
-                     p_TC=None, model_name: str = "target_board"):
+                     X_TB: RigidTransform = RigidTransform(), model_name: str = "target_board"):
     """Adds the board with dots at ``points`` (p_TP) to an unfinalized MultibodyPlant, its frame
-    B (``board_frame``, facing a camera at ``p_TC``) welded to the world at X_WT X_TB. Returns
-    the model instance."""
-    X_TB = board_frame(points, p_TC)
-    p_BP = X_TB.inverse().multiply(np.asarray(points, dtype=float).T).T
+    B (X_TB: ``board_frame``; T itself for dots on T's plane z = 0) welded to the world at
+    X_WT X_TB. Returns the model instance."""
+    p_BP = in_board_frame(points, X_TB)
     (model,) = Parser(plant).AddModelsFromString(target_board_sdf(config, p_BP, model_name),
                                                  "sdf")
     plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("board", model), X_WT @ X_TB)

@@ -24,6 +24,7 @@ from diagrams.outputs.plots import agg_figure
 from diagrams.run.runner import run
 from diagrams.scenarios.free_camera import X_T_CF
 from ibvs.ibvs_law import LAWS
+from ibvs.validation import FieldError
 
 IMAGE_SIDE_PX = 1600
 # Each case: the initial camera pose relative to the desired one, (roll, pitch, yaw) degrees
@@ -43,7 +44,7 @@ LAW_COLORS = {"ibvs": "tab:blue", "pbvs": "tab:orange", "2.5d": "tab:green"}
 def comparison_scenario(case: str, law: str):
     """The free-camera scenario of ``case`` (a name of CASES) under ``law``."""
     if case not in CASES:
-        raise ValueError(f"case must be one of {', '.join(CASES)} (got {case!r})")
+        raise FieldError("case", f"must be one of {', '.join(CASES)} (got {case!r})")
     scenario = load_scenario("example-7.1", {**SETTINGS, "controller.law": law})
     rpy_deg, offset = CASES[case]
     scenario.camera_pose_initial = Transform(

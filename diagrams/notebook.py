@@ -19,6 +19,7 @@ from diagrams.run.loop import RunResult
 from diagrams.run.runner import run
 from diagrams.scenarios import registry
 from diagrams.scenarios.base import Scenario
+from ibvs.validation import FieldError
 
 
 def load_scenario(scenario: str | Path, overrides: dict | None = None,
@@ -29,7 +30,7 @@ def load_scenario(scenario: str | Path, overrides: dict | None = None,
     path = Path(scenario)
     if path.suffix in (".yaml", ".yml"):
         if not path.is_file():
-            raise ValueError(f"scenario: no such file {path}")
+            raise FieldError("scenario", f"no such file {path}")
         return registry.load_scenario(registry.file_kind(path), path, text, overrides)
     return registry.load_scenario(str(scenario), None, text, overrides)
 
@@ -65,7 +66,7 @@ def run_sweep(sweep: str | Path, out_dir: str | Path | None = None, workers: int
     spec = load_sweep(sweep)
     for name, value in fields.items():
         if not hasattr(spec, name) or name in ("name", "folder"):
-            raise ValueError(f"{name}: not a sweep field")
+            raise FieldError(f"{name}", f"not a sweep field")
         setattr(spec, name, value)
     return run_sweep_spec(spec, out_dir, workers, client=client, progress=False)
 

@@ -31,11 +31,10 @@ from ibvs.camera import PinholeCamera
 from ibvs.ibvs_law import INTERACTIONS, MIN_POINTS, IbvsLaw, _pseudo_inverse_solve
 from ibvs.interaction import _interaction_matrix
 from ibvs.rigid_motion import exp_body_twist_into
+from ibvs.run_rules import CONVERGED, GOING_ON, MAX_TIME, RUN_STATUSES, judge
 from ibvs.small_matrices import (CERTIFIED_RELATIVE, cholesky_into, smallest_eigenvalue_into,
                                  solve_factored_into, starting_subspace)
 
-STATUSES = ("converged", "max_time", "diverged", "features_lost", "stalled")
-CONVERGED, MAX_TIME, DIVERGED, FEATURES_LOST, STALLED = range(len(STATUSES))
 CURRENT, DESIRED, MEAN, CONSTANT_DEPTH = (INTERACTIONS.index(name) for name in (
     "current", "desired", "mean", "constant_depth"))
 # The Cholesky path's condition: lambda_min > FAST_PATH_CONDITION * trace of L^T L.
@@ -122,7 +121,7 @@ def simulate_batch(runs: list[BatchRun], threads: int | None = None) -> dict[str
                 out[name][indices] = values
     finally:
         numba.set_num_threads(previous)
-    out["status"] = np.array(STATUSES, dtype=object)[out["status"]]
+    out["status"] = np.array(RUN_STATUSES, dtype=object)[out["status"]]
     return out
 
 
@@ -165,7 +164,7 @@ def _simulate_run(p_WP, s_desired, Z_desired, R_WC0, p_WC0, prm):
     R_step, p_step, R_new = np.empty((3, 3)), np.empty(3), np.empty((3, 3))
     max_depth, min_sigma = -np.inf, np.inf
     final_norm, final_px, final_seen = np.nan, np.nan, 0
-    lost_since, stall_t, stall_e = np.nan, np.nan, np.nan
+    rules = np.full(3, np.nan)  # ibvs.run_rules.RULE_STATE
     status, iterations, sim_time = MAX_TIME, -1, prm.max_time
     k = 0
     while True:
@@ -297,31 +296,15 @@ def _simulate_run(p_WP, s_desired, Z_desired, R_WC0, p_WC0, prm):
         converged = seen == n and (px < prm.tolerance_px if prm.tolerance_px > 0
                                    else error_norm < prm.tolerance)
         final_norm, final_px, final_seen = error_norm, px, seen
-        # The monitor's rules (diagrams.run.monitor.RunMonitor.classify) at t = k T.
+        # The run-ending rules (ibvs.run_rules), at the instant the monitor judges sample k.
         t = t_monitor - T
         twist_finite = True
         for j in range(6):
             twist_finite = twist_finite and math.isfinite(twist[j])
-        ended = -1
-        if not (finite and twist_finite) or top_depth > prm.depth_limit:
-            ended = DIVERGED
-        elif not enough:
-            if lost_since != lost_since:
-                lost_since = t
-            if t - lost_since >= prm.lost_grace_time:
-                ended = FEATURES_LOST
-        else:
-            lost_since = np.nan
-            if converged:
-                ended = CONVERGED
-            elif stall_t != stall_t or error_norm != error_norm:
-                stall_t, stall_e = t, error_norm
-            elif t - stall_t >= prm.stall_time:
-                if abs(error_norm - stall_e) <= prm.stall_tolerance * max(stall_e, 1e-300):
-                    ended = STALLED
-                else:
-                    stall_t, stall_e = t, error_norm
-        if ended >= 0:
+        ended = judge(rules, t, not (finite and twist_finite) or top_depth > prm.depth_limit,
+                      enough, converged, error_norm, prm.lost_grace_time, prm.stall_time,
+                      prm.stall_tolerance)
+        if ended != GOING_ON:
             status, sim_time = ended, t_monitor
             if ended == CONVERGED:
                 iterations = int(round(t / T))

@@ -13,7 +13,11 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from ibvs.validation import require_finite, require_positive
+from ibvs.layout import Layout
+from ibvs.validation import FieldError, require_at_most, require_finite, require_positive
+
+
+MAX_FOCAL_PX = 1e6  # a sanity limit on the focal lengths
 
 
 @dataclass(frozen=True)
@@ -36,16 +40,16 @@ class PinholeCamera:
         for name in ("width", "height"):
             value = getattr(self, name)
             if int(value) != value or value <= 0:
-                raise ValueError(f"camera.{name} must be a positive integer (got {value})")
+                raise FieldError(name, f"must be a positive integer (got {value})")
         for name in ("fx", "fy"):
-            require_positive(f"camera.{name}", getattr(self, name))
-        require_finite("camera.skew", self.skew)
+            require_positive(name, getattr(self, name))
+            require_at_most(name, getattr(self, name), MAX_FOCAL_PX)
+        require_finite("skew", self.skew)
         for name, size in (("cx", self.width), ("cy", self.height)):
-            value = require_finite(f"camera.{name}", getattr(self, name))
+            value = require_finite(name, getattr(self, name))
             if not -0.5 <= value <= size - 0.5:
-                raise ValueError(
-                    f"camera.{name} must lie inside the image, in [-0.5, {size - 0.5}] px "
-                    f"(got {value})")
+                raise FieldError(name, f"must lie inside the image, in [-0.5, {size - 0.5}] px "
+                                 f"(got {value})")
         # For the per-sample conversions: K's upper-left 2 x 2, the principal point, and the
         # centre of the bottom-right pixel's far edge.
         object.__setattr__(self, "_K2", np.array([[self.fx, self.skew], [0.0, self.fy]]))
@@ -56,9 +60,9 @@ class PinholeCamera:
     @staticmethod
     def from_fov(width: int, height: int, fov_y_deg: float) -> PinholeCamera:
         """Square pixels, the given vertical field of view, principal point at the centre."""
-        fov = require_finite("camera.fov_y_deg", fov_y_deg)
+        fov = require_finite("fov_y_deg", fov_y_deg)
         if not 0 < fov < 180:
-            raise ValueError(f"camera.fov_y_deg must be in (0, 180) degrees (got {fov})")
+            raise FieldError("fov_y_deg", f"must be in (0, 180) degrees (got {fov})")
         f = height / (2.0 * math.tan(math.radians(fov) / 2.0))
         return PinholeCamera(width, height, f, f, width / 2.0 - 0.5, height / 2.0 - 0.5)
 
@@ -102,7 +106,7 @@ class PinholeCamera:
         Z = p_CP[:, 2]
         if np.any(~(Z > 0)):
             i = int(np.flatnonzero(~(Z > 0))[0])
-            raise ValueError(f"point {i} has depth Z = {Z[i]} <= 0: it is behind the camera")
+            raise FieldError(f"p_CP[{i}]", f"has depth Z = {Z[i]} <= 0: it is behind the camera")
         return p_CP[:, :2] / Z[:, None]
 
     def project(self, p_CP: np.ndarray) -> np.ndarray:
@@ -117,8 +121,8 @@ class PinholeCamera:
     def observe(self, p_WP: np.ndarray, R_WC: np.ndarray, p_WC: np.ndarray,
                 bounded_image: bool = True) -> np.ndarray:
         """What an ideal camera at (R_WC, p_WC) measures of the world points ``p_WP`` (N, 3),
-        stacked in one vector (7N): the normalized features s (2N; (0, 0) for a point with
-        Z <= 0), the depths Z (N), the visible mask (N; 1 in front of the camera and, when
+        stacked as ``observation_layout(N)``: the normalized features s (2N; (0, 0) for a point
+        with Z <= 0), the depths Z (N), the visible mask (N; 1 in front of the camera and, when
         ``bounded_image``, inside the image) and the points in the camera frame p_CP (3N)."""
         return _observe(np.ascontiguousarray(p_WP, dtype=float),
                         np.ascontiguousarray(R_WC, dtype=float),
@@ -126,9 +130,16 @@ class PinholeCamera:
                         self.cy, self.skew, self.width, self.height, bounded_image)
 
 
+def observation_layout(num_points: int) -> Layout:
+    """What `PinholeCamera.observe` stacks, in order."""
+    n = num_points
+    return Layout(features=2 * n, depths=n, visible=n, p_CP=3 * n)
+
+
 @njit(cache=True)
 def _observe(p_WP, R_WC, p_WC, fx, fy, cx, cy, skew, width, height, bounded_image):
-    # Compiled: it runs at every sample of the synthetic camera (and of a sweep's runs).
+    # Compiled: it runs at every sample of the synthetic camera (and of a sweep's runs). It
+    # writes observation_layout(n): features at 0, depths at 2n, visible at 3n, p_CP at 4n.
     n = p_WP.shape[0]
     out = np.zeros(7 * n)
     for i in range(n):

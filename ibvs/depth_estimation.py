@@ -63,11 +63,11 @@ class DepthEstimation:
     observer_gain: float
 
     def __post_init__(self):
-        require_choice("extractor.depth_estimator", self.method, DEPTH_ESTIMATORS)
-        require_positive("extractor.period", self.period)
-        require_positive("extractor.constant_depth", self.initial_depth)
-        require_positive("extractor.min_parallax", self.min_parallax)
-        require_positive("extractor.observer_gain", self.observer_gain)
+        require_choice("method", self.method, DEPTH_ESTIMATORS)
+        require_positive("period", self.period)
+        require_positive("initial_depth", self.initial_depth)
+        require_positive("min_parallax", self.min_parallax)
+        require_positive("observer_gain", self.observer_gain)
 
     def initial_state(self) -> np.ndarray:
         """The state before any frame (flat, ``STATE_COLUMNS`` per point)."""

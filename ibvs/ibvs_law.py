@@ -30,7 +30,8 @@ import numpy as np
 from numba import njit
 
 from ibvs.interaction import interaction_matrix
-from ibvs.validation import (require_choice, require_non_negative, require_positive)
+from ibvs.validation import (FieldError, require_at_most, require_choice, require_non_negative,
+                             require_positive, shown)
 
 INTERACTIONS = ("current", "desired", "mean", "constant_depth")
 # `ibvs` servos on image points; `pbvs` and `2.5d` on errors from the target's pose
@@ -38,6 +39,8 @@ INTERACTIONS = ("current", "desired", "mean", "constant_depth")
 LAWS = ("ibvs", "pbvs", "2.5d")
 PSEUDO_INVERSES = ("svd", "damped")
 MIN_POINTS = 3
+# A sanity limit on the gains (1/s): large gains stay open to whoever explores instability.
+MAX_GAIN = 1e4
 
 # Step statuses: `ok`; `rank_deficient` (L_hat lost rank: the twist uses what is left);
 # `not_enough_features` (too few points, or no pose for a pose-based law) and `invalid_depth`
@@ -64,30 +67,32 @@ class IbvsSettings:
     max_linear_acceleration: float = 0.0  # m/s^2 between samples; 0 = unlimited
     max_angular_acceleration: float = 0.0  # rad/s^2 between samples; 0 = unlimited
 
-    def validate(self, prefix: str = "controller") -> None:
-        require_positive(f"{prefix}.gain", self.gain)
-        require_choice(f"{prefix}.law", self.law, LAWS)
-        require_choice(f"{prefix}.interaction", self.interaction, INTERACTIONS)
-        require_non_negative(f"{prefix}.constant_depth", self.constant_depth)
-        require_choice(f"{prefix}.pseudo_inverse", self.pseudo_inverse, PSEUDO_INVERSES)
-        require_positive(f"{prefix}.rank_threshold", self.rank_threshold)
-        require_non_negative(f"{prefix}.damping", self.damping)
+    def validate(self) -> None:
+        """Each setting in range, in the law's own terms (``gain``, ``interaction``)."""
+        require_positive("gain", self.gain)
+        require_at_most("gain", self.gain, MAX_GAIN, " /s")
+        require_choice("law", self.law, LAWS)
+        require_choice("interaction", self.interaction, INTERACTIONS)
+        require_non_negative("constant_depth", self.constant_depth)
+        require_choice("pseudo_inverse", self.pseudo_inverse, PSEUDO_INVERSES)
+        require_positive("rank_threshold", self.rank_threshold)
+        if not self.rank_threshold < 1:
+            raise FieldError("rank_threshold", "must be < 1 (relative to the largest singular "
+                             f"value; got {self.rank_threshold})")
+        require_non_negative("damping", self.damping)
         if self.pseudo_inverse == "damped":
-            require_positive(f"{prefix}.damping", self.damping)
-        require_non_negative(f"{prefix}.gain_at_zero", self.gain_at_zero)
-        require_non_negative(f"{prefix}.gain_slope_at_zero", self.gain_slope_at_zero)
+            require_positive("damping", self.damping)
+        require_non_negative("gain_at_zero", self.gain_at_zero)
+        require_at_most("gain_at_zero", self.gain_at_zero, MAX_GAIN, " /s")
+        require_non_negative("gain_slope_at_zero", self.gain_slope_at_zero)
         if self.gain_at_zero > 0:
             if self.gain_at_zero <= self.gain:
-                raise ValueError(
-                    f"{prefix}.gain_at_zero must be > {prefix}.gain (the gain at infinity) for "
-                    f"an adaptive gain (got {self.gain_at_zero} <= {self.gain})")
-            require_positive(f"{prefix}.gain_slope_at_zero", self.gain_slope_at_zero)
-        require_non_negative(f"{prefix}.max_linear_speed", self.max_linear_speed)
-        require_non_negative(f"{prefix}.max_angular_speed", self.max_angular_speed)
-        require_non_negative(f"{prefix}.smooth_start", self.smooth_start)
-        require_non_negative(f"{prefix}.max_linear_acceleration", self.max_linear_acceleration)
-        require_non_negative(f"{prefix}.max_angular_acceleration",
-                             self.max_angular_acceleration)
+                raise FieldError("gain_at_zero", "must be > gain (the gain at infinity) for an "
+                                 f"adaptive gain (got {self.gain_at_zero} <= {self.gain})")
+            require_positive("gain_slope_at_zero", self.gain_slope_at_zero)
+        for name in ("max_linear_speed", "max_angular_speed", "smooth_start",
+                     "max_linear_acceleration", "max_angular_acceleration"):
+            require_non_negative(name, getattr(self, name))
 
     @property
     def limits_acceleration(self) -> bool:
@@ -116,14 +121,15 @@ class IbvsLaw:
         self.Z_desired = np.asarray(Z_desired, dtype=float).reshape(-1).copy()
         n = len(self.Z_desired)
         if len(self.s_desired) != 2 * n:
-            raise ValueError(f"desired features: {len(self.s_desired)} coordinates for {n} depths")
+            raise FieldError("s_desired", f"must be 2 coordinates per depth ({n} depths, got "
+                             f"{len(self.s_desired)} coordinates)")
         if n < MIN_POINTS:
-            raise ValueError(f"target_points: the task needs at least {MIN_POINTS} points (got {n})")
+            raise FieldError("points", f"the task needs at least {MIN_POINTS} (got {n})")
         if np.any(~(self.Z_desired > 0)) or not np.all(np.isfinite(self.Z_desired)):
-            raise ValueError(f"desired depths must be finite and > 0 "
-                             f"(got {self.Z_desired.tolist()})")
+            raise FieldError("Z_desired", f"must be finite and > 0 (got "
+                             f"{shown(self.Z_desired)})")
         if not np.all(np.isfinite(self.s_desired)):
-            raise ValueError(f"desired features must be finite (got {self.s_desired.tolist()})")
+            raise FieldError("s_desired", f"must be finite (got {shown(self.s_desired)})")
         self.L_desired = interaction_matrix(self.s_desired, self.Z_desired)
         self.depth_c = settings.constant_depth or float(np.mean(self.Z_desired))
 

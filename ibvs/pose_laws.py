@@ -85,7 +85,7 @@ class PoseBasedLaw(IbvsLaw):
 
     def __init__(self, settings: IbvsSettings, s_desired, Z_desired, R_DT, p_DT, p_TR):
         super().__init__(settings, s_desired, Z_desired)
-        require_choice("controller.law", settings.law, POSE_LAWS)
+        require_choice("law", settings.law, POSE_LAWS)
         self.R_DT, self.p_DT = np.asarray(R_DT, float), np.asarray(p_DT, float)
         self.p_TR = np.asarray(p_TR, float)
 

@@ -12,7 +12,8 @@ from hypothesis.extra.numpy import arrays
 from diagrams.run.runner import run
 from diagrams.scenarios.registry import load_scenario
 from diagrams.sweep.engines import batch_gap, batch_run
-from ibvs.batch import STATUSES, simulate_batch
+from ibvs.batch import simulate_batch
+from ibvs.run_rules import RUN_STATUSES as STATUSES
 from ibvs.small_matrices import (CERTIFIED_RELATIVE, cholesky_into, smallest_eigenvalue,
                                  solve_factored_into)
 

@@ -36,12 +36,12 @@ def test_from_fov_and_camera_info():
 
 
 @pytest.mark.parametrize("fields, message", [
-    (dict(fx=0.0), "camera.fx must be > 0"),
-    (dict(fy=-1.0), "camera.fy must be > 0"),
-    (dict(cx=700.0), r"camera.cx must lie inside the image, in \[-0.5, 639.5\]"),
-    (dict(cy=-3.0), "camera.cy must lie inside the image"),
-    (dict(width=0), "camera.width must be a positive integer"),
-    (dict(fx=float("nan")), "camera.fx must be a finite number"),
+    (dict(fx=0.0), "^fx: must be > 0"),
+    (dict(fy=-1.0), "^fy: must be > 0"),
+    (dict(cx=700.0), r"^cx: must lie inside the image, in \[-0.5, 639.5\]"),
+    (dict(cy=-3.0), "^cy: must lie inside the image"),
+    (dict(width=0), "^width: must be a positive integer"),
+    (dict(fx=float("nan")), "^fx: must be a finite number"),
 ])
 def test_invalid_intrinsics_name_the_field(fields, message):
     values = dict(width=640, height=480, fx=800.0, fy=800.0, cx=319.5, cy=239.5) | fields

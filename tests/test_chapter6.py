@@ -135,17 +135,17 @@ def test_bad_runs_are_rejected_at_build_time_naming_the_field():
     def build(**fields):
         return build_joint_tracking(JointTrackingScenario(**fields))
 
-    with pytest.raises(ValueError, match="desired_trajectory.amplitude must be 3 finite"):
+    with pytest.raises(ValueError, match="desired_trajectory.amplitude: must be 3 finite"):
         build(desired_amplitude=[0.1, 0.1])
-    with pytest.raises(ValueError, match="desired_task_trajectory.offset must be 3 finite"):
+    with pytest.raises(ValueError, match="desired_task_trajectory.offset: must be 3 finite"):
         build(controller="task-computed-torque", desired_offset=[1.0] * 6)
-    with pytest.raises(ValueError, match="controller must be one of"):
+    with pytest.raises(ValueError, match="controller: must be one of"):
         build(controller="lqr")
-    with pytest.raises(ValueError, match="arm must be one of"):
+    with pytest.raises(ValueError, match="arm: must be one of"):
         build(arm="scara")
-    with pytest.raises(ValueError, match="gains.lam must be > 0"):
+    with pytest.raises(ValueError, match="gains.lam: must be > 0"):
         build(controller="passivity", gains=[-1.0, 10.0])
-    with pytest.raises(ValueError, match=r"q0\[2\] must be within the position limits"):
+    with pytest.raises(ValueError, match=r"q0\[2\]: must be within the position limits"):
         build(q0=[0.0, 0.0, 0.0])
 
 

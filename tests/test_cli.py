@@ -46,10 +46,10 @@ def test_a_run_that_does_not_converge_still_writes_metrics(tmp_path):
 
 
 BAD_CONFIGS = {
-    "camera: {fx: 0}": "camera.fx must be > 0",
-    "camera: {cx: 1000}": "camera.cx must lie inside the image",
+    "camera: {fx: 0}": "camera.fx: must be > 0",
+    "camera: {cx: 1000}": "camera.cx: must lie inside the image",
     "camera_pose_desired: {translation: [0, 0, 1]}": "behind the camera",
-    "controller: {interaction: median}": "controller.interaction must be one of",
+    "controller: {interaction: median}": "controller.interaction: must be one of",
     "target_points: [[0, 0, 0], [0.1, 0, 0]]": "at least 3 distinct points",
     "controller: {gain: [1": "not valid YAML",
     "no_such_field: 1": "no_such_field: unknown field; allowed: kind, name",
@@ -62,13 +62,13 @@ BAD_CONFIGS = {
     "controller: {gain: 1}\ncontroller: {gain: 2}": "controller: is given twice",
     "target_points: [[0, 0, 0], [0.1, 0, 0], [0.2, 0, 0]]": "must not lie on one line",
     "camera_pose_desired: {translation: [0.5, 0, -0.75]}": "falls outside the 640 x 480 image",
-    "controller: {tolerance: 1.0e300}": "controller.tolerance must be < 1",
-    "controller: {gain: 1.0e300}": "controller.gain must be at most 10000",
-    "camera: {kind: rendered, skew: 3}": "camera.skew must be 0 with camera.kind rendered",
-    "camera: {kind: rendered, noise_seed: -1}": "camera.noise_seed must be an integer >= 0",
+    "controller: {tolerance: 1.0e300}": "controller.tolerance: must be < 1",
+    "controller: {gain: 1.0e300}": "controller.gain: must be at most 10000",
+    "camera: {kind: rendered, skew: 3}": "camera.skew: must be 0 with kind rendered",
+    "camera: {kind: rendered, noise_seed: -1}": "camera.noise_seed: must be an integer >= 0",
     "desired_features_px: [[900, 0], [0, 0], [10, 10], [0, 10]]":
-        "desired_features_px must lie inside the 640 x 480 image",
-    "desired_features_px: [[1, 2]]": "desired_features_px must hold one finite",
+        "desired_features_px: must lie inside the 640 x 480 image",
+    "desired_features_px: [[1, 2]]": "desired_features_px: must hold one finite",
     "desired_features_px: [[300, 200], [300, 200], [400, 300], [400, 300]]":
         "desired_features_px: the desired image's interaction matrix",
     "camera: {kind: rendered, depth_max: 0.5}": "camera.depth_max: extractor.depth_source",

@@ -106,10 +106,9 @@ def test_degenerate_input_never_divides_by_zero(method):
 
 
 def test_bad_settings_name_the_field():
-    with pytest.raises(ValueError, match="extractor.depth_estimator must be one of "
-                                         "least_squares, observer"):
+    with pytest.raises(ValueError, match="^method: must be one of least_squares, observer"):
         DepthEstimation("kalman", 4, PERIOD, 1.0, 1e-6, GAIN)
-    with pytest.raises(ValueError, match="extractor.constant_depth must be > 0"):
+    with pytest.raises(ValueError, match="^initial_depth: must be > 0"):
         DepthEstimation("observer", 4, PERIOD, 0.0, 1e-6, GAIN)
 
 

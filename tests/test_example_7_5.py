@@ -157,9 +157,9 @@ def test_camera_jacobian_is_the_books_with_d_pq_in_its_first_entry(spherical):
 
 
 @pytest.mark.parametrize("field, value, message", [
-    ("case", 3, "case must be 1 or 2"),
+    ("case", 3, "case: must be 1 or 2"),
     ("gains", [1.0, -1.0], "gains.g1"),
-    ("gains", [1.0], "gains must be a pair"),
+    ("gains", [1.0], "gains: must be a pair"),
     ("depth_desired", 0.0, "depth_desired"),
     ("target_position", [0.1, 4.0], "target_position"),
 ])
@@ -173,7 +173,7 @@ def test_bad_scenario_raises_a_value_error_naming_the_field(field, value, messag
 
 @pytest.mark.parametrize("argv, message", [
     (["--case", "3"], "case: must be 1 or 2"),
-    (["--gains", "1,-2"], "--gains g1"),
+    (["--gains", "1,-2"], "--gains: g1 of 1,-2 must be > 0"),
     (["--gains", "1"], "--gains: must be 2"),
     (["--camera", "fisheye"], "--camera: invalid choice"),
 ])

@@ -118,11 +118,11 @@ def test_a_joint_limit_that_stops_the_motion_ends_the_run():
 
 
 @pytest.mark.parametrize("field, value, message", [
-    ("joint_controller", "pid", "joint_controller must be one of"),
-    ("q0_deg", [0.0] * 5, "q0_deg must have 6 entries"),
-    ("q0_deg", [0.0, 0, 0, 0, 0, 400.0], r"q0_deg\[5\] must be within the position limits"),
-    ("joint_position_limits_deg", [[0, 1]], "joint_position_limits_deg must be empty or 6"),
-    ("plant_time_step", 0.003, "controller.period must be a whole number of plant_time_step"),
+    ("joint_controller", "pid", "joint_controller: must be one of"),
+    ("q0_deg", [0.0] * 5, "q0_deg: must have 6 entries"),
+    ("q0_deg", [0.0, 0, 0, 0, 0, 400.0], r"q0_deg\[5\]: must be within the position limits"),
+    ("joint_position_limits_deg", [[0, 1]], "joint_position_limits_deg: must be empty or 6"),
+    ("plant_time_step", 0.003, "controller.period: must be a whole number of plant_time_step"),
 ])
 def test_bad_arm_settings_name_the_field(field, value, message):
     from diagrams.scenarios.eye_in_hand import build_eye_in_hand

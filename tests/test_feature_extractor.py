@@ -253,18 +253,18 @@ def test_settings_from_yaml():
     ("area_ratio", 1.0), ("constant_depth", 0.0), ("max_area_fraction", 2.0),
     ("max_elongation", 0.5)])
 def test_bad_settings_name_the_field(field, value):
-    with pytest.raises(ValueError, match=f"extractor.{field}"):
+    with pytest.raises(ValueError, match=f"^{field}: "):
         Runner(**{field: value})
 
 
 def test_bad_construction_names_the_argument():
-    with pytest.raises(ValueError, match="extractor.period"):
+    with pytest.raises(ValueError, match="^period: "):
         FeatureExtractor(CAMERA, np.zeros(8), 0.0)
-    with pytest.raises(ValueError, match="extractor.desired_features"):
+    with pytest.raises(ValueError, match="^desired_features: "):
         FeatureExtractor(CAMERA, np.zeros(7), PERIOD)
-    with pytest.raises(ValueError, match="extractor.desired_features"):
+    with pytest.raises(ValueError, match="^desired_features: "):
         FeatureExtractor(CAMERA, [0.1, 0.1, 0.1, 0.1], PERIOD)  # twice the same point
-    with pytest.raises(ValueError, match="extractor.relative_areas"):
+    with pytest.raises(ValueError, match="^relative_areas: "):
         FeatureExtractor(CAMERA, CAMERA.pixel_to_normalized(SQUARE_PX).reshape(-1), PERIOD,
                          relative_areas=[1.0, 1.0])
 

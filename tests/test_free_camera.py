@@ -209,11 +209,11 @@ def test_rendered_run_waits_for_its_first_frame_and_keeps_its_frames_aligned():
 
 def test_a_rendered_camera_stops_on_half_a_pixel_unless_told_otherwise():
     scenario = FreeCameraScenario()
-    assert scenario.convergence(np.zeros(8)).tolerance_px == 0
+    assert scenario.resolve().convergence.tolerance_px == 0
     scenario.camera.kind = "rendered"
-    assert scenario.convergence(np.zeros(8)).tolerance_px == 0.5
+    assert scenario.resolve().convergence.tolerance_px == 0.5
     scenario.controller.tolerance_px = 0.2
-    assert scenario.convergence(np.zeros(8)).tolerance_px == 0.2
+    assert scenario.resolve().convergence.tolerance_px == 0.2
 
 
 @pytest.mark.slow  # a few seconds: out of `make test-fast`

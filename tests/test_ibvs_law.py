@@ -90,12 +90,12 @@ def test_visibility_mask_drops_points_and_holds_when_too_few():
 
 
 @pytest.mark.parametrize("settings, message", [
-    (dict(gain=0.0), "controller.gain must be > 0"),
-    (dict(interaction="median"), "controller.interaction must be one of current, desired, mean"),
-    (dict(pseudo_inverse="qr"), "controller.pseudo_inverse must be one of svd, damped"),
-    (dict(pseudo_inverse="damped", damping=0.0), "controller.damping must be > 0"),
-    (dict(gain_at_zero=0.1), "controller.gain_at_zero must be >"),
-    (dict(max_linear_speed=-1.0), "controller.max_linear_speed must be >= 0"),
+    (dict(gain=0.0), "^gain: must be > 0"),
+    (dict(interaction="median"), "^interaction: must be one of current, desired, mean"),
+    (dict(pseudo_inverse="qr"), "^pseudo_inverse: must be one of svd, damped"),
+    (dict(pseudo_inverse="damped", damping=0.0), "^damping: must be > 0"),
+    (dict(gain_at_zero=0.1), "^gain_at_zero: must be >"),
+    (dict(max_linear_speed=-1.0), "^max_linear_speed: must be >= 0"),
 ])
 def test_invalid_settings_name_the_field(settings, message):
     with pytest.raises(ValueError, match=message):
@@ -103,11 +103,11 @@ def test_invalid_settings_name_the_field(settings, message):
 
 
 def test_too_few_points_or_bad_desired_depth():
-    with pytest.raises(ValueError, match="at least 3 points"):
+    with pytest.raises(ValueError, match="^points: the task needs at least 3"):
         IbvsLaw(IbvsSettings(), S_DESIRED[:4], Z_DESIRED[:2])
-    with pytest.raises(ValueError, match="depths must be finite and > 0"):
+    with pytest.raises(ValueError, match="^Z_desired: must be finite and > 0"):
         IbvsLaw(IbvsSettings(), S_DESIRED, np.array([1.0, 1.0, 0.0, 1.0]))
-    with pytest.raises(ValueError, match="desired features must be finite"):
+    with pytest.raises(ValueError, match="^s_desired: must be finite"):
         IbvsLaw(IbvsSettings(), np.full(8, np.nan), Z_DESIRED)
 
 

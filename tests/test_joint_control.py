@@ -22,13 +22,13 @@ def test_gain_matrix_accepts_scalars_lists_and_spd_matrices():
 
 
 @pytest.mark.parametrize("value, diagonal, message", [
-    (0.0, False, r"gains.g0 must be > 0"),
-    ([1, -1, 2], False, r"gains.g0 must be positive definite"),
-    ([1, 2], False, r"gains.g0 must be a scalar, 3 values or a 3x3 matrix"),
-    ([[1, 0.2, 0], [0, 1, 0], [0, 0, 1]], False, r"gains.g0 must be symmetric"),
-    ([[1, 2, 0], [2, 1, 0], [0, 0, 1]], False, r"gains.g0 must be positive definite"),
-    ([[1, 0.1, 0], [0.1, 1, 0], [0, 0, 1]], True, r"gains.g0 must be diagonal"),
-    ([1, np.inf, 1], False, r"gains.g0 must be finite"),
+    (0.0, False, r"gains.g0: must be > 0"),
+    ([1, -1, 2], False, r"gains.g0: must be positive definite"),
+    ([1, 2], False, r"gains.g0: must be a scalar, 3 values or a 3x3 matrix"),
+    ([[1, 0.2, 0], [0, 1, 0], [0, 0, 1]], False, r"gains.g0: must be symmetric"),
+    ([[1, 2, 0], [2, 1, 0], [0, 0, 1]], False, r"gains.g0: must be positive definite"),
+    ([[1, 0.1, 0], [0.1, 1, 0], [0, 0, 1]], True, r"gains.g0: must be diagonal"),
+    ([1, np.inf, 1], False, r"gains.g0: must be finite"),
 ])
 def test_bad_gains_name_the_field(value, diagonal, message):
     with pytest.raises(ValueError, match=message):
@@ -37,21 +37,21 @@ def test_bad_gains_name_the_field(value, diagonal, message):
 
 def test_controllers_reject_bad_settings_at_construction(spherical):
     plant, _ = spherical
-    with pytest.raises(ValueError, match="gains.g1 must be > 0"):
+    with pytest.raises(ValueError, match="gains.g1: must be > 0"):
         ComputedTorqueController(plant, PdGains(1.0, -1.0))
-    with pytest.raises(ValueError, match="gains.lam must be diagonal"):
+    with pytest.raises(ValueError, match="gains.lam: must be diagonal"):
         PassivityController(plant, PassivityGains(lam=[[1, 0.1, 0], [0.1, 1, 0], [0, 0, 1]]))
-    with pytest.raises(ValueError, match="sliding_mode.k must be > 0"):
+    with pytest.raises(ValueError, match="sliding_mode.k: must be > 0"):
         SlidingModeController(plant, SlidingModeSettings(k=0.0))
-    with pytest.raises(ValueError, match="sliding_mode.epsilon must be > 0"):
+    with pytest.raises(ValueError, match="sliding_mode.epsilon: must be > 0"):
         SlidingModeController(plant, SlidingModeSettings(epsilon=-1.0))
-    with pytest.raises(ValueError, match="model_scale must be > 0"):
+    with pytest.raises(ValueError, match="model_scale: must be > 0"):
         PdGravityController(plant, PdGains(), model_scale=0.0)
 
 
 def test_task_space_controller_needs_as_many_task_coordinates_as_joints(six_dof):
     plant, arm = six_dof
-    with pytest.raises(ValueError, match="plant must have 3 velocities"):
+    with pytest.raises(ValueError, match="plant: must have 3 velocities"):
         TaskSpaceComputedTorqueController(plant, arm.tool, np.zeros(3), PdGains())
 
 

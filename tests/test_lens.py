@@ -58,13 +58,13 @@ def test_no_distortion_is_the_identity(coefficients):
 
 
 def test_check_distortion():
-    assert check_distortion("camera.distortion", [0.1, 0.2, 0.3, 0.4]).tolist() == [
+    assert check_distortion([0.1, 0.2, 0.3, 0.4]).tolist() == [
         0.1, 0.2, 0.3, 0.4, 0.0]
-    assert check_distortion("camera.distortion", []).tolist() == [0.0] * 5
-    with pytest.raises(ValueError, match=r"camera\.distortion must have 0, 4 or 5 .*got 3"):
-        check_distortion("camera.distortion", [0.1, 0.0, 0.0])
-    with pytest.raises(ValueError, match=r"camera\.distortion must be finite"):
-        check_distortion("camera.distortion", [0.1, np.nan, 0.0, 0.0])
+    assert check_distortion([]).tolist() == [0.0] * 5
+    with pytest.raises(ValueError, match=r"^distortion: must have 0, 4 or 5 .*got 3"):
+        check_distortion([0.1, 0.0, 0.0])
+    with pytest.raises(ValueError, match=r"^distortion: must be finite"):
+        check_distortion([0.1, np.nan, 0.0, 0.0])
 
 
 def test_a_model_that_folds_over_inside_the_image_is_refused_at_build_time_only():
@@ -134,7 +134,7 @@ def test_depth_image_is_never_blended():
 
 
 def test_image_distortion_checks_its_kind_and_input_size():
-    with pytest.raises(ValueError, match="kind must be one of color, depth"):
+    with pytest.raises(ValueError, match="kind: must be one of color, depth"):
         ImageDistortion(CAMERA, BARREL, "gray")
     system = ImageDistortion(CAMERA, [], "color")
     with pytest.raises(ValueError, match="input image is 320 x 240"):

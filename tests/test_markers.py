@@ -23,6 +23,7 @@ from cameras.markers import (MarkerBoardConfig, MarkerConfig, add_marker_board,
                              board_mesh_folder, board_texture, corner_points)
 from cameras.pose_estimation import estimate_pose
 from cameras.rendering import add_rendered_camera, connect_to_extractor
+from diagrams.scenarios.registry import load_scenario
 
 RENDERED = CameraConfig(kind="rendered", fx=600.0, fy=600.0)  # 640 x 480
 CAMERA = RENDERED.model()
@@ -305,24 +306,30 @@ def test_board_from_yaml():
 
 
 @pytest.mark.parametrize("change, field", [
-    (dict(dictionary="DICT_9X9_50"), "marker_board.dictionary"),
-    (dict(markers=[]), "marker_board.markers"),
-    (dict(markers=[MarkerConfig(id=50)]), r"marker_board.markers\[0\].id"),
+    (dict(dictionary="DICT_9X9_50"), "dictionary"),
+    (dict(markers=[]), "markers"),
+    (dict(markers=[MarkerConfig(id=50)]), r"markers\[0\].id"),
     (dict(markers=[MarkerConfig(id=1, position=[-0.2, 0.0]), MarkerConfig(id=1)]),
-     r"marker_board.markers\[1\].id"),
-    (dict(markers=[MarkerConfig(size=0.0)]), r"marker_board.markers\[0\].size"),
-    (dict(markers=[MarkerConfig(position=[0.0])]), r"marker_board.markers\[0\].position"),
-    (dict(markers=[MarkerConfig(yaw_deg=math.inf)]), r"marker_board.markers\[0\].yaw_deg"),
+     r"markers\[1\].id"),
+    (dict(markers=[MarkerConfig(size=0.0)]), r"markers\[0\].size"),
+    (dict(markers=[MarkerConfig(position=[0.0])]), r"markers\[0\].position"),
+    (dict(markers=[MarkerConfig(yaw_deg=math.inf)]), r"markers\[0\].yaw_deg"),
     (dict(markers=[MarkerConfig(id=0), MarkerConfig(id=1, position=[0.105, 0.0])]),
-     r"marker_board.markers\[1\].position"),
-    (dict(margin=0.01), "marker_board.margin"),
-    (dict(board_rgba=[1.0, 1.0, 1.0]), "marker_board.board_rgba"),
-    (dict(board_thickness=0.0), "marker_board.board_thickness"),
-    (dict(texture_px_per_m=100.0), "marker_board.texture_px_per_m"),
-    (dict(texture_px_per_m=1e5), "marker_board.texture_px_per_m")])
+     r"markers\[1\].position"),
+    (dict(margin=0.01), "margin"),
+    (dict(board_rgba=[1.0, 1.0, 1.0]), "board_rgba"),
+    (dict(board_thickness=0.0), "board_thickness"),
+    (dict(texture_px_per_m=100.0), "texture_px_per_m"),
+    (dict(texture_px_per_m=1e5), "texture_px_per_m")])
 def test_bad_board_names_the_field(change, field):
-    with pytest.raises(ValueError, match=field):
+    with pytest.raises(ValueError, match=f"^{field}: "):
         MarkerBoardConfig(**{"dictionary": "DICT_4X4_50", **change}).validate()
+
+
+def test_a_scenario_names_the_marker_field_under_marker_board():
+    with pytest.raises(ValueError, match=r"^marker_board\.markers\[0\]\.size: must be > 0"):
+        load_scenario("eye-in-hand-apriltag",
+                      overrides={"marker_board.markers": [{"id": 0, "size": 0}]})
 
 
 def test_an_unknown_dictionary_lists_some_allowed_names():
@@ -334,7 +341,7 @@ def test_an_unknown_dictionary_lists_some_allowed_names():
                                           ("depth_source", "input"),
                                           ("constant_depth", 0.0)])
 def test_bad_settings_name_the_field(field, value):
-    with pytest.raises(ValueError, match=f"extractor.{field}"):
+    with pytest.raises(ValueError, match=f"^{field}: "):
         MarkerExtractor(CAMERA, TAG, PERIOD, ExtractorSettings(**{field: value}))
-    with pytest.raises(ValueError, match="extractor.period"):
+    with pytest.raises(ValueError, match="^period: "):
         MarkerExtractor(CAMERA, TAG, 0.0)

@@ -82,15 +82,14 @@ def test_the_estimator_says_when_the_motion_gives_no_depth():
 def test_intrinsics_the_controller_believes_are_values_or_relative_errors():
     scenario = load_scenario("eye-in-hand", {"controller.intrinsics.fx_error": 0.1,
                                              "controller.intrinsics.cy": 250.0})
-    believed, distortion = scenario.controller_camera()
-    camera = scenario.camera.model()
+    resolved = scenario.resolve()
+    believed, camera = resolved.believed, resolved.camera
     assert believed.fx == pytest.approx(1.1 * camera.fx) and believed.fy == camera.fy
     assert believed.cx == camera.cx and believed.cy == 250.0
-    assert distortion == (0.0,) * 5
+    assert resolved.believed_distortion == (0.0,) * 5
     # The desired image is the same pixels, read through the wrong intrinsics.
-    s_true, _ = load_scenario("eye-in-hand").desired_features(camera)
-    s_believed, _ = scenario.desired_features(camera)
-    np.testing.assert_allclose(believed.normalized_to_pixel(s_believed),
+    s_true = load_scenario("eye-in-hand").resolve().law.s_desired
+    np.testing.assert_allclose(believed.normalized_to_pixel(resolved.law.s_desired),
                                camera.normalized_to_pixel(s_true), atol=1e-9)
 
 
@@ -189,7 +188,7 @@ def test_a_smooth_start_servos_on_the_decaying_offset(name, stride, atol):
     mu = 3.0
     scenario = load_scenario(name, {"controller.smooth_start": mu, "max_time": 0.5})
     result = run_scenario(scenario)
-    _, _, law = scenario.make_law()
+    law = scenario.resolve().law
     series = result.series
     e0 = series["features"][0] - law.s_desired
     for k in range(0, len(series["t"]), stride):
@@ -218,26 +217,26 @@ def test_acceleration_limits_bound_each_twist_change_and_keep_its_direction(limi
 
 
 @pytest.mark.parametrize("overrides, message", [
-    ({"camera.latency": 0.05}, "camera.latency must be a whole number of controller.period"),
-    ({"camera.latency": -0.04}, "camera.latency must be >= 0"),
-    ({"camera.latency": 0.04, "controller.period": 0.0}, "camera.latency needs controller.period"),
+    ({"camera.latency": 0.05}, "camera.latency: must be a whole number of controller.period"),
+    ({"camera.latency": -0.04}, "camera.latency: must be >= 0"),
+    ({"camera.latency": 0.04, "controller.period": 0.0}, "camera.latency: needs controller.period"),
     ({"extractor.depth_source": "estimated", "controller.period": 0.0},
-     "extractor.depth_source estimated needs controller.period > 0"),
-    ({"extractor.depth_estimator": "kalman"}, "extractor.depth_estimator must be one of"),
-    ({"extractor.observer_gain": 0.0}, "extractor.observer_gain must be > 0"),
+     "extractor.depth_source: estimated needs controller.period > 0"),
+    ({"extractor.depth_estimator": "kalman"}, "extractor.depth_estimator: must be one of"),
+    ({"extractor.observer_gain": 0.0}, "extractor.observer_gain: must be > 0"),
     ({"controller.max_linear_acceleration": 1.0, "controller.period": 0.0},
-     "controller.max_linear_acceleration needs controller.period > 0"),
-    ({"controller.smooth_start": -1.0}, "controller.smooth_start must be >= 0"),
-    ({"camera.distortion": [0.1, 0.0, 0.0]}, "camera.distortion must have 0, 4 or 5"),
-    ({"controller.intrinsics.distortion": [0.1]}, "controller.intrinsics.distortion must have"),
-    ({"controller.intrinsics.fx_error": -1.0}, "controller.intrinsics.fx_error must be"),
+     "controller.max_linear_acceleration: needs period > 0"),
+    ({"controller.smooth_start": -1.0}, "controller.smooth_start: must be >= 0"),
+    ({"camera.distortion": [0.1, 0.0, 0.0]}, "camera.distortion: must have 0, 4 or 5"),
+    ({"controller.intrinsics.distortion": [0.1]}, "controller.intrinsics.distortion: must have"),
+    ({"controller.intrinsics.fx_error": -1.0}, "controller.intrinsics.fx_error: must be"),
     ({"controller.intrinsics.fx": 700.0, "controller.intrinsics.fx_error": 0.1},
      "give fx or fx_error, not both"),
-    ({"controller.intrinsics.cx": 1e4}, "controller.intrinsics: cx must lie inside the image"),
+    ({"controller.intrinsics.cx": 1e4}, "controller.intrinsics.cx: must lie inside the image"),
     ({"extractor.depth_source": "constant", "controller.period": 0.0},
-     "extractor.depth_source constant needs controller.period > 0"),
+     "extractor.depth_source: constant needs controller.period > 0"),
     ({"camera.distortion": [-0.8, 0.0, 0.0, 0.0]},
-     "camera.distortion must have an inverse over the whole image"),
+     "camera.distortion: must have an inverse over the whole image"),
 ])
 def test_bad_monocular_settings_name_the_field(overrides, message):
     with pytest.raises(ValueError, match=message):
@@ -248,9 +247,9 @@ def test_a_lens_sees_only_what_it_inverts_and_the_desired_image_is_where_it_puts
     # Past k1 = -0.3's fold (r = 1.05) a point far outside lands back inside the image.
     scenario = load_scenario("visp-4pts", {"camera.distortion": [-0.3, 0.0, 0.0, 0.0],
                                            "camera.fx": 600.0, "camera.fy": 600.0})
-    camera = scenario.camera.model()
-    projection = SyntheticPointCamera(np.array([[1.5, 0.0, 1.0], [0.1, 0.0, 1.0]]), camera,
-                                      lens=scenario.synthetic_lens()).projection
+    resolved = scenario.resolve()
+    projection = SyntheticPointCamera(np.array([[1.5, 0.0, 1.0], [0.1, 0.0, 1.0]]),
+                                      resolved.camera, lens=resolved.synthetic_lens).projection
     context = projection.CreateDefaultContext()
     projection.get_input_port().FixValue(context, RigidTransform())
     visible = projection.get_output_port().Eval(context)[6:8]
@@ -274,7 +273,7 @@ def test_the_direct_form_keeps_a_memory_of_its_joint_command():
 
 
 def test_the_free_camera_has_no_hand_eye_transform():
-    with pytest.raises(ValueError, match="controller.camera_mount must not be set for the "
+    with pytest.raises(ValueError, match="controller.camera_mount: must not be set for the "
                                          "free camera"):
         load_scenario("visp-4pts", None, HAND_EYE_2_DEG).validate()
 

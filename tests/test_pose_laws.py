@@ -145,36 +145,36 @@ def test_compare_laws_command_writes_its_table_and_figures(tmp_path, capsys):
 
 @pytest.mark.parametrize("overrides, message", [
     ({"controller.law": "pbvs", "target_points": [[0, 0, 0], [0.1, 0, 0], [0, 0.1, 0]]},
-     "target_points must be at least 4 for a pose by PnP"),
+     "target_points: must be at least 4 for a pose by PnP"),
     ({"extractor.depth_source": "pose", "target_points": [[0, 0, 0], [0.1, 0, 0],
                                                           [0, 0.1, 0]]},
-     "target_points must be at least 4"),
+     "target_points: must be at least 4"),
     ({"controller.law": "pbvs", "controller.tolerance": 0.0, "controller.tolerance_px": 0.5},
-     "controller.tolerance must be > 0"),
+     "controller.tolerance: must be > 0"),
 ])
 def test_a_pose_needs_four_points_and_a_pose_law_its_own_tolerance(overrides, message):
     with pytest.raises(ValueError, match=message):
         load_scenario("free-camera", overrides).validate()
-    with pytest.raises(ValueError, match="extractor.depth_source must be one of depth_image, "
+    with pytest.raises(ValueError, match="extractor.depth_source: must be one of depth_image, "
                                          "constant, estimated, pose with target markers"):
         load_scenario("eye-in-hand-apriltag", {"extractor.depth_source": "input"}).validate()
 
 
 def test_a_pose_law_without_a_pose_reports_no_task_error():
-    law = load_scenario("visp-4pts", {"controller.law": "pbvs"}).make_law()[2]
+    law = load_scenario("visp-4pts", {"controller.law": "pbvs"}).resolve().law
     step = law.step(law.s_desired, law.Z_desired, None, pose=None)
     assert step.status == "not_enough_features" and np.all(np.isnan(step.error))
     assert np.all(step.twist == 0)
 
 
 def test_an_unknown_law_is_refused_naming_the_field():
-    with pytest.raises(ValueError, match="controller.law must be one of ibvs, pbvs, 2.5d"):
+    with pytest.raises(ValueError, match="controller.law: must be one of ibvs, pbvs, 2.5d"):
         load_scenario("visp-4pts", {"controller.law": "hybrid"}).validate()
-    with pytest.raises(ValueError, match="extractor.pose_source must be one of pnp, truth"):
+    with pytest.raises(ValueError, match="extractor.pose_source: must be one of pnp, truth"):
         load_scenario("visp-4pts", {"extractor.pose_source": "guess"}).validate()
     for overrides in ({"camera.latency": 0.04}, {"camera.kind": "rendered"},
                       {"extractor.depth_source": "constant"}):
-        with pytest.raises(ValueError, match="extractor.pose_source truth is the synthetic"):
+        with pytest.raises(ValueError, match="extractor.pose_source: truth is the synthetic"):
             load_scenario("visp-4pts", {"extractor.pose_source": "truth", **overrides}
                           ).validate()
 

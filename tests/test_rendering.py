@@ -21,6 +21,7 @@ from cameras.targets import TargetBoardConfig, add_target_board
 from ibvs.camera import PinholeCamera
 from cameras.dot_detection import detect_blobs
 from cameras.feature_extractor import ExtractorSettings, ExtractorStatus, FeatureExtractor, to_gray
+from diagrams.scenarios.registry import load_scenario
 
 TARGET = TargetBoardConfig()
 POINTS = np.array([[-0.1, -0.1, 0.0], [0.1, -0.1, 0.0], [0.1, 0.1, 0.0], [-0.1, 0.1, 0.0]])
@@ -231,7 +232,7 @@ def test_connecting_a_mismatched_extractor_fails_at_build_time():
                                  RigidTransform(), PERIOD, False)
     s_desired = camera.camera.project_normalized(POINTS + [0.0, 0.0, 0.75])
     wants_depth = builder.AddSystem(FeatureExtractor(camera.camera, s_desired, camera.period))
-    with pytest.raises(ValueError, match="must render depth"):
+    with pytest.raises(ValueError, match="^depth: the rendered camera must render a depth image"):
         connect_to_extractor(builder, camera, wants_depth)
     other = PinholeCamera(640, 480, 500.0, 500.0, 319.5, 239.5)
     with pytest.raises(ValueError, match="differs"):
@@ -252,7 +253,7 @@ def test_camera_info_round_trip():
     config = CameraConfig(kind="rendered", width=320, height=240, fx=410.0, fy=400.0,
                           cx=150.25, cy=130.5)
     assert config.model() == camera
-    with pytest.raises(ValueError, match="camera.skew"):
+    with pytest.raises(ValueError, match="^skew: "):
         to_camera_info(PinholeCamera(320, 240, 410.0, 400.0, 150.0, 130.0, skew=1.0))
 
 
@@ -269,9 +270,12 @@ def test_fov_gives_square_pixels_and_centred_principal_point():
     ("kind", "fisheye")])
 def test_bad_configuration_names_the_field(field, value):
     config = CameraConfig(**{"kind": "rendered", field: value})
-    with pytest.raises(ValueError, match=f"camera.{field}"):
+    with pytest.raises(ValueError, match=f"^{field}: "):
         add_rendered_camera(DiagramBuilder(), None, config, None, RigidTransform(), PERIOD,
                             False)
+    with pytest.raises(ValueError, match=f"^camera.{field}: "):
+        load_scenario("free-camera", overrides={"camera.kind": "rendered", f"camera.{field}":
+                                                value})
 
 
 def test_image_noise_is_gaussian_and_reproducible():

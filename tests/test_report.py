@@ -38,5 +38,5 @@ def test_report_needs_a_run_folder(tmp_path, capsys):
     assert main(["free-camera", "--json", str(tmp_path / "m.json"), "--report"]) == 2
     assert main(["report", str(tmp_path)]) == 2
     err = capsys.readouterr().err.splitlines()
-    assert len(err) == 2 and err[0].startswith("ibvs-sim: error: --report needs a results")
+    assert len(err) == 2 and err[0].startswith("ibvs-sim: error: --report: needs a results")
     assert "not a run folder" in err[1]

@@ -151,11 +151,11 @@ def test_states_outside_the_limits_are_rejected_with_the_field_name(spherical_co
     plant, _, _ = spherical_context
     np.testing.assert_array_equal(require_within_limits(plant, "q0", [0, 0, 1], "position"),
                                   [0, 0, 1])
-    with pytest.raises(ValueError, match=r"q0\[2\] must be within the position limits"):
+    with pytest.raises(ValueError, match=r"q0\[2\]: must be within the position limits"):
         require_within_limits(plant, "q0", [0, 0, 3.0], "position")
-    with pytest.raises(ValueError, match=r"v0\[0\] must be within the velocity limits"):
+    with pytest.raises(ValueError, match=r"v0\[0\]: must be within the velocity limits"):
         require_within_limits(plant, "v0", [11.0, 0, 0], "velocity")
-    with pytest.raises(ValueError, match="q0 must have 3 entries"):
+    with pytest.raises(ValueError, match="q0: must have 3 entries"):
         require_within_limits(plant, "q0", [0, 0], "position")
     with pytest.raises(ValueError, match=r"q0\[1\]"):
         require_within_limits(plant, "q0", [0, np.nan, 1], "position")

@@ -178,5 +178,5 @@ def test_the_facade_runs_a_scenario_by_name_or_file_in_one_line(tmp_path):
     again = diagrams.run_scenario(path)
     assert again.metrics["final_error_norm"] == pytest.approx(
         result.metrics["final_error_norm"], rel=1e-9)
-    with pytest.raises(ValueError, match="scenario must be one of"):
+    with pytest.raises(ValueError, match="scenario: must be one of"):
         diagrams.load_scenario("no-such-scenario")

@@ -228,7 +228,7 @@ def test_the_command_runs_on_an_existing_cluster(tmp_path, client, capsys):
     assert f"wrote {out / 'runs.csv'}" in capsys.readouterr().out
     assert len(pd.read_csv(out / "runs.csv")) == 6
     assert main(["sweep", str(spec_file), "--resume"]) == 2
-    assert "--resume needs --out" in capsys.readouterr().err
+    assert "--resume: needs --out" in capsys.readouterr().err
 
 
 def test_a_base_file_is_read_relative_to_the_sweep_file_and_inlined_when_resolved(tmp_path):

@@ -11,7 +11,7 @@ from diagrams.scenarios.ibvs import IbvsScenario
 
 # Refusals that a built-in may meet on the other camera, and why they are right.
 EXPECTED_REFUSALS = (
-    "controller.period must be > 0 with camera.kind rendered",  # a continuous-time law
+    "controller.period: must be > 0 with camera.kind rendered",  # a continuous-time law
 )
 
 IBVS_BUILTINS = [name for name in builtin_scenarios()

@@ -12,6 +12,7 @@ from pydrake.systems.framework import DiagramBuilder
 from cameras.targets import (BOARD_RECESS, DOT_THICKNESS, TargetBoardConfig, add_target_board,
                              target_board_sdf)
 from diagrams.scenarios.free_camera import FreeCameraScenario
+from diagrams.scenarios.registry import load_scenario
 
 SQUARE = FreeCameraScenario().target_points  # the free camera's dots
 
@@ -105,11 +106,14 @@ def test_custom_board_from_yaml():
     ("board_thickness", 0.0), ("board_margin", -0.1), ("dot_rgba", [0.0, 0.0, 2.0, 1.0]),
     ("board_rgba", [1.0, 1.0])])
 def test_bad_board_names_the_field(field, value):
-    with pytest.raises(ValueError, match=f"target_board.{field}"):
+    with pytest.raises(ValueError, match=f"^{field}: "):
         target_board_sdf(TargetBoardConfig(**{field: value}), SQUARE)
+    with pytest.raises(ValueError, match=f"^target_board.{field}: "):
+        load_scenario("free-camera", overrides={"camera.kind": "rendered",
+                                                f"target_board.{field}": value})
 
 
 @pytest.mark.parametrize("points", [[[0.0, 0.0, 0.01]], [[0.0, 0.0]]])
 def test_bad_dots_name_the_points(points):
-    with pytest.raises(ValueError, match="^points must be"):
+    with pytest.raises(ValueError, match="^points: must be"):
         target_board_sdf(TargetBoardConfig(), points)

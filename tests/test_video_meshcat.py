@@ -184,7 +184,7 @@ def test_synthetic_eye_in_hand_replays_the_arm(tmp_path):
 
 BAD_OPTIONS = {
     "video of a synthetic camera": (["free-camera", "--video", "v.mp4"],
-                                    "--video needs a rendered camera"),
+                                    "--video: needs a rendered camera"),
     "video of unknown type": (["free-camera", "--camera", "rendered", "--video", "v.avi"],
                               "--video: must end in .mp4 or .gif"),
     "Meshcat with no scene": (["example-7.1", "--meshcat-html", "r.html"],

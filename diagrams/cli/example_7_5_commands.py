@@ -7,6 +7,7 @@ import numpy as np
 from cameras.config import CAMERA_KINDS
 from diagrams.cli.run_commands import add_output_options, add_scenario_options, number, run_command
 from diagrams.cli.tracking_commands import parse_numbers
+from ibvs.validation import FieldError
 
 FLAGS = (("case", "case"), ("camera", "camera.kind"), ("depth_desired", "depth_desired"),
          ("max_time", "max_time"))
@@ -33,7 +34,7 @@ def set_gains(scenario, args) -> None:
         gains = list(parse_numbers("--gains", args.gains, 2))
         for name, value in zip(("g0", "g1"), gains):
             if not value > 0:
-                raise ValueError(f"--gains: {name} of {args.gains} must be > 0 (got {value})")
+                raise FieldError("--gains", f"{name} of {args.gains} must be > 0 (got {value})")
         scenario.gains = gains
 
 

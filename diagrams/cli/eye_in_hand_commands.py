@@ -6,6 +6,7 @@ from diagrams.cli.run_commands import (IBVS_FLAGS, add_camera_option, add_run_op
                                        run_command)
 from diagrams.scenarios.eye_in_hand import EYE_IN_HAND_CONTROLLERS, IBVS_FORMS
 from ibvs.validation import require_finite
+from ibvs.validation import FieldError
 
 ARM_FLAGS = IBVS_FLAGS + (("controller", "joint_controller"), ("ibvs_form", "ibvs_form"))
 
@@ -31,6 +32,6 @@ def set_occlusion(scenario, args) -> None:
     if args.occlude is not None:
         dot, start, end = (require_finite("--occlude", value) for value in args.occlude)
         if dot != int(dot):
-            raise ValueError(f"--occlude DOT must be an integer (got {dot:g})")
+            raise FieldError("--occlude", f"DOT must be an integer (got {dot:g})")
         scenario.occlusion.dot, scenario.occlusion.start, scenario.occlusion.end = \
             int(dot), start, end

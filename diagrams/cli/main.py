@@ -47,14 +47,9 @@ class Parser(argparse.ArgumentParser):
         raise ArgumentError(message)
 
 
-# "camera.fx must be > 0 (got 0)", as the library says it, reads "camera.fx: must be > 0 (got 0)"
-# on the command line: the field first, then what is wrong.
-FIELD_FIRST = re.compile(r"^(--?[\w-]+|[A-Za-z_][\w]*(?:\[\d+\])?(?:\.[\w]+(?:\[\d+\])?)*) (must|is|are) ")
-
-
 def one_line_error(error: Exception) -> str:
-    """The error as the one line ``<field>: <what is wrong> (got <value>)``."""
-    return FIELD_FIRST.sub(r"\1: \2 ", " ".join(str(error).split()), count=1)
+    """The error on one line: bad input reads ``<field>: <what is wrong> (got <value>)``."""
+    return " ".join(str(error).split())
 
 
 def build_parser() -> Parser:

@@ -29,6 +29,7 @@ from diagrams.scenarios.base import scenario_yaml
 from diagrams.scenarios.ibvs import RENDERED_TOLERANCE_PX
 from diagrams.scenarios.registry import build, load_scenario
 from ibvs.ibvs_law import INTERACTIONS
+from ibvs.validation import FieldError
 
 # Flags that set a scenario field: (attribute of args, dotted field).
 IBVS_FLAGS = (("period", "controller.period"), ("interaction", "controller.interaction"),
@@ -115,8 +116,8 @@ def run_command(args, name: str, flags=IBVS_FLAGS, customize=None, describe=None
         print(scenario_yaml(scenario), end="")
         return 0
     if args.report and args.out is None and (args.json is not None or args.npz is not None):
-        raise ValueError("--report needs a results folder: give --out, or neither --json "
-                         "nor --npz")
+        raise FieldError("--report", "needs a results folder: give --out, or neither "
+                         "--json nor --npz")
     check_output_paths(args)
     loop = build(scenario, hooks_from_args(args))  # bad input fails here, before any message
     out = args.out
@@ -224,32 +225,32 @@ def check_output_paths(args) -> None:
         written.update({f"--out {name}": Path(out) / name
                         for name in (METRICS_FILE, SERIES_FILE, SCENARIO_FILE)})
         if (Path(out) / METRICS_FILE).exists() and not getattr(args, "overwrite", False):
-            raise ValueError(f"--out: {out} already holds a run; give --overwrite to replace "
+            raise FieldError("--out", f"{out} already holds a run; give --overwrite to replace "
                              "it, or another folder")
     inputs = [Path(path) for path in (getattr(args, "config", None),) if path is not None]
     seen = {}
     for option, path in written.items():
         resolved = path.resolve()
         if any(resolved == source.resolve() for source in inputs):
-            raise ValueError(f"{option}: would overwrite the input {path}")
+            raise FieldError(f"{option}", f"would overwrite the input {path}")
         if resolved in seen:
-            raise ValueError(f"{option}: the same file as {seen[resolved]} (got {path})")
+            raise FieldError(f"{option}", f"the same file as {seen[resolved]} (got {path})")
         seen[resolved] = option
 
 
 def check_writable(option: str, path: Path, folder: bool) -> None:
     if str(path) in ("", "."):
-        raise ValueError(f"{option}: must name a {'folder' if folder else 'file'} (got {str(path)!r})")
+        raise FieldError(f"{option}", f"must name a {'folder' if folder else 'file'} (got {str(path)!r})")
     if path.exists() and path.is_dir() != folder:
         kind = "a file" if folder else "a folder"
-        raise ValueError(f"{option}: {path} is {kind}; a {'folder' if folder else 'file'} "
+        raise FieldError(f"{option}", f"{path} is {kind}; a {'folder' if folder else 'file'} "
                          "is needed")
     if not folder and path.exists() and not path.is_file():
-        raise ValueError(f"{option}: {path} is not a regular file (a device or a pipe)")
+        raise FieldError(f"{option}", f"{path} is not a regular file (a device or a pipe)")
     ancestor = path if folder and path.exists() else path.parent
     while not ancestor.exists():
         ancestor = ancestor.parent
     if not ancestor.is_dir():
-        raise ValueError(f"{option}: {ancestor} is a file, so {path} cannot be made")
+        raise FieldError(f"{option}", f"{ancestor} is a file, so {path} cannot be made")
     if not os.access(ancestor, os.W_OK):
-        raise ValueError(f"{option}: {ancestor} is not writable (got {path})")
+        raise FieldError(f"{option}", f"{ancestor} is not writable (got {path})")

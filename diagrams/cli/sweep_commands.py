@@ -10,6 +10,7 @@ from pathlib import Path
 
 from diagrams.cli.console import LOGGER
 from diagrams.sweep.spec import builtin_sweeps, load_sweep
+from ibvs.validation import FieldError
 
 
 def positive_int(text: str) -> int:
@@ -39,9 +40,9 @@ def add_commands(subparsers) -> None:
 
 def sweep_command(args) -> int:
     if args.resume and args.out is None:
-        raise ValueError("--resume needs --out DIR, the folder of the sweep to resume")
+        raise FieldError("--resume", "needs --out DIR, the folder of the sweep to resume")
     if args.scheduler and args.workers:
-        raise ValueError("--workers is for the local cluster; an existing cluster "
+        raise FieldError("--workers", "is for the local cluster; an existing cluster "
                          "(--scheduler) has its own workers")
     from diagrams.sweep.execute import default_out_dir, sweep  # pandas, only for a sweep
     spec = load_sweep(args.sweep_file)

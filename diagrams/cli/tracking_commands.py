@@ -21,7 +21,7 @@ from diagrams.run.runner import run
 from diagrams.scenarios.base import scenario_yaml
 from diagrams.scenarios.joint_tracking import TASK_CONTROLLERS
 from diagrams.systems.joint_controllers import JOINT_CONTROLLERS
-from ibvs.validation import require_choice
+from ibvs.validation import FieldError, require_choice
 
 TRACKING_FLAGS = (("max_time", "max_time"),)
 
@@ -96,7 +96,7 @@ def parse_numbers(name: str, text: str, size: int | None = None) -> tuple[float,
         numbers = ()
     if not numbers or size is not None and len(numbers) != size:
         count = f"{size} " if size is not None else ""
-        raise ValueError(f"{name} must be {count}comma-separated numbers (got {text!r})")
+        raise FieldError(f"{name}", f"must be {count}comma-separated numbers (got {text!r})")
     return numbers
 
 
@@ -143,11 +143,10 @@ def run_example_command(name: str, args) -> int:
     for scenario, text in zip(study_runs(name, base, gains, args.model_scale), args.gains or ()):
         try:
             scenario.validate()
-        except ValueError as error:  # a gain of --gains: say which, in the option's terms
-            field, _, what = str(error).partition(" ")
-            if field.startswith("gains."):
-                raise ValueError(f"--gains: {field.removeprefix('gains.')} of {text} {what}"
-                                 ) from None
+        except FieldError as error:  # a gain of --gains: say which, in the option's terms
+            if error.field.startswith("gains."):
+                raise FieldError("--gains", f"{error.field.removeprefix('gains.')} of {text} "
+                                 f"{error.problem}") from None
             raise
     runs, series = run_example(name, base, gains, args.model_scale)
     for metrics in runs:

@@ -17,6 +17,7 @@ import numpy as np
 from pydrake.geometry import Meshcat, MeshcatVisualizer
 
 from diagrams.run.loop import Loop, RunHook
+from ibvs.validation import FieldError
 
 
 def add_meshcat_options(parser) -> None:
@@ -37,7 +38,7 @@ class MeshcatView(RunHook):
 
     def add_to_diagram(self, builder, query_port, extractor) -> None:
         if query_port is None:
-            raise ValueError("--meshcat and --meshcat-html need a scene to show: this run has "
+            raise FieldError("--meshcat", "and --meshcat-html need a scene to show: this run has "
                              "none (a free camera with camera.kind synthetic)")
         self.meshcat = Meshcat()
         if self.live:

@@ -29,6 +29,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Polygon, Rectangle
 
 from diagrams.outputs.files import METRICS_FILE, SERIES_FILE
+from ibvs.validation import FieldError
 
 DPI = 100
 FIGURE_SIZE_PX = (900, 600)  # width, height of every PNG
@@ -55,35 +56,35 @@ def load_run(run_dir) -> tuple[dict, dict]:
     Raises ValueError with a one-line message when the folder is missing or malformed."""
     run_dir = Path(run_dir)
     if not run_dir.is_dir():
-        raise ValueError(f"{run_dir}: no such run folder")
+        raise FieldError(f"{run_dir}", f"no such run folder")
     for name in (METRICS_FILE, SERIES_FILE):
         if not (run_dir / name).is_file():
-            raise ValueError(f"{run_dir}: not a run folder (no {name})")
+            raise FieldError(f"{run_dir}", f"not a run folder (no {name})")
     try:
         metrics = json.loads((run_dir / METRICS_FILE).read_text())
     except (ValueError, OSError) as error:
-        raise ValueError(f"{run_dir / METRICS_FILE}: malformed metrics: {error}") from None
+        raise FieldError(str(run_dir / METRICS_FILE), f"malformed metrics: {error}") from None
     if not isinstance(metrics, dict):
-        raise ValueError(f"{run_dir / METRICS_FILE}: malformed metrics: not a JSON object")
+        raise FieldError(str(run_dir / METRICS_FILE), f"malformed metrics: not a JSON object")
     try:
         with np.load(run_dir / SERIES_FILE, allow_pickle=False) as data:
             series = {key: data[key] for key in data.files}
     except (ValueError, OSError, EOFError, zipfile.BadZipFile) as error:
-        raise ValueError(f"{run_dir / SERIES_FILE}: malformed time series: {error}") from None
+        raise FieldError(str(run_dir / SERIES_FILE), f"malformed time series: {error}") from None
     for key, value in series.items():
         if not isinstance(value, np.ndarray):  # a member with no .npy header reads as bytes
-            raise ValueError(f"{run_dir / SERIES_FILE}: member {key} is not an array (a "
+            raise FieldError(str(run_dir / SERIES_FILE), f"member {key} is not an array (a "
                              "damaged file)")
     if "t" not in series or series["t"].ndim != 1:
-        raise ValueError(f"{run_dir / SERIES_FILE}: malformed time series: no 1-D time array t")
+        raise FieldError(str(run_dir / SERIES_FILE), f"malformed time series: no 1-D time array t")
     for key in TIME_SERIES:
         if key in series and (series[key].ndim == 0 or len(series[key]) != len(series["t"])):
-            raise ValueError(f"{run_dir / SERIES_FILE}: malformed time series: {key} has shape "
+            raise FieldError(str(run_dir / SERIES_FILE), f"malformed time series: {key} has shape "
                              f"{series[key].shape}, expected {len(series['t'])} samples first")
     counts = {key: count(series[key]) for key, count in POINT_COUNTS.items()
               if key in series and series[key].ndim >= 2}
     if len(set(counts.values())) > 1:
-        raise ValueError(f"{run_dir / SERIES_FILE}: malformed time series: the arrays hold "
+        raise FieldError(str(run_dir / SERIES_FILE), f"malformed time series: the arrays hold "
                          f"different numbers of points ({counts})")
     return series, metrics
 

@@ -31,6 +31,7 @@ from pydrake.systems.sensors import ImageRgba8U
 from diagrams.run.loop import Loop, RunHook
 from cameras.feature_extractor import FeatureExtractor
 from cameras.lens import distort_normalized
+from ibvs.validation import FieldError
 
 VIDEO_SUFFIXES = (".mp4", ".gif")
 MP4_CODEC, MP4_PIXEL_FORMAT = "libx264", "yuv420p"  # H.264 as browsers play it
@@ -109,14 +110,14 @@ class CameraVideo(RunHook):
     def __init__(self, path):
         self.path = Path(path)
         if self.path.suffix.lower() not in VIDEO_SUFFIXES:
-            raise ValueError(f"--video must end in {' or '.join(VIDEO_SUFFIXES)} "
+            raise FieldError("--video", f"must end in {' or '.join(VIDEO_SUFFIXES)} "
                              f"(got {self.path})")
         self.frames = self.writer = self.error = None
         self.write_time_s = 0.0
 
     def add_to_diagram(self, builder, query_port, extractor) -> None:
         if extractor is None:
-            raise ValueError("--video needs a rendered camera (camera.kind is synthetic)")
+            raise FieldError("--video", "needs a rendered camera (camera.kind is synthetic)")
         self.frames = builder.AddNamedSystem("video_frames",
                                              ProcessedFrames(extractor, self.write))
         self.status_type = extractor.Status  # the extractor's own status values
@@ -128,7 +129,7 @@ class CameraVideo(RunHook):
     def start(self, loop: Loop, simulator) -> None:
         camera = loop.believed_camera  # the desired image drawn where the lens puts it
         self.desired_px = camera.normalized_to_pixel(distort_normalized(
-            loop.law.s_desired.reshape(-1, 2), loop.scenario.controller_camera()[1]))
+            loop.law.s_desired.reshape(-1, 2), loop.resolved.believed_distortion))
         open_writer = Mp4Writer if self.path.suffix.lower() == ".mp4" else GifWriter
         self.guarded(lambda: open_writer(self.path, self.frames.period,
                                          (camera.width, camera.height)))

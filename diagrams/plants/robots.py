@@ -17,6 +17,7 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import FixedOffsetFrame, Frame, ModelInstanceIndex
+from ibvs.validation import FieldError
 
 MODELS = Path(__file__).resolve().parent / "models"
 SPHERICAL_ARM_SDF = MODELS / "spherical_arm.sdf"
@@ -89,11 +90,11 @@ def require_within_limits(plant: MultibodyPlant, name: str, value, kind: str) ->
     size, get_lower, get_upper = limits[kind]
     value = np.asarray(value, dtype=float)
     if value.shape != (size,):
-        raise ValueError(f"{name} must have {size} entries (got shape {value.shape})")
+        raise FieldError(f"{name}", f"must have {size} entries (got shape {value.shape})")
     lower, upper = get_lower(), get_upper()
     outside = np.flatnonzero(~((value >= lower) & (value <= upper)))
     if outside.size:
         i = outside[0]
-        raise ValueError(f"{name}[{i}] must be within the {kind} limits [{lower[i]:g}, "
+        raise FieldError(f"{name}[{i}]", f"must be within the {kind} limits [{lower[i]:g}, "
                          f"{upper[i]:g}] (got {value[i]:g})")
     return value

@@ -1,13 +1,8 @@
 """The one run monitor: it records every loop's observations and decides when and how a run
-ends.
-
-Statuses, in the order they are checked at each record: ``diverged`` (the loop says so: a
-non-finite value or a runaway), ``features_lost`` (too few features seen for the loop's
-``lost_grace_time``), ``converged``, ``stalled`` (the error norm changed by less than the
-relative tolerance over the stall time without converging, e.g. at a degenerate equilibrium of
-the law), then a status of the loop's own (``joint_limit``). A run that none of them ends stops
-at ``max_time``; one that raises ends ``error``; one interrupted (Ctrl-C) ends ``interrupted``
-at the next step.
+ends, by the rules every engine shares (``ibvs.run_rules``: ``diverged``, ``features_lost``,
+``converged``, ``stalled``), then a status of the loop's own (``joint_limit``). A run that none
+of them ends stops at ``max_time``; one that raises ends ``error``; one interrupted (Ctrl-C)
+ends ``interrupted`` at the next step.
 """
 
 from __future__ import annotations
@@ -18,6 +13,7 @@ import numpy as np
 from pydrake.systems.framework import EventStatus
 
 from diagrams.run.loop import Loop, Observation
+from ibvs.run_rules import GOING_ON, RUN_STATUSES, initial_rule_state, judge
 
 
 class RunMonitor:
@@ -29,8 +25,7 @@ class RunMonitor:
         self.end_time = None  # the observed instant that ended the run
         self.error = None  # what an exception raised during the run said
         self.last_record_time = -math.inf
-        self.lost_since = None
-        self.stall_reference = None
+        self.rules = initial_rule_state()
         self.rows = []  # each observation's records
         self.interrupted = False
 
@@ -69,27 +64,13 @@ class RunMonitor:
 
     def classify(self, observation: Observation) -> str | None:
         """The status that ends the run at this observation, or None to go on."""
-        t = observation.t
-        if observation.diverged:
-            return "diverged"
-        if not observation.seen:
-            self.lost_since = t if self.lost_since is None else self.lost_since
-            return ("features_lost" if t - self.lost_since >= self.loop.lost_grace_time
-                    else None)
-        self.lost_since = None
-        if observation.converged:
-            return "converged"
+        stall_time, tolerance = self.loop.stall_rule or (0.0, 0.0)
         error_norm = observation.error_norm
-        if self.loop.stall_rule is not None and error_norm is not None:
-            stall_time, tolerance = self.loop.stall_rule
-            if self.stall_reference is None or error_norm != error_norm:
-                self.stall_reference = (t, error_norm)
-            elif t - self.stall_reference[0] >= stall_time:
-                e_ref = self.stall_reference[1]
-                if abs(error_norm - e_ref) <= tolerance * max(e_ref, 1e-300):
-                    return "stalled"
-                self.stall_reference = (t, error_norm)
-        return observation.status
+        ended = judge(self.rules, observation.t, observation.diverged, observation.seen,
+                      observation.converged, math.nan if error_norm is None else error_norm,
+                      self.loop.lost_grace_time, stall_time if error_norm is not None else 0.0,
+                      tolerance)
+        return observation.status if ended == GOING_ON else RUN_STATUSES[ended]
 
     def arrays(self) -> dict:
         """The records as arrays, time first."""

@@ -15,7 +15,10 @@ from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 
 from diagrams.scenarios.checks import check_yaml, read_text
-from ibvs.validation import require_choice, require_non_negative, require_positive
+from ibvs.validation import FieldError, require_at_most, require_choice, require_non_negative, require_positive
+
+
+MAX_TIME = 1e5  # s: a sanity limit on a run's simulated time
 
 
 @dataclass
@@ -30,6 +33,7 @@ class Scenario:
 
     def validate(self) -> None:
         require_positive("max_time", self.max_time)
+        require_at_most("max_time", self.max_time, MAX_TIME, " s")
         simulator = self.simulator
         require_choice("simulator.integration_scheme", simulator.integration_scheme,
                        GetIntegrationSchemes())
@@ -37,10 +41,10 @@ class Scenario:
         require_positive("simulator.accuracy", simulator.accuracy)
         require_non_negative("simulator.target_realtime_rate", simulator.target_realtime_rate)
         if simulator.start_time != 0:
-            raise ValueError("simulator.start_time must be 0 (a run starts at t = 0; got "
+            raise FieldError("simulator.start_time", "must be 0 (a run starts at t = 0; got "
                              f"{simulator.start_time})")
         if not self.name or "/" in self.name or self.name.startswith(".") or "\\" in self.name:
-            raise ValueError("name must be a plain name for the results folder: no '/', no "
+            raise FieldError("name", "must be a plain name for the results folder: no '/', no "
                              f"leading '.' (got {self.name!r})")
 
 
@@ -56,7 +60,7 @@ def merge_yaml(scenario: Scenario, text: str | None = None, filename: str | Path
         return yaml_load_typed(schema=type(scenario), data=text, defaults=scenario)
     except (RuntimeError, yaml.YAMLError, TypeError, AssertionError) as error:
         first_line = str(error).strip().splitlines()[0] if str(error).strip() else ""
-        raise ValueError(f"{source}: malformed scenario: {first_line}") from None
+        raise FieldError(f"{source}", f"malformed scenario: {first_line}") from None
 
 
 def overrides_yaml(overrides: dict) -> str:

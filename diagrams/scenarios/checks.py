@@ -15,6 +15,7 @@ from pathlib import Path
 
 import yaml
 from pydrake.common.schema import Transform
+from ibvs.validation import FieldError
 
 ROTATION_TAGS = {"!Rpy": {"deg"}, "!AngleAxis": {"angle_deg", "axis"}}
 RANDOM_TAGS = ("!Uniform", "!UniformVector", "!Gaussian", "!GaussianVector", "!Deterministic",
@@ -26,16 +27,16 @@ def read_text(path: Path, name: str = "--config") -> str:
     """A scenario file's text; a ValueError naming ``name`` and the file when it is missing, a
     folder, binary or not UTF-8."""
     if not path.exists():
-        raise ValueError(f"{name}: no such file (got {path})")
+        raise FieldError(f"{name}", f"no such file (got {path})")
     if not path.is_file():
-        raise ValueError(f"{name}: not a file (got {path})")
+        raise FieldError(f"{name}", f"not a file (got {path})")
     data = path.read_bytes()
     if b"\0" in data:
-        raise ValueError(f"{name}: a binary file, not YAML (got {path})")
+        raise FieldError(f"{name}", f"a binary file, not YAML (got {path})")
     try:
         return data.decode("utf-8")
     except UnicodeDecodeError as error:
-        raise ValueError(f"{name}: not UTF-8 text at byte {error.start} (got {path})") from None
+        raise FieldError(f"{name}", f"not UTF-8 text at byte {error.start} (got {path})") from None
 
 
 def check_yaml(schema: type, text: str, source: str) -> None:
@@ -45,7 +46,7 @@ def check_yaml(schema: type, text: str, source: str) -> None:
     except yaml.YAMLError as error:
         mark = getattr(error, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark else ""
-        raise ValueError(f"{source}: not valid YAML{where}: "
+        raise FieldError(f"{source}", f"not valid YAML{where}: "
                          f"{getattr(error, 'problem', None) or error}") from None
     if root is None or isinstance(root, yaml.ScalarNode) and root.value == "":
         return
@@ -56,7 +57,7 @@ def fail(path: str, what: str, node) -> None:
     shown = node_text(node)
     if len(shown) > MAX_SHOWN:
         shown = shown[:MAX_SHOWN] + "..."
-    raise ValueError(f"{path or 'scenario'}: {what} (got {shown})")
+    raise FieldError(path or "scenario", f"{what} (got {shown})")
 
 
 def node_text(node) -> str:

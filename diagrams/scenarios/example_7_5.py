@@ -46,7 +46,7 @@ from diagrams.systems.target_point import (SyntheticTargetPoint, TargetPointMeas
                                            exact_point_in_camera)
 from diagrams.systems.visual_task_control import VisualTaskSpaceController
 from ibvs.camera import PinholeCamera
-from ibvs.validation import require_positive
+from ibvs.validation import FieldError, fields_of, require_positive, shown
 
 KIND = "example-7.5"
 CASES = {1: (math.pi / 4, math.pi / 2, 1.0), 2: (math.pi / 2, math.pi / 4, 1.0)}
@@ -81,20 +81,22 @@ class Example75Scenario(Scenario):
     def validate(self) -> None:
         super().validate()
         if self.case not in CASES:
-            raise ValueError(f"case must be 1 or 2 (got {self.case!r})")
-        self.camera.validate()
+            raise FieldError("case", f"must be 1 or 2 (got {self.case!r})")
+        with fields_of("camera"):
+            self.camera.validate()
         require_positive("camera_rate_hz", self.camera_rate_hz)
         p = np.asarray(self.target_position, dtype=float)
         if p.shape != (3,) or not np.all(np.isfinite(p)):
-            raise ValueError(f"target_position must be 3 finite numbers (got "
-                             f"{self.target_position})")
+            raise FieldError("target_position", f"must be 3 finite numbers (got "
+                             f"{shown(self.target_position)})")
         require_positive("depth_desired", self.depth_desired)
         if len(self.gains) != 2:
-            raise ValueError(f"gains must be a pair g0, g1 (got {self.gains})")
+            raise FieldError("gains", f"must be a pair g0, g1 (got {self.gains})")
         for name in ("second_dot_offset", "tolerance", "depth_tolerance", "lost_grace_time",
                      "plant_time_step", "record_period"):
             require_positive(name, getattr(self, name))
-        self.target_board.validate(self.target_points())
+        with fields_of("target_board"):
+            self.target_board.validate(self.target_points())
 
     @property
     def q0(self) -> np.ndarray:

@@ -13,6 +13,7 @@ subdiagram, ``arm_and_board``, exporting the ports a user wires to: ``actuation`
 import math
 import time
 from dataclasses import dataclass, field
+from typing import Optional
 
 import numpy as np
 from pydrake.common.schema import Transform
@@ -21,13 +22,11 @@ from pydrake.multibody.tree import FixedOffsetFrame
 from pydrake.systems.framework import DiagramBuilder
 
 from cameras.config import CameraConfig
-from cameras.rendering import add_rendered_camera
-from cameras.synthetic import SyntheticPointCamera
-from cameras.targets import board_frame
+from cameras.targets import in_board_frame
 from diagrams.plants.robots import SIX_DOF_POSTURE, add_six_dof_arm, require_within_limits
 from diagrams.run.loop import build_diagram
-from diagrams.scenarios.ibvs import ControllerConfig, IbvsScenario
-from diagrams.scenarios.ibvs_loop import (IbvsLoop, add_extractor, add_ibvs_controller,
+from diagrams.scenarios.ibvs import ControllerConfig, IbvsScenario, ResolvedIbvs
+from diagrams.scenarios.ibvs_loop import (IbvsLoop, add_camera, add_ibvs_controller,
                                           add_ibvs_logs, add_measurement, target_scene)
 from diagrams.systems.camera_pose import CameraMotion, CameraPose
 from diagrams.systems.joint_control import PdGains
@@ -35,8 +34,8 @@ from diagrams.systems.joint_controllers import (JOINT_CONTROLLERS, DrakeComputed
                                                 bandwidth_gains, make_joint_controller)
 from diagrams.systems.occluder import Occluder
 from diagrams.systems.twist_to_joints import CameraTwistToJointTrajectory, camera_jacobian
-from ibvs.validation import (require_at_most, require_choice, require_non_negative,
-                             require_positive)
+from ibvs.validation import (FieldError, require_at_most, require_choice, require_non_negative,
+                             require_positive, shown)
 
 KIND = "eye-in-hand"
 IBVS_FORMS = ("twist", "direct")
@@ -99,43 +98,63 @@ class EyeInHandScenario(IbvsScenario):
     occlusion: Occlusion = field(default_factory=Occlusion)
     max_time: float = 20.0
 
-    def validate(self) -> None:
-        super().validate()
+    def resolve(self) -> "ResolvedEyeInHand":
+        fields = self.resolved_fields()
         require_choice("joint_controller", self.joint_controller, EYE_IN_HAND_CONTROLLERS)
         require_choice("ibvs_form", self.ibvs_form, IBVS_FORMS)
         require_positive("joint_bandwidth", self.joint_bandwidth)
+        require_at_most("joint_bandwidth", self.joint_bandwidth, 1e4, " rad/s")
         require_non_negative("joint_limit_time", self.joint_limit_time)
         require_non_negative("resolved_rate_damping", self.resolved_rate_damping)
         require_positive("smoothing_time", self.smoothing_time)
         require_positive("plant_time_step", self.plant_time_step)
         if not MIN_PLANT_TIME_STEP <= self.plant_time_step <= self.controller.period:
-            raise ValueError(f"plant_time_step must be in [{MIN_PLANT_TIME_STEP:g}, "
+            raise FieldError("plant_time_step", f"must be in [{MIN_PLANT_TIME_STEP:g}, "
                              f"controller.period] s (got {self.plant_time_step:g})")
-        require_at_most("joint_bandwidth", self.joint_bandwidth, 1e4, " rad/s")
         steps = self.controller.period / self.plant_time_step
         if abs(steps - round(steps)) > 1e-9 or round(steps) < 1:
-            raise ValueError(f"controller.period must be a whole number of plant_time_step "
+            raise FieldError("controller.period", f"must be a whole number of plant_time_step "
                              f"({self.plant_time_step:g} s; got {self.controller.period:g} s)")
         limits = np.asarray(self.joint_position_limits_deg, dtype=float)
         if limits.size and (limits.shape != (len(self.q0_deg), 2)
                             or np.any(limits[:, 0] >= limits[:, 1])):
-            raise ValueError(
-                f"joint_position_limits_deg must be empty or {len(self.q0_deg)} pairs "
-                f"[lower, upper] with lower < upper (got {self.joint_position_limits_deg})")
-        if self.occlusion.dot >= 0 and self.target != "dots":
-            raise ValueError(f"occlusion.dot must be negative (none) with target {self.target} "
-                             f"(it hides a dot; got {self.occlusion.dot})")
-        if self.occlusion.dot >= len(self.target_points):
-            raise ValueError(f"occlusion.dot must be < {len(self.target_points)} (the number of "
-                             f"dots) or negative for none (got {self.occlusion.dot})")
-        require_non_negative("occlusion.start", self.occlusion.start)
-        if self.occlusion.end < self.occlusion.start:
-            raise ValueError(f"occlusion.end must be >= occlusion.start "
-                             f"(got {self.occlusion.end} < {self.occlusion.start})")
+            raise FieldError("joint_position_limits_deg", f"must be empty or {len(self.q0_deg)} "
+                             f"pairs [lower, upper] with lower < upper (got "
+                             f"{shown(self.joint_position_limits_deg)})")
+        occlusion = self.occlusion
+        if occlusion.dot >= 0 and self.target != "dots":
+            raise FieldError("occlusion.dot", f"must be negative (none) with target "
+                             f"{self.target} (it hides a dot; got {occlusion.dot})")
+        if occlusion.dot >= len(fields["target_points"]):
+            raise FieldError("occlusion.dot", f"must be < {len(fields['target_points'])} (the "
+                             f"number of dots) or negative for none (got {occlusion.dot})")
+        require_non_negative("occlusion.start", occlusion.start)
+        if occlusion.end < occlusion.start:
+            raise FieldError("occlusion.end", f"must be >= occlusion.start "
+                             f"(got {occlusion.end} < {occlusion.start})")
+        believed_mount = self.controller.camera_mount
+        return ResolvedEyeInHand(
+            **fields, X_WT=self.target_pose.GetDeterministicValue(),
+            X_FC=self.camera_mount.GetDeterministicValue(),
+            X_FC_believed=None if believed_mount is None
+            else believed_mount.GetDeterministicValue(),
+            q0=np.radians(np.asarray(self.q0_deg, dtype=float)),
+            position_limits=np.radians(limits) if limits.size else None)
 
     @property
     def q0(self) -> np.ndarray:
         return np.radians(np.asarray(self.q0_deg, dtype=float))
+
+
+@dataclass(frozen=True, kw_only=True)
+class ResolvedEyeInHand(ResolvedIbvs):
+    """An eye-in-hand scenario resolved: the IBVS one's, and the arm's set-up."""
+
+    X_WT: RigidTransform  # the target in the world
+    X_FC: RigidTransform  # the camera on the flange
+    X_FC_believed: Optional[RigidTransform]  # what the controller believes of it (None: X_FC)
+    q0: np.ndarray  # the initial joint positions (rad)
+    position_limits: Optional[np.ndarray]  # (n, 2) narrower joint limits (rad), or None
 
 
 class EyeInHandLoop(IbvsLoop):
@@ -197,59 +216,56 @@ class EyeInHandLoop(IbvsLoop):
         }
 
 
-def joint_position_limits(scenario: EyeInHandScenario, plant) -> tuple[np.ndarray, np.ndarray]:
+def joint_position_limits(resolved: ResolvedEyeInHand, plant) -> tuple[np.ndarray, np.ndarray]:
     """The arm's joint limits, narrowed by ``joint_position_limits_deg``."""
     lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
-    if not scenario.joint_position_limits_deg:
+    if resolved.position_limits is None:
         return lower, upper
-    limits = np.radians(np.asarray(scenario.joint_position_limits_deg, dtype=float))
+    limits = resolved.position_limits
     return np.maximum(limits[:, 0], lower), np.minimum(limits[:, 1], upper)
 
 
-def add_arm_and_board(builder, scenario: EyeInHandScenario, X_WT: RigidTransform):
+def add_arm_and_board(builder, resolved: ResolvedEyeInHand):
     """The plant side as one subdiagram, ``arm_and_board``: the arm with its camera frame, the
     board, SceneGraph, the rendered camera (when ``camera.kind`` is rendered) and the occluder.
     It exports ``actuation`` and ``state`` (the arm's), ``query_object`` (for visualizers) and,
     with a rendered camera, ``color_image`` (and ``depth_image``). Returns (subdiagram, plant,
     arm, the camera frame the controller believes in, the rendered camera or None)."""
+    scenario, X_WT = resolved.scenario, resolved.X_WT
     inner = DiagramBuilder()
-    plant, scene_graph = target_scene(inner, scenario, X_WT, scenario.plant_time_step)
-    X_FC = scenario.camera_mount.GetDeterministicValue()
-    arm = add_six_dof_arm(plant, X_FC)
+    plant, scene_graph = target_scene(inner, resolved, X_WT, scenario.plant_time_step)
+    arm = add_six_dof_arm(plant, resolved.X_FC)
     believed_frame = arm.tool
-    if scenario.controller.camera_mount is not None:  # a hand-eye calibration error
-        X_FC_believed = scenario.controller.camera_mount.GetDeterministicValue()
+    if resolved.X_FC_believed is not None:  # a hand-eye calibration error
         believed_frame = plant.AddFrame(FixedOffsetFrame(
-            "camera_believed", arm.flange, X_FC_believed, arm.model_instance))
+            "camera_believed", arm.flange, resolved.X_FC_believed, arm.model_instance))
     plant.Finalize()
-    q0 = require_within_limits(plant, "q0_deg", scenario.q0, "position")
-    q_lower, q_upper = joint_position_limits(scenario, plant)
+    q0 = require_within_limits(plant, "q0_deg", resolved.q0, "position")
+    q_lower, q_upper = joint_position_limits(resolved, plant)
     if np.any(q0 < q_lower) or np.any(q0 > q_upper):
-        raise ValueError("q0_deg must lie within joint_position_limits_deg "
-                         f"(got {scenario.q0_deg})")
+        raise FieldError("q0_deg", "must lie within joint_position_limits_deg "
+                         f"(got {shown(scenario.q0_deg)})")
     plant.SetDefaultPositions(arm.model_instance, q0)
     inner.ExportInput(plant.get_actuation_input_port(arm.model_instance), "actuation")
     inner.ExportOutput(plant.get_state_output_port(arm.model_instance), "state")
     inner.ExportOutput(scene_graph.get_query_output_port(), "query_object")
     camera = None
-    if scenario.camera.kind == "rendered":
+    if resolved.rendered:
         flange_id = plant.GetBodyFrameIdOrThrow(arm.tool.body().index())
-        camera = add_rendered_camera(
-            inner, scene_graph, scenario.camera, flange_id,
-            arm.tool.GetFixedPoseInBodyFrame(), scenario.controller.period,
-            depth=scenario.extractor.depth_source == "depth_image")
+        camera = add_camera(inner, scene_graph, resolved, flange_id,
+                            arm.tool.GetFixedPoseInBodyFrame())
         inner.ExportOutput(camera.color_image, "color_image")
         if camera.depth_image is not None:
             inner.ExportOutput(camera.depth_image, "depth_image")
-        if scenario.occlusion.dot >= 0:
-            board = scenario.target_board
-            dot = scenario.occlusion.dot
-            X_TB = board_frame(scenario.target_points, scenario.desired_camera_position())
+        occlusion = scenario.occlusion
+        if occlusion.dot >= 0:
+            board, X_TB = scenario.target_board, resolved.board_frame
             occluder = inner.AddNamedSystem("occluder", Occluder(
                 scene_graph, X_WT @ X_TB,
-                X_TB.inverse() @ np.asarray(scenario.target_points[dot], dtype=float),
-                board.dot_radii(len(scenario.target_points))[dot], board.board_rgba,
-                scenario.occlusion.start, scenario.occlusion.end))
+                in_board_frame(resolved.target_points[occlusion.dot:occlusion.dot + 1],
+                               X_TB)[0],
+                board.dot_radii(resolved.num_points)[occlusion.dot], board.board_rgba,
+                occlusion.start, occlusion.end))
             inner.Connect(occluder.get_output_port(),
                           scene_graph.get_source_pose_port(occluder.source_id))
     subdiagram = inner.Build()
@@ -274,43 +290,33 @@ def make_eye_in_hand_joint_controller(scenario: EyeInHandScenario, plant):
 
 
 def build_eye_in_hand(scenario: EyeInHandScenario, hooks=()) -> EyeInHandLoop:
-    """Builds the diagram of ``scenario`` (validated here: bad input raises ValueError), with
+    """Builds the diagram of ``scenario`` (resolved here: bad input raises a FieldError), with
     what the `RunHook`s ``hooks`` add."""
     start = time.perf_counter()
-    camera_model, s_desired, law = scenario.make_law()
-    X_WT = scenario.target_pose.GetDeterministicValue()
+    resolved = scenario.resolve()
     builder = DiagramBuilder()
-    arm_and_board, plant, arm, believed_frame, rendered = add_arm_and_board(builder, scenario,
-                                                                            X_WT)
-
+    arm_and_board, plant, arm, believed_frame, rendered = add_arm_and_board(builder, resolved)
     camera_pose = builder.AddNamedSystem("camera_pose", CameraPose(plant, arm.tool))
     builder.Connect(arm_and_board.GetOutputPort("state"), camera_pose.get_input_port())
-    p_WP = (X_WT.rotation().matrix() @ np.asarray(scenario.target_points, float).T).T \
-        + X_WT.translation()
     occlusion = scenario.occlusion
     hidden = ((occlusion.dot, occlusion.start, occlusion.end)
               if occlusion.dot >= 0 and rendered is None else None)  # rendered: the Occluder
-    point_camera = builder.AddNamedSystem("synthetic_camera", SyntheticPointCamera(
-        p_WP, camera_model, scenario.camera.bounded_image, hidden,
-        None if rendered else scenario.synthetic_lens()))
-    builder.Connect(camera_pose.GetOutputPort("X_WC"), point_camera.GetInputPort("X_WC"))
-    extractor = None if rendered is None else add_extractor(builder, scenario, s_desired,
-                                                            rendered)
-    measurement = add_measurement(builder, scenario, point_camera, extractor,
-                                  camera_pose.GetOutputPort("X_WC"), X_WT)
+    measurement = add_measurement(builder, resolved, camera_pose.GetOutputPort("X_WC"),
+                                  resolved.X_WT, rendered, hidden)
     if measurement.depth_estimator is not None:  # the camera's motion, measured
         motion = builder.AddNamedSystem("camera_motion", CameraMotion(
-            plant, believed_frame, scenario.controller.period))
+            plant, believed_frame, resolved.period))
         builder.Connect(arm_and_board.GetOutputPort("state"), motion.get_input_port())
         builder.Connect(motion.get_output_port(),
                         measurement.depth_estimator.GetInputPort("camera_twist"))
     direct = scenario.ibvs_form == "direct"
-    controller = add_ibvs_controller(builder, scenario, law, measurement,
+    controller = add_ibvs_controller(builder, resolved, measurement,
                                      plant.num_positions() if direct else 0)
     resolved_rate = builder.AddNamedSystem("resolved_rate", CameraTwistToJointTrajectory(
-        plant, believed_frame, scenario.q0, scenario.plant_time_step,
-        scenario.resolved_rate_damping, scenario.smoothing_time, joint_position_limits(scenario, plant),
-        scenario.controller.period, "joint_velocity" if direct else "camera_twist"))
+        plant, believed_frame, resolved.q0, scenario.plant_time_step,
+        scenario.resolved_rate_damping, scenario.smoothing_time,
+        joint_position_limits(resolved, plant), resolved.period,
+        "joint_velocity" if direct else "camera_twist"))
     if direct:
         builder.Connect(resolved_rate.GetOutputPort("camera_jacobian"),
                         controller.GetInputPort("camera_jacobian"))
@@ -327,13 +333,11 @@ def build_eye_in_hand(scenario: EyeInHandScenario, hooks=()) -> EyeInHandLoop:
                     joint_controller.get_desired_input_port())
     builder.Connect(joint_controller.get_torque_output_port(),
                     arm_and_board.GetInputPort("actuation"))
-    logs = add_ibvs_logs(builder, scenario, point_camera, controller, measurement, {
+    logs = add_ibvs_logs(builder, resolved, controller, measurement, {
         "state": arm_and_board.GetOutputPort("state"),
         "torque": joint_controller.get_torque_output_port()}, discrete_plant=True)
     diagram = build_diagram(builder, scenario.name, arm_and_board.GetOutputPort("query_object"),
-                            extractor, hooks)
-    return EyeInHandLoop(plant, arm, resolved_rate, joint_controller,
-                         scenario=scenario, diagram=diagram,
-                         build_time_s=time.perf_counter() - start, hooks=hooks,
-                         camera_model=camera_model, law=law, controller=controller,
-                         point_camera=point_camera, extractor=extractor, logs=logs)
+                            measurement.extractor, hooks)
+    return EyeInHandLoop(plant, arm, resolved_rate, joint_controller, resolved=resolved,
+                         diagram=diagram, build_time_s=time.perf_counter() - start,
+                         hooks=hooks, controller=controller, measurement=measurement, logs=logs)

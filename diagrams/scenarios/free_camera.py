@@ -16,13 +16,12 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.analysis import SimulatorConfig
 from pydrake.systems.framework import DiagramBuilder
 
-from cameras.synthetic import SyntheticPointCamera
 from diagrams.run.loop import build_diagram
-from diagrams.scenarios.ibvs import IbvsScenario
-from diagrams.scenarios.ibvs_loop import (IbvsLoop, add_camera_and_extractor,
-                                          add_ibvs_controller, add_ibvs_logs, add_measurement,
-                                          target_scene)
+from diagrams.scenarios.ibvs import IbvsScenario, ResolvedIbvs
+from diagrams.scenarios.ibvs_loop import (IbvsLoop, add_camera, add_ibvs_controller,
+                                          add_ibvs_logs, add_measurement, target_scene)
 from diagrams.systems.kinematic_camera import KinematicCamera
+from ibvs.validation import FieldError
 
 KIND = "free-camera"
 
@@ -46,11 +45,19 @@ class FreeCameraScenario(IbvsScenario):
     camera_pose_initial: Transform = field(default_factory=lambda: Transform(RigidTransform(
         RotationMatrix.MakeZRotation(math.radians(45)), [0.1, 0.0, -1.0])))
 
-    def validate(self) -> None:
-        super().validate()
+    def resolve(self) -> "ResolvedFreeCamera":
         if self.controller.camera_mount is not None:
-            raise ValueError("controller.camera_mount must not be set for the free camera (it "
-                             "is the hand-eye transform an arm's controller believes)")
+            raise FieldError("controller.camera_mount", "must not be set for the free camera "
+                             "(it is the hand-eye transform an arm's controller believes)")
+        return ResolvedFreeCamera(**self.resolved_fields(),
+                                  X_TC0=self.camera_pose_initial.GetDeterministicValue())
+
+
+@dataclass(frozen=True, kw_only=True)
+class ResolvedFreeCamera(ResolvedIbvs):
+    """A free-camera scenario resolved: the IBVS one's, and where the camera starts."""
+
+    X_TC0: RigidTransform
 
 
 # Examples 7.1 to 7.3: points at (+-4, +-4, 8) in the final camera frame Cf, which sits at
@@ -81,41 +88,32 @@ class FreeCameraLoop(IbvsLoop):
 
 
 def build_free_camera(scenario: FreeCameraScenario, hooks=()) -> FreeCameraLoop:
-    """Builds the diagram of ``scenario`` (validated here: bad input raises ValueError), with
+    """Builds the diagram of ``scenario`` (resolved here: bad input raises a FieldError), with
     what the `RunHook`s ``hooks`` add."""
     start = time.perf_counter()
-    camera_model, s_desired, law = scenario.make_law()
-    X_TC0 = scenario.camera_pose_initial.GetDeterministicValue()
-    rendered = scenario.camera.kind == "rendered"
-
+    resolved = scenario.resolve()
     builder = DiagramBuilder()
-    scene_graph = None
-    if rendered:
-        plant, scene_graph = target_scene(builder, scenario, RigidTransform())
+    scene_graph = rendered = None
+    if resolved.rendered:
+        plant, scene_graph = target_scene(builder, resolved, RigidTransform())
         plant.Finalize()
     kinematic_camera = builder.AddNamedSystem("kinematic_camera", KinematicCamera(
-        X_TC0, scenario.controller.period, scene_graph))
-    point_camera = builder.AddNamedSystem("synthetic_camera", SyntheticPointCamera(
-        scenario.target_points, camera_model, scenario.camera.bounded_image,
-        lens=None if rendered else scenario.synthetic_lens()))
-    builder.Connect(kinematic_camera.GetOutputPort("X_WC"), point_camera.GetInputPort("X_WC"))
-    extractor = None
-    if rendered:
+        resolved.X_TC0, resolved.period, scene_graph))
+    if resolved.rendered:
         builder.Connect(kinematic_camera.GetOutputPort("geometry_pose"),
                         scene_graph.get_source_pose_port(kinematic_camera.source_id))
-        extractor = add_camera_and_extractor(builder, scene_graph, scenario, s_desired,
-                                             kinematic_camera.frame_id)
-    measurement = add_measurement(builder, scenario, point_camera, extractor,
-                                  kinematic_camera.GetOutputPort("X_WC"), RigidTransform())
-    controller = add_ibvs_controller(builder, scenario, law, measurement)
+        rendered = add_camera(builder, scene_graph, resolved, kinematic_camera.frame_id)
+    measurement = add_measurement(builder, resolved, kinematic_camera.GetOutputPort("X_WC"),
+                                  RigidTransform(), rendered)
+    controller = add_ibvs_controller(builder, resolved, measurement)
     twist = controller.GetOutputPort("camera_twist")  # commanded, and executed exactly
     builder.Connect(twist, kinematic_camera.GetInputPort("camera_twist"))
     if measurement.depth_estimator is not None:
         builder.Connect(twist, measurement.depth_estimator.GetInputPort("camera_twist"))
-    logs = add_ibvs_logs(builder, scenario, point_camera, controller, measurement)
+    logs = add_ibvs_logs(builder, resolved, controller, measurement)
     diagram = build_diagram(builder, scenario.name,
-                            scene_graph and scene_graph.get_query_output_port(), extractor, hooks)
-    return FreeCameraLoop(kinematic_camera, scenario=scenario, diagram=diagram,
+                            scene_graph and scene_graph.get_query_output_port(),
+                            measurement.extractor, hooks)
+    return FreeCameraLoop(kinematic_camera, resolved=resolved, diagram=diagram,
                           build_time_s=time.perf_counter() - start, hooks=hooks,
-                          camera_model=camera_model, law=law, controller=controller,
-                          point_camera=point_camera, extractor=extractor, logs=logs)
+                          controller=controller, measurement=measurement, logs=logs)

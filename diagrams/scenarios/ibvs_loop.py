@@ -32,12 +32,12 @@ from cameras.synthetic import SyntheticPointCamera
 from cameras.markers import add_marker_board
 from cameras.targets import add_target_board
 from diagrams.run.loop import Loop, Observation, add_logs
-from diagrams.scenarios.ibvs import IbvsScenario
+from diagrams.scenarios.ibvs import ResolvedIbvs
 from diagrams.systems.ibvs_controller import IbvsController
 from diagrams.systems.measurement_delay import MeasurementDelay
 from ibvs.camera import PinholeCamera
 from ibvs.depth_estimation import DEPTH_STATUSES
-from ibvs.ibvs_law import MIN_POINTS, STEP_STATUSES, IbvsLaw
+from ibvs.ibvs_law import MIN_POINTS, STEP_STATUSES
 from ibvs.pose_laws import POSE_LAWS
 
 MEASUREMENT_PORTS = ("features", "depths", "visible")
@@ -46,48 +46,52 @@ MONOCULAR_DEPTHS = ("estimated", "constant", "pose")
 NOT_ENOUGH_FEATURES = STEP_STATUSES.index("not_enough_features")
 
 
-def record_period(scenario: IbvsScenario) -> float:
-    """Seconds between records: the controller's period; 0 (every integrator step) for a
-    continuous-time law."""
-    return scenario.controller.period
-
-
 class Measurement(NamedTuple):
-    """What the controller reads: ``ports`` (features, depths, visible), ``held`` by their
-    source over each period (then the controller samples nothing itself), the system whose
-    ``camera_twist`` input the builder connects when the depth is estimated, and how many
-    samples late a log of the ports records a frame (None: the ports are the exact
-    projection's, which is logged anyway)."""
+    """The measurement chain as built: ``point_camera`` (the exact projection: the synthetic
+    camera's measurement, and the truth a run records whatever the camera), the rendered
+    camera's ``extractor`` (None when synthetic), what the controller reads (``ports``:
+    features, depths, visible), ``held`` by their source over each period (then the controller
+    samples nothing itself), the system whose ``camera_twist`` input the builder connects when
+    the depth is estimated, how many samples late a log of the ports records a frame (None: the
+    ports are the exact projection's, which is logged anyway), and the target's pose port (13)
+    for a pose-based law or depth."""
 
+    point_camera: SyntheticPointCamera
+    extractor: object | None
     ports: dict
     held: bool
     depth_estimator: object | None
     log_shift: int | None
-    pose: object | None  # the target pose port (13) for a pose-based law or depth
+    pose: object | None
 
 
-def add_measurement(builder, scenario: IbvsScenario, point_camera: SyntheticPointCamera,
-                    extractor: FeatureExtractor | None, X_WC_port, X_WT: RigidTransform
-                    ) -> Measurement:
-    """The measurement chain from the camera to the controller: the rendered camera's
-    extractor, or the synthetic camera (sampled and held with an estimated or constant depth
-    when ``extractor.depth_source`` asks for one; it measures the exact depth otherwise), then
-    the camera's latency, then the target's pose when a law or the depth needs it (PnP on
-    what arrived, or the true pose from ``X_WC_port``, the camera's, and the target's X_WT)."""
-    settings = scenario.extractor
-    period, n = scenario.controller.period, len(scenario.target_points)
-    held = scenario.measurement_held
+def add_measurement(builder, resolved: ResolvedIbvs, X_WC_port, X_WT: RigidTransform,
+                    rendered: RenderedCamera | None = None, hidden=None) -> Measurement:
+    """The one measurement chain, for every camera: camera -> extractor -> depth -> latency ->
+    pose -> what the law reads. The exact projection of the target at X_WT from the camera at
+    ``X_WC_port`` (with the point ``hidden`` = (point, start, end) left out, an occlusion of
+    the synthetic camera); the extractor reading the ``rendered`` camera's images, or the
+    synthetic camera itself (sampled and held with an estimated or constant depth when
+    ``extractor.depth_source`` asks for one; it measures the exact depth otherwise); then the
+    camera's latency; then the target's pose when a law or the depth needs it (PnP on what
+    arrived, or the true pose)."""
+    scenario, settings = resolved.scenario, resolved.scenario.extractor
+    period, n, held = resolved.period, resolved.num_points, resolved.held
+    p_WP = X_WT.multiply(resolved.target_points.T).T
+    point_camera = builder.AddNamedSystem("synthetic_camera", SyntheticPointCamera(
+        p_WP, resolved.camera, scenario.camera.bounded_image, hidden,
+        None if rendered is not None else resolved.synthetic_lens))
+    builder.Connect(X_WC_port, point_camera.GetInputPort("X_WC"))
+    extractor = None if rendered is None else add_extractor(builder, resolved, rendered)
     source = extractor or point_camera
     if extractor is None and held:
-        believed, _ = scenario.controller_camera()
         source = builder.AddNamedSystem("sampled_measurement", SampledMeasurement(
-            n, period, settings.constant_depth,
-            settings.depth_estimation(n, period, believed.fx)))
+            n, period, settings.constant_depth, resolved.depth_estimation))
         for name in ("features", "visible"):
             builder.Connect(point_camera.GetOutputPort(name), source.GetInputPort(name))
     depth_estimator = source if settings.depth_source == "estimated" else None
     ports = {name: source.GetOutputPort(name) for name in MEASUREMENT_PORTS}
-    frames = scenario.latency_frames()
+    frames = resolved.latency_frames
     if frames:
         delay = builder.AddNamedSystem("camera_latency", MeasurementDelay(n, period, frames))
         for name, port in ports.items():
@@ -95,26 +99,27 @@ def add_measurement(builder, scenario: IbvsScenario, point_camera: SyntheticPoin
         ports = {name: delay.GetOutputPort(name) for name in MEASUREMENT_PORTS}
     pose = None
     if scenario.controller.law in POSE_LAWS or settings.depth_source == "pose":
-        p_TP = np.asarray(scenario.target_points, dtype=float)
         if settings.pose_source == "truth":
-            estimator = builder.AddNamedSystem("true_pose", TruePose(X_WT, p_TP))
+            estimator = builder.AddNamedSystem("true_pose", TruePose(X_WT,
+                                                                     resolved.target_points))
             builder.Connect(X_WC_port, estimator.GetInputPort("X_WC"))
         else:
             estimator = builder.AddNamedSystem("pose_estimation", PoseEstimation(
-                p_TP, settings.constant_depth, squares=scenario.target == "markers"))
+                resolved.target_points, settings.constant_depth,
+                squares=scenario.target == "markers"))
             for name in ("features", "visible"):
                 builder.Connect(ports[name], estimator.GetInputPort(name))
         pose = estimator.GetOutputPort("target_pose")
         if settings.depth_source == "pose":
             ports["depths"] = estimator.GetOutputPort("depths")
     logged = source is not point_camera or frames > 0 or settings.depth_source == "pose"
-    return Measurement(ports, held, depth_estimator, frames + held if logged else None, pose)
+    return Measurement(point_camera, extractor, ports, held, depth_estimator,
+                       frames + held if logged else None, pose)
 
 
-def add_ibvs_logs(builder, scenario: IbvsScenario, point_camera: SyntheticPointCamera,
-                  controller: IbvsController, measurement: Measurement,
-                  truth_ports: dict | None = None, discrete_plant: bool = False
-                  ) -> tuple[dict, dict]:
+def add_ibvs_logs(builder, resolved: ResolvedIbvs, controller: IbvsController,
+                  measurement: Measurement, truth_ports: dict | None = None,
+                  discrete_plant: bool = False) -> tuple[dict, dict]:
     """The loggers of an IBVS loop and how many samples late each logs its record: the exact
     projection's whole measurement (one logger), the ``truth_ports``, the controller's outputs
     (one logger) and what the controller measured, when it is not the exact projection.
@@ -124,8 +129,8 @@ def add_ibvs_logs(builder, scenario: IbvsScenario, point_camera: SyntheticPointC
     controller used is the plant's state after that step, so it goes through a
     ``ZeroOrderHold`` that samples it in the controller's own update, and is one sample late
     too. Either way each record pairs the controller's results with the truth they came from."""
-    period = record_period(scenario)
-    truth = {"exact": point_camera.measurement_port(), **(truth_ports or {})}
+    period = resolved.period
+    truth = {"exact": measurement.point_camera.measurement_port(), **(truth_ports or {})}
     held = period > 0 and discrete_plant
     if held:
         for name, port in truth.items():
@@ -133,7 +138,7 @@ def add_ibvs_logs(builder, scenario: IbvsScenario, point_camera: SyntheticPointC
             builder.Connect(port, hold.get_input_port())
             truth[name] = hold.get_output_port()
     shifts = {name: int(held) for name in truth}
-    shifts["controller"] = int(period > 0) + scenario.latency_frames()
+    shifts["controller"] = int(period > 0) + resolved.latency_frames
     results = {"controller": controller.outputs_port()}
     if measurement.log_shift is not None:
         results.update(measurement.ports)
@@ -147,28 +152,29 @@ def add_ibvs_logs(builder, scenario: IbvsScenario, point_camera: SyntheticPointC
 class IbvsLoop(Loop):
     """A built IBVS diagram. Subclasses may add series, a status and metrics of their own."""
 
-    def __init__(self, scenario: IbvsScenario, diagram, build_time_s: float, hooks,
-                 camera_model: PinholeCamera, law: IbvsLaw, controller: IbvsController,
-                 point_camera: SyntheticPointCamera, extractor: FeatureExtractor | None,
+    def __init__(self, resolved: ResolvedIbvs, diagram, build_time_s: float, hooks,
+                 controller: IbvsController, measurement: Measurement,
                  logs: tuple[dict, dict]):
+        scenario = resolved.scenario
         super().__init__(scenario, diagram, build_time_s, hooks)
-        self.camera_model = camera_model  # the camera's true intrinsics
+        self.resolved = resolved
+        self.camera_model = resolved.camera  # the camera's true intrinsics
         # What the controller believes: its pixels are the measured ones, undistorted.
-        self.believed_camera = scenario.controller_camera()[0]
-        self.law = law
+        self.believed_camera = resolved.believed
+        self.law = resolved.law
         self.controller = controller
-        self.point_camera = point_camera  # exact projection: the truth, whatever the camera
-        self.extractor = extractor  # the rendered camera's; None when synthetic
+        self.point_camera = measurement.point_camera  # exact projection: the truth
+        self.extractor = measurement.extractor  # the rendered camera's; None when synthetic
         self.logs, self.log_shifts = logs
-        self.record_period = record_period(scenario)
-        self.lagged = scenario.controller.period > 0
+        self.record_period = resolved.period
+        self.lagged = resolved.period > 0
         self.lost_grace_time = scenario.lost_grace_time
         self.stall_rule = (scenario.stall_time, scenario.stall_tolerance)
-        self.depth_limit = scenario.divergence_depth_factor * float(np.max(law.Z_desired))
+        self.depth_limit = scenario.divergence_depth_factor * float(np.max(self.law.Z_desired))
         # The ports the monitor reads (looked up once: a lookup by name costs more than a read).
         self._status_ports = [controller.GetOutputPort(name) for name in
                               ("camera_twist", "error_norms", "step_status", "converged")]
-        self._p_CP_port = point_camera.GetOutputPort("p_CP")
+        self._p_CP_port = self.point_camera.GetOutputPort("p_CP")
 
     def extra_status(self, root_context) -> tuple[bool, str | None]:
         """(diverged, a status of the loop's own) now."""
@@ -222,8 +228,8 @@ class IbvsLoop(Loop):
         count = max(0, min(len(log.sample_times()) - shifts[name] for name, log in logs.items()))
         logged = {name: log.data().T[shifts[name]:shifts[name] + count]
                   for name, log in logs.items()}
-        exact = split_columns(logged.pop("exact"), self.point_camera.measurement_sizes())
-        outputs = split_columns(logged.pop("controller"), self.controller.output_sizes())
+        exact = self.point_camera.projection.layout.split(logged.pop("exact"))
+        outputs = self.controller.layout.split(logged.pop("controller"))
         if "features" not in logged:  # the controller read the exact projection
             logged.update({name: exact[name] for name in MEASUREMENT_PORTS})
         pose = exact["camera_pose"]
@@ -294,12 +300,6 @@ class IbvsLoop(Loop):
         return metrics
 
 
-def split_columns(data: np.ndarray, sizes: dict[str, int]) -> dict[str, np.ndarray]:
-    """The columns of ``data`` (T, sum of sizes) as one array per name, in order."""
-    ends = np.cumsum(list(sizes.values()))
-    return {name: data[:, end - size:end] for (name, size), end in zip(sizes.items(), ends)}
-
-
 def depth_errors(arrays: dict) -> dict:
     """The largest relative error of the depth the controller used, over the points seen, at
     the record closest to 1 s (None if the run ended before) and at the last record; with an
@@ -329,58 +329,58 @@ def detection_error_px(camera: PinholeCamera, arrays: dict) -> float | None:
     return float(np.sqrt(np.mean(distances ** 2)))
 
 
-def target_scene(builder, scenario: IbvsScenario, X_WT: RigidTransform, time_step: float = 0.0):
+def target_scene(builder, resolved: ResolvedIbvs, X_WT: RigidTransform, time_step: float = 0.0):
     """A plant and SceneGraph holding the scenario's target board (of dots or markers) at X_WT
     (not finalized)."""
+    scenario = resolved.scenario
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step)
     if scenario.target == "markers":
         add_marker_board(plant, scenario.marker_board, X_WT)
     else:
-        add_target_board(plant, scenario.target_board, scenario.target_points, X_WT,
-                         scenario.desired_camera_position())
+        add_target_board(plant, scenario.target_board, resolved.target_points, X_WT,
+                         resolved.board_frame)
     return plant, scene_graph
 
 
-def add_camera_and_extractor(builder, scene_graph, scenario: IbvsScenario, s_desired,
-                             parent_frame_id, X_PC: RigidTransform = RigidTransform()
-                             ) -> FeatureExtractor:
-    """The rendered camera at X_PC on the SceneGraph frame ``parent_frame_id`` and the extractor
-    reading its images at the controller's period."""
-    camera = add_rendered_camera(builder, scene_graph, scenario.camera, parent_frame_id, X_PC,
-                                 scenario.controller.period,
-                                 depth=scenario.extractor.depth_source == "depth_image")
-    return add_extractor(builder, scenario, s_desired, camera)
+def add_camera(builder, scene_graph, resolved: ResolvedIbvs, parent_frame_id,
+               X_PC: RigidTransform = RigidTransform()) -> RenderedCamera:
+    """The rendered camera at X_PC on the SceneGraph frame ``parent_frame_id``, a frame each
+    controller period (with a depth image when the extractor reads one)."""
+    scenario = resolved.scenario
+    return add_rendered_camera(builder, scene_graph, scenario.camera, parent_frame_id, X_PC,
+                               resolved.period, scenario.extractor.depth_source == "depth_image",
+                               camera=resolved.camera)
 
 
-def add_extractor(builder, scenario: IbvsScenario, s_desired, camera: RenderedCamera
-                  ) -> FeatureExtractor:
+def add_extractor(builder, resolved: ResolvedIbvs, camera: RenderedCamera) -> FeatureExtractor:
     """The extractor reading the images of ``camera`` at the controller's period (of dots or
     of markers), converting its points with what the controller believes of the camera."""
-    believed, distortion = scenario.controller_camera()
-    period = scenario.controller.period
+    scenario = resolved.scenario
+    believed, distortion = resolved.believed, resolved.believed_distortion
     if scenario.target == "markers":
-        extractor = MarkerExtractor(camera.camera, scenario.marker_board, period,
-                                    scenario.extractor, believed, distortion)
+        extractor = MarkerExtractor(camera.camera, scenario.marker_board, resolved.period,
+                                    scenario.extractor, believed, distortion,
+                                    resolved.depth_estimation)
     else:
         extractor = FeatureExtractor(
-            camera.camera, s_desired, period, scenario.extractor,
-            scenario.target_board.relative_dot_areas(len(scenario.target_points)),
-            believed, distortion)
+            camera.camera, resolved.law.s_desired, resolved.period, scenario.extractor,
+            scenario.target_board.relative_dot_areas(resolved.num_points), believed,
+            distortion, resolved.depth_estimation)
     extractor = builder.AddNamedSystem("feature_extractor", extractor)
     connect_to_extractor(builder, camera, extractor)
     return extractor
 
 
-def add_ibvs_controller(builder, scenario: IbvsScenario, law, measurement: Measurement,
+def add_ibvs_controller(builder, resolved: ResolvedIbvs, measurement: Measurement,
                         num_joints: int = 0) -> IbvsController:
     """The IBVS controller reading ``measurement``. A measurement held by its source (the
     extractor samples the image at each period and holds its outputs) is read directly (no
     second sampler, no added frame of delay); the synthetic camera is sampled by the
     controller itself."""
-    period = scenario.controller.period
+    period, law = resolved.period, resolved.law
     controller = builder.AddNamedSystem("ibvs_controller", IbvsController(
-        law, 0.0 if measurement.held else period, num_joints,
-        scenario.convergence(law.s_desired), period if measurement.held else 0.0))
+        law, 0.0 if measurement.held else period, num_joints, resolved.convergence,
+        period if measurement.held else 0.0))
     for name, port in measurement.ports.items():
         builder.Connect(port, controller.GetInputPort(name))
     if law.needs_pose:

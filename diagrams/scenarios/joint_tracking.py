@@ -24,7 +24,7 @@ from diagrams.systems.joint_controllers import (JOINT_CONTROLLERS, bandwidth_gai
                                                 make_joint_controller)
 from diagrams.systems.task_space_control import TaskSpaceComputedTorqueController
 from diagrams.systems.trajectories import SinusoidTrajectory
-from ibvs.validation import (require_at_most, require_choice, require_non_negative,
+from ibvs.validation import (FieldError, require_at_most, require_choice, require_non_negative,
                              require_positive)
 
 KIND = "joint-tracking"
@@ -76,7 +76,7 @@ class JointTrackingScenario(Scenario):
         require_choice("arm", self.arm, tuple(ARMS))
         require_choice("controller", self.controller, JOINT_CONTROLLERS + TASK_CONTROLLERS)
         if len(self.gains) != 2:
-            raise ValueError(f"gains must be a pair (got {list(self.gains)})")
+            raise FieldError("gains", f"must be a pair (got {list(self.gains)})")
         names = ("lam", "k") if self.controller == "passivity" else ("g0", "g1")
         for name, gain in zip(names, self.gains):
             require_positive(f"gains.{name}", gain)
@@ -85,7 +85,7 @@ class JointTrackingScenario(Scenario):
         require_at_most("joint_bandwidth", self.joint_bandwidth, 1e4, " rad/s")
         require_non_negative("time_step", self.time_step)
         if self.controller == "sliding-mode" and self.time_step == 0:
-            raise ValueError("time_step must be > 0 for the discontinuous sliding-mode "
+            raise FieldError("time_step", "must be > 0 for the discontinuous sliding-mode "
                              "controller (an error-controlled integrator stalls on its switching)")
         require_positive("log_period", self.log_period)
 

@@ -17,6 +17,7 @@ from diagrams.scenarios.example_7_5 import Example75Scenario, build_example_7_5
 from diagrams.scenarios.eye_in_hand import EyeInHandScenario, build_eye_in_hand
 from diagrams.scenarios.free_camera import FreeCameraScenario, build_free_camera
 from diagrams.scenarios.joint_tracking import JointTrackingScenario, build_joint_tracking
+from ibvs.validation import FieldError
 
 BUILTIN_DIR = Path(__file__).resolve().parent / "builtin"
 
@@ -47,7 +48,7 @@ def builtin_kind(name: str) -> str:
     """The kind of the built-in scenario ``name`` (its file's ``kind`` field)."""
     files = builtin_scenarios()
     if name not in files:
-        raise ValueError(f"scenario must be one of {', '.join(files)} (got {name!r})")
+        raise FieldError("scenario", f"must be one of {', '.join(files)} (got {name!r})")
     return file_kind(files[name])
 
 
@@ -55,7 +56,7 @@ def file_kind(path: Path) -> str:
     """The registered kind a scenario file's ``kind`` field names."""
     kind = kind_field(path.read_text())
     if kind not in KINDS:
-        raise ValueError(f"{path}: kind must be one of {', '.join(KINDS)} (got {kind!r})")
+        raise FieldError(f"{path}", f"kind must be one of {', '.join(KINDS)} (got {kind!r})")
     return kind
 
 
@@ -84,7 +85,7 @@ def load_scenario(name: str, config=None, scenario_text: str | None = None,
     if overrides:
         scenario = merge_yaml(scenario, text=overrides_yaml(overrides), origin="overrides")
     if scenario.kind != kind.name:
-        raise ValueError(f"kind: this scenario is a {kind.name} (got {scenario.kind!r})")
+        raise FieldError("kind", f"this scenario is a {kind.name} (got {scenario.kind!r})")
     if validate:
         scenario.validate()
     return scenario
@@ -92,10 +93,10 @@ def load_scenario(name: str, config=None, scenario_text: str | None = None,
 
 def kind_of(scenario: Scenario) -> ScenarioKind:
     if scenario.kind not in KINDS:
-        raise ValueError(f"kind must be one of {', '.join(KINDS)} (got {scenario.kind!r})")
+        raise FieldError("kind", f"must be one of {', '.join(KINDS)} (got {scenario.kind!r})")
     kind = KINDS[scenario.kind]
     if not isinstance(scenario, kind.schema):
-        raise ValueError(f"kind: {scenario.kind} scenarios are {kind.schema.__name__} "
+        raise FieldError("kind", f"{scenario.kind} scenarios are {kind.schema.__name__} "
                          f"(got {type(scenario).__name__})")
     return kind
 

@@ -14,6 +14,7 @@ import time
 
 import numpy as np
 
+from cameras.config import BelievedIntrinsics
 from diagrams.run.runner import one_line, run
 from diagrams.scenarios.free_camera import FreeCameraScenario
 from diagrams.sweep.overrides import apply_values
@@ -44,21 +45,20 @@ def batch_gap(scenario) -> str | None:
             return f"it has no controller.{name} (got {getattr(controller, name)})"
     if scenario.camera.latency > 0:
         return f"it has no camera.latency (got {scenario.camera.latency})"
-    if scenario.synthetic_lens() is not None:
+    if any(scenario.camera.distortion) or scenario.controller.intrinsics != BelievedIntrinsics():
         return ("it reads the exact normalized features (got camera.distortion or "
                 "controller.intrinsics)")
     return None
 
 
 def batch_run(scenario: FreeCameraScenario) -> BatchRun:
-    """The batch engine's run of a covered free-camera scenario (validated here)."""
-    camera, _, law = scenario.make_law()
-    X_TC0 = scenario.camera_pose_initial.GetDeterministicValue()
+    """The batch engine's run of a covered free-camera scenario (resolved here)."""
+    resolved = scenario.resolve()
+    X_TC0, law = resolved.X_TC0, resolved.law
     controller = scenario.controller
     return BatchRun(
-        law=law, camera=camera, bounded_image=scenario.camera.bounded_image,
-        p_WP=np.asarray(scenario.target_points, dtype=float),
-        R_WC0=X_TC0.rotation().matrix(), p_WC0=X_TC0.translation(),
+        law=law, camera=resolved.camera, bounded_image=scenario.camera.bounded_image,
+        p_WP=resolved.target_points, R_WC0=X_TC0.rotation().matrix(), p_WC0=X_TC0.translation(),
         period=controller.period, max_time=scenario.max_time, tolerance=controller.tolerance,
         tolerance_px=controller.tolerance_px, lost_grace_time=scenario.lost_grace_time,
         depth_limit=scenario.divergence_depth_factor * float(np.max(law.Z_desired)),

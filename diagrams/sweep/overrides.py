@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from diagrams.scenarios.base import merge_yaml
+from ibvs.validation import FieldError
 
 
 @dataclass(frozen=True)
@@ -50,7 +51,7 @@ def set_path(node, keys: list[str], value, path: str):
     key, rest = keys[0], keys[1:]
     if isinstance(node, (list, np.ndarray)):
         if not key.isdigit() or int(key) >= len(node):
-            raise ValueError(f"{path}: {key!r} is not an index of a list of {len(node)}")
+            raise FieldError(f"{path}", f"{key!r} is not an index of a list of {len(node)}")
         node = np.array(node, dtype=float) if isinstance(node, np.ndarray) else list(node)
         node[int(key)] = set_path(node[int(key)], rest, value, path) if rest else value
         return node
@@ -58,7 +59,7 @@ def set_path(node, keys: list[str], value, path: str):
     if hasattr(node, "value") and hasattr(node.value, key):
         holder = node.value  # a variant (schema.Rotation): its alternative holds the field
     if not hasattr(holder, key) or key.startswith("_"):
-        raise ValueError(f"{path}: {type(holder).__name__} has no field {key!r}")
+        raise FieldError(f"{path}", f"{type(holder).__name__} has no field {key!r}")
     new = set_path(getattr(holder, key), rest, value, path) if rest else value
     if isinstance(getattr(holder, key), np.ndarray):
         new = np.asarray(new, dtype=float)

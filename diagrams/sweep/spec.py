@@ -31,7 +31,7 @@ from diagrams.scenarios.checks import read_text
 from diagrams.scenarios.registry import builtin_scenarios, load_scenario
 from diagrams.sweep.engines import ENGINES, batch_gap
 from diagrams.sweep.overrides import Template, apply_values
-from ibvs.validation import require_choice
+from ibvs.validation import FieldError, require_choice
 
 BUILTIN_DIR = Path(__file__).resolve().parent / "builtin"
 FIELDS = ("scenario", "base", "base_file", "cases", "grid", "samples", "seed", "engine")
@@ -102,7 +102,7 @@ class SweepSpec:
         base = load_yaml(read_text(self.folder / self.base_file, "base_file"), "base_file")
         base = {} if base is None else base
         if not isinstance(base, dict):
-            raise ValueError(f"base_file: {self.base_file} must hold a mapping of fields")
+            raise FieldError("base_file", f"{self.base_file} must hold a mapping of fields")
         return base
 
     def resolved_text(self) -> str:
@@ -121,7 +121,7 @@ def load_yaml(text: str, source: str):
     try:
         return yaml.load(text, Loader=_Loader)
     except yaml.YAMLError as error:
-        raise ValueError(f"{source}: malformed YAML: {str(error).splitlines()[0]}") from None
+        raise FieldError(f"{source}", f"malformed YAML: {str(error).splitlines()[0]}") from None
 
 
 def load_sweep(source: str | Path) -> SweepSpec:
@@ -131,10 +131,10 @@ def load_sweep(source: str | Path) -> SweepSpec:
     data = load_yaml(read_text(path, "sweep"), str(path))
     data = {} if data is None else data
     if not isinstance(data, dict):
-        raise ValueError(f"{path}: a sweep file is a mapping of {', '.join(FIELDS)}")
+        raise FieldError(f"{path}", f"a sweep file is a mapping of {', '.join(FIELDS)}")
     unknown = [key for key in data if key not in FIELDS]
     if unknown:
-        raise ValueError(f"{unknown[0]}: not a sweep field (allowed: {', '.join(FIELDS)})")
+        raise FieldError(f"{unknown[0]}", f"not a sweep field (allowed: {', '.join(FIELDS)})")
     spec = SweepSpec(name=path.stem, folder=path.parent)
     for name, kind in (("scenario", str), ("base", dict), ("base_file", str),
                        ("cases", list), ("grid", dict), ("samples", int), ("seed", int),
@@ -142,21 +142,21 @@ def load_sweep(source: str | Path) -> SweepSpec:
         if name in data:
             value = data[name]
             if not isinstance(value, kind) or isinstance(value, bool):
-                raise ValueError(f"{name} must be a {kind.__name__} (got {value!r})")
+                raise FieldError(f"{name}", f"must be a {kind.__name__} (got {value!r})")
             setattr(spec, name, value)
     require_choice("scenario", spec.scenario, tuple(builtin_scenarios()))
     require_choice("engine", spec.engine, ENGINES)
     for name in ("samples", "seed"):
         if getattr(spec, name) < 0:
-            raise ValueError(f"{name} must be >= 0 (got {getattr(spec, name)})")
+            raise FieldError(f"{name}", f"must be >= 0 (got {getattr(spec, name)})")
     if spec.base and spec.base_file:
-        raise ValueError("base_file: give the base inline (base) or as a file, not both")
+        raise FieldError("base_file", "give the base inline (base) or as a file, not both")
     for i, case in enumerate(spec.cases):
         if not isinstance(case, dict):
-            raise ValueError(f"cases[{i}] must be a mapping of fields (got {case!r})")
+            raise FieldError(f"cases[{i}]", f"must be a mapping of fields (got {case!r})")
     for name, values in spec.grid.items():
         if not isinstance(values, list) or not values:
-            raise ValueError(f"grid.{name} must be a non-empty list of values (got {values!r})")
+            raise FieldError(f"grid.{name}", f"must be a non-empty list of values (got {values!r})")
     return spec
 
 
@@ -205,10 +205,10 @@ def plan_sweep(spec: SweepSpec) -> SweepPlan:
     base = spec.base_layer()
     distributions = find_distributions(nested(base, "base"), "")
     if spec.samples and not distributions:
-        raise ValueError(f"samples: {spec.samples} draws asked, but base has no distribution "
+        raise FieldError("samples", f"{spec.samples} draws asked, but base has no distribution "
                          f"to draw ({', '.join('!' + tag for tag in DISTRIBUTIONS)})")
     if distributions and not spec.samples:
-        raise ValueError(f"samples: base draws {distributions[0][0] or 'a value'} from a "
+        raise FieldError("samples", f"base draws {distributions[0][0] or 'a value'} from a "
                          "distribution; give samples > 0")
     draws = [draw_sample(distributions, spec.seed, j) for j in range(spec.samples)]
     first_values = {path: value for path, value in draws[0]} if draws else {}
@@ -257,15 +257,14 @@ def merge_layer(scenario, text: str, where: str):
     name the field as ``where.field``."""
     try:
         return merge_yaml(scenario, text=text, origin=where)
-    except ValueError as error:
-        message = str(error)
-        raise ValueError(message if message.startswith(where) else f"{where}.{message}") from None
+    except FieldError as error:
+        raise (error if error.field.startswith(where) else error.within(where)) from None
 
 
 def choose_engine(engine: str, scenario) -> str:
     gap = batch_gap(scenario)
     if engine == "batch" and gap is not None:
-        raise ValueError(f"engine: batch does not cover this scenario: {gap}; use auto or "
+        raise FieldError("engine", f"batch does not cover this scenario: {gap}; use auto or "
                          "diagram")
     return "diagram" if engine == "diagram" or gap is not None else "batch"
 
@@ -275,16 +274,16 @@ def nested(mapping: dict, source: str) -> dict:
     out: dict = {}
     for key, value in mapping.items():
         if not isinstance(key, str):
-            raise ValueError(f"{source}: field names are strings (got {key!r})")
+            raise FieldError(f"{source}", f"field names are strings (got {key!r})")
         keys = key.split(".")
         if any(part.isdigit() for part in keys):
-            raise ValueError(f"{source}.{key}: a list entry cannot be set alone; give the "
+            raise FieldError(f"{source}.{key}", f"a list entry cannot be set alone; give the "
                              "whole list")
         node = out
         for part in keys[:-1]:
             node = node.setdefault(part, {})
             if not isinstance(node, dict):
-                raise ValueError(f"{source}.{key}: {part} is set twice")
+                raise FieldError(f"{source}.{key}", f"{part} is set twice")
         leaf = nested(value, f"{source}.{key}") if isinstance(value, dict) else value
         if isinstance(node.get(keys[-1]), dict) and isinstance(leaf, dict):
             node[keys[-1]].update(leaf)
@@ -321,14 +320,14 @@ def draw(rng: np.random.Generator, path: str, tagged: Tagged):
               "UniformDiscrete": ("values",)}[tagged.tag]
     if tagged.tag == "Uniform" and not spec:
         if path.rsplit(".", 1)[-1] != "rotation":
-            raise ValueError(f"base.{path}: !Uniform {{}} (no min, max) is a random rotation, "
+            raise FieldError(f"base.{path}", f"!Uniform {{}} (no min, max) is a random rotation, "
                              "for a rotation field only")
         q = rng.normal(size=4)
         rpy = RollPitchYaw(RotationMatrix(Quaternion(q / np.linalg.norm(q))))
         return f"{path}.deg", np.degrees(rpy.vector()).tolist()
     missing = [name for name in fields if name not in spec]
     if missing or set(spec) - set(fields):
-        raise ValueError(f"base.{path}: !{tagged.tag} takes {', '.join(fields)} "
+        raise FieldError(f"base.{path}", f"!{tagged.tag} takes {', '.join(fields)} "
                          f"(got {', '.join(spec) or 'none'})")
     try:
         if tagged.tag == "UniformDiscrete":
@@ -336,9 +335,9 @@ def draw(rng: np.random.Generator, path: str, tagged: Tagged):
         a, b = (np.asarray(spec[name], dtype=float) for name in fields)
         value = rng.uniform(a, b) if tagged.tag.startswith("Uniform") else rng.normal(a, b)
     except (TypeError, ValueError) as error:
-        raise ValueError(f"base.{path}: !{tagged.tag}: {error}") from None
+        raise FieldError(f"base.{path}", f"!{tagged.tag}: {error}") from None
     if tagged.tag.endswith("Vector") != bool(np.ndim(value)):
-        raise ValueError(f"base.{path}: !{tagged.tag} takes "
+        raise FieldError(f"base.{path}", f"!{tagged.tag} takes "
                          f"{'lists' if tagged.tag.endswith('Vector') else 'numbers'}")
     return path, value.tolist() if np.ndim(value) else float(value)
 

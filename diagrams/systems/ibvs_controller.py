@@ -10,15 +10,20 @@ from pydrake.systems.primitives import Demultiplexer
 from cameras.pose_estimation import POSE_SIZE, pose_from_vector
 from ibvs.convergence import ConvergenceTest
 from ibvs.ibvs_law import STEP_STATUSES, IbvsLaw, limit_change
+from ibvs.layout import Layout
 
 
-def output_sizes(error_size: int, num_joints: int) -> dict[str, int]:
-    """The controller's outputs and their sizes, in order (``error_size``: the task's)."""
-    sizes = {"camera_twist": 6, "error": error_size, "error_norms": 2,
-             "min_singular_value": 1, "step_status": 1, "converged": 1}
-    if num_joints:
-        sizes["joint_velocity"] = num_joints
-    return sizes
+def output_layout(error_size: int, num_joints: int) -> Layout:
+    """The controller's outputs, stacked in this order (``error_size``: the task's)."""
+    return Layout(camera_twist=6, error=error_size, error_norms=2, min_singular_value=1,
+                  step_status=1, converged=1, **({"joint_velocity": num_joints}
+                                                  if num_joints else {}))
+
+
+def memory_layout(error_size: int, num_joints: int) -> Layout:
+    """What a smooth start and the acceleration limits remember between samples: whether e(0)
+    was taken and when, the last sample's time, e(0), and the last twist and joint command."""
+    return Layout(taken=1, taken_at=1, last_time=1, e0=error_size, twist=6, command=num_joints)
 
 
 class IbvsLawEvaluation(LeafSystem):
@@ -41,17 +46,17 @@ class IbvsLawEvaluation(LeafSystem):
         self._memory_period = period or memory_period
         # Inputs held by their source: at a sample they still hold the sample before's frame.
         self._held_inputs = period == 0 and memory_period > 0
+        self.layout = output_layout(law.error_size, num_joints)
+        self.memory_layout = memory_layout(law.error_size, num_joints)
         if settings.smooth_start > 0 or settings.limits_acceleration:
-            # [e(0) taken, its time, the last sample's time, e(0), twist (6), command]
-            self._memory = self.DeclareDiscreteState(
-                np.zeros(3 + law.error_size + 6 + num_joints))
+            self._memory = self.DeclareDiscreteState(np.zeros(self.memory_layout.size))
         self.inputs = tuple(self.DeclareVectorInputPort(name, size) for name, size in
                             (("features", 2 * n), ("depths", n), ("visible", n)))
         self.jacobian = (self.DeclareVectorInputPort("camera_jacobian", 6 * num_joints)
                          if num_joints else None)
         self.pose = (self.DeclareVectorInputPort("target_pose", POSE_SIZE) if law.needs_pose
                      else None)
-        size = sum(output_sizes(law.error_size, num_joints).values())
+        size = self.layout.size
         if period > 0:
             self._outputs = self.DeclareDiscreteState(size)
             self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
@@ -87,50 +92,56 @@ class IbvsLawEvaluation(LeafSystem):
             np.zeros(self.num_joints) if step.joint_velocity is None else step.joint_velocity)
         twist = step.twist
         settings = self.law.settings
-        if settings.smooth_start > 0 and memory[0] < 0.5:
+        remembered = None if memory is None else self.memory_layout.split(memory)
+        if settings.smooth_start > 0 and remembered["taken"][0] < 0.5:
             # Before e(0) is taken the law servos on e - e(0) = 0: it stays at rest.
             twist, joint_velocity = np.zeros(6), np.zeros_like(joint_velocity)
         if memory is not None and settings.limits_acceleration:
-            size = self.law.error_size
-            previous_twist = memory[3 + size:9 + size]
+            previous_twist = remembered["twist"]
             scale = limit_change(twist, previous_twist, self._memory_period,
                                  settings.max_linear_acceleration,
                                  settings.max_angular_acceleration)
             twist = previous_twist + scale * (twist - previous_twist)
             if J_c is not None:
-                previous_command = memory[9 + size:]
+                previous_command = remembered["command"]
                 joint_velocity = previous_command + scale * (joint_velocity - previous_command)
         norms, converged = (0.0, 0.0), False
         if self.convergence is not None:
             norms = self.convergence.error_norms(step.error, step.image_error)
             converged = self.convergence.converged(*norms, seen)
-        return np.concatenate((twist, step.error, norms,
-                               (step.min_singular_value, STEP_STATUSES.index(step.status),
-                                float(converged)), joint_velocity))
+        return self.layout.stack(
+            camera_twist=twist, error=step.error, error_norms=norms,
+            min_singular_value=step.min_singular_value,
+            step_status=STEP_STATUSES.index(step.status), converged=float(converged),
+            **({"joint_velocity": joint_velocity} if self.num_joints else {}))
 
     def _error_offset(self, context, memory) -> np.ndarray | None:
         """A smooth start's ``e(0) exp(-mu (t - t0))``, t the last sample's time (a held
         twist); None before e(0) is taken."""
         mu = self.law.settings.smooth_start
-        if memory is None or mu <= 0 or memory[0] < 0.5:
+        if memory is None or mu <= 0:
             return None
-        t = memory[2] if self._held_inputs else context.get_time()
-        return memory[3:3 + self.law.error_size] * np.exp(-mu * (t - memory[1]))
+        remembered = self.memory_layout.split(memory)
+        if remembered["taken"][0] < 0.5:
+            return None
+        t = remembered["last_time"][0] if self._held_inputs else context.get_time()
+        return remembered["e0"] * np.exp(-mu * (t - remembered["taken_at"][0]))
 
     def _next_memory(self, context, memory, outputs) -> np.ndarray:
         """The memory after a sample whose outputs are ``outputs``: e(0) taken at the first
         sample that saw enough features, this sample's time, and the twist (and command)."""
-        size, t = self.law.error_size, context.get_time()
+        t = context.get_time()
         memory = memory.copy()
-        status = outputs[6 + size + 3]
-        if memory[0] < 0.5 and STEP_STATUSES[int(status)] in ("ok", "rank_deficient"):
-            taken_at = t - self._memory_period if self._held_inputs else t
-            memory[0:2] = 1.0, taken_at
-            memory[3:3 + size] = outputs[6:6 + size]  # the task's error
-        memory[2] = t
-        memory[3 + size:9 + size] = outputs[:6]
+        remembered, outputs = self.memory_layout.split(memory), self.layout.split(outputs)
+        status = STEP_STATUSES[int(outputs["step_status"][0])]
+        if remembered["taken"][0] < 0.5 and status in ("ok", "rank_deficient"):
+            remembered["taken"][0] = 1.0
+            remembered["taken_at"][0] = t - self._memory_period if self._held_inputs else t
+            remembered["e0"][:] = outputs["error"]
+        remembered["last_time"][0] = t
+        remembered["twist"][:] = outputs["camera_twist"]
         if self.num_joints:
-            memory[9 + size:] = outputs[-self.num_joints:]
+            remembered["command"][:] = outputs["joint_velocity"]
         return memory
 
     def _update(self, context, discrete_state):
@@ -207,21 +218,17 @@ class IbvsController(Diagram):
         builder = DiagramBuilder()
         self.evaluation = builder.AddNamedSystem("law", IbvsLawEvaluation(
             law, self.period, num_joints, convergence, memory_period))
-        self._sizes = sizes = output_sizes(law.error_size, num_joints)
-        split = builder.AddNamedSystem("outputs", Demultiplexer(list(sizes.values())))
+        self.layout = layout = self.evaluation.layout
+        split = builder.AddNamedSystem("outputs", Demultiplexer(list(layout.sizes.values())))
         builder.Connect(self.evaluation.get_output_port(), split.get_input_port())
         evaluation = self.evaluation
         for port in evaluation.inputs + tuple(port for port in (evaluation.jacobian,
                                                                  evaluation.pose) if port):
             builder.ExportInput(port, port.get_name())
-        for i, name in enumerate(sizes):
+        for i, name in enumerate(layout):
             builder.ExportOutput(split.get_output_port(i), name)
         builder.ExportOutput(self.evaluation.get_output_port(), "outputs")
         builder.BuildInto(self)
-
-    def output_sizes(self) -> dict[str, int]:
-        """The outputs stacked in ``outputs_port()``, with their sizes, in order."""
-        return dict(self._sizes)
 
     def outputs_port(self):
         """Every output in one vector (for one logger instead of one per output)."""

@@ -19,7 +19,7 @@ import numpy as np
 from pydrake.math import RealContinuousLyapunovEquation
 from pydrake.systems.framework import LeafSystem
 
-from ibvs.validation import require_positive
+from ibvs.validation import FieldError, require_positive
 
 
 def gain_matrix(name: str, value, n: int, diagonal: bool = False) -> np.ndarray:
@@ -34,17 +34,17 @@ def gain_matrix(name: str, value, n: int, diagonal: bool = False) -> np.ndarray:
     elif G.shape == (n,):
         G = np.diag(G)
     elif G.shape != (n, n):
-        raise ValueError(f"{name} must be a scalar, {n} values or a {n}x{n} matrix "
+        raise FieldError(f"{name}", f"must be a scalar, {n} values or a {n}x{n} matrix "
                          f"(got shape {G.shape})")
     if not np.all(np.isfinite(G)):
-        raise ValueError(f"{name} must be finite (got {G.tolist()})")
+        raise FieldError(f"{name}", f"must be finite (got {G.tolist()})")
     if diagonal and np.any(G != np.diag(np.diag(G))):
-        raise ValueError(f"{name} must be diagonal (got {G.tolist()})")
+        raise FieldError(f"{name}", f"must be diagonal (got {G.tolist()})")
     if not np.allclose(G, G.T, rtol=0.0, atol=1e-12 * max(1.0, np.abs(G).max())):
-        raise ValueError(f"{name} must be symmetric (got {G.tolist()})")
+        raise FieldError(f"{name}", f"must be symmetric (got {G.tolist()})")
     smallest = np.linalg.eigvalsh(G).min()
     if smallest <= 0:
-        raise ValueError(f"{name} must be positive definite (smallest eigenvalue {smallest:g})")
+        raise FieldError(f"{name}", f"must be positive definite (smallest eigenvalue {smallest:g})")
     return G
 
 
@@ -128,7 +128,7 @@ class TorqueController(LeafSystem):
         super().__init__()
         n = plant.num_velocities()
         if plant.num_positions() != n or plant.num_actuators() != n:
-            raise ValueError("plant must be fully actuated with q_dot = v (got "
+            raise FieldError("plant", "must be fully actuated with q_dot = v (got "
                              f"{plant.num_positions()} positions, {n} velocities, "
                              f"{plant.num_actuators()} actuators)")
         self._plant = plant

@@ -20,7 +20,7 @@ from diagrams.systems.joint_control import (ComputedTorqueController, PassivityC
                                             PassivityGains, PdGains, PdGravityController,
                                             SlidingModeController, SlidingModeSettings,
                                             gain_matrix)
-from ibvs.validation import require_choice
+from ibvs.validation import FieldError, require_choice
 
 JOINT_CONTROLLERS = ("computed-torque", "pd-gravity", "sliding-mode",
                      "sliding-mode-regularized", "passivity")
@@ -33,7 +33,7 @@ def make_joint_controller(name: str, plant, gains, model_scale: float = 1.0,
     per-joint list or a matrix."""
     require_choice("controller", name, JOINT_CONTROLLERS)
     if len(gains) != 2:
-        raise ValueError(f"gains must be a pair (got {list(gains)})")
+        raise FieldError("gains", f"must be a pair (got {list(gains)})")
     a, b = gains
     if name == "computed-torque":
         return ComputedTorqueController(plant, PdGains(a, b), model_scale)
@@ -83,7 +83,7 @@ class DrakeComputedTorque(Diagram):
         super().__init__()
         n = plant.num_velocities()
         if not np.array_equal(plant.MakeActuationMatrix(), np.eye(n)):
-            raise ValueError("DrakeComputedTorque needs a plant whose actuation matrix is I")
+            raise FieldError("DrakeComputedTorque", "needs a plant whose actuation matrix is I")
         kp = np.diag(gain_matrix("gains.g0", gains.g0, n, diagonal=True))
         kd = np.diag(gain_matrix("gains.g1", gains.g1, n, diagonal=True))
         builder = DiagramBuilder()

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Demultiplexer, DiscreteTimeDelay, Multiplexer
+from ibvs.validation import FieldError
 
 MEASUREMENT_SIZES = {"features": 2, "depths": 1, "visible": 1}  # per point
 
@@ -33,7 +34,7 @@ class MeasurementDelay(Diagram):
     def __init__(self, num_points: int, period: float, frames: int):
         super().__init__()
         if frames < 1:
-            raise ValueError(f"camera.latency must be at least one frame (got {frames})")
+            raise FieldError("camera.latency", f"must be at least one frame (got {frames})")
         sizes = [num_points * size for size in MEASUREMENT_SIZES.values()]
         builder = DiagramBuilder()
         stack = builder.AddNamedSystem("stack", Multiplexer(sizes))

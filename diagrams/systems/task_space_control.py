@@ -13,6 +13,7 @@ import numpy as np
 from pydrake.multibody.tree import JacobianWrtVariable
 
 from diagrams.systems.joint_control import PdGains, TorqueController, gain_matrix
+from ibvs.validation import FieldError
 
 TASK_SIZE = 3
 
@@ -36,7 +37,7 @@ class TaskSpaceComputedTorqueController(TorqueController):
 
     def __init__(self, plant, frame_B, p_BP, gains: PdGains, model_scale: float = 1.0):
         if plant.num_velocities() != TASK_SIZE:
-            raise ValueError(f"plant must have {TASK_SIZE} velocities for a {TASK_SIZE}-D "
+            raise FieldError("plant", f"must have {TASK_SIZE} velocities for a {TASK_SIZE}-D "
                              f"position task (got {plant.num_velocities()})")
         super().__init__(plant, "desired_task_trajectory", 3 * TASK_SIZE, model_scale)
         self._frame_B = frame_B

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
+from ibvs.validation import FieldError
 
 
 class SinusoidTrajectory(LeafSystem):
@@ -40,5 +41,5 @@ class SinusoidTrajectory(LeafSystem):
 def _vector(name: str, value, size: int) -> np.ndarray:
     value = np.asarray(value, dtype=float)
     if value.shape != (size,) or not np.all(np.isfinite(value)):
-        raise ValueError(f"{name} must be {size} finite numbers (got {value.tolist()})")
+        raise FieldError(f"{name}", f"must be {size} finite numbers (got {value.tolist()})")
     return value

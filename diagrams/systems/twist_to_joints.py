@@ -15,8 +15,9 @@ from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from ibvs.ibvs_law import pseudo_inverse_solve
+from ibvs.layout import Layout
 from ibvs.rigid_motion import textbook_rows_from_drake
-from ibvs.validation import require_choice, require_non_negative, require_positive
+from ibvs.validation import FieldError, require_choice, require_non_negative, require_positive
 
 
 # Without damping, J_c's singular values below this fraction of the largest are dropped.
@@ -50,13 +51,19 @@ def limit_joint_velocity(qdot: np.ndarray, q: np.ndarray, q_lower, q_upper, v_li
     return limited, stopped
 
 
+def state_layout(num_joints: int) -> Layout:
+    """The resolved-rate layer's state: the desired trajectory, whether a position limit
+    stops the motion, and the joint command before the limits (what `filtered_step` writes)."""
+    n = num_joints
+    return Layout(q_d=n, qdot_d=n, qddot_d=n, at_joint_limit=1, raw_command=n)
+
+
 @njit(cache=True)
 def filtered_step(x: np.ndarray, raw_command: np.ndarray, q_lower, q_upper, v_limit,
                   dt: float, smoothing_time: float) -> np.ndarray:
-    """The next state ``[q_d, qdot_d, qddot_d, at_joint_limit, raw_command]`` from ``x``: the
-    command limited, filtered with ``smoothing_time`` and integrated over ``dt``; a joint the
-    integration carries past a position limit stops at it. Compiled: it runs at every plant
-    step."""
+    """The next state (``state_layout``, in its order) from ``x``: the command limited,
+    filtered with ``smoothing_time`` and integrated over ``dt``; a joint the integration
+    carries past a position limit stops at it. Compiled: it runs at every plant step."""
     n = raw_command.shape[0]
     q, qdot = x[:n], x[n:2 * n]
     command, limited = limit_joint_velocity(raw_command, q, q_lower, q_upper, v_limit)
@@ -122,7 +129,7 @@ class CameraTwistToJointTrajectory(LeafSystem):
         self.smoothing_time = float(smoothing_time)
         n = plant.num_positions()
         if plant.num_velocities() != n:
-            raise ValueError("CameraTwistToJointTrajectory needs a plant with qdot = v")
+            raise FieldError("CameraTwistToJointTrajectory", "needs a plant with qdot = v")
         self.n = n
         self.q_lower, self.q_upper = position_limits or (plant.GetPositionLowerLimits(),
                                                          plant.GetPositionUpperLimits())
@@ -131,21 +138,22 @@ class CameraTwistToJointTrajectory(LeafSystem):
         self.command_port = self.DeclareVectorInputPort(
             command_input, 6 if command_input == "camera_twist" else n)
         self.command_is_twist = command_input == "camera_twist"
-        # State: [q_d, qdot_d, qddot_d, at_joint_limit, qdot_command before the limits]
-        x0 = np.concatenate([np.asarray(q0, dtype=float), np.zeros(2 * n), [0.0], np.zeros(n)])
-        state = self.DeclareDiscreteState(BasicVector(x0))
+        self.layout = layout = state_layout(n)
+        state = self.DeclareDiscreteState(BasicVector(layout.stack(q_d=q0)))
         self.DeclarePeriodicDiscreteUpdateEvent(self.time_step, 0.0, self._update)
         ticket = {self.discrete_state_ticket(state)}
+        trajectory = slice(0, layout["qddot_d"].stop)  # [q_d; qdot_d; qddot_d]
         self.DeclareVectorOutputPort(
             "desired_trajectory", 3 * n, lambda context, out: out.SetFromVector(
-                context.get_discrete_state(0).value()[:3 * n]), prerequisites_of_calc=ticket)
+                context.get_discrete_state(0).value()[trajectory]),
+            prerequisites_of_calc=ticket)
         self.DeclareVectorOutputPort(
             "at_joint_limit", 1, lambda context, out: out.SetFromVector(
-                context.get_discrete_state(0).value()[3 * n:3 * n + 1]),
+                context.get_discrete_state(0).value()[layout["at_joint_limit"]]),
             prerequisites_of_calc=ticket)
         self.DeclareVectorOutputPort(
             "camera_jacobian", 6 * n, lambda context, out: out.SetFromVector(
-                self.jacobian(context.get_discrete_state(0).value()[:n]).reshape(-1)),
+                self.jacobian(context.get_discrete_state(0).value()[layout["q_d"]]).reshape(-1)),
             prerequisites_of_calc=ticket)
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
@@ -164,14 +172,14 @@ class CameraTwistToJointTrajectory(LeafSystem):
                                     self.damping)[0]
 
     def _update(self, context, discrete_state):
-        n = self.n
         x = context.get_discrete_state(0).value()
-        raw_command = x[3 * n + 1:]
+        raw_command = x[self.layout["raw_command"]]
         # The command is read one step after each sample: at the sample itself the IBVS
         # controller's (or the extractor's) update of that instant has not taken effect yet.
         samples = (context.get_time() - self.time_step) / self.command_period
         if abs(samples - round(samples)) < 1e-6:
-            raw_command = self.joint_velocity_command(x[:n], self.command_port.Eval(context))
+            raw_command = self.joint_velocity_command(x[self.layout["q_d"]],
+                                                      self.command_port.Eval(context))
         discrete_state.set_value(0, filtered_step(
             x, np.ascontiguousarray(raw_command, dtype=float), self.q_lower, self.q_upper,
             self.v_limit, self.time_step, self.smoothing_time))

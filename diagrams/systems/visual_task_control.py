@@ -23,6 +23,7 @@ from ibvs.interaction import depth_jacobians, point_interaction_matrices
 from diagrams.systems.joint_control import PdGains, gain_matrix
 from diagrams.systems.task_space_control import TASK_SIZE
 from diagrams.systems.twist_to_joints import camera_jacobian
+from ibvs.validation import FieldError
 
 
 def task_interaction_matrix(x) -> np.ndarray:
@@ -88,12 +89,12 @@ class VisualTaskSpaceController(LeafSystem):
         super().__init__()
         n = plant.num_velocities()
         if n != TASK_SIZE or plant.num_positions() != n or plant.num_actuators() != n:
-            raise ValueError(f"plant must have {TASK_SIZE} actuated joints with qdot = v for the "
+            raise FieldError("plant", f"must have {TASK_SIZE} actuated joints with qdot = v for the "
                              f"task (u, v, Z) (got {plant.num_positions()} positions, {n} "
                              f"velocities, {plant.num_actuators()} actuators)")
         self._x_desired = np.asarray(x_desired, dtype=float).reshape(TASK_SIZE)
         if not np.all(np.isfinite(self._x_desired)) or self._x_desired[2] <= 0:
-            raise ValueError(f"x_desired must be finite (u, v, Z) with Z > 0 (got "
+            raise FieldError("x_desired", f"must be finite (u, v, Z) with Z > 0 (got "
                              f"{self._x_desired.tolist()})")
         self._G0 = gain_matrix("gains.g0", gains.g0, TASK_SIZE)
         self._G1 = gain_matrix("gains.g1", gains.g1, TASK_SIZE)
