@@ -4,8 +4,8 @@ free camera and Example 7.1's target: rotations of 90 and 170 degrees about the 
 where IBVS retreats, and a large combined motion, where PBVS's straight path takes the target
 out of the image. 2 1/2-D keeps both.
 
-The camera's image is 1600 x 1600 px at f = 1000 px and unbounded (a point that leaves it is
-still measured), so every run goes on and the comparison says when the target left the view.
+The runs are the built-in sweep ``compare-laws`` (its cases crossed with the laws), run as a
+study (``diagrams.studies``); this module reads them: a row per run, and the figures.
 """
 
 from __future__ import annotations
@@ -15,48 +15,33 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
-from pydrake.common.schema import Transform
-from pydrake.math import RigidTransform, RollPitchYaw
 
-from diagrams.notebook import load_scenario
 from diagrams.outputs.files import write_json
 from diagrams.outputs.plots import agg_figure
-from diagrams.run.runner import run
-from diagrams.scenarios.free_camera import X_T_CF
+from diagrams.studies import run_study, study_spec
+from diagrams.sweep.spec import load_sweep, plan_sweep
 from ibvs.ibvs_law import LAWS
-from ibvs.validation import FieldError
 
-IMAGE_SIDE_PX = 1600
-# Each case: the initial camera pose relative to the desired one, (roll, pitch, yaw) degrees
-# and the offset (m) in the desired camera frame.
-CASES = {
-    "rotation-90": ((0.0, 0.0, 90.0), (0.0, 0.0, 0.0)),
-    "rotation-170": ((0.0, 0.0, 170.0), (0.0, 0.0, 0.0)),
-    "combined": ((-20.0, 10.0, 130.0), (3.5, 1.5, -2.5)),
-}
-SETTINGS = {"controller.period": 0.01, "controller.gain": 1.0, "controller.tolerance": 1e-4,
-            "max_time": 30.0, "camera.width": IMAGE_SIDE_PX, "camera.height": IMAGE_SIDE_PX,
-            "camera.cx": (IMAGE_SIDE_PX - 1) / 2, "camera.cy": (IMAGE_SIDE_PX - 1) / 2,
-            "camera.bounded_image": False}
+STUDY = "compare-laws"
 LAW_COLORS = {"ibvs": "tab:blue", "pbvs": "tab:orange", "2.5d": "tab:green"}
 
 
+def case_names() -> list[str]:
+    """The comparison's cases, by name, as the sweep file gives them."""
+    return [case["name"] for case in load_sweep(STUDY).cases]
+
+
 def comparison_scenario(case: str, law: str):
-    """The free-camera scenario of ``case`` (a name of CASES) under ``law``."""
-    if case not in CASES:
-        raise FieldError("case", f"must be one of {', '.join(CASES)} (got {case!r})")
-    scenario = load_scenario("example-7.1", {**SETTINGS, "controller.law": law})
-    rpy_deg, offset = CASES[case]
-    scenario.camera_pose_initial = Transform(
-        X_T_CF @ RigidTransform(RollPitchYaw(np.radians(rpy_deg)), offset))
-    scenario.name = f"{case}-{law}"
-    scenario.validate()
-    return scenario
+    """The scenario of one run of the comparison: ``case`` (a name) under ``law``."""
+    plan = plan_sweep(study_spec(STUDY, grid={"controller.law": [law]}, cases=[case]))
+    return plan.templates[0].load()
 
 
-def compare_laws(cases=tuple(CASES), laws=LAWS) -> dict:
-    """Every case under every law: {(case, law): RunResult}."""
-    return {(case, law): run(comparison_scenario(case, law)) for case in cases for law in laws}
+def compare_laws(cases=None, laws=LAWS) -> dict:
+    """Every case (by name; default all) under every law: {(case, law): RunResult}."""
+    runs = run_study(study_spec(STUDY, grid={"controller.law": list(laws)},
+                                cases=None if cases is None else list(cases)))
+    return {(run.case, run.grid["controller.law"]): run.result for run in runs}
 
 
 def out_of_view(series: dict) -> tuple[np.ndarray, np.ndarray]:

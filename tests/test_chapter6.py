@@ -6,9 +6,9 @@ import re
 import numpy as np
 import pytest
 
-from diagrams.cli import tracking_commands
+from diagrams import studies
 from diagrams.cli.main import main
-from diagrams.cli.tracking_commands import EXAMPLES
+from diagrams.studies import EXAMPLES
 from diagrams.scenarios.joint_tracking import (JointTrackingScenario, analytic_error,
                                                build_joint_tracking)
 from diagrams.scenarios.registry import load_scenario
@@ -19,7 +19,7 @@ def run_example(name, gains=None, controller=None, model_scales=None, duration=N
     """The example's study over its built-in scenario with these changes."""
     overrides = {"controller": controller, "max_time": duration}
     base = load_scenario(name, overrides={k: v for k, v in overrides.items() if v is not None})
-    return tracking_commands.run_example(name, base, gains, model_scales)
+    return studies.run_example(name, base, gains, model_scales)
 
 
 def norms(series, key, i):

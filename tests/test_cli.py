@@ -147,7 +147,7 @@ def test_progress_off_a_terminal_is_plain_lines_and_quiet_silences_it(tmp_path, 
 def test_progress_on_a_terminal_is_a_bar():
     import io
 
-    from diagrams.cli.console import Progress
+    from diagrams.outputs.console import Progress
 
     class Terminal(io.StringIO):
         def isatty(self):
@@ -164,7 +164,7 @@ def test_progress_on_a_terminal_is_a_bar():
 def test_verbosity_sets_our_logger_and_drakes_alike():
     import logging
 
-    from diagrams.cli.console import configure_logging
+    from diagrams.outputs.console import configure_logging
 
     for options, level in (({}, logging.INFO), ({"verbose": True}, logging.DEBUG),
                            ({"quiet": True}, logging.WARNING)):

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from diagrams.cli.example_7_5_commands import summary
+from diagrams.outputs.summary import summary
 from diagrams.cli.main import main
 from diagrams.plants.robots import SPHERICAL_ARM_D_PQ
 from diagrams.run.runner import run

@@ -8,7 +8,8 @@ from pydrake.common.schema import Transform
 from pydrake.math import RigidTransform, RotationMatrix
 
 from conftest import example_7_1
-from diagrams.cli.free_camera_commands import table_7_1
+from diagrams.outputs.summary import summary
+from diagrams.studies import table_7_1
 from diagrams.run.runner import run, run_loop
 from diagrams.sweep.engines import batch_run
 from diagrams.scenarios.free_camera import FreeCameraScenario, build_free_camera
@@ -184,7 +185,6 @@ def test_points_leaving_the_image_end_the_run_after_the_grace_time():
 
 def test_max_depth_is_over_points_in_front_of_the_camera():
     """A camera that starts past the board sees every point behind it: no depth to report."""
-    from diagrams.cli.run_commands import summary
     scenario = FreeCameraScenario(lost_grace_time=0.0, max_time=0.2)
     scenario.camera_pose_initial = Transform(RigidTransform([0.0, 0.0, 1.0]))
     metrics = run(scenario).metrics
@@ -220,7 +220,6 @@ def test_a_rendered_camera_stops_on_half_a_pixel_unless_told_otherwise():
 @pytest.mark.parametrize("kind", ["synthetic", "rendered"])
 def test_a_failure_during_the_run_ends_it_with_status_error_and_its_records(kind, tmp_path):
     from diagrams.outputs.plots import write_figures
-    from diagrams.cli.run_commands import summary
     scenario = FreeCameraScenario()
     scenario.camera.kind = kind
     loop = build_free_camera(scenario)
@@ -244,7 +243,6 @@ def test_a_failure_during_the_run_ends_it_with_status_error_and_its_records(kind
 
 def test_a_run_that_recorded_nothing_still_reports(tmp_path):
     from diagrams.outputs.plots import write_figures
-    from diagrams.cli.run_commands import summary
     scenario = FreeCameraScenario(max_time=0.02)  # before the first rendered frame is reported
     scenario.camera.kind = "rendered"
     result = run(scenario)

@@ -9,15 +9,16 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from diagrams.cli.run_commands import check_writable, number
-from diagrams.compare_laws import CASES, compare_laws, summary_rows, write_comparison
+from diagrams.cli.run_commands import check_writable
+from diagrams.compare_laws import case_names, compare_laws, summary_rows, write_comparison
+from diagrams.outputs.summary import number
 from ibvs.ibvs_law import LAWS
 
 
 def add_commands(subparsers) -> None:
     command = subparsers.add_parser(
         "compare-laws", help="IBVS, PBVS and 2.5-D servoing on the classic cases")
-    command.add_argument("--case", action="append", choices=list(CASES),
+    command.add_argument("--case", action="append", choices=case_names(),
                          help="a case to run (repeatable; default all)")
     command.add_argument("--law", action="append", choices=list(LAWS),
                          help="a law to run (repeatable; default all)")
@@ -29,7 +30,7 @@ def add_commands(subparsers) -> None:
 
 def run_comparison(args) -> int:
     check_writable("--out", args.out, folder=True)
-    results = compare_laws(tuple(args.case or CASES), tuple(args.law or LAWS))
+    results = compare_laws(args.case, tuple(args.law or LAWS))
     paths = write_comparison(results, args.out)
     print(f"{'case':<14}{'law':<6}{'status':<11}{'iterations':>10}{'retreat':>9}"
           f"{'off line (m)':>13}  target in view  reference in view")

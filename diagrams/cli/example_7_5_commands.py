@@ -2,10 +2,8 @@
 
 from __future__ import annotations
 
-import numpy as np
-
 from cameras.config import CAMERA_KINDS
-from diagrams.cli.run_commands import add_output_options, add_scenario_options, number, run_command
+from diagrams.cli.run_commands import add_output_options, add_scenario_options, run_command
 from diagrams.cli.tracking_commands import parse_numbers
 from ibvs.validation import FieldError
 
@@ -26,7 +24,7 @@ def add_commands(subparsers) -> None:
     parser.add_argument("--max-time", type=float, help="simulated time limit in s (default 8)")
     add_output_options(parser)
     parser.set_defaults(run=lambda args: run_command(
-        args, "example-7.5", FLAGS, customize=set_gains, describe=describe, summarize=summary))
+        args, "example-7.5", FLAGS, customize=set_gains, describe=describe))
 
 
 def set_gains(scenario, args) -> None:
@@ -40,14 +38,3 @@ def set_gains(scenario, args) -> None:
 
 def describe(scenario) -> str:
     return f"case {scenario.case}, {scenario.camera.kind} camera"
-
-
-def summary(metrics: dict) -> str:
-    u, v, dZ = metrics["final_error"]
-    return (f"  status {metrics['status']} after {metrics['sim_time_s']:.2f} s simulated, "
-            f"wall {metrics['wall_time_s']:.2f} s "
-            f"({number(metrics['realtime_factor'], '.2f')}x realtime); "
-            f"final |u| {u:.2g}, |v| {v:.2g}, |Z - Z_d| {dZ:.2g} m; peak torque "
-            f"{np.array2string(np.asarray(metrics['peak_torque']), precision=1)}; min singular "
-            f"value {number(metrics['min_singular_value'], '.3g')}"
-            + (f"; {metrics['error']}" if "error" in metrics else ""))

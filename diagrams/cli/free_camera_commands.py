@@ -7,22 +7,19 @@ otherwise (the status is printed), 2 on bad input.
 
 from __future__ import annotations
 
-import math
-from dataclasses import replace
 from pathlib import Path
 
 from diagrams.cli.run_commands import (add_camera_option, add_run_options,
-                                       add_scenario_options, check_output_paths, number,
+                                       add_scenario_options, check_output_paths,
                                        run_command, scenario_from_args)
 from diagrams.outputs.files import write_json
-from diagrams.run.runner import run
+from diagrams.outputs.summary import number
 from diagrams.scenarios.base import scenario_yaml
 from diagrams.scenarios.free_camera import example_7_1_pose, example_7_2_pose
+from diagrams.studies import table_7_1
 from ibvs.ibvs_law import INTERACTIONS
 from ibvs.validation import require_finite
 
-# Table 7.1's rotations about the optical axis: pi/4, pi/2, 3pi/4, 7pi/8, 99pi/100.
-TABLE_7_1_ANGLES_DEG = (45.0, 90.0, 135.0, 157.5, 178.2)
 RENDERED_SCALE = 0.05  # example-7.2 --camera rendered: the book's geometry scaled by 1/20
 
 
@@ -50,7 +47,8 @@ def add_commands(subparsers) -> None:
         args, "example-7.2-rendered" if args.camera == "rendered" else "example-7.2",
         customize=set_distance))
 
-    table = subparsers.add_parser("table-7-1", help="Table 7.1: range and singular value vs angle")
+    table = subparsers.add_parser("table-7-1", help="Table 7.1: range and singular value vs "
+                                  "angle (the built-in sweep table-7-1)")
     add_scenario_options(table)
     table.add_argument("--period", type=float,
                        help="sample period of the law in seconds (0 = continuous, the default)")
@@ -72,21 +70,6 @@ def set_distance(scenario, args) -> None:
         require_finite("--distance", args.distance)
         scale = RENDERED_SCALE if args.camera == "rendered" else 1.0
         scenario.camera_pose_initial = example_7_2_pose(args.distance, scale)
-
-
-def table_7_1(base) -> list[dict]:
-    """Rows of Table 7.1: ``base`` (an Example 7.1 scenario) run at each rotation angle."""
-    rows = []
-    for angle in TABLE_7_1_ANGLES_DEG:
-        metrics = run(replace(base, camera_pose_initial=example_7_1_pose(angle),
-                              name=f"example-7.1-rot{angle:g}deg")).metrics
-        rows.append({"angle_rad": math.radians(angle), "angle_over_pi": angle / 180.0,
-                     "max_range": metrics["max_depth"],
-                     "min_singular_value": metrics["min_singular_value"],
-                     "status": metrics["status"], "sim_time_s": metrics["sim_time_s"]})
-        if metrics["status"] == "interrupted":  # Ctrl-C ends the study, not just one run
-            break
-    return rows
 
 
 def run_table(args) -> int:

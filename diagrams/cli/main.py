@@ -13,7 +13,7 @@ import os
 import re
 import sys
 
-from diagrams.cli.console import add_verbosity_options, configure_logging
+from diagrams.outputs.console import configure_logging
 
 COMMAND_MODULES = (
     "diagrams.cli.eye_in_hand_commands",
@@ -50,6 +50,14 @@ class Parser(argparse.ArgumentParser):
 def one_line_error(error: Exception) -> str:
     """The error on one line: bad input reads ``<field>: <what is wrong> (got <value>)``."""
     return " ".join(str(error).split())
+
+
+def add_verbosity_options(parser) -> None:
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("-v", "--verbose", action="store_true",
+                       help="more messages (Drake's debug messages too)")
+    group.add_argument("-q", "--quiet", action="store_true",
+                       help="only warnings and errors; no progress")
 
 
 def build_parser() -> Parser:

@@ -16,12 +16,13 @@ from pathlib import Path
 import numpy as np
 
 from cameras.config import CAMERA_KINDS
-from diagrams.cli.console import LOGGER, Progress
+from diagrams.outputs.console import LOGGER, Progress
 from diagrams.outputs.files import (METRICS_FILE, SCENARIO_FILE, SERIES_FILE, new_results_dir,
                                    save_run, write_json, write_npz)
 from diagrams.outputs.meshcat import MeshcatView, add_meshcat_options
 from diagrams.outputs.plots import add_plots_option, write_figures
 from diagrams.outputs.report import write_report
+from diagrams.outputs.summary import summary
 from diagrams.outputs.video import CameraVideo, add_video_option
 from diagrams.run.loop import RunHook, RunResult
 from diagrams.run.runner import one_line, run_loop
@@ -107,8 +108,7 @@ def hooks_from_args(args) -> list[RunHook]:
     return hooks
 
 
-def run_command(args, name: str, flags=IBVS_FLAGS, customize=None, describe=None,
-                summarize=None) -> int:
+def run_command(args, name: str, flags=IBVS_FLAGS, customize=None, describe=None) -> int:
     """Runs the scenario of the command, writes what the options ask for and prints a
     summary; the exit status says whether it converged."""
     scenario = scenario_from_args(args, name, flags, customize)
@@ -129,7 +129,7 @@ def run_command(args, name: str, flags=IBVS_FLAGS, customize=None, describe=None
         result = run_loop(loop, progress)
     finally:
         progress.close()
-    return report_run(args, result, summarize or summary, out)
+    return report_run(args, result, out)
 
 
 def describe_ibvs(scenario) -> str:
@@ -138,10 +138,10 @@ def describe_ibvs(scenario) -> str:
             f"period {controller.period:g} s")
 
 
-def report_run(args, result: RunResult, summarize, out: Path | None) -> int:
+def report_run(args, result: RunResult, out: Path | None) -> int:
     """After a run: writes its metrics and series first, then the optional outputs the options
     ask for (one that fails is reported in one line and listed under the metrics'
-    ``output_errors``, never costing the rest), then prints ``summarize(metrics)``; the exit
+    ``output_errors``, never costing the rest), then prints its summary line; the exit
     status says how the run ended."""
     paths = write_outputs(args, result, out)
     for path in paths:
@@ -169,7 +169,7 @@ def report_run(args, result: RunResult, summarize, out: Path | None) -> int:
         for path in paths:
             if path.name == METRICS_FILE or path == args.json:
                 write_json(path, result.metrics)
-    print(summarize(result.metrics))
+    print(summary(result.metrics))
     return exit_status(result.metrics["status"])
 
 
@@ -188,24 +188,6 @@ def write_outputs(args, result: RunResult, out: Path | None) -> list[Path]:
     if args.npz is not None:
         paths.append(write_npz(args.npz, result.series))
     return paths
-
-
-def number(value, spec: str) -> str:
-    """``value`` formatted with ``spec``, or n/a for a value a run could not measure (None or
-    not finite)."""
-    return "n/a" if value is None or not np.isfinite(value) else format(value, spec)
-
-
-def summary(metrics: dict) -> str:
-    iterations = metrics["iterations"]
-    return (f"  status {metrics['status']} after {metrics['sim_time_s']:.2f} s simulated"
-            + (f" (converged at sample {iterations})" if iterations is not None else "")
-            + f", wall {metrics['wall_time_s']:.2f} s; final error "
-            f"{number(metrics['final_error_px'], '.3g')} px; max depth "
-            f"{number(metrics['max_depth'], '.4g')}; min singular value "
-            f"{number(metrics['min_singular_value'], '.3g')}"
-            + (f"; {metrics['error']}" if "error" in metrics else ""))
-
 
 
 def check_output_paths(args) -> None:

@@ -8,7 +8,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from diagrams.cli.console import LOGGER
+from diagrams.outputs.console import LOGGER
 from diagrams.sweep.spec import builtin_sweeps, load_sweep
 from ibvs.validation import FieldError
 

@@ -106,8 +106,7 @@ def diagram_task(template, index: int, values: dict) -> dict:
     """The row of run ``index``: the scenario ``template`` with its dotted ``values``, run as a
     full Drake diagram."""
     try:
-        scenario = apply_values(template.scenario(), values)
-        metrics = run(scenario).metrics
+        metrics = run(apply_values(template.scenario(), values)).metrics
     except Exception as error:  # noqa: BLE001 -- a run that raises is a row, not the sweep
         return {"run": index, **error_row(error)}
     row = {"run": index, **{name: number(metrics.get(name)) for name in METRICS}}

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from diagrams.cli.console import LOGGER
+from diagrams.outputs.console import LOGGER
 from diagrams.outputs.files import write_atomically
 from diagrams.sweep.engines import METRICS, batch_task, diagram_task
 from diagrams.sweep.spec import SweepPlan, SweepSpec, plan_sweep

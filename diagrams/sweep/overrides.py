@@ -26,11 +26,14 @@ class Template:
         sets the same sampled paths, so one run's values never leak into the next)."""
         key = (self.kind, self.text)
         if key not in _LOADED:
-            from diagrams.scenarios.registry import KINDS  # the registry imports every kind
             _LOADED.clear()  # one template at a time: a worker's tasks come grouped
-            _LOADED[key] = merge_yaml(KINDS[self.kind].schema(), text=self.text,
-                                      origin="template")
+            _LOADED[key] = self.load()
         return _LOADED[key]
+
+    def load(self):
+        """A new scenario object of ``text``."""
+        from diagrams.scenarios.registry import KINDS  # the registry imports every kind
+        return merge_yaml(KINDS[self.kind].schema(), text=self.text, origin="template")
 
 
 _LOADED: dict = {}

@@ -21,13 +21,14 @@ from diagrams.sweep.spec import column_value
 
 def run_groups(plan, table: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
     """(label, rows) per case (when the sweep has several) and grid group, in the file's
-    order; a case is labelled by its fields."""
+    order; a case is labelled by its name, or else its fields."""
     cases = plan.spec.cases
     if len(cases) < 2 or table.empty:
         return grid_groups(plan, table)
     groups = []
     for c, case in enumerate(cases):
-        label = ", ".join(f"{name}={column_value(value)}" for name, value in flat(case).items())
+        label = case.get("name") or ", ".join(f"{name}={column_value(value)}"
+                                              for name, value in flat(case).items())
         for grid_label, rows in grid_groups(plan, table[table["case"] == c]):
             groups.append((label if grid_label == "all runs" else f"{label}, {grid_label}",
                            rows))

@@ -1,5 +1,5 @@
-"""What a person sees on the console: messages through `logging` (``--verbose``, ``--quiet``;
-Drake's own messages come through its ``drake`` logger, the same handler), and the progress of a
+"""What a person sees on the console: messages through `logging` (verbose or quiet; Drake's own
+messages come through its ``drake`` logger, the same handler), and the progress of a
 run over simulated time: a tqdm bar on a terminal, plain lines (each with a newline) otherwise,
 so that a log file or a notebook cell stays readable."""
 
@@ -13,14 +13,6 @@ from tqdm import tqdm
 
 LOGGER = logging.getLogger("ibvs")
 PLAIN_PROGRESS_PERIOD_S = 1.0  # simulated seconds between plain progress lines
-
-
-def add_verbosity_options(parser) -> None:
-    group = parser.add_mutually_exclusive_group()
-    group.add_argument("-v", "--verbose", action="store_true",
-                       help="more messages (Drake's debug messages too)")
-    group.add_argument("-q", "--quiet", action="store_true",
-                       help="only warnings and errors; no progress")
 
 
 def configure_logging(verbose: bool = False, quiet: bool = False) -> None:

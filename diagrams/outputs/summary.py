@@ -1,0 +1,51 @@
+"""A run's summary on one line, as the command line prints it after the run: the status, the
+time, and what the run's kind measures (the final error, the retreat, the torques)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def number(value, spec: str) -> str:
+    """``value`` formatted with ``spec``, or n/a for a value a run could not measure (None or
+    not finite)."""
+    return "n/a" if value is None or not np.isfinite(value) else format(value, spec)
+
+
+def summary(metrics: dict) -> str:
+    """The run's line, by its kind."""
+    line = {"example-7.5": example_7_5_summary,
+            "joint-tracking": tracking_summary}.get(metrics.get("kind"), ibvs_summary)(metrics)
+    return line + (f"; {metrics['error']}" if "error" in metrics else "")
+
+
+def ibvs_summary(metrics: dict) -> str:
+    iterations = metrics["iterations"]
+    return (f"  status {metrics['status']} after {metrics['sim_time_s']:.2f} s simulated"
+            + (f" (converged at sample {iterations})" if iterations is not None else "")
+            + f", wall {metrics['wall_time_s']:.2f} s; final error "
+            f"{number(metrics['final_error_px'], '.3g')} px; max depth "
+            f"{number(metrics['max_depth'], '.4g')}; min singular value "
+            f"{number(metrics['min_singular_value'], '.3g')}")
+
+
+def tracking_summary(metrics: dict) -> str:
+    if "gains" not in metrics:  # it failed before its first record
+        return f"  {metrics['controller']}: status {metrics['status']}"
+    text = (f"  {metrics['controller']} gains {metrics['gains']} model scale "
+            f"{metrics['model_scale']:g}: final error {metrics['final_error_norm']:.3g}, peak "
+            f"torque {np.array2string(np.asarray(metrics['peak_torque']), precision=3)}, "
+            f"{number(metrics['realtime_factor'], '.1f')}x realtime")
+    if "analytic_deviation" in metrics:
+        text += f", deviation from the analytic error {metrics['analytic_deviation']:.2g}"
+    return text
+
+
+def example_7_5_summary(metrics: dict) -> str:
+    u, v, dZ = metrics["final_error"]
+    return (f"  status {metrics['status']} after {metrics['sim_time_s']:.2f} s simulated, "
+            f"wall {metrics['wall_time_s']:.2f} s "
+            f"({number(metrics['realtime_factor'], '.2f')}x realtime); "
+            f"final |u| {u:.2g}, |v| {v:.2g}, |Z - Z_d| {dZ:.2g} m; peak torque "
+            f"{np.array2string(np.asarray(metrics['peak_torque']), precision=1)}; min singular "
+            f"value {number(metrics['min_singular_value'], '.3g')}")

@@ -1,0 +1,6 @@
+# Example 6.6 over the book's gain pairs (g0, g1): one run each of the built-in scenario
+# example-6.6. `ibvs-sim example-6.6` prints a line per run.
+scenario: example-6.6
+grid:
+  gains: [[1.0, 1.0], [5.0, 5.0], [10.0, 10.0], [100.0, 100.0]]
+engine: diagram
