@@ -83,3 +83,25 @@ def test_tests_and_notebooks_call_only_main_of_the_command_line():
                          and module not in ("diagrams.cli.main", "diagrams.cli.main.main"))
             for name, modules in client_imports().items()}
     assert {name: modules for name, modules in used.items() if modules} == {}
+
+
+FILE_SECTIONS = ("camera.", "controller.", "extractor.", "target_board.", "marker_board.",
+                 "simulator.")
+FIELD_CALLS = ("FieldError", "require_finite", "require_positive", "require_non_negative",
+               "require_choice", "require_at_most")
+
+
+@pytest.mark.parametrize("top", ["ibvs", "cameras"])
+def test_the_math_and_the_cameras_name_fields_in_their_own_terms(top):
+    """No YAML path of a scenario file in ibvs/ or cameras/: they name their own parameters
+    (``fx``), and the scenario layer says where a file has them (``camera.fx``)."""
+    found = []
+    for path in sorted((REPOSITORY / top).rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Call) and getattr(node.func, "id", None) in FIELD_CALLS \
+                    and node.args:
+                first = node.args[0]
+                text = first.value if isinstance(first, ast.Constant) else ast.unparse(first)
+                if isinstance(text, str) and text.lstrip("f\"'").startswith(FILE_SECTIONS):
+                    found.append(f"{path.name}:{node.lineno} {text}")
+    assert found == []
