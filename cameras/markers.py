@@ -29,7 +29,7 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser
 
 from cameras.targets import BOARD_RECESS
-from ibvs.validation import FieldError, require_finite, require_positive
+from ibvs.validation import FieldError, require_finite, require_positive, shown
 
 DICTIONARY_NAMES = tuple(sorted(name for name in dir(cv2.aruco) if name.startswith("DICT_")))
 MAX_TEXTURE_PX = 8192  # per side: within every OpenGL's texture limit
@@ -108,7 +108,7 @@ class MarkerBoardConfig:
             first_of[marker.id] = k
             require_positive(f"{name}.size", marker.size)
             if len(marker.position) != 2:
-                raise FieldError(f"{name}.position", f"must be [x, y] (got {marker.position})")
+                raise FieldError(f"{name}.position", f"must be [x, y] (got {shown(marker.position)})")
             for value in marker.position:
                 require_finite(f"{name}.position", value)
             require_finite(f"{name}.yaw_deg", marker.yaw_deg)
@@ -126,7 +126,7 @@ class MarkerBoardConfig:
         if len(self.board_rgba) != 4 or not all(
                 0 <= require_finite(f"board_rgba", c) <= 1 for c in self.board_rgba):
             raise FieldError(f"board_rgba", f"must be 4 numbers in [0, 1] "
-                             f"(got {self.board_rgba})")
+                             f"(got {shown(self.board_rgba)})")
         require_positive(f"board_thickness", self.board_thickness)
         ppm = require_positive(f"texture_px_per_m", self.texture_px_per_m)
         smallest = min(m.cell(dictionary) for m in self.markers)

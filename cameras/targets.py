@@ -18,7 +18,8 @@ import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.parsing import Parser
 
-from ibvs.validation import FieldError, require_finite, require_non_negative, require_positive
+from ibvs.validation import (FieldError, require_finite, require_non_negative, require_positive,
+                             shown)
 
 # The dot discs span z in [0, DOT_THICKNESS] (front face exactly on z = 0) and the board starts
 # BOARD_RECESS behind them, so the dots win the depth test with no visible side wall to speak of.
@@ -50,7 +51,7 @@ class TargetBoardConfig:
             rgba = getattr(self, name)
             if len(rgba) != 4 or not all(0 <= require_finite(f"{name}", c) <= 1
                                          for c in rgba):
-                raise FieldError(f"{name}", f"must be 4 numbers in [0, 1] (got {rgba})")
+                raise FieldError(f"{name}", f"must be 4 numbers in [0, 1] (got {shown(rgba)})")
         r = self.dot_radii(len(p))
         gaps = np.linalg.norm(p[:, None, :2] - p[None, :, :2], axis=-1) - r[:, None] - r[None, :]
         np.fill_diagonal(gaps, np.inf)

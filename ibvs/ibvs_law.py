@@ -43,9 +43,10 @@ MIN_POINTS = 3
 MAX_GAIN = 1e4
 
 # Step statuses: `ok`; `rank_deficient` (L_hat lost rank: the twist uses what is left);
-# `not_enough_features` (too few points, or no pose for a pose-based law) and `invalid_depth`
-# (the twist is held at zero).
-STEP_STATUSES = ("ok", "rank_deficient", "not_enough_features", "invalid_depth")
+# `not_enough_features` (too few points, or no pose for a pose-based law), `invalid_depth` and
+# `waiting` (nothing measured yet: a camera's first delayed frame has not arrived); the twist
+# is then held at zero.
+STEP_STATUSES = ("ok", "rank_deficient", "not_enough_features", "invalid_depth", "waiting")
 
 
 @dataclass

@@ -128,6 +128,18 @@ def test_a_synthetic_lens_the_controller_knows_changes_nothing_and_one_it_ignore
     assert np.abs(ignored.series["features"][0] - plain.series["features"][0]).max() > 1e-3
 
 
+@pytest.mark.parametrize("camera", ["synthetic", pytest.param("rendered",
+                                                             marks=pytest.mark.slow)])
+def test_a_latency_longer_than_the_grace_time_is_waited_for_not_lost(camera):
+    """Until the first delayed frame arrives nothing is measured, which is not a point lost:
+    a 1.2 s latency (more than the 1 s grace time) converges."""
+    result = run_scenario("visp-4pts" if camera == "synthetic" else "free-camera",
+                          {"camera.latency": 1.2, "camera.kind": camera,
+                           "controller.tolerance": 1e-4, "max_time": 40.0})
+    assert result.status == "converged"
+    assert result.metrics["iterations"] > 30  # frame 0 reaches the controller at sample 30
+
+
 class RawLogs(RunHook):
     """Keeps every logger's raw samples (time-aligned, not paired by image)."""
 
@@ -146,7 +158,7 @@ def test_latency_shifts_the_measurement_by_whole_frames(frames):
     exact = hook.logs["exact"][:, :2 * n]  # the image at each sample
     # What reached the controller at sample k is the image of sample k - frames ...
     np.testing.assert_array_equal(hook.logs["features"][frames:], exact[:-frames])
-    assert not np.any(hook.logs["visible"][:frames])  # nothing before the first arrives
+    assert np.all(hook.logs["visible"][:frames] < 0)  # nothing measured before the first
     # ... and the law's error held after sample k (logged at k + 1) is that image's.
     error = hook.logs["controller"][1 + frames:, 6:6 + 2 * n]
     np.testing.assert_allclose(error, exact[:-(1 + frames)] - result.series["desired_features"],

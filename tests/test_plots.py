@@ -90,7 +90,7 @@ def drop_a_point(run_dir):
     np.savez(run_dir / "trajectory.npz", **series)
 
 
-BREAKAGES = {"malformed metrics.json": (break_metrics, "malformed metrics"),
+BREAKAGES = {"malformed metrics.json": (break_metrics, "metrics.json: malformed JSON"),
              "one point fewer in one array": (drop_a_point, "different numbers of points"),
              "no trajectory.npz": (drop_series, "no trajectory.npz"),
              "a series of the wrong length": (truncate_a_series, "twist has shape"),

@@ -21,7 +21,7 @@ from diagrams.outputs.files import (METRICS_FILE, SCENARIO_FILE, SERIES_FILE, ne
                                    save_run, write_json, write_npz)
 from diagrams.outputs.meshcat import MeshcatView, add_meshcat_options
 from diagrams.outputs.plots import add_plots_option, write_figures
-from diagrams.outputs.report import write_report
+from diagrams.outputs.report import gather_media, write_report
 from diagrams.outputs.summary import summary
 from diagrams.outputs.video import CameraVideo, add_video_option
 from diagrams.run.loop import RunHook, RunResult
@@ -154,7 +154,11 @@ def report_run(args, result: RunResult, out: Path | None) -> int:
         optional.append(("--plots", lambda: write_figures(result.series, result.metrics,
                                                           args.plots)))
     if args.report:
-        optional.append(("--report", lambda: [write_report(out)]))
+        def report():
+            result.metrics.update(gather_media(out, result.metrics))
+            write_json(out / METRICS_FILE, result.metrics)
+            return [write_report(out)]
+        optional.append(("--report", report))
     failed = False
     for option, write in optional:
         try:

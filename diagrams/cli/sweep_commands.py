@@ -1,7 +1,8 @@
-"""`ibvs-sim sweep SWEEP [--out DIR] [--workers N] [--scheduler ADDRESS] [--resume]`: many runs
-of a scenario on Dask (diagrams.sweep). SWEEP is a sweep file or a built-in sweep's name; a bad
-sweep file is bad input (exit status 2). The status is 0 when every run ran (whatever its own
-status), 1 when one raised (status `error`)."""
+"""`ibvs-sim sweep SWEEP [--out DIR] [--workers N] [--scheduler ADDRESS] [--resume | --overwrite]`:
+many runs of a scenario on Dask (diagrams.sweep). SWEEP is a sweep file or a built-in sweep's
+name; a bad sweep file is bad input (exit status 2). The exit status is 0 when every run ran
+(whatever its own status), 1 when one raised (status `error`: the page lists them), 130 when
+Ctrl-C stopped the sweep (the runs finished are kept; `--resume` goes on)."""
 
 from __future__ import annotations
 
@@ -28,13 +29,17 @@ def add_commands(subparsers) -> None:
     command.add_argument("sweep_file", metavar="SWEEP",
                          help="a sweep YAML file, or the name of a built-in sweep")
     command.add_argument("--out", type=Path, metavar="DIR",
-                         help="the output folder (default: results/sweep-<name>-<time>)")
+                         help="the output folder, new or empty (default: "
+                              "results/sweep-<name>-<time>)")
     command.add_argument("--workers", type=positive_int, metavar="N",
                          help="worker processes of the local cluster (default: the cores)")
     command.add_argument("--scheduler", metavar="ADDRESS",
                          help="an existing Dask scheduler (tcp://host:8786) instead")
-    command.add_argument("--resume", action="store_true",
-                         help="skip the runs already in DIR/runs.csv (needs --out)")
+    again = command.add_mutually_exclusive_group()
+    again.add_argument("--resume", action="store_true",
+                       help="go on with the sweep in DIR: skip the runs it has (needs --out)")
+    again.add_argument("--overwrite", action="store_true",
+                       help="replace the sweep DIR holds (its files only)")
     command.set_defaults(run=sweep_command)
 
 
@@ -47,10 +52,17 @@ def sweep_command(args) -> int:
     from diagrams.sweep.execute import default_out_dir, sweep  # pandas, only for a sweep
     spec = load_sweep(args.sweep_file)
     out = args.out if args.out is not None else default_out_dir(spec)
-    table = sweep(spec, out, args.workers, args.scheduler, args.resume, progress=not args.quiet)
+    try:
+        table = sweep(spec, out, args.workers, args.scheduler, args.resume,
+                      progress=not args.quiet, overwrite=args.overwrite)
+    except KeyboardInterrupt:
+        LOGGER.warning("ibvs-sim: interrupted; the runs finished are in %s (--resume --out %s "
+                       "goes on)", out, out)
+        return 130
     errors = int((table["status"] == "error").sum()) if len(table) else 0
     converged = int(table["converged"].sum()) if len(table) else 0
     LOGGER.info("%s: %d runs, %d converged, %d errors", spec.name, len(table), converged, errors)
     for path in sorted(out.iterdir()):
-        print(f"  wrote {path}")
+        if not path.name.startswith("."):
+            print(f"  wrote {path}")
     return 1 if errors else 0

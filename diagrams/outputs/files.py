@@ -46,8 +46,10 @@ def write_atomically(path, write) -> Path:
             os.fsync(file.fileno())
             os.chmod(file.name, 0o666 & ~current_umask())
         except BaseException:
-            file.close()
-            os.unlink(file.name)
+            try:
+                file.close()  # may fail again (a full disk): the file goes all the same
+            finally:
+                os.unlink(file.name)
             raise
     os.replace(file.name, path)
     return path

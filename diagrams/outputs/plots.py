@@ -50,43 +50,84 @@ POINT_COUNTS = {"visible": lambda a: a.shape[1], "features_px": lambda a: a.shap
                 "desired_features_px": lambda a: a.shape[0]}
 
 
+# The types of the metrics a figure or a page reads, when present.
+METRIC_TYPES = {"status": str, "scenario": str, "kind": str, "video": dict,
+                "meshcat_html": str, "camera_kind": str, "iterations": (int, type(None)),
+                "sim_time_s": (int, float), "final_error_px": (int, float, type(None)),
+                "max_depth": (int, float, type(None))}
+# The shape of one sample of a series, when it is fixed (N: the number of points).
+SAMPLE_SHAPES = {"twist": (6,), "camera_position": (3,), "camera_rotation": (3, 3),
+                 "p_CP": (None, 3), "features_px": (None, 2), "error_norm": (),
+                 "error_px_norm": (), "min_singular_value": ()}
+
+
 def load_run(run_dir) -> tuple[dict, dict]:
     """(series, metrics) of a finished run folder (`metrics.json`, `trajectory.npz`).
 
-    Raises ValueError with a one-line message when the folder is missing or malformed."""
+    A run folder is untrusted input: each file and field is checked, and anything malformed
+    is a FieldError naming the file and the field."""
     run_dir = Path(run_dir)
     if not run_dir.is_dir():
-        raise FieldError(f"{run_dir}", f"no such run folder")
+        raise FieldError(str(run_dir), "no such run folder")
     for name in (METRICS_FILE, SERIES_FILE):
         if not (run_dir / name).is_file():
-            raise FieldError(f"{run_dir}", f"not a run folder (no {name})")
+            raise FieldError(str(run_dir), f"not a run folder (no {name})")
+    metrics = read_json_file(run_dir / METRICS_FILE, dict)
+    for key, kind in METRIC_TYPES.items():
+        value = metrics.get(key)
+        if key in metrics and (isinstance(value, bool) or not isinstance(value, kind)):
+            wanted = {dict: "a mapping", str: "text"}.get(kind, "a number (or null)")
+            raise FieldError(str(run_dir / METRICS_FILE), f"{key}: not {wanted} (got "
+                             f"{json.dumps(value)[:40]})")
+    if "video" in metrics and not isinstance(metrics["video"].get("file", ""), str):
+        raise FieldError(str(run_dir / METRICS_FILE), "video.file: not a file name")
+    path = run_dir / SERIES_FILE
     try:
-        metrics = json.loads((run_dir / METRICS_FILE).read_text())
-    except (ValueError, OSError) as error:
-        raise FieldError(str(run_dir / METRICS_FILE), f"malformed metrics: {error}") from None
-    if not isinstance(metrics, dict):
-        raise FieldError(str(run_dir / METRICS_FILE), f"malformed metrics: not a JSON object")
-    try:
-        with np.load(run_dir / SERIES_FILE, allow_pickle=False) as data:
+        with np.load(path, allow_pickle=False) as data:
             series = {key: data[key] for key in data.files}
     except (ValueError, OSError, EOFError, zipfile.BadZipFile) as error:
-        raise FieldError(str(run_dir / SERIES_FILE), f"malformed time series: {error}") from None
+        raise FieldError(str(path), f"malformed time series: {error}") from None
     for key, value in series.items():
         if not isinstance(value, np.ndarray):  # a member with no .npy header reads as bytes
-            raise FieldError(str(run_dir / SERIES_FILE), f"member {key} is not an array (a "
-                             "damaged file)")
-    if "t" not in series or series["t"].ndim != 1:
-        raise FieldError(str(run_dir / SERIES_FILE), f"malformed time series: no 1-D time array t")
+            raise FieldError(str(path), f"member {key} is not an array (a damaged file)")
+    time_key = "t" if "t" in series else "time"
+    if time_key not in series or series[time_key].ndim != 1:
+        raise FieldError(str(path), "malformed time series: no 1-D time array t")
+    count = len(series[time_key])
     for key in TIME_SERIES:
-        if key in series and (series[key].ndim == 0 or len(series[key]) != len(series["t"])):
-            raise FieldError(str(run_dir / SERIES_FILE), f"malformed time series: {key} has shape "
-                             f"{series[key].shape}, expected {len(series['t'])} samples first")
-    counts = {key: count(series[key]) for key, count in POINT_COUNTS.items()
+        if key in series and (series[key].ndim == 0 or len(series[key]) != count):
+            raise FieldError(str(path), f"malformed time series: {key} has shape "
+                             f"{series[key].shape}, expected {count} samples first")
+    for key, shape in SAMPLE_SHAPES.items():
+        if key in series and (series[key].ndim != 1 + len(shape) or any(
+                size is not None and size != actual
+                for size, actual in zip(shape, series[key].shape[1:]))):
+            wanted = ", ".join("N" if size is None else str(size) for size in shape)
+            raise FieldError(str(path), f"{key}: has shape {series[key].shape}, expected "
+                             f"({count}{', ' if shape else ''}{wanted})")
+    counts = {key: number(series[key]) for key, number in POINT_COUNTS.items()
               if key in series and series[key].ndim >= 2}
     if len(set(counts.values())) > 1:
-        raise FieldError(str(run_dir / SERIES_FILE), f"malformed time series: the arrays hold "
-                         f"different numbers of points ({counts})")
+        raise FieldError(str(path), f"malformed time series: the arrays hold different "
+                         f"numbers of points ({counts})")
     return series, metrics
+
+
+def read_json_file(path: Path, kind: type):
+    """The JSON value of the file ``path``, which must be a ``kind`` (dict or list); a
+    FieldError naming the file otherwise."""
+    try:
+        value = json.loads(path.read_bytes().decode("utf-8"))
+    except UnicodeDecodeError as error:
+        raise FieldError(str(path), f"not UTF-8 text at byte {error.start}") from None
+    except RecursionError:
+        raise FieldError(str(path), "malformed JSON: nested too deeply") from None
+    except (ValueError, OSError) as error:
+        raise FieldError(str(path), f"malformed JSON: {error}") from None
+    if not isinstance(value, kind):
+        raise FieldError(str(path), f"malformed: not a JSON "
+                         f"{'object' if kind is dict else 'array'}")
+    return value
 
 
 def agg_figure(figsize, **options) -> Figure:

@@ -12,12 +12,12 @@ figures, and the video's duration once its metadata is read.
 from __future__ import annotations
 
 import html
-import json
 import shutil
 from pathlib import Path
 
 from diagrams.outputs.files import SCENARIO_FILE, write_atomically
-from diagrams.outputs.plots import load_run, write_figures
+from diagrams.outputs.plots import load_run, read_json_file, write_figures
+from ibvs.validation import FieldError
 
 REPORT_FILE = "report.html"
 FIGURES_DIR = "figures"
@@ -93,7 +93,8 @@ def write_report(run_dir) -> Path:
                   f'<iframe src="{html.escape(replay)}" title="Meshcat replay"></iframe>']
     if scenario.is_file():
         parts += ["<h2>Scenario</h2>",
-                  f"<pre>{html.escape(scenario.read_text(encoding='utf-8'))}</pre>"]
+                  f"<pre>{html.escape(scenario.read_text(encoding='utf-8', errors='replace'))}"
+                  "</pre>"]
     return write_page(run_dir, f"{metrics.get('scenario', 'run')}: {metrics.get('status')}",
                       parts)
 
@@ -101,10 +102,11 @@ def write_report(run_dir) -> Path:
 def write_sweep_report(sweep_dir: Path) -> Path:
     """Writes the sweep folder's page: the summary per group, the figures it holds, the runs
     that did not converge (at most MAX_LISTED_FAILURES) and the resolved sweep file."""
-    import pandas as pd  # only here: the command line starts faster without it
-    summary = json.loads((sweep_dir / "summary.json").read_text())
-    runs = pd.read_csv(sweep_dir / "runs.csv")
+    summary = read_json_file(sweep_dir / "summary.json", dict)
+    runs = read_runs_table(sweep_dir / "runs.csv")
     groups = summary.get("groups") or []
+    if not isinstance(groups, list) or not all(isinstance(group, dict) for group in groups):
+        raise FieldError(str(sweep_dir / "summary.json"), "groups: not a list of objects")
     header = "".join(f"<th>{html.escape(name)}</th>" for name in SUMMARY_COLUMNS)
     rows = "".join("<tr>" + "".join(f"<td>{html.escape(readable(group.get(name)))}</td>"
                                     for name in SUMMARY_COLUMNS) + "</tr>\n" for group in groups)
@@ -139,8 +141,24 @@ def write_sweep_report(sweep_dir: Path) -> Path:
     sweep_file = sweep_dir / "sweep.yaml"
     if sweep_file.is_file():
         parts += ["<h2>Sweep file</h2>",
-                  f"<pre>{html.escape(sweep_file.read_text(encoding='utf-8'))}</pre>"]
+                  f"<pre>{html.escape(sweep_file.read_text(encoding='utf-8', errors='replace'))}"
+                  "</pre>"]
     return write_page(sweep_dir, f"sweep {summary.get('sweep')}", parts)
+
+
+def read_runs_table(path: Path):
+    """A sweep's runs.csv as a DataFrame; a FieldError naming the file when it is empty, not
+    text, or has no status column."""
+    import pandas as pd  # only here: the command line starts faster without it
+    try:
+        runs = pd.read_csv(path, encoding="utf-8")
+    except pd.errors.EmptyDataError:
+        raise FieldError(str(path), "empty: no header, no runs") from None
+    except (UnicodeDecodeError, pd.errors.ParserError, ValueError) as error:
+        raise FieldError(str(path), f"malformed: {' '.join(str(error).split())}") from None
+    if "status" not in runs.columns:
+        raise FieldError(str(path), "no status column (not a sweep's table)")
+    return runs
 
 
 def write_page(folder: Path, title: str, parts: list[str]) -> Path:
@@ -182,16 +200,31 @@ def readable(value) -> str:
 
 
 def sibling(run_dir: Path, file) -> str | None:
-    """``file`` as a path relative to ``run_dir``, copied into it when it lies elsewhere; None
-    when there is none."""
-    if not file:
+    """``file`` as a path relative to ``run_dir`` when it is a file inside it; None otherwise.
+    A run folder is untrusted input: its page shows only what the folder holds."""
+    if not isinstance(file, str) or not file:
         return None
-    path = Path(file)
-    if not path.is_file():
-        return None
+    path = Path(file) if Path(file).is_absolute() else run_dir / file
     try:
-        return str(path.resolve().relative_to(run_dir.resolve()))
-    except ValueError:
-        shutil.copy2(path, run_dir / path.name)
-        return path.name
+        inside = path.resolve().relative_to(run_dir.resolve())
+    except (ValueError, OSError):
+        return None
+    return str(inside) if path.is_file() else None
+
+
+def gather_media(run_dir: Path, metrics: dict) -> dict:
+    """The run's metrics with its video and Meshcat replay copied into ``run_dir`` when they
+    were written elsewhere (the run just made them: they are trusted), named there by the
+    folder's relative path, so that its page can show them."""
+    metrics = dict(metrics)
+    video = metrics.get("video")
+    for get, put in ((lambda: (video or {}).get("file"),
+                      lambda name: metrics.__setitem__("video", {**video, "file": name})),
+                     (lambda: metrics.get("meshcat_html"),
+                      lambda name: metrics.__setitem__("meshcat_html", name))):
+        file = get()
+        if isinstance(file, str) and Path(file).is_file() and sibling(run_dir, file) is None:
+            shutil.copy2(file, run_dir / Path(file).name)
+            put(Path(file).name)
+    return metrics
 

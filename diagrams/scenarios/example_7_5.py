@@ -91,7 +91,7 @@ class Example75Scenario(Scenario):
                              f"{shown(self.target_position)})")
         require_positive("depth_desired", self.depth_desired)
         if len(self.gains) != 2:
-            raise FieldError("gains", f"must be a pair g0, g1 (got {self.gains})")
+            raise FieldError("gains", f"must be a pair g0, g1 (got {shown(self.gains)})")
         for name in ("second_dot_offset", "tolerance", "depth_tolerance", "lost_grace_time",
                      "plant_time_step", "record_period"):
             require_positive(name, getattr(self, name))

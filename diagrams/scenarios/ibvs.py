@@ -115,13 +115,16 @@ class ResolvedIbvs:
         return self.scenario.camera.kind == "rendered"
 
 
+DEFAULT_TARGET_POINTS = [[-0.1, -0.1, 0.0], [0.1, -0.1, 0.0], [0.1, 0.1, 0.0], [-0.1, 0.1, 0.0]]
+
+
 @dataclass
 class IbvsScenario(Scenario):
     """What every IBVS scenario has: the target, the desired image, the camera, the law, and
     the rules that end a run. Scenarios add how the camera moves."""
 
-    target_points: list[list[float]] = field(default_factory=lambda: [
-        [-0.1, -0.1, 0.0], [0.1, -0.1, 0.0], [0.1, 0.1, 0.0], [-0.1, 0.1, 0.0]])
+    target_points: list[list[float]] = field(
+        default_factory=lambda: [list(point) for point in DEFAULT_TARGET_POINTS])
     camera_pose_desired: Transform = field(
         default_factory=lambda: Transform(RigidTransform([0.0, 0.0, -0.75])))
     desired_features_px: list[list[float]] = field(default_factory=list)
@@ -207,6 +210,10 @@ class IbvsScenario(Scenario):
     def resolved_target_points(self) -> np.ndarray:
         """p_TP (N, 3): ``target_points``, or the corners of the markers of ``marker_board``."""
         if self.target == "markers":
+            if self.target_points != DEFAULT_TARGET_POINTS:
+                raise FieldError("target_points", "is not used with target markers (the "
+                                 "markers' corners are the target points): give the markers in "
+                                 "marker_board, and no target_points")
             with fields_of("marker_board"):
                 self.marker_board.validate()
             return corner_points(self.marker_board)
@@ -283,9 +290,10 @@ class IbvsScenario(Scenario):
         p_CP = (X_CT.rotation().matrix() @ points.T).T + X_CT.translation()
         if np.any(p_CP[:, 2] <= 0):
             i = int(np.flatnonzero(p_CP[:, 2] <= 0)[0])
-            raise FieldError(f"target_points[{i}]", f"is behind the camera at "
-                             f"camera_pose_desired (depth {p_CP[i, 2]:.3g} m); the depth must "
-                             "be > 0")
+            name, what = self.named_point(i)
+            raise FieldError(name if self.target == "markers" else f"target_points[{i}]",
+                             f"{what} is behind the camera at camera_pose_desired (depth "
+                             f"{p_CP[i, 2]:.3g} m); the depth must be > 0")
         if not self.desired_features_px:
             ideal = camera.project_normalized(p_CP)
             return camera.normalized_to_pixel(distort_normalized(ideal, self.camera.distortion)
@@ -315,9 +323,9 @@ class IbvsScenario(Scenario):
         if self.camera.bounded_image:
             outside = np.flatnonzero(~camera.in_image(desired_px))
             if outside.size:
-                raise FieldError("camera_pose_desired", f"target_points[{outside[0]}] falls "
-                                 f"outside the {camera.width} x {camera.height} image at the "
-                                 f"desired pose (got pixel "
+                name, what = self.named_point(int(outside[0]))
+                raise FieldError(name, f"{what} falls outside the {camera.width} x "
+                                 f"{camera.height} image at camera_pose_desired (got pixel "
                                  f"{np.round(desired_px[outside[0]], 1).tolist()})")
         sigma = np.linalg.svd(interaction_matrix(s_desired, Z_desired), compute_uv=False)
         if sigma[-1] <= 1e-9 * sigma[0]:
@@ -326,6 +334,15 @@ class IbvsScenario(Scenario):
             raise FieldError(name, f"{whose} interaction matrix at the desired pose has rank "
                              "below 6, so the task does not fix the camera (got singular "
                              f"values {np.array2string(sigma, precision=3)})")
+
+    def named_point(self, i: int) -> tuple[str, str]:
+        """(the field that places target point i, the point in words): a dot is a target
+        point; a marker's corner, its marker's position."""
+        if self.target != "markers":
+            return "camera_pose_desired", f"target_points[{i}]"
+        marker = self.marker_board.ordered_markers()[i // 4]
+        k = next(k for k, m in enumerate(self.marker_board.markers) if m is marker)
+        return f"marker_board.markers[{k}].position", f"a corner of marker {marker.id}"
 
     def check_render_range(self, Z_desired: np.ndarray) -> None:
         """The rendered camera sees the target at the desired pose: its depths lie within the

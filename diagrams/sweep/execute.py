@@ -1,30 +1,40 @@
-"""Running a sweep on Dask distributed: ``sweep(spec) -> pandas.DataFrame`` and its files.
+"""Running a sweep on Dask distributed: ``sweep(spec) -> pandas.DataFrame`` and its folder.
 
 The runs go to a ``LocalCluster`` of processes (one thread each, one per core by default) or
 to an existing cluster (``scheduler``). Tasks carry a `Template` (scenario YAML text) and plain
 numbers, never pydrake objects. The batch engine's runs go in chunks, a diagram's one run per
-task. Each finished task's rows are appended to ``runs.csv`` at once, so an interrupted sweep
-keeps them and ``resume`` skips them; a worker that dies loses no run (Dask reruns its tasks on
-another). At the end ``runs.csv`` is rewritten in run order with ``summary.json``,
-``sweep.yaml`` and the figures.
+task. The folder is claimed first (``diagrams.sweep.folder``); each finished task's rows are
+appended to ``runs.csv`` whole, so an interrupted sweep keeps them and ``resume`` skips exactly
+the runs it has (by ``run_id``, what each runs); a worker that dies loses no run (Dask reruns
+its tasks on another). At the end ``runs.csv`` is rewritten in the sweep's order with
+``summary.json``, ``sweep.yaml``, the figures and the page.
 """
 
 from __future__ import annotations
 
-import csv
+import ctypes
+import io
+import logging
 import math
 import os
+import signal
+import threading
 import time
+from contextlib import contextmanager
 from datetime import datetime
 from pathlib import Path
 
 import pandas as pd
+from distributed.diagnostics.plugin import WorkerPlugin
 
 from diagrams.outputs.console import LOGGER
 from diagrams.outputs.files import write_atomically
 from diagrams.sweep.engines import METRICS, batch_task, diagram_task
-from diagrams.sweep.spec import SweepPlan, SweepSpec, plan_sweep
+from diagrams.sweep.folder import (ID_COLUMN, RUNS_FILE, SWEEP_FILE, append_rows, claim,
+                                   differences, read_rows, run_id)
+from diagrams.sweep.spec import SweepPlan, SweepSpec, load_yaml, plan_sweep
 from diagrams.sweep.summary import write_outputs
+from ibvs.validation import FieldError
 
 BATCH_CHUNK = 2000  # runs per batch task at most
 # A local worker is one process on one thread: the CPU renderer (Mesa's llvmpipe), numba and
@@ -33,6 +43,9 @@ BATCH_CHUNK = 2000  # runs per batch task at most
 # renderer's own threads, 40.9 s without; benchmarks/bench_batch.py).
 SINGLE_THREADED = {"LP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1",
                    "OPENBLAS_NUM_THREADS": "1"}
+# Local workers per core at most: more only queue for the cores (and 200 of them on 2 cores
+# took minutes to start).
+MAX_WORKERS_PER_CORE = 4
 
 
 def default_out_dir(spec: SweepSpec, root: str | Path = "results") -> Path:
@@ -43,92 +56,252 @@ def default_workers() -> int:
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
 
 
+def check_workers(workers: int | None) -> None:
+    """A local cluster's worker count: at least 1, at most MAX_WORKERS_PER_CORE per core."""
+    limit = MAX_WORKERS_PER_CORE * default_workers()
+    if workers is not None and not 1 <= workers <= limit:
+        raise FieldError("--workers", f"must be in [1, {limit}] ({MAX_WORKERS_PER_CORE} per "
+                         f"core on this machine's {default_workers()}; got {workers})")
+
+
 def sweep(spec: SweepSpec, out_dir: str | Path | None = None, workers: int | None = None,
           scheduler: str | None = None, resume: bool = False, client=None,
-          progress: bool = True) -> pd.DataFrame:
-    """Runs the sweep ``spec`` and returns its table (one row per run). Writes ``runs.csv``,
-    ``summary.json``, ``sweep.yaml`` and figures in ``out_dir`` (default
-    ``results/sweep-<name>-<time>``). ``client``: a ``dask.distributed.Client`` to use as it is;
-    else ``scheduler`` (an address) or a new LocalCluster of ``workers`` processes."""
-    plan = plan_sweep(spec)
-    out = Path(out_dir) if out_dir is not None else default_out_dir(spec)
-    out.mkdir(parents=True, exist_ok=True)
-    write_atomically(out / "sweep.yaml", lambda f: f.write(spec.resolved_text().encode()))
-    if not resume:
-        (out / "runs.csv").unlink(missing_ok=True)
-    finished = set(read_table(out / "runs.csv")["run"].astype(int))
-    pending = [run for run in plan.runs if run.run not in finished]
+          progress: bool = True, overwrite: bool = False) -> pd.DataFrame:
+    """Runs the sweep ``spec`` and returns its table (one row per run, in the sweep's order).
+    Writes ``runs.csv``, ``summary.json``, ``sweep.yaml``, figures and ``report.html`` in
+    ``out_dir`` (default ``results/sweep-<name>-<time>``), which must be new or empty, or a
+    sweep's folder to ``resume`` (the runs it has are skipped) or to ``overwrite``.
+    ``client``: a ``dask.distributed.Client`` to use as it is; else ``scheduler`` (an address)
+    or a new LocalCluster of ``workers`` processes."""
+    check_workers(workers)
+    with Interrupts() as interrupts:
+        plan = plan_sweep(spec, progress)
+        interrupts.check()
+        out = Path(out_dir) if out_dir is not None else default_out_dir(spec)
+        lock = claim(out, spec.input_files(), resume, overwrite)
+        try:
+            return run_in_folder(plan, out, resume, lambda: connect(client, scheduler, workers),
+                                 progress, interrupts)
+        finally:
+            lock.release()
+
+
+def run_in_folder(plan: SweepPlan, out: Path, resume: bool, connection, progress: bool,
+                  interrupts: Interrupts) -> pd.DataFrame:
+    """The sweep ``plan`` in its claimed folder ``out``."""
+    spec, csv_path = plan.spec, out / RUNS_FILE
+    ids = [run_id(plan.templates[run.template].text, run.values) for run in plan.runs]
+    columns = list(plan.columns(plan.runs[0])) + list(METRICS) + ["error", ID_COLUMN]
+    found_columns, done = read_rows(csv_path) if resume else ([], {})
+    foreign = set(done) - set(ids)
+    if foreign:
+        raise FieldError("--resume", f"{out} holds {len(foreign)} runs this sweep does not "
+                         f"make: it is another sweep's ({folder_difference(out, spec)}); give "
+                         "another folder, or --overwrite to replace it")
+    if done and found_columns != columns:  # the same runs, in another version's columns
+        rewrite(csv_path, columns, list(done.values()))
+    if not (out / SWEEP_FILE).resolve() in {path.resolve() for path in spec.input_files()}:
+        write_atomically(out / SWEEP_FILE, lambda f: f.write(spec.resolved_text().encode()))
+    pending = [(run, identity) for run, identity in zip(plan.runs, ids) if identity not in done]
     start = time.perf_counter()
-    stats = {}
+    stats, interrupted = {}, False
     if pending:
-        with connect(client, scheduler, workers) as dask_client:
-            stats = run_pending(dask_client, plan, pending, out / "runs.csv", progress)
-    table = read_table(out / "runs.csv")
-    write_atomically(out / "runs.csv", lambda f: f.write(table.to_csv(index=False).encode()))
+        with connection() as dask_client:
+            try:
+                interrupts.check()
+                stats = run_pending(dask_client, plan, pending, csv_path, columns, progress,
+                                    interrupts)
+            except KeyboardInterrupt:
+                interrupted = True
+    _, done = read_rows(csv_path)
+    rows = []
+    for run, identity in zip(plan.runs, ids):
+        if identity in done:  # labelled and numbered as this sweep has it
+            rows.append({**done[identity], **plan.columns(run), ID_COLUMN: identity})
+    table = rewrite(csv_path, columns, rows)
     write_outputs(out, plan, table, {"wall_time_s": time.perf_counter() - start,
-                                     "resumed_runs": len(finished), **stats})
+                                     "resumed_runs": len(plan.runs) - len(pending), **stats})
+    if interrupted:
+        raise KeyboardInterrupt
     return table
 
 
-class connect:
-    """The client to use: ``client`` as it is, or a new one (to ``scheduler``, or to a new
-    LocalCluster of ``workers`` single-threaded processes) closed on exit."""
+def folder_difference(out: Path, spec: SweepSpec) -> str:
+    """What differs between the folder's sweep file and ``spec``, in a few words."""
+    try:
+        old = load_yaml((out / SWEEP_FILE).read_text(), str(out / SWEEP_FILE))
+    except (OSError, ValueError):
+        return f"its {SWEEP_FILE} cannot be read"
+    found = differences(old, load_yaml(spec.resolved_text(), "sweep"))
+    if not found:
+        return "its runs were made by another version of the same file"
+    return "; ".join(found[:4]) + (f"; and {len(found) - 4} more" if len(found) > 4 else "")
 
-    def __init__(self, client, scheduler: str | None, workers: int | None):
-        self.client, self.scheduler, self.workers = client, scheduler, workers
-        self.owned = []
+
+def rewrite(path: Path, columns: list[str], rows: list[dict]) -> pd.DataFrame:
+    """The table of ``rows`` (each a mapping of column to text) written whole over ``path``,
+    and returned as a DataFrame."""
+    text = io.StringIO()
+    pd.DataFrame(rows, columns=columns).to_csv(text, index=False)
+    table = table_of(text.getvalue())
+    write_atomically(path, lambda f: f.write(table.to_csv(index=False).encode()))
+    return table
+
+
+def table_of(text: str) -> pd.DataFrame:
+    """runs.csv's text as the DataFrame a sweep returns."""
+    table = pd.read_csv(io.StringIO(text), keep_default_na=True)
+    table["converged"] = table["converged"].astype(str).str.lower() == "true"
+    table["error"] = table["error"].astype(object).fillna("").astype(str)
+    return table
+
+
+@contextmanager
+def connect(client, scheduler: str | None, workers: int | None):
+    """The client to use: ``client`` as it is, or a new one (to ``scheduler``, or to a new
+    LocalCluster of ``workers`` single-threaded, quiet workers) closed on exit."""
+    if client is not None:
+        yield client
+        return
+    from dask.distributed import Client, LocalCluster
+    owned = []
+    try:
+        if scheduler:
+            try:
+                owned.append(Client(scheduler, timeout="10s"))
+            except (OSError, TimeoutError) as error:
+                raise FieldError("--scheduler", f"cannot reach {scheduler} ({error})") from None
+        else:
+            with sigint_ignored():
+                cluster = LocalCluster(n_workers=workers or default_workers(),
+                                       threads_per_worker=1, processes=True,
+                                       dashboard_address=":0", env=SINGLE_THREADED)
+            owned.append(cluster)
+            owned.insert(0, Client(cluster))
+            owned[0].register_plugin(LocalWorker())
+        LOGGER.info("Dask: %d workers, dashboard %s",
+                    len(owned[0].scheduler_info()["workers"]), owned[0].dashboard_link)
+        yield owned[0]
+    finally:
+        with quiet_shutdown():
+            for thing in owned:
+                thing.close()
+
+
+@contextmanager
+def sigint_ignored():
+    """SIGINT ignored while the cluster starts its workers (in the main thread): a process
+    started then keeps it ignored, so Ctrl-C stops the sweep here, quietly, and not with a
+    traceback in each worker. (A Ctrl-C in those seconds is lost: press it again.)"""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+class Interrupts:
+    """Ctrl-C during a sweep, taken at its own points (after planning, between finished
+    tasks) rather than wherever the main thread is: numba loading a compiled function runs
+    Python in a ctypes callback, where an interrupt is printed and lost."""
+
+    def __init__(self):
+        self.pending = False
+        self.previous = None
 
     def __enter__(self):
-        if self.client is not None:
-            return self.client
-        from dask.distributed import Client, LocalCluster
-        if self.scheduler:
-            client = Client(self.scheduler)
-        else:
-            cluster = LocalCluster(n_workers=self.workers or default_workers(),
-                                   threads_per_worker=1, processes=True,
-                                   dashboard_address=":0", env=SINGLE_THREADED)
-            self.owned.append(cluster)
-            client = Client(cluster)
-        LOGGER.info("Dask: %d workers, dashboard %s", len(client.scheduler_info()["workers"]),
-                    client.dashboard_link)
-        self.owned.insert(0, client)
-        return client
+        if threading.current_thread() is threading.main_thread():
+            self.previous = signal.signal(signal.SIGINT, self.note)
+        return self
+
+    def note(self, signum, frame):
+        self.pending = True
+
+    def check(self) -> None:
+        if self.pending:
+            raise KeyboardInterrupt
 
     def __exit__(self, *exc):
-        for owned in self.owned:
-            owned.close()
+        if self.previous is not None:
+            signal.signal(signal.SIGINT, self.previous)
 
 
-def run_pending(client, plan: SweepPlan, pending, csv_path: Path, progress: bool) -> dict:
-    """Submits the pending runs, appends each finished task's rows to ``csv_path``; returns
-    the workers' peak memory."""
-    from dask.distributed import as_completed
+@contextmanager
+def quiet_shutdown():
+    """Closing a cluster after Ctrl-C or a killed worker: Dask's and tornado's complaints about
+    the streams it closes are not the user's concern."""
+    loggers = [logging.getLogger(name) for name in ("distributed", "tornado", "asyncio")]
+    levels = [logger.level for logger in loggers]
+    for logger in loggers:
+        logger.setLevel(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        for logger, level in zip(loggers, levels):
+            logger.setLevel(level)
+
+
+class LocalWorker(WorkerPlugin):
+    """A Dask worker plugin for the sweep's own workers: each ends when the sweep's process
+    does (Linux's parent-death signal), so a sweep killed with ``kill -9`` leaves no worker
+    computing for nobody and complaining when it finds its scheduler gone; it leaves Ctrl-C to
+    the sweep; and tasks that the sweep drops when it is interrupted are not warnings."""
+
+    name = "ibvs-local-worker"
+
+    def setup(self, worker):
+        logging.getLogger("distributed.worker.state_machine").setLevel(logging.ERROR)
+        if threading.current_thread() is threading.main_thread():  # a worker started again
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+        try:
+            PR_SET_PDEATHSIG = 1
+            ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL))
+        except (OSError, AttributeError):  # not Linux: a worker then ends on its own timeout
+            pass
+
+
+def run_pending(client, plan: SweepPlan, pending, csv_path: Path, columns: list[str],
+                progress: bool, interrupts: Interrupts) -> dict:
+    """Submits the pending runs, appends each finished task's rows to ``csv_path`` (checking
+    for Ctrl-C between them); returns the workers' peak memory."""
+    from dask.distributed import wait
     from tqdm import tqdm
 
     workers = max(1, len(client.scheduler_info()["workers"]))
     futures, by_template = [], {}
-    for run in pending:
-        by_template.setdefault(run.template, []).append(run)
+    for run, identity in pending:
+        by_template.setdefault(run.template, []).append((run, identity))
     for index, runs in by_template.items():
         template = plan.templates[index]
         if plan.engines[index] == "batch":
             size = max(1, min(BATCH_CHUNK, math.ceil(len(runs) / (4 * workers))))
             for first in range(0, len(runs), size):
-                chunk = [(run.run, run.values) for run in runs[first:first + size]]
+                chunk = [(run.run, run.values) for run, _ in runs[first:first + size]]
                 futures.append(client.submit(batch_task, template, chunk, pure=False))
         else:
             futures.extend(client.submit(diagram_task, template, run.run, run.values,
-                                         pure=False) for run in runs)
-    columns = {run.run: plan.columns(run) for run in pending}
+                                         pure=False) for run, _ in runs)
+    identity_of = {run.run: (plan.columns(run), identity) for run, identity in pending}
     with tqdm(total=len(pending), unit="run", disable=not progress, desc=plan.spec.name) as bar:
-        for future in as_completed(futures):
-            result = future.result()
-            rows = result if isinstance(result, list) else [result]
-            append_rows(csv_path, [{**columns[row["run"]],
-                                    **{name: row.get(name, "") for name in METRICS},
-                                    "error": row.get("error", "")} for row in rows])
-            bar.update(len(rows))
+        waiting = set(futures)
+        while waiting:
+            try:
+                finished, waiting = wait(waiting, timeout=0.25, return_when="FIRST_COMPLETED")
+            except TimeoutError:  # none finished meanwhile
+                finished = ()
+            for future in finished:
+                result = future.result()
+                rows = result if isinstance(result, list) else [result]
+                append_rows(csv_path, columns, [{
+                    **identity_of[row["run"]][0],
+                    **{name: row.get(name, "") for name in METRICS},
+                    "error": row.get("error", ""), ID_COLUMN: identity_of[row["run"]][1]}
+                    for row in rows])
+                bar.update(len(rows))
+            interrupts.check()
     return {"worker_peak_rss_mb": peak_memory_mb(client)}
 
 
@@ -141,25 +314,3 @@ def peak_memory_mb(client) -> dict:
         return {address: round(value, 1) for address, value in client.run(peak).items()}
     except Exception:  # noqa: BLE001 -- a cluster that refuses client.run costs only the stat
         return {}
-
-
-def append_rows(path: Path, rows: list[dict]) -> None:
-    """Appends ``rows`` (all with the same columns) to the CSV ``path``, with a header when it
-    is new."""
-    new = not path.exists()
-    with path.open("a", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        if new:
-            writer.writeheader()
-        writer.writerows(rows)
-
-
-def read_table(path: Path) -> pd.DataFrame:
-    """The rows of runs.csv in run order, one per run (the last written wins)."""
-    if not path.exists():
-        return pd.DataFrame({"run": pd.Series(dtype=int)})
-    table = pd.read_csv(path, keep_default_na=True)
-    table = table.drop_duplicates("run", keep="last").sort_values("run").reset_index(drop=True)
-    table["converged"] = table["converged"].astype(str).str.lower() == "true"
-    table["error"] = table["error"].astype(object).fillna("").astype(str)
-    return table

@@ -17,12 +17,14 @@ the same values under every case and grid point (common random numbers).
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
 import yaml
+from tqdm import tqdm
 from pydrake.math import RollPitchYaw, RotationMatrix
 from pydrake.common.eigen_geometry import Quaternion
 
@@ -34,8 +36,13 @@ from diagrams.sweep.overrides import Template, apply_values
 from ibvs.validation import FieldError, require_choice
 
 BUILTIN_DIR = Path(__file__).resolve().parent / "builtin"
+# A sweep's size, refused above these (planned up front, each in memory): split a larger one.
+MAX_RUNS = 1_000_000
+MAX_TEMPLATES = 10_000
+PLANNING_BAR_FROM = 200  # templates: a plan this large shows its progress
 FIELDS = ("scenario", "base", "base_file", "cases", "grid", "samples", "seed", "engine")
 DISTRIBUTIONS = ("Uniform", "UniformVector", "Gaussian", "GaussianVector", "UniformDiscrete")
+SCENARIO_TAGS = ("Rpy", "AngleAxis")  # a pose's rotation (pydrake.common.schema)
 
 
 class Tagged(NamedTuple):
@@ -46,7 +53,16 @@ class Tagged(NamedTuple):
 
 
 class _Loader(yaml.SafeLoader):
-    pass
+    def construct_mapping(self, node, deep=False):
+        """A mapping with no key given twice (YAML would keep the last silently)."""
+        seen = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=True)
+            if key in seen:
+                raise FieldError(str(key), f"is given twice (line {key_node.start_mark.line + 1}"
+                                 f"); give each field once")
+            seen.add(key)
+        return super().construct_mapping(node, deep)
 
 
 class _Dumper(yaml.SafeDumper):
@@ -94,6 +110,12 @@ class SweepSpec:
     engine: str = "auto"
     name: str = "sweep"
     folder: Path = Path(".")
+    source: Path | None = None  # the sweep file it was read from
+
+    def input_files(self) -> list[Path]:
+        """The files the sweep was read from (the sweep file, its base file)."""
+        files = [] if self.source is None else [self.source]
+        return files + ([self.folder / self.base_file] if self.base_file else [])
 
     def base_layer(self) -> dict:
         """The base: ``base``, or the mapping read from ``base_file``."""
@@ -135,7 +157,7 @@ def load_sweep(source: str | Path) -> SweepSpec:
     unknown = [key for key in data if key not in FIELDS]
     if unknown:
         raise FieldError(f"{unknown[0]}", f"not a sweep field (allowed: {', '.join(FIELDS)})")
-    spec = SweepSpec(name=path.stem, folder=path.parent)
+    spec = SweepSpec(name=path.stem, folder=path.parent, source=path)
     for name, kind in (("scenario", str), ("base", dict), ("base_file", str),
                        ("cases", list), ("grid", dict), ("samples", int), ("seed", int),
                        ("engine", str)):
@@ -199,9 +221,20 @@ def column_value(value):
     return value if isinstance(value, (int, float, str, bool)) else dump(value).strip()
 
 
-def plan_sweep(spec: SweepSpec) -> SweepPlan:
+def plan_sweep(spec: SweepSpec, progress: bool = False) -> SweepPlan:
     """The templates and runs of ``spec``, each template loaded and validated, and its engine
-    chosen. Raises ValueError naming the field of a bad sweep."""
+    chosen (a bar of the templates planned when ``progress`` and there are many). Raises a
+    FieldError naming the field of a bad sweep, and refuses one of more than MAX_RUNS runs or
+    MAX_TEMPLATES templates (a case crossed with a grid point: each is loaded and validated)."""
+    count_templates = max(len(spec.cases), 1) * math.prod(len(v) for v in spec.grid.values())
+    if count_templates > MAX_TEMPLATES:
+        raise FieldError("grid", f"the cases crossed with the grid make {count_templates:,} "
+                         f"scenarios, more than {MAX_TEMPLATES:,} (each is loaded and "
+                         "validated); split the sweep, or draw the values as samples")
+    count_runs = count_templates * max(spec.samples, 1)
+    if count_runs > MAX_RUNS:
+        raise FieldError("samples", f"the sweep makes {count_runs:,} runs, more than "
+                         f"{MAX_RUNS:,}; split it into several (seed and samples)")
     base = spec.base_layer()
     distributions = find_distributions(nested(base, "base"), "")
     if spec.samples and not distributions:
@@ -218,8 +251,11 @@ def plan_sweep(spec: SweepSpec) -> SweepPlan:
                    for values in itertools.product(*spec.grid.values())]
     cases = spec.cases or [None]
     templates, points, engines, runs = [], [], [], []
+    bar = tqdm(total=count_templates, unit="scenario", desc="planning",
+               disable=not progress or count_templates < PLANNING_BAR_FROM)
     for c, case in enumerate(cases):
         for point in grid_points:
+            bar.update()
             scenario = load_scenario(spec.scenario, validate=False)
             if base_text:
                 scenario = merge_layer(scenario, base_text, "base")
@@ -235,6 +271,7 @@ def plan_sweep(spec: SweepSpec) -> SweepPlan:
                 values = {} if j is None else dict(draws[j])
                 runs.append(Run(len(runs), None if case is None else c, j, len(templates) - 1,
                                 values))
+    bar.close()
     return SweepPlan(spec, templates, points, engines, runs)
 
 
@@ -293,9 +330,13 @@ def nested(mapping: dict, source: str) -> dict:
 
 
 def find_distributions(node, path: str) -> list[tuple[str, Tagged]]:
-    """Every distribution in ``node`` with its dotted path, in document order."""
+    """Every distribution in ``node`` with its dotted path, in document order; a tag that is
+    neither a distribution nor a scenario's is refused, naming it."""
     if isinstance(node, Tagged) and node.tag in DISTRIBUTIONS:
         return [(path, node)]
+    if isinstance(node, Tagged) and node.tag not in SCENARIO_TAGS:
+        raise FieldError(f"base.{path}", f"unknown tag !{node.tag} (allowed: "
+                         f"{', '.join('!' + tag for tag in DISTRIBUTIONS + SCENARIO_TAGS)})")
     children = node.value if isinstance(node, Tagged) else node
     if isinstance(children, dict):
         return [found for key, value in children.items()
@@ -333,8 +374,14 @@ def draw(rng: np.random.Generator, path: str, tagged: Tagged):
         if tagged.tag == "UniformDiscrete":
             return path, float(rng.choice(np.asarray(spec["values"], dtype=float)))
         a, b = (np.asarray(spec[name], dtype=float) for name in fields)
+        for name, bound in zip(fields, (a, b)):
+            if not np.all(np.isfinite(bound)):
+                raise FieldError(f"base.{path}", f"!{tagged.tag}: {name} must be finite "
+                                 f"numbers (got {spec[name]})")
         value = rng.uniform(a, b) if tagged.tag.startswith("Uniform") else rng.normal(a, b)
-    except (TypeError, ValueError) as error:
+    except (TypeError, ValueError, OverflowError) as error:
+        if isinstance(error, FieldError):
+            raise
         raise FieldError(f"base.{path}", f"!{tagged.tag}: {error}") from None
     if tagged.tag.endswith("Vector") != bool(np.ndim(value)):
         raise FieldError(f"base.{path}", f"!{tagged.tag} takes "

@@ -80,6 +80,10 @@ class IbvsLawEvaluation(LeafSystem):
     def evaluate(self, context) -> np.ndarray:
         """The law's step on the inputs: every output's value, stacked in order."""
         features, depths, visible = (port.Eval(context) for port in self.inputs)
+        if visible.min() < 0:  # nothing measured yet (MeasurementDelay's first frames)
+            return self.layout.stack(error=np.full(self.law.error_size, np.nan),
+                                     error_norms=(np.nan, np.nan), min_singular_value=np.nan,
+                                     step_status=STEP_STATUSES.index("waiting"))
         seen = visible > 0.5
         memory = None if self._memory is None else context.get_discrete_state(
             self._memory).value()
@@ -184,7 +188,8 @@ class IbvsController(Diagram):
     - ``features`` (2N): current normalized image points s.
     - ``depths`` (N): their depths Z (> 0), used by the `current` and `mean` estimates.
     - ``visible`` (N): 1 where the point is seen, 0 where not; a point not seen is left out of
-      the task, and while fewer than three are seen the twist is zero.
+      the task, and while fewer than three are seen the twist is zero. Negative: nothing is
+      measured yet (a camera's latency); the twist is zero, the status ``waiting``.
     - ``camera_twist`` (6): ``-lambda pinv(L_hat) e`` (``e - e(0) exp(-mu t)`` with a smooth
       start), its change between samples limited by the acceleration limits.
     - ``target_pose`` (13): X_CT as [valid, p_CT, R_CT row by row], for `pbvs` and `2.5d`.
