@@ -71,6 +71,7 @@ def check(kind: str, text: str) -> str | None:
     return None
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", sorted(BASES))
 def test_mutated_scenarios_are_accepted_or_rejected_by_field(kind):
     @settings(max_examples=150, deadline=None, derandomize=True,

@@ -94,6 +94,7 @@ def test_example_6_9_sliding_mode_reaches_the_surface_then_converges(controller)
         assert e[-1] < 0.07
 
 
+@pytest.mark.slow
 def test_example_6_9_discontinuous_law_chatters_and_the_regularized_one_does_not():
     def torque_variation(controller):
         _, series = run_example("example-6.9", controller=controller, model_scales=[1.2],
@@ -167,6 +168,7 @@ def test_command_line_bad_input_exits_2_naming_the_field(argv, message, capsys):
     assert re.search(message, err)
 
 
+@pytest.mark.slow
 def test_command_line_writes_metrics_and_series(tmp_path, capsys):
     json_path, npz_path = tmp_path / "m.json", tmp_path / "s.npz"
     status = main(["example-6.6", "--gains", "100,100", "--duration", "8", "--json",

@@ -91,6 +91,7 @@ def test_bad_config_is_one_line_and_status_2(tmp_path, capsys, text, message):
 
 @pytest.mark.parametrize("argv", [["no-such-scenario"], ["free-camera", "--bogus"],
                                   ["free-camera", "--interaction", "median"]])
+@pytest.mark.slow
 def test_bad_arguments_are_one_line_and_status_2(argv):
     result = subprocess.run([sys.executable, "-m", "diagrams.cli.main", *argv],
                             capture_output=True, text=True)

@@ -212,6 +212,7 @@ def test_noise_keeps_centroids_close():
     assert np.abs(run.px - px).max() < 0.3
 
 
+@pytest.mark.slow
 def test_garbage_images_never_raise():
     rng = np.random.default_rng(1)
     run = Runner()

@@ -192,6 +192,7 @@ def test_max_depth_is_over_points_in_front_of_the_camera():
     assert "final error n/a px; max depth n/a" in summary(metrics)
 
 
+@pytest.mark.slow
 def test_rendered_run_waits_for_its_first_frame_and_keeps_its_frames_aligned():
     """No `features_lost` before the first frame even with no grace time, and a period that
     does not survive 1/(1/T) keeps one record per frame."""

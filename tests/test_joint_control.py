@@ -124,6 +124,7 @@ def test_sliding_mode_uses_the_books_lyapunov_matrix_and_boundary_layer(spherica
                                -7 * 0.0125 * small / 0.01, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_six_dof_arm_holds_a_posture_under_gravity_compensation():
     """PD + gravity from a posture 0.05 rad off on every joint settles back onto it."""
     result = run(load_scenario("six-dof-tracking", overrides={

@@ -103,6 +103,7 @@ def warp(system: ImageDistortion, image):
     return system.get_output_port().Eval(context)
 
 
+@pytest.mark.slow
 def test_color_image_dots_land_where_the_model_puts_them():
     system = ImageDistortion(CAMERA, BARREL, "color")
     m = system.margin

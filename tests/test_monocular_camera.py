@@ -45,6 +45,7 @@ def test_corke_classic_example_converges_with_estimated_depth_from_1_m(method):
 
 @pytest.mark.parametrize("method", ["least_squares",
                                     pytest.param("observer", marks=pytest.mark.slow)])
+@pytest.mark.slow
 def test_the_synthetic_arm_estimates_its_depth_from_the_measured_joints(method):
     # A point near the focus of expansion moves little in the image: the two-frame estimate
     # must judge its parallax by what it measured, not by the wrong guess (it once kept the
@@ -66,6 +67,7 @@ def test_constant_depth_on_the_synthetic_camera_is_what_the_law_reads():
     assert result.metrics["depth_error_final"] == pytest.approx(1.0, abs=0.02)  # 2 m for 1 m
 
 
+@pytest.mark.slow
 def test_the_estimator_says_when_the_motion_gives_no_depth():
     # The camera turns about its optical axis, retreating a little along it: too little
     # parallax for depth, so the observer carries its guess (exact here) along and says so.
@@ -117,6 +119,7 @@ def test_the_wrong_intrinsics_change_the_loop_not_the_goal():
     assert np.linalg.norm(p_exact - p_wrong) < 2e-3
 
 
+@pytest.mark.slow
 def test_a_synthetic_lens_the_controller_knows_changes_nothing_and_one_it_ignores_does():
     plain = run_scenario("visp-4pts")
     known = run_scenario("visp-4pts", {"camera.distortion": [-0.2, 0.05, 1e-3, -1e-3, 0.0]})
@@ -210,6 +213,7 @@ def test_a_smooth_start_servos_on_the_decaying_offset(name, stride, atol):
     assert np.abs(series["twist"][0]).max() < 1e-12 and np.abs(series["twist"][-1]).max() > 0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("limits", [(0.05, 0.0), (0.0, 0.5), (0.05, 0.5)])
 def test_acceleration_limits_bound_each_twist_change_and_keep_its_direction(limits):
     linear, angular = limits
@@ -275,6 +279,7 @@ def test_a_lens_sees_only_what_it_inverts_and_the_desired_image_is_where_it_puts
                   ).validate()
 
 
+@pytest.mark.slow
 def test_the_direct_form_keeps_a_memory_of_its_joint_command():
     result = run_scenario("eye-in-hand", {**SYNTHETIC, "ibvs_form": "direct",
                                           "controller.smooth_start": 4.0,

@@ -97,6 +97,7 @@ BREAKAGES = {"malformed metrics.json": (break_metrics, "metrics.json: malformed 
              "a corrupt trajectory.npz": (corrupt_series, "malformed time series")}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("breakage", BREAKAGES, ids=list(BREAKAGES))
 def test_bad_run_folder_is_one_line_and_status_2(run_dir, tmp_path, capsys, breakage):
     broken, message = BREAKAGES[breakage]

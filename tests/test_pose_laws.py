@@ -122,6 +122,7 @@ def test_the_pose_by_pnp_on_exact_points_runs_as_the_truth(law):
                                atol=1e-8)
 
 
+@pytest.mark.slow
 def test_depth_from_the_pose_is_the_true_depth_on_exact_points():
     result = run_scenario("visp-4pts", {"extractor.depth_source": "pose"})
     assert result.status == "converged"
@@ -130,6 +131,7 @@ def test_depth_from_the_pose_is_the_true_depth_on_exact_points():
     assert result.metrics["depth_error_final"] < 1e-9
 
 
+@pytest.mark.slow
 def test_compare_laws_command_writes_its_table_and_figures(tmp_path, capsys):
     out = tmp_path / "cmp"
     assert main(["compare-laws", "--case", "rotation-90", "--law", "pbvs", "--law", "ibvs",
@@ -201,6 +203,7 @@ def goal_errors(result) -> tuple[float, float]:
 
 @pytest.mark.parametrize("law", ["pbvs", pytest.param("2.5d", marks=pytest.mark.slow),
                                  pytest.param("ibvs", marks=pytest.mark.slow)])
+@pytest.mark.slow
 def test_the_synthetic_arm_servos_on_the_tag_corners_with_each_law(law):
     result = run_scenario("eye-in-hand-apriltag", {"camera.kind": "synthetic",
                                                    "controller.law": law})

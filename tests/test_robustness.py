@@ -117,6 +117,7 @@ def test_config_files_that_are_not_yaml_text_are_named(tmp_path, capsys):
         assert str(tmp_path / name) in err and err.count("\n") == 1
 
 
+@pytest.mark.slow
 def test_a_stdout_that_cannot_be_written_is_one_line(tmp_path):
     with open("/dev/full", "w") as full:
         run = subprocess.run([sys.executable, "-m", "diagrams.cli.main", "free-camera",

@@ -112,6 +112,7 @@ RENDERED_BUILTINS = ("eye-in-hand", "example-7.5", "example-7.2-rendered")
 @pytest.mark.parametrize("name", [pytest.param(name, marks=pytest.mark.slow)
                                   if name in RENDERED_BUILTINS else name
                                   for name in sorted(builtin_scenarios())])
+@pytest.mark.slow
 def test_every_builtin_run_reproduces_from_its_folder(name, tmp_path):
     """A run's scenario.yaml, given back with --config to its kind's command, gives the same
     status, iterations and final errors (runs shortened to 1.5 s of simulated time)."""
@@ -169,6 +170,7 @@ def test_the_simulator_config_comes_from_the_scenario():
     assert len(coarse.series["t"]) == 201  # a record per step
 
 
+@pytest.mark.slow
 def test_the_facade_runs_a_scenario_by_name_or_file_in_one_line(tmp_path):
     result = diagrams.run_scenario("example-7.1", {"controller.interaction": "mean"})
     assert result.status == "converged" and result.metrics["max_depth"] == pytest.approx(8.0)

@@ -48,6 +48,7 @@ def test_an_example_equals_its_runs_made_one_at_a_time():
         assert series[f"run{i}_q"].shape == alone.series["q"].shape
 
 
+@pytest.mark.slow
 def test_the_comparison_equals_its_runs_made_one_at_a_time():
     results = compare_laws(["rotation-90"], ["ibvs", "pbvs"])
     settings = {"controller.period": 0.01, "controller.gain": 1.0, "controller.tolerance": 1e-4,

@@ -151,6 +151,7 @@ def test_resume_skips_the_runs_already_written(tmp_path, client):
     assert json.loads((out / "summary.json").read_text())["resumed_runs"] == 5
 
 
+@pytest.mark.slow
 def test_a_run_that_raises_is_a_row_with_status_error(tmp_path, client):
     text = """
 scenario: visp-4pts
@@ -212,6 +213,7 @@ def test_a_bad_sweep_file_is_one_line_naming_the_field_and_exit_2(tmp_path, caps
     assert len(err.splitlines()) == 1 and err.startswith(f"ibvs-sim: error: {field}"), err
 
 
+@pytest.mark.slow
 def test_the_builtin_sweeps_plan(tmp_path):
     assert set(builtin_sweeps()) >= {"basin-rotation", "noise-rendered"}
     basin = plan_sweep(load_sweep("basin-rotation"))
@@ -220,6 +222,7 @@ def test_the_builtin_sweeps_plan(tmp_path):
     assert len(noise.runs) == 27 and set(noise.engines) == {"diagram"}
 
 
+@pytest.mark.slow
 def test_the_command_runs_on_an_existing_cluster(tmp_path, client, capsys):
     out = tmp_path / "out"
     spec_file = write(tmp_path, POSES.replace("samples: 20", "samples: 3"))
@@ -242,6 +245,7 @@ def test_a_base_file_is_read_relative_to_the_sweep_file_and_inlined_when_resolve
     assert plan_sweep(resolved).templates == plan.templates
 
 
+@pytest.mark.slow
 def test_the_summary_has_a_group_per_case_and_grid_value(tmp_path):
     spec = load_sweep(write(tmp_path, """
 scenario: visp-4pts

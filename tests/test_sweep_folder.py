@@ -67,6 +67,7 @@ def cli(*argv) -> tuple[int, str]:
     return status, err.getvalue()
 
 
+@pytest.mark.slow
 def test_raising_samples_then_resuming_runs_only_the_new_ones_in_order(tmp_path, client):
     out = tmp_path / "out"
     first = sweep(spec_of(tmp_path, SAMPLED), out, client=client, progress=False)
@@ -86,6 +87,7 @@ def test_raising_samples_then_resuming_runs_only_the_new_ones_in_order(tmp_path,
      "grid.controller.interaction: added"),
     (("seed: 3", "seed: 4"), "seed: 3 -> 4"),
 ])
+@pytest.mark.slow
 def test_resuming_a_folder_of_another_sweep_is_refused_naming_what_differs(
         tmp_path, client, edit, named):
     out = tmp_path / "out"
@@ -97,6 +99,7 @@ def test_resuming_a_folder_of_another_sweep_is_refused_naming_what_differs(
     assert (out / "runs.csv").read_text() == rows  # untouched
 
 
+@pytest.mark.slow
 def test_a_grid_field_added_with_the_old_value_runs_only_the_new_runs(tmp_path, client):
     """A run is identified by what it runs: with `current` (the value the runs had) among
     the new grid field's values, those runs are kept, and labelled as the new sweep has it."""
@@ -110,6 +113,7 @@ def test_a_grid_field_added_with_the_old_value_runs_only_the_new_runs(tmp_path, 
                            progress=False))
 
 
+@pytest.mark.slow
 def test_a_cut_last_row_is_run_again_and_a_garbage_line_is_named(tmp_path, client):
     out = tmp_path / "out"
     whole = sweep(spec_of(tmp_path, SAMPLED), out, client=client, progress=False)
@@ -123,6 +127,7 @@ def test_a_cut_last_row_is_run_again_and_a_garbage_line_is_named(tmp_path, clien
         sweep(spec_of(tmp_path, SAMPLED), out, resume=True, client=client, progress=False)
 
 
+@pytest.mark.slow
 def test_an_occupied_folder_is_refused_unless_asked(tmp_path, client):
     out = tmp_path / "out"
     sweep(spec_of(tmp_path, SAMPLED), out, client=client, progress=False)
@@ -149,6 +154,7 @@ def test_an_occupied_folder_is_refused_unless_asked(tmp_path, client):
         sweep(spec_of(tmp_path, SAMPLED), other, client=client, progress=False)
 
 
+@pytest.mark.slow
 def test_a_sweep_never_writes_over_its_input(tmp_path, client):
     out = tmp_path / "out"
     out.mkdir()
@@ -162,6 +168,7 @@ def test_a_sweep_never_writes_over_its_input(tmp_path, client):
     assert (out / "mine.yaml").read_text() == text and (out / "runs.csv").exists()
 
 
+@pytest.mark.slow
 def test_a_folder_being_written_is_locked(tmp_path, client):
     out = tmp_path / "out"
     out.mkdir()
@@ -203,6 +210,7 @@ def test_bad_sweep_files_are_refused_in_one_line(tmp_path, text, message, capsys
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.slow
 def test_bad_sweep_options_are_refused_in_one_line(tmp_path, capsys):
     path = tmp_path / "s.yaml"
     path.write_text(SAMPLED)
@@ -224,6 +232,7 @@ def test_a_latency_longer_than_the_run_is_refused():
         load_scenario("visp-4pts", overrides={"camera.latency": 2.0, "max_time": 1.0})
 
 
+@pytest.mark.slow
 def test_a_report_shows_only_what_its_folder_holds(tmp_path, capsys):
     assert main(["free-camera", "--max-time", "0.2", "--out", str(tmp_path / "run"), "-q"]) == 1
     metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
@@ -271,6 +280,7 @@ RUN_DAMAGE = ("video string", "status integer", "deeply nested", "not UTF-8",
 SWEEP_DAMAGE = ("summary a list", "summary cut", "runs without status", "runs empty")
 
 
+@pytest.mark.slow
 def test_damaged_folders_are_one_line_naming_the_file(tmp_path, client, capsys):
     import shutil
     assert main(["free-camera", "--max-time", "0.2", "--out", str(tmp_path / "run"), "-q"]) == 1

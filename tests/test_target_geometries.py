@@ -84,6 +84,7 @@ def test_synthetic_camera_servos_on_a_3d_target(law):
     assert metrics["status"] == "converged"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("estimator", ["observer", "least_squares"])
 @pytest.mark.parametrize("text", [OFF_ORIGIN, THREE_D], ids=["off-origin", "3-d"])
 def test_depth_estimation_off_the_origin_and_in_3d(text, estimator):

@@ -42,6 +42,7 @@ def test_table_7_1_retreat_in_the_books_own_frame():
     assert list(ranges.values()) == sorted(ranges.values())
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("law", ["pbvs", "2.5d"])
 def test_pose_laws_do_not_retreat_on_the_books_geometry(law):
     """Near pi, where the book's IBVS retreats to 600, the pose-based laws keep the camera at

@@ -114,6 +114,7 @@ def book_frame_rotated(psi: float) -> str:
                          f"{{deg: [0, 0, {math.degrees(psi)!r}]}}}}\n")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("psi", CASE_B, ids=["pi/4", "pi/2", "3pi/4", "7pi/8"])
 def test_book_geometry_rotation_equals_visp(psi):
     max_z, iterations, sigma = CASE_B[psi]
