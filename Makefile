@@ -23,15 +23,17 @@ test: $(BIN)/.installed
 test-fast: $(BIN)/.installed  # the suite without the long closed-loop runs (marked slow)
 	$(BIN)/python -m pytest -m "not slow" $(PYTEST_ARGS)
 
-bench: $(BIN)/.installed mvtb-venv
-	for b in benchmarks/bench_*.py; do $(BIN)/python $$b || exit 1; done
+bench: $(BIN)/.installed mvtb-venv  # every benchmark, one JSON file under results/
+	$(BIN)/python benchmarks/run_all.py
 
 # Corke's Machine Vision Toolbox in a virtual environment of its own (it needs opencv-python,
 # which clashes with our opencv-python-headless), for bench_ibvs_law.py's comparison.
 mvtb-venv: .venv-mvtb/bin/python
 .venv-mvtb/bin/python:
+	@echo "Installing Corke's Machine Vision Toolbox into .venv-mvtb (about 1 GB, once), for bench_ibvs_law.py's comparison"
 	$(PYTHON) -m venv .venv-mvtb
 	.venv-mvtb/bin/pip install --quiet machinevision-toolbox-python==2.4.1
 
-clean:
-	rm -rf $(VENV) .venv-mvtb results
+clean:  # the virtual environments and every run's results
+	@echo "removing $(VENV) .venv-latest .venv-mvtb results/"
+	rm -rf $(VENV) .venv-latest .venv-mvtb results

@@ -15,7 +15,7 @@ import time
 import numpy as np
 
 from cameras.lens import ImageDistortion
-from diagrams.notebook import load_scenario
+from diagrams.scenarios.registry import load_scenario
 from diagrams.run.runner import run
 from ibvs.depth_estimation import DepthEstimation
 from pydrake.systems.sensors import ImageRgba8U
@@ -26,7 +26,7 @@ CALLS = 2000
 def main_job(depth_source: str) -> dict:
     overrides = {"extractor.depth_source": depth_source, "extractor.constant_depth": 1.14}
     start = time.perf_counter()
-    metrics = run(load_scenario("eye-in-hand", overrides)).metrics
+    metrics = run(load_scenario("eye-in-hand", overrides=overrides)).metrics
     frames = metrics["frames_rendered"]
     return {"status": metrics["status"], "iterations": metrics["iterations"],
             "wall_s": round(time.perf_counter() - start, 2),
@@ -53,7 +53,8 @@ def lens_ms() -> dict:
     lens = ImageDistortion(camera, [-0.2, 0.0, 0.0, 0.0, 0.0], "color")
     build = time.perf_counter() - start
     context = lens.CreateDefaultContext()
-    image = ImageRgba8U(camera.width, camera.height)
+    ideal = lens.ideal_camera  # what the renderer draws: wider than the image, for the lens
+    image = ImageRgba8U(ideal.width, ideal.height)
     lens.get_input_port().FixValue(context, image)
     start = time.perf_counter()
     for _ in range(200):

@@ -172,7 +172,7 @@ def test_bad_scenario_raises_a_value_error_naming_the_field(field, value, messag
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["--case", "3"], "case: must be 1 or 2"),
+    (["--case", "3"], "argument --case: invalid choice: 3 (choose from 1, 2)"),
     (["--gains", "1,-2"], "--gains: g1 of 1,-2 must be > 0"),
     (["--gains", "1"], "--gains: must be 2"),
     (["--camera", "fisheye"], "--camera: invalid choice"),

@@ -63,7 +63,8 @@ def test_a_file_of_another_kind_is_bad_input(tmp_path, capsys):
     config.write_text("kind: eye-in-hand\n")
     assert main(["free-camera", "--config", str(config)]) == 2
     err = capsys.readouterr().err
-    assert err.startswith("ibvs-sim: error: kind:") and err.count("\n") == 1
+    assert err.startswith("ibvs-sim: error: --config: ") and err.count("\n") == 1
+    assert f"is an eye-in-hand scenario, which `ibvs-sim eye-in-hand --config {config}` runs" in err
 
 
 def test_print_scenario_gives_the_resolved_yaml(capsys):

@@ -15,8 +15,8 @@ def add_commands(subparsers) -> None:
     title = "Example 7.5: visual task-space computed torque of the spherical arm (u, v, Z)"
     parser = subparsers.add_parser("example-7.5", help=title, description=title)
     add_scenario_options(parser)
-    parser.add_argument("--case", type=int, help="initial condition: 1 = (pi/4, pi/2, 1), "
-                        "2 = (pi/2, pi/4, 1) (default 2)")
+    parser.add_argument("--case", type=int, choices=(1, 2), help="initial condition: 1 = "
+                        "(pi/4, pi/2, 1), 2 = (pi/2, pi/4, 1) (default 2)")
     parser.add_argument("--camera", choices=CAMERA_KINDS, help="rendered (RgbdSensor + "
                         "extractor, the default) or synthetic (exact projection)")
     parser.add_argument("--gains", metavar="G0,G1", help="task-space gains (default 9,6)")

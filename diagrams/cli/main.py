@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import importlib.metadata
 import os
 import re
 import sys
@@ -60,21 +61,65 @@ def add_verbosity_options(parser) -> None:
                        help="only warnings and errors; no progress")
 
 
+# One example for each command's help (``ibvs-sim COMMAND --help``).
+COMMAND_EXAMPLES = {
+    "eye-in-hand": "ibvs-sim eye-in-hand --camera synthetic --gain 1.0",
+    "free-camera": "ibvs-sim free-camera --camera rendered --max-time 20",
+    "example-7.1": "ibvs-sim example-7.1 --angle-deg 178.2 --period 0.04 --interaction mean",
+    "example-7.2": "ibvs-sim example-7.2 --distance 8",
+    "table-7-1": "ibvs-sim table-7-1 --period 0.1 --max-time 30",
+    "example-7.5": "ibvs-sim example-7.5 --case 1 --camera synthetic",
+    "joint-tracking": "ibvs-sim joint-tracking --max-time 5",
+    "plot": "ibvs-sim plot results/free-camera-20261220-120000",
+    "report": "ibvs-sim report results/free-camera-20261220-120000",
+    "sweep": "ibvs-sim sweep basin-rotation --workers 2",
+    "compare-laws": "ibvs-sim compare-laws --case rotation-170 --law ibvs --law pbvs",
+}
+# The built-in scenario a command's overrides apply to, where it is not the command's name.
+COMMAND_SCENARIOS = {"table-7-1": "example-7.1"}
+OVERRIDE = re.compile(r"override ([A-Za-z_][\w.]*)")
+
+
 def build_parser() -> Parser:
     parser = Parser(prog="ibvs-sim", description="Image-based visual servoing on Drake.")
+    parser.add_argument("--version", action="version",
+                        version=f"ibvs-sim {importlib.metadata.version('ibvs-drake')}")
     subparsers = parser.add_subparsers(dest="command", metavar="SCENARIO", parser_class=Parser)
     for name in COMMAND_MODULES:
         importlib.import_module(name).add_commands(subparsers)
-    for command in subparsers.choices.values():
+    for name, command in subparsers.choices.items():
         add_verbosity_options(command)
+        show_defaults(command, COMMAND_SCENARIOS.get(name, name))
+        example = COMMAND_EXAMPLES.get(name, f"ibvs-sim {name}")
+        command.epilog = f"example: {example}"
     return parser
+
+
+def show_defaults(command, scenario_name: str) -> None:
+    """Each option's help says its default: an option that overrides a field of the command's
+    built-in scenario, that field's value there; any other, argparse's default."""
+    from diagrams.scenarios.registry import builtin_scenarios, load_scenario
+    scenario = (load_scenario(scenario_name, validate=False)
+                if scenario_name in builtin_scenarios() else None)
+    for action in command._actions:
+        if not action.help or action.help == argparse.SUPPRESS or "default" in action.help:
+            continue
+        field = OVERRIDE.search(action.help)
+        if field and scenario is not None:
+            value = scenario
+            for part in field.group(1).split("."):
+                value = getattr(value, part, None)
+            if value is not None and not hasattr(value, "GetDeterministicValue"):
+                action.help += f" (default: {value})"
+        elif action.default not in (None, False, argparse.SUPPRESS) and action.option_strings:
+            action.help += f" (default: {action.default})"
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
         parser = build_parser()
-        if not argv or argv[0].startswith("-") and argv[0] not in ("-h", "--help"):
+        if not argv or argv[0].startswith("-") and argv[0] not in ("-h", "--help", "--version"):
             argv.insert(0, DEFAULT_COMMAND)
         args = parser.parse_args(argv)
         configure_logging(args.verbose, args.quiet)

@@ -57,7 +57,9 @@ def add_output_options(parser) -> None:
     parser.add_argument("--overwrite", action="store_true", help="let --out replace the run "
                         "a folder already holds")
     parser.add_argument("--report", action="store_true", help="write the run's page, "
-                        "report.html, into its results folder")
+                        "report.html, into its results folder (the default when the run has "
+                        "one)")
+    parser.add_argument("--no-report", action="store_true", help="write no page")
     add_plots_option(parser)
 
 
@@ -118,8 +120,11 @@ def run_command(args, name: str, flags=IBVS_FLAGS, customize=None, describe=None
     if args.report and args.out is None and (args.json is not None or args.npz is not None):
         raise FieldError("--report", "needs a results folder: give --out, or neither "
                          "--json nor --npz")
+    if getattr(args, "meshcat_wait", False) and not args.meshcat:
+        raise FieldError("--meshcat-wait", "needs --meshcat (it keeps the live view open)")
     check_output_paths(args)
-    loop = build(scenario, hooks_from_args(args))  # bad input fails here, before any message
+    hooks = hooks_from_args(args)
+    loop = build(scenario, hooks)  # bad input fails here, before any message
     out = args.out
     if out is None and args.json is None and args.npz is None:
         out = new_results_dir(scenario.name)  # before the run: a folder that fails costs none
@@ -129,20 +134,24 @@ def run_command(args, name: str, flags=IBVS_FLAGS, customize=None, describe=None
         result = run_loop(loop, progress)
     finally:
         progress.close()
-    return report_run(args, result, out)
+    return report_run(args, result, out, hooks)
 
 
 def describe_ibvs(scenario) -> str:
     controller = scenario.controller
-    return (f"{scenario.camera.kind} camera, {controller.interaction} L, "
-            f"period {controller.period:g} s")
+    law = (f"{controller.interaction} L" if controller.law == "ibvs"
+           else f"{controller.law} on the target's pose")
+    timing = (f"sampled every {controller.period:g} s" if controller.period > 0
+              else "continuous-time law")
+    return f"{scenario.camera.kind} camera, {law}, gain {controller.gain:g}, {timing}"
 
 
-def report_run(args, result: RunResult, out: Path | None) -> int:
+def report_run(args, result: RunResult, out: Path | None, hooks=()) -> int:
     """After a run: writes its metrics and series first, then the optional outputs the options
     ask for (one that fails is reported in one line and listed under the metrics'
-    ``output_errors``, never costing the rest), then prints its summary line; the exit
-    status says how the run ended."""
+    ``output_errors``, never costing the rest): the figures, and the page whenever the run has
+    a results folder (unless ``--no-report``). Then prints its summary line and, last, the
+    page's path; the exit status says how the run ended."""
     paths = write_outputs(args, result, out)
     for path in paths:
         print(f"  wrote {path}")
@@ -153,11 +162,14 @@ def report_run(args, result: RunResult, out: Path | None) -> int:
     if args.plots is not None:
         optional.append(("--plots", lambda: write_figures(result.series, result.metrics,
                                                           args.plots)))
-    if args.report:
+    page = None
+    if out is not None and not getattr(args, "no_report", False):
         def report():
+            nonlocal page
             result.metrics.update(gather_media(out, result.metrics))
             write_json(out / METRICS_FILE, result.metrics)
-            return [write_report(out)]
+            page = write_report(out)
+            return [page]
         optional.append(("--report", report))
     failed = False
     for option, write in optional:
@@ -174,6 +186,10 @@ def report_run(args, result: RunResult, out: Path | None) -> int:
             if path.name == METRICS_FILE or path == args.json:
                 write_json(path, result.metrics)
     print(summary(result.metrics))
+    if page is not None:
+        print(page)  # the last line: the page to open
+    if getattr(args, "meshcat_wait", False):
+        next(hook for hook in hooks if isinstance(hook, MeshcatView)).wait()
     return exit_status(result.metrics["status"])
 
 

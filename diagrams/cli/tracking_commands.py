@@ -3,8 +3,10 @@ examples `example-6.6` ... `example-6.10`, `example-7.4`, each a front-end of it
 sweep (``diagrams.studies``): the built-in scenario over the book's gain pairs and model
 scales.
 
-Exit status of an example: 0 when every run converged (final error below
-``CONVERGED_ERROR``), 1 otherwise, 2 on bad input.
+Exit status of an example, as of every study and sweep: 0 when every run ran to its end,
+whatever its status (each line says it, and the runs that did not converge are named on
+stderr with the threshold: a final error below ``CONVERGED_ERROR``), 1 when a run failed with
+an error, 2 on bad input, 130 on Ctrl-C.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from pathlib import Path
 
 from diagrams.cli.run_commands import (add_output_options, add_scenario_options,
                                        check_output_paths, run_command, scenario_from_args)
+from diagrams.outputs.console import LOGGER
 from diagrams.outputs.files import write_json, write_npz
 from diagrams.outputs.summary import summary
 from diagrams.scenarios.base import scenario_yaml
@@ -58,7 +61,9 @@ def add_commands(subparsers) -> None:
 
 
 def describe(scenario) -> str:
-    return f"{scenario.arm} arm, {scenario.controller}, gains {list(scenario.gains)}"
+    gains = (f"gains from joint_bandwidth {scenario.joint_bandwidth:g} rad/s"
+             if scenario.joint_bandwidth > 0 else f"gains {list(scenario.gains)}")
+    return f"{scenario.arm} arm, {scenario.controller}, {gains}"
 
 
 def parse_numbers(name: str, text: str, size: int | None = None) -> tuple[float, ...]:
@@ -108,4 +113,10 @@ def run_example_command(name: str, args) -> int:
         print(f"  wrote {write_npz(args.npz, series)}")
     if runs and runs[-1]["status"] == "interrupted":
         return 130
-    return 0 if all(metrics["converged"] for metrics in runs) else 1
+    slow = [metrics for metrics in runs if not metrics["converged"]]
+    if slow:
+        LOGGER.info("%s: %d of %d runs ended above the %g final error that counts as "
+                    "converged: %s", name, len(slow), len(runs), slow[0]["converged_error"],
+                    "; ".join(f"gains {m['gains']} model scale {m['model_scale']:g} "
+                              f"({m['status']})" for m in slow))
+    return 1 if any(metrics["status"] == "error" for metrics in runs) else 0

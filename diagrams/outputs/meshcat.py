@@ -11,6 +11,8 @@ the arm's base), from the front right and above.
 
 from __future__ import annotations
 
+import logging
+import time
 from pathlib import Path
 
 import numpy as np
@@ -21,9 +23,11 @@ from ibvs.validation import FieldError
 
 
 def add_meshcat_options(parser) -> None:
-    """Adds ``--meshcat`` and ``--meshcat-html FILE`` to a run command."""
+    """Adds ``--meshcat``, ``--meshcat-wait`` and ``--meshcat-html FILE`` to a run command."""
     parser.add_argument("--meshcat", action="store_true", help="show the run live in Meshcat "
-                        "(prints the URL; paced at real time)")
+                        "(prints the URL; paced at real time; it closes when the run ends)")
+    parser.add_argument("--meshcat-wait", action="store_true", help="with --meshcat: keep "
+                        "serving the replay after the run, until Ctrl-C")
     parser.add_argument("--meshcat-html", type=Path, metavar="FILE", help="save a replay of "
                         "the run in Meshcat as a standalone HTML file")
 
@@ -40,9 +44,17 @@ class MeshcatView(RunHook):
         if query_port is None:
             raise FieldError("--meshcat", "and --meshcat-html need a scene to show: this run has "
                              "none (a free camera with camera.kind synthetic)")
-        self.meshcat = Meshcat()
+        drake = logging.getLogger("drake")
+        level = drake.level
+        if not self.live:  # a replay only: no server to announce
+            drake.setLevel(logging.WARNING)
+        try:
+            self.meshcat = Meshcat()
+        finally:
+            drake.setLevel(level)
         if self.live:
-            print(f"  Meshcat: {self.meshcat.web_url()}")
+            print(f"  Meshcat: {self.meshcat.web_url()} (it closes when the run ends; "
+                  "--meshcat-wait keeps it open until Ctrl-C)")
         self.visualizer = MeshcatVisualizer.AddToBuilder(builder, query_port, self.meshcat)
 
     def start(self, loop: Loop, simulator) -> None:
@@ -60,6 +72,16 @@ class MeshcatView(RunHook):
         self.html.parent.mkdir(parents=True, exist_ok=True)
         self.html.write_text(self.meshcat.StaticHtml())
         return {"meshcat_html": str(self.html.resolve())}
+
+
+    def wait(self) -> None:
+        """Keeps serving the live view (the run's replay) until Ctrl-C."""
+        print(f"  Meshcat: {self.meshcat.web_url()} serves the replay until Ctrl-C", flush=True)
+        try:
+            while True:
+                time.sleep(0.5)
+        except KeyboardInterrupt:
+            pass
 
 
 # From where the view looks at the scene: in front of it (-y), to the right (+x) and above.

@@ -39,6 +39,9 @@ POINT_COLORS = ("tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink"
                 "tab:cyan", "tab:gray")
 POINT_LINESTYLES = ("-", "--", "-.", ":")
 MAX_LEGEND_POINTS = 8
+# A tracking run's arrays, joint (or coordinate) first, time last: load_run checks they match
+# `time`.
+TRACKING_SERIES = ("q", "v", "torque", "desired", "error", "error_rate")
 # Arrays indexed by time first: load_run checks they match `t`.
 TIME_SERIES = ("features", "features_px", "visible", "p_CP", "twist", "error_norm",
                "error_px_norm", "min_singular_value", "q", "tau")
@@ -90,14 +93,20 @@ def load_run(run_dir) -> tuple[dict, dict]:
     for key, value in series.items():
         if not isinstance(value, np.ndarray):  # a member with no .npy header reads as bytes
             raise FieldError(str(path), f"member {key} is not an array (a damaged file)")
-    time_key = "t" if "t" in series else "time"
+    tracking = "t" not in series and "time" in series  # joint first, against `time`
+    time_key = "time" if tracking else "t"
     if time_key not in series or series[time_key].ndim != 1:
-        raise FieldError(str(path), "malformed time series: no 1-D time array t")
+        raise FieldError(str(path), f"malformed time series: no 1-D time array {time_key}")
     count = len(series[time_key])
-    for key in TIME_SERIES:
-        if key in series and (series[key].ndim == 0 or len(series[key]) != count):
+    for key in TRACKING_SERIES if tracking else TIME_SERIES:
+        length = series[key].shape[-1 if tracking else 0] if key in series and series[
+            key].ndim >= (2 if tracking else 1) else None
+        if key in series and length != count:
+            where = "last" if tracking else "first"
             raise FieldError(str(path), f"malformed time series: {key} has shape "
-                             f"{series[key].shape}, expected {count} samples first")
+                             f"{series[key].shape}, expected {count} samples {where}")
+    if tracking:
+        return series, metrics
     for key, shape in SAMPLE_SHAPES.items():
         if key in series and (series[key].ndim != 1 + len(shape) or any(
                 size is not None and size != actual
@@ -142,6 +151,7 @@ def draw_figures(series: dict, metrics: dict) -> dict[str, Figure]:
     """Every figure the series allow, by file stem. A run that recorded nothing (it failed at
     once) has no figures."""
     figures = {}
+    series = time_first(series)
     if len(series.get("t", ())) == 0:
         return figures
     for stem, keys, draw in FIGURES:
@@ -341,17 +351,27 @@ def draw_depth_estimate(figure, series, metrics) -> None:
     figure.suptitle(f"Estimated and true depth\n{run_title(metrics)}")
 
 
-def joint_panels(figure, series, metrics, key: str, symbol: str, unit: str, what: str) -> None:
-    """One panel per joint of ``series[key]`` (T, nq) against time (the book's Fig 6.11)."""
+def joint_panels(figure, series, metrics, key: str, symbol: str, units: tuple[str, str],
+                 what: str, desired: str | None = None) -> None:
+    """One panel per joint of ``series[key]`` (T, nq) against time (the book's Fig 6.11), with
+    ``series[desired]`` dashed when given; ``units`` are (revolute, prismatic), chosen by the
+    series ``joint_is_prismatic`` (both, where a run did not record it)."""
     t, values = series["t"], finite(series[key]).reshape(len(series["t"]), -1)
     count = values.shape[1]
+    prismatic = series.get("joint_is_prismatic")
     columns = min(count, 3)
     axes = figure.subplots(-(-count // columns), columns, sharex=True, squeeze=False).ravel()
     for j, ax in enumerate(axes):
         if j >= count:
             ax.set_visible(False)
             continue
-        ax.plot(t, values[:, j])
+        ax.plot(t, values[:, j], label="run")
+        if desired is not None:
+            ax.plot(t, finite(series[desired])[:, j], "k--", lw=1, label="desired")
+            if j == 0:
+                ax.legend(fontsize="small")
+        unit = (" or ".join(units) if prismatic is None or len(prismatic) != count
+                else units[int(bool(prismatic[j]))])
         ax.set_title(f"({chr(ord('a') + j)}) joint {j + 1}", fontsize="medium")
         ax.set_ylabel(f"${symbol}_{{{j + 1}}}$ ({unit})")
         ax.set_xlabel("time t (s)")
@@ -360,11 +380,27 @@ def joint_panels(figure, series, metrics, key: str, symbol: str, unit: str, what
 
 
 def draw_joint_positions(figure, series, metrics) -> None:
-    joint_panels(figure, series, metrics, "q", "q", "rad or m", "Joint positions")
+    joint_panels(figure, series, metrics, "q", "q", ("rad", "m"), "Joint positions",
+                 "q_d" if "q_d" in series else None)
 
 
 def draw_joint_torques(figure, series, metrics) -> None:
-    joint_panels(figure, series, metrics, "tau", "\\tau", "N m or N", "Joint torques and forces")
+    joint_panels(figure, series, metrics, "tau", "\\tau", ("N m", "N"), "Joint torques and forces")
+
+
+def draw_tracking_error(figure, series, metrics) -> None:
+    """The tracking error of each coordinate against time (joint, or the tip's for a task-space
+    controller), log scale of its norm beside it."""
+    t, error = series["t"], finite(series["tracking_error"])
+    ax, norm_ax = figure.subplots(1, 2)
+    for j in range(error.shape[1]):
+        ax.plot(t, error[:, j], label=f"$e_{{{j + 1}}}$")
+    ax.set_xlabel("time t (s)")
+    ax.set_ylabel("joint error (rad; m if prismatic)" if "q_d" in series else "tip error (m)")
+    ax.legend(fontsize="small")
+    ax.grid(True, alpha=0.3)
+    log_panel(norm_ax, t, np.linalg.norm(error, axis=1), r"$\|e\|$")
+    figure.suptitle(f"Tracking error\n{run_title(metrics)}")
 
 
 # (file stem, series keys it needs, drawing function), in the order they are written.
@@ -377,5 +413,22 @@ FIGURES = (
     ("camera_twist", ("twist",), draw_camera_twist),
     ("depth_estimate", ("depth_error",), draw_depth_estimate),
     ("joint_positions", ("q",), draw_joint_positions),
+    ("tracking_error", ("tracking_error",), draw_tracking_error),
     ("joint_torques", ("tau",), draw_joint_torques),
 )
+
+
+def time_first(series: dict) -> dict:
+    """A tracking run's series (recorded joint first, against ``time``) as the figures read
+    them: against ``t``, time first, with the desired joint positions ``q_d`` and the
+    ``tracking_error``; any other run's as they are."""
+    if "t" in series or "time" not in series:
+        return series
+    size = series["error"].shape[0]
+    view = {"t": series["time"], "q": series["q"].T, "tau": series["torque"].T,
+            "tracking_error": series["error"].T}
+    if size == series["q"].shape[0]:  # a joint-space trajectory: q_d is its first third
+        view["q_d"] = series["desired"][:size].T
+    if "joint_is_prismatic" in series:
+        view["joint_is_prismatic"] = series["joint_is_prismatic"]
+    return view

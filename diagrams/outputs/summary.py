@@ -21,19 +21,25 @@ def summary(metrics: dict) -> str:
 
 def ibvs_summary(metrics: dict) -> str:
     iterations = metrics["iterations"]
+    pose_law = (metrics.get("controller") or {}).get("law", "ibvs") != "ibvs"
     return (f"  status {metrics['status']} after {metrics['sim_time_s']:.2f} s simulated"
             + (f" (converged at sample {iterations})" if iterations is not None else "")
             + f", wall {metrics['wall_time_s']:.2f} s; final error "
-            f"{number(metrics['final_error_px'], '.3g')} px; max depth "
-            f"{number(metrics['max_depth'], '.4g')}; min singular value "
-            f"{number(metrics['min_singular_value'], '.3g')}")
+            f"{number(metrics['final_error_px'], '.3g')} px"
+            + (f" (of the pose, {number(metrics['final_error_norm'], '.3g')})" if pose_law
+               else "")
+            + f"; max depth {number(metrics['max_depth'], '.4g')}"
+            + ("" if pose_law else "; min singular value "
+               f"{number(metrics['min_singular_value'], '.3g')}"))
 
 
 def tracking_summary(metrics: dict) -> str:
     if "gains" not in metrics:  # it failed before its first record
-        return f"  {metrics['controller']}: status {metrics['status']}"
-    text = (f"  {metrics['controller']} gains {metrics['gains']} model scale "
-            f"{metrics['model_scale']:g}: final error {metrics['final_error_norm']:.3g}, peak "
+        return f"  status {metrics['status']}: {metrics['controller']}"
+    below = "below" if metrics["final_error_norm"] < metrics["converged_error"] else "not below"
+    text = (f"  status {metrics['status']}: {metrics['controller']} gains {metrics['gains']} "
+            f"model scale {metrics['model_scale']:g}: final error "
+            f"{metrics['final_error_norm']:.3g} ({below} {metrics['converged_error']:g}), peak "
             f"torque {np.array2string(np.asarray(metrics['peak_torque']), precision=3)}, "
             f"{number(metrics['realtime_factor'], '.1f')}x realtime")
     if "analytic_deviation" in metrics:

@@ -98,3 +98,13 @@ def require_within_limits(plant: MultibodyPlant, name: str, value, kind: str) ->
         raise FieldError(f"{name}[{i}]", f"must be within the {kind} limits [{lower[i]:g}, "
                          f"{upper[i]:g}] (got {value[i]:g})")
     return value
+
+
+def prismatic_positions(plant: MultibodyPlant) -> np.ndarray:
+    """Which of the plant's positions (nq,) a prismatic joint moves (the others turn: rad)."""
+    prismatic = np.zeros(plant.num_positions(), dtype=bool)
+    for index in plant.GetJointIndices():
+        joint = plant.get_joint(index)
+        if joint.num_positions() and joint.type_name() == "prismatic":
+            prismatic[joint.position_start()] = True
+    return prismatic

@@ -103,6 +103,11 @@ class Loop:
         """Series the loop derives from its records (or logs) at the end of the run."""
         return {}
 
+    def scenario_as_run(self):
+        """The scenario as the run went, for its folder's scenario.yaml: the loop's own, with
+        what the build derived written in where a field can hold it."""
+        return self.scenario
+
     def final_status(self, status: str, arrays: dict) -> str:
         """The run's status once it has ended with ``status``."""
         return status

@@ -62,7 +62,7 @@ def run_loop(loop: Loop, progress=None) -> RunResult:
             metrics.update(hook.finish(loop, context))
         except Exception as error:  # noqa: BLE001 -- an optional output never costs the run
             metrics.setdefault("output_errors", []).append(one_line(error))
-    return RunResult(metrics, arrays, scenario)
+    return RunResult(metrics, arrays, loop.scenario_as_run())
 
 
 def one_line(error: BaseException) -> str:

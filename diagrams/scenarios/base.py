@@ -55,12 +55,57 @@ def merge_yaml(scenario: Scenario, text: str | None = None, filename: str | Path
     source = str(filename) if filename is not None else origin
     if filename is not None:
         text = read_text(Path(filename), origin)
+    text = undotted(text, source)
     check_yaml(type(scenario), text, source)
     try:
         return yaml_load_typed(schema=type(scenario), data=text, defaults=scenario)
     except (RuntimeError, yaml.YAMLError, TypeError, AssertionError) as error:
         first_line = str(error).strip().splitlines()[0] if str(error).strip() else ""
         raise FieldError(f"{source}", f"malformed scenario: {first_line}") from None
+
+
+def undotted(text: str, source: str) -> str:
+    """The YAML ``text`` with its dotted keys (``controller.gain: 1.2``, as sweeps and Python's
+    overrides take them) made nested mappings; tags are kept as they are."""
+    try:
+        root = yaml.compose(text)
+    except yaml.YAMLError:
+        return text  # check_yaml names the problem
+    if not isinstance(root, yaml.MappingNode) or not any(
+            isinstance(key, yaml.ScalarNode) and "." in key.value for key, _ in root.value):
+        return text
+    root.value = nest_keys(root.value, source)
+    return yaml.serialize(root)
+
+
+def nest_keys(pairs: list, source: str) -> list:
+    """The mapping node's (key, value) pairs with ``a.b: v`` written ``a: {b: v}``, merged with
+    a mapping ``a`` given beside it (in either order)."""
+    heads: dict = {}  # head -> [its value node when given whole, the pairs given under it]
+    for key, value in pairs:
+        if not isinstance(key, yaml.ScalarNode):
+            heads[id(key)] = [key, value, []]
+            continue
+        head, dot, rest = key.value.partition(".")
+        entry = heads.setdefault(head, [None, None, []])
+        if dot:
+            entry[2].append((yaml.ScalarNode("tag:yaml.org,2002:str", rest), value))
+        elif isinstance(value, yaml.MappingNode) and not value.tag.startswith("!") \
+                and entry[1] is None:
+            entry[2] = value.value + entry[2]
+        elif entry[1] is not None or entry[2]:
+            raise FieldError(head, f"is given twice in {source}")
+        else:
+            entry[1] = value
+    nested = []
+    for head, (key, value, inner) in heads.items():
+        if value is not None and inner:
+            raise FieldError(str(head), f"is given twice in {source} (as a value and as "
+                             "fields)")
+        key = key or yaml.ScalarNode("tag:yaml.org,2002:str", head)
+        nested.append((key, value if value is not None else yaml.MappingNode(
+            "tag:yaml.org,2002:map", nest_keys(inner, source))))
+    return nested
 
 
 def overrides_yaml(overrides: dict) -> str:

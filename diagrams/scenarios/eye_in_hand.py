@@ -23,7 +23,8 @@ from pydrake.systems.framework import DiagramBuilder
 
 from cameras.config import CameraConfig
 from cameras.targets import in_board_frame
-from diagrams.plants.robots import SIX_DOF_POSTURE, add_six_dof_arm, require_within_limits
+from diagrams.plants.robots import (SIX_DOF_POSTURE, add_six_dof_arm, prismatic_positions,
+                                    require_within_limits)
 from diagrams.run.loop import build_diagram
 from diagrams.scenarios.ibvs import ControllerConfig, IbvsScenario, ResolvedIbvs
 from diagrams.scenarios.ibvs_loop import (IbvsLoop, add_camera, add_ibvs_controller,
@@ -200,7 +201,8 @@ class EyeInHandLoop(IbvsLoop):
             L_hat = self.law.interaction_estimate(arrays["features"][k], arrays["depths"][k])
             if np.count_nonzero(rows) >= 6:
                 task_sv[k] = np.linalg.svd(L_hat[rows] @ J_c, compute_uv=False)[-1]
-        return {"q": q, "v": v, "tau": arrays.pop("torque"), "task_min_singular_value": task_sv}
+        return {"q": q, "v": v, "tau": arrays.pop("torque"), "task_min_singular_value": task_sv,
+                "joint_is_prismatic": prismatic_positions(self.plant)}
 
     def extra_metrics(self, arrays: dict) -> dict:
         tau = arrays["tau"]

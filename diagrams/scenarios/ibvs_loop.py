@@ -286,7 +286,8 @@ class IbvsLoop(Loop):
                 "translation": X_WC.translation(),
                 "rpy_deg": np.degrees(X_WC.rotation().ToRollPitchYaw().vector()),
             },
-            "controller": {"interaction": scenario.controller.interaction,
+            "controller": {"law": scenario.controller.law,
+                           "interaction": scenario.controller.interaction,
                            "period": period, "gain": scenario.controller.gain},
             "camera_kind": scenario.camera.kind,
         }

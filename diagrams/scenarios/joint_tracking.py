@@ -8,7 +8,7 @@ when its final tracking error norm is below ``CONVERGED_ERROR``.
 """
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
@@ -16,7 +16,7 @@ from pydrake.systems.analysis import SimulatorConfig
 from pydrake.systems.framework import DiagramBuilder
 
 from diagrams.plants.robots import (SIX_DOF_POSTURE, add_six_dof_arm, add_spherical_arm,
-                                    require_within_limits)
+                                    prismatic_positions, require_within_limits)
 from diagrams.run.loop import Loop, Observation, add_logs, build_diagram
 from diagrams.scenarios.base import Scenario
 from diagrams.systems.joint_control import PdGains
@@ -53,7 +53,7 @@ class JointTrackingScenario(Scenario):
 
     kind: str = KIND
     name: str = KIND
-    max_time: float = 10.0
+    max_time: float = 20.0  # long enough for the default setpoint to converge
     # Continuous plants: the error-controlled integrator at accuracy 1e-6.
     simulator: SimulatorConfig = field(default_factory=lambda: SimulatorConfig(accuracy=1e-6))
     arm: str = "spherical"
@@ -119,6 +119,7 @@ class JointTrackingLoop(Loop):
         size = desired.shape[0] // 3
         tracked = logs["task_state"].data() if "task_state" in logs else x  # (value, rate)
         series = {"time": logs["state"].sample_times(), "q": x[:n], "v": x[n:],
+                  "joint_is_prismatic": prismatic_positions(self.plant),
                   "torque": logs["torque"].data(), "desired": desired,
                   "error": tracked[:size] - desired[:size],
                   "error_rate": tracked[size:] - desired[size:2 * size]}
@@ -131,6 +132,13 @@ class JointTrackingLoop(Loop):
     def analytic(self) -> bool:
         return (self.scenario.analytic and self.scenario.controller in EXACT_CONTROLLERS
                 and self.scenario.model_scale == 1.0)
+
+    def scenario_as_run(self):
+        """With ``joint_bandwidth``, the gain pair it gave, when it is one pair for every
+        joint (it is per joint for the PD and passivity laws: the file keeps the bandwidth)."""
+        if self.scenario.joint_bandwidth > 0 and all(np.ndim(g) == 0 for g in self.gains):
+            return replace(self.scenario, gains=[float(g) for g in self.gains])
+        return self.scenario
 
     def final_status(self, status: str, arrays: dict) -> str:
         if arrays["error"].shape[1] == 0:  # nothing logged (the run failed at once)
@@ -149,7 +157,7 @@ class JointTrackingLoop(Loop):
             "arm": scenario.arm, "controller": scenario.controller,
             "gains": [np.asarray(g).tolist() for g in self.gains],
             "model_scale": scenario.model_scale, "time_step": scenario.time_step,
-            "duration": scenario.max_time,
+            "duration": scenario.max_time, "converged_error": CONVERGED_ERROR,
             "final_error": np.abs(error[:, -1]), "final_error_norm": np.linalg.norm(error[:, -1]),
             "peak_error": np.abs(error).max(axis=1),
             "peak_torque": np.abs(torque).max(axis=1),

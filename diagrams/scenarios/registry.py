@@ -13,6 +13,7 @@ from typing import Callable
 import yaml
 
 from diagrams.scenarios.base import Scenario, merge_yaml, overrides_yaml
+from diagrams.scenarios.checks import read_text
 from diagrams.scenarios.example_7_5 import Example75Scenario, build_example_7_5
 from diagrams.scenarios.eye_in_hand import EyeInHandScenario, build_eye_in_hand
 from diagrams.scenarios.free_camera import FreeCameraScenario, build_free_camera
@@ -61,8 +62,12 @@ def file_kind(path: Path) -> str:
 
 
 def kind_field(text: str) -> str | None:
-    """The top-level ``kind`` of a scenario's YAML text, read without its tags (``!Rpy``)."""
-    root = yaml.compose(text)
+    """The top-level ``kind`` of a scenario's YAML text, read without its tags (``!Rpy``);
+    None when it has none (or is not YAML: its loading names the problem)."""
+    try:
+        root = yaml.compose(text)
+    except yaml.YAMLError:
+        return None
     if isinstance(root, yaml.MappingNode):
         for key, value in root.value:
             if key.value == "kind" and isinstance(value, yaml.ScalarNode):
@@ -79,6 +84,12 @@ def load_scenario(name: str, config=None, scenario_text: str | None = None,
     kind = KINDS[builtin_kind(name)]
     scenario = merge_yaml(kind.schema(), filename=builtin_scenarios()[name])
     if config is not None:
+        given = kind_field(read_text(Path(config), "--config"))
+        if given is not None and given != kind.name:
+            article = "an" if given[:1] in "aeiou" else "a"
+            raise FieldError("--config", f"{config} is {article} {given} scenario, which "
+                             f"`ibvs-sim {given} --config {config}` runs" + (
+                                 "" if given in KINDS else f" (kinds: {', '.join(KINDS)})"))
         scenario = merge_yaml(scenario, filename=Path(config), origin="--config")
     if scenario_text:
         scenario = merge_yaml(scenario, text=scenario_text)
