@@ -15,7 +15,7 @@ import io
 from pathlib import Path
 
 from diagrams.outputs.plots import draw_figures
-from diagrams.run.loop import RunResult
+from diagrams.run.result import RunResult
 from diagrams.run.runner import run
 from diagrams.scenarios import registry
 from diagrams.scenarios.base import Scenario
@@ -37,7 +37,20 @@ def load_scenario(scenario: str | Path, overrides: dict | None = None,
 
 def run_scenario(scenario: str | Path | Scenario, overrides: dict | None = None,
                  text: str | None = None, hooks=()) -> RunResult:
-    """Runs a scenario (an object, a built-in's name or a YAML file, as ``load_scenario``)."""
+    """Runs a scenario to its end and returns its `RunResult`.
+
+    ``scenario``: a `Scenario` object, a built-in's name (``registry.builtin_scenarios()``)
+    or a YAML file; ``overrides`` (dotted paths: ``{"controller.gain": 2.0}``) and ``text``
+    (YAML) change it, as ``load_scenario`` does. ``hooks``: `RunHook`s that also show the run
+    (``diagrams.outputs.video.CameraVideo``, ``diagrams.outputs.meshcat.MeshcatView``).
+
+    Bad input raises `FieldError` (a ValueError) naming the field, before anything runs;
+    nothing that happens during the run raises: it ends with a status (``result.status``,
+    one of ``diagrams.outputs.keys.STATUSES``; ``error`` with ``result.metrics["error"]``).
+    ``result.metrics`` and ``result.series`` are what `metrics.json` and `trajectory.npz`
+    hold (``diagrams.outputs.keys`` says what each key means and its unit);
+    ``result.write(folder)`` writes the run folder and ``result.report(folder)`` its page.
+    """
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario, overrides, text)
     return run(scenario, hooks=hooks)

@@ -16,7 +16,7 @@ from typing import NamedTuple
 
 from pydrake.math import RollPitchYaw
 
-from diagrams.run.loop import RunResult
+from diagrams.run.result import RunResult
 from diagrams.scenarios.base import Scenario, scenario_yaml
 from diagrams.scenarios.joint_tracking import TASK_CONTROLLERS
 from diagrams.run.runner import run_loop

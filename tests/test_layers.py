@@ -16,8 +16,8 @@ LAYERS = (
     ("diagrams.systems", "diagrams.plants"),  # the controller systems, the robots
     ("diagrams.run.loop",),  # what a built scenario offers a run
     ("diagrams.scenarios",),  # the scenario kinds, resolved once, and their builders
-    ("diagrams.run",),  # the monitor and the one runner
-    ("diagrams.outputs",),  # files, figures, video, Meshcat, pages, the console
+    ("diagrams.outputs",),  # files, the keys, figures, video, Meshcat, pages, the console
+    ("diagrams.run",),  # the monitor, the one runner, the result
     ("diagrams.sweep",),  # many runs: the file, the engines, Dask
     ("diagrams.studies", "diagrams.compare_laws"),  # the book's studies, as sweeps
     ("diagrams.notebook", "diagrams"),  # the facade

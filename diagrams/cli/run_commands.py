@@ -24,7 +24,8 @@ from diagrams.outputs.plots import add_plots_option, write_figures
 from diagrams.outputs.report import gather_media, write_report
 from diagrams.outputs.summary import summary
 from diagrams.outputs.video import CameraVideo, add_video_option
-from diagrams.run.loop import RunHook, RunResult
+from diagrams.run.loop import RunHook
+from diagrams.run.result import RunResult
 from diagrams.run.runner import one_line, run_loop
 from diagrams.scenarios.base import scenario_yaml
 from diagrams.scenarios.ibvs import RENDERED_TOLERANCE_PX

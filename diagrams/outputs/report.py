@@ -17,6 +17,7 @@ from pathlib import Path
 
 from diagrams.outputs.files import SCENARIO_FILE, write_atomically
 from diagrams.outputs.plots import load_run, read_json_file, write_figures
+from diagrams.outputs.keys import METRICS, unit_of
 from ibvs.validation import FieldError
 
 REPORT_FILE = "report.html"
@@ -75,7 +76,7 @@ def write_report(run_dir) -> Path:
     parts = [f"<h1>{html.escape(str(metrics.get('scenario', run_dir.name)))} "
              f"{status_badge(metrics.get('status', 'unknown'))}</h1>",
              '<p id="loaded">loading...</p>',
-             "<h2>Metrics</h2>", metrics_table(metrics)]
+             "<h2>Metrics</h2>", metrics_table(metrics, series.get("joint_is_prismatic"))]
     if figures:
         parts.append("<h2>Figures</h2>")
         parts += [f'<img src="{FIGURES_DIR}/{html.escape(path.name)}" '
@@ -175,12 +176,32 @@ def status_badge(status: str) -> str:
     return f'<span class="status" style="background: {color}">{html.escape(status)}</span>'
 
 
-def metrics_table(metrics: dict) -> str:
-    """The metrics as rows, the status first; numbers to 6 significant digits."""
+def metrics_table(metrics: dict, prismatic=None) -> str:
+    """The metrics as rows (key, value, unit; the meaning on hovering the key), the status
+    first; numbers to 6 significant digits. ``prismatic``: which joints are (a joint unit is
+    rad or m, one of them when the joints agree)."""
     keys = ["status"] + [key for key in metrics if key != "status"]
-    rows = [f"<tr><td>{html.escape(key)}</td><td>{html.escape(readable(metrics[key]))}</td></tr>"
-            for key in keys if key in metrics]
-    return "<table>\n" + "\n".join(rows) + "\n</table>"
+    rows = []
+    for key in keys:
+        if key not in metrics:
+            continue
+        meaning = METRICS[key].meaning if key in METRICS else ""
+        rows.append(f'<tr><td title="{html.escape(meaning)}">{html.escape(key)}</td>'
+                    f"<td>{html.escape(readable(metrics[key]))}</td>"
+                    f"<td>{html.escape(joint_unit(unit_of(key), prismatic))}</td></tr>")
+    return ("<table>\n<tr><th>metric</th><th>value</th><th>unit</th></tr>\n"
+            + "\n".join(rows) + "\n</table>")
+
+
+def joint_unit(unit: str, prismatic) -> str:
+    """``unit``, with "rad or m" (and its kin) made one of the two when every joint is of one
+    type."""
+    if " or " not in unit or prismatic is None or len(prismatic) == 0:
+        return unit
+    choices = unit.split(" or ")
+    if all(prismatic):
+        return choices[1]
+    return choices[0] if not any(prismatic) else unit
 
 
 def readable(value) -> str:

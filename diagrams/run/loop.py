@@ -1,6 +1,5 @@
 """What every built scenario offers a run: the `Loop` (its named diagram and how to read it),
-the `Observation` a loop makes at each record, the `RunHook`s that show a run, and the
-`RunResult`.
+the `Observation` a loop makes at each record and the `RunHook`s that show a run.
 
 Each scenario kind's builder returns a `Loop` subclass; the one monitor
 (``diagrams.run.monitor``) and the one runner (``diagrams.run.runner``) serve them all, and a
@@ -9,7 +8,6 @@ kind plugs in only what is its own: what it records, its extra statuses and its 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from typing import NamedTuple
 
 from pydrake.systems.primitives import LogVectorOutput
@@ -115,17 +113,3 @@ class Loop:
     def metrics(self, run, root_context, arrays: dict) -> dict:
         """The kind's own metrics; ``run`` is the monitor (status, end_time, error)."""
         return {}
-
-
-@dataclass
-class RunResult:
-    """What a run produced: its metrics (JSON-ready), time series (for `.npz`) and the fully
-    resolved scenario that produced them."""
-
-    metrics: dict
-    series: dict = field(default_factory=dict)
-    scenario: object = None
-
-    @property
-    def status(self) -> str:
-        return self.metrics["status"]

@@ -14,7 +14,8 @@ import time
 
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
-from diagrams.run.loop import Loop, RunResult
+from diagrams.run.loop import Loop
+from diagrams.run.result import RunResult
 from diagrams.run.monitor import RunMonitor
 from diagrams.scenarios.registry import build
 

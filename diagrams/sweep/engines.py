@@ -15,14 +15,13 @@ import time
 import numpy as np
 
 from cameras.config import BelievedIntrinsics
+from diagrams.outputs.keys import RUN_ROW
 from diagrams.run.runner import one_line, run
 from diagrams.scenarios.free_camera import FreeCameraScenario
 from diagrams.sweep.overrides import apply_values
 from ibvs.batch import BatchRun, simulate_batch
 
 ENGINES = ("auto", "batch", "diagram")
-METRICS = ("status", "converged", "iterations", "max_depth", "min_singular_value",
-           "final_error_norm", "final_error_px", "sim_time_s", "wall_time_s")
 
 
 def batch_gap(scenario) -> str | None:
@@ -109,7 +108,7 @@ def diagram_task(template, index: int, values: dict) -> dict:
         metrics = run(apply_values(template.scenario(), values)).metrics
     except Exception as error:  # noqa: BLE001 -- a run that raises is a row, not the sweep
         return {"run": index, **error_row(error)}
-    row = {"run": index, **{name: number(metrics.get(name)) for name in METRICS}}
+    row = {"run": index, **{name: number(metrics.get(name)) for name in RUN_ROW}}
     if "error" in metrics:
         row["error"] = metrics["error"]
     return row

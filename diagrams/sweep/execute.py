@@ -29,7 +29,8 @@ from distributed.diagnostics.plugin import WorkerPlugin
 
 from diagrams.outputs.console import LOGGER
 from diagrams.outputs.files import write_atomically
-from diagrams.sweep.engines import METRICS, batch_task, diagram_task
+from diagrams.outputs.keys import RUN_ROW
+from diagrams.sweep.engines import batch_task, diagram_task
 from diagrams.sweep.folder import (ID_COLUMN, RUNS_FILE, SWEEP_FILE, append_rows, claim,
                                    differences, read_rows, run_id)
 from diagrams.sweep.spec import SweepPlan, SweepSpec, load_yaml, plan_sweep
@@ -91,7 +92,7 @@ def run_in_folder(plan: SweepPlan, out: Path, resume: bool, connection, progress
     """The sweep ``plan`` in its claimed folder ``out``."""
     spec, csv_path = plan.spec, out / RUNS_FILE
     ids = [run_id(plan.templates[run.template].text, run.values) for run in plan.runs]
-    columns = list(plan.columns(plan.runs[0])) + list(METRICS) + ["error", ID_COLUMN]
+    columns = list(plan.columns(plan.runs[0])) + list(RUN_ROW) + ["error", ID_COLUMN]
     found_columns, done = read_rows(csv_path) if resume else ([], {})
     foreign = set(done) - set(ids)
     if foreign:
@@ -297,7 +298,7 @@ def run_pending(client, plan: SweepPlan, pending, csv_path: Path, columns: list[
                 rows = result if isinstance(result, list) else [result]
                 append_rows(csv_path, columns, [{
                     **identity_of[row["run"]][0],
-                    **{name: row.get(name, "") for name in METRICS},
+                    **{name: row.get(name, "") for name in RUN_ROW},
                     "error": row.get("error", ""), ID_COLUMN: identity_of[row["run"]][1]}
                     for row in rows])
                 bar.update(len(rows))

@@ -1,0 +1,214 @@
+"""What the keys of a run's files mean, and their units: `metrics.json` (METRICS),
+`trajectory.npz` (SERIES) and the statuses (STATUSES). One table serves the run page (a unit
+beside each value) and `docs/keys.md`, which is written from it::
+
+    python -m diagrams.outputs.keys > docs/keys.md
+
+A test runs every scenario kind and fails on a key written that is not here, or a
+`docs/keys.md` that says something else.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+
+class Key(NamedTuple):
+    unit: str  # "" for a number without unit, or a word (text, list) for what is not a number
+    meaning: str
+    written_by: str  # which runs write it
+
+
+EVERY = "every run"
+IBVS = "free-camera, eye-in-hand"
+EYE_IN_HAND = "eye-in-hand"
+RENDERED = "a rendered camera"
+TRACKING = "joint-tracking"
+EXAMPLE_7_5 = "example-7.5"
+MONOCULAR = "a camera that measures no depth (extractor.depth_source estimated, constant, pose)"
+
+METRICS = {
+    "scenario": Key("text", "the scenario's name", EVERY),
+    "kind": Key("text", "the scenario kind (free-camera, eye-in-hand, joint-tracking, "
+                "example-7.5)", EVERY),
+    "status": Key("text", "how the run ended (see Statuses)", EVERY),
+    "converged": Key("true/false", "status is `converged`", EVERY),
+    "sim_time_s": Key("s", "simulated time when the run ended", EVERY),
+    "wall_time_s": Key("s", "wall-clock time of the simulation (not the build)", EVERY),
+    "build_time_s": Key("s", "wall-clock time to build the diagram", EVERY),
+    "realtime_factor": Key("", "sim_time_s / wall_time_s", EVERY),
+    "error": Key("text", "what failed, when the status is `error`", EVERY),
+    "output_errors": Key("list", "optional outputs (video, Meshcat) that failed; the run did "
+                         "not", EVERY),
+    "video": Key("object", "the camera video: file, frames, write_time_s (s)",
+                 "a run with --video"),
+    "meshcat_html": Key("path", "the Meshcat replay, a static HTML file", "a run with "
+                        "--meshcat-html"),
+    "iterations": Key("samples", "controller samples to convergence (null unless converged "
+                      "with a sampled law)", IBVS),
+    "final_error_norm": Key("normalized", "|s - s*| at the last record over the points seen "
+                            "(null with fewer than the task needs); joint-tracking: |q - q_d| "
+                            "(rad or m)", f"{IBVS}, {TRACKING}"),
+    "final_error_px": Key("px", "|s - s*| in pixels at the last record", IBVS),
+    "final_visible_points": Key("points", "points seen at the last record", IBVS),
+    "max_depth": Key("m", "largest depth of a target point in front of the camera", IBVS),
+    "min_singular_value": Key("", "smallest singular value of the estimated interaction matrix "
+                              "L_hat (example-7.5: of its task Jacobian) over the run",
+                              f"{IBVS}, {EXAMPLE_7_5}"),
+    "camera_pose_final": Key("object", "X_WC at the last record: translation (m), rpy_deg "
+                             "(deg, roll-pitch-yaw)", IBVS),
+    "controller": Key("object", "the law, interaction (L estimate), period (s), gain; "
+                      "joint-tracking: the joint controller's name", f"{IBVS}, {TRACKING}"),
+    "camera_kind": Key("text", "synthetic or rendered", f"{IBVS}, {EXAMPLE_7_5}"),
+    "depth_error_at_1s": Key("", "largest relative error of the depth the controller used, "
+                             "over the points seen, at the record closest to 1 s", MONOCULAR),
+    "depth_error_final": Key("", "the same at the last record", MONOCULAR),
+    "depth_frames_holding": Key("frames", "frames that gave the depth estimator no information",
+                                "a depth estimator"),
+    "frames_rendered": Key("frames", "images rendered and processed", RENDERED),
+    "render_time_s": Key("s", "wall-clock time rendering", RENDERED),
+    "extract_time_s": Key("s", "wall-clock time finding the features in the images", RENDERED),
+    "detection_error_px": Key("px", "RMS distance between the features found and the exact "
+                              "projection of the dot centres", RENDERED),
+    "joint_controller": Key("text", "the joint-space controller under the IBVS law",
+                            EYE_IN_HAND),
+    "q_final": Key("rad or m", "joint positions at the last record",
+                   f"{EYE_IN_HAND}, {EXAMPLE_7_5}"),
+    "peak_torque": Key("N m or N", "largest |torque| of each joint",
+                       f"{EYE_IN_HAND}, {TRACKING}, {EXAMPLE_7_5}"),
+    "peak_torque_fraction_of_limit": Key("", "largest |torque| / effort limit over the joints",
+                                         f"{EYE_IN_HAND}, {EXAMPLE_7_5}"),
+    "task_min_singular_value": Key("", "smallest singular value of L_hat J_c (the points seen) "
+                                   "over the run", EYE_IN_HAND),
+    "arm": Key("text", "the arm model", TRACKING),
+    "gains": Key("list", "the gain pair each joint ran with (from joint_bandwidth when set); "
+                 "example-7.5: g0, g1", f"{TRACKING}, {EXAMPLE_7_5}"),
+    "model_scale": Key("", "the controller's model over the true one", TRACKING),
+    "time_step": Key("s", "the plant's time step (0: continuous)", TRACKING),
+    "duration": Key("s", "max_time", TRACKING),
+    "converged_error": Key("rad or m", "the |q - q_d| below which the run is `converged` at "
+                           "its end", TRACKING),
+    "final_error": Key("rad or m", "|q - q_d| of each joint at the end; example-7.5: |u|, |v| "
+                       "(normalized), |Z - Z_d| (m) as measured", f"{TRACKING}, {EXAMPLE_7_5}"),
+    "peak_error": Key("rad or m", "largest |q - q_d| of each joint; example-7.5: of (u, v, Z) "
+                      "while seen", f"{TRACKING}, {EXAMPLE_7_5}"),
+    "effort_limit": Key("N m or N", "each joint's effort limit",
+                        f"{TRACKING}, {EXAMPLE_7_5}"),
+    "analytic_deviation": Key("rad or m", "largest difference between the error and the "
+                              "closed-form response of the exact model", "joint-tracking with "
+                              "an exact model"),
+    "case": Key("", "the book's case (1: camera in the plane, 2: tilted)", EXAMPLE_7_5),
+    "time_to_converge_s": Key("s", "when the task converged (null otherwise)", EXAMPLE_7_5),
+    "x_desired": Key("normalized, m", "the desired (u, v, Z)", EXAMPLE_7_5),
+    "target_position": Key("m", "the target point in the world", EXAMPLE_7_5),
+    "final_error_true": Key("normalized, m", "final_error of the true camera pose",
+                            EXAMPLE_7_5),
+    "q_initial": Key("rad or m", "joint positions at the start", EXAMPLE_7_5),
+    "q_min": Key("rad or m", "smallest position of each joint over the run", EXAMPLE_7_5),
+    "q_max": Key("rad or m", "largest position of each joint over the run", EXAMPLE_7_5),
+    "final_torque": Key("N m or N", "torques at the last record", EXAMPLE_7_5),
+    "tolerance": Key("normalized", "the |u|, |v| below which the task is converged",
+                     EXAMPLE_7_5),
+    "depth_tolerance": Key("m", "the |Z - Z_d| below which the task is converged", EXAMPLE_7_5),
+    "camera_rate_hz": Key("Hz", "the rendered camera's frame rate (0: exact projection)",
+                          EXAMPLE_7_5),
+}
+
+SERIES = {
+    "t": Key("s", "(T,) the instant each record describes", f"{IBVS}, {EXAMPLE_7_5}"),
+    "p_CP": Key("m", "(T, N, 3) the target points in the camera frame (the truth)", IBVS),
+    "camera_position": Key("m", "(T, 3) p_WC", IBVS),
+    "camera_rotation": Key("", "(T, 3, 3) R_WC", IBVS),
+    "features": Key("normalized", "(T, 2N) what the controller measured, x = X/Z, y = Y/Z; "
+                    "example-7.5: (T, 2) u, v", f"{IBVS}, {EXAMPLE_7_5}"),
+    "features_px": Key("px", "(T, N, 2) the features in pixels of the believed camera",
+                       f"{IBVS}, {EXAMPLE_7_5}"),
+    "depths": Key("m", "(T, N) the depths the controller used", IBVS),
+    "visible": Key("true/false", "(T, N) which points the controller saw",
+                   f"{IBVS}, {EXAMPLE_7_5}"),
+    "twist": Key("m/s, rad/s", "(T, 6) the commanded camera twist (v, omega) in the camera "
+                 "frame", IBVS),
+    "error_norm": Key("normalized", "(T,) |s - s*| over the points seen", IBVS),
+    "error_px_norm": Key("px", "(T,) |s - s*| in pixels", IBVS),
+    "min_singular_value": Key("", "(T,) smallest singular value of L_hat (NaN: none formed)",
+                              IBVS),
+    "desired_features": Key("normalized", "(2N,) s*", f"{IBVS}, {EXAMPLE_7_5}"),
+    "desired_features_px": Key("px", "(N, 2) s* in pixels", f"{IBVS}, {EXAMPLE_7_5}"),
+    "camera_K": Key("px", "(3, 3) the believed camera's intrinsic matrix",
+                    f"{IBVS}, {EXAMPLE_7_5}"),
+    "image_size": Key("px", "(2,) width, height", f"{IBVS}, {EXAMPLE_7_5}"),
+    "bounded_image": Key("true/false", "() whether points leave the image when outside it",
+                         IBVS),
+    "depth_error": Key("", "(T, N) depths / true depth - 1", MONOCULAR),
+    "depth_status": Key("index", "(T,) into estimating, holding", "a depth estimator"),
+    "q": Key("rad or m", "(T, n) joint positions; joint-tracking: (n, T)",
+             f"{EYE_IN_HAND}, {TRACKING}, {EXAMPLE_7_5}"),
+    "v": Key("rad/s or m/s", "(T, n) joint velocities; joint-tracking: (n, T)",
+             f"{EYE_IN_HAND}, {TRACKING}, {EXAMPLE_7_5}"),
+    "tau": Key("N m or N", "(T, n) joint torques", f"{EYE_IN_HAND}, {EXAMPLE_7_5}"),
+    "task_min_singular_value": Key("", "(T,) smallest singular value of L_hat J_c",
+                                   f"{EYE_IN_HAND}, {EXAMPLE_7_5}"),
+    "joint_is_prismatic": Key("true/false", "(n,) which joints are prismatic (their unit is m)",
+                              f"{EYE_IN_HAND}, {TRACKING}"),
+    "time": Key("s", "(T,) the log's instants", TRACKING),
+    "torque": Key("N m or N", "(n, T) joint torques", TRACKING),
+    "desired": Key("rad or m", "(3n, T) q_d, its rate and its acceleration (a task-space "
+                   "controller: of the tool point)", TRACKING),
+    "error": Key("rad or m", "(n, T) q - q_d (task space: the tool point's, m)", TRACKING),
+    "error_rate": Key("rad/s or m/s", "(n, T) the error's rate", TRACKING),
+    "analytic_error": Key("rad or m", "(n, T) the closed-form response of the exact model",
+                          "joint-tracking with an exact model"),
+    "x": Key("normalized, m", "(T, 3) the measured task coordinates (u, v, Z)", EXAMPLE_7_5),
+    "x_true": Key("normalized, m", "(T, 3) the task coordinates of the true camera pose",
+                  EXAMPLE_7_5),
+    "x_desired": Key("normalized, m", "(T, 3) the desired (u, v, Z)", EXAMPLE_7_5),
+}
+
+STATUSES = {
+    "converged": "the task is done: every point seen and the error below the tolerance "
+                 "(joint-tracking: |q - q_d| below converged_error at the end)",
+    "max_time": "max_time reached first",
+    "diverged": "a non-finite value, or a point beyond divergence_depth_factor times the "
+                "largest desired depth",
+    "features_lost": "too few features seen for longer than lost_grace_time",
+    "stalled": "the error changed by less than stall_tolerance (relative) in stall_time",
+    "joint_limit": "a joint reached its limit (eye-in-hand)",
+    "error": "the simulation raised; the message is the metric `error`",
+    "interrupted": "Ctrl-C; the records so far are kept",
+}
+
+
+# The metrics each row of a sweep's runs.csv holds, in its order (diagrams.sweep.engines).
+RUN_ROW = ("status", "converged", "iterations", "max_depth", "min_singular_value",
+           "final_error_norm", "final_error_px", "sim_time_s", "wall_time_s")
+
+
+def unit_of(name: str) -> str:
+    """The unit of the metric ``name``, or "" when it has none (or is not a metric)."""
+    key = METRICS.get(name)
+    if key is None or key.unit in ("", "text", "true/false", "object", "list", "path"):
+        return ""
+    return key.unit
+
+
+def markdown() -> str:
+    """docs/keys.md."""
+    lines = ["# The keys of a run's files", "",
+             "Written by `python -m diagrams.outputs.keys > docs/keys.md` from `diagrams/outputs/keys.py`; "
+             "a test keeps the two equal. A sweep's `runs.csv` has, per run: `run`, `case`, "
+             "`sample`, each swept field (a vector one column per element, `path.0`, ...), "
+             + ", ".join(f"`{name}`" for name in RUN_ROW)
+             + ", `error` (a run that raised) and `run_id` (a hash of what the run ran).", ""]
+    for title, table in (("metrics.json", METRICS), ("trajectory.npz", SERIES)):
+        lines += [f"## {title}", "", "| key | unit | meaning | written by |",
+                  "|---|---|---|---|"]
+        lines += [f"| `{name}` | {key.unit} | {key.meaning} | {key.written_by} |"
+                  for name, key in table.items()]
+        lines.append("")
+    lines += ["## Statuses", "", "| status | meaning |", "|---|---|"]
+    lines += [f"| `{name}` | {meaning} |" for name, meaning in STATUSES.items()]
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":
+    print(markdown(), end="")
