@@ -144,6 +144,10 @@ def draw_comparison(results: dict) -> dict[str, Figure]:
             ax.set_ylim(1.6 * size[1], -0.6 * size[1])
             ax.set_aspect("equal")
             ax.set_title(f"{case}, {law}", fontsize="small")
+            if i == len(cases) - 1:
+                ax.set_xlabel("u (px)")
+            if j == 0:
+                ax.set_ylabel("v (px, down)")
     images.suptitle("Image trajectories (grey box: the image; +: desired; o: start)")
     figures["image_trajectories"] = images
 

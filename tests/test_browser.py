@@ -104,3 +104,30 @@ samples: 30
     loaded = re.search(r'id="loaded" data-figures="(\d+)/(\d+)"', dom)
     assert loaded and int(loaded[1]) == int(loaded[2]) == 4, dom[:500]
     assert "controller.interaction=desired" in dom and "60 runs" in dom
+
+
+def test_a_sweep_page_fits_a_1400_px_window(tmp_path):
+    """Its tables (the summary, the runs that did not converge, with a vector sampled and a
+    grid) and figures are no wider than the window."""
+    sweep = tmp_path / "wide.yaml"
+    sweep.write_text(
+        "scenario: example-7.1\n"
+        "base:\n"
+        "  camera_pose_initial:\n"
+        "    rotation: !Rpy {deg: !UniformVector {min: [0, 0, 0], max: [60, 60, 179]}}\n"
+        "  controller: {period: 0.04}\n"
+        "  max_time: 3.0\n"
+        "grid:\n"
+        "  controller.interaction: [current, desired, mean]\n"
+        "  controller.gain: [0.5, 2.0]\n"
+        "samples: 20\n"
+        "engine: batch\n")
+    out = tmp_path / "out"
+    assert main(["sweep", str(sweep), "--out", str(out), "--quiet"]) == 0
+    page = out / "report.html"
+    assert "Runs that did not converge" in page.read_text()
+    result = chromium("--window-size=1400,900", "--virtual-time-budget=10000", "--dump-dom",
+                      page.as_uri())
+    width = re.search(r'data-page-width="(\d+)"', result.stdout)
+    assert width, result.stdout[:500]
+    assert int(width[1]) <= 1400

@@ -15,7 +15,7 @@ def test_report_command_writes_one_page_with_the_run(tmp_path, capsys):
     assert main(["report", str(run)]) == 0
     assert f"wrote {run / 'report.html'}" in capsys.readouterr().out
     page = (run / "report.html").read_text()
-    rows = re.findall(r"<tr><td>([^<]+)</td>", page)
+    rows = re.findall(r"<tr><td[^>]*>([^<]+)</td>", page)
     assert rows[0] == "status" and {"final_error_px", "max_depth", "iterations"} <= set(rows)
     figures = re.findall(r'<img src="(figures/[^"]+)"', page)
     assert len(figures) == 5 and all((run / figure).is_file() for figure in figures)

@@ -178,6 +178,54 @@ STATUSES = {
 }
 
 
+# What a swept field is, in words, and its unit, for the axes of a sweep's figures: a vector's
+# elements (``path.0``, ``path.1``, ...) each have their words.
+FIELDS = {
+    "camera_pose_initial.translation": (("initial camera x", "initial camera y",
+                                         "initial camera z"), "m"),
+    "camera_pose_initial.rotation.deg": (("initial camera roll, about x",
+                                          "initial camera pitch, about y",
+                                          "initial camera yaw, about z"), "deg"),
+    "camera_pose_initial.rotation.angle_deg": ("initial camera rotation angle", "deg"),
+    "camera_pose_desired.translation": (("desired camera x", "desired camera y",
+                                         "desired camera z"), "m"),
+    "controller.gain": ("gain lambda", "1/s"),
+    "controller.period": ("controller period", "s"),
+    "controller.constant_depth": ("constant depth Z_c in L_hat", "m"),
+    "controller.damping": ("damping of the pseudo-inverse", ""),
+    "controller.gain_at_zero": ("adaptive gain at e = 0", "1/s"),
+    "controller.max_linear_speed": ("linear speed limit", "m/s"),
+    "controller.max_angular_speed": ("angular speed limit", "rad/s"),
+    "controller.smooth_start": ("smooth start rate mu", "1/s"),
+    "controller.intrinsics.fx_error": ("believed fx error", "relative"),
+    "controller.intrinsics.fy_error": ("believed fy error", "relative"),
+    "controller.intrinsics.cx_error": ("believed cx error", "px"),
+    "controller.intrinsics.cy_error": ("believed cy error", "px"),
+    "camera.noise_stddev": ("image noise sigma", "gray levels"),
+    "camera.noise_seed": ("noise seed", ""),
+    "camera.latency": ("camera latency", "s"),
+    "camera.fx": ("focal length fx", "px"),
+    "camera.fy": ("focal length fy", "px"),
+    "max_time": ("max_time", "s"),
+    "q0": ("initial joint position", "rad or m"),
+}
+
+
+def field_label(column: str) -> str:
+    """A swept field (a runs.csv column: a dotted path, ``.k`` for a vector's element) in
+    words with its unit; the path itself when it is not in FIELDS."""
+    path, _, last = column.rpartition(".")
+    index = int(last) if path and last.isdigit() else None
+    words, unit = FIELDS.get(path if index is not None else column, (None, ""))
+    if words is None:
+        return column
+    if isinstance(words, tuple):
+        words = words[index] if index is not None and index < len(words) else column
+    elif index is not None:
+        words = f"{words} {index}"
+    return f"{words} ({unit})" if unit else words
+
+
 # The metrics each row of a sweep's runs.csv holds, in its order (diagrams.sweep.engines).
 RUN_ROW = ("status", "converged", "iterations", "max_depth", "min_singular_value",
            "final_error_norm", "final_error_px", "sim_time_s", "wall_time_s")

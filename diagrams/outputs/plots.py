@@ -245,13 +245,15 @@ def draw_image_trajectories(figure, series, metrics) -> None:
     # nothing yet at t = 0).
     complete = np.flatnonzero(np.all(np.isfinite(paths), axis=(1, 2)))
     initial = paths[complete[0]] if len(complete) else paths[0]
-    # The initial image is drawn dashed over the desired one so both show where they coincide.
+    # The images sit behind the paths (which end on the desired one), the desired one light
+    # and wide, the initial one dashed, so where they coincide both show.
+    behind = {"zorder": 0.5}
     ax.add_patch(Polygon(desired, closed=True, fill=False, edgecolor="blue", linewidth=3,
-                         label="desired image"))
+                         alpha=0.35, label="desired image", **behind))
     ax.add_patch(Polygon(initial, closed=True, fill=False, edgecolor="red", linewidth=1.5,
-                         linestyle="--", label="initial image"))
-    ax.plot(*desired.T, "o", color="blue", markersize=7)
-    ax.plot(*initial.T, "o", color="red", markersize=4)
+                         linestyle="--", label="initial image", **behind))
+    ax.plot(*desired.T, "o", color="blue", markersize=7, markerfacecolor="none", **behind)
+    ax.plot(*initial.T, "o", color="red", markersize=4, **behind)
     if bounded:
         if "image_size" in series:
             width, height = np.asarray(series["image_size"], float)

@@ -28,7 +28,8 @@ STYLE = """
 body { font-family: sans-serif; margin: 2em auto; max-width: 1000px; color: #222; }
 h1 { font-size: 1.6em; } h2 { font-size: 1.2em; margin-top: 1.6em; }
 .status { color: white; padding: 0.15em 0.6em; border-radius: 0.3em; }
-table { border-collapse: collapse; } td { padding: 0.2em 0.8em; border-bottom: 1px solid #ddd; }
+table { border-collapse: collapse; display: block; max-width: 100%; overflow-x: auto; }
+td { padding: 0.2em 0.8em; border-bottom: 1px solid #ddd; overflow-wrap: anywhere; }
 td:first-child { font-weight: bold; } th { text-align: left; padding: 0.2em 0.8em; } pre { background: #f4f4f4; padding: 1em; overflow: auto; }
 img, video { max-width: 100%; border: 1px solid #ccc; margin: 0.4em 0; }
 iframe { width: 100%; height: 600px; border: 1px solid #ccc; } #loaded { color: #555; }
@@ -49,6 +50,7 @@ function report() {
   const line = document.getElementById("loaded");
   line.textContent = text;
   line.dataset.figures = `${loaded}/${images.length}`;
+  line.dataset.pageWidth = document.documentElement.scrollWidth;
   if (video) line.dataset.videoDuration = isFinite(video.duration) ? video.duration : 0;
 }
 window.addEventListener("load", report);
@@ -62,6 +64,7 @@ SWEEP_FIGURES = ("convergence_rate", "basin", "max_depth", "iterations")
 SUMMARY_COLUMNS = ("group", "count", "convergence_rate", "iterations_median", "iterations_p95",
                    "max_depth_median", "max_depth_max", "statuses")
 MAX_LISTED_FAILURES = 200
+FAILURE_COLUMNS_LEFT_OUT = ("converged", "iterations", "run_id", "wall_time_s")
 
 
 def write_report(run_dir) -> Path:
@@ -136,6 +139,10 @@ def write_sweep_report(sweep_dir: Path) -> Path:
     failed = runs[runs["status"].astype(str) != "converged"] if len(runs) else runs
     if len(failed):
         shown = failed.head(MAX_LISTED_FAILURES)
+        # What tells the runs apart and how each ended; not what a failed run lacks
+        # (iterations), says twice (converged) or only the engine reads (run_id).
+        shown = shown[[name for name in shown.columns if name not in FAILURE_COLUMNS_LEFT_OUT
+                       and shown[name].notna().any()]]
         parts += [f"<h2>Runs that did not converge ({len(failed)})</h2>",
                   shown.to_html(index=False, na_rep="", float_format=lambda v: f"{v:.6g}",
                                 border=0)]

@@ -291,8 +291,9 @@ def run_pending(client, plan: SweepPlan, pending, csv_path: Path, columns: list[
         while waiting:
             try:
                 finished, waiting = wait(waiting, timeout=0.25, return_when="FIRST_COMPLETED")
-            except TimeoutError:  # none finished meanwhile
+            except TimeoutError:  # none finished meanwhile: the elapsed time still ticks
                 finished = ()
+                bar.refresh()
             for future in finished:
                 result = future.result()
                 rows = result if isinstance(result, list) else [result]

@@ -28,6 +28,7 @@ from tqdm import tqdm
 from pydrake.math import RollPitchYaw, RotationMatrix
 from pydrake.common.eigen_geometry import Quaternion
 
+from diagrams.outputs.keys import RUN_ROW
 from diagrams.scenarios.base import merge_yaml, scenario_yaml
 from diagrams.scenarios.checks import read_text
 from diagrams.scenarios.registry import builtin_scenarios, load_scenario
@@ -40,7 +41,7 @@ BUILTIN_DIR = Path(__file__).resolve().parent / "builtin"
 MAX_RUNS = 1_000_000
 MAX_TEMPLATES = 10_000
 PLANNING_BAR_FROM = 200  # templates: a plan this large shows its progress
-FIELDS = ("scenario", "base", "base_file", "cases", "grid", "samples", "seed", "engine")
+FIELDS = ("scenario", "base", "base_file", "cases", "grid", "samples", "seed", "engine", "basin")
 DISTRIBUTIONS = ("Uniform", "UniformVector", "Gaussian", "GaussianVector", "UniformDiscrete")
 SCENARIO_TAGS = ("Rpy", "AngleAxis")  # a pose's rotation (pydrake.common.schema)
 
@@ -108,6 +109,7 @@ class SweepSpec:
     samples: int = 0
     seed: int = 0
     engine: str = "auto"
+    basin: list[str] = field(default_factory=list)  # the basin map's x and y (runs.csv columns)
     name: str = "sweep"
     folder: Path = Path(".")
     source: Path | None = None  # the sweep file it was read from
@@ -132,6 +134,8 @@ class SweepSpec:
         data = {"scenario": self.scenario, "base": self.base_layer(), "cases": self.cases,
                 "grid": self.grid, "samples": self.samples, "seed": self.seed,
                 "engine": self.engine}
+        if self.basin:
+            data["basin"] = self.basin
         return dump(data)
 
 
@@ -160,7 +164,7 @@ def load_sweep(source: str | Path) -> SweepSpec:
     spec = SweepSpec(name=path.stem, folder=path.parent, source=path)
     for name, kind in (("scenario", str), ("base", dict), ("base_file", str),
                        ("cases", list), ("grid", dict), ("samples", int), ("seed", int),
-                       ("engine", str)):
+                       ("engine", str), ("basin", list)):
         if name in data:
             value = data[name]
             if not isinstance(value, kind) or isinstance(value, bool):
@@ -173,6 +177,11 @@ def load_sweep(source: str | Path) -> SweepSpec:
             raise FieldError(f"{name}", f"must be >= 0 (got {getattr(spec, name)})")
     if spec.base and spec.base_file:
         raise FieldError("base_file", "give the base inline (base) or as a file, not both")
+    if spec.basin and (len(spec.basin) != 2
+                       or not all(isinstance(name, str) for name in spec.basin)
+                       or spec.basin[0] == spec.basin[1]):
+        raise FieldError("basin", "must be two different runs.csv columns, x then y (got "
+                         f"{spec.basin!r})")
     for i, case in enumerate(spec.cases):
         if not isinstance(case, dict):
             raise FieldError(f"cases[{i}]", f"must be a mapping of fields (got {case!r})")
@@ -272,7 +281,13 @@ def plan_sweep(spec: SweepSpec, progress: bool = False) -> SweepPlan:
                 runs.append(Run(len(runs), None if case is None else c, j, len(templates) - 1,
                                 values))
     bar.close()
-    return SweepPlan(spec, templates, points, engines, runs)
+    plan = SweepPlan(spec, templates, points, engines, runs)
+    columns = list(plan.columns(runs[0])) + list(RUN_ROW) if runs else []
+    for name in spec.basin:
+        if name not in columns:
+            raise FieldError("basin", f"{name} is not a column of the sweep's runs.csv "
+                             f"(its columns: {', '.join(columns)})")
+    return plan
 
 
 def validate_with_a_draw(scenario, draws: list) -> None:

@@ -2,8 +2,13 @@
 several, and combination of the grid's values, or one group of every run), the count, the
 convergence rate, the iterations' median and 95th percentile (of the runs that converged) and
 the max depth's median and maximum; figures of the convergence rate per group, the
-iterations, and the basin map (each run at two of its varied quantities: converged, coloured
-by its iterations, or failed)."""
+iterations, and the basin map (the runs at two quantities: converged, coloured by their
+iterations, or failed).
+
+A grid field that is a seed (its name is ``seed`` or ends in ``_seed``) repeats the runs: its
+runs are one group, not one each. The basin's two quantities are the file's ``basin`` or else
+the two varied quantities that explain most of the outcome (the correlation ratio of whether
+a run converged, or of its iterations when every run converged)."""
 
 from __future__ import annotations
 
@@ -14,22 +19,24 @@ import numpy as np
 import pandas as pd
 
 from diagrams.outputs.files import to_jsonable, write_atomically, write_json
+from diagrams.outputs.keys import field_label
 from diagrams.outputs.plots import agg_figure
 from diagrams.outputs.report import write_report
 from diagrams.sweep.spec import column_value
 
 
-def run_groups(plan, table: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
-    """(label, rows) per case (when the sweep has several) and grid group, in the file's
-    order; a case is labelled by its name, or else its fields."""
+def run_groups(plan, table: pd.DataFrame, leave_out=()) -> list[tuple[str, pd.DataFrame]]:
+    """(label, rows) per case (when the sweep has several) and grid group (but the grid fields
+    ``leave_out``), in the file's order; a case is labelled by its name, or else its
+    fields."""
     cases = plan.spec.cases
     if len(cases) < 2 or table.empty:
-        return grid_groups(plan, table)
+        return grid_groups(plan, table, leave_out)
     groups = []
     for c, case in enumerate(cases):
         label = case.get("name") or ", ".join(f"{name}={column_value(value)}"
                                               for name, value in flat(case).items())
-        for grid_label, rows in grid_groups(plan, table[table["case"] == c]):
+        for grid_label, rows in grid_groups(plan, table[table["case"] == c], leave_out):
             groups.append((label if grid_label == "all runs" else f"{label}, {grid_label}",
                            rows))
     return groups
@@ -46,18 +53,29 @@ def flat(fields: dict, prefix: str = "") -> dict:
     return out
 
 
-def grid_groups(plan, table: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
-    """(label, rows) per grid group, in the grid's order."""
-    names = list(plan.spec.grid)
+def is_repetition(name: str) -> bool:
+    """A grid field whose values repeat the runs (a seed) rather than change them."""
+    last = name.rpartition(".")[2]
+    return last == "seed" or last.endswith("_seed")
+
+
+def grid_groups(plan, table: pd.DataFrame, leave_out=()) -> list[tuple[str, pd.DataFrame]]:
+    """(label, rows) per grid group, in the grid's order: one per combination of the grid's
+    fields but the repetitions and ``leave_out``."""
+    names = [name for name in plan.spec.grid
+             if not is_repetition(name) and name not in leave_out]
     if not names or table.empty:
         return [("all runs", table)]
-    groups = []
+    groups, seen = [], set()
     for point in unique_points(plan):
+        label = ", ".join(f"{name}={column_value(point[name])}" for name in names)
+        if label in seen:
+            continue
+        seen.add(label)
         mask = np.ones(len(table), dtype=bool)
         for name in names:
             mask &= matches(table[name], column_value(point[name]))
-        groups.append((", ".join(f"{name}={column_value(point[name])}" for name in names),
-                       table[mask]))
+        groups.append((label, table[mask]))
     return groups
 
 
@@ -98,14 +116,49 @@ def group_summary(rows: pd.DataFrame) -> dict:
 
 
 def varied_quantities(plan, table: pd.DataFrame) -> list[str]:
-    """The numeric columns that vary, sampled values first, then grid fields: the basin
-    map's axes are the first two."""
+    """The numeric columns that vary, sampled values first, then grid fields (not the
+    repetitions)."""
     sampled = [name for name in table.columns if any(
         name == path or name.startswith(f"{path}.") for run in plan.runs[:1]
         for path in run.values)]
-    candidates = sampled + [name for name in plan.spec.grid if name in table]
+    candidates = sampled + [name for name in plan.spec.grid
+                            if name in table and not is_repetition(name)]
     return [name for name in candidates
             if pd.api.types.is_numeric_dtype(table[name]) and table[name].nunique() > 1]
+
+
+def basin_axes(plan, table: pd.DataFrame) -> tuple[list[str], str | None]:
+    """The basin map's two quantities, and why there is no map when there is none: the file's
+    ``basin``, or the two varied quantities that explain most of the outcome."""
+    if plan.spec.basin:
+        missing = [name for name in plan.spec.basin if name not in table]
+        if missing:
+            return [], f"basin: {missing[0]} is not a column of runs.csv"
+        return list(plan.spec.basin), None
+    varied = varied_quantities(plan, table)
+    if len(varied) < 2:
+        return [], ("fewer than two quantities vary over the runs "
+                    f"({', '.join(varied) or 'none'})")
+    outcome = table["converged"].astype(float)
+    if outcome.nunique() < 2:
+        outcome = np.log(pd.to_numeric(table["iterations"], errors="coerce"))
+    scores = {name: correlation_ratio(table[name], outcome) for name in varied}
+    return sorted(varied, key=lambda name: -scores[name])[:2], None
+
+
+def correlation_ratio(values: pd.Series, outcome: pd.Series, bins: int = 10) -> float:
+    """How much of the outcome's variance the quantity explains (0 to 1): the variance of the
+    outcome's means over ``bins`` quantile bins of ``values`` (its values, when fewer), over
+    the outcome's variance."""
+    values = pd.to_numeric(values, errors="coerce")
+    keep = values.notna() & outcome.notna() & np.isfinite(outcome)
+    values, outcome = values[keep], outcome[keep]
+    if len(outcome) < 2 or outcome.var() == 0:
+        return 0.0
+    groups = (values if values.nunique() <= bins else
+              pd.qcut(values, bins, labels=False, duplicates="drop"))
+    means = outcome.groupby(groups).transform("mean")
+    return float(((means - outcome.mean()) ** 2).sum() / ((outcome - outcome.mean()) ** 2).sum())
 
 
 def write_outputs(out: Path, plan, table: pd.DataFrame, stats: dict) -> list[Path]:
@@ -147,96 +200,142 @@ SWEEP_FIGURE_NAMES = ("convergence_rate", "iterations", "basin", "max_depth")
 def draw_sweep_figures(plan, table: pd.DataFrame, groups, rates: list[float]
                        ) -> tuple[dict, dict]:
     """The figures of a sweep, by file stem, and those it cannot draw with why (no run
-    converged, no depth measured, fewer than two varied quantities); ``rates``: each group's
+    converged, no depth measured, no two quantities for a basin); ``rates``: each group's
     convergence rate."""
     figures, skipped = {}, {}
     labels = [label for label, _ in groups]
-    figure, ax = subplots(figsize=(max(4.0, 1.2 * len(groups) + 2), 3.2))
-    ax.bar(range(len(groups)), rates, color="tab:green")
-    ax.set_xticks(range(len(groups)), [wrap(label) for label in labels], fontsize=7)
-    ax.set_ylim(0, 1.05)
-    ax.set_ylabel("convergence rate")
+    # One bar per group, across: a label of any length stays readable.
+    figure, ax = subplots(figsize=(7.0, 1.2 + 0.32 * len(groups)))
+    ax.barh(range(len(groups)), rates, color="tab:green")
+    for position, (_, rows) in enumerate(groups):
+        converged = int(rows["converged"].astype(bool).sum())
+        ax.text(0.01, position, f"{converged}/{len(rows)}", va="center", fontsize=7)
+    ax.set_yticks(range(len(groups)), labels, fontsize=7)
+    ax.invert_yaxis()
+    ax.set_xlim(0, 1.0)
+    ax.set_xlabel("convergence rate (runs that converged / runs)")
     ax.set_title(f"{plan.spec.name}: runs that converged, per group")
-    figure.tight_layout()
     figures["convergence_rate"] = figure
 
     iterations = pd.to_numeric(table["iterations"], errors="coerce")
     if not (table["converged"] & iterations.notna()).any():
         skipped["iterations"] = "no run converged"
     else:
-        figure, ax = subplots(figsize=(6, 3.2))
+        figure, ax = subplots(figsize=(6.5, 3.4))
         for label, rows in groups:
             converged = pd.to_numeric(rows[rows["converged"]]["iterations"], errors="coerce")
             if converged.notna().any():
-                ax.hist(converged.dropna(), bins=30, alpha=0.5, label=wrap(label))
-        ax.set_xlabel("iterations to converge")
+                ax.hist(converged.dropna(), bins=30, alpha=0.5, label=label)
+        ax.set_xlabel("iterations to converge (controller samples)")
         ax.set_ylabel("runs")
         ax.set_title("iterations of the runs that converged")
-        ax.legend(fontsize=7)
-        figure.tight_layout()
+        legend(ax, len(groups))
         figures["iterations"] = figure
 
-    axes_names = varied_quantities(plan, table)
-    if len(axes_names) < 2:
-        skipped["basin"] = ("fewer than two quantities vary over the runs "
-                            f"({', '.join(axes_names) or 'none'})")
+    axes_names, why = basin_axes(plan, table)
+    if why is not None:
+        skipped["basin"] = why
     else:
-        x_name, y_name = axes_names[:2]
-        columns = len(groups)
-        figure, axes = subplots(columns, figsize=(4.2 * columns, 3.8), squeeze=False,
-                                sharex=True, sharey=True)
-        finite = pd.to_numeric(table["iterations"], errors="coerce").dropna()
-        vmax = float(finite.max()) if len(finite) else 1.0
-        scatter = None
-        for ax, (label, rows) in zip(axes[0], groups):
-            ok = rows[rows["converged"]]
-            failed = rows[~rows["converged"]]
-            scatter = ax.scatter(ok[x_name], ok[y_name], c=ok["iterations"], s=10,
-                                 cmap="viridis", vmin=0, vmax=vmax)
-            ax.scatter(failed[x_name], failed[y_name], marker="x", s=12, color="tab:red",
-                       label="failed")
-            ax.set_title(wrap(label), fontsize=8)
-            ax.set_xlabel(x_name, fontsize=8)
-        axes[0][0].set_ylabel(y_name, fontsize=8)
-        if scatter is not None:
-            figure.colorbar(scatter, ax=list(axes[0]), label="iterations")
-        figure.suptitle("basin of convergence (x: failed)")
-        figures["basin"] = figure
+        figures["basin"] = draw_basin(plan, table, *axes_names)
     depth = pd.to_numeric(table["max_depth"], errors="coerce")
-    if not axes_names:
+    varied = axes_names or varied_quantities(plan, table)
+    if not varied:
         skipped["max_depth"] = "no quantity varies over the runs"
     elif not (depth > 0).any():
         skipped["max_depth"] = "no run measured a depth"
     else:
-        x_name = axes_names[-1] if len(axes_names) >= 2 else axes_names[0]
-        figure, ax = subplots(figsize=(6, 3.4))
+        x_name = varied[0]
+        figure, ax = subplots(figsize=(6.5, 3.6))
         for label, rows in groups:
             measured = rows[pd.to_numeric(rows["max_depth"], errors="coerce") > 0]
-            ax.scatter(measured[x_name], measured["max_depth"], s=6, alpha=0.6,
-                       label=wrap(label))
+            ax.scatter(measured[x_name], measured["max_depth"], s=8, alpha=0.6, label=label)
         ax.set_yscale("log")
-        ax.set_xlabel(x_name)
-        ax.set_ylabel("max depth (m)")
+        ax.set_xlabel(field_label(x_name))
+        ax.set_ylabel("max depth of a point (m)")
         ax.set_title("the retreat: largest depth of a point during the run")
-        ax.legend(fontsize=7)
-        figure.tight_layout()
+        legend(ax, len(groups))
         figures["max_depth"] = figure
     return figures, skipped
 
 
-def subplots(columns: int = 1, figsize=(6, 3.2), **options):
-    """A Figure on its own Agg canvas (no pyplot state, safe in any worker) and its axes."""
-    figure = agg_figure(figsize)
-    axes = figure.subplots(1, columns, **options)
+MAX_BASIN_COLUMNS = 4
+MAX_LEGEND_GROUPS = 12
+
+
+def draw_basin(plan, table: pd.DataFrame, x_name: str, y_name: str):
+    """The runs at (x, y), one panel per group of the grid fields that are not x or y: a
+    point is the runs that share it (its repetitions), coloured by their median iterations
+    when all converged, ringed red with "k/n" when only k of n did, a red x when none did.
+    The colour scale spans the iterations of the runs that converged."""
+    panels = run_groups(plan, table, leave_out=(x_name, y_name))
+    columns = min(len(panels), MAX_BASIN_COLUMNS)
+    rows_of_panels = -(-len(panels) // columns)
+    figure, axes = subplots(columns, rows_of_panels, figsize=(4.0 * columns + 1.2,
+                                                              3.6 * rows_of_panels),
+                            squeeze=False, sharex=True, sharey=True)
+    converged_iterations = pd.to_numeric(table[table["converged"]]["iterations"],
+                                         errors="coerce").dropna()
+    low, high = ((float(converged_iterations.min()), float(converged_iterations.max()))
+                 if len(converged_iterations) else (0.0, 1.0))
+    high = high if high > low else low + 1.0
+    scatter = None
+    flat_axes = axes.ravel()
+    for ax, (label, rows) in zip(flat_axes, panels):
+        points = basin_points(rows, x_name, y_name)
+        done = points[points["converged"] == points["runs"]]
+        some = points[(points["converged"] > 0) & (points["converged"] < points["runs"])]
+        none = points[points["converged"] == 0]
+        size = 14 if len(points) > 200 else 40
+        if len(done) or len(some):
+            shown = pd.concat([done, some])
+            scatter = ax.scatter(shown["x"], shown["y"], c=shown["iterations"], s=size,
+                                 cmap="viridis", vmin=low, vmax=high, zorder=2)
+        if len(some):
+            ax.scatter(some["x"], some["y"], s=size * 2.2, facecolors="none",
+                       edgecolors="tab:red", linewidths=1.2, zorder=3)
+            if len(some) <= 50:
+                for _, point in some.iterrows():
+                    ax.annotate(f"{int(point['converged'])}/{int(point['runs'])}",
+                                (point["x"], point["y"]), xytext=(4, 4),
+                                textcoords="offset points", fontsize=7, color="tab:red")
+        ax.scatter(none["x"], none["y"], marker="x", s=size * 0.6, color="tab:red", zorder=3)
+        ax.set_title(label if len(panels) > 1 else "every run", fontsize=8)
+    for ax in flat_axes[len(panels):]:
+        ax.set_visible(False)
+    for ax in axes[-1]:
+        ax.set_xlabel(field_label(x_name), fontsize=8)
+    for ax in axes[:, 0]:
+        ax.set_ylabel(field_label(y_name), fontsize=8)
+    if scatter is not None:
+        figure.colorbar(scatter, ax=list(flat_axes[:len(panels)]),
+                        label="iterations to converge (median of the repetitions)")
+    figure.suptitle("basin of convergence (x: no run converged; red ring: some did)")
+    return figure
+
+
+def basin_points(rows: pd.DataFrame, x_name: str, y_name: str) -> pd.DataFrame:
+    """The runs grouped by their (x, y): x, y, runs, converged (how many), iterations (the
+    median of those that converged)."""
+    frame = pd.DataFrame({
+        "x": pd.to_numeric(rows[x_name], errors="coerce"),
+        "y": pd.to_numeric(rows[y_name], errors="coerce"),
+        "converged": rows["converged"].astype(bool),
+        "iterations": pd.to_numeric(rows["iterations"], errors="coerce").where(
+            rows["converged"].astype(bool))}).dropna(subset=["x", "y"])
+    return frame.groupby(["x", "y"], as_index=False).agg(
+        runs=("converged", "size"), converged=("converged", "sum"),
+        iterations=("iterations", "median"))
+
+
+def legend(ax, groups: int) -> None:
+    """A legend of the groups, beside the axes; left out when there are too many to read."""
+    if 1 < groups <= MAX_LEGEND_GROUPS:
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
+
+
+def subplots(columns: int = 1, rows: int = 1, figsize=(6, 3.2), **options):
+    """A Figure on its own Agg canvas (no pyplot state, safe in any worker), laid out by
+    matplotlib's constrained layout (labels never cut off), and its axes."""
+    figure = agg_figure(figsize, layout="constrained")
+    axes = figure.subplots(rows, columns, **options)
     return figure, axes
-
-
-def wrap(label: str, width: int = 28) -> str:
-    words, lines, line = label.split(", "), [], ""
-    for word in words:
-        if line and len(line) + len(word) > width:
-            lines.append(line)
-            line = word
-        else:
-            line = f"{line}, {word}" if line else word
-    return "\n".join(lines + [line])
