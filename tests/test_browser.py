@@ -62,9 +62,9 @@ def test_the_console_check_catches_an_error(tmp_path):
 def test_the_report_loads_every_figure_and_the_video_with_no_console_error(run_dir):
     dom, console = load(run_dir / "report.html")
     assert console == []
-    loaded = re.search(r'id="loaded" data-figures="(\d+)/(\d+)" data-video-duration="([\d.]+)"',
+    loaded = re.search(r'id="loaded" data-figures="(\d+)/(\d+)"[^>]* data-video-duration="([\d.]+)"',
                        dom)
-    assert loaded, dom[:500]
+    assert loaded, dom[dom.find('id="loaded"') - 20:][:300]
     figures, total, duration = int(loaded[1]), int(loaded[2]), float(loaded[3])
     assert figures == total == 5
     assert duration == pytest.approx(1.0, abs=0.1)  # 25 frames at 25 frames per second
