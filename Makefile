@@ -6,7 +6,7 @@ PYTHON ?= python3
 CONSTRAINTS ?= -c constraints.txt
 BIN := $(VENV)/bin
 
-.PHONY: run test test-fast bench mvtb-venv clean
+.PHONY: run test test-fast bench notebooks notebook-outputs mvtb-venv clean
 
 $(BIN)/.installed: pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
@@ -22,6 +22,18 @@ test: $(BIN)/.installed
 
 test-fast: $(BIN)/.installed  # the suite without the long closed-loop runs (marked slow)
 	$(BIN)/python -m pytest -m "not slow" $(PYTEST_ARGS)
+
+# JupyterLab on the notebooks (the `notebooks` extra, installed the first time).
+$(BIN)/.notebooks: $(BIN)/.installed
+	$(BIN)/pip install --quiet $(CONSTRAINTS) -e '.[test,notebooks]'
+	touch $@
+
+notebooks: $(BIN)/.notebooks
+	$(BIN)/jupyter lab notebooks/
+
+notebook-outputs: $(BIN)/.notebooks  # executes every notebook and stores it with its outputs
+	cd notebooks && ../$(BIN)/jupyter nbconvert --to notebook --execute --inplace \
+	    --ExecutePreprocessor.timeout=600 *.ipynb
 
 bench: $(BIN)/.installed mvtb-venv  # every benchmark, one JSON file under results/
 	$(BIN)/python benchmarks/run_all.py

@@ -37,6 +37,7 @@ def test_table_7_1_sampled_writes_json(tmp_path):
     assert len(table["rows"]) == 5 and table["law"].startswith("sampled")
 
 
+@pytest.mark.slow
 def test_a_run_that_does_not_converge_still_writes_metrics(tmp_path):
     status = main(["example-7.1", "--angle-deg", "180", "--period", "0.04", "--interaction",
                    "mean", "--out", str(tmp_path)])
@@ -187,6 +188,7 @@ def test_a_value_that_starts_with_a_minus_is_a_value(argv, message, capsys):
     assert message in err and err.count("\n") == 1
 
 
+@pytest.mark.slow
 def test_plot_names_a_damaged_member_of_the_series(tmp_path, capsys):
     import io
     import zipfile

@@ -53,6 +53,7 @@ def test_every_key_a_run_writes_is_documented(name):
     assert set(result.series) - set(keys.SERIES) == set()
 
 
+@pytest.mark.slow
 def test_a_result_writes_its_folder_and_page(tmp_path):
     result = diagrams.run_scenario("example-7.1", {"max_time": 0.5})
     folder = tmp_path / "run"

@@ -117,6 +117,7 @@ def test_missing_run_folder_is_status_2(tmp_path, capsys):
     assert "no such run folder" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_titles_name_the_scenario_the_law_and_the_status(run_dir):
     _, metrics = load_run(run_dir)
     title = run_title(metrics)

@@ -57,6 +57,7 @@ def test_a_series_file_is_written_whole_at_the_name_given(tmp_path):
     np.testing.assert_array_equal(np.load(path)["t"], [0.0, 1.0, 2.0])
 
 
+@pytest.mark.slow
 def test_a_failing_optional_output_is_listed_and_costs_nothing(tmp_path, capsys):
     # A folder where a figure goes: the check before the run cannot see it, writing fails.
     (tmp_path / "plots" / "image_trajectories.png").mkdir(parents=True)
@@ -92,6 +93,7 @@ def test_output_paths_are_checked_before_the_run(tmp_path, capsys, monkeypatch):
     assert sorted(path.name for path in tmp_path.iterdir()) == ["afile", "config.yaml"]
 
 
+@pytest.mark.slow
 def test_a_folder_that_holds_a_run_is_kept_unless_overwrite(tmp_path, capsys):
     out = str(tmp_path / "run")
     assert main(["free-camera", "--max-time", "0.1", "--quiet", "--out", out]) == 1
@@ -157,3 +159,18 @@ def test_a_hidden_point_at_zero_depth_does_not_stop_the_law():
     step = law.step(s_desired + 0.01, np.array([1.0, 1.0, 1.0, 0.0]),
                     np.array([True, True, True, False]))
     assert step.status == "ok" and np.all(np.isfinite(step.twist))
+
+
+@pytest.mark.slow
+def test_results_latest_names_the_newest_run(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    folders = []
+    for _ in range(2):
+        assert main(["free-camera", "--max-time", "0.1", "--quiet", "--no-report"]) == 1
+        folders = sorted(path for path in (tmp_path / "results").iterdir()
+                         if path.name != "latest")
+        latest = tmp_path / "results" / "latest"
+        assert latest.is_symlink() and latest.resolve() == folders[-1].resolve()
+    assert len(folders) == 2
+    assert main(["free-camera", "--config", "results/latest/scenario.yaml", "--max-time", "0.1",
+                 "--quiet", "--out", "again"]) == 1

@@ -355,3 +355,16 @@ def typed(table: pd.DataFrame) -> pd.DataFrame:
     """A table as read back from runs.csv (the comparison's common ground)."""
     import io
     return pd.read_csv(io.StringIO(table.to_csv(index=False)))
+
+
+@pytest.mark.slow
+def test_a_sweep_in_parts_with_limit_gives_the_whole_sweeps_table(tmp_path, client):
+    whole = sweep(spec_of(tmp_path, SAMPLED), tmp_path / "whole", client=client, progress=False)
+    out = tmp_path / "parts"
+    first = sweep(spec_of(tmp_path, SAMPLED), out, client=client, progress=False, limit=4)
+    assert list(first["run"]) == [0, 1, 2, 3]
+    assert json.loads((out / "summary.json").read_text())["resumed_runs"] == 0
+    rest = sweep(spec_of(tmp_path, SAMPLED), out, resume=True, client=client, progress=False,
+                 limit=100)
+    same_table(rest, whole)
+    assert json.loads((out / "summary.json").read_text())["resumed_runs"] == 4

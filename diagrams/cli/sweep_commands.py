@@ -1,4 +1,5 @@
-"""`ibvs-sim sweep SWEEP [--out DIR] [--workers N] [--scheduler ADDRESS] [--resume | --overwrite]`:
+"""`ibvs-sim sweep SWEEP [--out DIR] [--workers N] [--scheduler ADDRESS] [--limit N]
+[--resume | --overwrite]`:
 many runs of a scenario on Dask (diagrams.sweep). SWEEP is a sweep file or a built-in sweep's
 name; a bad sweep file is bad input (exit status 2). The exit status is 0 when every run ran
 (whatever its own status), 1 when one raised (status `error`: the page lists them), 130 when
@@ -35,6 +36,9 @@ def add_commands(subparsers) -> None:
                          help="worker processes of the local cluster (default: the cores)")
     command.add_argument("--scheduler", metavar="ADDRESS",
                          help="an existing Dask scheduler (tcp://host:8786) instead")
+    command.add_argument("--limit", type=positive_int, metavar="N",
+                         help="run at most N of the runs not done yet, in order: a trial, or "
+                              "a sweep in parts (--resume goes on; default: all)")
     again = command.add_mutually_exclusive_group()
     again.add_argument("--resume", action="store_true",
                        help="go on with the sweep in DIR: skip the runs it has (needs --out)")
@@ -54,7 +58,7 @@ def sweep_command(args) -> int:
     out = args.out if args.out is not None else default_out_dir(spec)
     try:
         table = sweep(spec, out, args.workers, args.scheduler, args.resume,
-                      progress=not args.quiet, overwrite=args.overwrite)
+                      progress=not args.quiet, overwrite=args.overwrite, limit=args.limit)
     except KeyboardInterrupt:
         LOGGER.warning("ibvs-sim: interrupted; the runs finished are in %s (--resume --out %s "
                        "goes on)", out, out)

@@ -72,18 +72,36 @@ def write_npz(path, arrays: dict) -> Path:
         file, **{k: np.asarray(v) for k, v in arrays.items()}))
 
 
+LATEST = "latest"
+
+
 def new_results_dir(scenario: str, root: str | Path = "results") -> Path:
     """A fresh folder `results/<scenario>-<YYYYmmdd-HHMMSS>[-N]` for a run's files, created
-    atomically: two runs started in the same second get two folders."""
+    atomically: two runs started in the same second get two folders. `results/latest` then
+    points to it (a relative symbolic link, replaced atomically), so a command can name the
+    newest run without knowing its time."""
     stamp = time.strftime("%Y%m%d-%H%M%S")
     Path(root).mkdir(parents=True, exist_ok=True)
     for suffix in itertools.count(1):
         path = Path(root) / (f"{scenario}-{stamp}" + (f"-{suffix}" if suffix > 1 else ""))
         try:
             path.mkdir()
-            return path
         except FileExistsError:
             continue
+        point_latest(path)
+        return path
+
+
+def point_latest(folder: Path) -> None:
+    """`latest` beside ``folder`` points to it; where links cannot be made, there is none."""
+    link = folder.parent / LATEST
+    temporary = folder.parent / f".{LATEST}-{os.getpid()}"
+    try:
+        temporary.unlink(missing_ok=True)
+        temporary.symlink_to(folder.name, target_is_directory=True)
+        os.replace(temporary, link)
+    except OSError:
+        temporary.unlink(missing_ok=True)
 
 
 SCENARIO_FILE, METRICS_FILE, SERIES_FILE = "scenario.yaml", "metrics.json", "trajectory.npz"

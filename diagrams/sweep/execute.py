@@ -21,14 +21,13 @@ import signal
 import threading
 import time
 from contextlib import contextmanager
-from datetime import datetime
 from pathlib import Path
 
 import pandas as pd
 from distributed.diagnostics.plugin import WorkerPlugin
 
 from diagrams.outputs.console import LOGGER
-from diagrams.outputs.files import write_atomically
+from diagrams.outputs.files import new_results_dir, write_atomically
 from diagrams.outputs.keys import RUN_ROW
 from diagrams.sweep.engines import batch_task, diagram_task
 from diagrams.sweep.folder import (ID_COLUMN, RUNS_FILE, SWEEP_FILE, append_rows, claim,
@@ -50,7 +49,8 @@ MAX_WORKERS_PER_CORE = 4
 
 
 def default_out_dir(spec: SweepSpec, root: str | Path = "results") -> Path:
-    return Path(root) / f"sweep-{spec.name}-{datetime.now():%Y%m%d-%H%M%S}"
+    """A new folder `results/sweep-<name>-<time>`, which `results/latest` then names."""
+    return new_results_dir(f"sweep-{spec.name}", root)
 
 
 def default_workers() -> int:
@@ -67,13 +67,15 @@ def check_workers(workers: int | None) -> None:
 
 def sweep(spec: SweepSpec, out_dir: str | Path | None = None, workers: int | None = None,
           scheduler: str | None = None, resume: bool = False, client=None,
-          progress: bool = True, overwrite: bool = False) -> pd.DataFrame:
+          progress: bool = True, overwrite: bool = False,
+          limit: int | None = None) -> pd.DataFrame:
     """Runs the sweep ``spec`` and returns its table (one row per run, in the sweep's order).
     Writes ``runs.csv``, ``summary.json``, ``sweep.yaml``, figures and ``report.html`` in
     ``out_dir`` (default ``results/sweep-<name>-<time>``), which must be new or empty, or a
     sweep's folder to ``resume`` (the runs it has are skipped) or to ``overwrite``.
     ``client``: a ``dask.distributed.Client`` to use as it is; else ``scheduler`` (an address)
-    or a new LocalCluster of ``workers`` processes."""
+    or a new LocalCluster of ``workers`` processes. ``limit``: run at most that many of the runs
+    the folder does not hold yet, in the sweep's order (a trial, or a sweep in parts)."""
     check_workers(workers)
     with Interrupts() as interrupts:
         plan = plan_sweep(spec, progress)
@@ -82,13 +84,13 @@ def sweep(spec: SweepSpec, out_dir: str | Path | None = None, workers: int | Non
         lock = claim(out, spec.input_files(), resume, overwrite)
         try:
             return run_in_folder(plan, out, resume, lambda: connect(client, scheduler, workers),
-                                 progress, interrupts)
+                                 progress, interrupts, limit)
         finally:
             lock.release()
 
 
 def run_in_folder(plan: SweepPlan, out: Path, resume: bool, connection, progress: bool,
-                  interrupts: Interrupts) -> pd.DataFrame:
+                  interrupts: Interrupts, limit: int | None = None) -> pd.DataFrame:
     """The sweep ``plan`` in its claimed folder ``out``."""
     spec, csv_path = plan.spec, out / RUNS_FILE
     ids = [run_id(plan.templates[run.template].text, run.values) for run in plan.runs]
@@ -103,7 +105,9 @@ def run_in_folder(plan: SweepPlan, out: Path, resume: bool, connection, progress
         rewrite(csv_path, columns, list(done.values()))
     if not (out / SWEEP_FILE).resolve() in {path.resolve() for path in spec.input_files()}:
         write_atomically(out / SWEEP_FILE, lambda f: f.write(spec.resolved_text().encode()))
-    pending = [(run, identity) for run, identity in zip(plan.runs, ids) if identity not in done]
+    pending = [(run, identity) for run, identity in zip(plan.runs, ids)
+               if identity not in done][:limit]
+    resumed = len(done)
     start = time.perf_counter()
     stats, interrupted = {}, False
     if pending:
@@ -121,7 +125,7 @@ def run_in_folder(plan: SweepPlan, out: Path, resume: bool, connection, progress
             rows.append({**done[identity], **plan.columns(run), ID_COLUMN: identity})
     table = rewrite(csv_path, columns, rows)
     write_outputs(out, plan, table, {"wall_time_s": time.perf_counter() - start,
-                                     "resumed_runs": len(plan.runs) - len(pending), **stats})
+                                     "resumed_runs": resumed, **stats})
     if interrupted:
         raise KeyboardInterrupt
     return table
