@@ -101,18 +101,19 @@ def test_the_synthetic_camera_hides_an_occluded_point():
 def test_a_joint_limit_that_stops_the_motion_ends_the_run():
     scenario = EyeInHandScenario()
     scenario.camera.kind = "synthetic"
-    limits = [[q - 90.0, q + 90.0] for q in scenario.q0_deg]
-    limits[5] = [scenario.q0_deg[5] - 5.0, scenario.q0_deg[5] + 5.0]  # the wrist must turn 60
+    q0_deg = np.degrees(scenario.q0)
+    limits = [[q - 90.0, q + 90.0] for q in q0_deg]
+    limits[5] = [q0_deg[5] - 5.0, q0_deg[5] + 5.0]  # the wrist must turn 60
     scenario.joint_position_limits_deg = limits
     scenario.joint_limit_time, scenario.lost_grace_time = 0.3, 5.0
     result = run_eye_in_hand(scenario)
     assert result.metrics["status"] == "joint_limit"
     q6 = np.degrees(result.series["q"][:, 5])
     # The desired trajectory stops at the limit; the joint tracking it overshoots by < 1 deg.
-    assert np.max(np.abs(q6 - scenario.q0_deg[5])) < 5.0 + 1.0
+    assert np.max(np.abs(q6 - q0_deg[5])) < 5.0 + 1.0
     # It ends joint_limit_time after the wrist reached its limit (the last record's instant;
     # the monitor reads that sample's results one sample later).
-    reached = result.series["t"][np.argmax(np.abs(q6 - scenario.q0_deg[5]) > 4.99)]
+    reached = result.series["t"][np.argmax(np.abs(q6 - q0_deg[5]) > 4.99)]
     assert result.series["t"][-1] == pytest.approx(reached + 0.3, abs=0.05)
     assert result.metrics["sim_time_s"] == pytest.approx(result.series["t"][-1] + 0.04)
 
@@ -121,7 +122,7 @@ def test_a_joint_limit_that_stops_the_motion_ends_the_run():
     ("joint_controller", "pid", "joint_controller: must be one of"),
     ("q0_deg", [0.0] * 5, "q0_deg: must have 6 entries"),
     ("q0_deg", [0.0, 0, 0, 0, 0, 400.0], r"q0_deg\[5\]: must be within the position limits"),
-    ("joint_position_limits_deg", [[0, 1]], "joint_position_limits_deg: must be empty or 6"),
+    ("joint_position_limits_deg", [[0, 1]], "joint_position_limits_deg: must have 6 pairs"),
     ("plant_time_step", 0.003, "controller.period: must be a whole number of plant_time_step"),
 ])
 def test_bad_arm_settings_name_the_field(field, value, message):

@@ -44,8 +44,8 @@ def test_runs_started_together_get_their_own_folders(tmp_path):
     for run in runs:
         run.communicate(timeout=120)
         assert run.returncode == 1  # max_time
-    folders = sorted((tmp_path / "results").iterdir())
-    assert len(folders) == 2
+    folders = sorted(path for path in (tmp_path / "results").iterdir() if not path.is_symlink())
+    assert len(folders) == 2  # and results/latest, naming one of them
     for folder in folders:
         assert json.loads((folder / "metrics.json").read_text())["status"] == "max_time"
         assert np.load(folder / "trajectory.npz")["t"][-1] == 0.44

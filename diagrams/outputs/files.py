@@ -7,13 +7,13 @@ import itertools
 import json
 import math
 import os
-import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
 from diagrams.scenarios.base import scenario_yaml
+from ibvs.files import write_atomically
 
 
 def to_jsonable(value):
@@ -31,34 +31,6 @@ def to_jsonable(value):
     if isinstance(value, (float, np.floating)):
         return float(value) if math.isfinite(value) else None
     return value
-
-
-def write_atomically(path, write) -> Path:
-    """Writes ``path`` through ``write(file)`` into a temporary file beside it, then renames it
-    into place: a reader never sees half a file, and a failure leaves the old one."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.NamedTemporaryFile(dir=path.parent, prefix=f".{path.name}.", delete=False
-                                     ) as file:
-        try:
-            write(file)
-            file.flush()
-            os.fsync(file.fileno())
-            os.chmod(file.name, 0o666 & ~current_umask())
-        except BaseException:
-            try:
-                file.close()  # may fail again (a full disk): the file goes all the same
-            finally:
-                os.unlink(file.name)
-            raise
-    os.replace(file.name, path)
-    return path
-
-
-def current_umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
 
 
 def write_json(path, metrics: dict) -> Path:

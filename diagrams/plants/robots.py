@@ -1,27 +1,35 @@
-"""The manipulator plants: the textbook's spherical RRP arm and a 6-DOF (UR5) arm with a camera.
+"""The manipulator plants: any arm Drake's parser reads (``RobotConfig``: a URDF, SDF or MJCF
+file, with its packages, base and flange frames), and the two shipped in
+``diagrams/plants/models`` (nothing is fetched at run time): the textbook's spherical RRP arm
+and a 6-DOF (UR5-like) arm, the built-in robot (``package://ibvs/six_dof_arm.sdf``).
 
-Both are SDF files shipped in ``diagrams/plants/models`` (nothing is fetched at run time). Each
-``add_*`` function parses its model into a (not yet finalized) ``MultibodyPlant``, welds the base
-to the world at ``X_WBase`` and returns an ``Arm`` naming the model instance and the frames a
-diagram needs. Joint-limit checks live here too, so every scenario rejects a bad initial state
-the same way.
+Each ``add_*`` function parses its model into a (not yet finalized) ``MultibodyPlant``, welds
+the base to the world and returns an ``Arm`` naming the model instance and the frames a diagram
+needs. Joint-limit checks live here too, so every scenario rejects a bad initial state the same
+way.
 """
 
-from __future__ import annotations
 
-from dataclasses import dataclass
+import re
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from pydrake.common.schema import Transform
 from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import FixedOffsetFrame, Frame, ModelInstanceIndex
+
+from diagrams.plants.meshes import readable_model
 from ibvs.validation import FieldError
 
 MODELS = Path(__file__).resolve().parent / "models"
 SPHERICAL_ARM_SDF = MODELS / "spherical_arm.sdf"
 SIX_DOF_ARM_SDF = MODELS / "six_dof_arm.sdf"
+PACKAGE = "ibvs"  # package://ibvs/... names the shipped models
+BUILTIN_ROBOT = f"package://{PACKAGE}/{SIX_DOF_ARM_SDF.name}"
+MODEL_SUFFIXES = (".urdf", ".sdf", ".xml")  # .xml: MJCF
 
 # The spherical arm's book parameters (Examples 6.6 to 6.10), as written in its SDF.
 SPHERICAL_ARM_MASS = 10.0  # m1 = m2 = m3 [kg]
@@ -49,6 +57,131 @@ class Arm:
     tool: Frame
 
 
+@dataclass
+class RobotConfig:
+    """The `robot:` section of an arm scenario: which model, and how it stands in the world.
+
+    ``model``: a file path or a `package://` URL of a URDF, SDF or MJCF (.xml) file;
+    ``package_xml``: package.xml files to add to the package map; ``packages``: ``{name:
+    folder}`` for packages without one. ``base_frame`` (empty: the model's root body) is welded
+    to the world at ``base_pose`` (X_WB); ``flange_frame`` carries the camera. ``q0`` (rad for a
+    revolute joint, m for a prismatic one; empty: the scenario's default posture) is the initial
+    posture of the arm's joints in the model's order. STL and DAE meshes are converted once
+    (``diagrams.plants.meshes``); joints without an actuator get one with the model's effort
+    limit."""
+
+    model: str = BUILTIN_ROBOT
+    package_xml: list[str] = field(default_factory=list)
+    packages: dict[str, str] = field(default_factory=dict)
+    base_frame: str = ""
+    base_pose: Transform = field(default_factory=lambda: Transform(RigidTransform()))
+    flange_frame: str = "flange"
+    q0: list[float] = field(default_factory=list)
+
+    @property
+    def builtin(self) -> bool:
+        return self.model == BUILTIN_ROBOT
+
+
+def add_robot(plant: MultibodyPlant, robot: RobotConfig,
+              X_FC: RigidTransform | None = None) -> Arm:
+    """Adds the arm ``robot`` names and, when the camera mount ``X_FC`` is given, a frame
+    ``camera`` fixed to its flange there. Every movable joint must be a revolute or prismatic
+    joint between the base and the flange. Raises a FieldError naming the `robot.` field."""
+    parser = Parser(plant)
+    packages = parser.package_map()
+    packages.Add(PACKAGE, str(MODELS))
+    for index, xml in enumerate(robot.package_xml):
+        if not Path(xml).is_file():
+            raise FieldError(f"robot.package_xml[{index}]", f"is not a file (got {xml})")
+        packages.AddPackageXml(str(xml))
+    for name, folder in robot.packages.items():
+        if not Path(folder).is_dir():
+            raise FieldError(f"robot.packages.{name}", f"is not a folder (got {folder})")
+        packages.Add(name, str(folder))
+    path = model_file(robot.model, packages)
+    try:
+        instances = parser.AddModels(str(readable_model(path, packages)))
+    except RuntimeError as error:
+        raise FieldError("robot.model", f"Drake cannot parse {robot.model}: "
+                         f"{str(error).strip().splitlines()[0]}") from None
+    if len(instances) != 1:
+        raise FieldError("robot.model", f"must hold one model (got {len(instances)})")
+    (instance,) = instances
+    base = model_frame(plant, instance, robot.base_frame, "robot.base_frame") \
+        if robot.base_frame else root_body(plant, instance).body_frame()
+    flange = model_frame(plant, instance, robot.flange_frame, "robot.flange_frame")
+    attached = [plant.get_joint(j) for j in plant.GetJointIndices(instance)
+                if plant.get_joint(j).child_body().index() == base.body().index()]
+    if attached:
+        raise FieldError("robot.base_frame", f"must be on the model's root body, free in the "
+                         f"file (got {base.name()}, moved by the joint {attached[0].name()})")
+    plant.WeldFrames(plant.world_frame(), base, robot.base_pose.GetDeterministicValue())
+    add_missing_actuators(plant, instance, path)
+    arm = Arm(instance, base, flange, flange)
+    if X_FC is None:
+        return arm
+    camera = plant.AddFrame(FixedOffsetFrame("camera", flange, X_FC, instance))
+    return Arm(instance, base, flange, camera)
+
+
+def model_file(model: str, packages) -> Path:
+    """The file ``model`` names (a path, or `package://name/...`)."""
+    if model.startswith("package://"):
+        name, _, rest = model[len("package://"):].partition("/")
+        if not packages.Contains(name):
+            raise FieldError("robot.model", f"names the package {name!r}, which is not known: "
+                             "add it with robot.package_xml or robot.packages (known: "
+                             f"{', '.join(sorted(packages.GetPackageNames()))})")
+        path = Path(packages.GetPath(name)) / rest
+    else:
+        path = Path(model).expanduser()
+    if not path.is_file():
+        raise FieldError("robot.model", f"is not a file (got {model})")
+    if path.suffix.lower() not in MODEL_SUFFIXES:
+        raise FieldError("robot.model", f"must be a URDF (.urdf), SDF (.sdf) or MJCF (.xml) "
+                         f"file (got {model})")
+    return path
+
+
+def model_frame(plant: MultibodyPlant, instance, name: str, field_name: str) -> Frame:
+    if plant.HasFrameNamed(name, instance):
+        return plant.GetFrameByName(name, instance)
+    names = sorted(plant.get_frame(index).name() for index in plant.GetFrameIndices(instance))
+    raise FieldError(field_name, f"the model has no frame {name!r}; its frames: "
+                     f"{', '.join(n for n in names if n)}")
+
+
+def root_body(plant: MultibodyPlant, instance):
+    """The model's body that no joint moves (its root)."""
+    children = {int(plant.get_joint(j).child_body().index())
+                for j in plant.GetJointIndices(instance)}
+    roots = [plant.get_body(b) for b in plant.GetBodyIndices(instance) if int(b) not in children]
+    if len(roots) != 1:
+        raise FieldError("robot.base_frame", f"must be given: the model has {len(roots)} bodies "
+                         f"that no joint moves ({', '.join(b.name() for b in roots)})")
+    return roots[0]
+
+
+def add_missing_actuators(plant: MultibodyPlant, instance, path: Path) -> None:
+    """An actuator for each movable joint without one (a URDF joint without a
+    <transmission>), with the effort limit the file gives it (none: unbounded)."""
+    actuated = {int(plant.get_joint_actuator(a).joint().index())
+                for a in plant.GetJointActuatorIndices()}  # (per instance: only once finalized)
+    efforts = dict(re.findall(r'<joint\b[^>]*?\bname\s*=\s*"([^"]+)"(?:(?!</joint>).)*?'
+                              r'<limit\b[^>]*?\beffort\s*=\s*"([^"]+)"', path.read_text(),
+                              flags=re.S))
+    for index in plant.GetJointIndices(instance):
+        joint = plant.get_joint(index)
+        if joint.num_velocities() == 0 or int(index) in actuated:
+            continue
+        if joint.type_name() not in ("revolute", "prismatic"):
+            raise FieldError("robot.model", f"the joint {joint.name()} is a {joint.type_name()} "
+                             "joint; an arm's movable joints must be revolute or prismatic")
+        effort = float(efforts.get(joint.name(), "inf")) or np.inf
+        plant.AddJointActuator(joint.name(), joint, effort)
+
+
 def _add_model(plant: MultibodyPlant, sdf: Path, X_WBase: RigidTransform):
     (instance,) = Parser(plant).AddModels(str(sdf))
     base = plant.GetFrameByName("base", instance)
@@ -65,14 +198,9 @@ def add_spherical_arm(plant: MultibodyPlant, X_WBase: RigidTransform | None = No
 
 def add_six_dof_arm(plant: MultibodyPlant, X_FC: RigidTransform | None = None,
                     X_WBase: RigidTransform | None = None) -> Arm:
-    """Adds the 6-DOF arm and, when the camera mount ``X_FC`` is given, a frame ``camera``
-    fixed to its flange F there."""
-    instance, base = _add_model(plant, SIX_DOF_ARM_SDF, X_WBase or RigidTransform())
-    flange = plant.GetFrameByName("flange", instance)
-    if X_FC is None:
-        return Arm(instance, base, flange, flange)
-    camera = plant.AddFrame(FixedOffsetFrame("camera", flange, X_FC, instance))
-    return Arm(instance, base, flange, camera)
+    """Adds the built-in 6-DOF arm (``add_robot`` of the default ``RobotConfig``) and, when the
+    camera mount ``X_FC`` is given, a frame ``camera`` fixed to its flange F there."""
+    return add_robot(plant, RobotConfig(base_pose=Transform(X_WBase or RigidTransform())), X_FC)
 
 
 def require_within_limits(plant: MultibodyPlant, name: str, value, kind: str) -> np.ndarray:
@@ -95,9 +223,20 @@ def require_within_limits(plant: MultibodyPlant, name: str, value, kind: str) ->
     outside = np.flatnonzero(~((value >= lower) & (value <= upper)))
     if outside.size:
         i = outside[0]
-        raise FieldError(f"{name}[{i}]", f"must be within the {kind} limits [{lower[i]:g}, "
-                         f"{upper[i]:g}] (got {value[i]:g})")
+        raise FieldError(f"{name}[{i}]", f"must be within the {kind} limits of the joint "
+                         f"{joint_names(plant)[i]}, [{lower[i]:g}, {upper[i]:g}] "
+                         f"(got {value[i]:g})")
     return value
+
+
+def joint_names(plant: MultibodyPlant) -> list[str]:
+    """The name of the joint of each of the plant's positions (nq,)."""
+    names = [""] * plant.num_positions()
+    for index in plant.GetJointIndices():
+        joint = plant.get_joint(index)
+        for k in range(joint.num_positions()):
+            names[joint.position_start() + k] = joint.name()
+    return names
 
 
 def prismatic_positions(plant: MultibodyPlant) -> np.ndarray:

@@ -23,8 +23,8 @@ from pydrake.systems.framework import DiagramBuilder
 
 from cameras.config import CameraConfig
 from cameras.targets import in_board_frame
-from diagrams.plants.robots import (SIX_DOF_POSTURE, add_six_dof_arm, prismatic_positions,
-                                    require_within_limits)
+from diagrams.plants.robots import (SIX_DOF_POSTURE, RobotConfig, add_robot,
+                                    prismatic_positions, require_within_limits)
 from diagrams.run.loop import build_diagram
 from diagrams.scenarios.ibvs import ControllerConfig, IbvsScenario, ResolvedIbvs
 from diagrams.scenarios.ibvs_loop import (IbvsLoop, add_camera, add_ibvs_controller,
@@ -43,6 +43,10 @@ IBVS_FORMS = ("twist", "direct")
 # Below this a run crawls (0.2 s simulated at 1e-7 took 235 s): a sanity limit, not physics.
 MIN_PLANT_TIME_STEP = 1e-5
 EYE_IN_HAND_CONTROLLERS = JOINT_CONTROLLERS + ("computed-torque-reference",)
+# The main job's posture of the built-in arm (deg): the camera at the desired pose composed with
+# a rotation of 60 degrees about the optical axis and an offset of (0.05, -0.02, -0.12) m (found
+# once by inverse kinematics; tests/test_eye_in_hand.py checks it).
+MAIN_JOB_Q0_DEG = (2.3771, -80.6158, 51.0024, -60.3866, -90.0, 152.3771)
 
 
 @dataclass
@@ -57,12 +61,8 @@ class Occlusion:
 
 @dataclass
 class EyeInHandScenario(IbvsScenario):
-    """The 6-DOF arm with a camera on its flange and the dot board in front of it.
-
-    The default initial configuration ``q0_deg`` puts the camera at the desired pose composed
-    with a rotation of 60 degrees about the optical axis and an offset of (0.05, -0.02, -0.12) m
-    (found once by inverse kinematics; ``tests/test_eye_in_hand.py`` checks it).
-    """
+    """An arm (``robot``: the built-in 6-DOF arm, or any model Drake reads) with a camera on
+    its flange and the dot board in front of it."""
 
     kind: str = KIND
     name: str = KIND
@@ -78,8 +78,11 @@ class EyeInHandScenario(IbvsScenario):
     # X_FC: the camera frame on the flange frame F (looking out of the flange).
     camera_mount: Transform = field(
         default_factory=lambda: Transform(RigidTransform([0.0, 0.0, 0.05])))
-    q0_deg: list[float] = field(default_factory=lambda: [
-        2.3771, -80.6158, 51.0024, -60.3866, -90.0, 152.3771])
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    # The initial posture, deg for a revolute joint and m for a prismatic one; empty: robot.q0,
+    # else the main job's posture on the built-in arm (MAIN_JOB_Q0_DEG), else the middle of
+    # each joint's range.
+    q0_deg: list[float] = field(default_factory=list)
     # A narrower range of motion than the arm's, [lower, upper] per joint (deg); empty = the
     # arm's own limits. A limit that stops the motion ends the run `joint_limit`.
     joint_position_limits_deg: list[list[float]] = field(default_factory=list)
@@ -117,11 +120,14 @@ class EyeInHandScenario(IbvsScenario):
             raise FieldError("controller.period", f"must be a whole number of plant_time_step "
                              f"({self.plant_time_step:g} s; got {self.controller.period:g} s)")
         limits = np.asarray(self.joint_position_limits_deg, dtype=float)
-        if limits.size and (limits.shape != (len(self.q0_deg), 2)
+        if limits.size and (limits.ndim != 2 or limits.shape[1] != 2
                             or np.any(limits[:, 0] >= limits[:, 1])):
-            raise FieldError("joint_position_limits_deg", f"must be empty or {len(self.q0_deg)} "
-                             f"pairs [lower, upper] with lower < upper (got "
+            raise FieldError("joint_position_limits_deg", "must be empty or one pair [lower, "
+                             "upper] per joint with lower < upper (got "
                              f"{shown(self.joint_position_limits_deg)})")
+        if self.q0_deg and self.robot.q0:
+            raise FieldError("q0_deg", f"give q0_deg or robot.q0, not both (got "
+                             f"{shown(self.q0_deg)} and {shown(self.robot.q0)})")
         occlusion = self.occlusion
         if occlusion.dot >= 0 and self.target != "dots":
             raise FieldError("occlusion.dot", f"must be negative (none) with target "
@@ -139,12 +145,12 @@ class EyeInHandScenario(IbvsScenario):
             X_FC=self.camera_mount.GetDeterministicValue(),
             X_FC_believed=None if believed_mount is None
             else believed_mount.GetDeterministicValue(),
-            q0=np.radians(np.asarray(self.q0_deg, dtype=float)),
-            position_limits=np.radians(limits) if limits.size else None)
+            robot=self.robot, position_limits=np.radians(limits) if limits.size else None)
 
     @property
     def q0(self) -> np.ndarray:
-        return np.radians(np.asarray(self.q0_deg, dtype=float))
+        """The built-in arm's initial posture (rad)."""
+        return np.radians(np.asarray(self.q0_deg or MAIN_JOB_Q0_DEG, dtype=float))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -154,7 +160,7 @@ class ResolvedEyeInHand(ResolvedIbvs):
     X_WT: RigidTransform  # the target in the world
     X_FC: RigidTransform  # the camera on the flange
     X_FC_believed: Optional[RigidTransform]  # what the controller believes of it (None: X_FC)
-    q0: np.ndarray  # the initial joint positions (rad)
+    robot: RobotConfig  # the arm, its base and flange, q0 in SI units
     position_limits: Optional[np.ndarray]  # (n, 2) narrower joint limits (rad), or None
 
 
@@ -171,7 +177,8 @@ class EyeInHandLoop(IbvsLoop):
 
     def scene_points(self, root_context):
         """The target, the camera and the arm's base."""
-        return np.vstack([super().scene_points(root_context), np.zeros(3)])
+        return np.vstack([super().scene_points(root_context),
+                          self.scenario.robot.base_pose.GetDeterministicValue().translation()])
 
     def extra_status(self, root_context) -> tuple[bool, str | None]:
         torque = self.joint_controller.get_torque_output_port().Eval(
@@ -224,7 +231,26 @@ def joint_position_limits(resolved: ResolvedEyeInHand, plant) -> tuple[np.ndarra
     if resolved.position_limits is None:
         return lower, upper
     limits = resolved.position_limits
+    if len(limits) != len(lower):
+        raise FieldError("joint_position_limits_deg", f"must have {len(lower)} pairs, one per "
+                         f"joint (got {len(limits)})")
     return np.maximum(limits[:, 0], lower), np.minimum(limits[:, 1], upper)
+
+
+def initial_posture(scenario: EyeInHandScenario, plant) -> tuple[str, np.ndarray]:
+    """The initial joint positions in SI units, and the field they come from."""
+    if scenario.q0_deg:
+        q0 = np.asarray(scenario.q0_deg, dtype=float)
+        if q0.shape != (plant.num_positions(),):
+            raise FieldError("q0_deg", f"must have {plant.num_positions()} entries, one per "
+                             f"joint (got {q0.size})")
+        return "q0_deg", np.where(prismatic_positions(plant), q0, np.radians(q0))
+    if scenario.robot.q0:
+        return "robot.q0", np.asarray(scenario.robot.q0, dtype=float)
+    if scenario.robot.builtin:
+        return "q0_deg", np.radians(MAIN_JOB_Q0_DEG)
+    lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+    return "robot.q0", np.where(np.isfinite(lower) & np.isfinite(upper), (lower + upper) / 2, 0.0)
 
 
 def add_arm_and_board(builder, resolved: ResolvedEyeInHand):
@@ -236,17 +262,18 @@ def add_arm_and_board(builder, resolved: ResolvedEyeInHand):
     scenario, X_WT = resolved.scenario, resolved.X_WT
     inner = DiagramBuilder()
     plant, scene_graph = target_scene(inner, resolved, X_WT, scenario.plant_time_step)
-    arm = add_six_dof_arm(plant, resolved.X_FC)
+    arm = add_robot(plant, resolved.robot, resolved.X_FC)
     believed_frame = arm.tool
     if resolved.X_FC_believed is not None:  # a hand-eye calibration error
         believed_frame = plant.AddFrame(FixedOffsetFrame(
             "camera_believed", arm.flange, resolved.X_FC_believed, arm.model_instance))
     plant.Finalize()
-    q0 = require_within_limits(plant, "q0_deg", resolved.q0, "position")
+    name, q0 = initial_posture(scenario, plant)
+    q0 = require_within_limits(plant, name, q0, "position")
     q_lower, q_upper = joint_position_limits(resolved, plant)
     if np.any(q0 < q_lower) or np.any(q0 > q_upper):
-        raise FieldError("q0_deg", "must lie within joint_position_limits_deg "
-                         f"(got {shown(scenario.q0_deg)})")
+        raise FieldError(name, "must lie within joint_position_limits_deg "
+                         f"(got {shown(scenario.q0_deg or scenario.robot.q0)})")
     plant.SetDefaultPositions(arm.model_instance, q0)
     inner.ExportInput(plant.get_actuation_input_port(arm.model_instance), "actuation")
     inner.ExportOutput(plant.get_state_output_port(arm.model_instance), "state")
@@ -281,14 +308,16 @@ def add_arm_and_board(builder, resolved: ResolvedEyeInHand):
 
 
 def make_eye_in_hand_joint_controller(scenario: EyeInHandScenario, plant):
-    """The joint-space controller of ``joint_controller``, tuned to ``joint_bandwidth``."""
+    """The joint-space controller of ``joint_controller``, tuned to ``joint_bandwidth`` at the
+    built-in arm's working posture (another robot: its initial posture)."""
     name = scenario.joint_controller
+    posture = SIX_DOF_POSTURE if scenario.robot.builtin else plant.GetDefaultPositions()
     if name == "computed-torque":
         return DrakeComputedTorque(plant, PdGains(*bandwidth_gains(
-            plant, name, scenario.joint_bandwidth, SIX_DOF_POSTURE)))
+            plant, name, scenario.joint_bandwidth, posture)))
     name = "computed-torque" if name == "computed-torque-reference" else name
     return make_joint_controller(name, plant, bandwidth_gains(
-        plant, name, scenario.joint_bandwidth, SIX_DOF_POSTURE))
+        plant, name, scenario.joint_bandwidth, posture))
 
 
 def build_eye_in_hand(scenario: EyeInHandScenario, hooks=()) -> EyeInHandLoop:
@@ -315,7 +344,7 @@ def build_eye_in_hand(scenario: EyeInHandScenario, hooks=()) -> EyeInHandLoop:
     controller = add_ibvs_controller(builder, resolved, measurement,
                                      plant.num_positions() if direct else 0)
     resolved_rate = builder.AddNamedSystem("resolved_rate", CameraTwistToJointTrajectory(
-        plant, believed_frame, resolved.q0, scenario.plant_time_step,
+        plant, believed_frame, plant.GetDefaultPositions(), scenario.plant_time_step,
         scenario.resolved_rate_damping, scenario.smoothing_time,
         joint_position_limits(resolved, plant), resolved.period,
         "joint_velocity" if direct else "camera_twist"))

@@ -1,0 +1,35 @@
+"""Files written whole: a reader (another process, a resumed sweep) never sees half of one."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+
+def write_atomically(path, write) -> Path:
+    """Writes ``path`` through ``write(file)`` into a temporary file beside it, then renames it
+    into place: a reader never sees half a file, and a failure leaves the old one."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.NamedTemporaryFile(dir=path.parent, prefix=f".{path.name}.", delete=False
+                                     ) as file:
+        try:
+            write(file)
+            file.flush()
+            os.fsync(file.fileno())
+            os.chmod(file.name, 0o666 & ~current_umask())
+        except BaseException:
+            try:
+                file.close()  # may fail again (a full disk): the file goes all the same
+            finally:
+                os.unlink(file.name)
+            raise
+    os.replace(file.name, path)
+    return path
+
+
+def current_umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask

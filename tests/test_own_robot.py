@@ -1,0 +1,190 @@
+"""Bring your own robot: a URDF the test writes itself (a gantry: three prismatic joints and a
+three-revolute wrist, an STL mesh named by `package://`, no <transmission>) servos to
+convergence, the logged camera pose is base_pose . FK(q) . camera_mount at every sample, the
+STL mesh is converted once into the cache, and a bad robot is one line naming the field."""
+
+import math
+import re
+
+import numpy as np
+import pytest
+import trimesh
+import yaml
+from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.multibody.plant import MultibodyPlant
+
+from diagrams.cli.main import main
+from diagrams.plants import meshes
+from diagrams.plants.robots import RobotConfig, add_robot
+from diagrams.run.runner import run
+from diagrams.scenarios.registry import load_scenario
+
+# (name, type, parent, child, axis, lower, upper, effort); the wrist's last joint turns the
+# tool so that its z axis (the camera's optical axis) looks down.
+JOINTS = (("slide_x", "prismatic", "base", "x", "1 0 0", -1.0, 0.0, 500),
+          ("slide_y", "prismatic", "x", "y", "0 1 0", -0.5, 0.5, 500),
+          ("lift", "prismatic", "y", "z", "0 0 1", 0.2, 1.2, 500),
+          ("yaw", "revolute", "z", "yaw", "0 0 1", -3.1, 3.1, 50),
+          ("pitch", "revolute", "yaw", "pitch", "0 1 0", -1.5, 1.5, 50),
+          ("roll", "revolute", "pitch", "tool", "1 0 0", -3.1, 3.1, 50))
+Q0 = [-0.45, -0.1, 0.8, 0.4, 0.1, -0.1]  # m, m, m, rad, rad, rad: the dots in view
+BASE_POSE = {"translation": [-0.05, 0.0, 0.0]}
+
+
+FINGER = ('<link name="finger"><inertial><mass value="0.1"/><inertia ixx="0.001" iyy="0.001" '
+          'izz="0.001" ixy="0" ixz="0" iyz="0"/></inertial></link><joint name="finger" '
+          'type="prismatic"><parent link="tool"/><child link="finger"/><origin xyz="0.03 0 0"/>'
+          '<axis xyz="1 0 0"/><limit lower="0" upper="0.04" effort="20" velocity="0.2"/></joint>')
+
+
+def gantry_urdf(folder, finger: bool = False) -> str:
+    """Writes the gantry's URDF (with a finger on its tool: a joint off the arm's chain) and
+    its STL mesh in ``folder``; returns the URDF's path."""
+    (folder / "meshes").mkdir(parents=True, exist_ok=True)
+    trimesh.creation.box([0.06, 0.06, 0.06]).export(folder / "meshes" / "wrist.stl")
+
+    def link(name):
+        geometry = ('<mesh filename="package://gantry/meshes/wrist.stl"/>' if name == "tool"
+                    else '<box size="0.04 0.04 0.04"/>')
+        return (f'<link name="{name}"><inertial><mass value="1.0"/><inertia ixx="0.01" '
+                f'iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial>'
+                f"<visual><geometry>{geometry}</geometry></visual></link>")
+
+    def joint(name, kind, parent, child, axis, lower, upper, effort):
+        rpy = f"{math.pi} 0 0" if name == "roll" else "0 0 0"
+        return (f'<joint name="{name}" type="{kind}"><parent link="{parent}"/>'
+                f'<child link="{child}"/><origin xyz="0 0 0" rpy="{rpy}"/><axis xyz="{axis}"/>'
+                f'<limit lower="{lower}" upper="{upper}" effort="{effort}" velocity="2"/></joint>')
+
+    links = ["base"] + [j[3] for j in JOINTS]
+    text = "\n".join(['<?xml version="1.0"?>', '<robot name="gantry">', *map(link, links),
+                      *(joint(*j) for j in JOINTS), *([FINGER] if finger else []), "</robot>"])
+    (folder / "gantry.urdf").write_text(text)
+    return str(folder / "gantry.urdf")
+
+
+@pytest.fixture
+def robot(tmp_path, monkeypatch):
+    """The gantry's `robot:` section, with an empty mesh cache of its own."""
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    return {"model": gantry_urdf(tmp_path / "gantry"), "packages": {"gantry": str(
+        tmp_path / "gantry")}, "flange_frame": "tool", "q0": Q0, "base_pose": BASE_POSE}
+
+
+def scenario_of(robot: dict, camera: str):
+    return load_scenario("eye-in-hand", scenario_text=yaml.safe_dump(
+        {"robot": robot, "camera": {"kind": camera}}))
+
+
+def camera_pose_by_kinematics(robot: dict, scenario, q) -> RigidTransform:
+    """X_WC = base_pose . FK(q) . camera_mount, by a plant of its own."""
+    plant = MultibodyPlant(0.0)
+    config = scenario.robot
+    arm = add_robot(plant, config)
+    plant.Finalize()
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, q)
+    return arm.flange.CalcPoseInWorld(context) @ scenario.camera_mount.GetDeterministicValue()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("camera", ["synthetic", "rendered"])
+def test_a_urdf_of_the_users_servos_to_convergence(robot, camera):
+    scenario = scenario_of(robot, camera)
+    result = run(scenario)
+    assert result.metrics["status"] == "converged", result.metrics["status"]
+    assert result.metrics["final_error_px"] < 0.5
+    series = result.series
+    assert series["q"].shape[1] == 6 and series["tau"].shape[1] == 6
+    np.testing.assert_array_equal(series["joint_is_prismatic"], [1, 1, 1, 0, 0, 0])
+    for k in range(0, len(series["t"]), 10):
+        X_WC = camera_pose_by_kinematics(robot, scenario, series["q"][k])
+        np.testing.assert_allclose(series["camera_position"][k], X_WC.translation(), atol=1e-9)
+        np.testing.assert_allclose(series["camera_rotation"][k], X_WC.rotation().matrix(),
+                                   atol=1e-9)
+
+
+@pytest.mark.slow
+def test_a_joint_off_the_arm_is_held_where_it_starts(robot, tmp_path):
+    robot = {**robot, "model": gantry_urdf(tmp_path / "gantry", finger=True), "q0": Q0 + [0.02]}
+    result = run(scenario_of(robot, "synthetic"))
+    assert result.metrics["status"] == "converged"
+    np.testing.assert_allclose(result.series["q"][:, 6], 0.02, atol=1e-9)  # the finger
+
+
+def test_the_gantry_stands_where_base_pose_puts_it(robot):
+    scenario = scenario_of(robot, "synthetic")
+    plant = MultibodyPlant(0.0)
+    arm = add_robot(plant, scenario.robot)
+    plant.Finalize()
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, Q0)
+    X_WF = arm.flange.CalcPoseInWorld(context)
+    # The slides add to the base's place; yaw, pitch and roll (turned by pi) the tool's frame.
+    np.testing.assert_allclose(X_WF.translation(), [-0.05 - 0.45, -0.1, 0.8], atol=1e-12)
+    expected = RollPitchYaw(0, 0, Q0[3]).ToRotationMatrix() @ RollPitchYaw(
+        0, Q0[4], 0).ToRotationMatrix() @ RollPitchYaw(math.pi + Q0[5], 0, 0).ToRotationMatrix()
+    np.testing.assert_allclose(X_WF.rotation().matrix(), expected.matrix(), atol=1e-12)
+    # No <transmission>: an actuator per joint, with the file's effort limits.
+    np.testing.assert_array_equal(plant.GetEffortUpperLimits(), [500, 500, 500, 50, 50, 50])
+
+
+def test_a_mesh_is_converted_once_and_again_when_it_changes(robot, monkeypatch):
+    config = RobotConfig(model=robot["model"], packages=robot["packages"], flange_frame="tool")
+    add_robot(MultibodyPlant(0.0), config)
+    converted = sorted(path.name for path in meshes.cache_dir().iterdir())
+    assert len(converted) == 2 and "models" in converted  # the mesh and the model's copy
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("converted again")
+
+    monkeypatch.setattr(trimesh, "load", refuse)
+    add_robot(MultibodyPlant(0.0), config)  # nothing converted: the cache has it
+    monkeypatch.undo()
+    monkeypatch.setenv("XDG_CACHE_HOME", str(meshes.cache_dir().parents[1]))
+    stl = robot["packages"]["gantry"] + "/meshes/wrist.stl"
+    trimesh.creation.box([0.08, 0.06, 0.06]).export(stl)
+    add_robot(MultibodyPlant(0.0), config)
+    assert len([p for p in meshes.cache_dir().iterdir() if p.name.startswith("wrist-")]) == 2
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"model": "/no/such/robot.urdf"}, "robot.model: is not a file"),
+    ({"model": "package://nope/robot.urdf"}, "robot.model: names the package 'nope'"),
+    ({"packages": {}}, "robot.model: a mesh names the package 'gantry'.*robot.packages"),
+    ({"flange_frame": "tol"}, "robot.flange_frame: the model has no frame 'tol'; its frames: "
+                              ".*tool"),
+    ({"base_frame": "z"}, "robot.base_frame: must be on the model's root body"),
+    ({"q0": [0.0] * 3}, r"robot.q0: must have 6 entries"),
+    ({"q0": [-0.45, -0.1, 0.0, 0, 0, 0]}, r"robot.q0\[2\]: must be within the position limits "
+                                          r"of the joint lift"),
+])
+def test_a_bad_robot_is_one_line_naming_the_field(robot, change, message, capsys):
+    status = main(["eye-in-hand", "--camera", "synthetic", "--max-time", "0.1", "--quiet",
+                   "--scenario-text", yaml.safe_dump({"robot": {**robot, **change}})])
+    err = capsys.readouterr().err
+    assert status == 2 and len(err.strip().splitlines()) == 1, err
+    assert re.search(message, err), err
+
+
+def test_a_mesh_that_cannot_be_converted_is_named(robot, capsys):
+    stl = robot["packages"]["gantry"] + "/meshes/wrist.stl"
+    with open(stl, "wb") as file:
+        file.write(b"not a mesh at all")
+    status = main(["eye-in-hand", "--camera", "synthetic", "--max-time", "0.1", "--quiet",
+                   "--scenario-text", yaml.safe_dump({"robot": robot})])
+    err = capsys.readouterr().err
+    assert status == 2 and "robot.model: the mesh" in err and "wrist.stl" in err, err
+
+
+def test_a_collada_mesh_keeps_its_colour(tmp_path, monkeypatch):
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    box = trimesh.creation.box([0.1, 0.1, 0.1])
+    box.visual.face_colors = [200, 30, 30, 255]
+    (tmp_path / "red.dae").write_bytes(trimesh.exchange.dae.export_collada(box))
+    obj = meshes.converted_mesh(tmp_path / "red.dae", "robot.model")
+    assert obj.suffix == ".obj" and "\nvn " in obj.read_text()  # with its normals
+    diffuse = [line.split()[1:] for line in (obj.parent / "red.mtl").read_text().splitlines()
+               if line.startswith("Kd")]
+    np.testing.assert_allclose(np.asarray(diffuse, dtype=float), [[200 / 255, 30 / 255,
+                                                                   30 / 255]], atol=1e-6)
