@@ -10,6 +10,7 @@ way.
 """
 
 
+import importlib.metadata
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -30,6 +31,9 @@ SIX_DOF_ARM_SDF = MODELS / "six_dof_arm.sdf"
 PACKAGE = "ibvs"  # package://ibvs/... names the shipped models
 BUILTIN_ROBOT = f"package://{PACKAGE}/{SIX_DOF_ARM_SDF.name}"
 MODEL_SUFFIXES = (".urdf", ".sdf", ".xml")  # .xml: MJCF
+# Vendor models offline (Franka Panda, UR, xArm, ...): PyPI's example-robot-data, whose URDFs
+# name their meshes package://example-robot-data/robots/...
+VENDOR_PACKAGE = "example-robot-data"
 
 # The spherical arm's book parameters (Examples 6.6 to 6.10), as written in its SDF.
 SPHERICAL_ARM_MASS = 10.0  # m1 = m2 = m3 [kg]
@@ -91,6 +95,9 @@ def add_robot(plant: MultibodyPlant, robot: RobotConfig,
     parser = Parser(plant)
     packages = parser.package_map()
     packages.Add(PACKAGE, str(MODELS))
+    vendor = vendor_models()
+    if vendor is not None:
+        packages.Add(VENDOR_PACKAGE, str(vendor))
     for index, xml in enumerate(robot.package_xml):
         if not Path(xml).is_file():
             raise FieldError(f"robot.package_xml[{index}]", f"is not a file (got {xml})")
@@ -123,6 +130,16 @@ def add_robot(plant: MultibodyPlant, robot: RobotConfig,
         return arm
     camera = plant.AddFrame(FixedOffsetFrame("camera", flange, X_FC, instance))
     return Arm(instance, base, flange, camera)
+
+
+def vendor_models() -> Path | None:
+    """The folder of example-robot-data's models, where that distribution is installed."""
+    try:
+        distribution = importlib.metadata.distribution(VENDOR_PACKAGE)
+    except importlib.metadata.PackageNotFoundError:
+        return None
+    folder = Path(distribution.locate_file(f"cmeel.prefix/share/{VENDOR_PACKAGE}"))
+    return folder if folder.is_dir() else None
 
 
 def model_file(model: str, packages) -> Path:
