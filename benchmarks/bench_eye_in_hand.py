@@ -1,6 +1,7 @@
-"""Speed of the main job (eye-in-hand, rendered camera). Prints JSON.
+"""Speed of the main job (eye-in-hand, rendered camera) and of the Panda built-in (its meshes
+in the scene). Prints JSON.
 
-For each resolution: the realtime factor, the overhead ratio (wall time / time spent
+For each scenario and resolution: the realtime factor, the overhead ratio (wall time / time spent
 rendering), the work outside rendering per simulated second, ms per render and per extraction,
 and the wall time of the same run with the synthetic camera (everything but the images: plant,
 controllers, IBVS, monitor); the same with our own computed torque (`computed-torque-reference`,
@@ -20,9 +21,12 @@ RESOLUTIONS = {"640x480": {},
                            "camera.fy": 300.0, "camera.cx": 159.5, "camera.cy": 119.5}}
 
 
-def measure(camera: dict) -> dict:
-    metrics = run(load_scenario("eye-in-hand", overrides=camera)).metrics
-    synthetic = {name: run(load_scenario("eye-in-hand", overrides={
+SCENARIOS = ("eye-in-hand", "panda-eye-in-hand")
+
+
+def measure(scenario: str, camera: dict) -> dict:
+    metrics = run(load_scenario(scenario, overrides=camera)).metrics
+    synthetic = {name: run(load_scenario(scenario, overrides={
         **camera, "camera.kind": "synthetic", "joint_controller": controller})).metrics
         for name, controller in (("drake", "computed-torque"),
                                  ("reference", "computed-torque-reference"))}
@@ -43,7 +47,8 @@ def measure(camera: dict) -> dict:
 
 
 def main():
-    results = {name: measure(camera) for name, camera in RESOLUTIONS.items()}
+    results = {scenario: {name: measure(scenario, camera) for name, camera in RESOLUTIONS.items()}
+               for scenario in SCENARIOS}
     kib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     results["peak_memory_mib"] = round(kib / 1024, 1)
     json.dump(results, sys.stdout, indent=2)

@@ -1,5 +1,6 @@
-"""Vendor robots offline: the Panda built-in (example-robot-data's URDF, its meshes converted)
-servos on both cameras, and its camera pose over a run is Franka's published kinematics."""
+"""Vendor robots offline: the Panda, UR5 and xArm7 built-ins (example-robot-data's URDFs, their
+meshes converted) servo on both cameras, and the camera pose over a run is the vendor's
+published kinematics (Franka's for the Panda, Universal Robots' for the UR5)."""
 
 import math
 
@@ -16,6 +17,15 @@ FRANKA_DH = ((0.0, 0.333, 0.0), (0.0, 0.0, -math.pi / 2), (0.0, 0.316, math.pi /
              (0.0825, 0.0, math.pi / 2), (-0.0825, 0.384, -math.pi / 2), (0.0, 0.0, math.pi / 2),
              (0.088, 0.0, math.pi / 2))
 FLANGE_D = 0.107
+# Universal Robots' published (standard) DH parameters of the UR5 (d [m], a [m], alpha [rad]).
+# Source: Universal Robots, "DH parameters for calculations of kinematics and dynamics".
+UR5_DH = ((0.089159, 0.0, math.pi / 2), (0.0, -0.425, 0.0), (0.0, -0.39225, 0.0),
+          (0.10915, 0.0, math.pi / 2), (0.09465, 0.0, -math.pi / 2), (0.0823, 0.0, 0.0))
+# The URDF's base_link, which the base pose places, is the DH base turned by pi about z (the
+# ROS-Industrial convention: its `base` frame is the DH base).
+X_BASELINK_DHBASE = RigidTransform(RotationMatrix.MakeZRotation(math.pi))
+BUILTINS = {"panda": ("panda-eye-in-hand", 9), "ur5": ("ur5-eye-in-hand", 6),
+            "xarm7": ("xarm7-eye-in-hand", 7)}
 
 
 def franka_flange(q) -> RigidTransform:
@@ -27,32 +37,44 @@ def franka_flange(q) -> RigidTransform:
     return X @ RigidTransform([0, 0, FLANGE_D])
 
 
+def ur5_flange(q) -> RigidTransform:
+    """X_{DH base, tool0} by the table: Rot_z(q_i) Trans_z(d) Trans_x(a) Rot_x(alpha)."""
+    X = RigidTransform()
+    for (d, a, alpha), angle in zip(UR5_DH, q):
+        X = X @ RigidTransform(RotationMatrix.MakeZRotation(angle), [0, 0, d]) @ RigidTransform(
+            RotationMatrix.MakeXRotation(alpha), [a, 0, 0])
+    return X
+
+
 @pytest.fixture(scope="module")
-def panda_runs():
-    return {camera: run_scenario("panda-eye-in-hand", {"camera.kind": camera})
-            for camera in ("synthetic", "rendered")}
+def synthetic_runs():
+    return {robot: run_scenario(name, {"camera.kind": "synthetic"})
+            for robot, (name, _) in BUILTINS.items()}
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("robot", BUILTINS)
 @pytest.mark.parametrize("camera", ["synthetic", "rendered"])
-def test_the_panda_builtin_converges(panda_runs, camera):
-    result = panda_runs[camera]
+def test_a_vendor_builtin_converges(synthetic_runs, robot, camera):
+    name, joints = BUILTINS[robot]
+    result = synthetic_runs[robot] if camera == "synthetic" else run_scenario(name)
     assert result.metrics["status"] == "converged"
     assert result.metrics["final_error_px"] < 0.5
-    q = result.series["q"]
-    assert q.shape[1] == 9  # seven arm joints and two fingers
-    np.testing.assert_allclose(q[:, 7:], 0.02, atol=1e-9)  # the fingers held
+    assert result.series["q"].shape[1] == result.series["tau"].shape[1] == joints
+    if robot == "panda":  # seven arm joints and two fingers, held where they start
+        np.testing.assert_allclose(result.series["q"][:, 7:], 0.02, atol=1e-9)
 
 
 @pytest.mark.slow
-def test_the_panda_camera_pose_is_frankas_published_kinematics(panda_runs):
-    result = panda_runs["synthetic"]
-    scenario = load_scenario("panda-eye-in-hand")
+@pytest.mark.parametrize("robot, chain", [("panda", lambda q: franka_flange(q[:7])),
+                                          ("ur5", lambda q: X_BASELINK_DHBASE @ ur5_flange(q))])
+def test_the_camera_pose_is_the_vendors_published_kinematics(synthetic_runs, robot, chain):
+    series = synthetic_runs[robot].series
+    scenario = load_scenario(BUILTINS[robot][0])
     X_WB = scenario.robot.base_pose.GetDeterministicValue()
     X_FC = scenario.camera_mount.GetDeterministicValue()
-    series = result.series
     for k in range(0, len(series["t"]), 5):
-        X_WC = X_WB @ franka_flange(series["q"][k, :7]) @ X_FC
+        X_WC = X_WB @ chain(series["q"][k]) @ X_FC
         np.testing.assert_allclose(series["camera_position"][k], X_WC.translation(), atol=1e-9)
         np.testing.assert_allclose(series["camera_rotation"][k], X_WC.rotation().matrix(),
                                    atol=1e-9)

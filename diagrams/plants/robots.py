@@ -115,15 +115,26 @@ def add_robot(plant: MultibodyPlant, robot: RobotConfig,
     if len(instances) != 1:
         raise FieldError("robot.model", f"must hold one model (got {len(instances)})")
     (instance,) = instances
-    base = model_frame(plant, instance, robot.base_frame, "robot.base_frame") \
-        if robot.base_frame else root_body(plant, instance).body_frame()
+    X_WB = robot.base_pose.GetDeterministicValue()
+    welded = unweld_from_world(plant, instance)  # a URDF's own "world" link and weld
+    if welded is not None:
+        frame, X_BF = welded
+        if robot.base_frame and robot.base_frame != frame.body().name():
+            raise FieldError("robot.base_frame", f"the model welds {frame.body().name()} to the "
+                             f"world itself: leave base_frame empty (got {robot.base_frame})")
+        base = frame.body().body_frame()
+        plant.WeldFrames(plant.world_frame(), frame, X_WB @ X_BF)
+    else:
+        base = model_frame(plant, instance, robot.base_frame, "robot.base_frame") \
+            if robot.base_frame else root_body(plant, instance).body_frame()
+        attached = [plant.get_joint(j) for j in plant.GetJointIndices(instance)
+                    if plant.get_joint(j).child_body().index() == base.body().index()]
+        if attached:
+            raise FieldError("robot.base_frame", f"must be on the model's root body, free in "
+                             f"the file (got {base.name()}, moved by the joint "
+                             f"{attached[0].name()})")
+        plant.WeldFrames(plant.world_frame(), base, X_WB)
     flange = model_frame(plant, instance, robot.flange_frame, "robot.flange_frame")
-    attached = [plant.get_joint(j) for j in plant.GetJointIndices(instance)
-                if plant.get_joint(j).child_body().index() == base.body().index()]
-    if attached:
-        raise FieldError("robot.base_frame", f"must be on the model's root body, free in the "
-                         f"file (got {base.name()}, moved by the joint {attached[0].name()})")
-    plant.WeldFrames(plant.world_frame(), base, robot.base_pose.GetDeterministicValue())
     add_missing_actuators(plant, instance, path)
     arm = Arm(instance, base, flange, flange)
     if X_FC is None:
@@ -167,6 +178,24 @@ def model_frame(plant: MultibodyPlant, instance, name: str, field_name: str) -> 
     names = sorted(plant.get_frame(index).name() for index in plant.GetFrameIndices(instance))
     raise FieldError(field_name, f"the model has no frame {name!r}; its frames: "
                      f"{', '.join(n for n in names if n)}")
+
+
+def unweld_from_world(plant: MultibodyPlant, instance):
+    """Where the model welds itself to the world (a URDF's `world` link): removes that weld
+    and returns (the frame it held, its pose in the world), so that base_pose can place the
+    model; None when the model is free. A movable joint to the world is refused."""
+    world = plant.world_body().index()
+    joints = [plant.get_joint(j) for j in plant.GetJointIndices(instance)
+              if plant.get_joint(j).parent_body().index() == world]
+    if not joints:
+        return None
+    joint = joints[0]
+    if len(joints) > 1 or joint.type_name() != "weld":
+        raise FieldError("robot.model", f"must be free, or welded to the world once (got the "
+                         f"{joint.type_name()} joint {joint.name()} to the world)")
+    frame, X_WJ = joint.frame_on_child(), joint.frame_on_parent().GetFixedPoseInBodyFrame()
+    plant.RemoveJoint(joint)
+    return frame, X_WJ
 
 
 def root_body(plant: MultibodyPlant, instance):
