@@ -28,7 +28,7 @@ import numpy as np
 from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser
 
-from cameras.targets import BOARD_RECESS
+from cameras.targets import BOARD_INERTIAL, BOARD_RECESS
 from ibvs.validation import FieldError, require_finite, require_positive, shown
 
 DICTIONARY_NAMES = tuple(sorted(name for name in dir(cv2.aruco) if name.startswith("DICT_")))
@@ -306,7 +306,7 @@ def marker_board_sdf(board: MarkerBoardConfig, model_name: str = "marker_board")
     return f"""<?xml version="1.0"?>
 <sdf version="1.9">
   <model name="{model_name}">
-    <link name="board">
+    <link name="board">{BOARD_INERTIAL}
       <visual name="face">
         <geometry><mesh><uri>{(folder / "face.obj").as_uri()}</uri></mesh></geometry>
       </visual>
@@ -324,10 +324,10 @@ def marker_board_sdf(board: MarkerBoardConfig, model_name: str = "marker_board")
 
 
 def add_marker_board(plant, board: MarkerBoardConfig, X_WT: RigidTransform,
-                     model_name: str = "marker_board"):
-    """Adds the board to an unfinalized MultibodyPlant, its frame T welded to the world at
-    X_WT; its visuals have the illustration and perception roles. Returns the model
-    instance."""
+                     model_name: str = "marker_board", parent=None):
+    """Adds the board to an unfinalized MultibodyPlant, its frame T welded at X_WT to the
+    world, or to the plant frame ``parent`` (then X_WT is T's pose in it); its visuals have
+    the illustration and perception roles. Returns the model instance."""
     (model,) = Parser(plant).AddModelsFromString(marker_board_sdf(board, model_name), "sdf")
-    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("board", model), X_WT)
+    plant.WeldFrames(parent or plant.world_frame(), plant.GetFrameByName("board", model), X_WT)
     return model

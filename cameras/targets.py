@@ -126,6 +126,12 @@ def board_points(points) -> np.ndarray:
     return p
 
 
+# A light board (100 g): carried by an arm (eye-to-hand), not SDF's default 1 kg and 1 kg m^2.
+BOARD_INERTIAL = """
+      <inertial><mass>0.1</mass>
+        <inertia><ixx>1e-4</ixx><iyy>1e-4</iyy><izz>1e-4</izz></inertia></inertial>"""
+
+
 def target_board_sdf(config: TargetBoardConfig, points, model_name: str = "target_board") -> str:
     """The board with dots at ``points`` (p_BP, on the plane z = 0 of the board's frame B) as an
     SDF model string: one body `board` (frame B), visuals only."""
@@ -151,7 +157,7 @@ def target_board_sdf(config: TargetBoardConfig, points, model_name: str = "targe
     return f"""<?xml version="1.0"?>
 <sdf version="1.9">
   <model name="{model_name}">
-    <link name="board">
+    <link name="board">{BOARD_INERTIAL}
       <visual name="board">
         <pose>{centre[0]:.9g} {centre[1]:.9g} {z_board:.9g} 0 0 0</pose>
         <geometry><box><size>{size[0]:.9g} {size[1]:.9g} {config.board_thickness:g}</size>
@@ -165,12 +171,15 @@ def target_board_sdf(config: TargetBoardConfig, points, model_name: str = "targe
 
 
 def add_target_board(plant, config: TargetBoardConfig, points, X_WT: RigidTransform,
-                     X_TB: RigidTransform = RigidTransform(), model_name: str = "target_board"):
+                     X_TB: RigidTransform = RigidTransform(), model_name: str = "target_board",
+                     parent=None):
     """Adds the board with dots at ``points`` (p_TP) to an unfinalized MultibodyPlant, its frame
-    B (X_TB: ``board_frame``; T itself for dots on T's plane z = 0) welded to the world at
-    X_WT X_TB. Returns the model instance."""
+    B (X_TB: ``board_frame``; T itself for dots on T's plane z = 0) welded at X_WT X_TB to the
+    world, or to the plant frame ``parent`` (then X_WT is the target's pose in it). Returns the
+    model instance."""
     p_BP = in_board_frame(points, X_TB)
     (model,) = Parser(plant).AddModelsFromString(target_board_sdf(config, p_BP, model_name),
                                                  "sdf")
-    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("board", model), X_WT @ X_TB)
+    plant.WeldFrames(parent or plant.world_frame(), plant.GetFrameByName("board", model),
+                     X_WT @ X_TB)
     return model

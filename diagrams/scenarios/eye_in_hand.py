@@ -1,5 +1,7 @@
-"""The project's main job as a scenario kind, ``eye-in-hand``: a camera on the flange of the
-6-DOF arm servoing on the dot board, one Drake diagram wired end to end:
+"""The project's main job as a scenario kind, ``eye-in-hand``: a camera on the flange of an arm
+(the built-in 6-DOF arm or any robot) servoing on the dot board, or, ``camera_placement:
+eye-to-hand``, a camera fixed in the world servoing the board on the flange; one Drake diagram
+wired end to end:
 
     plant (arm + board) -> RgbdSensor on the flange -> FeatureExtractor -> IbvsController
     -> CameraTwistToJointTrajectory -> joint-space controller -> torques -> plant
@@ -12,12 +14,13 @@ subdiagram, ``arm_and_board``, exporting the ports a user wires to: ``actuation`
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Optional
 
 import numpy as np
 from pydrake.common.schema import Transform
 from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.multibody.tree import FixedOffsetFrame
 from pydrake.systems.framework import DiagramBuilder
 
@@ -27,7 +30,7 @@ from diagrams.plants.robots import (SIX_DOF_POSTURE, RobotConfig, add_robot,
                                     prismatic_positions, require_within_limits)
 from diagrams.run.loop import build_diagram
 from diagrams.scenarios.ibvs import ControllerConfig, IbvsScenario, ResolvedIbvs
-from diagrams.scenarios.ibvs_loop import (IbvsLoop, add_camera, add_ibvs_controller,
+from diagrams.scenarios.ibvs_loop import (IbvsLoop, add_camera, add_ibvs_controller, add_target,
                                           add_ibvs_logs, add_measurement, target_scene)
 from diagrams.systems.camera_pose import CameraMotion, CameraPose
 from diagrams.systems.joint_control import PdGains
@@ -40,6 +43,7 @@ from ibvs.validation import (FieldError, require_at_most, require_choice, requir
 
 KIND = "eye-in-hand"
 IBVS_FORMS = ("twist", "direct")
+CAMERA_PLACEMENTS = ("eye-in-hand", "eye-to-hand")
 # Below this a run crawls (0.2 s simulated at 1e-7 took 235 s): a sanity limit, not physics.
 MIN_PLANT_TIME_STEP = 1e-5
 EYE_IN_HAND_CONTROLLERS = JOINT_CONTROLLERS + ("computed-torque-reference",)
@@ -78,6 +82,16 @@ class EyeInHandScenario(IbvsScenario):
     # X_FC: the camera frame on the flange frame F (looking out of the flange).
     camera_mount: Transform = field(
         default_factory=lambda: Transform(RigidTransform([0.0, 0.0, 0.05])))
+    # `eye-in-hand`: the camera on the flange at camera_mount, the target in the world at
+    # target_pose; `eye-to-hand`: the camera fixed in the world at camera_pose (X_WC), the
+    # target on the flange at target_mount (X_FT). camera_pose_desired is the camera's pose in
+    # the target's frame at the goal either way.
+    camera_placement: str = "eye-in-hand"
+    camera_pose: Transform = field(default_factory=lambda: Transform(RigidTransform(
+        RotationMatrix.MakeXRotation(math.pi), [-0.45, -0.15, 0.8])))
+    # X_FT: the board 1 cm out of the flange, its face towards where the flange points.
+    target_mount: Transform = field(default_factory=lambda: Transform(RigidTransform(
+        RotationMatrix.MakeXRotation(math.pi), [0.0, 0.0, 0.01])))
     robot: RobotConfig = field(default_factory=RobotConfig)
     # The initial posture, deg for a revolute joint and m for a prismatic one; empty: robot.q0,
     # else the main job's posture on the built-in arm (MAIN_JOB_Q0_DEG), else the middle of
@@ -106,6 +120,18 @@ class EyeInHandScenario(IbvsScenario):
         fields = self.resolved_fields()
         require_choice("joint_controller", self.joint_controller, EYE_IN_HAND_CONTROLLERS)
         require_choice("ibvs_form", self.ibvs_form, IBVS_FORMS)
+        require_choice("camera_placement", self.camera_placement, CAMERA_PLACEMENTS)
+        eye_to_hand = self.camera_placement == "eye-to-hand"
+        if eye_to_hand and self.occlusion.dot >= 0:
+            raise FieldError("occlusion.dot", "must be negative (none) with camera_placement "
+                             f"eye-to-hand (the board moves with the arm; got "
+                             f"{self.occlusion.dot})")
+        if eye_to_hand and self.controller.camera_mount is not None:
+            raise FieldError("controller.camera_mount", "is a hand-eye error of a camera on "
+                             "the flange: leave it empty with camera_placement eye-to-hand")
+        if eye_to_hand and not (self.q0_deg or self.robot.q0):
+            raise FieldError("robot.q0", "must be given with camera_placement eye-to-hand (a "
+                             "posture that shows the target on the flange to the camera)")
         require_positive("joint_bandwidth", self.joint_bandwidth)
         require_at_most("joint_bandwidth", self.joint_bandwidth, 1e4, " rad/s")
         require_non_negative("joint_limit_time", self.joint_limit_time)
@@ -141,7 +167,9 @@ class EyeInHandScenario(IbvsScenario):
                              f"(got {occlusion.end} < {occlusion.start})")
         believed_mount = self.controller.camera_mount
         return ResolvedEyeInHand(
-            **fields, X_WT=self.target_pose.GetDeterministicValue(),
+            **fields, X_WT=self.target_pose.GetDeterministicValue(), eye_to_hand=eye_to_hand,
+            X_WC=self.camera_pose.GetDeterministicValue(),
+            X_FT=self.target_mount.GetDeterministicValue(),
             X_FC=self.camera_mount.GetDeterministicValue(),
             X_FC_believed=None if believed_mount is None
             else believed_mount.GetDeterministicValue(),
@@ -157,8 +185,11 @@ class EyeInHandScenario(IbvsScenario):
 class ResolvedEyeInHand(ResolvedIbvs):
     """An eye-in-hand scenario resolved: the IBVS one's, and the arm's set-up."""
 
-    X_WT: RigidTransform  # the target in the world
-    X_FC: RigidTransform  # the camera on the flange
+    X_WT: RigidTransform  # the target in the world (eye-in-hand)
+    eye_to_hand: bool  # the camera fixed in the world, the target on the flange
+    X_WC: RigidTransform  # the camera in the world (eye-to-hand)
+    X_FT: RigidTransform  # the target on the flange (eye-to-hand)
+    X_FC: RigidTransform  # the camera on the flange (eye-in-hand)
     X_FC_believed: Optional[RigidTransform]  # what the controller believes of it (None: X_FC)
     robot: RobotConfig  # the arm, its base and flange, q0 in SI units
     position_limits: Optional[np.ndarray]  # (n, 2) narrower joint limits (rad), or None
@@ -167,16 +198,18 @@ class ResolvedEyeInHand(ResolvedIbvs):
 class EyeInHandLoop(IbvsLoop):
     """The built eye-in-hand diagram."""
 
-    def __init__(self, plant, arm, resolved_rate, joint_controller, **loop):
+    def __init__(self, plant, arm, reference_frame, resolved_rate, joint_controller, **loop):
         super().__init__(**loop)
-        self.plant, self.arm = plant, arm
+        self.plant, self.arm, self.reference_frame = plant, arm, reference_frame
         self.resolved_rate = resolved_rate
         self.joint_controller = joint_controller
         self.task_context = plant.CreateDefaultContext()
         self.limited_since = None
 
     def scene_points(self, root_context):
-        """The target, the camera and the arm's base."""
+        """The target, the camera and (the camera on the arm) the arm's base."""
+        if self.resolved.eye_to_hand:  # the scene is the target's frame: the base moves in it
+            return super().scene_points(root_context)
         return np.vstack([super().scene_points(root_context),
                           self.scenario.robot.base_pose.GetDeterministicValue().translation()])
 
@@ -203,7 +236,8 @@ class EyeInHandLoop(IbvsLoop):
         task_sv = np.full(len(q), math.nan)
         for k in range(len(q)):
             self.plant.SetPositions(self.task_context, q[k])
-            J_c = camera_jacobian(self.plant, self.task_context, self.arm.tool)
+            J_c = camera_jacobian(self.plant, self.task_context, self.arm.tool,
+                                  self.reference_frame)
             rows = np.repeat(arrays["visible"][k], 2)
             L_hat = self.law.interaction_estimate(arrays["features"][k], arrays["depths"][k])
             if np.count_nonzero(rows) >= 6:
@@ -257,12 +291,24 @@ def add_arm_and_board(builder, resolved: ResolvedEyeInHand):
     """The plant side as one subdiagram, ``arm_and_board``: the arm with its camera frame, the
     board, SceneGraph, the rendered camera (when ``camera.kind`` is rendered) and the occluder.
     It exports ``actuation`` and ``state`` (the arm's), ``query_object`` (for visualizers) and,
-    with a rendered camera, ``color_image`` (and ``depth_image``). Returns (subdiagram, plant,
-    arm, the camera frame the controller believes in, the rendered camera or None)."""
+    with a rendered camera, ``color_image`` (and ``depth_image``). Eye-to-hand: the board on
+    the flange, the camera frame (``arm.tool``) fixed in the world. Returns (subdiagram, plant,
+    arm, the camera frame the controller believes in, the frame the target is fixed in (None:
+    the world), the rendered camera or None)."""
     scenario, X_WT = resolved.scenario, resolved.X_WT
     inner = DiagramBuilder()
-    plant, scene_graph = target_scene(inner, resolved, X_WT, scenario.plant_time_step)
-    arm = add_robot(plant, resolved.robot, resolved.X_FC)
+    reference = None
+    if resolved.eye_to_hand:
+        plant, scene_graph = AddMultibodyPlantSceneGraph(inner, scenario.plant_time_step)
+        arm = add_robot(plant, resolved.robot)
+        add_target(plant, resolved, resolved.X_FT, parent=arm.flange)
+        reference = plant.AddFrame(FixedOffsetFrame("target", arm.flange, resolved.X_FT,
+                                                    arm.model_instance))
+        arm = replace(arm, tool=plant.AddFrame(FixedOffsetFrame(
+            "camera", plant.world_frame(), resolved.X_WC)))
+    else:
+        plant, scene_graph = target_scene(inner, resolved, X_WT, scenario.plant_time_step)
+        arm = add_robot(plant, resolved.robot, resolved.X_FC)
     believed_frame = arm.tool
     if resolved.X_FC_believed is not None:  # a hand-eye calibration error
         believed_frame = plant.AddFrame(FixedOffsetFrame(
@@ -304,7 +350,7 @@ def add_arm_and_board(builder, resolved: ResolvedEyeInHand):
         camera = camera._replace(color_image=subdiagram.GetOutputPort("color_image"),
                                  depth_image=(subdiagram.GetOutputPort("depth_image")
                                               if camera.depth_image is not None else None))
-    return subdiagram, plant, arm, believed_frame, camera
+    return subdiagram, plant, arm, believed_frame, reference, camera
 
 
 def make_eye_in_hand_joint_controller(scenario: EyeInHandScenario, plant):
@@ -326,17 +372,20 @@ def build_eye_in_hand(scenario: EyeInHandScenario, hooks=()) -> EyeInHandLoop:
     start = time.perf_counter()
     resolved = scenario.resolve()
     builder = DiagramBuilder()
-    arm_and_board, plant, arm, believed_frame, rendered = add_arm_and_board(builder, resolved)
-    camera_pose = builder.AddNamedSystem("camera_pose", CameraPose(plant, arm.tool))
+    arm_and_board, plant, arm, believed_frame, reference, rendered = add_arm_and_board(
+        builder, resolved)
+    camera_pose = builder.AddNamedSystem("camera_pose", CameraPose(plant, arm.tool, reference))
     builder.Connect(arm_and_board.GetOutputPort("state"), camera_pose.get_input_port())
     occlusion = scenario.occlusion
     hidden = ((occlusion.dot, occlusion.start, occlusion.end)
               if occlusion.dot >= 0 and rendered is None else None)  # rendered: the Occluder
-    measurement = add_measurement(builder, resolved, camera_pose.GetOutputPort("X_WC"),
-                                  resolved.X_WT, rendered, hidden)
+    # Eye-to-hand, the measurement's world is the target's frame, where the target stands still.
+    X_WT = RigidTransform() if resolved.eye_to_hand else resolved.X_WT
+    measurement = add_measurement(builder, resolved, camera_pose.GetOutputPort("X_WC"), X_WT,
+                                  rendered, hidden)
     if measurement.depth_estimator is not None:  # the camera's motion, measured
         motion = builder.AddNamedSystem("camera_motion", CameraMotion(
-            plant, believed_frame, resolved.period))
+            plant, believed_frame, resolved.period, reference))
         builder.Connect(arm_and_board.GetOutputPort("state"), motion.get_input_port())
         builder.Connect(motion.get_output_port(),
                         measurement.depth_estimator.GetInputPort("camera_twist"))
@@ -347,7 +396,7 @@ def build_eye_in_hand(scenario: EyeInHandScenario, hooks=()) -> EyeInHandLoop:
         plant, believed_frame, plant.GetDefaultPositions(), scenario.plant_time_step,
         scenario.resolved_rate_damping, scenario.smoothing_time,
         joint_position_limits(resolved, plant), resolved.period,
-        "joint_velocity" if direct else "camera_twist"))
+        "joint_velocity" if direct else "camera_twist", reference))
     if direct:
         builder.Connect(resolved_rate.GetOutputPort("camera_jacobian"),
                         controller.GetInputPort("camera_jacobian"))
@@ -369,6 +418,7 @@ def build_eye_in_hand(scenario: EyeInHandScenario, hooks=()) -> EyeInHandLoop:
         "torque": joint_controller.get_torque_output_port()}, discrete_plant=True)
     diagram = build_diagram(builder, scenario.name, arm_and_board.GetOutputPort("query_object"),
                             measurement.extractor, hooks)
-    return EyeInHandLoop(plant, arm, resolved_rate, joint_controller, resolved=resolved,
-                         diagram=diagram, build_time_s=time.perf_counter() - start,
-                         hooks=hooks, controller=controller, measurement=measurement, logs=logs)
+    return EyeInHandLoop(plant, arm, reference, resolved_rate, joint_controller,
+                         resolved=resolved, diagram=diagram,
+                         build_time_s=time.perf_counter() - start, hooks=hooks,
+                         controller=controller, measurement=measurement, logs=logs)

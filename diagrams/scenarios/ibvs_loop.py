@@ -333,14 +333,20 @@ def detection_error_px(camera: PinholeCamera, arrays: dict) -> float | None:
 def target_scene(builder, resolved: ResolvedIbvs, X_WT: RigidTransform, time_step: float = 0.0):
     """A plant and SceneGraph holding the scenario's target board (of dots or markers) at X_WT
     (not finalized)."""
-    scenario = resolved.scenario
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step)
-    if scenario.target == "markers":
-        add_marker_board(plant, scenario.marker_board, X_WT)
-    else:
-        add_target_board(plant, scenario.target_board, resolved.target_points, X_WT,
-                         resolved.board_frame)
+    add_target(plant, resolved, X_WT)
     return plant, scene_graph
+
+
+def add_target(plant, resolved: ResolvedIbvs, X_PT: RigidTransform, parent=None) -> None:
+    """The scenario's target board (of dots or markers) at X_PT on the plant frame ``parent``
+    (None: the world)."""
+    scenario = resolved.scenario
+    if scenario.target == "markers":
+        add_marker_board(plant, scenario.marker_board, X_PT, parent=parent)
+    else:
+        add_target_board(plant, scenario.target_board, resolved.target_points, X_PT,
+                         resolved.board_frame, parent=parent)
 
 
 def add_camera(builder, scene_graph, resolved: ResolvedIbvs, parent_frame_id,

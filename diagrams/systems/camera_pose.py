@@ -11,7 +11,10 @@ from ibvs.rigid_motion import log_body_twist
 
 
 class CameraPose(LeafSystem):
-    """X_WC of a plant frame from the plant's state (for the synthetic camera).
+    """X_WC of a plant frame from the plant's state (for the synthetic camera): its pose in
+    the world, or in ``reference_frame`` (the frame the target is fixed in: for a camera fixed
+    in the world, the target's frame on the arm, which the measurement then takes as its
+    world).
 
     .. pydrake_system::
 
@@ -22,9 +25,10 @@ class CameraPose(LeafSystem):
         - X_WC
     """
 
-    def __init__(self, plant, frame):
+    def __init__(self, plant, frame, reference_frame=None):
         super().__init__()
         self.plant, self.frame = plant, frame
+        self.reference_frame = reference_frame or plant.world_frame()
         self.plant_context = plant.CreateDefaultContext()
         self.state_port = self.DeclareVectorInputPort("state", plant.num_multibody_states())
         self.DeclareAbstractOutputPort(
@@ -34,7 +38,7 @@ class CameraPose(LeafSystem):
 
     def pose(self, x: np.ndarray) -> RigidTransform:
         self.plant.SetPositionsAndVelocities(self.plant_context, x)
-        return self.frame.CalcPoseInWorld(self.plant_context)
+        return self.frame.CalcPose(self.plant_context, self.reference_frame)
 
 
 class CameraMotion(LeafSystem):
@@ -55,11 +59,11 @@ class CameraMotion(LeafSystem):
     pose at the last sample is kept in discrete state, updated every ``period``.
     """
 
-    def __init__(self, plant, frame, period: float):
+    def __init__(self, plant, frame, period: float, reference_frame=None):
         super().__init__()
-        self._pose = CameraPose(plant, frame)
+        self._pose = CameraPose(plant, frame, reference_frame)
         self.period = float(period)
-        X0 = frame.CalcPoseInWorld(plant.CreateDefaultContext())
+        X0 = self._pose.pose(plant.GetPositionsAndVelocities(plant.CreateDefaultContext()))
         self.state_port = self.DeclareVectorInputPort("state", plant.num_multibody_states())
         self._last = self.DeclareDiscreteState(transform_numbers(X0))
         self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._sample)

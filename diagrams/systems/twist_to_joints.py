@@ -24,12 +24,14 @@ from ibvs.validation import FieldError, require_choice, require_non_negative, re
 JACOBIAN_RANK_THRESHOLD = 1e-9
 
 
-def camera_jacobian(plant, plant_context, camera_frame) -> np.ndarray:
+def camera_jacobian(plant, plant_context, camera_frame, reference_frame=None) -> np.ndarray:
     """J_c (6 x nv), textbook row order: ``[v; w] = J_c qdot``, both in the camera frame C
-    (the spatial velocity of C measured in the world, expressed in C)."""
+    (the spatial velocity of C measured in ``reference_frame``, the frame the target is fixed
+    in: the world, or for a camera fixed in the world the target's frame on the arm;
+    expressed in C)."""
     J = plant.CalcJacobianSpatialVelocity(
         plant_context, JacobianWrtVariable.kV, camera_frame, np.zeros(3),
-        plant.world_frame(), camera_frame)
+        reference_frame or plant.world_frame(), camera_frame)
     return textbook_rows_from_drake(J)
 
 
@@ -108,13 +110,15 @@ class CameraTwistToJointTrajectory(LeafSystem):
     integrated, so qddot_d stays bounded when the twist jumps at each camera sample. The
     Jacobian is evaluated at the desired configuration q_d (the layer is self-contained; the
     image closes the loop on the real camera pose). ``position_limits`` (lower, upper) narrow
-    the plant's joint limits.
+    the plant's joint limits. ``reference_frame``: the frame the twist is measured in (the
+    world, or the target's frame on the arm for a camera fixed in the world).
     """
 
     def __init__(self, plant, camera_frame, q0: np.ndarray, time_step: float,
                  damping: float = 0.01, smoothing_time: float = 0.05,
                  position_limits: tuple[np.ndarray, np.ndarray] | None = None,
-                 command_period: float | None = None, command_input: str = "camera_twist"):
+                 command_period: float | None = None, command_input: str = "camera_twist",
+                 reference_frame=None):
         super().__init__()
         require_choice("command_input", command_input, ("camera_twist", "joint_velocity"))
         require_positive("time_step", time_step)
@@ -123,7 +127,7 @@ class CameraTwistToJointTrajectory(LeafSystem):
         require_positive("smoothing_time", smoothing_time)
         self.plant = plant
         self.plant_context = plant.CreateDefaultContext()
-        self.camera_frame = camera_frame
+        self.camera_frame, self.reference_frame = camera_frame, reference_frame
         self.time_step = float(time_step)
         self.damping = float(damping)
         self.smoothing_time = float(smoothing_time)
@@ -159,7 +163,8 @@ class CameraTwistToJointTrajectory(LeafSystem):
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         """J_c at ``q``."""
         self.plant.SetPositions(self.plant_context, q)
-        return camera_jacobian(self.plant, self.plant_context, self.camera_frame)
+        return camera_jacobian(self.plant, self.plant_context, self.camera_frame,
+                               self.reference_frame)
 
     def joint_velocity_command(self, q: np.ndarray, command: np.ndarray) -> np.ndarray:
         """The joint velocities (not limited) for the input: ``J_c(q)^+ twist`` (damped), or
