@@ -1,6 +1,6 @@
 """Bring your own robot: a URDF the test writes itself (a gantry: three prismatic joints and a
-three-revolute wrist, an STL mesh named by `package://`, no <transmission>) servos to
-convergence, the logged camera pose is base_pose . FK(q) . camera_mount at every sample, the
+three-revolute wrist, an STL mesh named by `package://`, no <transmission>, and a finger off
+the arm, held and not logged) servos to convergence, the logged camera pose is base_pose . FK(q) . camera_mount at every sample, the
 STL mesh is converted once into the cache, and a bad robot is one line naming the field."""
 
 import math
@@ -109,7 +109,19 @@ def test_a_joint_off_the_arm_is_held_where_it_starts(robot, tmp_path):
     robot = {**robot, "model": gantry_urdf(tmp_path / "gantry", finger=True), "q0": Q0 + [0.02]}
     result = run(scenario_of(robot, "synthetic"))
     assert result.metrics["status"] == "converged"
-    np.testing.assert_allclose(result.series["q"][:, 6], 0.02, atol=1e-9)  # the finger
+    assert result.series["q"].shape[1] == result.series["tau"].shape[1] == 6  # not the finger
+
+
+def test_arm_joints_are_the_chain_to_the_flange_or_the_ones_named(robot, tmp_path):
+    model = gantry_urdf(tmp_path / "gantry", finger=True)
+    config = RobotConfig(model=model, packages=robot["packages"], flange_frame="tool")
+    assert add_robot(MultibodyPlant(0.0), config).arm_joints == tuple(j[0] for j in JOINTS)
+    config.arm_joints = ["roll", "slide_x"]
+    assert add_robot(MultibodyPlant(0.0), config).arm_joints == ("slide_x", "roll")
+    config.arm_joints = ["elbow"]
+    with pytest.raises(ValueError, match=r"robot.arm_joints\[0\]: is not a movable joint.*"
+                                         r"slide_x, slide_y, lift, yaw, pitch, roll, finger"):
+        add_robot(MultibodyPlant(0.0), config)
 
 
 def test_the_gantry_stands_where_base_pose_puts_it(robot):

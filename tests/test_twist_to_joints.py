@@ -88,3 +88,23 @@ def test_without_damping_a_singular_jacobian_gives_a_finite_command(six_dof):
     assert np.linalg.matrix_rank(camera_jacobian(plant, context, arm.tool), tol=1e-9) < 6
     qdot = layer.joint_velocity_command(q, np.array([0.01, 0.0, 0.02, 0.0, 0.05, 0.0]))
     assert np.all(np.isfinite(qdot))
+
+
+def test_held_joints_never_move_and_the_others_make_the_twist_alone(six_dof):
+    """A joint the layer holds (a gripper's, or one left out of robot.arm_joints) keeps its
+    start; the camera twist then comes from the other five, as far as they can make it."""
+    plant, arm = six_dof
+    held = np.array([False, False, False, False, False, True])
+    builder = DiagramBuilder()
+    layer = builder.AddSystem(CameraTwistToJointTrajectory(plant, arm.tool, Q0, 1e-3,
+                                                           damping=1e-4, held=held))
+    builder.ExportInput(layer.get_input_port(0), "twist")
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    context = simulator.get_mutable_context()
+    diagram.get_input_port(0).FixValue(context, np.array([0.02, -0.01, 0.03, 0.05, 0.0, -0.1]))
+    simulator.AdvanceTo(0.5)
+    q_d = layer.GetOutputPort("desired_trajectory").Eval(
+        layer.GetMyContextFromRoot(context))[:6]
+    assert q_d[5] == Q0[5]
+    assert np.all(np.abs(q_d[:5] - Q0[:5]) > 1e-4)

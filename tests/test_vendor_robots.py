@@ -24,7 +24,7 @@ UR5_DH = ((0.089159, 0.0, math.pi / 2), (0.0, -0.425, 0.0), (0.0, -0.39225, 0.0)
 # The URDF's base_link, which the base pose places, is the DH base turned by pi about z (the
 # ROS-Industrial convention: its `base` frame is the DH base).
 X_BASELINK_DHBASE = RigidTransform(RotationMatrix.MakeZRotation(math.pi))
-BUILTINS = {"panda": ("panda-eye-in-hand", 9), "ur5": ("ur5-eye-in-hand", 6),
+BUILTINS = {"panda": ("panda-eye-in-hand", 7), "ur5": ("ur5-eye-in-hand", 6),
             "xarm7": ("xarm7-eye-in-hand", 7)}
 
 
@@ -60,13 +60,11 @@ def test_a_vendor_builtin_converges(synthetic_runs, robot, camera):
     result = synthetic_runs[robot] if camera == "synthetic" else run_scenario(name)
     assert result.metrics["status"] == "converged"
     assert result.metrics["final_error_px"] < 0.5
-    assert result.series["q"].shape[1] == result.series["tau"].shape[1] == joints
-    if robot == "panda":  # seven arm joints and two fingers, held where they start
-        np.testing.assert_allclose(result.series["q"][:, 7:], 0.02, atol=1e-9)
+    assert result.series["q"].shape[1] == result.series["tau"].shape[1] == joints  # the arm's
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("robot, chain", [("panda", lambda q: franka_flange(q[:7])),
+@pytest.mark.parametrize("robot, chain", [("panda", franka_flange),
                                           ("ur5", lambda q: X_BASELINK_DHBASE @ ur5_flange(q))])
 def test_the_camera_pose_is_the_vendors_published_kinematics(synthetic_runs, robot, chain):
     series = synthetic_runs[robot].series

@@ -59,6 +59,7 @@ class Arm:
     base: Frame
     flange: Frame
     tool: Frame
+    arm_joints: tuple[str, ...] = ()  # the joints the servo moves
 
 
 @dataclass
@@ -70,7 +71,9 @@ class RobotConfig:
     folder}`` for packages without one. ``base_frame`` (empty: the model's root body) is welded
     to the world at ``base_pose`` (X_WB); ``flange_frame`` carries the camera. ``q0`` (rad for a
     revolute joint, m for a prismatic one; empty: the scenario's default posture) is the initial
-    posture of the arm's joints in the model's order. STL and DAE meshes are converted once
+    posture of every joint in the model's order. ``arm_joints``: the joints the servo moves
+    (empty: every movable joint between the base and the flange); the others (a gripper's) are
+    held where they start and are not logged. STL and DAE meshes are converted once
     (``diagrams.plants.meshes``); joints without an actuator get one with the model's effort
     limit."""
 
@@ -80,6 +83,7 @@ class RobotConfig:
     base_frame: str = ""
     base_pose: Transform = field(default_factory=lambda: Transform(RigidTransform()))
     flange_frame: str = "flange"
+    arm_joints: list[str] = field(default_factory=list)
     q0: list[float] = field(default_factory=list)
 
     @property
@@ -136,11 +140,46 @@ def add_robot(plant: MultibodyPlant, robot: RobotConfig,
         plant.WeldFrames(plant.world_frame(), base, X_WB)
     flange = model_frame(plant, instance, robot.flange_frame, "robot.flange_frame")
     add_missing_actuators(plant, instance, path)
-    arm = Arm(instance, base, flange, flange)
+    joints = arm_joints(plant, instance, flange, robot.arm_joints)
     if X_FC is None:
-        return arm
+        return Arm(instance, base, flange, flange, joints)
     camera = plant.AddFrame(FixedOffsetFrame("camera", flange, X_FC, instance))
-    return Arm(instance, base, flange, camera)
+    return Arm(instance, base, flange, camera, joints)
+
+
+def arm_joints(plant: MultibodyPlant, instance, flange: Frame, names: list[str]) -> tuple:
+    """The movable joints ``names`` (checked), or every movable joint between the base and the
+    flange, in the model's order."""
+    movable = [plant.get_joint(j) for j in plant.GetJointIndices(instance)
+               if plant.get_joint(j).num_velocities() > 0]
+    if names:
+        known = [joint.name() for joint in movable]
+        for index, name in enumerate(names):
+            if name not in known:
+                raise FieldError(f"robot.arm_joints[{index}]", f"is not a movable joint of the "
+                                 f"model (its movable joints: {', '.join(known)}; got {name})")
+        return tuple(joint.name() for joint in movable if joint.name() in names)
+    inboard = {int(joint.child_body().index()): joint for joint in movable}
+    chain, body = set(), flange.body()
+    fixed = {int(plant.get_joint(j).child_body().index()): plant.get_joint(j)
+             for j in plant.GetJointIndices(instance)}
+    while int(body.index()) in fixed:
+        joint = fixed[int(body.index())]
+        if int(body.index()) in inboard:
+            chain.add(joint.name())
+        body = joint.parent_body()
+    return tuple(joint.name() for joint in movable if joint.name() in chain)
+
+
+def arm_positions(plant: MultibodyPlant, arm: Arm) -> np.ndarray:
+    """Which of the plant's positions (nq,) are the arm's joints' (a finalized plant)."""
+    return np.array([name in arm.arm_joints for name in joint_names(plant)], dtype=bool)
+
+
+def arm_actuators(plant: MultibodyPlant, arm: Arm) -> np.ndarray:
+    """Which of the plant's actuators (its actuation's entries) drive the arm's joints."""
+    return np.array([plant.get_joint_actuator(index).joint().name() in arm.arm_joints
+                     for index in plant.GetJointActuatorIndices()], dtype=bool)
 
 
 def vendor_models() -> Path | None:

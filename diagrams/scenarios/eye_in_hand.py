@@ -26,8 +26,8 @@ from pydrake.systems.framework import DiagramBuilder
 
 from cameras.config import CameraConfig
 from cameras.targets import in_board_frame
-from diagrams.plants.robots import (SIX_DOF_POSTURE, RobotConfig, add_robot,
-                                    prismatic_positions, require_within_limits)
+from diagrams.plants.robots import (SIX_DOF_POSTURE, RobotConfig, add_robot, arm_actuators,
+                                    arm_positions, prismatic_positions, require_within_limits)
 from diagrams.run.loop import build_diagram
 from diagrams.scenarios.ibvs import ControllerConfig, IbvsScenario, ResolvedIbvs
 from diagrams.scenarios.ibvs_loop import (IbvsLoop, add_camera, add_ibvs_controller, add_target,
@@ -204,6 +204,7 @@ class EyeInHandLoop(IbvsLoop):
         self.resolved_rate = resolved_rate
         self.joint_controller = joint_controller
         self.task_context = plant.CreateDefaultContext()
+        self.arm_q, self.arm_tau = arm_positions(plant, arm), arm_actuators(plant, arm)
         self.limited_since = None
 
     def scene_points(self, root_context):
@@ -228,26 +229,29 @@ class EyeInHandLoop(IbvsLoop):
         return diverged, "joint_limit" if ended else None
 
     def extra_series(self, arrays: dict) -> dict:
-        """Joint positions, velocities and torques, and the smallest singular value of the task
-        Jacobian L_hat J_c (rows of the points seen) at each record."""
+        """The arm joints' positions, velocities and torques (not a gripper's), and the smallest
+        singular value of the task Jacobian L_hat J_c (rows of the points seen) at each
+        record."""
         n = self.plant.num_positions()
         state = arrays.pop("state")
-        q, v = state[:, :n], state[:, n:]
+        q_all, v = state[:, :n], state[:, n:][:, self.arm_q]
+        q = q_all[:, self.arm_q]
         task_sv = np.full(len(q), math.nan)
         for k in range(len(q)):
-            self.plant.SetPositions(self.task_context, q[k])
+            self.plant.SetPositions(self.task_context, q_all[k])
             J_c = camera_jacobian(self.plant, self.task_context, self.arm.tool,
-                                  self.reference_frame)
+                                  self.reference_frame)[:, self.arm_q]
             rows = np.repeat(arrays["visible"][k], 2)
             L_hat = self.law.interaction_estimate(arrays["features"][k], arrays["depths"][k])
             if np.count_nonzero(rows) >= 6:
                 task_sv[k] = np.linalg.svd(L_hat[rows] @ J_c, compute_uv=False)[-1]
-        return {"q": q, "v": v, "tau": arrays.pop("torque"), "task_min_singular_value": task_sv,
-                "joint_is_prismatic": prismatic_positions(self.plant)}
+        return {"q": q, "v": v, "tau": arrays.pop("torque")[:, self.arm_tau],
+                "task_min_singular_value": task_sv,
+                "joint_is_prismatic": prismatic_positions(self.plant)[self.arm_q]}
 
     def extra_metrics(self, arrays: dict) -> dict:
         tau = arrays["tau"]
-        limit = self.plant.GetEffortUpperLimits()
+        limit = self.plant.GetEffortUpperLimits()[self.arm_tau]
         task_sv = arrays["task_min_singular_value"]
         return {
             "joint_controller": self.scenario.joint_controller,
@@ -396,7 +400,8 @@ def build_eye_in_hand(scenario: EyeInHandScenario, hooks=()) -> EyeInHandLoop:
         plant, believed_frame, plant.GetDefaultPositions(), scenario.plant_time_step,
         scenario.resolved_rate_damping, scenario.smoothing_time,
         joint_position_limits(resolved, plant), resolved.period,
-        "joint_velocity" if direct else "camera_twist", reference))
+        "joint_velocity" if direct else "camera_twist", reference,
+        held=~arm_positions(plant, arm)))
     if direct:
         builder.Connect(resolved_rate.GetOutputPort("camera_jacobian"),
                         controller.GetInputPort("camera_jacobian"))

@@ -111,14 +111,16 @@ class CameraTwistToJointTrajectory(LeafSystem):
     Jacobian is evaluated at the desired configuration q_d (the layer is self-contained; the
     image closes the loop on the real camera pose). ``position_limits`` (lower, upper) narrow
     the plant's joint limits. ``reference_frame``: the frame the twist is measured in (the
-    world, or the target's frame on the arm for a camera fixed in the world).
+    world, or the target's frame on the arm for a camera fixed in the world). ``held`` (nq,
+    bool): joints the layer never moves (not the arm's: a gripper's), their columns of J_c
+    taken as zero.
     """
 
     def __init__(self, plant, camera_frame, q0: np.ndarray, time_step: float,
                  damping: float = 0.01, smoothing_time: float = 0.05,
                  position_limits: tuple[np.ndarray, np.ndarray] | None = None,
                  command_period: float | None = None, command_input: str = "camera_twist",
-                 reference_frame=None):
+                 reference_frame=None, held: np.ndarray | None = None):
         super().__init__()
         require_choice("command_input", command_input, ("camera_twist", "joint_velocity"))
         require_positive("time_step", time_step)
@@ -135,6 +137,7 @@ class CameraTwistToJointTrajectory(LeafSystem):
         if plant.num_velocities() != n:
             raise FieldError("CameraTwistToJointTrajectory", "needs a plant with qdot = v")
         self.n = n
+        self.held = np.zeros(n, dtype=bool) if held is None else np.asarray(held, dtype=bool)
         self.q_lower, self.q_upper = position_limits or (plant.GetPositionLowerLimits(),
                                                          plant.GetPositionUpperLimits())
         v_limit = plant.GetVelocityUpperLimits()
@@ -163,14 +166,16 @@ class CameraTwistToJointTrajectory(LeafSystem):
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         """J_c at ``q``."""
         self.plant.SetPositions(self.plant_context, q)
-        return camera_jacobian(self.plant, self.plant_context, self.camera_frame,
-                               self.reference_frame)
+        J = camera_jacobian(self.plant, self.plant_context, self.camera_frame,
+                            self.reference_frame)
+        J[:, self.held] = 0.0
+        return J
 
     def joint_velocity_command(self, q: np.ndarray, command: np.ndarray) -> np.ndarray:
         """The joint velocities (not limited) for the input: ``J_c(q)^+ twist`` (damped), or
         the joint velocities themselves."""
         if not self.command_is_twist:
-            return command
+            return np.where(self.held, 0.0, command)
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(command))):
             return np.zeros(self.n)  # hold still; the run's monitor reports what went wrong
         return pseudo_inverse_solve(self.jacobian(q), command, JACOBIAN_RANK_THRESHOLD,
