@@ -200,3 +200,18 @@ def test_a_collada_mesh_keeps_its_colour(tmp_path, monkeypatch):
                if line.startswith("Kd")]
     np.testing.assert_allclose(np.asarray(diffuse, dtype=float), [[200 / 255, 30 / 255,
                                                                    30 / 255]], atol=1e-6)
+
+
+def test_without_q0_the_posture_is_the_srdfs_then_mid_range(robot, tmp_path):
+    from diagrams.scenarios.eye_in_hand import initial_posture
+    (tmp_path / "gantry" / "gantry.srdf").write_text(
+        '<robot name="gantry"><group_state name="ready" group="arm">'
+        '<joint name="lift" value="0.9"/><joint name="yaw" value="0.25"/></group_state></robot>')
+    scenario = scenario_of({**robot, "q0": []}, "synthetic")
+    plant = MultibodyPlant(0.0)
+    arm = add_robot(plant, scenario.robot)
+    plant.Finalize()
+    field, q0 = initial_posture(scenario, plant, arm)
+    # slide_x, slide_y, pitch and roll: the middle of their ranges; lift and yaw: the SRDF's.
+    assert field == "robot.q0"
+    np.testing.assert_allclose(q0, [-0.5, 0.0, 0.9, 0.25, 0.0, 0.0])

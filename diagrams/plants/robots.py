@@ -60,6 +60,7 @@ class Arm:
     flange: Frame
     tool: Frame
     arm_joints: tuple[str, ...] = ()  # the joints the servo moves
+    nominal: dict = field(default_factory=dict)  # joint -> position: an SRDF's named posture
 
 
 @dataclass
@@ -141,10 +142,24 @@ def add_robot(plant: MultibodyPlant, robot: RobotConfig,
     flange = model_frame(plant, instance, robot.flange_frame, "robot.flange_frame")
     add_missing_actuators(plant, instance, path)
     joints = arm_joints(plant, instance, flange, robot.arm_joints)
+    nominal = srdf_posture(path)
     if X_FC is None:
-        return Arm(instance, base, flange, flange, joints)
+        return Arm(instance, base, flange, flange, joints, nominal)
     camera = plant.AddFrame(FixedOffsetFrame("camera", flange, X_FC, instance))
-    return Arm(instance, base, flange, camera, joints)
+    return Arm(instance, base, flange, camera, joints, nominal)
+
+
+def srdf_posture(model: Path) -> dict:
+    """The first named posture (<group_state>) of the model's SRDF, found as MoveIt's packages
+    keep it (`../srdf/<name>.srdf`, or beside the model): joint name -> position."""
+    for srdf in (model.parent.parent / "srdf" / f"{model.stem}.srdf",
+                 model.with_suffix(".srdf")):
+        if srdf.is_file():
+            state = re.search(r"<group_state\b.*?</group_state>", srdf.read_text(), flags=re.S)
+            if state:
+                return {name: float(value) for name, value in re.findall(
+                    r'<joint\s+name="([^"]+)"\s+value="([^"]+)"', state[0])}
+    return {}
 
 
 def arm_joints(plant: MultibodyPlant, instance, flange: Frame, names: list[str]) -> tuple:

@@ -27,7 +27,8 @@ from pydrake.systems.framework import DiagramBuilder
 from cameras.config import CameraConfig
 from cameras.targets import in_board_frame
 from diagrams.plants.robots import (SIX_DOF_POSTURE, RobotConfig, add_robot, arm_actuators,
-                                    arm_positions, prismatic_positions, require_within_limits)
+                                    arm_positions, joint_names, prismatic_positions,
+                                    require_within_limits)
 from diagrams.run.loop import build_diagram
 from diagrams.scenarios.ibvs import ControllerConfig, IbvsScenario, ResolvedIbvs
 from diagrams.scenarios.ibvs_loop import (IbvsLoop, add_camera, add_ibvs_controller, add_target,
@@ -94,8 +95,8 @@ class EyeInHandScenario(IbvsScenario):
         RotationMatrix.MakeXRotation(math.pi), [0.0, 0.0, 0.01])))
     robot: RobotConfig = field(default_factory=RobotConfig)
     # The initial posture, deg for a revolute joint and m for a prismatic one; empty: robot.q0,
-    # else the main job's posture on the built-in arm (MAIN_JOB_Q0_DEG), else the middle of
-    # each joint's range.
+    # else the main job's posture on the built-in arm (MAIN_JOB_Q0_DEG), else the model's SRDF
+    # posture (its first group_state), else the middle of each joint's range.
     q0_deg: list[float] = field(default_factory=list)
     # A narrower range of motion than the arm's, [lower, upper] per joint (deg); empty = the
     # arm's own limits. A limit that stops the motion ends the run `joint_limit`.
@@ -275,7 +276,7 @@ def joint_position_limits(resolved: ResolvedEyeInHand, plant) -> tuple[np.ndarra
     return np.maximum(limits[:, 0], lower), np.minimum(limits[:, 1], upper)
 
 
-def initial_posture(scenario: EyeInHandScenario, plant) -> tuple[str, np.ndarray]:
+def initial_posture(scenario: EyeInHandScenario, plant, arm) -> tuple[str, np.ndarray]:
     """The initial joint positions in SI units, and the field they come from."""
     if scenario.q0_deg:
         q0 = np.asarray(scenario.q0_deg, dtype=float)
@@ -288,7 +289,9 @@ def initial_posture(scenario: EyeInHandScenario, plant) -> tuple[str, np.ndarray
     if scenario.robot.builtin:
         return "q0_deg", np.radians(MAIN_JOB_Q0_DEG)
     lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
-    return "robot.q0", np.where(np.isfinite(lower) & np.isfinite(upper), (lower + upper) / 2, 0.0)
+    middle = np.where(np.isfinite(lower) & np.isfinite(upper), (lower + upper) / 2, 0.0)
+    named = [arm.nominal.get(name) for name in joint_names(plant)]
+    return "robot.q0", np.array([m if n is None else n for m, n in zip(middle, named)])
 
 
 def add_arm_and_board(builder, resolved: ResolvedEyeInHand):
@@ -318,7 +321,7 @@ def add_arm_and_board(builder, resolved: ResolvedEyeInHand):
         believed_frame = plant.AddFrame(FixedOffsetFrame(
             "camera_believed", arm.flange, resolved.X_FC_believed, arm.model_instance))
     plant.Finalize()
-    name, q0 = initial_posture(scenario, plant)
+    name, q0 = initial_posture(scenario, plant, arm)
     q0 = require_within_limits(plant, name, q0, "position")
     q_lower, q_upper = joint_position_limits(resolved, plant)
     if np.any(q0 < q_lower) or np.any(q0 > q_upper):
