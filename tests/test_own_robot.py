@@ -1,7 +1,8 @@
 """Bring your own robot: a URDF the test writes itself (a gantry: three prismatic joints and a
 three-revolute wrist, an STL mesh named by `package://`, no <transmission>, and a finger off
 the arm, held and not logged) servos to convergence, the logged camera pose is base_pose . FK(q) . camera_mount at every sample, the
-STL mesh is converted once into the cache, and a bad robot is one line naming the field."""
+STL mesh is converted once into the cache, the same gantry in MJCF servos alike, and a bad
+robot is one line naming the field."""
 
 import math
 import re
@@ -63,6 +64,43 @@ def gantry_urdf(folder, finger: bool = False) -> str:
     return str(folder / "gantry.urdf")
 
 
+# The same gantry in MJCF (MuJoCo's format): slides and hinges with their ranges (deg), no
+# actuators, the tool turned by 180 deg about x.
+GANTRY_MJCF = """<mujoco model="gantry">
+  <worldbody>
+    <body name="base">
+      <inertial pos="0 0 0" mass="1" diaginertia="0.01 0.01 0.01"/>
+      <body name="x">
+        <joint name="slide_x" type="slide" axis="1 0 0" range="-1 0" limited="true"/>
+        <inertial pos="0 0 0" mass="1" diaginertia="0.01 0.01 0.01"/>
+        <body name="y">
+          <joint name="slide_y" type="slide" axis="0 1 0" range="-0.5 0.5" limited="true"/>
+          <inertial pos="0 0 0" mass="1" diaginertia="0.01 0.01 0.01"/>
+          <body name="z">
+            <joint name="lift" type="slide" axis="0 0 1" range="0.2 1.2" limited="true"/>
+            <inertial pos="0 0 0" mass="1" diaginertia="0.01 0.01 0.01"/>
+            <body name="yaw">
+              <joint name="yaw" type="hinge" axis="0 0 1" range="-177 177" limited="true"/>
+              <inertial pos="0 0 0" mass="1" diaginertia="0.01 0.01 0.01"/>
+              <body name="pitch">
+                <joint name="pitch" type="hinge" axis="0 1 0" range="-85 85" limited="true"/>
+                <inertial pos="0 0 0" mass="1" diaginertia="0.01 0.01 0.01"/>
+                <body name="tool" euler="180 0 0">
+                  <joint name="roll" type="hinge" axis="1 0 0" range="-177 177" limited="true"/>
+                  <inertial pos="0 0 0" mass="1" diaginertia="0.01 0.01 0.01"/>
+                  <geom type="box" size="0.03 0.03 0.03"/>
+                </body>
+              </body>
+            </body>
+          </body>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+</mujoco>
+"""
+
+
 @pytest.fixture
 def robot(tmp_path, monkeypatch):
     """The gantry's `robot:` section, with an empty mesh cache of its own."""
@@ -122,6 +160,17 @@ def test_arm_joints_are_the_chain_to_the_flange_or_the_ones_named(robot, tmp_pat
     with pytest.raises(ValueError, match=r"robot.arm_joints\[0\]: is not a movable joint.*"
                                          r"slide_x, slide_y, lift, yaw, pitch, roll, finger"):
         add_robot(MultibodyPlant(0.0), config)
+
+
+@pytest.mark.slow
+def test_the_gantry_in_mjcf_servos_as_the_urdf_does(robot, tmp_path):
+    (tmp_path / "gantry.xml").write_text(GANTRY_MJCF)
+    urdf = run(scenario_of(robot, "synthetic"))
+    mjcf = run(scenario_of({**robot, "model": str(tmp_path / "gantry.xml")}, "synthetic"))
+    assert mjcf.metrics["status"] == urdf.metrics["status"] == "converged"
+    assert mjcf.metrics["iterations"] == urdf.metrics["iterations"]
+    # The URDF's ranges are in rad, the MJCF's in whole degrees; the path is the same.
+    np.testing.assert_allclose(mjcf.metrics["q_final"], urdf.metrics["q_final"], atol=1e-6)
 
 
 def test_the_gantry_stands_where_base_pose_puts_it(robot):
