@@ -64,41 +64,20 @@ def gantry_urdf(folder, finger: bool = False) -> str:
     return str(folder / "gantry.urdf")
 
 
-# The same gantry in MJCF (MuJoCo's format): slides and hinges with their ranges (deg), no
-# actuators, the tool turned by 180 deg about x.
-GANTRY_MJCF = """<mujoco model="gantry">
-  <worldbody>
-    <body name="base">
-      <inertial pos="0 0 0" mass="1" diaginertia="0.01 0.01 0.01"/>
-      <body name="x">
-        <joint name="slide_x" type="slide" axis="1 0 0" range="-1 0" limited="true"/>
-        <inertial pos="0 0 0" mass="1" diaginertia="0.01 0.01 0.01"/>
-        <body name="y">
-          <joint name="slide_y" type="slide" axis="0 1 0" range="-0.5 0.5" limited="true"/>
-          <inertial pos="0 0 0" mass="1" diaginertia="0.01 0.01 0.01"/>
-          <body name="z">
-            <joint name="lift" type="slide" axis="0 0 1" range="0.2 1.2" limited="true"/>
-            <inertial pos="0 0 0" mass="1" diaginertia="0.01 0.01 0.01"/>
-            <body name="yaw">
-              <joint name="yaw" type="hinge" axis="0 0 1" range="-177 177" limited="true"/>
-              <inertial pos="0 0 0" mass="1" diaginertia="0.01 0.01 0.01"/>
-              <body name="pitch">
-                <joint name="pitch" type="hinge" axis="0 1 0" range="-85 85" limited="true"/>
-                <inertial pos="0 0 0" mass="1" diaginertia="0.01 0.01 0.01"/>
-                <body name="tool" euler="180 0 0">
-                  <joint name="roll" type="hinge" axis="1 0 0" range="-177 177" limited="true"/>
-                  <inertial pos="0 0 0" mass="1" diaginertia="0.01 0.01 0.01"/>
-                  <geom type="box" size="0.03 0.03 0.03"/>
-                </body>
-              </body>
-            </body>
-          </body>
-        </body>
-      </body>
-    </body>
-  </worldbody>
-</mujoco>
-"""
+def gantry_mjcf(folder) -> str:
+    """Writes the same gantry in MJCF (MuJoCo's format: nested bodies, each with the joint that
+    moves it, ranges in rad, no actuators) in ``folder``; returns its path."""
+    inertial = '<inertial pos="0 0 0" mass="1" diaginertia="0.01 0.01 0.01"/>'
+    kinds = {"prismatic": "slide", "revolute": "hinge"}
+    body = f'<body name="base">{inertial}'
+    for name, kind, _, child, axis, lower, upper, _ in JOINTS:
+        turn = ' euler="3.141592653589793 0 0"' if name == "roll" else ""
+        body += (f'<body name="{child}"{turn}><joint name="{name}" type="{kinds[kind]}" '
+                 f'axis="{axis}" range="{lower} {upper}" limited="true"/>{inertial}')
+    body += "</body>" * (len(JOINTS) + 1)
+    (folder / "gantry.xml").write_text('<mujoco model="gantry"><compiler angle="radian"/>'
+                                       f"<worldbody>{body}</worldbody></mujoco>")
+    return str(folder / "gantry.xml")
 
 
 @pytest.fixture
@@ -164,13 +143,11 @@ def test_arm_joints_are_the_chain_to_the_flange_or_the_ones_named(robot, tmp_pat
 
 @pytest.mark.slow
 def test_the_gantry_in_mjcf_servos_as_the_urdf_does(robot, tmp_path):
-    (tmp_path / "gantry.xml").write_text(GANTRY_MJCF)
     urdf = run(scenario_of(robot, "synthetic"))
-    mjcf = run(scenario_of({**robot, "model": str(tmp_path / "gantry.xml")}, "synthetic"))
+    mjcf = run(scenario_of({**robot, "model": gantry_mjcf(tmp_path)}, "synthetic"))
     assert mjcf.metrics["status"] == urdf.metrics["status"] == "converged"
     assert mjcf.metrics["iterations"] == urdf.metrics["iterations"]
-    # The URDF's ranges are in rad, the MJCF's in whole degrees; the path is the same.
-    np.testing.assert_allclose(mjcf.metrics["q_final"], urdf.metrics["q_final"], atol=1e-6)
+    np.testing.assert_allclose(mjcf.metrics["q_final"], urdf.metrics["q_final"], atol=1e-9)
 
 
 def test_the_gantry_stands_where_base_pose_puts_it(robot):
