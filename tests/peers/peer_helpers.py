@@ -14,6 +14,19 @@ UNBOUNDED = ("camera: {width: 2001, height: 2001, fx: 1000.0, fy: 1000.0, cx: 10
              "cy: 1000.0, bounded_image: false}\n")
 
 
+def book_geometry(psi: float, period: float) -> str:
+    """The textbook's chapter-7 geometry (four points at depth 8, the camera at the origin,
+    the goal there too), started turned by ``psi`` about the optical axis; ``period`` 0 is
+    the continuous law."""
+    return ("target_points: [[4.0, 4.0, 8.0], [4.0, -4.0, 8.0], [-4.0, -4.0, 8.0], "
+            "[-4.0, 4.0, 8.0]]\n"
+            "camera_pose_desired: {translation: [0, 0, 0]}\n"
+            f"controller: {{gain: 1.0, period: {period!r}, tolerance: 1.0e-6}}\n"
+            "max_time: 100\n" + UNBOUNDED
+            + f"camera_pose_initial: {{translation: [0, 0, 0], rotation: !Rpy "
+              f"{{deg: [0, 0, {math.degrees(psi)!r}]}}}}\n")
+
+
 def pose_from_cMo(t, thetau) -> str:
     """The YAML pose X_TC of the camera whose target pose is ViSP's cMo = (t, theta-u)."""
     thetau = np.asarray(thetau, dtype=float)

@@ -12,29 +12,16 @@ import math
 
 import pytest
 
-from peer_helpers import UNBOUNDED, run_free_camera
+from peer_helpers import book_geometry, run_free_camera
 
 BOOK_TABLE_7_1 = {math.pi / 4: 8.8, math.pi / 2: 11.5, 3 * math.pi / 4: 22.0,
                   7 * math.pi / 8: 45.0, 0.99 * math.pi: 600.0}
-
-BOOK = """
-target_points: [[4.0, 4.0, 8.0], [4.0, -4.0, 8.0], [-4.0, -4.0, 8.0], [-4.0, 4.0, 8.0]]
-camera_pose_desired: {translation: [0, 0, 0]}
-controller: {gain: 1.0, period: 0.0, tolerance: 1.0e-6}
-max_time: 100
-""" + UNBOUNDED
-
-
-def rotated(psi: float) -> str:
-    return BOOK + (f"camera_pose_initial: {{translation: [0, 0, 0], rotation: !Rpy "
-                   f"{{deg: [0, 0, {math.degrees(psi)!r}]}}}}\n")
-
 
 @pytest.mark.slow
 def test_table_7_1_retreat_in_the_books_own_frame():
     ranges = {}
     for psi, book in BOOK_TABLE_7_1.items():
-        metrics = run_free_camera(rotated(psi)).metrics
+        metrics = run_free_camera(book_geometry(psi, 0.0)).metrics
         assert metrics["status"] == "converged"
         ranges[psi] = metrics["max_depth"]
         assert ranges[psi] == pytest.approx(8.0 / math.cos(psi / 2), rel=1e-4)
@@ -47,7 +34,7 @@ def test_table_7_1_retreat_in_the_books_own_frame():
 def test_pose_laws_do_not_retreat_on_the_books_geometry(law):
     """Near pi, where the book's IBVS retreats to 600, the pose-based laws keep the camera at
     the target's depth (their rotation is decoupled from the translation)."""
-    metrics = run_free_camera(rotated(0.99 * math.pi), {
+    metrics = run_free_camera(book_geometry(0.99 * math.pi, 0.0), {
         "controller.law": law, "controller.period": 0.01, "controller.tolerance": 1e-6}).metrics
     assert metrics["status"] == "converged"
     assert metrics["max_depth"] == pytest.approx(8.0, abs=1e-6)  # to a micrometre

@@ -11,8 +11,8 @@ import math
 import numpy as np
 import pytest
 
-from peer_helpers import (UNBOUNDED, camera_in_target, first_below, pose_from_cMo,
-                          run_free_camera)
+from peer_helpers import (UNBOUNDED, book_geometry, camera_in_target, first_below,
+                          pose_from_cMo, run_free_camera)
 
 # tutorial-ibvs-4pts: cdMo (0, 0, 0.75), cMo (0.15, -0.1, 1; theta-u (10, -10, 50) deg),
 # lambda 0.5, dt 0.04 s. Written in ViSP's own terms: the object frame is the target's, the
@@ -101,24 +101,11 @@ CASE_B = {
     7 * math.pi / 8: (41.8207597, 1477, 0.000433390678),
 }
 
-BOOK_FRAME = """
-target_points: [[4.0, 4.0, 8.0], [4.0, -4.0, 8.0], [-4.0, -4.0, 8.0], [-4.0, 4.0, 8.0]]
-camera_pose_desired: {translation: [0, 0, 0]}
-controller: {gain: 1.0, period: 0.01, tolerance: 1.0e-6}
-max_time: 100
-""" + UNBOUNDED
-
-
-def book_frame_rotated(psi: float) -> str:
-    return BOOK_FRAME + (f"camera_pose_initial: {{translation: [0, 0, 0], rotation: !Rpy "
-                         f"{{deg: [0, 0, {math.degrees(psi)!r}]}}}}\n")
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("psi", CASE_B, ids=["pi/4", "pi/2", "3pi/4", "7pi/8"])
 def test_book_geometry_rotation_equals_visp(psi):
     max_z, iterations, sigma = CASE_B[psi]
-    metrics = run_free_camera(book_frame_rotated(psi)).metrics
+    metrics = run_free_camera(book_geometry(psi, 0.01)).metrics
     assert metrics["status"] == "converged"
     assert metrics["iterations"] == iterations
     assert metrics["max_depth"] == pytest.approx(max_z, rel=1e-8)
@@ -204,7 +191,7 @@ def test_3d_target_equals_visp(interaction):
 @pytest.mark.parametrize("interaction, max_z, iterations",
                          [("current", 625.8937572606492, 1478), ("mean", 8.0, 1456)])
 def test_book_geometry_near_pi_equals_visp(interaction, max_z, iterations):
-    metrics = run_free_camera(book_frame_rotated(0.99 * math.pi),
+    metrics = run_free_camera(book_geometry(0.99 * math.pi, 0.01),
                               {"controller.interaction": interaction}).metrics
     assert metrics["status"] == "converged"
     assert metrics["iterations"] == iterations
