@@ -86,6 +86,8 @@ def check_node(node, schema, path: str) -> None:
         return check_transform(node, path)
     if origin is list:
         return check_list(node, typing.get_args(schema)[0], path)
+    if origin is dict:
+        return check_mapping(node, typing.get_args(schema)[1], path)
     if origin in (typing.Union, types.UnionType):
         options = [option for option in typing.get_args(schema) if option is not type(None)]
         return check_node(node, options[0], path)
@@ -126,6 +128,20 @@ def check_list(node, item_schema, path: str) -> None:
         check_node(item, item_schema, f"{path}[{i}]")
     if typing.get_origin(item_schema) is list and len({len(row.value) for row in node.value}) > 1:
         fail(path, "must have rows of one length", node)
+
+
+def check_mapping(node, value_schema, path: str) -> None:
+    """A mapping of names to ``value_schema`` (``robot.packages``: name -> folder)."""
+    if not isinstance(node, yaml.MappingNode) or node.tag.startswith("!"):
+        fail(path, "must be a mapping of names to values", node)
+    seen = set()
+    for key, value in node.value:
+        if not isinstance(key, yaml.ScalarNode) or not key.value:
+            fail(path, "must have names as keys", node)
+        if key.value in seen:
+            fail(join(path, key.value), "is given twice", value)
+        seen.add(key.value)
+        check_node(value, value_schema, join(path, key.value))
 
 
 def check_number(node, path: str, integer: bool = False) -> float:
