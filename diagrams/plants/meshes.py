@@ -66,12 +66,7 @@ def resolve(reference: str, folder: Path, package_map, field: str) -> Path:
     """The file a mesh reference names: `package://name/...`, `file://...`, or a path (relative
     to the model's folder)."""
     if reference.startswith("package://"):
-        name, _, rest = reference[len("package://"):].partition("/")
-        if not package_map.Contains(name):
-            raise FieldError(field, f"a mesh names the package {name!r}, which the package map "
-                             "does not hold: add it with robot.package_xml or robot.packages "
-                             f"(got {reference})")
-        mesh = Path(package_map.GetPath(name)) / rest
+        mesh = package_path(reference, package_map, field, "a mesh ")
     elif reference.startswith("file://"):
         mesh = Path(reference[len("file://"):])
     else:
@@ -79,6 +74,18 @@ def resolve(reference: str, folder: Path, package_map, field: str) -> Path:
     if not mesh.is_file():
         raise FieldError(field, f"a mesh file is missing: {mesh} (named {reference})")
     return mesh.resolve()
+
+
+def package_path(url: str, package_map, field: str, what: str) -> Path:
+    """The path a `package://name/...` URL names. A FieldError naming ``field`` when the
+    package map does not hold the package; ``what`` (with its space, or empty for the field
+    itself) says what named it."""
+    name, _, rest = url[len("package://"):].partition("/")
+    if not package_map.Contains(name):
+        raise FieldError(field, f"{what}names the package {name!r}, which is not known: add it "
+                         "with robot.package_xml or robot.packages (known: "
+                         f"{', '.join(sorted(package_map.GetPackageNames()))}; got {url})")
+    return Path(package_map.GetPath(name)) / rest
 
 
 def converted_mesh(mesh: Path, field: str) -> Path:

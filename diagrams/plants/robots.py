@@ -22,7 +22,7 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import FixedOffsetFrame, Frame, ModelInstanceIndex
 
-from diagrams.plants.meshes import readable_model
+from diagrams.plants.meshes import package_path, readable_model
 from ibvs.validation import FieldError
 
 MODELS = Path(__file__).resolve().parent / "models"
@@ -174,14 +174,12 @@ def arm_joints(plant: MultibodyPlant, instance, flange: Frame, names: list[str])
                 raise FieldError(f"robot.arm_joints[{index}]", f"is not a movable joint of the "
                                  f"model (its movable joints: {', '.join(known)}; got {name})")
         return tuple(joint.name() for joint in movable if joint.name() in names)
-    inboard = {int(joint.child_body().index()): joint for joint in movable}
+    inboard = {int(plant.get_joint(j).child_body().index()): plant.get_joint(j)
+               for j in plant.GetJointIndices(instance)}
     chain, body = set(), flange.body()
-    fixed = {int(plant.get_joint(j).child_body().index()): plant.get_joint(j)
-             for j in plant.GetJointIndices(instance)}
-    while int(body.index()) in fixed:
-        joint = fixed[int(body.index())]
-        if int(body.index()) in inboard:
-            chain.add(joint.name())
+    while int(body.index()) in inboard:  # up from the flange to the base
+        joint = inboard[int(body.index())]
+        chain.add(joint.name())
         body = joint.parent_body()
     return tuple(joint.name() for joint in movable if joint.name() in chain)
 
@@ -210,12 +208,7 @@ def vendor_models() -> Path | None:
 def model_file(model: str, packages) -> Path:
     """The file ``model`` names (a path, or `package://name/...`)."""
     if model.startswith("package://"):
-        name, _, rest = model[len("package://"):].partition("/")
-        if not packages.Contains(name):
-            raise FieldError("robot.model", f"names the package {name!r}, which is not known: "
-                             "add it with robot.package_xml or robot.packages (known: "
-                             f"{', '.join(sorted(packages.GetPackageNames()))})")
-        path = Path(packages.GetPath(name)) / rest
+        path = package_path(model, packages, "robot.model", "")
     else:
         path = Path(model).expanduser()
     if not path.is_file():
@@ -282,18 +275,12 @@ def add_missing_actuators(plant: MultibodyPlant, instance, path: Path) -> None:
         plant.AddJointActuator(joint.name(), joint, effort)
 
 
-def _add_model(plant: MultibodyPlant, sdf: Path, X_WBase: RigidTransform):
-    (instance,) = Parser(plant).AddModels(str(sdf))
-    base = plant.GetFrameByName("base", instance)
-    plant.WeldFrames(plant.world_frame(), base, X_WBase)
-    return instance, base
-
-
 def add_spherical_arm(plant: MultibodyPlant, X_WBase: RigidTransform | None = None) -> Arm:
-    """Adds the spherical RRP arm; ``tool`` and ``flange`` are frame 3 (link3) at the tip r."""
-    instance, base = _add_model(plant, SPHERICAL_ARM_SDF, X_WBase or RigidTransform())
-    tip = plant.GetFrameByName("link3", instance)
-    return Arm(instance, base, tip, tip)
+    """Adds the spherical RRP arm (``add_robot`` of its SDF); ``tool`` and ``flange`` are
+    frame 3 (link3) at the tip r."""
+    return add_robot(plant, RobotConfig(
+        model=f"package://{PACKAGE}/{SPHERICAL_ARM_SDF.name}", flange_frame="link3",
+        base_pose=Transform(X_WBase or RigidTransform())))
 
 
 def add_six_dof_arm(plant: MultibodyPlant, X_FC: RigidTransform | None = None,
