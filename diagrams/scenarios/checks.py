@@ -109,12 +109,7 @@ def check_struct(node, schema, path: str) -> None:
     fields = fields_of(schema)
     if not isinstance(node, yaml.MappingNode) or node.tag.startswith("!"):
         fail(path, f"must be a mapping of {', '.join(fields)}", node)
-    seen = set()
-    for key, value in node.value:
-        name = key.value
-        if name in seen:
-            fail(join(path, name), "is given twice", value)
-        seen.add(name)
+    for name, value in named_items(node, path):
         if name not in fields:
             fail(join(path, name), f"unknown field; allowed: {', '.join(fields)}", value)
         check_node(value, fields[name], join(path, name))
@@ -134,6 +129,13 @@ def check_mapping(node, value_schema, path: str) -> None:
     """A mapping of names to ``value_schema`` (``robot.packages``: name -> folder)."""
     if not isinstance(node, yaml.MappingNode) or node.tag.startswith("!"):
         fail(path, "must be a mapping of names to values", node)
+    for name, value in named_items(node, path):
+        check_node(value, value_schema, join(path, name))
+
+
+def named_items(node, path: str):
+    """The (name, value node) pairs of a mapping node; a name given twice, or a key that is
+    not a name, is refused."""
     seen = set()
     for key, value in node.value:
         if not isinstance(key, yaml.ScalarNode) or not key.value:
@@ -141,7 +143,7 @@ def check_mapping(node, value_schema, path: str) -> None:
         if key.value in seen:
             fail(join(path, key.value), "is given twice", value)
         seen.add(key.value)
-        check_node(value, value_schema, join(path, key.value))
+        yield key.value, value
 
 
 def check_number(node, path: str, integer: bool = False) -> float:
