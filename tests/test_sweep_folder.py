@@ -3,6 +3,7 @@ being asked, sizes that would eat the memory are refused, a damaged folder is on
 the file, and an interrupted sweep, resumed, gives the table of one that was not."""
 
 import json
+import logging
 import os
 import resource
 import signal
@@ -18,7 +19,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from diagrams.cli.main import main
-from diagrams.sweep.execute import sweep
+from diagrams.sweep.execute import not_a_heartbeat_failure, sweep
 from diagrams.sweep.folder import LOCK_FILE
 from diagrams.sweep.spec import load_sweep
 
@@ -349,6 +350,24 @@ def test_an_interrupted_sweep_resumed_gives_the_uninterrupted_table(
         assert status == 0, message
     same_table(pd.read_csv(folder / "out" / "runs.csv").pipe(typed),
                uninterrupted.pipe(typed))
+
+
+def test_a_workers_heartbeat_to_a_closed_scheduler_is_dropped_and_other_errors_are_kept(
+        caplog):
+    logger = logging.getLogger("ibvs-test-worker")
+    logger.addFilter(not_a_heartbeat_failure)
+    try:
+        with caplog.at_level(logging.ERROR, logger=logger.name):
+            for message in ("Failed to communicate with scheduler during heartbeat.",
+                            "Compute Failed", "Unexpected exception during heartbeat."):
+                try:
+                    raise OSError("Stream is closed")
+                except OSError:
+                    logger.exception(message)
+    finally:
+        logger.removeFilter(not_a_heartbeat_failure)
+    assert [record.getMessage() for record in caplog.records] == [
+        "Compute Failed", "Unexpected exception during heartbeat."]
 
 
 def typed(table: pd.DataFrame) -> pd.DataFrame:

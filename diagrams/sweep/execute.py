@@ -253,12 +253,16 @@ class LocalWorker(WorkerPlugin):
     """A Dask worker plugin for the sweep's own workers: each ends when the sweep's process
     does (Linux's parent-death signal), so a sweep killed with ``kill -9`` leaves no worker
     computing for nobody and complaining when it finds its scheduler gone; it leaves Ctrl-C to
-    the sweep; and tasks that the sweep drops when it is interrupted are not warnings."""
+    the sweep; tasks that the sweep drops when it is interrupted are not warnings; and a
+    heartbeat that finds the scheduler closed (a worker restarted after a kill still beating
+    while the sweep closes its cluster) is not a traceback: the sweep's own process reports a
+    scheduler it loses. Every other worker error is logged as Dask logs it."""
 
     name = "ibvs-local-worker"
 
     def setup(self, worker):
         logging.getLogger("distributed.worker.state_machine").setLevel(logging.ERROR)
+        logging.getLogger("distributed.worker").addFilter(not_a_heartbeat_failure)
         if threading.current_thread() is threading.main_thread():  # a worker started again
             signal.signal(signal.SIGINT, signal.SIG_IGN)
         try:
@@ -266,6 +270,12 @@ class LocalWorker(WorkerPlugin):
             ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL))
         except (OSError, AttributeError):  # not Linux: a worker then ends on its own timeout
             pass
+
+
+def not_a_heartbeat_failure(record: logging.LogRecord) -> bool:
+    """False for distributed.worker's "Failed to communicate with scheduler during heartbeat"
+    (an OSError reaching the scheduler), True for every other record."""
+    return not record.getMessage().startswith("Failed to communicate with scheduler")
 
 
 def run_pending(client, plan: SweepPlan, pending, csv_path: Path, columns: list[str],
