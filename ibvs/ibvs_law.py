@@ -110,6 +110,8 @@ class IbvsStep(NamedTuple):
     status: str
     joint_velocity: np.ndarray | None = None  # (nq,) with a camera Jacobian (direct form)
     image_error: np.ndarray | None = None  # (2N,) s - s* (the task's error too, for IBVS)
+    # (7,) [L_hat^T e; |e|] of the task servoed on (for a secondary task's large projection)
+    task_gradient: np.ndarray | None = None
 
 
 class IbvsLaw:
@@ -216,6 +218,7 @@ class IbvsLaw:
         if error_offset is not None:
             e = e - (error_offset if visible is None or self.needs_pose
                      else error_offset[np.repeat(visible, 2)])
+        gradient = np.append(task.T @ e, math.sqrt(float(e @ e)))
         if camera_jacobian is not None:
             task = task @ camera_jacobian
         direction, sigma, rank = pseudo_inverse_solve(
@@ -233,7 +236,7 @@ class IbvsLaw:
                 twist, command = twist * scale, command * scale
         return IbvsStep(twist, task_error, float(sigma[full_rank - 1]), min(rank, full_rank),
                         "ok" if rank >= full_rank else "rank_deficient",
-                        None if camera_jacobian is None else command, error)
+                        None if camera_jacobian is None else command, error, gradient)
 
 
 def pseudo_inverse_solve(A: np.ndarray, b: np.ndarray, rank_threshold: float,

@@ -38,9 +38,10 @@ FINGER = ('<link name="finger"><inertial><mass value="0.1"/><inertia ixx="0.001"
           '<axis xyz="1 0 0"/><limit lower="0" upper="0.04" effort="20" velocity="0.2"/></joint>')
 
 
-def gantry_urdf(folder, finger: bool = False) -> str:
-    """Writes the gantry's URDF (with a finger on its tool: a joint off the arm's chain) and
-    its STL mesh in ``folder``; returns the URDF's path."""
+def gantry_urdf(folder, finger: bool = False, joints=JOINTS) -> str:
+    """Writes the gantry's URDF (with a finger on its tool: a joint off the arm's chain; with
+    ``joints``, other joints than its own) and its STL mesh in ``folder``; returns the URDF's
+    path."""
     (folder / "meshes").mkdir(parents=True, exist_ok=True)
     trimesh.creation.box([0.06, 0.06, 0.06]).export(folder / "meshes" / "wrist.stl")
 
@@ -57,9 +58,9 @@ def gantry_urdf(folder, finger: bool = False) -> str:
                 f'<child link="{child}"/><origin xyz="0 0 0" rpy="{rpy}"/><axis xyz="{axis}"/>'
                 f'<limit lower="{lower}" upper="{upper}" effort="{effort}" velocity="2"/></joint>')
 
-    links = ["base"] + [j[3] for j in JOINTS]
+    links = ["base"] + [j[3] for j in joints]
     text = "\n".join(['<?xml version="1.0"?>', '<robot name="gantry">', *map(link, links),
-                      *(joint(*j) for j in JOINTS), *([FINGER] if finger else []), "</robot>"])
+                      *(joint(*j) for j in joints), *([FINGER] if finger else []), "</robot>"])
     (folder / "gantry.urdf").write_text(text)
     return str(folder / "gantry.urdf")
 

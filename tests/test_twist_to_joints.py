@@ -6,6 +6,7 @@ from pydrake.systems.framework import DiagramBuilder
 
 from diagrams.systems.twist_to_joints import (CameraTwistToJointTrajectory, camera_jacobian,
                                               limit_joint_velocity)
+from ibvs.arm_control import ArmControl, Damping
 from ibvs.rigid_motion import exp_body_twist
 
 Q0 = np.array([0.0, -1.2, 1.5, -1.9, -1.57, 0.3])
@@ -35,22 +36,29 @@ def test_camera_jacobian_gives_the_textbook_twist(six_dof):
                                    X.translation(), atol=1e-10)
 
 
+def damped(constant: float) -> ArmControl:
+    return ArmControl(damping=Damping(constant=constant))
+
+
 def test_velocity_limits_keep_the_direction_and_position_limits_stop():
-    qdot, limited = limit_joint_velocity(np.array([4.0, -1.0]), np.zeros(2), -np.ones(2),
-                                         np.ones(2), np.array([2.0, 2.0]))
+    qdot, limited, scale = limit_joint_velocity(np.array([4.0, -1.0]), np.zeros(2), -np.ones(2),
+                                                np.ones(2), np.array([2.0, 2.0]), True)
     np.testing.assert_allclose(qdot, [2.0, -0.5])
-    assert not limited
-    qdot, limited = limit_joint_velocity(np.array([1.0, -1.0]), np.array([1.0, 0.0]),
-                                         -np.ones(2), np.ones(2), np.array([2.0, 2.0]))
-    np.testing.assert_allclose(qdot, [0.0, -1.0])
-    assert limited
+    assert not limited and scale == 0.5
+    # A joint at its bound commanded beyond it: the arm halts (MoveIt), or that joint stops.
+    for halt_arm, expected in ((True, [0.0, 0.0]), (False, [0.0, -1.0])):
+        qdot, limited, _ = limit_joint_velocity(np.array([1.0, -1.0]), np.array([1.0, 0.0]),
+                                                -np.ones(2), np.ones(2), np.array([2.0, 2.0]),
+                                                halt_arm)
+        np.testing.assert_allclose(qdot, expected)
+        assert limited
 
 
 def test_constant_twist_moves_the_camera_as_commanded(six_dof):
     plant, arm = six_dof
     builder = DiagramBuilder()
     layer = builder.AddSystem(CameraTwistToJointTrajectory(plant, arm.tool, Q0, 1e-3,
-                                                           damping=1e-4))
+                                                           damped(1e-4)))
     builder.ExportInput(layer.get_input_port(0), "twist")
     diagram = builder.Build()
     simulator = Simulator(diagram)
@@ -81,12 +89,12 @@ def test_without_damping_a_singular_jacobian_gives_a_finite_command(six_dof):
     """At the stretched-out singularity (q = 0 but the shoulder) J_c loses rank; with no damping
     the pseudo-inverse drops the lost direction instead of failing."""
     plant, arm = six_dof
-    layer = CameraTwistToJointTrajectory(plant, arm.tool, np.zeros(6), 1e-3, damping=0.0)
+    layer = CameraTwistToJointTrajectory(plant, arm.tool, np.zeros(6), 1e-3, damped(0.0))
     context = plant.CreateDefaultContext()
     q = np.array([0.0, -1.5707963, 0.0, -1.5707963, 0.0, 0.0])  # arm straight up
     plant.SetPositions(context, q)
     assert np.linalg.matrix_rank(camera_jacobian(plant, context, arm.tool), tol=1e-9) < 6
-    qdot = layer.joint_velocity_command(q, np.array([0.01, 0.0, 0.02, 0.0, 0.05, 0.0]))
+    qdot = layer.joint_velocity_command(q, np.array([0.01, 0.0, 0.02, 0.0, 0.05, 0.0]))[0]
     assert np.all(np.isfinite(qdot))
 
 
@@ -97,7 +105,7 @@ def test_held_joints_never_move_and_the_others_make_the_twist_alone(six_dof):
     held = np.array([False, False, False, False, False, True])
     builder = DiagramBuilder()
     layer = builder.AddSystem(CameraTwistToJointTrajectory(plant, arm.tool, Q0, 1e-3,
-                                                           damping=1e-4, held=held))
+                                                           damped(1e-4), held=held))
     builder.ExportInput(layer.get_input_port(0), "twist")
     diagram = builder.Build()
     simulator = Simulator(diagram)

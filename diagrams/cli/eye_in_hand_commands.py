@@ -4,11 +4,11 @@ from __future__ import annotations
 
 from diagrams.cli.run_commands import (IBVS_FLAGS, add_camera_option, add_run_options,
                                        run_command)
-from diagrams.scenarios.eye_in_hand import EYE_IN_HAND_CONTROLLERS, IBVS_FORMS
-from ibvs.validation import require_finite
-from ibvs.validation import FieldError
+from diagrams.scenarios.eye_in_hand import EYE_IN_HAND_CONTROLLERS
+from ibvs.arm_control import FORMS
+from ibvs.validation import FieldError, require_finite
 
-ARM_FLAGS = IBVS_FLAGS + (("controller", "joint_controller"), ("ibvs_form", "ibvs_form"))
+ARM_FLAGS = IBVS_FLAGS + (("controller", "joint_controller"),)
 
 
 def add_commands(subparsers) -> None:
@@ -18,17 +18,20 @@ def add_commands(subparsers) -> None:
     add_camera_option(parser)
     parser.add_argument("--controller", choices=EYE_IN_HAND_CONTROLLERS,
                         help="override joint_controller (default computed-torque)")
-    parser.add_argument("--ibvs-form", choices=IBVS_FORMS,
+    parser.add_argument("--ibvs-form", choices=FORMS,
                         help="twist (the law's camera twist through J_c^+) or direct (ViSP's "
-                        "qdot = -lambda pinv(L J_c) e); override ibvs_form")
+                        "qdot = -lambda pinv(L J_c) e); override arm_control.form")
     parser.add_argument("--occlude", nargs=3, metavar=("DOT", "START", "END"), type=float,
                         help="hide dot DOT from START to END seconds (override occlusion)")
     parser.set_defaults(run=lambda args: run_command(args, "eye-in-hand", ARM_FLAGS,
-                                                     customize=set_occlusion))
+                                                     customize=set_arm_options))
 
 
-def set_occlusion(scenario, args) -> None:
-    """The --occlude option, over the scenario file's values."""
+def set_arm_options(scenario, args) -> None:
+    """The --ibvs-form and --occlude options, over the scenario file's values (either of its
+    names for the form)."""
+    if args.ibvs_form is not None:
+        scenario.arm_control.form, scenario.ibvs_form = args.ibvs_form, None
     if args.occlude is not None:
         dot, start, end = (require_finite("--occlude", value) for value in args.occlude)
         if dot != int(dot):

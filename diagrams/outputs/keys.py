@@ -80,6 +80,13 @@ METRICS = {
                                          f"{EYE_IN_HAND}, {EXAMPLE_7_5}"),
     "task_min_singular_value": Key("", "smallest singular value of L_hat J_c (the points seen) "
                                    "over the run", EYE_IN_HAND),
+    "min_joint_limit_margin_deg": Key("deg", "smallest distance of a revolute arm joint to its "
+                                      "limit over the run (negative: beyond it)", EYE_IN_HAND),
+    "min_joint_limit_margin_m": Key("m", "the same for a prismatic joint", EYE_IN_HAND),
+    "max_condition_number": Key("", "largest condition number of the arm's camera Jacobian "
+                                "J_c at the commands", EYE_IN_HAND),
+    "min_velocity_scale": Key("", "smallest factor the joint command was scaled by "
+                              "(singularity and speed limits; 1 = never)", EYE_IN_HAND),
     "arm": Key("text", "the arm model", TRACKING),
     "gains": Key("list", "the gain pair each joint ran with (from joint_bandwidth when set); "
                  "example-7.5: g0, g1", f"{TRACKING}, {EXAMPLE_7_5}"),
@@ -150,6 +157,10 @@ SERIES = {
                                    f"{EYE_IN_HAND}, {EXAMPLE_7_5}"),
     "joint_is_prismatic": Key("true/false", "(n,) which joints are prismatic (their unit is m)",
                               f"{EYE_IN_HAND}, {TRACKING}"),
+    "condition_number": Key("", "(T,) condition number of J_c at the last command",
+                            EYE_IN_HAND),
+    "velocity_scale": Key("", "(T,) factor the joint command was scaled by (1 = none)",
+                          EYE_IN_HAND),
     "time": Key("s", "(T,) the log's instants", TRACKING),
     "torque": Key("N m or N", "(n, T) joint torques", TRACKING),
     "desired": Key("rad or m", "(3n, T) q_d, its rate and its acceleration (a task-space "
@@ -172,7 +183,10 @@ STATUSES = {
                 "largest desired depth",
     "features_lost": "too few features seen for longer than lost_grace_time",
     "stalled": "the error changed by less than stall_tolerance (relative) in stall_time",
-    "joint_limit": "a joint reached its limit (eye-in-hand)",
+    "joint_limit": "a joint at its bound (limit minus arm_control's margin) kept the arm "
+                   "halted for arm_control.joint_limit_time (eye-in-hand)",
+    "singular": "the camera Jacobian's condition number reached "
+                "arm_control.singularity.hard_condition: the arm is halted (eye-in-hand)",
     "error": "the simulation raised; the message is the metric `error`",
     "interrupted": "Ctrl-C; the records so far are kept",
 }

@@ -1,8 +1,8 @@
 """The one run monitor: it records every loop's observations and decides when and how a run
 ends, by the rules every engine shares (``ibvs.run_rules``: ``diverged``, ``features_lost``,
-``converged``, ``stalled``), then a status of the loop's own (``joint_limit``). A run that none
-of them ends stops at ``max_time``; one that raises ends ``error``; one interrupted (Ctrl-C)
-ends ``interrupted`` at the next step.
+``converged``, ``stalled``), then a status of the loop's own (``joint_limit``, ``singular``). A
+run that none of them ends stops at ``max_time``; one that raises ends ``error``; one
+interrupted (Ctrl-C) ends ``interrupted`` at the next step.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from diagrams.run.loop import Loop, Observation
 from ibvs.run_rules import GOING_ON, RUN_STATUSES, initial_rule_state, judge
 
 # Every status a run can end with: the shared rules', a loop's own, a failure, Ctrl-C.
-STATUSES = RUN_STATUSES + ("joint_limit", "error", "interrupted")
+STATUSES = RUN_STATUSES + ("joint_limit", "singular", "error", "interrupted")
 
 class RunMonitor:
     """Records ``loop`` at each of its samples (``Loop.record_period``) and ends the run."""

@@ -7,7 +7,7 @@ wired end to end:
     -> CameraTwistToJointTrajectory -> joint-space controller -> torques -> plant
 
 With ``camera.kind: synthetic`` the exact projection replaces the sensor and the extractor.
-Runs end as described in ``diagrams.run.monitor`` (plus ``joint_limit``). The plant side is a
+Runs end as described in ``diagrams.run.monitor`` (plus ``joint_limit`` and ``singular``). The plant side is a
 subdiagram, ``arm_and_board``, exporting the ports a user wires to: ``actuation``,
 ``state``, ``query_object`` and, with a rendered camera, ``color_image`` (and ``depth_image``).
 """
@@ -39,11 +39,11 @@ from diagrams.systems.joint_controllers import (JOINT_CONTROLLERS, DrakeComputed
                                                 bandwidth_gains, make_joint_controller)
 from diagrams.systems.occluder import Occluder
 from diagrams.systems.twist_to_joints import CameraTwistToJointTrajectory, camera_jacobian
-from ibvs.validation import (FieldError, require_at_most, require_choice, require_non_negative,
-                             require_positive, shown)
+from ibvs.arm_control import ArmControl, Damping
+from ibvs.validation import (FieldError, fields_of, require_at_most, require_choice,
+                             require_non_negative, require_positive, shown)
 
 KIND = "eye-in-hand"
-IBVS_FORMS = ("twist", "direct")
 CAMERA_PLACEMENTS = ("eye-in-hand", "eye-to-hand")
 # Below this a run crawls (0.2 s simulated at 1e-7 took 235 s): a sanity limit, not physics.
 MIN_PLANT_TIME_STEP = 1e-5
@@ -101,17 +101,19 @@ class EyeInHandScenario(IbvsScenario):
     # A narrower range of motion than the arm's, [lower, upper] per joint (deg); empty = the
     # arm's own limits. A limit that stops the motion ends the run `joint_limit`.
     joint_position_limits_deg: list[list[float]] = field(default_factory=list)
-    # `twist`: the camera twist of the IBVS law, mapped to the joints by a damped
-    # pseudo-inverse of J_c; `direct`: ViSP's qdot = -lambda pinv(L_hat J_c) e.
-    ibvs_form: str = "twist"
+    # How the camera command becomes joint velocities (ibvs.arm_control.ArmControl): the
+    # form, the solver, secondary tasks, singularity scaling, joint-limit margins, speed scale.
+    arm_control: ArmControl = field(default_factory=ArmControl)
+    # Older names of arm_control.form, .joint_limit_time and .damping.constant (None: not
+    # given); either name works, not both.
+    ibvs_form: Optional[str] = None
+    joint_limit_time: Optional[float] = None
+    resolved_rate_damping: Optional[float] = None
     # `computed-torque` runs Drake's InverseDynamicsController (C++, checked equal to the
     # book's law); `computed-torque-reference` runs our own implementation of Theorem 6.3.
     joint_controller: str = "computed-torque"
-    # `joint_limit` once a position limit has stopped the motion for this long (s).
-    joint_limit_time: float = 1.0
     # Natural frequency (rad/s) of each joint's error dynamics, critically damped.
     joint_bandwidth: float = 20.0
-    resolved_rate_damping: float = 0.01
     smoothing_time: float = 0.05
     plant_time_step: float = 1e-3
     occlusion: Occlusion = field(default_factory=Occlusion)
@@ -120,7 +122,6 @@ class EyeInHandScenario(IbvsScenario):
     def resolve(self) -> "ResolvedEyeInHand":
         fields = self.resolved_fields()
         require_choice("joint_controller", self.joint_controller, EYE_IN_HAND_CONTROLLERS)
-        require_choice("ibvs_form", self.ibvs_form, IBVS_FORMS)
         require_choice("camera_placement", self.camera_placement, CAMERA_PLACEMENTS)
         eye_to_hand = self.camera_placement == "eye-to-hand"
         if eye_to_hand and self.occlusion.dot >= 0:
@@ -135,8 +136,7 @@ class EyeInHandScenario(IbvsScenario):
                              "posture that shows the target on the flange to the camera)")
         require_positive("joint_bandwidth", self.joint_bandwidth)
         require_at_most("joint_bandwidth", self.joint_bandwidth, 1e4, " rad/s")
-        require_non_negative("joint_limit_time", self.joint_limit_time)
-        require_non_negative("resolved_rate_damping", self.resolved_rate_damping)
+        arm_control = self.effective_arm_control()
         require_positive("smoothing_time", self.smoothing_time)
         require_positive("plant_time_step", self.plant_time_step)
         if not MIN_PLANT_TIME_STEP <= self.plant_time_step <= self.controller.period:
@@ -174,7 +174,32 @@ class EyeInHandScenario(IbvsScenario):
             X_FC=self.camera_mount.GetDeterministicValue(),
             X_FC_believed=None if believed_mount is None
             else believed_mount.GetDeterministicValue(),
-            robot=self.robot, position_limits=np.radians(limits) if limits.size else None)
+            robot=self.robot, position_limits=np.radians(limits) if limits.size else None,
+            arm_control=arm_control)
+
+    def effective_arm_control(self) -> ArmControl:
+        """``arm_control`` with the older top-level names folded in, checked."""
+        control = self.arm_control
+        for old, new, path in (("ibvs_form", "form", "form"),
+                               ("joint_limit_time", "joint_limit_time", "joint_limit_time"),
+                               ("resolved_rate_damping", "damping", "damping.constant")):
+            value = getattr(self, old)
+            if value is None:
+                continue
+            if old == "resolved_rate_damping":
+                if control.damping.constant != Damping().constant:
+                    raise FieldError(old, f"give {old} or arm_control.{path}, not both")
+                control = replace(control, damping=replace(control.damping, constant=value))
+                continue
+            if getattr(control, new) != getattr(ArmControl(), new):
+                raise FieldError(old, f"give {old} or arm_control.{path}, not both")
+            control = replace(control, **{new: value})
+        renames = {"form": "ibvs_form"} if self.ibvs_form is not None else {}
+        if self.joint_limit_time is not None:
+            renames["joint_limit_time"] = "joint_limit_time"
+        with fields_of("arm_control", **renames):
+            control.check()
+        return control
 
     @property
     def q0(self) -> np.ndarray:
@@ -194,6 +219,7 @@ class ResolvedEyeInHand(ResolvedIbvs):
     X_FC_believed: Optional[RigidTransform]  # what the controller believes of it (None: X_FC)
     robot: RobotConfig  # the arm, its base and flange, q0 in SI units
     position_limits: Optional[np.ndarray]  # (n, 2) narrower joint limits (rad), or None
+    arm_control: ArmControl  # with the older top-level names folded in
 
 
 class EyeInHandLoop(IbvsLoop):
@@ -219,14 +245,17 @@ class EyeInHandLoop(IbvsLoop):
         torque = self.joint_controller.get_torque_output_port().Eval(
             self.joint_controller.GetMyContextFromRoot(root_context))
         diverged = not np.all(np.isfinite(torque))
+        layer_context = self.resolved_rate.GetMyContextFromRoot(root_context)
+        if self.resolved_rate.GetOutputPort("arm_control").Eval(layer_context)[2] > 0.5:
+            return diverged, "singular"
         limited = self.resolved_rate.GetOutputPort("at_joint_limit").Eval(
-            self.resolved_rate.GetMyContextFromRoot(root_context))[0] > 0.5
+            layer_context)[0] > 0.5
         if not limited:
             self.limited_since = None
             return diverged, None
         t = root_context.get_time()
         self.limited_since = t if self.limited_since is None else self.limited_since
-        ended = t - self.limited_since >= self.scenario.joint_limit_time
+        ended = t - self.limited_since >= self.resolved.arm_control.joint_limit_time
         return diverged, "joint_limit" if ended else None
 
     def extra_series(self, arrays: dict) -> dict:
@@ -246,15 +275,32 @@ class EyeInHandLoop(IbvsLoop):
             L_hat = self.law.interaction_estimate(arrays["features"][k], arrays["depths"][k])
             if np.count_nonzero(rows) >= 6:
                 task_sv[k] = np.linalg.svd(L_hat[rows] @ J_c, compute_uv=False)[-1]
+        condition, speed_scale, _ = arrays.pop("arm_control").T
         return {"q": q, "v": v, "tau": arrays.pop("torque")[:, self.arm_tau],
-                "task_min_singular_value": task_sv,
+                "task_min_singular_value": task_sv, "condition_number": condition,
+                "velocity_scale": speed_scale,
                 "joint_is_prismatic": prismatic_positions(self.plant)[self.arm_q]}
 
     def extra_metrics(self, arrays: dict) -> dict:
         tau = arrays["tau"]
         limit = self.plant.GetEffortUpperLimits()[self.arm_tau]
         task_sv = arrays["task_min_singular_value"]
+        lower, upper = (bound[self.arm_q] for bound in
+                        joint_position_limits(self.resolved, self.plant))
+        margin = np.min(np.minimum(arrays["q"] - lower, upper - arrays["q"]), axis=0)
+        prismatic = arrays["joint_is_prismatic"]
+        condition = arrays["condition_number"]
+
+        def smallest(values):
+            values = values[np.isfinite(values)]
+            return float(values.min()) if values.size else None
+
         return {
+            "min_joint_limit_margin_deg": smallest(np.degrees(margin[~prismatic])),
+            "min_joint_limit_margin_m": smallest(margin[prismatic]),
+            "max_condition_number": (float(np.nanmax(condition))
+                                     if np.any(~np.isnan(condition)) else None),
+            "min_velocity_scale": float(np.min(arrays["velocity_scale"])),
             "joint_controller": self.scenario.joint_controller,
             "q_final": arrays["q"][-1],
             "peak_torque": np.max(np.abs(tau), axis=0),
@@ -396,15 +442,16 @@ def build_eye_in_hand(scenario: EyeInHandScenario, hooks=()) -> EyeInHandLoop:
         builder.Connect(arm_and_board.GetOutputPort("state"), motion.get_input_port())
         builder.Connect(motion.get_output_port(),
                         measurement.depth_estimator.GetInputPort("camera_twist"))
-    direct = scenario.ibvs_form == "direct"
+    arm_control = resolved.arm_control
+    direct = arm_control.form == "direct"
     controller = add_ibvs_controller(builder, resolved, measurement,
                                      plant.num_positions() if direct else 0)
     resolved_rate = builder.AddNamedSystem("resolved_rate", CameraTwistToJointTrajectory(
         plant, believed_frame, plant.GetDefaultPositions(), scenario.plant_time_step,
-        scenario.resolved_rate_damping, scenario.smoothing_time,
-        joint_position_limits(resolved, plant), resolved.period,
-        "joint_velocity" if direct else "camera_twist", reference,
-        held=~arm_positions(plant, arm)))
+        arm_control, scenario.smoothing_time, joint_position_limits(resolved, plant),
+        resolved.period, reference, held=~arm_positions(plant, arm)))
+    if resolved_rate.gradient_port is not None:
+        builder.Connect(controller.GetOutputPort("task_gradient"), resolved_rate.gradient_port)
     if direct:
         builder.Connect(resolved_rate.GetOutputPort("camera_jacobian"),
                         controller.GetInputPort("camera_jacobian"))
@@ -423,7 +470,8 @@ def build_eye_in_hand(scenario: EyeInHandScenario, hooks=()) -> EyeInHandLoop:
                     arm_and_board.GetInputPort("actuation"))
     logs = add_ibvs_logs(builder, resolved, controller, measurement, {
         "state": arm_and_board.GetOutputPort("state"),
-        "torque": joint_controller.get_torque_output_port()}, discrete_plant=True)
+        "torque": joint_controller.get_torque_output_port(),
+        "arm_control": resolved_rate.GetOutputPort("arm_control")}, discrete_plant=True)
     diagram = build_diagram(builder, scenario.name, arm_and_board.GetOutputPort("query_object"),
                             measurement.extractor, hooks)
     return EyeInHandLoop(plant, arm, reference, resolved_rate, joint_controller,

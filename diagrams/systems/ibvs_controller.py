@@ -16,8 +16,8 @@ from ibvs.layout import Layout
 def output_layout(error_size: int, num_joints: int) -> Layout:
     """The controller's outputs, stacked in this order (``error_size``: the task's)."""
     return Layout(camera_twist=6, error=error_size, error_norms=2, min_singular_value=1,
-                  step_status=1, converged=1, **({"joint_velocity": num_joints}
-                                                  if num_joints else {}))
+                  step_status=1, converged=1, task_gradient=7,
+                  **({"joint_velocity": num_joints} if num_joints else {}))
 
 
 def memory_layout(error_size: int, num_joints: int) -> Layout:
@@ -117,6 +117,7 @@ class IbvsLawEvaluation(LeafSystem):
             camera_twist=twist, error=step.error, error_norms=norms,
             min_singular_value=step.min_singular_value,
             step_status=STEP_STATUSES.index(step.status), converged=float(converged),
+            task_gradient=np.zeros(7) if step.task_gradient is None else step.task_gradient,
             **({"joint_velocity": joint_velocity} if self.num_joints else {}))
 
     def _error_offset(self, context, memory) -> np.ndarray | None:
@@ -182,6 +183,7 @@ class IbvsController(Diagram):
         - min_singular_value
         - step_status
         - converged
+        - task_gradient
         - joint_velocity (direct form only)
         - outputs
 
@@ -202,6 +204,8 @@ class IbvsController(Diagram):
     - ``step_status`` (1): index into ``ibvs.ibvs_law.STEP_STATUSES``.
     - ``converged`` (1): 1 when ``convergence`` (an ``ibvs.convergence.ConvergenceTest``) says
       the task is done, else 0 (always 0 without one).
+    - ``task_gradient`` (7): ``[L_hat^T e; |e|]`` of the error servoed on (zeros when no step
+      was taken), for a secondary task's large projection operator on an arm.
     - ``camera_jacobian`` (6 nq, row-major): J_c with ``twist = J_c qdot``, and
       ``joint_velocity`` (nq): ViSP's direct form ``-lambda pinv(L_hat J_c) e``, declared when
       ``num_joints > 0``; ``camera_twist`` is then ``J_c qdot``.

@@ -1,24 +1,32 @@
-"""From a camera twist to a desired joint trajectory (resolved-rate motion control).
+"""From a camera twist to a desired joint trajectory (resolved-rate motion control), with
+what a real arm imposes (``ibvs.arm_control``).
 
-The camera-frame Jacobian comes from the plant; a damped pseudo-inverse maps the camera twist to
-joint velocities, which are limited (speed limits scale the whole vector, so the camera keeps
-its direction of motion; a joint at a position limit does not move further), smoothed by a
-first-order filter, and integrated into (q_d, qdot_d, qddot_d) that any chapter-6 controller
-can track.
+The camera-frame Jacobian comes from the plant; a solver (pseudo-inverse, variable damping, or
+Drake's differential-IK QP) maps the camera twist to joint velocities; secondary tasks act in
+its null space; the command is scaled down near singularities and within the joints' speed
+limits (one factor for all joints, so the camera keeps its direction), halted at a joint's
+position limit, smoothed by a first-order filter, and integrated into (q_d, qdot_d, qddot_d)
+that any chapter-6 controller can track.
 """
 
 from __future__ import annotations
 
 import numpy as np
 from numba import njit
+from pydrake.multibody.inverse_kinematics import (DifferentialInverseKinematicsParameters,
+                                                  DifferentialInverseKinematicsStatus,
+                                                  DoDifferentialInverseKinematics)
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import BasicVector, LeafSystem
 
+from diagrams.plants.robots import prismatic_positions
+from ibvs.arm_control import (ArmControl, classic_projection, condition_number,
+                              damped_least_squares, joint_limit_avoidance, large_projection,
+                              posture_task, singularity_scale, towards_singularity)
 from ibvs.ibvs_law import pseudo_inverse_solve
 from ibvs.layout import Layout
 from ibvs.rigid_motion import textbook_rows_from_drake
-from ibvs.validation import FieldError, require_choice, require_non_negative, require_positive
-
+from ibvs.validation import FieldError, fields_of, require_positive
 
 # Without damping, J_c's singular values below this fraction of the largest are dropped.
 JACOBIAN_RANK_THRESHOLD = 1e-9
@@ -36,40 +44,52 @@ def camera_jacobian(plant, plant_context, camera_frame, reference_frame=None) ->
 
 
 @njit(cache=True)
-def limit_joint_velocity(qdot: np.ndarray, q: np.ndarray, q_lower, q_upper, v_limit
-                         ) -> tuple[np.ndarray, bool]:
-    """Scales ``qdot`` as a whole into the speed limits ``v_limit`` and stops joints that sit at a
-    position limit and would go beyond it. Returns (qdot, whether a position limit acted)."""
+def limit_joint_velocity(qdot: np.ndarray, q: np.ndarray, q_lower, q_upper, v_limit,
+                         halt_arm: bool) -> tuple[np.ndarray, bool, float]:
+    """``qdot`` with position and speed limits: a joint at a position bound commanded beyond it
+    halts the arm (``halt_arm``, MoveIt's halt) or only itself; then ``qdot`` is scaled as a
+    whole into ``v_limit``. Returns (qdot, whether a position bound acted, the speed scale)."""
     limited = qdot.copy()
     stopped = False
-    ratio = 0.0
     for i in range(qdot.shape[0]):
         if (q[i] <= q_lower[i] and qdot[i] < 0) or (q[i] >= q_upper[i] and qdot[i] > 0):
             limited[i] = 0.0
             stopped = True
+    if stopped and halt_arm:
+        limited[:] = 0.0
+    ratio = 0.0
+    for i in range(qdot.shape[0]):
         ratio = max(ratio, abs(limited[i]) / v_limit[i])
+    scale = 1.0
     if ratio > 1.0:
-        limited /= ratio
-    return limited, stopped
+        scale = 1.0 / ratio
+        limited *= scale
+    return limited, stopped, scale
 
 
 def state_layout(num_joints: int) -> Layout:
-    """The resolved-rate layer's state: the desired trajectory, whether a position limit
-    stops the motion, and the joint command before the limits (what `filtered_step` writes)."""
+    """The resolved-rate layer's state: the desired trajectory, whether a position bound
+    stops the motion, the joint command before the limits (what `filtered_step` reads), and
+    what the arm control measured at the last sample: the speed scale (within the speed limits,
+    times the singularity scale), the singularity scale, the Jacobian's condition number, and
+    whether a singularity halts the arm, or the bounds the `qp` solver (Drake's kStuck)."""
     n = num_joints
-    return Layout(q_d=n, qdot_d=n, qddot_d=n, at_joint_limit=1, raw_command=n)
+    return Layout(q_d=n, qdot_d=n, qddot_d=n, at_joint_limit=1, speed_scale=1,
+                  raw_command=n, singularity_scale=1, condition_number=1, singular=1, stuck=1)
 
 
 @njit(cache=True)
 def filtered_step(x: np.ndarray, raw_command: np.ndarray, q_lower, q_upper, v_limit,
-                  dt: float, smoothing_time: float) -> np.ndarray:
-    """The next state (``state_layout``, in its order) from ``x``: the command limited,
-    filtered with ``smoothing_time`` and integrated over ``dt``; a joint the integration
-    carries past a position limit stops at it. Compiled: it runs at every plant step."""
+                  halt_arm: bool, dt: float, smoothing_time: float) -> np.ndarray:
+    """The next [q_d; qdot_d; qddot_d; at_joint_limit; speed_scale] (``state_layout``'s first
+    parts) from ``x``: the command limited (``limit_joint_velocity``), filtered with
+    ``smoothing_time`` and integrated over ``dt``; a joint the integration carries past a
+    position bound stops at it. Compiled: it runs at every plant step."""
     n = raw_command.shape[0]
     q, qdot = x[:n], x[n:2 * n]
-    command, limited = limit_joint_velocity(raw_command, q, q_lower, q_upper, v_limit)
-    out = np.empty(4 * n + 1)
+    command, limited, scale = limit_joint_velocity(raw_command, q, q_lower, q_upper, v_limit,
+                                                   halt_arm)
+    out = np.empty(3 * n + 2)
     for i in range(n):
         qddot = (command[i] - qdot[i]) / smoothing_time
         qdot_next = qdot[i] + dt * qddot
@@ -77,9 +97,29 @@ def filtered_step(x: np.ndarray, raw_command: np.ndarray, q_lower, q_upper, v_li
         if q_next < q_lower[i] or q_next > q_upper[i]:
             q_next, qdot_next = min(max(q_next, q_lower[i]), q_upper[i]), 0.0
         out[i], out[n + i], out[2 * n + i] = q_next, qdot_next, qddot
-        out[3 * n + 1 + i] = raw_command[i]
     out[3 * n] = 1.0 if limited else 0.0
+    out[3 * n + 1] = scale
     return out
+
+
+def joint_bounds(plant, control: ArmControl, position_limits=None
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """The position bounds no command crosses: the joint limits (``position_limits`` or the
+    plant's) narrowed by the margins; a margin that leaves no range is refused."""
+    lower, upper = position_limits or (plant.GetPositionLowerLimits(),
+                                       plant.GetPositionUpperLimits())
+    prismatic = prismatic_positions(plant)
+    margin = np.where(prismatic, control.joint_limit_margin_m,
+                      np.radians(control.joint_limit_margin_deg))
+    narrow = np.isfinite(lower) & np.isfinite(upper) & (upper - lower <= 2 * margin)
+    if np.any(narrow & (margin > 0)):
+        i = int(np.flatnonzero(narrow & (margin > 0))[0])
+        name = "joint_limit_margin_m" if prismatic[i] else "joint_limit_margin_deg"
+        span = upper[i] - lower[i]
+        raise FieldError(name, f"must leave a range: joint {i} spans only "
+                         f"{span if prismatic[i] else np.degrees(span):.6g} "
+                         f"{'m' if prismatic[i] else 'deg'}, less than twice the margin")
+    return lower + margin, upper - margin
 
 
 class CameraTwistToJointTrajectory(LeafSystem):
@@ -90,63 +130,80 @@ class CameraTwistToJointTrajectory(LeafSystem):
         name: CameraTwistToJointTrajectory
         input_ports:
         - camera_twist (or joint_velocity)
+        - task_gradient (projection large only)
         output_ports:
         - desired_trajectory
         - at_joint_limit
         - camera_jacobian
+        - arm_control
 
     - ``camera_twist`` (6): the textbook's ``[v; w]`` of the camera frame, in the camera frame.
-      With ``command_input="joint_velocity"`` the input is instead ``joint_velocity`` (nq), a
+      With ``control.form`` `direct` the input is instead ``joint_velocity`` (nq), a
       joint-space command (ViSP's direct form) that the layer limits, smooths and integrates.
+    - ``task_gradient`` (7): ``[L_hat^T e; |e|]`` of the IBVS task (``IbvsController``'s), for
+      the large projection operator of the secondary tasks.
     - ``desired_trajectory`` (3 nq): ``[q_d; qdot_d; qddot_d]``, the input of the chapter-6
       controllers in ``diagrams.systems.joint_control``.
-    - ``at_joint_limit`` (1): 1 while a position limit stops a joint the twist would move.
+    - ``at_joint_limit`` (1): 1 while a position bound (limit minus margin) stops the arm (the
+      `qp` solver: while the bounds leave it no motion along the twist).
     - ``camera_jacobian`` (6 nq, row-major): J_c(q_d), for a direct-form IBVS controller.
+    - ``arm_control`` (3): at the last command, the condition number of J_c (the arm's
+      joints), the speed scale applied (1: none; the singularity scale times the speed limits'),
+      and 1 while a singularity halts the arm.
 
     Every ``command_period`` (default: every ``time_step``), one ``time_step`` after each
-    sample, the command ``J_c(q_d)^+ twist`` (damped, limited) is recomputed; set it to the period at which the twist changes (the
-    camera's) to skip recomputing an unchanged command. Every ``time_step`` the command is
-    filtered with the time constant ``smoothing_time`` (``qddot_d = (qdot_cmd - qdot_d) / smoothing_time``) and
-    integrated, so qddot_d stays bounded when the twist jumps at each camera sample. The
-    Jacobian is evaluated at the desired configuration q_d (the layer is self-contained; the
-    image closes the loop on the real camera pose). ``position_limits`` (lower, upper) narrow
-    the plant's joint limits. ``reference_frame``: the frame the twist is measured in (the
-    world, or the target's frame on the arm for a camera fixed in the world). ``held`` (nq,
-    bool): joints the layer never moves (not the arm's: a gripper's), their columns of J_c
-    taken as zero.
+    sample, the joint command is recomputed from the input and J_c(q_d) with ``control``
+    (``ibvs.arm_control.ArmControl``: solver, secondary tasks, singularity scaling); set it to
+    the period at which the twist changes (the camera's) to skip recomputing an unchanged
+    command. Every ``time_step`` the command is limited (position bounds, speed limits),
+    filtered with the time constant ``smoothing_time`` (``qddot_d = (qdot_cmd - qdot_d) /
+    smoothing_time``) and integrated, so qddot_d stays bounded when the twist jumps at each
+    camera sample. The Jacobian is evaluated at the desired configuration q_d (the layer is
+    self-contained; the image closes the loop on the real camera pose). ``position_limits``
+    (lower, upper) narrow the plant's joint limits. ``reference_frame``: the frame the twist is
+    measured in (the world, or the target's frame on the arm for a camera fixed in the world).
+    ``held`` (nq, bool): joints the layer never moves (not the arm's: a gripper's).
     """
 
     def __init__(self, plant, camera_frame, q0: np.ndarray, time_step: float,
-                 damping: float = 0.01, smoothing_time: float = 0.05,
+                 control: ArmControl | None = None, smoothing_time: float = 0.05,
                  position_limits: tuple[np.ndarray, np.ndarray] | None = None,
-                 command_period: float | None = None, command_input: str = "camera_twist",
-                 reference_frame=None, held: np.ndarray | None = None):
+                 command_period: float | None = None, reference_frame=None,
+                 held: np.ndarray | None = None):
         super().__init__()
-        require_choice("command_input", command_input, ("camera_twist", "joint_velocity"))
+        control = control or ArmControl()
+        with fields_of("arm_control"):
+            control.check()
         require_positive("time_step", time_step)
         self.command_period = require_positive("command_period", command_period or time_step)
-        require_non_negative("damping", damping)
         require_positive("smoothing_time", smoothing_time)
-        self.plant = plant
+        self.plant, self.control = plant, control
         self.plant_context = plant.CreateDefaultContext()
         self.camera_frame, self.reference_frame = camera_frame, reference_frame
         self.time_step = float(time_step)
-        self.damping = float(damping)
         self.smoothing_time = float(smoothing_time)
         n = plant.num_positions()
         if plant.num_velocities() != n:
             raise FieldError("CameraTwistToJointTrajectory", "needs a plant with qdot = v")
         self.n = n
-        self.held = np.zeros(n, dtype=bool) if held is None else np.asarray(held, dtype=bool)
-        self.q_lower, self.q_upper = position_limits or (plant.GetPositionLowerLimits(),
-                                                         plant.GetPositionUpperLimits())
+        self.free = np.ones(n, dtype=bool) if held is None else ~np.asarray(held, dtype=bool)
+        with fields_of("arm_control"):
+            self.q_lower, self.q_upper = joint_bounds(plant, control, position_limits)
         v_limit = plant.GetVelocityUpperLimits()
-        self.v_limit = np.where(np.isfinite(v_limit), v_limit, 1e6)
+        self.v_bound = control.velocity_scale * np.where(np.isfinite(v_limit), v_limit, 1e6)
+        self.q_nominal = self._posture_target(np.asarray(q0, dtype=float))
+        self.qp = self._qp_parameters() if control.solver == "qp" else None
+        self.command_is_twist = control.form == "twist"
         self.command_port = self.DeclareVectorInputPort(
-            command_input, 6 if command_input == "camera_twist" else n)
-        self.command_is_twist = command_input == "camera_twist"
+            "camera_twist" if self.command_is_twist else "joint_velocity",
+            6 if self.command_is_twist else n)
+        self.gradient_port = (self.DeclareVectorInputPort("task_gradient", 7)
+                              if control.secondary.any and control.secondary.projection == "large"
+                              else None)
         self.layout = layout = state_layout(n)
-        state = self.DeclareDiscreteState(BasicVector(layout.stack(q_d=q0)))
+        state = self.DeclareDiscreteState(BasicVector(layout.stack(
+            q_d=q0, speed_scale=1.0, singularity_scale=1.0,
+            condition_number=condition_number(self.jacobian(q0)[:, self.free]))))
         self.DeclarePeriodicDiscreteUpdateEvent(self.time_step, 0.0, self._update)
         ticket = {self.discrete_state_ticket(state)}
         trajectory = slice(0, layout["qddot_d"].stop)  # [q_d; qdot_d; qddot_d]
@@ -162,34 +219,148 @@ class CameraTwistToJointTrajectory(LeafSystem):
             "camera_jacobian", 6 * n, lambda context, out: out.SetFromVector(
                 self.jacobian(context.get_discrete_state(0).value()[layout["q_d"]]).reshape(-1)),
             prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort("arm_control", 3, self._arm_control,
+                                     prerequisites_of_calc=ticket)
+
+    def _posture_target(self, q0: np.ndarray) -> np.ndarray:
+        """The posture task's target (nq): ``secondary.posture.q`` on the arm's joints, else q0;
+        refuses a secondary task on an arm with no redundancy for it."""
+        secondary, free = self.control.secondary, self.free
+        if secondary.any and np.count_nonzero(free) <= 6:
+            raise FieldError("arm_control.secondary", "needs an arm with more than 6 joints (a "
+                             f"null space; this arm has {np.count_nonzero(free)})")
+        if secondary.joint_limit_avoidance is not None and self.control.solver == "qp":
+            raise FieldError("arm_control.secondary.joint_limit_avoidance", "is not for the qp "
+                             "solver (it keeps within the joint bounds itself)")
+        target = q0.copy()
+        if secondary.posture is not None and secondary.posture.q:
+            q = np.asarray(secondary.posture.q, dtype=float)
+            if q.shape != (np.count_nonzero(free),):
+                raise FieldError("arm_control.secondary.posture.q", f"must have "
+                                 f"{np.count_nonzero(free)} entries, one per arm joint (got "
+                                 f"{q.size})")
+            target[free] = q
+        return target
+
+    def _qp_parameters(self) -> DifferentialInverseKinematicsParameters:
+        """Drake's differential IK over the arm's joints: the bounds, the speed limits, the
+        command period, and the posture task as its joint centring."""
+        free, nf = self.free, int(np.count_nonzero(self.free))
+        parameters = DifferentialInverseKinematicsParameters(nf, nf)
+        parameters.set_time_step(self.command_period)
+        parameters.set_joint_position_limits((self.q_lower[free], self.q_upper[free]))
+        parameters.set_joint_velocity_limits((-self.v_bound[free], self.v_bound[free]))
+        posture = self.control.secondary.posture
+        parameters.set_joint_centering_gain((posture.gain if posture else 0.0) * np.eye(nf))
+        parameters.set_nominal_joint_position(self.q_nominal[free])
+        return parameters
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
-        """J_c at ``q``."""
+        """J_c at ``q``, zero in the columns of held joints."""
         self.plant.SetPositions(self.plant_context, q)
         J = camera_jacobian(self.plant, self.plant_context, self.camera_frame,
                             self.reference_frame)
-        J[:, self.held] = 0.0
+        J[:, ~self.free] = 0.0
         return J
 
-    def joint_velocity_command(self, q: np.ndarray, command: np.ndarray) -> np.ndarray:
-        """The joint velocities (not limited) for the input: ``J_c(q)^+ twist`` (damped), or
-        the joint velocities themselves."""
-        if not self.command_is_twist:
-            return np.where(self.held, 0.0, command)
+    def joint_velocity_command(self, q: np.ndarray, command: np.ndarray,
+                               task_gradient: np.ndarray | None = None
+                               ) -> tuple[np.ndarray, float, float, bool, bool]:
+        """The joint velocities for the input (before the position and speed limits), and the
+        condition number of J_c, the singularity scale applied, whether it halts the arm, and
+        whether the `qp` solver is stuck at the bounds."""
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(command))):
-            return np.zeros(self.n)  # hold still; the run's monitor reports what went wrong
-        return pseudo_inverse_solve(self.jacobian(q), command, JACOBIAN_RANK_THRESHOLD,
-                                    self.damping)[0]
+            return np.zeros(self.n), np.nan, 1.0, False, False  # the monitor says what is wrong
+        free, control = self.free, self.control
+        J = self.jacobian(q)[:, free]
+        stuck = False
+        if not self.command_is_twist:
+            primary = np.asarray(command, dtype=float)[free]
+        elif control.solver == "pseudo-inverse":
+            primary = pseudo_inverse_solve(J, command, JACOBIAN_RANK_THRESHOLD,
+                                           control.damping.constant)[0]
+        elif control.solver == "damped":
+            primary = damped_least_squares(J, command, control.damping.epsilon,
+                                           control.damping.max)
+        else:
+            primary, stuck = self._qp_step(q, J, command)
+        qdot = primary + self._secondary(q[free], primary, J, task_gradient)
+        condition, scale, singular = condition_number(J), 1.0, False
+        if control.singularity is not None:
+            scaling = control.singularity
+            direction = towards_singularity(J, lambda q_free: self.jacobian(
+                self._with_free(q, q_free))[:, free], q[free])
+            scale = singularity_scale(condition, float(direction @ (J @ qdot)) > 0,
+                                      scaling.lower_condition, scaling.hard_condition,
+                                      scaling.leaving_multiplier)
+            singular = condition >= scaling.hard_condition
+        full = np.zeros(self.n)
+        full[free] = scale * qdot
+        return full, condition, scale, singular, stuck
+
+    def _with_free(self, q: np.ndarray, q_free: np.ndarray) -> np.ndarray:
+        """``q`` with the arm's joints at ``q_free``."""
+        q = q.copy()
+        q[self.free] = q_free
+        return q
+
+    def _qp_step(self, q: np.ndarray, J: np.ndarray, twist: np.ndarray
+                 ) -> tuple[np.ndarray, bool]:
+        """Drake's differential IK on the twist (Drake's [w; v] order), and whether the bounds
+        leave it (almost) no motion along the twist: zero when it finds no solution."""
+        free = self.free
+        result = DoDifferentialInverseKinematics(
+            q[free], np.zeros(np.count_nonzero(free)), np.concatenate([twist[3:], twist[:3]]),
+            np.vstack([J[3:], J[:3]]), self.qp)
+        if result.status == DifferentialInverseKinematicsStatus.kNoSolutionFound:
+            return np.zeros(np.count_nonzero(free)), True
+        return (np.asarray(result.joint_velocities).reshape(-1),
+                result.status == DifferentialInverseKinematicsStatus.kStuck)
+
+    def _secondary(self, q: np.ndarray, primary: np.ndarray, J: np.ndarray,
+                   task_gradient: np.ndarray | None) -> np.ndarray:
+        """The secondary tasks' joint velocities (arm joints), in the primary's null space."""
+        secondary = self.control.secondary
+        if not secondary.any or self.qp is not None:
+            return np.zeros_like(primary)
+        P = classic_projection(J)
+        if secondary.projection == "large" and task_gradient is not None \
+                and np.all(np.isfinite(task_gradient)):
+            P = large_projection(P, J.T @ task_gradient[:6], float(task_gradient[6]),
+                                 secondary.e0, secondary.e1)
+        free = self.free
+        out = np.zeros_like(primary)
+        avoidance = secondary.joint_limit_avoidance
+        if avoidance is not None:
+            out += avoidance.gain * joint_limit_avoidance(
+                q, primary, self.q_lower[free], self.q_upper[free], P, avoidance.rho,
+                avoidance.rho1, avoidance.lambda_tune)
+        if secondary.posture is not None:
+            out += posture_task(q, self.q_nominal[free], secondary.posture.gain, P)
+        return out
+
+    def _arm_control(self, context, out):
+        x = self.layout.split(context.get_discrete_state(0).value())
+        out.SetFromVector([x["condition_number"][0],
+                           x["speed_scale"][0] * x["singularity_scale"][0], x["singular"][0]])
 
     def _update(self, context, discrete_state):
         x = context.get_discrete_state(0).value()
-        raw_command = x[self.layout["raw_command"]]
+        parts = self.layout.split(x)
+        raw_command = parts["raw_command"]
+        measured = (parts["singularity_scale"][0], parts["condition_number"][0],
+                    parts["singular"][0], parts["stuck"][0])
         # The command is read one step after each sample: at the sample itself the IBVS
         # controller's (or the extractor's) update of that instant has not taken effect yet.
         samples = (context.get_time() - self.time_step) / self.command_period
         if abs(samples - round(samples)) < 1e-6:
-            raw_command = self.joint_velocity_command(x[self.layout["q_d"]],
-                                                      self.command_port.Eval(context))
-        discrete_state.set_value(0, filtered_step(
+            gradient = None if self.gradient_port is None else self.gradient_port.Eval(context)
+            raw_command, condition, scale, singular, stuck = self.joint_velocity_command(
+                parts["q_d"], self.command_port.Eval(context), gradient)
+            measured = (scale, condition, float(singular), float(stuck))
+        trajectory = filtered_step(
             x, np.ascontiguousarray(raw_command, dtype=float), self.q_lower, self.q_upper,
-            self.v_limit, self.time_step, self.smoothing_time))
+            self.v_bound, self.qp is None, self.time_step, self.smoothing_time)
+        if self.qp is not None:  # the QP keeps the bounds; it is stopped only when stuck
+            trajectory[self.layout["at_joint_limit"]] = measured[3]
+        discrete_state.set_value(0, np.concatenate([trajectory, raw_command, measured]))

@@ -196,3 +196,61 @@ def test_book_geometry_near_pi_equals_visp(interaction, max_z, iterations):
     assert metrics["status"] == "converged"
     assert metrics["iterations"] == iterations
     assert metrics["max_depth"] == pytest.approx(max_z, rel=1e-8)
+
+
+# Case J (visp/caseJ.cpp): vpServo EYEINHAND_L_cVe_eJe on the tutorial's four points with a
+# fixed 6 x 7 eJe (cVe = I), lambda 0.5, CURRENT L, dt 0.04, from cMo (0.1, -0.05, 1; theta-u
+# (5, -5, 20) deg) to cdMo (0, 0, 0.75), joint 5 limited to +-0.15 rad (the others +-10);
+# qdot = qdot1 + secondaryTaskJointLimitAvoidance(q, qdot1, qmin, qmax) (rho 0.1, rho1 0.3,
+# lambda_tune 0.7, the large projection operator). ViSP 3.5's guard (its issue #1946) never acts
+# in this run, so the fixed law we port gives ViSP 3.5's trajectory. Alone, the primary task
+# takes joint 5 to 0.254026 rad, past its limit; with the secondary task its maximum is
+# 0.125597577 (k = 26) and |e| < 1e-6 first at k = 619, q then as below.
+EYE_JACOBIAN = np.array([[1, 0, 0, 0, 0.2, 0, 0.5], [0, 1, 0, -0.2, 0, 0, -0.5],
+                         [0, 0, 1, 0, 0, 0, 0.5], [0, 0, 0, 1, 0, 0, 0.5],
+                         [0, 0, 0, 0, 1, 0, -0.5], [0, 0, 0, 0, 0, 1, 0.5]], dtype=float)
+CASE_J_Q_AT_CONVERGENCE = [-0.08806965118794673, 0.2041088503030026, 0.023437696807517658,
+                           -0.1416609824355062, 0.1389864923092603, 0.12476750620795404,
+                           0.4508356976422917]
+CASE_J_SECONDARY_AT_25 = [-0.02256256518457411, 0.015048422529271882, -0.01883817068329908,
+                          -0.018813606887984273, 0.01888560152988934, -0.020460859676262842,
+                          0.03770112639975448]
+
+
+def test_joint_limit_avoidance_equals_visp():
+    from pydrake.math import RotationMatrix
+    from pydrake.common.eigen_geometry import AngleAxis
+
+    from ibvs.arm_control import classic_projection, joint_limit_avoidance, large_projection
+    from ibvs.interaction import interaction_matrix
+    from ibvs.rigid_motion import exp_body_twist
+
+    points = np.array([[-0.1, -0.1, 0], [0.1, -0.1, 0], [0.1, 0.1, 0], [-0.1, 0.1, 0]])
+    desired = points + [0, 0, 0.75]
+    s_desired = (desired[:, :2] / desired[:, 2:]).reshape(-1)
+    theta_u = np.radians([5, -5, 20])
+    R_CO = RotationMatrix(AngleAxis(np.linalg.norm(theta_u), theta_u / np.linalg.norm(theta_u)))
+    R_CO, p_CO = R_CO.matrix(), np.array([0.1, -0.05, 1.0])  # the camera moves, O stays
+    q_min, q_max = np.full(7, -10.0), np.full(7, 10.0)
+    q_min[5], q_max[5] = -0.15, 0.15
+    q, peak, secondary = np.zeros(7), -np.inf, {}
+    for k in range(2000):
+        p_CP = points @ R_CO.T + p_CO
+        s = (p_CP[:, :2] / p_CP[:, 2:]).reshape(-1)
+        e = s - s_desired
+        J1 = interaction_matrix(s, p_CP[:, 2]) @ EYE_JACOBIAN
+        qdot1 = -0.5 * np.linalg.pinv(J1, rcond=1e-6) @ e
+        P = large_projection(classic_projection(J1), J1.T @ e, np.linalg.norm(e))
+        secondary[k] = joint_limit_avoidance(q, qdot1, q_min, q_max, P)
+        peak = max(peak, q[5])
+        if np.linalg.norm(e) < 1e-6:
+            break
+        qdot = qdot1 + secondary[k]
+        R_C0C1, p_C0C1 = exp_body_twist(EYE_JACOBIAN @ qdot, 0.04)
+        R_CO, p_CO = R_C0C1.T @ R_CO, R_C0C1.T @ (p_CO - p_C0C1)
+        q = q + 0.04 * qdot
+    assert k == 619
+    assert peak == pytest.approx(0.12559757677666955, abs=1e-9)
+    assert not np.any(secondary[24]) and np.any(secondary[25])  # q5 entered its zone at 25
+    np.testing.assert_allclose(secondary[25], CASE_J_SECONDARY_AT_25, atol=1e-10)
+    np.testing.assert_allclose(q, CASE_J_Q_AT_CONVERGENCE, atol=1e-8)

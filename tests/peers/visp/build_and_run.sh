@@ -6,8 +6,8 @@ set -e
 cd "$(dirname "$0")"
 out=${1:-out}
 mkdir -p "$out"
-for c in A B C D E F G H; do
+for c in A B C D E F G H J; do
   g++ -O2 -o "$out/case$c" "case$c.cpp" $(pkg-config --cflags --libs visp)
   "$out/case$c" > "$out/case$c.json"
 done
-echo "wrote $out/case[A-H].json"
+echo "wrote $out/case[A-H,J].json"
