@@ -109,12 +109,13 @@ def test_a_joint_limit_that_stops_the_motion_ends_the_run():
     result = run_eye_in_hand(scenario)
     assert result.metrics["status"] == "joint_limit"
     q6 = np.degrees(result.series["q"][:, 5])
-    # The desired trajectory stops at the limit; the joint tracking it overshoots by < 1 deg.
-    assert np.max(np.abs(q6 - q0_deg[5])) < 5.0 + 1.0
-    # It ends joint_limit_time after the wrist reached its limit (the last record's instant;
-    # the monitor reads that sample's results one sample later).
+    # The arm halts when the wrist would come to rest at its limit if stopped: it coasts to
+    # the limit, and the joint tracking it overshoots by < 0.05 deg.
+    assert np.max(np.abs(q6 - q0_deg[5])) < 5.0 + 0.05
+    # It ends joint_limit_time after the halt, which came before the wrist arrived (the last
+    # record's instant; the monitor reads that sample's results one sample later).
     reached = result.series["t"][np.argmax(np.abs(q6 - q0_deg[5]) > 4.99)]
-    assert result.series["t"][-1] == pytest.approx(reached + 0.3, abs=0.05)
+    assert 0.3 < result.series["t"][-1] < reached + 0.3
     assert result.metrics["sim_time_s"] == pytest.approx(result.series["t"][-1] + 0.04)
 
 

@@ -82,13 +82,16 @@ def state_layout(num_joints: int) -> Layout:
 def filtered_step(x: np.ndarray, raw_command: np.ndarray, q_lower, q_upper, v_limit,
                   halt_arm: bool, dt: float, smoothing_time: float) -> np.ndarray:
     """The next [q_d; qdot_d; qddot_d; at_joint_limit; speed_scale] (``state_layout``'s first
-    parts) from ``x``: the command limited (``limit_joint_velocity``), filtered with
+    parts) from ``x``: the command limited (``limit_joint_velocity``, at the position where
+    each joint would come to rest if halted now, so that a halt stops it before its bound), filtered with
     ``smoothing_time`` and integrated over ``dt``; a joint the integration carries past a
     position bound stops at it. Compiled: it runs at every plant step."""
     n = raw_command.shape[0]
     q, qdot = x[:n], x[n:2 * n]
-    command, limited, scale = limit_joint_velocity(raw_command, q, q_lower, q_upper, v_limit,
-                                                   halt_arm)
+    # Where each joint would stop if its command fell to zero now (the filter's travel).
+    stopping = q + smoothing_time * qdot
+    command, limited, scale = limit_joint_velocity(raw_command, stopping, q_lower, q_upper,
+                                                   v_limit, halt_arm)
     out = np.empty(3 * n + 2)
     for i in range(n):
         qddot = (command[i] - qdot[i]) / smoothing_time

@@ -1,0 +1,217 @@
+"""What real arms impose (`arm_control`): on a redundant 7-joint arm the test writes (the gantry
+of test_own_robot with a tool spin of +-0.1 rad, which the pseudo-inverse drives into its
+limit), the pseudo-inverse halts and ends `joint_limit` without crossing the margin, joint-limit
+avoidance and the QP converge within the bounds; on a gantry with a Z-Y-Z wrist that starts
+near its singularity (pitch 0, also the goal), singularity scaling slows and stops the arm
+(`singular`) while the damped and QP solvers converge within the speed limits; and the
+solvers' and scalings' algebra on their own."""
+
+import math
+
+import numpy as np
+import pytest
+import yaml
+from pydrake.multibody.plant import MultibodyPlant
+
+from diagrams.cli.main import main
+from diagrams.plants.robots import add_robot
+from diagrams.run.runner import run
+from diagrams.scenarios.registry import load_scenario
+from diagrams.systems.twist_to_joints import CameraTwistToJointTrajectory
+from ibvs.arm_control import (ArmControl, Damping, classic_projection, condition_number,
+                              damped_least_squares, large_projection, posture_task,
+                              singularity_scale, towards_singularity, velocity_scale)
+from test_own_robot import BASE_POSE, JOINTS, Q0, gantry_urdf
+
+SPIN = ("spin", "revolute", "tool", "spin", "0 0 1", -0.1, 0.1, 50)
+# The wrist yaw (z), pitch (y), roll (z): singular at pitch 0, where the camera looks down.
+ZYZ = JOINTS[:5] + (("roll", "revolute", "pitch", "tool", "0 0 1", -3.1, 3.1, 50),)
+
+
+@pytest.fixture
+def redundant(tmp_path, monkeypatch):
+    """The 7-joint gantry's `robot:` section."""
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    folder = tmp_path / "redundant"
+    return {"model": gantry_urdf(folder, joints=JOINTS + (SPIN,)),
+            "packages": {"gantry": str(folder)}, "flange_frame": "spin", "q0": Q0 + [0.0],
+            "base_pose": BASE_POSE}
+
+
+@pytest.fixture
+def near_singular(tmp_path, monkeypatch):
+    """The Z-Y-Z gantry's `robot:` section, starting 0.15 rad from its wrist singularity."""
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    folder = tmp_path / "zyz"
+    return {"model": gantry_urdf(folder, joints=ZYZ), "packages": {"gantry": str(folder)},
+            "flange_frame": "tool", "q0": [-0.45, -0.1, 0.8, 0.4, 0.15, -0.1],
+            "base_pose": BASE_POSE}
+
+
+def run_arm(robot: dict, arm_control: dict, camera: str = "synthetic"):
+    return run(load_scenario("eye-in-hand", scenario_text=yaml.safe_dump(
+        {"robot": robot, "camera": {"kind": camera}, "arm_control": arm_control})))
+
+
+def test_the_pseudo_inverse_halts_at_the_margin_and_ends_joint_limit(redundant):
+    result = run_arm(redundant, {"joint_limit_margin_deg": 1.0, "joint_limit_time": 0.5})
+    metrics, spin = result.metrics, result.series["q"][:, 6]
+    assert metrics["status"] == "joint_limit"
+    bound = 0.1 - math.radians(1.0)
+    assert spin.max() == pytest.approx(bound, abs=1e-4)  # the halt holds it at the margin,
+    assert metrics["min_joint_limit_margin_deg"] > 1.0 - 0.01  # up to the joints' tracking
+    assert metrics["final_error_px"] > 50  # far from the goal
+
+
+@pytest.mark.parametrize("arm_control", [
+    {"secondary": {"joint_limit_avoidance": {}}, "joint_limit_margin_deg": 1.0},
+    {"solver": "qp", "joint_limit_margin_deg": 1.0}], ids=["avoidance", "qp"])
+def test_avoidance_and_the_qp_converge_within_the_bounds(redundant, arm_control):
+    result = run_arm(redundant, arm_control)
+    metrics, q = result.metrics, result.series["q"]
+    assert metrics["status"] == "converged", metrics["status"]
+    assert metrics["min_joint_limit_margin_deg"] > 1.0 - 0.01
+    assert q[:, 3].min() < 0.15  # the base yaw took over the spin's share of the turn
+    assert result.series["condition_number"].shape == (len(q),)
+
+
+@pytest.mark.slow
+def test_avoidance_converges_on_the_rendered_camera(redundant):
+    metrics = run_arm(redundant, {"secondary": {"joint_limit_avoidance": {}}},
+                      "rendered").metrics
+    assert metrics["status"] == "converged", metrics["status"]
+    assert metrics["min_joint_limit_margin_deg"] > 0
+
+
+def test_singularity_scaling_slows_then_stops_the_arm(near_singular):
+    result = run_arm(near_singular, {"singularity": {}})
+    metrics, series = result.metrics, result.series
+    assert metrics["status"] == "singular"
+    assert 17 < metrics["max_condition_number"] <= 30
+    assert metrics["min_velocity_scale"] < 0.1
+    # The scale falls as the condition number rises past 17 (MoveIt's lower threshold).
+    rising = series["condition_number"] > 17
+    assert np.all(series["velocity_scale"][~rising] == 1.0)
+    assert np.all(series["velocity_scale"][rising] < 1.0)
+
+
+@pytest.mark.parametrize("solver", ["damped", "qp"])
+def test_damped_and_qp_cross_the_singularity_within_the_speed_limits(near_singular, solver):
+    result = run_arm(near_singular, {"solver": solver})
+    metrics = result.metrics
+    assert metrics["status"] in ("converged", "singular"), metrics["status"]
+    assert metrics["max_condition_number"] > 1000  # the goal is at the singularity
+    assert np.abs(result.series["v"]).max() <= 2.0 * 1.02  # the model's 2 rad/s (m/s)
+
+
+def test_velocity_scale_bounds_every_joint_keeping_the_direction(near_singular):
+    result = run_arm(near_singular, {"velocity_scale": 0.1})
+    assert result.metrics["status"] == "converged"
+    assert np.abs(result.series["v"]).max() <= 0.2 * 1.05  # 0.1 of 2 rad/s, up to tracking
+    assert result.metrics["min_velocity_scale"] < 1.0
+
+
+def layer_on(robot: dict, control: ArmControl) -> tuple:
+    plant = MultibodyPlant(0.0)
+    config = load_scenario("eye-in-hand", scenario_text=yaml.safe_dump({"robot": robot})).robot
+    arm = add_robot(plant, config)
+    plant.Finalize()
+    q0 = np.asarray(robot["q0"])
+    return CameraTwistToJointTrajectory(plant, arm.tool, q0, 1e-3, control), q0
+
+
+def test_the_qp_equals_the_pseudo_inverse_when_no_bound_acts(redundant):
+    twist = np.array([0.02, -0.01, 0.03, 0.05, 0.0, -0.1])
+    qp, q0 = layer_on(redundant, ArmControl(solver="qp"))
+    exact, _ = layer_on(redundant, ArmControl(damping=Damping(constant=0.0)))
+    np.testing.assert_allclose(qp.joint_velocity_command(q0, twist)[0],
+                               exact.joint_velocity_command(q0, twist)[0], atol=1e-9)
+
+
+def test_damped_least_squares_is_the_pseudo_inverse_far_from_singularities():
+    rng = np.random.default_rng(4)
+    J, x = rng.normal(size=(6, 7)), rng.normal(size=6)
+    assert np.linalg.svd(J, compute_uv=False)[-1] > 0.05
+    np.testing.assert_allclose(damped_least_squares(J, x, 0.05, 0.1), np.linalg.pinv(J) @ x,
+                               atol=1e-12)
+    J[:, :] = np.outer(J[:, 0], np.ones(7)) + 1e-6 * J  # nearly rank one
+    assert np.linalg.norm(damped_least_squares(J, x, 0.05, 0.1)) < 100 * np.linalg.norm(x)
+
+
+def test_singularity_scale_is_moveits_ramp():
+    # MoveIt Servo's defaults: 17, 30, leaving multiplier 2 (its ramp ends at 17 + 13 * 2).
+    assert singularity_scale(10, True, 17, 30, 2) == 1.0
+    assert singularity_scale(23.5, True, 17, 30, 2) == pytest.approx(0.5)
+    assert singularity_scale(23.5, False, 17, 30, 2) == pytest.approx(0.75)
+    assert singularity_scale(30, False, 17, 30, 2) == 0.0
+
+
+def test_the_direction_towards_a_singularity_raises_the_condition_number():
+    def jacobian(q):  # a planar two-link arm of unit links: singular when stretched, q1 = 0
+        return np.array([[-math.sin(q[0]) - math.sin(q[0] + q[1]), -math.sin(q[0] + q[1])],
+                         [math.cos(q[0]) + math.cos(q[0] + q[1]), math.cos(q[0] + q[1])]])
+    q = np.array([0.3, 0.4])
+    J = jacobian(q)
+    direction = towards_singularity(J, jacobian, q)
+    step = np.linalg.pinv(J) @ (0.01 * direction)
+    assert condition_number(jacobian(q + step)) > condition_number(J)
+
+
+def test_velocity_scale_and_projections():
+    qdot = np.array([4.0, -1.0, 0.5])
+    scale = velocity_scale(qdot, np.array([2.0, 2.0, 2.0]), 0.5)
+    assert scale == pytest.approx(0.25) and np.max(np.abs(scale * qdot)) == pytest.approx(1.0)
+    rng = np.random.default_rng(5)
+    J, e = rng.normal(size=(6, 7)), rng.normal(size=6)
+    P = classic_projection(J)
+    np.testing.assert_allclose(J @ P, 0.0, atol=1e-12)
+    np.testing.assert_array_equal(large_projection(P, J.T @ e, 0.05), P)  # below e0
+    large = large_projection(P, J.T @ e, 1.0)  # above e1: only |e| must not change
+    np.testing.assert_allclose((J.T @ e) @ large, 0.0, atol=1e-12)
+    assert np.linalg.matrix_rank(large) == 6
+    q = rng.normal(size=7)
+    np.testing.assert_allclose(J @ posture_task(q, np.zeros(7), 0.5, P), 0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"solver": "newton"}, "arm_control.solver: must be one of pseudo-inverse, damped, qp"),
+    ({"secondary": {"projection": "huge"}},
+     "arm_control.secondary.projection: must be one of classic, large"),
+    ({"singularity": {"lower_condition": 30, "hard_condition": 20}},
+     "arm_control.singularity.hard_condition: must be > lower_condition"),
+    ({"velocity_scale": 1.5}, "arm_control.velocity_scale: must be at most 1"),
+    ({"velocity_scale": 0}, "arm_control.velocity_scale: must be > 0"),
+    ({"secondary": {"joint_limit_avoidance": {"gain": -1}}},
+     "arm_control.secondary.joint_limit_avoidance.gain: must be > 0"),
+    ({"joint_limit_margin_deg": 6.0}, "arm_control.joint_limit_margin_deg: must leave a range"),
+    ({"solver": "damped", "form": "direct"}, "arm_control.solver: must be pseudo-inverse"),
+])
+def test_bad_arm_control_is_one_line_naming_the_field(redundant, change, message, capsys,
+                                                      tmp_path):
+    path = tmp_path / "s.yaml"
+    path.write_text(yaml.safe_dump({"robot": redundant, "arm_control": change}))
+    assert main(["eye-in-hand", "--config", str(path), "--camera", "synthetic", "-q",
+                 "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and message in err, err
+
+
+def test_a_secondary_task_needs_redundancy(capsys, tmp_path):
+    path = tmp_path / "s.yaml"
+    path.write_text(yaml.safe_dump({"arm_control": {"secondary": {"posture": {}}}}))
+    assert main(["eye-in-hand", "--config", str(path), "--camera", "synthetic", "-q",
+                 "--out", str(tmp_path / "out")]) == 2
+    assert "arm_control.secondary: needs an arm with more than 6 joints (a null space; this " \
+           "arm has 6)" in capsys.readouterr().err
+
+
+def test_the_older_names_still_work_and_not_with_the_new_ones(capsys, tmp_path):
+    scenario = load_scenario("eye-in-hand", scenario_text="ibvs_form: direct\n"
+                                                          "resolved_rate_damping: 0.0\n")
+    control = scenario.resolve().arm_control
+    assert control.form == "direct" and control.damping.constant == 0.0
+    path = tmp_path / "s.yaml"
+    path.write_text("joint_limit_time: 0.5\narm_control: {joint_limit_time: 2.0}\n")
+    assert main(["eye-in-hand", "--config", str(path), "-q"]) == 2
+    assert "joint_limit_time: give joint_limit_time or arm_control.joint_limit_time, not " \
+           "both" in capsys.readouterr().err
