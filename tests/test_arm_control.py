@@ -215,3 +215,19 @@ def test_the_older_names_still_work_and_not_with_the_new_ones(capsys, tmp_path):
     assert main(["eye-in-hand", "--config", str(path), "-q"]) == 2
     assert "joint_limit_time: give joint_limit_time or arm_control.joint_limit_time, not " \
            "both" in capsys.readouterr().err
+
+
+def test_the_run_page_shows_the_joints_against_their_limits_and_margins(redundant, tmp_path):
+    import cv2
+
+    from diagrams.outputs.plots import write_figures
+
+    result = run_arm(redundant, {"secondary": {"joint_limit_avoidance": {}},
+                                 "joint_limit_margin_deg": 1.0})
+    paths = {path.name: path for path in write_figures(result.series, result.metrics, tmp_path)}
+    image = cv2.imread(str(paths["arm_control.png"]))
+    # The spin's margin (tab:orange at alpha 0.3 on white: BGR (182, 216, 255)) is drawn.
+    orange = np.all(np.abs(image.astype(int) - [182, 216, 255]) < 6, axis=2)
+    assert orange.sum() > 500
+    np.testing.assert_allclose(result.series["joint_bounds"][6], [-0.1 + math.radians(1),
+                                                                  0.1 - math.radians(1)])

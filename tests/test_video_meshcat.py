@@ -20,7 +20,8 @@ from diagrams.outputs.plots import FIGURE_SIZE_PX
 pytestmark = pytest.mark.slow  # renders or executes whole runs
 
 ARM_FIGURES = {"image_trajectories.png", "camera_coordinates.png", "min_singular_value.png",
-               "error_norm.png", "camera_twist.png", "joint_positions.png", "joint_torques.png"}
+               "error_norm.png", "camera_twist.png", "joint_positions.png", "joint_torques.png",
+               "arm_control.png"}
 MESHCAT_FPS = 64  # MeshcatVisualizer's default publish rate, the recording's frame rate
 
 

@@ -161,6 +161,10 @@ SERIES = {
                             EYE_IN_HAND),
     "velocity_scale": Key("", "(T,) factor the joint command was scaled by (1 = none)",
                           EYE_IN_HAND),
+    "joint_limits": Key("rad or m", "(n, 2) each arm joint's [lower, upper] limit",
+                        EYE_IN_HAND),
+    "joint_bounds": Key("rad or m", "(n, 2) the limits narrowed by arm_control's margins",
+                        EYE_IN_HAND),
     "time": Key("s", "(T,) the log's instants", TRACKING),
     "torque": Key("N m or N", "(n, T) joint torques", TRACKING),
     "desired": Key("rad or m", "(3n, T) q_d, its rate and its acceleration (a task-space "

@@ -20,6 +20,7 @@ the book does; a bounded camera is drawn in pixels with the image border, v poin
 from __future__ import annotations
 
 import json
+import math
 import zipfile
 from pathlib import Path
 
@@ -390,6 +391,54 @@ def draw_joint_torques(figure, series, metrics) -> None:
     joint_panels(figure, series, metrics, "tau", "\\tau", ("N m", "N"), "Joint torques and forces")
 
 
+def draw_arm_control(figure, series, metrics) -> None:
+    """Each arm joint against its limits (beyond them dark) and the margins inside them
+    (light), then the camera Jacobian's condition number and the speed scale applied."""
+    t, q = series["t"], finite(series["q"])
+    limits, bounds = np.asarray(series["joint_limits"]), np.asarray(series["joint_bounds"])
+    prismatic = np.asarray(series["joint_is_prismatic"], dtype=bool)
+    count = q.shape[1]
+    columns = min(count, 3)
+    rows = -(-count // columns) + 1
+    grid = figure.add_gridspec(rows, columns)
+    for j in range(count):
+        ax = figure.add_subplot(grid[j // columns, j % columns])
+        scale = 1.0 if prismatic[j] else 180.0 / math.pi
+        values = q[:, j] * scale
+        ax.plot(t, values, label="q")
+        low, high = np.nanmin(values), np.nanmax(values)
+        for limit, bound, side in zip(limits[j] * scale, bounds[j] * scale, (-1, 1)):
+            if np.isfinite(limit):
+                ax.axhspan(limit, limit + side * 1e6, color="0.55", alpha=0.5, lw=0)
+                ax.axhspan(bound, limit, color="tab:orange", alpha=0.3, lw=0)
+        # The motion, and the bounds and limits within one range of motion of it.
+        span = max(high - low, 1e-3)
+        shown = [low - 0.2 * span, high + 0.2 * span] + [
+            v for v in (*limits[j] * scale, *bounds[j] * scale)
+            if np.isfinite(v) and low - span <= v <= high + span]
+        ax.set_ylim(min(shown), max(shown))
+        ax.set_title(f"({chr(ord('a') + j)}) joint {j + 1}", fontsize="medium")
+        ax.set_ylabel(f"$q_{{{j + 1}}}$ ({'m' if prismatic[j] else 'deg'})")
+        ax.grid(True, alpha=0.3)
+    condition_ax = figure.add_subplot(grid[rows - 1, :max(columns - 1, 1)])
+    condition = finite(series["condition_number"])
+    condition_ax.plot(t, condition)
+    if np.nanmax(condition, initial=1.0) > 10 * np.nanmin(condition, initial=1.0):
+        condition_ax.set_yscale("log")  # a singularity approached: decades
+    condition_ax.set_ylabel(r"$\kappa(J_c)$")
+    condition_ax.set_xlabel("time t (s)")
+    condition_ax.grid(True, which="both", alpha=0.3)
+    if columns > 1:
+        scale_ax = figure.add_subplot(grid[rows - 1, columns - 1])
+        scale_ax.plot(t, finite(series["velocity_scale"]), drawstyle=draw_style(metrics))
+        scale_ax.set_ylim(-0.05, 1.05)
+        scale_ax.set_ylabel("speed scale")
+        scale_ax.set_xlabel("time t (s)")
+        scale_ax.grid(True, alpha=0.3)
+    figure.suptitle(f"Joints against their limits (grey) and margins (orange)\n"
+                    f"{run_title(metrics)}")
+
+
 def draw_tracking_error(figure, series, metrics) -> None:
     """The tracking error of each coordinate against time (joint, or the tip's for a task-space
     controller), log scale of its norm beside it."""
@@ -415,6 +464,8 @@ FIGURES = (
     ("camera_twist", ("twist",), draw_camera_twist),
     ("depth_estimate", ("depth_error",), draw_depth_estimate),
     ("joint_positions", ("q",), draw_joint_positions),
+    ("arm_control", ("q", "joint_limits", "joint_bounds", "condition_number",
+                     "velocity_scale"), draw_arm_control),
     ("tracking_error", ("tracking_error",), draw_tracking_error),
     ("joint_torques", ("tau",), draw_joint_torques),
 )

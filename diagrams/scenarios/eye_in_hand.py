@@ -276,17 +276,19 @@ class EyeInHandLoop(IbvsLoop):
             if np.count_nonzero(rows) >= 6:
                 task_sv[k] = np.linalg.svd(L_hat[rows] @ J_c, compute_uv=False)[-1]
         condition, speed_scale, _ = arrays.pop("arm_control").T
+        limits = np.column_stack(joint_position_limits(self.resolved, self.plant))[self.arm_q]
+        layer = self.resolved_rate
+        bounds = np.column_stack((layer.q_lower, layer.q_upper))[self.arm_q]
         return {"q": q, "v": v, "tau": arrays.pop("torque")[:, self.arm_tau],
                 "task_min_singular_value": task_sv, "condition_number": condition,
-                "velocity_scale": speed_scale,
+                "velocity_scale": speed_scale, "joint_limits": limits, "joint_bounds": bounds,
                 "joint_is_prismatic": prismatic_positions(self.plant)[self.arm_q]}
 
     def extra_metrics(self, arrays: dict) -> dict:
         tau = arrays["tau"]
         limit = self.plant.GetEffortUpperLimits()[self.arm_tau]
         task_sv = arrays["task_min_singular_value"]
-        lower, upper = (bound[self.arm_q] for bound in
-                        joint_position_limits(self.resolved, self.plant))
+        lower, upper = arrays["joint_limits"].T
         margin = np.min(np.minimum(arrays["q"] - lower, upper - arrays["q"]), axis=0)
         prismatic = arrays["joint_is_prismatic"]
         condition = arrays["condition_number"]
