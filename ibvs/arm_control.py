@@ -149,19 +149,21 @@ def variable_damping(sigma_min: float, epsilon: float, max_damping: float) -> fl
 
 
 def damped_least_squares(J: np.ndarray, x: np.ndarray, epsilon: float, max_damping: float
-                         ) -> np.ndarray:
+                         ) -> tuple[np.ndarray, np.ndarray]:
     """``J^T (J J^T + mu^2 I)^-1 x`` with mu^2 from ``variable_damping``: the pseudo-inverse
-    ``pinv(J) x`` far from singularities, bounded joint speeds near them."""
+    ``pinv(J) x`` far from singularities, bounded joint speeds near them; and J's singular
+    values."""
     U, sigma, Vt = np.linalg.svd(J, full_matrices=False)
     mu2 = variable_damping(sigma[-1], epsilon, max_damping)
     with np.errstate(divide="ignore", invalid="ignore"):
         gains = np.where(sigma > 1e-12 * sigma[0], sigma / (sigma ** 2 + mu2), 0.0)
-    return Vt.T @ (gains * (U.T @ x))
+    return Vt.T @ (gains * (U.T @ x)), sigma
 
 
-def condition_number(J: np.ndarray) -> float:
-    """sigma_max / sigma_min of J (inf when J loses rank)."""
-    sigma = np.linalg.svd(J, compute_uv=False)
+def condition_number(J: np.ndarray, sigma: np.ndarray | None = None) -> float:
+    """sigma_max / sigma_min of J (inf when J loses rank), from its singular values ``sigma``
+    when they are known."""
+    sigma = np.linalg.svd(J, compute_uv=False) if sigma is None else sigma
     return float(sigma[0] / sigma[-1]) if sigma[-1] > 0 else math.inf
 
 

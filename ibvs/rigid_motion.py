@@ -13,9 +13,13 @@ import numpy as np
 from numba import njit
 
 
+SWAPPED_HALVES = np.array([3, 4, 5, 0, 1, 2])
+
+
 def textbook_rows_from_drake(J: np.ndarray) -> np.ndarray:
-    """Reorders the six rows of a Jacobian from Drake's ``[w; v]`` to the textbook's ``[v; w]``."""
-    return np.vstack([J[3:6], J[0:3]])
+    """Reorders the six rows of a Jacobian (or the entries of a twist) from Drake's ``[w; v]``
+    to the textbook's ``[v; w]``; the same swap goes back."""
+    return J[SWAPPED_HALVES]
 
 
 def skew(w: np.ndarray) -> np.ndarray:

@@ -65,7 +65,10 @@ def test_the_pseudo_inverse_halts_at_the_margin_and_ends_joint_limit(redundant):
 
 @pytest.mark.parametrize("arm_control", [
     {"secondary": {"joint_limit_avoidance": {}}, "joint_limit_margin_deg": 1.0},
-    {"solver": "qp", "joint_limit_margin_deg": 1.0}], ids=["avoidance", "qp"])
+    {"secondary": {"joint_limit_avoidance": {}, "projection": "large"},
+     "joint_limit_margin_deg": 1.0},
+    {"solver": "qp", "joint_limit_margin_deg": 1.0}],
+    ids=["avoidance", "avoidance, large projection", "qp"])
 def test_avoidance_and_the_qp_converge_within_the_bounds(redundant, arm_control):
     result = run_arm(redundant, arm_control)
     metrics, q = result.metrics, result.series["q"]
@@ -73,6 +76,16 @@ def test_avoidance_and_the_qp_converge_within_the_bounds(redundant, arm_control)
     assert metrics["min_joint_limit_margin_deg"] > 1.0 - 0.01
     assert q[:, 3].min() < 0.15  # the base yaw took over the spin's share of the turn
     assert result.series["condition_number"].shape == (len(q),)
+
+
+@pytest.mark.parametrize("solver", ["pseudo-inverse", "qp"])
+def test_a_posture_task_takes_the_arm_to_its_posture_in_the_null_space(redundant, solver):
+    # The goal's camera pose with the base yaw doing all the turning and the spin at 0.
+    posture = [-0.5, -0.15, 0.5, 0.0, 0.0, 0.0, 0.0]
+    result = run_arm(redundant, {"solver": solver, "secondary": {"posture": {"q": posture}}})
+    spin = result.series["q"][:, 6]
+    assert result.metrics["status"] == "converged"
+    assert abs(spin[-1]) < 0.01 and np.abs(spin).max() < 0.07  # not to its limit, 0.1
 
 
 @pytest.mark.slow
@@ -132,10 +145,12 @@ def test_damped_least_squares_is_the_pseudo_inverse_far_from_singularities():
     rng = np.random.default_rng(4)
     J, x = rng.normal(size=(6, 7)), rng.normal(size=6)
     assert np.linalg.svd(J, compute_uv=False)[-1] > 0.05
-    np.testing.assert_allclose(damped_least_squares(J, x, 0.05, 0.1), np.linalg.pinv(J) @ x,
+    np.testing.assert_allclose(damped_least_squares(J, x, 0.05, 0.1)[0], np.linalg.pinv(J) @ x,
                                atol=1e-12)
     J[:, :] = np.outer(J[:, 0], np.ones(7)) + 1e-6 * J  # nearly rank one
-    assert np.linalg.norm(damped_least_squares(J, x, 0.05, 0.1)) < 100 * np.linalg.norm(x)
+    # sigma / (sigma^2 + mu^2) <= 1 / (2 mu) = 5 with mu = 0.1; the pseudo-inverse's is 1e6.
+    assert np.linalg.norm(damped_least_squares(J, x, 0.05, 0.1)[0]) <= 5 * np.linalg.norm(x)
+    assert np.linalg.norm(np.linalg.pinv(J) @ x) > 1e4 * np.linalg.norm(x)
 
 
 def test_singularity_scale_is_moveits_ramp():
@@ -231,3 +246,36 @@ def test_the_run_page_shows_the_joints_against_their_limits_and_margins(redundan
     assert orange.sum() > 500
     np.testing.assert_allclose(result.series["joint_bounds"][6], [-0.1 + math.radians(1),
                                                                   0.1 - math.radians(1)])
+
+
+PANDA_SETTINGS = {
+    "damped": {"solver": "damped"},
+    "qp": {"solver": "qp"},
+    "avoidance, posture, large projection": {"secondary": {
+        "joint_limit_avoidance": {}, "posture": {}, "projection": "large"}},
+    "singularity scaling": {"singularity": {}},
+    "velocity scale": {"velocity_scale": 0.2},
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("arm_control", PANDA_SETTINGS.values(), ids=PANDA_SETTINGS)
+def test_every_setting_servos_the_panda(arm_control):
+    result = run(load_scenario("panda-eye-in-hand", overrides={
+        "camera.kind": "synthetic", "arm_control": arm_control}))
+    metrics = result.metrics
+    assert metrics["status"] == "converged", metrics["status"]
+    assert metrics["min_joint_limit_margin_deg"] > 0
+    if "velocity_scale" in arm_control:
+        limits = np.array([2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61])  # Franka's, rad/s
+        assert np.all(np.abs(result.series["v"]).max(axis=0) <= 0.2 * limits * 1.05)
+    if "singularity" in arm_control:  # its J_c starts at a condition number of 20 (> 17)
+        assert metrics["min_velocity_scale"] < 0.9
+
+
+@pytest.mark.slow
+def test_the_qp_servos_the_panda_on_the_rendered_camera():
+    metrics = run(load_scenario("panda-eye-in-hand", overrides={
+        "arm_control": {"solver": "qp", "joint_limit_margin_deg": 5.0}})).metrics
+    assert metrics["status"] == "converged", metrics["status"]
+    assert metrics["min_joint_limit_margin_deg"] > 5.0 - 0.01

@@ -458,10 +458,10 @@ def build_eye_in_hand(scenario: EyeInHandScenario, hooks=()) -> EyeInHandLoop:
         builder.Connect(resolved_rate.GetOutputPort("camera_jacobian"),
                         controller.GetInputPort("camera_jacobian"))
         builder.Connect(controller.GetOutputPort("joint_velocity"),
-                        resolved_rate.get_input_port())
+                        resolved_rate.command_port)
     else:
         builder.Connect(controller.GetOutputPort("camera_twist"),
-                        resolved_rate.get_input_port())
+                        resolved_rate.command_port)
     joint_controller = builder.AddNamedSystem(
         "joint_controller", make_eye_in_hand_joint_controller(scenario, plant))
     builder.Connect(arm_and_board.GetOutputPort("state"),

@@ -11,6 +11,8 @@ that any chapter-6 controller can track.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 from pydrake.multibody.inverse_kinematics import (DifferentialInverseKinematicsParameters,
@@ -272,23 +274,23 @@ class CameraTwistToJointTrajectory(LeafSystem):
         """The joint velocities for the input (before the position and speed limits), and the
         condition number of J_c, the singularity scale applied, whether it halts the arm, and
         whether the `qp` solver is stuck at the bounds."""
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(command))):
+        if not math.isfinite(float(q @ q) + float(command @ command)):
             return np.zeros(self.n), np.nan, 1.0, False, False  # the monitor says what is wrong
         free, control = self.free, self.control
         J = self.jacobian(q)[:, free]
-        stuck = False
+        stuck, sigma = False, None
         if not self.command_is_twist:
             primary = np.asarray(command, dtype=float)[free]
         elif control.solver == "pseudo-inverse":
-            primary = pseudo_inverse_solve(J, command, JACOBIAN_RANK_THRESHOLD,
-                                           control.damping.constant)[0]
+            primary, sigma, _ = pseudo_inverse_solve(J, command, JACOBIAN_RANK_THRESHOLD,
+                                                     control.damping.constant)
         elif control.solver == "damped":
-            primary = damped_least_squares(J, command, control.damping.epsilon,
-                                           control.damping.max)
+            primary, sigma = damped_least_squares(J, command, control.damping.epsilon,
+                                                  control.damping.max)
         else:
             primary, stuck = self._qp_step(q, J, command)
         qdot = primary + self._secondary(q[free], primary, J, task_gradient)
-        condition, scale, singular = condition_number(J), 1.0, False
+        condition, scale, singular = condition_number(J, sigma), 1.0, False
         if control.singularity is not None:
             scaling = control.singularity
             direction = towards_singularity(J, lambda q_free: self.jacobian(
@@ -312,9 +314,9 @@ class CameraTwistToJointTrajectory(LeafSystem):
         """Drake's differential IK on the twist (Drake's [w; v] order), and whether the bounds
         leave it (almost) no motion along the twist: zero when it finds no solution."""
         free = self.free
-        result = DoDifferentialInverseKinematics(
-            q[free], np.zeros(np.count_nonzero(free)), np.concatenate([twist[3:], twist[:3]]),
-            np.vstack([J[3:], J[:3]]), self.qp)
+        result = DoDifferentialInverseKinematics(  # the swap of halves goes back to Drake's
+            q[free], np.zeros(np.count_nonzero(free)), textbook_rows_from_drake(twist),
+            textbook_rows_from_drake(J), self.qp)
         if result.status == DifferentialInverseKinematicsStatus.kNoSolutionFound:
             return np.zeros(np.count_nonzero(free)), True
         return (np.asarray(result.joint_velocities).reshape(-1),
