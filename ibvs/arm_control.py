@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from typing import Optional
 
 import numpy as np
+from numba import njit
 
 from ibvs.validation import (FieldError, fields_of, require_at_most, require_choice,
                              require_non_negative, require_positive)
@@ -202,10 +203,16 @@ def velocity_scale(qdot: np.ndarray, v_limit: np.ndarray, fraction: float = 1.0)
 
 def classic_projection(J: np.ndarray) -> np.ndarray:
     """I - pinv(J) J: the projector onto J's null space (motions the task does not see)."""
-    _, sigma, Vt = np.linalg.svd(J, full_matrices=True)
-    rank = int(np.sum(sigma > 1e-9 * sigma[0]))
-    null = Vt[rank:]
-    return null.T @ null
+    return _classic_projection(np.ascontiguousarray(J, dtype=float))
+
+
+@njit(cache=True)
+def _classic_projection(J):
+    # Compiled: numpy's SVD wrapper costs more than the 6 x 7 factorization it calls.
+    _, sigma, Vt = np.linalg.svd(J, full_matrices=False)
+    rank = np.sum(sigma > 1e-9 * sigma[0])  # sigma is sorted: the row space is Vt[:rank]
+    row_space = np.ascontiguousarray(Vt[:rank])
+    return np.eye(J.shape[1]) - np.ascontiguousarray(row_space.T) @ row_space
 
 
 def large_projection(classic: np.ndarray, gradient: np.ndarray, error_norm: float,
