@@ -76,3 +76,16 @@ def test_the_camera_pose_is_the_vendors_published_kinematics(synthetic_runs, rob
         np.testing.assert_allclose(series["camera_position"][k], X_WC.translation(), atol=1e-9)
         np.testing.assert_allclose(series["camera_rotation"][k], X_WC.rotation().matrix(),
                                    atol=1e-9)
+
+
+def test_the_panda_loads_without_drakes_warnings(caplog, tmp_path, monkeypatch):
+    """Its URDF's <safety_controller> tags (ROS's soft limits), which Drake ignores with a
+    warning per joint, are left out of the converted copy; the user's file keeps them."""
+    from diagrams.scenarios.eye_in_hand import build_eye_in_hand
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))  # converted anew
+    with caplog.at_level("WARNING"):
+        build_eye_in_hand(load_scenario("panda-eye-in-hand", {"camera.kind": "synthetic"}))
+    assert not [record for record in caplog.records if record.name.startswith("drake")]
+    copies = list((tmp_path / "ibvs" / "meshes" / "models").glob("panda-*.urdf"))
+    assert len(copies) == 1 and "safety_controller" not in copies[0].read_text()

@@ -5,8 +5,10 @@ its renderers skip them, while vendors ship them.
 ``readable_model(path, package_map)`` converts each such mesh once, with trimesh (and pycollada
 for .dae), into an OBJ (with its normals and one colour per material) in a cache keyed by the
 mesh file's content, and returns a copy of the model file whose mesh references name the
-copies (every other reference made absolute, so that the copy reads as the original). A model
-with nothing to convert is returned as it is; the user's files are never modified. The cache is
+copies (every other reference made absolute, so that the copy reads as the original), without
+URDF's ``<safety_controller>`` tags (ROS's soft limits, which Drake ignores with a warning per
+joint at each parse). A model with nothing to convert is returned as it is; the user's files
+are never modified. The cache is
 ``$XDG_CACHE_HOME/ibvs/meshes`` (``~/.cache/ibvs/meshes``).
 """
 
@@ -25,6 +27,7 @@ CONVERTED = (".stl", ".dae")
 REFERENCES = (re.compile(r'(<mesh\b[^>]*?\bfilename\s*=\s*")([^"]+)(")'),
               re.compile(r"(<uri>\s*)([^<\s]+)(\s*</uri>)"),
               re.compile(r'(<mesh\b[^>]*?\bfile\s*=\s*")([^"]+)(")'))
+SAFETY_CONTROLLER = re.compile(r"[ \t]*<safety_controller\b[^>]*/>[ \t]*\n?")
 
 
 def cache_dir() -> Path:
@@ -55,6 +58,7 @@ def readable_model(path: Path, package_map, field: str = "robot.model") -> Path:
         rewritten = pattern.sub(replace, rewritten)
     if not converted:
         return path
+    rewritten = SAFETY_CONTROLLER.sub("", rewritten)
     digest = hashlib.sha256(rewritten.encode()).hexdigest()[:16]
     copy = cache_dir() / "models" / f"{path.stem}-{digest}{path.suffix}"
     if not copy.is_file():
