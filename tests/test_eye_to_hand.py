@@ -1,5 +1,6 @@
-"""Eye-to-hand: the camera fixed in the world, the dot board on the arm's flange. The built-in
-converges with IBVS (both cameras), PBVS and 2 1/2-D; the camera stays where camera_pose puts
+"""Eye-to-hand: the camera fixed in the world, the dot board on the arm's flange. The built-ins
+(the 6-DOF arm's, and the Panda's: the camera on the floor looking up at the board under its
+hand) converge with IBVS (both cameras), PBVS and 2 1/2-D; the camera stays where camera_pose puts
 it (the logged pose, the camera's in the board's frame, is the arm's kinematics seen from the
 fixed camera at every sample); the final pose is the desired one; bad settings name the
 field."""
@@ -17,17 +18,19 @@ from diagrams.notebook import load_scenario, run_scenario
 from diagrams.plants.robots import add_robot
 
 NAME = "eye-to-hand"
+BUILTINS = (NAME, "panda-eye-to-hand")
 SCENARIO_FILE = Path(__file__).resolve().parents[1] / "diagrams/scenarios/builtin/eye-to-hand.yaml"
 
 
-@pytest.fixture(scope="module")
-def ibvs_run():
-    return run_scenario(NAME, {"camera.kind": "synthetic"})
+@pytest.fixture(scope="module", params=BUILTINS)
+def ibvs_run(request):
+    return request.param, run_scenario(request.param, {"camera.kind": "synthetic"})
 
 
 @pytest.mark.slow
 def test_the_camera_stays_put_and_the_board_ends_at_the_desired_pose(ibvs_run):
-    scenario = load_scenario(NAME)
+    name, ibvs_run = ibvs_run
+    scenario = load_scenario(name)
     assert ibvs_run.metrics["status"] == "converged"
     plant = MultibodyPlant(0.0)
     arm = add_robot(plant, scenario.robot)
@@ -55,8 +58,9 @@ def test_the_camera_stays_put_and_the_board_ends_at_the_desired_pose(ibvs_run):
                                        {"camera.kind": "synthetic", "controller.law": "pbvs"},
                                        {"camera.kind": "synthetic", "controller.law": "2.5d"}],
                          ids=["ibvs-rendered", "pbvs", "2.5d"])
-def test_eye_to_hand_converges(overrides):
-    result = run_scenario(NAME, overrides)
+@pytest.mark.parametrize("name", BUILTINS)
+def test_eye_to_hand_converges(name, overrides):
+    result = run_scenario(name, overrides)
     assert result.metrics["status"] == "converged", result.metrics["status"]
 
 
