@@ -15,7 +15,7 @@ from pydrake.multibody.plant import MultibodyPlant
 
 from diagrams.cli.main import main
 from diagrams.notebook import load_scenario, run_scenario
-from diagrams.plants.robots import add_robot
+from diagrams.plants.robots import add_robot, arm_positions
 
 NAME = "eye-to-hand"
 BUILTINS = (NAME, "panda-eye-to-hand")
@@ -36,11 +36,14 @@ def test_the_camera_stays_put_and_the_board_ends_at_the_desired_pose(ibvs_run):
     arm = add_robot(plant, scenario.robot)
     plant.Finalize()
     context = plant.CreateDefaultContext()
+    arm_q = arm_positions(plant, arm)  # the logged columns; the others (fingers) are held
+    q = np.asarray(scenario.robot.q0 or np.radians(scenario.q0_deg), dtype=float)
     X_WC = scenario.camera_pose.GetDeterministicValue()
     X_FT = scenario.target_mount.GetDeterministicValue()
     series = ibvs_run.series
     for k in range(0, len(series["t"]), 5):
-        plant.SetPositions(context, series["q"][k])
+        q[arm_q] = series["q"][k]
+        plant.SetPositions(context, q)
         X_WT = arm.flange.CalcPoseInWorld(context) @ X_FT  # the board, by the arm's kinematics
         X_TC = RigidTransform(RotationMatrix(series["camera_rotation"][k]),
                               series["camera_position"][k])

@@ -11,3 +11,7 @@ robot:
   base_pose: {translation: [0.0, 0.0, 0.0], rotation: !Rpy {deg: [0.0, 0.0, 180.0]}}
   q0: [0.1028, 0.0265, 0.156, -1.2211, -0.0043, 1.2474, -0.6153, 0.02, 0.02]
 camera_mount: {translation: [0.0, 0.0, 0.17], rotation: !Rpy {deg: [0.0, 0.0, -90.0]}}
+# The plant steps every 2 ms (the other arms: 1 ms): a rendered run's time beyond rendering
+# falls by 40 % (benchmarks/bench_eye_in_hand.py), and the joints track the 25 Hz camera as
+# well (the same samples to converge).
+plant_time_step: 0.002

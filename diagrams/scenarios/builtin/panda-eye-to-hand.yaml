@@ -14,3 +14,7 @@ robot:
   model: package://example-robot-data/robots/panda_description/urdf/panda.urdf
   flange_frame: panda_link8
   q0: [0.0745, -0.0961, 0.0227, -1.3396, 0.0023, 1.2436, 0.0106, 0.02, 0.02]
+# The plant steps every 2 ms (the other arms: 1 ms): a rendered run's time beyond rendering
+# falls by 40 % (benchmarks/bench_eye_in_hand.py), and the joints track the 25 Hz camera as
+# well (the same samples to converge).
+plant_time_step: 0.002
