@@ -218,7 +218,8 @@ class IbvsLaw:
         if error_offset is not None:
             e = e - (error_offset if visible is None or self.needs_pose
                      else error_offset[np.repeat(visible, 2)])
-        gradient = np.append(task.T @ e, math.sqrt(float(e @ e)))
+        gradient = np.empty(7)
+        gradient[:6], gradient[6] = task.T @ e, math.sqrt(float(e @ e))
         if camera_jacobian is not None:
             task = task @ camera_jacobian
         direction, sigma, rank = pseudo_inverse_solve(
