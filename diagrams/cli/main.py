@@ -24,6 +24,7 @@ COMMAND_MODULES = (
     "diagrams.cli.plot_commands",
     "diagrams.cli.sweep_commands",
     "diagrams.cli.compare_laws_commands",
+    "diagrams.cli.calibration_commands",
 )
 DEFAULT_COMMAND = "eye-in-hand"
 
@@ -74,6 +75,7 @@ COMMAND_EXAMPLES = {
     "report": "ibvs-sim report results/free-camera-20261220-120000",
     "sweep": "ibvs-sim sweep basin-rotation --workers 2",
     "compare-laws": "ibvs-sim compare-laws --case rotation-170 --law ibvs --law pbvs",
+    "calibrate-camera": "ibvs-sim calibrate-camera --views 20 --out calibration",
 }
 # The built-in scenario a command's overrides apply to, where it is not the command's name.
 COMMAND_SCENARIOS = {"table-7-1": "example-7.1"}

@@ -1,0 +1,129 @@
+"""Camera calibration files, written and read: OpenCV's FileStorage YAML (``image_width``,
+``image_height``, ``camera_matrix``, ``distortion_coefficients``, as OpenCV's own calibration
+samples write it) and ROS's camera_info YAML (the plumb_bob model, as ROS's camera_calibration
+writes it). A file is told apart by its content, not its name."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import NamedTuple
+
+import cv2
+import numpy as np
+import yaml
+
+from ibvs.validation import FieldError
+
+
+class Intrinsics(NamedTuple):
+    """A calibrated camera: K (3 x 3), the OpenCV distortion (k1, k2, p1, p2, k3) and the
+    image size (width, height) in pixels."""
+
+    K: np.ndarray
+    distortion: np.ndarray
+    size: tuple[int, int]
+
+
+def write_opencv_yaml(path: Path, intrinsics: Intrinsics) -> None:
+    """``path`` in OpenCV's FileStorage format, readable by ``cv2.FileStorage``."""
+    storage = cv2.FileStorage(str(path), cv2.FILE_STORAGE_WRITE)
+    try:
+        storage.write("image_width", int(intrinsics.size[0]))
+        storage.write("image_height", int(intrinsics.size[1]))
+        storage.write("camera_matrix", np.asarray(intrinsics.K, dtype=float))
+        storage.write("distortion_coefficients",
+                      np.asarray(intrinsics.distortion, dtype=float).reshape(1, -1))
+    finally:
+        storage.release()
+
+
+def write_camera_info(path: Path, intrinsics: Intrinsics, name: str = "camera") -> None:
+    """``path`` in ROS's camera_info YAML (plumb_bob; no rectification: R = I, P = [K | 0])."""
+    K = np.asarray(intrinsics.K, dtype=float)
+    P = np.hstack([K, np.zeros((3, 1))])
+
+    def matrix(values, rows, cols):
+        return {"rows": rows, "cols": cols, "data": [float(v) for v in np.ravel(values)]}
+
+    text = yaml.safe_dump({
+        "image_width": int(intrinsics.size[0]), "image_height": int(intrinsics.size[1]),
+        "camera_name": name, "camera_matrix": matrix(K, 3, 3),
+        "distortion_model": "plumb_bob",
+        "distortion_coefficients": matrix(intrinsics.distortion, 1, 5),
+        "rectification_matrix": matrix(np.eye(3), 3, 3),
+        "projection_matrix": matrix(P, 3, 4)}, sort_keys=False)
+    Path(path).write_text(text)
+
+
+def read_intrinsics(path: Path, field: str) -> Intrinsics:
+    """The intrinsics in ``path``, an OpenCV FileStorage or a ROS camera_info YAML file; a file
+    that cannot be read or lacks a key raises a FieldError naming ``field``, the file and the
+    key."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as error:
+        raise FieldError(field, f"cannot read {path} ({error.strerror})") from None
+    if text.lstrip().startswith("%YAML"):  # OpenCV's FileStorage
+        return _read_opencv(path, field)
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as error:
+        raise FieldError(field, f"{path} is not YAML ({' '.join(str(error).split())[:80]})"
+                         ) from None
+    if not isinstance(data, dict):
+        raise FieldError(field, f"{path} is neither an OpenCV FileStorage nor a ROS "
+                         "camera_info file")
+    values = {}
+    for key, shape in (("camera_matrix", (3, 3)), ("distortion_coefficients", None)):
+        entry = data.get(key)
+        if not isinstance(entry, dict) or "data" not in entry:
+            raise FieldError(field, f"{path} lacks {key}.data")
+        values[key] = _array(entry["data"], shape, path, key, field)
+    for key in ("image_width", "image_height"):
+        if not isinstance(data.get(key), int):
+            raise FieldError(field, f"{path} lacks {key} (an integer)")
+    model = data.get("distortion_model", "plumb_bob")
+    if model != "plumb_bob":
+        raise FieldError(field, f"{path}: distortion_model must be plumb_bob (got {model})")
+    return Intrinsics(values["camera_matrix"], _five(values["distortion_coefficients"]),
+                      (data["image_width"], data["image_height"]))
+
+
+def _read_opencv(path: Path, field: str) -> Intrinsics:
+    storage = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
+    try:
+        def node(key):
+            entry = storage.getNode(key)
+            if entry.empty():
+                raise FieldError(field, f"{path} lacks {key}")
+            return entry
+
+        K = _array(node("camera_matrix").mat(), (3, 3), path, "camera_matrix", field)
+        distortion = _array(node("distortion_coefficients").mat(), None, path,
+                            "distortion_coefficients", field)
+        size = (int(node("image_width").real()), int(node("image_height").real()))
+    finally:
+        storage.release()
+    return Intrinsics(K, _five(distortion), size)
+
+
+def _array(values, shape, path: Path, key: str, field: str) -> np.ndarray:
+    try:
+        array = np.asarray(values, dtype=float)
+    except (TypeError, ValueError):
+        raise FieldError(field, f"{path}: {key} must be numbers") from None
+    if shape is not None:
+        if array.size != shape[0] * shape[1]:
+            raise FieldError(field, f"{path}: {key} must have {shape[0] * shape[1]} values "
+                             f"(got {array.size})")
+        array = array.reshape(shape)
+    if not np.all(np.isfinite(array)):
+        raise FieldError(field, f"{path}: {key} must be finite")
+    return array
+
+
+def _five(distortion: np.ndarray) -> np.ndarray:
+    """(k1, k2, p1, p2, k3): OpenCV's first five coefficients (zeros where fewer are given)."""
+    values = distortion.ravel()[:5]
+    return np.concatenate([values, np.zeros(5 - values.size)])

@@ -1,0 +1,57 @@
+"""`ibvs-sim calibrate-camera`: the scenario's rendered camera calibrated from views of a
+chessboard (diagrams.calibration). Prints the RMS reprojection error and each parameter's
+estimate against the truth, and writes camera.yaml (OpenCV), camera_info.yaml (ROS),
+calibration.json and the figures into `--out`. Exit status 0, or 2 on bad input (too few
+views: `--views`).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from diagrams.calibration import FILES, calibrate_camera
+from diagrams.cli.run_commands import add_scenario_options, check_writable, scenario_from_args
+from diagrams.outputs.files import new_results_dir
+from ibvs.validation import FieldError
+
+BOARDS = ("chessboard",)
+
+
+def add_commands(subparsers) -> None:
+    command = subparsers.add_parser(
+        "calibrate-camera", help="calibrate the scenario's camera from rendered views of a "
+        "chessboard (OpenCV), writing OpenCV and ROS calibration files")
+    add_scenario_options(command)
+    command.add_argument("--views", type=int, default=20,
+                         help="board poses to render (default 20)")
+    command.add_argument("--board", choices=BOARDS, default="chessboard",
+                         help="the calibration board (9 x 6 inner corners, 25 mm squares)")
+    command.add_argument("--seed", type=int, default=0, help="seed of the board poses")
+    command.add_argument("--out", type=Path, help="folder for the calibration, new or empty "
+                         "(default: a new results/calibrate-camera-<time>)")
+    command.add_argument("--overwrite", action="store_true",
+                         help="let --out replace the calibration a folder already holds")
+    command.set_defaults(run=run_calibration)
+
+
+def run_calibration(args) -> int:
+    scenario = scenario_from_args(args, "eye-in-hand", ())
+    out = args.out
+    if out is None:
+        out = new_results_dir("calibrate-camera")
+    else:
+        check_writable("--out", out, folder=True)
+        if out.is_dir() and any((out / name).exists() for name in FILES) and not args.overwrite:
+            raise FieldError("--out", f"{out} already holds a calibration; give --overwrite to "
+                             "replace it, or another folder")
+    report = calibrate_camera(scenario.camera, args.views, out, args.seed)
+    print(f"{len(report['views_used'])} of {report['views']} views used; RMS reprojection "
+          f"error {report['rms_reprojection_error_px']:.3f} px")
+    units = {"error_percent": " %", "error_px": " px", "error": ""}
+    for name, entry in report["estimate_vs_truth"].items():
+        key = next(key for key in units if key in entry)
+        print(f"  {name:<3} {entry['estimate']:>12.6g}  true {entry['true']:<10.6g} error "
+              f"{entry[key]:+.3g}{units[key]}")
+    for name in FILES:
+        print(f"  wrote {out / name}")
+    return 0

@@ -1,0 +1,142 @@
+"""Camera calibration simulated end to end: the rendered camera with a lens, a chessboard from
+20 seeded poses, OpenCV's corners and calibrateCamera; the estimate is within 0.2 % in fx and
+fy, 1 px in cx and cy and 5 % in k1 of the camera's truth; the corners are where the true
+camera projects the board's; the files are OpenCV's FileStorage and ROS's camera_info, read
+back by OpenCV and by us; bad input is one line naming the option or the file's key."""
+
+import json
+
+import cv2
+import numpy as np
+import pytest
+import yaml
+
+from cameras.calibration_files import Intrinsics, read_intrinsics, write_camera_info
+from cameras.chessboard import Chessboard
+from cameras.config import CameraConfig
+from diagrams.calibration import render_views, true_intrinsics, view_poses
+from diagrams.cli.main import main
+from ibvs.validation import FieldError
+
+LENS = [-0.12, 0.05, 0.001, -0.0005]  # k1, k2, p1, p2: a mild barrel lens
+
+
+@pytest.fixture(scope="module")
+def calibration(tmp_path_factory):
+    out = tmp_path_factory.mktemp("calibration")
+    status = main(["calibrate-camera", "--views", "20", "--out", str(out), "-q",
+                   "--scenario-text", yaml.safe_dump({"camera": {"distortion": LENS}})])
+    assert status == 0
+    return out, json.loads((out / "calibration.json").read_text())
+
+
+def test_twenty_views_calibrate_the_camera_within_the_tolerances(calibration):
+    _, report = calibration
+    errors = report["estimate_vs_truth"]
+    assert abs(errors["fx"]["error_percent"]) < 0.2 and abs(errors["fy"]["error_percent"]) < 0.2
+    assert abs(errors["cx"]["error_px"]) < 1.0 and abs(errors["cy"]["error_px"]) < 1.0
+    assert abs(errors["k1"]["error_percent"]) < 5.0
+    assert errors["k1"]["true"] == LENS[0] and errors["fx"]["true"] == 600.0
+    assert report["rms_reprojection_error_px"] < 0.2
+    assert len(report["views_used"]) + len(report["views_rejected"]) == 20
+    assert len(report["views_used"]) >= 15
+
+
+def test_the_files_are_opencvs_and_ross_and_read_back_alike(calibration):
+    out, report = calibration
+    storage = cv2.FileStorage(str(out / "camera.yaml"), cv2.FILE_STORAGE_READ)
+    K = storage.getNode("camera_matrix").mat()
+    assert int(storage.getNode("image_width").real()) == 640
+    assert storage.getNode("distortion_coefficients").mat().shape == (1, 5)
+    storage.release()
+    assert K[0, 0] == pytest.approx(report["estimate_vs_truth"]["fx"]["estimate"], rel=1e-12)
+    info = yaml.safe_load((out / "camera_info.yaml").read_text())
+    assert info["distortion_model"] == "plumb_bob" and info["image_height"] == 480
+    assert len(info["projection_matrix"]["data"]) == 12
+    opencv, ros = (read_intrinsics(out / name, "file") for name in ("camera.yaml",
+                                                                   "camera_info.yaml"))
+    np.testing.assert_allclose(opencv.K, K, rtol=1e-12)
+    np.testing.assert_allclose(ros.K, K, rtol=1e-12)
+    np.testing.assert_allclose(ros.distortion, opencv.distortion, rtol=1e-12)
+    assert opencv.size == ros.size == (640, 480)
+    for name in ("reprojection_error.png", "coverage.png"):
+        assert cv2.imread(str(out / name)) is not None
+
+
+def test_the_corners_found_are_the_true_cameras_projections():
+    """The renderer, the lens and the corner order agree with OpenCV's projection of the
+    board at its true pose, to a fifth of a pixel."""
+    config = CameraConfig(kind="rendered", fx=600.0, fy=600.0, distortion=LENS)
+    board, truth = Chessboard(), true_intrinsics(config)
+    poses = view_poses(truth, board, 4, seed=7)
+    checked = 0
+    for X_CB, image in zip(poses, render_views(config, board, poses)):
+        corners = board.find_corners(image)
+        if corners is None:
+            continue
+        checked += 1
+        expected, _ = cv2.projectPoints(board.object_points(),
+                                        cv2.Rodrigues(X_CB.rotation().matrix())[0],
+                                        X_CB.translation(), truth.K, truth.distortion)
+        assert np.abs(corners - expected.reshape(-1, 2)).max() < 0.2
+    assert checked >= 3
+
+
+def test_a_ros_camera_info_and_an_opencv_file_written_elsewhere_are_read(tmp_path):
+    # ROS's camera_calibration format, the values of its tutorial's example camera
+    # (wiki.ros.org/camera_calibration_parsers, "ost.yaml").
+    (tmp_path / "ost.yaml").write_text("""image_width: 640
+image_height: 480
+camera_name: narrow_stereo
+camera_matrix:
+  rows: 3
+  cols: 3
+  data: [623.2, 0, 317.6, 0, 625.3, 243.1, 0, 0, 1]
+distortion_model: plumb_bob
+distortion_coefficients:
+  rows: 1
+  cols: 5
+  data: [0.1, -0.2, 0.001, 0.002, 0]
+rectification_matrix:
+  rows: 3
+  cols: 3
+  data: [1, 0, 0, 0, 1, 0, 0, 0, 1]
+projection_matrix:
+  rows: 3
+  cols: 4
+  data: [623.2, 0, 317.6, 0, 0, 625.3, 243.1, 0, 0, 0, 1, 0]
+""")
+    ros = read_intrinsics(tmp_path / "ost.yaml", "controller.intrinsics.file")
+    assert ros.K[0, 0] == 623.2 and ros.K[1, 2] == 243.1 and ros.distortion[1] == -0.2
+    storage = cv2.FileStorage(str(tmp_path / "cv.yaml"), cv2.FILE_STORAGE_WRITE)
+    storage.write("image_width", 320)
+    storage.write("image_height", 240)
+    storage.write("camera_matrix", np.array([[300.0, 0, 160], [0, 301.0, 120], [0, 0, 1]]))
+    storage.write("distortion_coefficients", np.array([[0.01, 0.02, 0.0, 0.0]]))
+    storage.release()
+    opencv = read_intrinsics(tmp_path / "cv.yaml", "controller.intrinsics.file")
+    assert opencv.size == (320, 240) and opencv.K[1, 1] == 301.0
+    np.testing.assert_array_equal(opencv.distortion, [0.01, 0.02, 0, 0, 0])
+    write_camera_info(tmp_path / "again.yaml", Intrinsics(opencv.K, opencv.distortion,
+                                                          opencv.size))
+    np.testing.assert_array_equal(read_intrinsics(tmp_path / "again.yaml", "f").K, opencv.K)
+
+
+@pytest.mark.parametrize("text, message", [
+    ("image_width: 640\n", "lacks camera_matrix.data"),
+    ("camera_matrix: {data: [1, 2]}\n", "camera_matrix must have 9 values"),
+    ("[1, 2]\n", "neither an OpenCV FileStorage nor a ROS camera_info file"),
+    ("%YAML:1.0\n---\nimage_width: 640\n", "lacks camera_matrix"),
+])
+def test_a_file_without_what_it_needs_is_named_with_the_key(tmp_path, text, message):
+    path = tmp_path / "camera.yaml"
+    path.write_text(text)
+    with pytest.raises(FieldError, match=message) as error:
+        read_intrinsics(path, "controller.intrinsics.file")
+    assert str(error.value).startswith(f"controller.intrinsics.file: {path}")
+
+
+def test_too_few_views_are_refused_naming_the_option(tmp_path, capsys):
+    assert main(["calibrate-camera", "--views", "2", "--out", str(tmp_path / "c")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.endswith("--views: must be at least 3 (got 2)") and len(err.splitlines()) == 1
