@@ -12,12 +12,14 @@ keeps Drake's field names where they overlap (``width``, ``height``, ``renderer_
 
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Optional
 
 from pydrake.systems.sensors import CameraInfo
 
 import numpy as np
 
+from cameras.calibration_files import read_intrinsics
 from cameras.lens import check_distortion, undistort_pixels
 
 from ibvs.camera import PinholeCamera
@@ -110,8 +112,12 @@ class CameraConfig:
 class BelievedIntrinsics:
     """What the controller believes of the camera's intrinsics (YAML ``controller.intrinsics``):
     each of fx, fy, cx, cy is the camera's unless given as a value, or as a relative error
-    (``fx_error: 0.1`` believes fx 10 % larger); ``distortion`` is the camera's unless given."""
+    (``fx_error: 0.1`` believes fx 10 % larger); ``distortion`` is the camera's unless given.
+    ``file``: a calibration file (OpenCV's FileStorage ``camera.yaml`` or ROS's
+    ``camera_info.yaml``, as ``ibvs-sim calibrate-camera`` writes them) that gives all of
+    them instead."""
 
+    file: str = ""
     fx: Optional[float] = None
     fy: Optional[float] = None
     cx: Optional[float] = None
@@ -122,8 +128,30 @@ class BelievedIntrinsics:
     cy_error: float = 0.0
     distortion: Optional[list[float]] = None
 
+    def calibrated(self, camera: PinholeCamera):
+        """The ``file``'s intrinsics (None without one), for a camera of ``camera``'s size;
+        refuses a file given with any other field."""
+        if not self.file:
+            return None
+        others = [name for name in ("fx", "fy", "cx", "cy", "distortion")
+                  if getattr(self, name) is not None] + [
+            f"{name}_error" for name in ("fx", "fy", "cx", "cy") if getattr(self, f"{name}_error")]
+        if others:
+            raise FieldError("file", f"give a file or {', '.join(others)}, not both")
+        intrinsics = read_intrinsics(Path(self.file), "file")
+        if tuple(intrinsics.size) != (camera.width, camera.height):
+            raise FieldError("file", f"{self.file} calibrates a {intrinsics.size[0]} x "
+                             f"{intrinsics.size[1]} image; the camera's is {camera.width} x "
+                             f"{camera.height}")
+        return intrinsics
+
     def model(self, camera: PinholeCamera) -> PinholeCamera:
         """The believed camera model for the true ``camera`` (validated)."""
+        calibrated = self.calibrated(camera)
+        if calibrated is not None:
+            K = calibrated.K
+            return PinholeCamera(camera.width, camera.height, K[0, 0], K[1, 1], K[0, 2],
+                                 K[1, 2], skew=K[0, 1])
         values = {}
         for name in ("fx", "fy", "cx", "cy"):
             error = getattr(self, f"{name}_error")
@@ -137,8 +165,12 @@ class BelievedIntrinsics:
                             else float(given))
         return PinholeCamera(camera.width, camera.height, skew=camera.skew, **values)
 
-    def lens(self, camera_distortion) -> tuple[float, ...]:
-        """The believed distortion coefficients."""
+    def lens(self, camera_distortion, camera: PinholeCamera) -> tuple[float, ...]:
+        """The believed distortion coefficients (of the true ``camera``'s lens
+        ``camera_distortion`` unless given)."""
+        calibrated = self.calibrated(camera)
+        if calibrated is not None:
+            return tuple(calibrated.distortion)
         return tuple(check_distortion(camera_distortion if self.distortion is None
                                       else self.distortion))
 

@@ -140,3 +140,43 @@ def test_too_few_views_are_refused_naming_the_option(tmp_path, capsys):
     assert main(["calibrate-camera", "--views", "2", "--out", str(tmp_path / "c")]) == 2
     err = capsys.readouterr().err.strip()
     assert err.endswith("--views: must be at least 3 (got 2)") and len(err.splitlines()) == 1
+
+
+@pytest.mark.parametrize("law", ["ibvs", "pbvs"])
+def test_a_calibration_file_is_what_the_controller_believes(tmp_path, law):
+    """A camera.yaml whose fx is 10 % off runs exactly as `fx_error: 0.1` does: IBVS still
+    converges to the desired image, PBVS ends elsewhere (where its believed camera puts the
+    target: its pose error is that of the believed camera)."""
+    from cameras.calibration_files import write_opencv_yaml
+    from diagrams.notebook import load_scenario, run_scenario
+
+    overrides = {"camera.kind": "synthetic", "controller.law": law}
+    truth = true_intrinsics(load_scenario("free-camera", overrides).camera)
+    K = truth.K.copy()
+    K[0, 0] *= 1.1
+    write_opencv_yaml(tmp_path / "camera.yaml", Intrinsics(K, truth.distortion, truth.size))
+    by_file = run_scenario("free-camera", {
+        **overrides, "controller.intrinsics.file": str(tmp_path / "camera.yaml")})
+    by_error = run_scenario("free-camera", {**overrides, "controller.intrinsics.fx_error": 0.1})
+    assert by_file.metrics["status"] == by_error.metrics["status"]
+    assert by_file.metrics["iterations"] == by_error.metrics["iterations"]
+    assert law == "pbvs" or by_file.metrics["status"] == "converged"
+    np.testing.assert_allclose(by_file.series["camera_position"][-1],
+                               by_error.series["camera_position"][-1], atol=1e-12)
+    ideal = run_scenario("free-camera", overrides)
+    moved = np.linalg.norm(by_file.series["camera_position"][-1]
+                           - ideal.series["camera_position"][-1])
+    assert (moved > 1e-3) == (law == "pbvs")  # IBVS reaches the desired image all the same
+
+
+def test_a_calibration_file_and_error_fields_together_are_refused(tmp_path, capsys):
+    write_camera_info(tmp_path / "c.yaml", Intrinsics(np.array(
+        [[800.0, 0, 319.5], [0, 800.0, 239.5], [0, 0, 1]]), np.zeros(5), (640, 480)))
+    text = yaml.safe_dump({"controller": {"intrinsics": {"file": str(tmp_path / "c.yaml"),
+                                                         "fx_error": 0.1}}})
+    assert main(["free-camera", "--scenario-text", text, "-q"]) == 2
+    assert "controller.intrinsics.file: give a file or fx_error, not both" in \
+        capsys.readouterr().err
+    assert main(["free-camera", "--scenario-text", yaml.safe_dump(
+        {"controller": {"intrinsics": {"file": str(tmp_path / "none.yaml")}}}), "-q"]) == 2
+    assert "controller.intrinsics.file: cannot read" in capsys.readouterr().err

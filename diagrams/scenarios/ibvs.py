@@ -166,7 +166,7 @@ class IbvsScenario(Scenario):
             controller.check_sampling(math.hypot(camera.width, camera.height))
         with fields_of("controller.intrinsics", distortion="controller.intrinsics.distortion"):
             believed = controller.intrinsics.model(camera)
-            believed_distortion = controller.intrinsics.lens(self.camera.distortion)
+            believed_distortion = controller.intrinsics.lens(self.camera.distortion, camera)
         require_non_negative("lost_grace_time", self.lost_grace_time)
         if self.camera.kind == "rendered" and controller.period <= 0:
             raise FieldError("controller.period", "must be > 0 with camera.kind rendered (the "
