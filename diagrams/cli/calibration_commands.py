@@ -7,12 +7,9 @@ views: `--views`).
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from diagrams.calibration import FILES, calibrate_camera
-from diagrams.cli.run_commands import add_scenario_options, check_writable, scenario_from_args
-from diagrams.outputs.files import new_results_dir
-from ibvs.validation import FieldError
+from diagrams.cli.run_commands import (add_scenario_options, add_study_folder_options,
+                                       scenario_from_args, study_folder)
 
 BOARDS = ("chessboard",)
 
@@ -27,23 +24,14 @@ def add_commands(subparsers) -> None:
     command.add_argument("--board", choices=BOARDS, default="chessboard",
                          help="the calibration board (9 x 6 inner corners, 25 mm squares)")
     command.add_argument("--seed", type=int, default=0, help="seed of the board poses")
-    command.add_argument("--out", type=Path, help="folder for the calibration, new or empty "
-                         "(default: a new results/calibrate-camera-<time>)")
-    command.add_argument("--overwrite", action="store_true",
-                         help="let --out replace the calibration a folder already holds")
+    add_study_folder_options(command, "calibrate-camera", "the calibration")
     command.set_defaults(run=run_calibration)
 
 
 def run_calibration(args) -> int:
     scenario = scenario_from_args(args, "eye-in-hand", ())
-    out = args.out
-    if out is None:
-        out = new_results_dir("calibrate-camera")
-    else:
-        check_writable("--out", out, folder=True)
-        if out.is_dir() and any((out / name).exists() for name in FILES) and not args.overwrite:
-            raise FieldError("--out", f"{out} already holds a calibration; give --overwrite to "
-                             "replace it, or another folder")
+    out = study_folder(args, "calibrate-camera", "a calibration",
+                       lambda folder: any((folder / name).exists() for name in FILES))
     report = calibrate_camera(scenario.camera, args.views, out, args.seed)
     print(f"{len(report['views_used'])} of {report['views']} views used; RMS reprojection "
           f"error {report['rms_reprojection_error_px']:.3f} px")

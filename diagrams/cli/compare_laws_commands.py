@@ -7,14 +7,10 @@ run ran (whatever its status), 1 when one failed with an error, 2 on bad input.
 
 from __future__ import annotations
 
-from pathlib import Path
-
-from diagrams.cli.run_commands import check_writable
+from diagrams.cli.run_commands import add_study_folder_options, study_folder
 from diagrams.compare_laws import case_names, compare_laws, summary_rows, write_comparison
-from diagrams.outputs.files import new_results_dir
 from diagrams.outputs.summary import number
 from ibvs.ibvs_law import LAWS
-from ibvs.validation import FieldError
 
 
 def add_commands(subparsers) -> None:
@@ -24,22 +20,12 @@ def add_commands(subparsers) -> None:
                          help="a case to run (repeatable; default all)")
     command.add_argument("--law", action="append", choices=list(LAWS),
                          help="a law to run (repeatable; default all)")
-    command.add_argument("--out", type=Path, help="folder for comparison.json and the "
-                         "figures, new or empty (default: a new results/compare-laws-<time>)")
-    command.add_argument("--overwrite", action="store_true",
-                         help="let --out replace the comparison a folder already holds")
+    add_study_folder_options(command, "compare-laws", "the comparison")
     command.set_defaults(run=run_comparison)
 
 
 def run_comparison(args) -> int:
-    out = args.out
-    if out is None:
-        out = new_results_dir("compare-laws")
-    else:
-        check_writable("--out", out, folder=True)
-        if out.is_dir() and any(out.iterdir()) and not args.overwrite:
-            raise FieldError("--out", f"{out} already holds files; give --overwrite to replace "
-                             "the comparison, or another folder")
+    out = study_folder(args, "compare-laws", "files", lambda folder: any(folder.iterdir()))
     results = compare_laws(args.case, tuple(args.law or LAWS))
     paths = write_comparison(results, out)
     print(f"{'case':<14}{'law':<6}{'status':<11}{'iterations':>10}{'retreat':>9}"

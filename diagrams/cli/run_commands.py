@@ -13,8 +13,6 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-import numpy as np
-
 from cameras.config import CAMERA_KINDS
 from diagrams.outputs.console import LOGGER, Progress
 from diagrams.outputs.files import (METRICS_FILE, SCENARIO_FILE, SERIES_FILE, new_results_dir,
@@ -239,6 +237,26 @@ def check_output_paths(args) -> None:
         if resolved in seen:
             raise FieldError(f"{option}", f"the same file as {seen[resolved]} (got {path})")
         seen[resolved] = option
+
+
+def add_study_folder_options(parser, command: str, what: str) -> None:
+    """``--out`` and ``--overwrite`` of a command that writes ``what`` into a folder."""
+    parser.add_argument("--out", type=Path, help=f"folder for {what}, new or empty (default: "
+                        f"a new results/{command}-<time>)")
+    parser.add_argument("--overwrite", action="store_true",
+                        help=f"let --out replace the {what} a folder already holds")
+
+
+def study_folder(args, command: str, what: str, holds) -> Path:
+    """The folder ``--out`` names (checked writable; refused when ``holds(folder)`` says it
+    holds ``what`` already, unless ``--overwrite``), or a new ``results/<command>-<time>``."""
+    if args.out is None:
+        return new_results_dir(command)
+    check_writable("--out", args.out, folder=True)
+    if args.out.is_dir() and holds(args.out) and not args.overwrite:
+        raise FieldError("--out", f"{args.out} already holds {what}; give --overwrite to "
+                         "replace it, or another folder")
+    return args.out
 
 
 def check_writable(option: str, path: Path, folder: bool) -> None:
