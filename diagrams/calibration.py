@@ -89,29 +89,39 @@ def render_views(config: CameraConfig, board: Chessboard, poses,
     pixel the mean of ``supersampling`` x ``supersampling`` rendered ones (as a sensor's pixel
     integrates the light over its area; the renderer itself does not anti-alias, and its
     staircase edges would cost the corners a fifth of a pixel)."""
-    n = supersampling
-    camera = config.model()
-    config = replace(config, kind="rendered", fov_y_deg=0.0, width=n * camera.width,
-                     height=n * camera.height, fx=n * camera.fx, fy=n * camera.fy,
-                     cx=n * camera.cx + (n - 1) / 2, cy=n * camera.cy + (n - 1) / 2)
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
     (model,) = Parser(plant).AddModelsFromString(board.sdf(), "sdf")
     body = plant.GetBodyByName("board", model)
     plant.Finalize()
-    camera = add_rendered_camera(builder, scene_graph, config, scene_graph.world_frame_id(),
-                                 RigidTransform(), 1.0, False)
+    camera = add_rendered_camera(builder, scene_graph, supersampled(config, supersampling),
+                                 scene_graph.world_frame_id(), RigidTransform(), 1.0, False)
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
     plant_context = plant.GetMyMutableContextFromRoot(context)
-    port = camera.color_image
-    port_context = port.get_system().GetMyContextFromRoot(context)
-    images = []
-    for X_CB in poses:
+
+    def image_at(X_CB):
         plant.SetFreeBodyPose(plant_context, body, X_CB)
-        image = port.Eval(port_context).data[:, :, :3]
-        images.append(cv2.resize(image, None, fx=1 / n, fy=1 / n, interpolation=cv2.INTER_AREA))
-    return images
+        return averaged(camera, context, supersampling)
+
+    return [image_at(X_CB) for X_CB in poses]
+
+
+def supersampled(config: CameraConfig, n: int) -> CameraConfig:
+    """The rendered camera of ``config`` with n x n pixels for each of its own (the same
+    field of view: K scaled about the pixel grid's corner)."""
+    camera = config.model()
+    return replace(config, kind="rendered", fov_y_deg=0.0, width=n * camera.width,
+                   height=n * camera.height, fx=n * camera.fx, fy=n * camera.fy,
+                   cx=n * camera.cx + (n - 1) / 2, cy=n * camera.cy + (n - 1) / 2)
+
+
+def averaged(camera, context, n: int) -> np.ndarray:
+    """The RGB image of the supersampled ``camera`` in the diagram's ``context``, each n x n
+    block of pixels averaged into one."""
+    port = camera.color_image
+    image = port.Eval(port.get_system().GetMyContextFromRoot(context)).data[:, :, :3]
+    return cv2.resize(image, None, fx=1 / n, fy=1 / n, interpolation=cv2.INTER_AREA)
 
 
 def calibrate_camera(config: CameraConfig, views: int, out: Path, seed: int = 0,

@@ -180,3 +180,45 @@ def test_a_calibration_file_and_error_fields_together_are_refused(tmp_path, caps
     assert main(["free-camera", "--scenario-text", yaml.safe_dump(
         {"controller": {"intrinsics": {"file": str(tmp_path / "none.yaml")}}}), "-q"]) == 2
     assert "controller.intrinsics.file: cannot read" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("scenario", ["eye-in-hand", "panda-eye-in-hand"])
+def test_fifteen_postures_calibrate_the_hand_eye_mount_by_every_method(tmp_path, scenario):
+    from diagrams.hand_eye import METHODS, calibrate_hand_eye
+    from diagrams.notebook import load_scenario
+
+    report = calibrate_hand_eye(load_scenario(scenario), 15, tmp_path, method="park")
+    assert len(report["poses_used"]) == 15
+    assert set(report["methods"]) == set(METHODS)
+    for name, entry in report["methods"].items():
+        assert entry["translation_error_mm"] < 1.0, name
+        assert entry["rotation_error_deg"] < 0.1, name
+    storage = cv2.FileStorage(str(tmp_path / "hand_eye.yaml"), cv2.FILE_STORAGE_READ)
+    np.testing.assert_allclose(storage.getNode("t").mat().ravel(), report["methods"]["park"]["t"])
+    assert storage.getNode("R").mat().shape == (3, 3)
+    storage.release()
+
+
+def test_encoder_noise_costs_the_hand_eye_estimate(tmp_path):
+    from diagrams.hand_eye import calibrate_hand_eye
+    from diagrams.notebook import load_scenario
+
+    errors = [calibrate_hand_eye(load_scenario("eye-in-hand"), 15, tmp_path / str(noise),
+                                 joint_noise_deg=noise)["methods"]["tsai"]
+              for noise in (0.0, 0.05)]
+    assert errors[1]["translation_error_mm"] > 2 * errors[0]["translation_error_mm"]
+    assert errors[1]["rotation_error_deg"] > 2 * errors[0]["rotation_error_deg"]
+
+
+@pytest.mark.parametrize("arguments, message", [
+    (["--poses", "2"], "--poses: must be at least 3 (got 2)"),
+    (["--config", "diagrams/scenarios/builtin/eye-to-hand.yaml"],
+     "camera_placement: calibrate-hand-eye calibrates a camera on the flange"),
+])
+def test_bad_hand_eye_input_is_one_line(tmp_path, capsys, arguments, message):
+    from pathlib import Path
+    root = Path(__file__).resolve().parents[1]
+    arguments = [str(root / a) if a.endswith(".yaml") else a for a in arguments]
+    assert main(["calibrate-hand-eye", *arguments, "--out", str(tmp_path / "h")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1

@@ -76,6 +76,7 @@ COMMAND_EXAMPLES = {
     "sweep": "ibvs-sim sweep basin-rotation --workers 2",
     "compare-laws": "ibvs-sim compare-laws --case rotation-170 --law ibvs --law pbvs",
     "calibrate-camera": "ibvs-sim calibrate-camera --views 20 --out calibration",
+    "calibrate-hand-eye": "ibvs-sim calibrate-hand-eye --poses 15 --method park",
 }
 # The built-in scenario a command's overrides apply to, where it is not the command's name.
 COMMAND_SCENARIOS = {"table-7-1": "example-7.1"}

@@ -1,0 +1,205 @@
+"""Hand-eye calibration simulated end to end: the scenario's arm moves its camera to seeded
+postures around its initial one, each looking at a chessboard fixed in the world; each board
+pose comes from PnP (``cv2.solvePnP``) on the corners OpenCV finds, with the intrinsics the
+controller believes; each flange pose from the arm's forward kinematics at the joint angles the
+encoders read (with optional noise); ``cv2.calibrateHandEye`` estimates X_FC, the camera's pose
+in the flange frame, by each of its methods.
+
+Two plants share the arm: one with the board welded where the camera sees it at the initial
+posture (it renders, the scenario's rendered camera on the flange with its lens), one of the
+arm alone (its kinematics).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import cv2
+import numpy as np
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
+from pydrake.systems.framework import DiagramBuilder
+
+from cameras.chessboard import Chessboard
+from cameras.rendering import add_rendered_camera
+from diagrams.calibration import EDGE_MARGIN_PX, SUPERSAMPLING, averaged, supersampled
+from diagrams.plants.robots import add_robot, arm_positions
+from diagrams.scenarios.eye_in_hand import EyeInHandScenario, initial_posture
+from ibvs.validation import FieldError, require_non_negative
+
+METHODS = {"tsai": cv2.CALIB_HAND_EYE_TSAI, "park": cv2.CALIB_HAND_EYE_PARK,
+           "horaud": cv2.CALIB_HAND_EYE_HORAUD, "andreff": cv2.CALIB_HAND_EYE_ANDREFF,
+           "daniilidis": cv2.CALIB_HAND_EYE_DANIILIDIS}
+MIN_POSES = 3  # calibrateHandEye's least: two motions
+JOINT_SPREAD_RAD = 0.3  # each arm joint drawn within this of its initial angle
+BOARD_SPAN = 0.6  # of the image's width, at the initial posture
+FILES = ("hand_eye.yaml", "calibration.json")
+
+
+def calibrate_hand_eye(scenario: EyeInHandScenario, poses: int, out: Path, seed: int = 0,
+                       method: str = "tsai", joint_noise_deg: float = 0.0,
+                       board: Chessboard = Chessboard()) -> dict:
+    """Calibrates X_FC from ``poses`` postures, writes FILES into ``out`` (the estimate of
+    ``method``); returns the report (calibration.json's)."""
+    if scenario.camera_placement != "eye-in-hand":
+        raise FieldError("camera_placement", "calibrate-hand-eye calibrates a camera on the "
+                         f"flange: eye-in-hand (got {scenario.camera_placement})")
+    if method not in METHODS:
+        raise FieldError("--method", f"must be one of {', '.join(METHODS)} (got {method})")
+    if poses < MIN_POSES:
+        raise FieldError("--poses", f"must be at least {MIN_POSES} (got {poses})")
+    require_non_negative("--joint-noise-deg", joint_noise_deg)
+    resolved = scenario.resolve()
+    kinematics = MultibodyPlant(0.0)
+    arm = add_robot(kinematics, resolved.robot, resolved.X_FC)
+    kinematics.Finalize()
+    _, q0 = initial_posture(scenario, kinematics, arm)
+    camera = scenario.camera.model()
+    context = kinematics.CreateDefaultContext()
+
+    def camera_pose(q) -> RigidTransform:
+        kinematics.SetPositions(context, q)
+        return arm.tool.CalcPoseInWorld(context)
+
+    X_WB = camera_pose(q0) @ board_in_view(board, camera)
+    postures = draw_postures(kinematics, arm, q0, X_WB, board, scenario, poses, seed,
+                             camera_pose)
+    if len(postures) < poses:
+        raise FieldError("--poses", f"only {len(postures)} postures within "
+                         f"{JOINT_SPREAD_RAD} rad of the initial one see the whole board "
+                         f"(asked {poses})")
+    images = render_postures(scenario, resolved, board, X_WB, postures)
+    believed = resolved.believed
+    K = np.array([[believed.fx, 0, believed.cx], [0, believed.fy, believed.cy], [0, 0, 1]])
+    distortion = np.asarray(resolved.believed_distortion, dtype=float)
+    rng = np.random.default_rng(seed + 1)
+    motions, used, rejected = {"R_WF": [], "p_WF": [], "R_CB": [], "p_CB": []}, [], {}
+    for k, (q, image) in enumerate(zip(postures, images)):
+        corners = board.find_corners(image)
+        if corners is None:
+            rejected[str(k)] = "board not found"
+            continue
+        found, rvec, tvec = cv2.solvePnP(board.object_points(), corners, K, distortion)
+        if not found:
+            rejected[str(k)] = "no PnP solution"
+            continue
+        read = q + np.where(arm_positions(kinematics, arm),
+                            rng.normal(0.0, math.radians(joint_noise_deg), len(q)), 0.0)
+        kinematics.SetPositions(context, read)
+        X_WF = arm.flange.CalcPoseInWorld(context)
+        motions["R_WF"].append(X_WF.rotation().matrix())
+        motions["p_WF"].append(X_WF.translation())
+        motions["R_CB"].append(cv2.Rodrigues(rvec)[0])
+        motions["p_CB"].append(tvec.ravel())
+        used.append(k)
+    if len(used) < MIN_POSES:
+        raise FieldError("--poses", f"the board was found in {len(used)} of {poses} "
+                         f"postures; hand-eye calibration needs {MIN_POSES}")
+    require_two_rotation_axes(motions["R_WF"])
+    truth = resolved.X_FC
+    estimates = {}
+    for name, flag in METHODS.items():
+        R, t = cv2.calibrateHandEye(motions["R_WF"], motions["p_WF"], motions["R_CB"],
+                                    motions["p_CB"], method=flag)
+        X_FC = RigidTransform(RotationMatrix(orthonormal(R)), t.ravel())
+        error = truth.InvertAndCompose(X_FC)
+        estimates[name] = {
+            "R": X_FC.rotation().matrix().tolist(), "t": X_FC.translation().tolist(),
+            "translation_error_mm": 1e3 * float(np.linalg.norm(error.translation())),
+            "rotation_error_deg": math.degrees(error.rotation().ToAngleAxis().angle())}
+    out.mkdir(parents=True, exist_ok=True)
+    storage = cv2.FileStorage(str(out / "hand_eye.yaml"), cv2.FILE_STORAGE_WRITE)
+    storage.write("R", np.array(estimates[method]["R"]))
+    storage.write("t", np.array(estimates[method]["t"]).reshape(3, 1))
+    storage.release()
+    report = {"poses": poses, "poses_used": used, "poses_rejected": rejected, "seed": seed,
+              "method": method, "joint_noise_deg": joint_noise_deg,
+              "true_X_FC": {"R": truth.rotation().matrix().tolist(),
+                            "t": truth.translation().tolist()},
+              "methods": estimates}
+    (out / "calibration.json").write_text(json.dumps(report, indent=2) + "\n")
+    return report
+
+
+def board_in_view(board: Chessboard, camera) -> RigidTransform:
+    """X_CB: the board facing the camera on its optical axis, spanning BOARD_SPAN of the
+    image's width."""
+    lo, hi = board.extent()
+    distance = camera.fx * float(hi[0] - lo[0]) / (BOARD_SPAN * camera.width)
+    return RigidTransform([*(-(lo + hi) / 2), distance])
+
+
+def draw_postures(kinematics, arm, q0, X_WB, board, scenario, count: int, seed: int,
+                  camera_pose) -> list[np.ndarray]:
+    """Up to ``count`` postures (seeded), each arm joint within JOINT_SPREAD_RAD of q0 and
+    its limits, from which the true camera sees every corner EDGE_MARGIN_PX inside the image
+    and the board's face."""
+    rng = np.random.default_rng(seed)
+    moving = arm_positions(kinematics, arm)
+    lower, upper = kinematics.GetPositionLowerLimits(), kinematics.GetPositionUpperLimits()
+    camera = scenario.camera.model()
+    K = np.array([[camera.fx, 0, camera.cx], [0, camera.fy, camera.cy], [0, 0, 1]])
+    lens = np.asarray(scenario.camera.distortion or np.zeros(5), dtype=float)
+    corners = board.object_points()
+    postures = []
+    for _ in range(200 * count):
+        if len(postures) == count:
+            break
+        q = np.clip(q0 + np.where(moving, rng.uniform(-JOINT_SPREAD_RAD, JOINT_SPREAD_RAD,
+                                                      len(q0)), 0.0), lower, upper)
+        X_CB = camera_pose(q).InvertAndCompose(X_WB)
+        R, p = X_CB.rotation().matrix(), X_CB.translation()
+        pixels, _ = cv2.projectPoints(corners, cv2.Rodrigues(R)[0], p, K, lens)
+        pixels = pixels.reshape(-1, 2)
+        inside = np.all((pixels >= EDGE_MARGIN_PX)
+                        & (pixels <= np.array([camera.width, camera.height]) - 1
+                           - EDGE_MARGIN_PX))
+        if inside and (R @ [0, 0, 1]) @ p > 0 and np.all(p[2] + corners @ R[2] > 0):
+            postures.append(q)
+    return postures
+
+
+def render_postures(scenario, resolved, board: Chessboard, X_WB: RigidTransform, postures
+                    ) -> list[np.ndarray]:
+    """The rendered camera's images from each posture: the arm (its meshes) and the board."""
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
+    arm = add_robot(plant, resolved.robot, resolved.X_FC)
+    (model,) = Parser(plant).AddModelsFromString(board.sdf(), "sdf")
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("board", model), X_WB)
+    plant.Finalize()
+    camera = add_rendered_camera(
+        builder, scene_graph, supersampled(scenario.camera, SUPERSAMPLING),
+        plant.GetBodyFrameIdOrThrow(arm.tool.body().index()),
+        arm.tool.GetFixedPoseInBodyFrame(), 1.0, False)
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+
+    def image_at(q):
+        plant.SetPositions(plant_context, q)
+        return averaged(camera, context, SUPERSAMPLING)
+
+    return [image_at(q) for q in postures]
+
+
+def require_two_rotation_axes(R_WF: list[np.ndarray]) -> None:
+    """Refuses flange motions that turn about fewer than two axes (the hand-eye rotation is
+    then not determined), naming ``--poses``."""
+    axes = []
+    for R0, R1 in zip(R_WF, R_WF[1:]):
+        rotation = RotationMatrix(orthonormal(R0.T @ R1)).ToAngleAxis()
+        if rotation.angle() > math.radians(1.0):
+            axes.append(rotation.axis())
+    if len(axes) < 2 or np.linalg.svd(np.array(axes), compute_uv=False)[1] < 0.1:
+        raise FieldError("--poses", "the flange's motions between postures turn about fewer "
+                         "than two axes; the hand-eye rotation needs two")
+
+
+def orthonormal(R: np.ndarray) -> np.ndarray:
+    """The rotation nearest R (OpenCV's estimates are orthonormal to about 1e-15)."""
+    U, _, Vt = np.linalg.svd(R)
+    return U @ Vt
