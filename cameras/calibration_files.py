@@ -1,7 +1,8 @@
 """Camera calibration files, written and read: OpenCV's FileStorage YAML (``image_width``,
 ``image_height``, ``camera_matrix``, ``distortion_coefficients``, as OpenCV's own calibration
 samples write it) and ROS's camera_info YAML (the plumb_bob model, as ROS's camera_calibration
-writes it). A file is told apart by its content, not its name."""
+writes it), told apart by their content, not their names; and the hand-eye mount X_FC as a
+FileStorage ``hand_eye.yaml`` (``R`` 3 x 3, ``t`` 3 x 1)."""
 
 from __future__ import annotations
 
@@ -90,21 +91,60 @@ def read_intrinsics(path: Path, field: str) -> Intrinsics:
                       (data["image_width"], data["image_height"]))
 
 
-def _read_opencv(path: Path, field: str) -> Intrinsics:
-    storage = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
+def write_hand_eye(path: Path, R: np.ndarray, t: np.ndarray) -> None:
+    """``path``: the camera's pose in the flange frame (rotation ``R``, translation ``t``)."""
+    storage = cv2.FileStorage(str(path), cv2.FILE_STORAGE_WRITE)
     try:
-        def node(key):
-            entry = storage.getNode(key)
-            if entry.empty():
-                raise FieldError(field, f"{path} lacks {key}")
-            return entry
+        storage.write("R", np.asarray(R, dtype=float).reshape(3, 3))
+        storage.write("t", np.asarray(t, dtype=float).reshape(3, 1))
+    finally:
+        storage.release()
 
+
+def read_hand_eye(path: Path, field: str) -> tuple[np.ndarray, np.ndarray]:
+    """(R, t) of a ``hand_eye.yaml``; a file that cannot be read, lacks a key or whose R is
+    not a rotation raises a FieldError naming ``field``, the file and the key."""
+    path = Path(path)
+    if not path.is_file():
+        raise FieldError(field, f"cannot read {path} (no such file)")
+    node = _storage_reader(path, field)
+    try:
+        R = _array(node("R").mat(), (3, 3), path, "R", field)
+        t = _array(node("t").mat(), (3, 1), path, "t", field).ravel()
+    finally:
+        node.storage.release()
+    if not (np.allclose(R.T @ R, np.eye(3), atol=1e-6) and np.linalg.det(R) > 0):
+        raise FieldError(field, f"{path}: R must be a rotation matrix")
+    return R, t
+
+
+def _storage_reader(path: Path, field: str):
+    """A function from a key to its FileStorage node in ``path`` (a missing key raises a
+    FieldError naming ``field``, the file and the key); its ``storage`` to release."""
+    try:
+        storage = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
+    except cv2.error:
+        raise FieldError(field, f"{path} is not an OpenCV FileStorage file") from None
+
+    def node(key):
+        entry = storage.getNode(key)
+        if entry.empty():
+            raise FieldError(field, f"{path} lacks {key}")
+        return entry
+
+    node.storage = storage
+    return node
+
+
+def _read_opencv(path: Path, field: str) -> Intrinsics:
+    node = _storage_reader(path, field)
+    try:
         K = _array(node("camera_matrix").mat(), (3, 3), path, "camera_matrix", field)
         distortion = _array(node("distortion_coefficients").mat(), None, path,
                             "distortion_coefficients", field)
         size = (int(node("image_width").real()), int(node("image_height").real()))
     finally:
-        storage.release()
+        node.storage.release()
     return Intrinsics(K, _five(distortion), size)
 
 

@@ -23,6 +23,7 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.systems.framework import DiagramBuilder
 
+from cameras.calibration_files import write_hand_eye
 from cameras.chessboard import Chessboard
 from cameras.rendering import add_rendered_camera
 from diagrams.calibration import EDGE_MARGIN_PX, SUPERSAMPLING, averaged, supersampled
@@ -111,10 +112,7 @@ def calibrate_hand_eye(scenario: EyeInHandScenario, poses: int, out: Path, seed:
             "translation_error_mm": 1e3 * float(np.linalg.norm(error.translation())),
             "rotation_error_deg": math.degrees(error.rotation().ToAngleAxis().angle())}
     out.mkdir(parents=True, exist_ok=True)
-    storage = cv2.FileStorage(str(out / "hand_eye.yaml"), cv2.FILE_STORAGE_WRITE)
-    storage.write("R", np.array(estimates[method]["R"]))
-    storage.write("t", np.array(estimates[method]["t"]).reshape(3, 1))
-    storage.release()
+    write_hand_eye(out / "hand_eye.yaml", estimates[method]["R"], estimates[method]["t"])
     report = {"poses": poses, "poses_used": used, "poses_rejected": rejected, "seed": seed,
               "method": method, "joint_noise_deg": joint_noise_deg,
               "true_X_FC": {"R": truth.rotation().matrix().tolist(),

@@ -222,3 +222,25 @@ def test_bad_hand_eye_input_is_one_line(tmp_path, capsys, arguments, message):
     assert main(["calibrate-hand-eye", *arguments, "--out", str(tmp_path / "h")]) == 2
     err = capsys.readouterr().err.strip()
     assert message in err and len(err.splitlines()) == 1
+
+
+def test_a_hand_eye_file_is_the_mount_the_controller_believes(tmp_path, capsys):
+    """The hand_eye.yaml that calibrate-hand-eye writes, given as controller.camera_mount:
+    {file: ...}, is that mount, to 1e-12, and the run saves the values it ran with."""
+    from cameras.calibration_files import write_hand_eye
+    from diagrams.notebook import load_scenario
+    from pydrake.math import RollPitchYaw, RotationMatrix
+
+    R = RollPitchYaw(np.radians([1.0, -2.0, 93.0])).ToRotationMatrix().matrix()
+    write_hand_eye(tmp_path / "hand_eye.yaml", R, [0.001, -0.002, 0.051])
+    scenario = load_scenario("eye-in-hand", text=yaml.safe_dump(
+        {"controller": {"camera_mount": {"file": str(tmp_path / "hand_eye.yaml")}}}))
+    X_FC = scenario.controller.camera_mount.GetDeterministicValue()
+    np.testing.assert_allclose(X_FC.rotation().matrix(), R, atol=1e-12)
+    np.testing.assert_allclose(X_FC.translation(), [0.001, -0.002, 0.051], atol=1e-15)
+    (tmp_path / "bad.yaml").write_text("%YAML:1.0\n---\nR: !!opencv-matrix\n   rows: 3\n"
+                                       "   cols: 3\n   dt: d\n   data: [1, 0, 0, 0, 1, 0, 0, 0, 1]\n")
+    text = yaml.safe_dump({"controller": {"camera_mount": {"file": str(tmp_path / "bad.yaml")}}})
+    assert main(["eye-in-hand", "--scenario-text", text, "-q"]) == 2
+    assert f"controller.camera_mount.file: {tmp_path / 'bad.yaml'} lacks t" in \
+        capsys.readouterr().err

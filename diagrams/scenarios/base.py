@@ -10,10 +10,13 @@ a built-in scenario file, ``--config FILE``, ``--scenario-text 'YAML'``, then do
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import yaml
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
+from pydrake.math import RollPitchYaw, RotationMatrix
 from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 
+from cameras.calibration_files import read_hand_eye
 from diagrams.scenarios.checks import check_yaml, read_text
 from ibvs.validation import FieldError, require_at_most, require_choice, require_non_negative, require_positive
 
@@ -55,7 +58,7 @@ def merge_yaml(scenario: Scenario, text: str | None = None, filename: str | Path
     source = str(filename) if filename is not None else origin
     if filename is not None:
         text = read_text(Path(filename), origin)
-    text = undotted(text, source)
+    text = with_mount_file_read(undotted(text, source))
     check_yaml(type(scenario), text, source)
     try:
         return yaml_load_typed(schema=type(scenario), data=text, defaults=scenario)
@@ -75,6 +78,37 @@ def undotted(text: str, source: str) -> str:
             isinstance(key, yaml.ScalarNode) and "." in key.value for key, _ in root.value):
         return text
     root.value = nest_keys(root.value, source)
+    return yaml.serialize(root)
+
+
+def with_mount_file_read(text: str) -> str:
+    """The YAML ``text`` with ``controller.camera_mount: {file: PATH}`` replaced by the mount
+    the hand_eye.yaml at PATH holds (``translation``, ``rotation`` as roll-pitch-yaw degrees),
+    so that the scenario, saved, holds the values it ran with."""
+    try:
+        root = yaml.compose(text)
+    except yaml.YAMLError:
+        return text  # check_yaml names the problem
+    mount = root
+    for name in ("controller", "camera_mount"):
+        if not isinstance(mount, yaml.MappingNode):
+            return text
+        mount = next((value for key, value in mount.value
+                      if isinstance(key, yaml.ScalarNode) and key.value == name), None)
+    if not isinstance(mount, yaml.MappingNode):
+        return text
+    keys = [key.value for key, _ in mount.value if isinstance(key, yaml.ScalarNode)]
+    if "file" not in keys:
+        return text
+    if len(keys) > 1:
+        raise FieldError("controller.camera_mount", "give file or translation and rotation, "
+                         f"not both (got {', '.join(keys)})")
+    path = next(value for key, value in mount.value if key.value == "file")
+    R, t = read_hand_eye(Path(str(path.value)), "controller.camera_mount.file")
+    rpy = np.degrees(RollPitchYaw(RotationMatrix(R)).vector())
+    numbers = [", ".join(repr(float(v)) for v in vector) for vector in (t, rpy)]
+    values = yaml.compose(f"translation: [{numbers[0]}]\nrotation: !Rpy {{deg: [{numbers[1]}]}}")
+    mount.value = values.value
     return yaml.serialize(root)
 
 
