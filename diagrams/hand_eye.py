@@ -1,13 +1,15 @@
-"""Hand-eye calibration simulated end to end: the scenario's arm moves its camera to seeded
-postures around its initial one, each looking at a chessboard fixed in the world; each board
-pose comes from PnP (``cv2.solvePnP``) on the corners OpenCV finds, with the intrinsics the
-controller believes; each flange pose from the arm's forward kinematics at the joint angles the
-encoders read (with optional noise); ``cv2.calibrateHandEye`` estimates X_FC, the camera's pose
-in the flange frame, by each of its methods.
+"""Hand-eye calibration simulated end to end: the scenario's arm moves to seeded postures
+around its initial one, its camera on the flange looking at a chessboard fixed in the world
+(eye-in-hand), or the board on its flange in the view of the camera fixed in the world
+(eye-to-hand); each board pose comes from PnP (``cv2.solvePnP``) on the corners OpenCV finds,
+with the intrinsics the controller believes; each flange pose from the arm's forward kinematics
+at the joint angles the encoders read (with optional noise); ``cv2.calibrateHandEye`` estimates
+by each of its methods the camera's pose in the flange frame X_FC (eye-in-hand) or, given the
+inverse flange poses, in the world X_WC (eye-to-hand).
 
 Two plants share the arm: one with the board welded where the camera sees it at the initial
-posture (it renders, the scenario's rendered camera on the flange with its lens), one of the
-arm alone (its kinematics).
+posture (it renders, the scenario's rendered camera with its lens), one of the arm alone (its
+kinematics).
 """
 
 from __future__ import annotations
@@ -43,11 +45,8 @@ FILES = ("hand_eye.yaml", "calibration.json")
 def calibrate_hand_eye(scenario: EyeInHandScenario, poses: int, out: Path, seed: int = 0,
                        method: str = "tsai", joint_noise_deg: float = 0.0,
                        board: Chessboard = Chessboard()) -> dict:
-    """Calibrates X_FC from ``poses`` postures, writes FILES into ``out`` (the estimate of
-    ``method``); returns the report (calibration.json's)."""
-    if scenario.camera_placement != "eye-in-hand":
-        raise FieldError("camera_placement", "calibrate-hand-eye calibrates a camera on the "
-                         f"flange: eye-in-hand (got {scenario.camera_placement})")
+    """Calibrates X_FC (eye-to-hand: X_WC) from ``poses`` postures, writes FILES into ``out``
+    (the estimate of ``method``); returns the report (calibration.json's)."""
     if method not in METHODS:
         raise FieldError("--method", f"must be one of {', '.join(METHODS)} (got {method})")
     if poses < MIN_POSES:
@@ -61,18 +60,30 @@ def calibrate_hand_eye(scenario: EyeInHandScenario, poses: int, out: Path, seed:
     camera = scenario.camera.model()
     context = kinematics.CreateDefaultContext()
 
-    def camera_pose(q) -> RigidTransform:
+    def flange_pose(q) -> RigidTransform:
         kinematics.SetPositions(context, q)
-        return arm.tool.CalcPoseInWorld(context)
+        return arm.flange.CalcPoseInWorld(context)
 
-    X_WB = camera_pose(q0) @ board_in_view(board, camera)
-    postures = draw_postures(kinematics, arm, q0, X_WB, board, scenario, poses, seed,
-                             camera_pose)
+    lo, hi = board.extent()
+    if resolved.eye_to_hand:  # the board's centre at the target's origin, on the flange
+        X_FB = resolved.X_FT @ RigidTransform([*(-(lo + hi) / 2), 0.0])
+
+        def board_in_camera(q) -> RigidTransform:
+            return resolved.X_WC.InvertAndCompose(flange_pose(q) @ X_FB)
+        board_pose, truth = X_FB, resolved.X_WC
+    else:
+        X_WB = flange_pose(q0) @ resolved.X_FC @ board_in_view(board, camera)
+
+        def board_in_camera(q) -> RigidTransform:
+            return (flange_pose(q) @ resolved.X_FC).InvertAndCompose(X_WB)
+        board_pose, truth = X_WB, resolved.X_FC
+    postures = draw_postures(kinematics, arm, q0, board_in_camera, board, scenario, poses,
+                             seed)
     if len(postures) < poses:
         raise FieldError("--poses", f"only {len(postures)} postures within "
                          f"{JOINT_SPREAD_RAD} rad of the initial one see the whole board "
                          f"(asked {poses})")
-    images = render_postures(scenario, resolved, board, X_WB, postures)
+    images = render_postures(scenario, resolved, board, board_pose, postures)
     believed = resolved.believed
     K = np.array([[believed.fx, 0, believed.cx], [0, believed.fy, believed.cy], [0, 0, 1]])
     distortion = np.asarray(resolved.believed_distortion, dtype=float)
@@ -91,6 +102,8 @@ def calibrate_hand_eye(scenario: EyeInHandScenario, poses: int, out: Path, seed:
                             rng.normal(0.0, math.radians(joint_noise_deg), len(q)), 0.0)
         kinematics.SetPositions(context, read)
         X_WF = arm.flange.CalcPoseInWorld(context)
+        if resolved.eye_to_hand:  # OpenCV's eye-to-hand form: the base in the flange's frame
+            X_WF = X_WF.inverse()
         motions["R_WF"].append(X_WF.rotation().matrix())
         motions["p_WF"].append(X_WF.translation())
         motions["R_CB"].append(cv2.Rodrigues(rvec)[0])
@@ -100,23 +113,23 @@ def calibrate_hand_eye(scenario: EyeInHandScenario, poses: int, out: Path, seed:
         raise FieldError("--poses", f"the board was found in {len(used)} of {poses} "
                          f"postures; hand-eye calibration needs {MIN_POSES}")
     require_two_rotation_axes(motions["R_WF"])
-    truth = resolved.X_FC
     estimates = {}
     for name, flag in METHODS.items():
         R, t = cv2.calibrateHandEye(motions["R_WF"], motions["p_WF"], motions["R_CB"],
                                     motions["p_CB"], method=flag)
-        X_FC = RigidTransform(RotationMatrix(orthonormal(R)), t.ravel())
-        error = truth.InvertAndCompose(X_FC)
+        X = RigidTransform(RotationMatrix(orthonormal(R)), t.ravel())
+        error = truth.InvertAndCompose(X)
         estimates[name] = {
-            "R": X_FC.rotation().matrix().tolist(), "t": X_FC.translation().tolist(),
+            "R": X.rotation().matrix().tolist(), "t": X.translation().tolist(),
             "translation_error_mm": 1e3 * float(np.linalg.norm(error.translation())),
             "rotation_error_deg": math.degrees(error.rotation().ToAngleAxis().angle())}
     out.mkdir(parents=True, exist_ok=True)
     write_hand_eye(out / "hand_eye.yaml", estimates[method]["R"], estimates[method]["t"])
     report = {"poses": poses, "poses_used": used, "poses_rejected": rejected, "seed": seed,
               "method": method, "joint_noise_deg": joint_noise_deg,
-              "true_X_FC": {"R": truth.rotation().matrix().tolist(),
-                            "t": truth.translation().tolist()},
+              "estimated": "X_WC" if resolved.eye_to_hand else "X_FC",
+              "truth": {"R": truth.rotation().matrix().tolist(),
+                        "t": truth.translation().tolist()},
               "methods": estimates}
     (out / "calibration.json").write_text(json.dumps(report, indent=2) + "\n")
     return report
@@ -130,11 +143,11 @@ def board_in_view(board: Chessboard, camera) -> RigidTransform:
     return RigidTransform([*(-(lo + hi) / 2), distance])
 
 
-def draw_postures(kinematics, arm, q0, X_WB, board, scenario, count: int, seed: int,
-                  camera_pose) -> list[np.ndarray]:
+def draw_postures(kinematics, arm, q0, board_in_camera, board, scenario, count: int,
+                  seed: int) -> list[np.ndarray]:
     """Up to ``count`` postures (seeded), each arm joint within JOINT_SPREAD_RAD of q0 and
-    its limits, from which the true camera sees every corner EDGE_MARGIN_PX inside the image
-    and the board's face."""
+    its limits, in which the true camera sees every corner EDGE_MARGIN_PX inside the image
+    and the board's face (``board_in_camera(q)``: X_CB)."""
     rng = np.random.default_rng(seed)
     moving = arm_positions(kinematics, arm)
     lower, upper = kinematics.GetPositionLowerLimits(), kinematics.GetPositionUpperLimits()
@@ -148,7 +161,7 @@ def draw_postures(kinematics, arm, q0, X_WB, board, scenario, count: int, seed: 
             break
         q = np.clip(q0 + np.where(moving, rng.uniform(-JOINT_SPREAD_RAD, JOINT_SPREAD_RAD,
                                                       len(q0)), 0.0), lower, upper)
-        X_CB = camera_pose(q).InvertAndCompose(X_WB)
+        X_CB = board_in_camera(q)
         R, p = X_CB.rotation().matrix(), X_CB.translation()
         pixels, _ = cv2.projectPoints(corners, cv2.Rodrigues(R)[0], p, K, lens)
         pixels = pixels.reshape(-1, 2)
@@ -160,19 +173,25 @@ def draw_postures(kinematics, arm, q0, X_WB, board, scenario, count: int, seed: 
     return postures
 
 
-def render_postures(scenario, resolved, board: Chessboard, X_WB: RigidTransform, postures
-                    ) -> list[np.ndarray]:
-    """The rendered camera's images from each posture: the arm (its meshes) and the board."""
+def render_postures(scenario, resolved, board: Chessboard, board_pose: RigidTransform,
+                    postures) -> list[np.ndarray]:
+    """The rendered camera's images in each posture: the arm (its meshes) and the board,
+    welded at ``board_pose`` to the world (eye-in-hand: X_WB) or to the flange (X_FB)."""
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
     arm = add_robot(plant, resolved.robot, resolved.X_FC)
     (model,) = Parser(plant).AddModelsFromString(board.sdf(), "sdf")
-    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("board", model), X_WB)
+    plant.WeldFrames(arm.flange if resolved.eye_to_hand else plant.world_frame(),
+                     plant.GetFrameByName("board", model), board_pose)
     plant.Finalize()
-    camera = add_rendered_camera(
-        builder, scene_graph, supersampled(scenario.camera, SUPERSAMPLING),
-        plant.GetBodyFrameIdOrThrow(arm.tool.body().index()),
-        arm.tool.GetFixedPoseInBodyFrame(), 1.0, False)
+    if resolved.eye_to_hand:
+        parent, X_PC = scene_graph.world_frame_id(), resolved.X_WC
+    else:
+        parent = plant.GetBodyFrameIdOrThrow(arm.tool.body().index())
+        X_PC = arm.tool.GetFixedPoseInBodyFrame()
+    camera = add_rendered_camera(builder, scene_graph,
+                                 supersampled(scenario.camera, SUPERSAMPLING), parent, X_PC,
+                                 1.0, False)
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
     plant_context = plant.GetMyMutableContextFromRoot(context)

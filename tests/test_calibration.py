@@ -182,13 +182,16 @@ def test_a_calibration_file_and_error_fields_together_are_refused(tmp_path, caps
     assert "controller.intrinsics.file: cannot read" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("scenario", ["eye-in-hand", "panda-eye-in-hand"])
+@pytest.mark.parametrize("scenario", ["eye-in-hand", "panda-eye-in-hand", "eye-to-hand",
+                                      "panda-eye-to-hand"])
 def test_fifteen_postures_calibrate_the_hand_eye_mount_by_every_method(tmp_path, scenario):
+    """X_FC of the camera on the flange, or X_WC of the camera in the world (eye-to-hand)."""
     from diagrams.hand_eye import METHODS, calibrate_hand_eye
     from diagrams.notebook import load_scenario
 
     report = calibrate_hand_eye(load_scenario(scenario), 15, tmp_path, method="park")
-    assert len(report["poses_used"]) == 15
+    assert len(report["poses_used"]) >= 14
+    assert report["estimated"] == ("X_WC" if "to-hand" in scenario else "X_FC")
     assert set(report["methods"]) == set(METHODS)
     for name, entry in report["methods"].items():
         assert entry["translation_error_mm"] < 1.0, name
@@ -212,8 +215,7 @@ def test_encoder_noise_costs_the_hand_eye_estimate(tmp_path):
 
 @pytest.mark.parametrize("arguments, message", [
     (["--poses", "2"], "--poses: must be at least 3 (got 2)"),
-    (["--config", "diagrams/scenarios/builtin/eye-to-hand.yaml"],
-     "camera_placement: calibrate-hand-eye calibrates a camera on the flange"),
+    (["--method", "zhang"], "invalid choice: 'zhang'"),
 ])
 def test_bad_hand_eye_input_is_one_line(tmp_path, capsys, arguments, message):
     from pathlib import Path

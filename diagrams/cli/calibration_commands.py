@@ -2,8 +2,9 @@
 chessboard (diagrams.calibration). Prints the RMS reprojection error and each parameter's
 estimate against the truth, and writes camera.yaml (OpenCV), camera_info.yaml (ROS),
 calibration.json and the figures into `--out`. `ibvs-sim calibrate-hand-eye`: the camera's
-mount on the arm's flange calibrated from postures looking at a chessboard
-(diagrams.hand_eye); prints each method's error, writes hand_eye.yaml and calibration.json.
+mount on the arm's flange (eye-to-hand: its pose in the world) calibrated from postures with a
+chessboard in view (diagrams.hand_eye); prints each method's error, writes hand_eye.yaml and
+calibration.json.
 Exit status 0, or 2 on bad input (too few views or postures: `--views`, `--poses`).
 """
 
@@ -30,8 +31,8 @@ def add_commands(subparsers) -> None:
     add_study_folder_options(command, "calibrate-camera", "the calibration")
     command.set_defaults(run=run_calibration)
     command = subparsers.add_parser(
-        "calibrate-hand-eye", help="calibrate the camera's mount on the flange from arm "
-        "postures looking at a chessboard (OpenCV's calibrateHandEye)")
+        "calibrate-hand-eye", help="calibrate the camera's mount on the flange (eye-to-hand: "
+        "its pose in the world) from arm postures (OpenCV's calibrateHandEye)")
     add_scenario_options(command)
     command.add_argument("--poses", type=int, default=15,
                          help="arm postures to calibrate from (default 15)")
@@ -68,8 +69,8 @@ def run_hand_eye(args) -> int:
                        lambda folder: any((folder / name).exists() for name in hand_eye.FILES))
     report = hand_eye.calibrate_hand_eye(scenario, args.poses, out, args.seed, args.method,
                                          args.joint_noise_deg)
-    print(f"{len(report['poses_used'])} of {report['poses']} postures used; X_FC against the "
-          "true mount:")
+    print(f"{len(report['poses_used'])} of {report['poses']} postures used; "
+          f"{report['estimated']} against the truth:")
     for name, entry in report["methods"].items():
         mark = "  (hand_eye.yaml)" if name == report["method"] else ""
         print(f"  {name:<11}{entry['translation_error_mm']:8.3f} mm "
