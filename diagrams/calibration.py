@@ -59,7 +59,6 @@ def view_poses(truth: Intrinsics, board: Chessboard, count: int, seed: int
     lo, hi = board.extent()
     width_m = float(hi[0] - lo[0])
     centre_B = np.array([*(lo + hi) / 2, 0.0])
-    corners = board.object_points()
     (width, height), K = truth.size, truth.K
     poses = []
     for _ in range(200 * count):
@@ -73,14 +72,23 @@ def view_poses(truth: Intrinsics, board: Chessboard, count: int, seed: int
         ray = np.linalg.solve(K, [u, v, 1.0])
         p_CB = distance * ray / np.linalg.norm(ray) - R_CB.matrix() @ centre_B
         X_CB = RigidTransform(R_CB, p_CB)
-        pixels, _ = cv2.projectPoints(corners, cv2.Rodrigues(R_CB.matrix())[0], p_CB, K,
-                                      truth.distortion)
-        pixels = pixels.reshape(-1, 2)
-        inside = np.all((pixels >= EDGE_MARGIN_PX) & (pixels <= np.array(truth.size) - 1
-                                                      - EDGE_MARGIN_PX))
-        if inside and (R_CB.matrix() @ [0, 0, 1]) @ p_CB > 0:  # z_B points away: face seen
+        if shows_board(truth, board, X_CB):
             poses.append(X_CB)
     return poses
+
+
+def shows_board(truth: Intrinsics, board: Chessboard, X_CB: RigidTransform) -> bool:
+    """Whether the true camera sees the board at X_CB whole: every inner corner in front of
+    it and at least EDGE_MARGIN_PX inside the image through its lens, and the board's face
+    towards it (z_B pointing away)."""
+    R, p = X_CB.rotation().matrix(), X_CB.translation()
+    corners = board.object_points()
+    if not (np.all(corners @ R[2] + p[2] > 0) and (R @ [0, 0, 1]) @ p > 0):
+        return False
+    pixels, _ = cv2.projectPoints(corners, cv2.Rodrigues(R)[0], p, truth.K, truth.distortion)
+    pixels = pixels.reshape(-1, 2)
+    return bool(np.all((pixels >= EDGE_MARGIN_PX)
+                       & (pixels <= np.array(truth.size) - 1 - EDGE_MARGIN_PX)))
 
 
 def render_views(config: CameraConfig, board: Chessboard, poses,

@@ -28,7 +28,8 @@ from pydrake.systems.framework import DiagramBuilder
 from cameras.calibration_files import write_hand_eye
 from cameras.chessboard import Chessboard
 from cameras.rendering import add_rendered_camera
-from diagrams.calibration import EDGE_MARGIN_PX, SUPERSAMPLING, averaged, supersampled
+from diagrams.calibration import (SUPERSAMPLING, averaged, shows_board, supersampled,
+                                  true_intrinsics)
 from diagrams.plants.robots import add_robot, arm_positions
 from diagrams.scenarios.eye_in_hand import EyeInHandScenario, initial_posture
 from ibvs.validation import FieldError, require_non_negative
@@ -146,29 +147,19 @@ def board_in_view(board: Chessboard, camera) -> RigidTransform:
 def draw_postures(kinematics, arm, q0, board_in_camera, board, scenario, count: int,
                   seed: int) -> list[np.ndarray]:
     """Up to ``count`` postures (seeded), each arm joint within JOINT_SPREAD_RAD of q0 and
-    its limits, in which the true camera sees every corner EDGE_MARGIN_PX inside the image
-    and the board's face (``board_in_camera(q)``: X_CB)."""
+    its limits, in which the true camera sees the whole board (``shows_board``;
+    ``board_in_camera(q)``: X_CB)."""
     rng = np.random.default_rng(seed)
     moving = arm_positions(kinematics, arm)
     lower, upper = kinematics.GetPositionLowerLimits(), kinematics.GetPositionUpperLimits()
-    camera = scenario.camera.model()
-    K = np.array([[camera.fx, 0, camera.cx], [0, camera.fy, camera.cy], [0, 0, 1]])
-    lens = np.asarray(scenario.camera.distortion or np.zeros(5), dtype=float)
-    corners = board.object_points()
+    truth = true_intrinsics(scenario.camera)
     postures = []
     for _ in range(200 * count):
         if len(postures) == count:
             break
         q = np.clip(q0 + np.where(moving, rng.uniform(-JOINT_SPREAD_RAD, JOINT_SPREAD_RAD,
                                                       len(q0)), 0.0), lower, upper)
-        X_CB = board_in_camera(q)
-        R, p = X_CB.rotation().matrix(), X_CB.translation()
-        pixels, _ = cv2.projectPoints(corners, cv2.Rodrigues(R)[0], p, K, lens)
-        pixels = pixels.reshape(-1, 2)
-        inside = np.all((pixels >= EDGE_MARGIN_PX)
-                        & (pixels <= np.array([camera.width, camera.height]) - 1
-                           - EDGE_MARGIN_PX))
-        if inside and (R @ [0, 0, 1]) @ p > 0 and np.all(p[2] + corners @ R[2] > 0):
+        if shows_board(truth, board, board_in_camera(q)):
             postures.append(q)
     return postures
 
