@@ -81,10 +81,15 @@ class Chessboard:
 </sdf>
 """
 
-    def find_corners(self, rgb: np.ndarray) -> np.ndarray | None:
-        """The inner corners in the image ``rgb`` (rows, cols, 3) uint8, pixels (N, 2) in
-        ``object_points``' order, refined to a tenth of a pixel by cv2.cornerSubPix; None
-        where the whole pattern is not found."""
+    def describe(self) -> dict:
+        """What calibration.json says of the board."""
+        return {"kind": "chessboard", "columns": self.columns, "rows": self.rows,
+                "square_m": self.square}
+
+    def find_corners(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """The inner corners in the image ``rgb`` (rows, cols, 3) uint8, refined to a tenth
+        of a pixel by cv2.cornerSubPix: (p_BP (N, 3), pixels (N, 2)), ``object_points`` and
+        where each is seen; None where the whole pattern is not found."""
         grey = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
         found, corners = cv2.findChessboardCorners(
             grey, (self.columns, self.rows),
@@ -95,7 +100,9 @@ class Chessboard:
             cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 50, 1e-3))
         corners = corners.reshape(-1, 2)
         # OpenCV may list the corners from either end of the pattern: start at object point 0.
-        return corners[::-1].copy() if self._reversed(grey, corners) else corners
+        if self._reversed(grey, corners):
+            corners = corners[::-1].copy()
+        return self.object_points(), corners
 
     def _reversed(self, grey: np.ndarray, corners: np.ndarray) -> bool:
         """Whether OpenCV listed the corners from the far end: the square diagonally outside

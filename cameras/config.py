@@ -109,15 +109,44 @@ class CameraConfig:
 
 
 @dataclass
+class SimulatedCalibration:
+    """A calibration for the controller to believe (YAML ``controller.intrinsics.calibration``):
+    the camera's intrinsics and lens as ``ibvs-sim calibrate-camera`` estimates them from
+    ``views`` rendered views of its ``board`` (chessboard or charuco), each image pixel with
+    Gaussian noise of ``noise_stddev`` (0-255 levels); the board poses and the noise drawn
+    from ``seed``."""
+
+    views: int = 20
+    noise_stddev: float = 0.0
+    seed: int = 0
+    board: str = "chessboard"
+
+    def validate(self, least_views: int, boards: tuple[str, ...]) -> None:
+        require_choice("board", self.board, boards)
+        for name in ("views", "seed"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or int(value) != value:
+                raise FieldError(name, f"must be an integer (got {value})")
+        if self.views < least_views:
+            raise FieldError("views", f"must be at least {least_views} (got {self.views})")
+        if self.seed < 0:
+            raise FieldError("seed", f"must be >= 0 (got {self.seed})")
+        require_non_negative("noise_stddev", self.noise_stddev)
+        require_at_most("noise_stddev", self.noise_stddev, 255.0)
+
+
+@dataclass
 class BelievedIntrinsics:
     """What the controller believes of the camera's intrinsics (YAML ``controller.intrinsics``):
     each of fx, fy, cx, cy is the camera's unless given as a value, or as a relative error
     (``fx_error: 0.1`` believes fx 10 % larger); ``distortion`` is the camera's unless given.
     ``file``: a calibration file (OpenCV's FileStorage ``camera.yaml`` or ROS's
     ``camera_info.yaml``, as ``ibvs-sim calibrate-camera`` writes them) that gives all of
-    them instead."""
+    them instead. ``calibration``: a calibration simulated for it (`SimulatedCalibration`),
+    which gives them as its file would."""
 
     file: str = ""
+    calibration: Optional[SimulatedCalibration] = None
     fx: Optional[float] = None
     fy: Optional[float] = None
     cx: Optional[float] = None
@@ -128,14 +157,18 @@ class BelievedIntrinsics:
     cy_error: float = 0.0
     distortion: Optional[list[float]] = None
 
+    def values_given(self) -> list[str]:
+        """The fields given as values or errors (what a file or a calibration replaces)."""
+        return [name for name in ("fx", "fy", "cx", "cy", "distortion")
+                if getattr(self, name) is not None] + [
+            f"{name}_error" for name in ("fx", "fy", "cx", "cy") if getattr(self, f"{name}_error")]
+
     def calibrated(self, camera: PinholeCamera):
         """The ``file``'s intrinsics (None without one), for a camera of ``camera``'s size;
         refuses a file given with any other field."""
         if not self.file:
             return None
-        others = [name for name in ("fx", "fy", "cx", "cy", "distortion")
-                  if getattr(self, name) is not None] + [
-            f"{name}_error" for name in ("fx", "fy", "cx", "cy") if getattr(self, f"{name}_error")]
+        others = self.values_given()
         if others:
             raise FieldError("file", f"give a file or {', '.join(others)}, not both")
         intrinsics = read_intrinsics(Path(self.file), "file")

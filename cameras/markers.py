@@ -16,10 +16,7 @@ written once and shared by every process that builds the same board.
 """
 
 import hashlib
-import json
 import math
-import os
-import tempfile
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -29,6 +26,7 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser
 
 from cameras.targets import BOARD_INERTIAL, BOARD_RECESS
+from cameras.textured_face import face_folder
 from ibvs.validation import FieldError, require_finite, require_positive, shown
 
 DICTIONARY_NAMES = tuple(sorted(name for name in dir(cv2.aruco) if name.startswith("DICT_")))
@@ -256,45 +254,13 @@ def _sampled_cover(dark: np.ndarray, marker: MarkerConfig, lo: np.ndarray, ppm: 
 
 
 def board_mesh_folder(board: MarkerBoardConfig) -> Path:
-    """The folder of the board's printed face: ``face.obj`` (a quad on z = 0 facing -z),
-    ``face.mtl`` and ``face.png``; written on first use in a folder named by a hash of the
-    board's look and of the code that draws it, under the system's temporary folder."""
+    """The folder of the board's printed face (`cameras.textured_face.face_folder`), named by
+    a hash of the board's look and of the code that draws it."""
     board.validate()
-    key = json.dumps({"code": hashlib.sha256(Path(__file__).read_bytes()).hexdigest(),
-                      "opencv": cv2.__version__, **asdict(board)}, sort_keys=True)
-    folder = Path(tempfile.gettempdir()) / "ibvs_marker_boards" / hashlib.sha256(
-        key.encode()).hexdigest()[:16]
-    if (folder / "face.obj").exists():
-        return folder
-    folder.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=folder.parent))
-    texture = board_texture(board)
-    cv2.imwrite(str(staging / "face.png"), cv2.cvtColor(texture, cv2.COLOR_RGB2BGR))
-    (staging / "face.mtl").write_text(
-        f"newmtl face\nKd 1 1 1\nd {board.board_rgba[3]:g}\nmap_Kd face.png\n")
-    (x0, y0), (x1, y1) = board.extent()
-    # The texture's row 0 (its top) is v = 1 in OBJ's texture coordinates.
-    (staging / "face.obj").write_text(f"""mtllib face.mtl
-v {x0:.12g} {y0:.12g} 0
-v {x1:.12g} {y0:.12g} 0
-v {x1:.12g} {y1:.12g} 0
-v {x0:.12g} {y1:.12g} 0
-vt 0 1
-vt 1 1
-vt 1 0
-vt 0 0
-vn 0 0 -1
-usemtl face
-f 1/1/1 4/4/1 3/3/1
-f 1/1/1 3/3/1 2/2/1
-""")
-    try:
-        os.rename(staging, folder)
-    except OSError:  # another process wrote the same board first
-        for path in staging.iterdir():
-            path.unlink()
-        staging.rmdir()
-    return folder
+    key = {"code": hashlib.sha256(Path(__file__).read_bytes()).hexdigest(),
+           "opencv": cv2.__version__, **asdict(board)}
+    lo, hi = board.extent()
+    return face_folder("marker_boards", key, board_texture(board), lo, hi, board.board_rgba[3])
 
 
 def marker_board_sdf(board: MarkerBoardConfig, model_name: str = "marker_board") -> str:

@@ -131,10 +131,15 @@ class ColorImageNoise(LeafSystem):
     def _calc(self, context, output):
         clean = self.get_input_port().Eval(context)
         frame = int(round(context.get_time() * self._rate))
-        rng = np.random.default_rng([self._seed, frame])
-        rgb = clean.data[:, :, :3].astype(np.float32)
-        rgb += rng.normal(0.0, self._stddev, rgb.shape).astype(np.float32)
         image = output.get_mutable_value()
         image.resize(clean.width(), clean.height())
-        image.mutable_data[:, :, :3] = np.clip(np.rint(rgb), 0, 255).astype(np.uint8)
+        image.mutable_data[:, :, :3] = with_noise(
+            clean.data[:, :, :3], self._stddev, np.random.default_rng([self._seed, frame]))
         image.mutable_data[:, :, 3] = clean.data[:, :, 3]
+
+
+def with_noise(rgb: np.ndarray, stddev: float, rng: np.random.Generator) -> np.ndarray:
+    """The uint8 image ``rgb`` with Gaussian noise of ``stddev`` (0-255 levels) from ``rng``
+    added to each channel of each pixel, rounded and clipped as a sensor's 8 bits are."""
+    noisy = rgb.astype(np.float32) + rng.normal(0.0, stddev, rgb.shape).astype(np.float32)
+    return np.clip(np.rint(noisy), 0, 255).astype(np.uint8)

@@ -1,194 +1,27 @@
-"""Camera calibration simulated end to end: the scenario's rendered camera (its true
-intrinsics and lens) views a chessboard from seeded poses that cover the image and vary the
-tilt, OpenCV finds and refines the corners, and ``cv2.calibrateCamera`` estimates K and the
-distortion, which are written as OpenCV and ROS files beside what the estimate misses.
-
-The board is a free body of a MultibodyPlant (SceneGraph renders it with RenderEngineVtk); the
-camera is the one the runs use (``cameras.rendering.add_rendered_camera``: its lens and noise
-too), fixed at the world's origin; each view sets the board's pose X_CB and renders.
+"""`ibvs-sim calibrate-camera`'s calibration (`cameras.calibration.calibrate`) with its
+figures: the reprojection error per view, and the image covered by the corners found.
 """
 
 from __future__ import annotations
 
-import json
-import math
-from dataclasses import replace
 from pathlib import Path
 
-import cv2
 import numpy as np
-from pydrake.math import RigidTransform, RollPitchYaw
-from pydrake.multibody.parsing import Parser
-from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
-from pydrake.systems.framework import DiagramBuilder
 
-from cameras.calibration_files import Intrinsics, write_camera_info, write_opencv_yaml
+from cameras.calibration import FILES as DATA_FILES, Board, calibrate
 from cameras.chessboard import Chessboard
 from cameras.config import CameraConfig
-from cameras.lens import check_distortion
-from cameras.rendering import add_rendered_camera
 from diagrams.outputs.plots import DPI, FIGURE_SIZE_PX, agg_figure
-from ibvs.validation import FieldError
 
-MIN_VIEWS = 3  # cv2.calibrateCamera's least for K and the distortion
-MAX_TILT_DEG = 30.0
-MAX_ROLL_DEG = 30.0
-EDGE_MARGIN_PX = 12  # every corner this far inside the image
-SUPERSAMPLING = 3  # rendered pixels per image pixel, along each side
-# What calibrate_camera writes into its folder.
-FILES = ("camera.yaml", "camera_info.yaml", "calibration.json", "reprojection_error.png",
-         "coverage.png")
-
-
-def true_intrinsics(config: CameraConfig) -> Intrinsics:
-    """The camera's own K and lens (what calibration should find)."""
-    camera = config.model()
-    K = np.array([[camera.fx, 0.0, camera.cx], [0.0, camera.fy, camera.cy], [0, 0, 1]])
-    return Intrinsics(K, check_distortion(config.distortion, "camera.distortion"),
-                      (camera.width, camera.height))
-
-
-def view_poses(truth: Intrinsics, board: Chessboard, count: int, seed: int
-               ) -> list[RigidTransform]:
-    """``count`` board poses X_CB (seeded) that put every inner corner at least
-    EDGE_MARGIN_PX inside the image through the true lens, the board's face towards the
-    camera: its centre at a pixel drawn over the whole image, its distance such that it spans
-    0.45 to 0.8 of the image's width, tilted up to MAX_TILT_DEG about its x and y
-    axes and turned up to MAX_ROLL_DEG about its normal."""
-    rng = np.random.default_rng(seed)
-    lo, hi = board.extent()
-    width_m = float(hi[0] - lo[0])
-    centre_B = np.array([*(lo + hi) / 2, 0.0])
-    (width, height), K = truth.size, truth.K
-    poses = []
-    for _ in range(200 * count):
-        if len(poses) == count:
-            break
-        u, v = rng.uniform([0, 0], [width, height])
-        distance = K[0, 0] * width_m / (rng.uniform(0.45, 0.8) * width)
-        rx, ry = np.radians(rng.uniform(-MAX_TILT_DEG, MAX_TILT_DEG, 2))
-        rz = math.radians(rng.uniform(-MAX_ROLL_DEG, MAX_ROLL_DEG))
-        R_CB = RollPitchYaw(rx, ry, rz).ToRotationMatrix()
-        ray = np.linalg.solve(K, [u, v, 1.0])
-        p_CB = distance * ray / np.linalg.norm(ray) - R_CB.matrix() @ centre_B
-        X_CB = RigidTransform(R_CB, p_CB)
-        if shows_board(truth, board, X_CB):
-            poses.append(X_CB)
-    return poses
-
-
-def shows_board(truth: Intrinsics, board: Chessboard, X_CB: RigidTransform) -> bool:
-    """Whether the true camera sees the board at X_CB whole: every inner corner in front of
-    it and at least EDGE_MARGIN_PX inside the image through its lens, and the board's face
-    towards it (z_B pointing away)."""
-    R, p = X_CB.rotation().matrix(), X_CB.translation()
-    corners = board.object_points()
-    if not (np.all(corners @ R[2] + p[2] > 0) and (R @ [0, 0, 1]) @ p > 0):
-        return False
-    pixels, _ = cv2.projectPoints(corners, cv2.Rodrigues(R)[0], p, truth.K, truth.distortion)
-    pixels = pixels.reshape(-1, 2)
-    return bool(np.all((pixels >= EDGE_MARGIN_PX)
-                       & (pixels <= np.array(truth.size) - 1 - EDGE_MARGIN_PX)))
-
-
-def render_views(config: CameraConfig, board: Chessboard, poses,
-                 supersampling: int = SUPERSAMPLING) -> list[np.ndarray]:
-    """The rendered camera's RGB images (rows, cols, 3) of the board at each pose X_CB, each
-    pixel the mean of ``supersampling`` x ``supersampling`` rendered ones (as a sensor's pixel
-    integrates the light over its area; the renderer itself does not anti-alias, and its
-    staircase edges would cost the corners a fifth of a pixel)."""
-    builder = DiagramBuilder()
-    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
-    (model,) = Parser(plant).AddModelsFromString(board.sdf(), "sdf")
-    body = plant.GetBodyByName("board", model)
-    plant.Finalize()
-    camera = add_rendered_camera(builder, scene_graph, supersampled(config, supersampling),
-                                 scene_graph.world_frame_id(), RigidTransform(), 1.0, False)
-    diagram = builder.Build()
-    context = diagram.CreateDefaultContext()
-    plant_context = plant.GetMyMutableContextFromRoot(context)
-
-    def image_at(X_CB):
-        plant.SetFreeBodyPose(plant_context, body, X_CB)
-        return averaged(camera, context, supersampling)
-
-    return [image_at(X_CB) for X_CB in poses]
-
-
-def supersampled(config: CameraConfig, n: int) -> CameraConfig:
-    """The rendered camera of ``config`` with n x n pixels for each of its own (the same
-    field of view: K scaled about the pixel grid's corner)."""
-    camera = config.model()
-    return replace(config, kind="rendered", fov_y_deg=0.0, width=n * camera.width,
-                   height=n * camera.height, fx=n * camera.fx, fy=n * camera.fy,
-                   cx=n * camera.cx + (n - 1) / 2, cy=n * camera.cy + (n - 1) / 2)
-
-
-def averaged(camera, context, n: int) -> np.ndarray:
-    """The RGB image of the supersampled ``camera`` in the diagram's ``context``, each n x n
-    block of pixels averaged into one."""
-    port = camera.color_image
-    image = port.Eval(port.get_system().GetMyContextFromRoot(context)).data[:, :, :3]
-    return cv2.resize(image, None, fx=1 / n, fy=1 / n, interpolation=cv2.INTER_AREA)
+FILES = DATA_FILES + ("reprojection_error.png", "coverage.png")
 
 
 def calibrate_camera(config: CameraConfig, views: int, out: Path, seed: int = 0,
-                     board: Chessboard = Chessboard()) -> dict:
-    """Renders ``views`` views, calibrates, writes FILES into ``out``; returns the report
-    (what calibration.json holds). Too few views, or too few in which the board is found,
-    raise a FieldError naming ``--views``."""
-    board.validate()
-    if views < MIN_VIEWS:
-        raise FieldError("--views", f"must be at least {MIN_VIEWS} (got {views})")
-    truth = true_intrinsics(config)
-    poses = view_poses(truth, board, views, seed)
-    if len(poses) < views:
-        raise FieldError("--views", f"only {len(poses)} board poses fit in a "
-                         f"{truth.size[0]} x {truth.size[1]} image (asked {views})")
-    images = render_views(config, board, poses)
-    found = [board.find_corners(image) for image in images]
-    used = [i for i, corners in enumerate(found) if corners is not None]
-    if len(used) < MIN_VIEWS:
-        raise FieldError("--views", f"the board was found in {len(used)} of {views} views; "
-                         f"calibration needs {MIN_VIEWS}")
-    objects = [board.object_points().astype(np.float32)] * len(used)
-    pixels = [found[i].astype(np.float32) for i in used]
-    # k3 fixed at 0, as ROS's camera_calibration does by default: a lens of ordinary field.
-    rms, K, distortion, _, _, _, _, per_view = cv2.calibrateCameraExtended(
-        objects, pixels, truth.size, None, None, flags=cv2.CALIB_FIX_K3)
-    estimate = Intrinsics(K, distortion.ravel()[:5], truth.size)
-    out.mkdir(parents=True, exist_ok=True)
-    write_opencv_yaml(out / "camera.yaml", estimate)
-    write_camera_info(out / "camera_info.yaml", estimate)
-    report = {
-        "rms_reprojection_error_px": float(rms),
-        "per_view_error_px": {str(i): float(e) for i, e in zip(used, per_view.ravel())},
-        "views": views, "views_used": used,
-        "views_rejected": {str(i): "board not found" for i in range(views) if i not in used},
-        "seed": seed, "board": {"columns": board.columns, "rows": board.rows,
-                                "square_m": board.square},
-        "estimate_vs_truth": estimate_vs_truth(estimate, truth),
-    }
-    (out / "calibration.json").write_text(json.dumps(report, indent=2) + "\n")
-    draw_figures(report, [found[i] for i in used], used, truth.size, out)
-    return report
-
-
-def estimate_vs_truth(estimate: Intrinsics, truth: Intrinsics) -> dict:
-    """Each parameter's estimate, true value and error: relative (%) for fx, fy and the
-    radial k1, k2, in pixels for cx, cy, absolute for the tangential p1, p2 and for k3."""
-    names = {"fx": (0, 0), "fy": (1, 1), "cx": (0, 2), "cy": (1, 2)}
-    values = {name: (float(estimate.K[ij]), float(truth.K[ij])) for name, ij in names.items()}
-    values.update({name: (float(estimate.distortion[i]), float(truth.distortion[i]))
-                   for i, name in enumerate(("k1", "k2", "p1", "p2", "k3"))})
-    report = {}
-    for name, (found, true) in values.items():
-        entry = {"estimate": found, "true": true}
-        if name in ("fx", "fy", "k1", "k2") and true != 0:
-            entry["error_percent"] = 100 * (found - true) / abs(true)
-        else:
-            entry["error" + ("_px" if name in ("cx", "cy") else "")] = found - true
-        report[name] = entry
+                     board: Board = Chessboard()) -> dict:
+    """`calibrate`, and the figures: FILES into ``out``; returns the report."""
+    report, corners = calibrate(config, views, out, seed, board)
+    camera = config.model()
+    draw_figures(report, corners, report["views_used"], (camera.width, camera.height), out)
     return report
 
 

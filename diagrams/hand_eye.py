@@ -25,11 +25,11 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.systems.framework import DiagramBuilder
 
+from cameras.calibration import (SUPERSAMPLING, Board, sensor_image, shows_board, supersampled,
+                                  true_intrinsics)
 from cameras.calibration_files import write_hand_eye
 from cameras.chessboard import Chessboard
 from cameras.rendering import add_rendered_camera
-from diagrams.calibration import (SUPERSAMPLING, averaged, shows_board, supersampled,
-                                  true_intrinsics)
 from diagrams.plants.robots import add_robot, arm_positions
 from diagrams.scenarios.eye_in_hand import EyeInHandScenario, initial_posture
 from ibvs.validation import FieldError, require_non_negative
@@ -45,7 +45,7 @@ FILES = ("hand_eye.yaml", "calibration.json")
 
 def calibrate_hand_eye(scenario: EyeInHandScenario, poses: int, out: Path, seed: int = 0,
                        method: str = "tsai", joint_noise_deg: float = 0.0,
-                       board: Chessboard = Chessboard()) -> dict:
+                       board: Board = Chessboard()) -> dict:
     """Calibrates X_FC (eye-to-hand: X_WC) from ``poses`` postures, writes FILES into ``out``
     (the estimate of ``method``); returns the report (calibration.json's)."""
     if method not in METHODS:
@@ -95,7 +95,7 @@ def calibrate_hand_eye(scenario: EyeInHandScenario, poses: int, out: Path, seed:
         if corners is None:
             rejected[str(k)] = "board not found"
             continue
-        found, rvec, tvec = cv2.solvePnP(board.object_points(), corners, K, distortion)
+        found, rvec, tvec = cv2.solvePnP(*corners, K, distortion)
         if not found:
             rejected[str(k)] = "no PnP solution"
             continue
@@ -136,7 +136,7 @@ def calibrate_hand_eye(scenario: EyeInHandScenario, poses: int, out: Path, seed:
     return report
 
 
-def board_in_view(board: Chessboard, camera) -> RigidTransform:
+def board_in_view(board: Board, camera) -> RigidTransform:
     """X_CB: the board facing the camera on its optical axis, spanning BOARD_SPAN of the
     image's width."""
     lo, hi = board.extent()
@@ -164,7 +164,7 @@ def draw_postures(kinematics, arm, q0, board_in_camera, board, scenario, count: 
     return postures
 
 
-def render_postures(scenario, resolved, board: Chessboard, board_pose: RigidTransform,
+def render_postures(scenario, resolved, board: Board, board_pose: RigidTransform,
                     postures) -> list[np.ndarray]:
     """The rendered camera's images in each posture: the arm (its meshes) and the board,
     welded at ``board_pose`` to the world (eye-in-hand: X_WB) or to the flange (X_FB)."""
@@ -187,11 +187,11 @@ def render_postures(scenario, resolved, board: Chessboard, board_pose: RigidTran
     context = diagram.CreateDefaultContext()
     plant_context = plant.GetMyMutableContextFromRoot(context)
 
-    def image_at(q):
+    def image_at(view: int, q):
         plant.SetPositions(plant_context, q)
-        return averaged(camera, context, SUPERSAMPLING)
+        return sensor_image(camera, context, scenario.camera, view, SUPERSAMPLING)
 
-    return [image_at(q) for q in postures]
+    return [image_at(view, q) for view, q in enumerate(postures)]
 
 
 def require_two_rotation_axes(R_WF: list[np.ndarray]) -> None:

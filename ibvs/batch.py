@@ -30,7 +30,7 @@ from numba import njit, prange
 from ibvs.camera import PinholeCamera
 from ibvs.ibvs_law import INTERACTIONS, MIN_POINTS, IbvsLaw, _pseudo_inverse_solve
 from ibvs.interaction import _interaction_matrix
-from ibvs.rigid_motion import exp_body_twist_into
+from ibvs.rigid_motion import camera_pose_error, exp_body_twist_into
 from ibvs.run_rules import CONVERGED, GOING_ON, MAX_TIME, RUN_STATUSES, judge
 from ibvs.small_matrices import (CERTIFIED_RELATIVE, cholesky_into, smallest_eigenvalue_into,
                                  solve_factored_into, starting_subspace)
@@ -69,6 +69,7 @@ class BatchRun:
     depth_limit: float
     stall_time: float
     stall_tolerance: float
+    p_CP_desired: np.ndarray | None = None  # the target in the camera at the desired pose
 
     def parameters(self) -> tuple:
         """The run's scalars, in the order of PARAMETERS."""
@@ -86,7 +87,9 @@ def simulate_batch(runs: list[BatchRun], threads: int | None = None) -> dict[str
     """Runs every run to its end; returns one array per metric, one entry per run, in order:
     ``status`` (str), ``iterations`` (-1 unless converged), ``samples`` (law steps taken),
     ``sim_time_s``, ``max_depth``, ``min_singular_value``, ``final_error_norm`` and
-    ``final_error_px`` (NaN where the diagram's metric is None) and ``final_visible_points``.
+    ``final_error_px`` (NaN where the diagram's metric is None), ``final_visible_points``,
+    ``final_position_error_m`` and ``final_rotation_error_deg`` (NaN without
+    ``p_CP_desired``).
     ``threads``: numba threads for the runs (default: numba's, the cores)."""
     count = len(runs)
     out = {"status": np.full(count, MAX_TIME, dtype=np.int64),
@@ -95,7 +98,8 @@ def simulate_batch(runs: list[BatchRun], threads: int | None = None) -> dict[str
            "final_visible_points": np.zeros(count, dtype=np.int64),
            **{name: np.full(count, np.nan) for name in (
                "sim_time_s", "max_depth", "min_singular_value", "final_error_norm",
-               "final_error_px")}}
+               "final_error_px", "final_position_error_m", "final_rotation_error_deg")},
+           "R_WC_final": np.zeros((count, 3, 3)), "p_WC_final": np.zeros((count, 3))}
     by_size = {}
     for index, run in enumerate(runs):
         by_size.setdefault(len(run.p_WP), []).append(index)
@@ -122,11 +126,18 @@ def simulate_batch(runs: list[BatchRun], threads: int | None = None) -> dict[str
     finally:
         numba.set_num_threads(previous)
     out["status"] = np.array(RUN_STATUSES, dtype=object)[out["status"]]
+    R_final, p_final = out.pop("R_WC_final"), out.pop("p_WC_final")
+    for index, run in enumerate(runs):
+        p_CP = (run.p_WP - p_final[index]) @ R_final[index]
+        if run.p_CP_desired is not None and np.all(np.isfinite(p_CP)):
+            out["final_position_error_m"][index], out["final_rotation_error_deg"][index] = \
+                camera_pose_error(run.p_CP_desired, p_CP)
     return out
 
 
 RESULTS = ("status", "iterations", "samples", "sim_time_s", "max_depth", "min_singular_value",
-           "final_error_norm", "final_error_px", "final_visible_points")
+           "final_error_norm", "final_error_px", "final_visible_points", "R_WC_final",
+           "p_WC_final")
 
 
 @njit(cache=True, parallel=True)
@@ -137,23 +148,27 @@ def _simulate(p_WP, s_desired, Z_desired, R_WC0, p_WC0, parameters):
     samples = np.empty(count, dtype=np.int64)
     visible_points = np.empty(count, dtype=np.int64)
     values = np.empty((5, count))
+    R_final, p_final = np.empty((count, 3, 3)), np.empty((count, 3))
     for run in prange(count):
         result = _simulate_run(p_WP[run], s_desired[run], Z_desired[run], R_WC0[run],
-                               p_WC0[run], parameters[run])
+                               p_WC0[run], parameters[run], R_final[run], p_final[run])
         status[run], iterations[run], samples[run], visible_points[run] = result[:4]
         values[0, run], values[1, run], values[2, run], values[3, run], values[4, run] = \
             result[4:]
     return (status, iterations, samples, values[0], values[1], values[2], values[3], values[4],
-            visible_points)
+            visible_points, R_final, p_final)
 
 
 @njit(cache=True, fastmath={"contract"}, error_model="numpy")
-def _simulate_run(p_WP, s_desired, Z_desired, R_WC0, p_WC0, prm):
+def _simulate_run(p_WP, s_desired, Z_desired, R_WC0, p_WC0, prm, R_final, p_final):
+    """One run from X_WC0; leaves in ``R_final``, ``p_final`` the pose X_WC of the last
+    sample judged (the diagram's last record)."""
     n = p_WP.shape[0]
     T = prm.period
     interaction = int(prm.interaction)
     L_desired = _interaction_matrix(s_desired, Z_desired)
     R, p = R_WC0.copy(), p_WC0.copy()
+    R_final[:, :], p_final[:] = R_WC0, p_WC0
     s, Z, visible = np.empty(2 * n), np.empty(n), np.empty(n, dtype=np.bool_)
     error = np.empty(2 * n)
     A, b = np.empty((2 * n, 6)), np.empty(2 * n)
@@ -296,6 +311,7 @@ def _simulate_run(p_WP, s_desired, Z_desired, R_WC0, p_WC0, prm):
         converged = seen == n and (px < prm.tolerance_px if prm.tolerance_px > 0
                                    else error_norm < prm.tolerance)
         final_norm, final_px, final_seen = error_norm, px, seen
+        R_final[:, :], p_final[:] = R, p
         # The run-ending rules (ibvs.run_rules), at the instant the monitor judges sample k.
         t = t_monitor - T
         twist_finite = True

@@ -103,3 +103,17 @@ def log_body_twist(R: np.ndarray, p: np.ndarray, dt: float) -> np.ndarray:
     W = skew(w)
     v = p - 0.5 * W @ p + d * W @ (W @ p)
     return np.concatenate([v, w]) / dt
+
+
+def camera_pose_error(p_CP_desired: np.ndarray, p_CP: np.ndarray) -> tuple[float, float]:
+    """How far the camera is from its desired pose, given the target's points (N, 3), N >= 3
+    not collinear, in its frame at the desired pose and now: (the distance between the two
+    camera centres in m, the angle of the rotation between them in degrees). The motion is
+    the least-squares rigid fit p_CP = R p_CP_desired + t (Kabsch), so that it is exact for
+    a rigid target and the same for every engine."""
+    centroid_d, centroid = p_CP_desired.mean(axis=0), p_CP.mean(axis=0)
+    U, _, Vt = np.linalg.svd((p_CP - centroid).T @ (p_CP_desired - centroid_d))
+    R = U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt
+    t = centroid - R @ centroid_d
+    angle = float(np.linalg.norm(theta_u(R)))
+    return float(np.linalg.norm(R.T @ t)), math.degrees(angle)

@@ -133,7 +133,8 @@ def test_the_batch_engine_agrees_with_the_diagram_on_random_scenarios():
         assert close(batch["sim_time_s"][i], metrics["sim_time_s"], 1e-12), where
         assert close(batch["max_depth"][i], metrics["max_depth"], 1e-9), where
         assert close(batch["min_singular_value"][i], metrics["min_singular_value"], 1e-6), where
-        for name in ("final_error_norm", "final_error_px"):
+        for name in ("final_error_norm", "final_error_px", "final_position_error_m",
+                     "final_rotation_error_deg"):
             assert close(batch[name][i], metrics[name], 1e-6), (where, name)
         assert batch["final_visible_points"][i] == metrics["final_visible_points"], where
     assert set(statuses) == set(STATUSES), statuses  # every status was exercised

@@ -14,7 +14,7 @@ import yaml
 from cameras.calibration_files import Intrinsics, read_intrinsics, write_camera_info
 from cameras.chessboard import Chessboard
 from cameras.config import CameraConfig
-from diagrams.calibration import render_views, true_intrinsics, view_poses
+from cameras.calibration import render_views, true_intrinsics, view_poses
 from diagrams.cli.main import main
 from ibvs.validation import FieldError
 
@@ -71,11 +71,12 @@ def test_the_corners_found_are_the_true_cameras_projections():
     poses = view_poses(truth, board, 4, seed=7)
     checked = 0
     for X_CB, image in zip(poses, render_views(config, board, poses)):
-        corners = board.find_corners(image)
-        if corners is None:
+        found = board.find_corners(image)
+        if found is None:
             continue
         checked += 1
-        expected, _ = cv2.projectPoints(board.object_points(),
+        objects, corners = found
+        expected, _ = cv2.projectPoints(objects,
                                         cv2.Rodrigues(X_CB.rotation().matrix())[0],
                                         X_CB.translation(), truth.K, truth.distortion)
         assert np.abs(corners - expected.reshape(-1, 2)).max() < 0.2
@@ -231,7 +232,7 @@ def test_a_hand_eye_file_is_the_mount_the_controller_believes(tmp_path, capsys):
     {file: ...}, is that mount, to 1e-12, and the run saves the values it ran with."""
     from cameras.calibration_files import write_hand_eye
     from diagrams.notebook import load_scenario
-    from pydrake.math import RollPitchYaw, RotationMatrix
+    from pydrake.math import RollPitchYaw
 
     R = RollPitchYaw(np.radians([1.0, -2.0, 93.0])).ToRotationMatrix().matrix()
     write_hand_eye(tmp_path / "hand_eye.yaml", R, [0.001, -0.002, 0.051])
@@ -246,3 +247,207 @@ def test_a_hand_eye_file_is_the_mount_the_controller_believes(tmp_path, capsys):
     assert main(["eye-in-hand", "--scenario-text", text, "-q"]) == 2
     assert f"controller.camera_mount.file: {tmp_path / 'bad.yaml'} lacks t" in \
         capsys.readouterr().err
+
+
+def test_each_view_has_its_own_noise_of_the_asked_deviation():
+    """The camera's noise is on each image pixel (after the supersampled pixels are averaged),
+    a new draw for each view: the image's noise is what `camera.noise_stddev` says."""
+    from cameras.rendering import with_noise
+
+    grey = np.full((200, 300, 3), 128, dtype=np.uint8)
+    noisy = with_noise(grey, 8.0, np.random.default_rng(0)).astype(float) - 128
+    assert noisy.std() == pytest.approx(8.0, rel=0.02) and abs(noisy.mean()) < 0.1
+    config = CameraConfig(fx=600.0, fy=600.0, noise_stddev=8.0)
+    poses = view_poses(true_intrinsics(config), Chessboard(), 2, 0)
+    clean = render_views(CameraConfig(fx=600.0, fy=600.0), Chessboard(), poses[:1] * 2)
+    noisy = render_views(config, Chessboard(), poses[:1] * 2)
+    differences = [image.astype(float) - c for image, c in zip(noisy, clean)]
+    unclipped = (clean[0] > 40) & (clean[0] < 215)
+    assert differences[0][unclipped].std() == pytest.approx(8.0, rel=0.1)
+    assert not np.array_equal(differences[0], differences[1])  # same pose, another draw
+
+
+def scenario_believing(calibration: dict, law: str = "ibvs", **fields):
+    from diagrams.notebook import load_scenario
+
+    return load_scenario("eye-in-hand", {
+        "camera.kind": "synthetic", "camera.distortion": LENS, "controller.law": law,
+        "controller.intrinsics.calibration": calibration, "controller.tolerance": 1e-5,
+        "controller.tolerance_px": 0.01, **fields})
+
+
+def test_a_simulated_calibration_is_made_once_and_believed(tmp_path, monkeypatch):
+    """`controller.intrinsics.calibration` believes what calibrate-camera finds for the
+    camera (its lens too), made the first time in the cache and read from it after; more
+    image noise gives a larger reprojection error."""
+    from cameras.calibration import calibration_folder
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    scenario = scenario_believing({"views": 4, "noise_stddev": 0.0})
+    resolved = scenario.resolve()
+    folder = calibration_folder(scenario.camera, scenario.controller.intrinsics.calibration)
+    assert folder.parent == tmp_path / "ibvs" / "calibrations"
+    report = json.loads((folder / "calibration.json").read_text())
+    estimate = read_intrinsics(folder / "camera.yaml", "file")
+    assert resolved.believed.fx == estimate.K[0, 0] != 600.0
+    assert abs(resolved.believed.fx / 600.0 - 1) < 0.01
+    assert resolved.believed_distortion == tuple(estimate.distortion)
+    assert abs(resolved.believed_distortion[0] / LENS[0] - 1) < 0.2
+    written = (folder / "calibration.json").stat().st_mtime_ns
+    scenario_believing({"views": 4, "noise_stddev": 0.0}).resolve()
+    assert (folder / "calibration.json").stat().st_mtime_ns == written  # from the cache
+    assert not list(folder.parent.glob(".partial-*"))
+    noisy = scenario_believing({"views": 4, "noise_stddev": 64.0})
+    noisy_report = json.loads((calibration_folder(
+        noisy.camera, noisy.controller.intrinsics.calibration) / "calibration.json").read_text())
+    assert noisy_report["rms_reprojection_error_px"] > 2 * report["rms_reprojection_error_px"]
+
+
+def believed_pose_error(scenario) -> tuple[float, float]:
+    """Where a pose-based law ends when it believes the scenario's intrinsics, found without
+    the simulation: the pose X_TC from which the true camera's image of the target (OpenCV's
+    projectPoints through the true lens) gives, to PnP with the believed intrinsics
+    (solvePnP), the desired pose; by the fixed point X <- X E^-1 D (E: the estimate at X)."""
+    from pydrake.math import RigidTransform, RotationMatrix
+    from ibvs.rigid_motion import camera_pose_error
+
+    resolved = scenario.resolve()
+    p_TP, p_CP_desired = resolved.target_points, resolved.desired_p_CP
+
+    def matrix(camera):
+        return np.array([[camera.fx, 0, camera.cx], [0, camera.fy, camera.cy], [0, 0, 1]])
+
+    def estimate(X_TC: RigidTransform) -> RigidTransform:
+        X_CT = X_TC.inverse()
+        pixels, _ = cv2.projectPoints(p_TP, cv2.Rodrigues(X_CT.rotation().matrix())[0],
+                                      X_CT.translation(), matrix(resolved.camera),
+                                      np.array(LENS))
+        _, rvec, tvec = cv2.solvePnP(p_TP, pixels, matrix(resolved.believed),
+                                     np.array(resolved.believed_distortion),
+                                     flags=cv2.SOLVEPNP_ITERATIVE)
+        return RigidTransform(RotationMatrix(cv2.Rodrigues(rvec)[0]), tvec.ravel()).inverse()
+
+    X_TD = scenario.camera_pose_desired.GetDeterministicValue()
+    X_TC = X_TD
+    for _ in range(20):
+        X_TC = X_TC @ estimate(X_TC).InvertAndCompose(X_TD)
+    X_CT = X_TC.inverse()
+    return camera_pose_error(p_CP_desired, p_TP @ X_CT.rotation().matrix().T
+                             + X_CT.translation())
+
+
+@pytest.mark.slow  # six arm runs
+@pytest.mark.parametrize("views, noise", [(4, 64.0), (16, 0.0)])
+def test_calibration_error_moves_the_pose_laws_endpoint_and_not_ibvs(views, noise):
+    """On the arm, believing a calibration: IBVS ends at the desired pose (the desired image is
+    the true camera's), PBVS and 2 1/2-D where the believed camera says the desired pose is,
+    as OpenCV's projection and PnP predict it, to 3 % and 0.02 mm."""
+    from diagrams.notebook import run_scenario
+
+    calibration = {"views": views, "noise_stddev": noise}
+    predicted_m, predicted_deg = believed_pose_error(scenario_believing(calibration, "pbvs"))
+    assert predicted_m > 1e-4  # the calibration is off enough to be measured
+    for law in ("ibvs", "pbvs", "2.5d"):
+        result = run_scenario(scenario_believing(calibration, law))
+        metrics = result.metrics
+        assert metrics["status"] == "converged", law
+        if law == "ibvs":
+            assert metrics["final_position_error_m"] < 2e-5
+            assert metrics["final_rotation_error_deg"] < 3e-3
+        else:
+            assert metrics["final_position_error_m"] == pytest.approx(
+                predicted_m, rel=0.03, abs=2e-5), law
+            assert metrics["final_rotation_error_deg"] == pytest.approx(
+                predicted_deg, rel=0.03, abs=3e-3), law
+
+
+@pytest.mark.parametrize("calibration, message", [
+    ({"views": 2}, "controller.intrinsics.calibration.views: must be at least 3 (got 2)"),
+    ({"views": 4, "noise_stddev": -1.0},
+     "controller.intrinsics.calibration.noise_stddev: must be >= 0"),
+    ({"views": 4.5}, "controller.intrinsics.calibration.views: must be an integer"),
+    ({"seed": -1}, "controller.intrinsics.calibration.seed: must be >= 0 (got -1)"),
+])
+def test_a_bad_simulated_calibration_is_one_line(capsys, calibration, message):
+    text = yaml.safe_dump({"controller": {"intrinsics": {"calibration": calibration}}})
+    assert main(["eye-in-hand", "--camera", "synthetic", "--scenario-text", text, "-q"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1
+
+
+def test_a_simulated_calibration_with_a_file_or_errors_is_refused(capsys):
+    for other in ({"file": "camera.yaml"}, {"fx_error": 0.1}):
+        text = yaml.safe_dump({"controller": {"intrinsics": {"calibration": {"views": 4},
+                                                             **other}}})
+        assert main(["free-camera", "--scenario-text", text, "-q"]) == 2
+        name = next(iter(other))
+        assert f"controller.intrinsics.calibration: give a calibration or {name}, not both" \
+            in capsys.readouterr().err
+
+
+@pytest.mark.slow  # three calibrations and six arm runs on Dask
+def test_the_calibration_to_servo_study_tabulates_calibration_against_pose_error(tmp_path,
+                                                                                capsys):
+    out = tmp_path / "study"
+    assert main(["calibration-to-servo", "--views", "4", "--noise", "0", "--law", "ibvs",
+                 "--law", "pbvs", "--workers", "1", "--out", str(out), "-q"]) == 0
+    rows = json.loads((out / "calibration_to_servo.json").read_text())
+    assert [(row["views"], row["noise_stddev"], row["law"]) for row in rows] == [
+        (4, 0.0, "ibvs"), (4, 0.0, "pbvs")]
+    ibvs, pbvs = rows
+    assert ibvs["runs"] == ibvs["converged"] == pbvs["converged"] == 3  # the three seeds
+    assert ibvs["focal_error_percent_max"] == pbvs["focal_error_percent_max"] > 0
+    assert ibvs["final_position_error_mm_max"] < 0.02  # IBVS reaches the desired image
+    assert pbvs["final_position_error_mm_median"] > 10 * ibvs["final_position_error_mm_max"]
+    table = (out / "calibration_to_servo.md").read_text()
+    assert table in capsys.readouterr().out and table.count("\n") == 4
+    assert (out / "calibration_to_servo.png").stat().st_size > 10_000
+    assert (out / "runs.csv").is_file()  # the sweep's own files beside
+
+
+def test_the_study_refuses_resume_without_a_folder(capsys):
+    assert main(["calibration-to-servo", "--resume"]) == 2
+    assert "--resume: needs --out DIR" in capsys.readouterr().err
+
+
+def test_charuco_corners_are_known_by_id_even_with_part_of_the_board_hidden():
+    """Each ChArUco corner found is the true camera's projection of the corner its id names, to
+    a third of a pixel; with the board's centre on the image's right edge the chessboard is
+    not found at all and the ChArUco board still gives the corners in view."""
+    from cameras.charuco import CharucoBoard
+    from pydrake.math import RigidTransform, RollPitchYaw
+
+    config = CameraConfig(kind="rendered", fx=600.0, fy=600.0, distortion=LENS)
+    truth = true_intrinsics(config)
+
+    def half_out(board) -> RigidTransform:  # facing the camera at 0.5 m, tilted 10 degrees
+        lo, hi = board.extent()
+        centre = np.array([*(lo + hi) / 2, 0.0])
+        R = RollPitchYaw(np.radians([10.0, 0.0, 0.0])).ToRotationMatrix()
+        return RigidTransform(R, [320.0 / 600.0 * 0.5, 0.0, 0.5] - R.matrix() @ centre)
+
+    charuco = CharucoBoard()
+    poses = view_poses(truth, charuco, 3, seed=7) + [half_out(charuco)]
+    for X_CB, image in zip(poses, render_views(config, charuco, poses)):
+        objects, corners = charuco.find_corners(image)
+        expected, _ = cv2.projectPoints(objects, cv2.Rodrigues(X_CB.rotation().matrix())[0],
+                                        X_CB.translation(), truth.K, truth.distortion)
+        assert np.abs(corners - expected.reshape(-1, 2)).max() < 0.35
+    every = len(charuco.object_points())
+    assert 6 <= len(objects) <= every / 2 + 4  # about the half in view
+    chessboard = Chessboard()
+    assert chessboard.find_corners(render_views(config, chessboard,
+                                                [half_out(chessboard)])[0]) is None
+
+
+def test_twenty_views_of_a_charuco_board_calibrate_the_camera(tmp_path):
+    out = tmp_path / "charuco"
+    assert main(["calibrate-camera", "--views", "20", "--board", "charuco", "--out", str(out),
+                 "-q", "--scenario-text", yaml.safe_dump({"camera": {"distortion": LENS}})]) == 0
+    report = json.loads((out / "calibration.json").read_text())
+    errors = report["estimate_vs_truth"]
+    assert abs(errors["fx"]["error_percent"]) < 0.2 and abs(errors["fy"]["error_percent"]) < 0.2
+    assert abs(errors["cx"]["error_px"]) < 1.0 and abs(errors["cy"]["error_px"]) < 1.0
+    assert abs(errors["k1"]["error_percent"]) < 5.0
+    assert report["board"]["kind"] == "charuco" and len(report["views_used"]) >= 18
+    assert read_intrinsics(out / "camera.yaml", "file").size == (640, 480)

@@ -57,6 +57,8 @@ def shortened(command: str) -> str:
         return f"{command} --duration {SHORT}"
     if sub == "sweep" and "--limit" not in words:
         return f"{command} --limit {SWEEP_RUNS}"
+    if sub == "calibration-to-servo" and "--limit" not in words:  # one calibration, two runs
+        return f"{command} --views 4 --noise 0 --limit {SWEEP_RUNS}"
     return command
 
 

@@ -46,6 +46,12 @@ def test_sampled_diagram_matches_the_batch_engine(default_run):
     assert batch["status"][0] == metrics["status"] == "converged"
     assert batch["iterations"][0] == metrics["iterations"]
     assert batch["final_error_norm"][0] == pytest.approx(metrics["final_error_norm"], rel=1e-9)
+    for name in ("final_position_error_m", "final_rotation_error_deg"):
+        assert batch[name][0] == pytest.approx(metrics[name], rel=1e-6, abs=1e-12), name
+    # Converged to 1e-6 in the image: the camera is at its desired pose, to within what that
+    # error allows at 0.5 m (a micrometre, a ten-thousandth of a degree).
+    assert 0 < metrics["final_position_error_m"] < 2e-6
+    assert metrics["final_rotation_error_deg"] < 1e-4
     norms = default_run.series["error_norm"]
     assert norms[-1] < 1e-6 <= norms[-2]  # `iterations` is the first sample below tolerance
     assert np.all(np.diff(norms) < 0)  # monotone decay, as e' = -lambda e promises

@@ -57,6 +57,12 @@ METRICS = {
                               f"{IBVS}, {EXAMPLE_7_5}"),
     "camera_pose_final": Key("object", "X_WC at the last record: translation (m), rpy_deg "
                              "(deg, roll-pitch-yaw)", IBVS),
+    "final_position_error_m": Key("m", "distance of the camera at the last record from its "
+                                  "desired pose relative to the target (null with "
+                                  "desired_features_px)", IBVS),
+    "final_rotation_error_deg": Key("deg", "angle of the rotation between the camera at the "
+                                    "last record and its desired pose (null with "
+                                    "desired_features_px)", IBVS),
     "controller": Key("object", "the law, interaction (L estimate), period (s), gain; "
                       "joint-tracking: the joint controller's name", f"{IBVS}, {TRACKING}"),
     "camera_kind": Key("text", "synthetic or rendered", f"{IBVS}, {EXAMPLE_7_5}"),
@@ -246,7 +252,8 @@ def field_label(column: str) -> str:
 
 # The metrics each row of a sweep's runs.csv holds, in its order (diagrams.sweep.engines).
 RUN_ROW = ("status", "converged", "iterations", "max_depth", "min_singular_value",
-           "final_error_norm", "final_error_px", "sim_time_s", "wall_time_s")
+           "final_error_norm", "final_error_px", "final_position_error_m",
+           "final_rotation_error_deg", "sim_time_s", "wall_time_s")
 
 
 def unit_of(name: str) -> str:

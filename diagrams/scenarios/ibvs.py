@@ -15,6 +15,7 @@ import numpy as np
 from pydrake.common.schema import Transform
 from pydrake.math import RigidTransform
 
+from cameras.calibration import believed_intrinsics
 from cameras.config import BelievedIntrinsics, CameraConfig
 from cameras.feature_extractor import ExtractorSettings
 from cameras.lens import distort_normalized, undistort_pixels
@@ -95,6 +96,8 @@ class ResolvedIbvs:
     target_points: np.ndarray  # p_TP (N, 3): the dots, or the markers' corners
     board_frame: RigidTransform  # X_TB: the dot board's plane (cameras.targets.board_frame)
     desired_px: np.ndarray  # the desired image in the camera's pixels, through its lens (N, 2)
+    # p_CP (N, 3) at camera_pose_desired; None when desired_features_px gives the image
+    desired_p_CP: Optional[np.ndarray]
     law: IbvsLaw
     convergence: ConvergenceTest
     latency_frames: int  # camera.latency in controller periods
@@ -165,8 +168,9 @@ class IbvsScenario(Scenario):
         with fields_of("controller"):
             controller.check_sampling(math.hypot(camera.width, camera.height))
         with fields_of("controller.intrinsics", distortion="controller.intrinsics.distortion"):
-            believed = controller.intrinsics.model(camera)
-            believed_distortion = controller.intrinsics.lens(self.camera.distortion, camera)
+            intrinsics = believed_intrinsics(controller.intrinsics, self.camera)
+            believed = intrinsics.model(camera)
+            believed_distortion = intrinsics.lens(self.camera.distortion, camera)
         require_non_negative("lost_grace_time", self.lost_grace_time)
         if self.camera.kind == "rendered" and controller.period <= 0:
             raise FieldError("controller.period", "must be > 0 with camera.kind rendered (the "
@@ -202,7 +206,8 @@ class IbvsScenario(Scenario):
         return dict(
             scenario=self, camera=camera, distortion=tuple(self.camera.distortion),
             believed=believed, believed_distortion=believed_distortion, target_points=points,
-            board_frame=X_TB, desired_px=desired_px, law=law,
+            board_frame=X_TB, desired_px=desired_px,
+            desired_p_CP=None if self.desired_features_px else p_CP, law=law,
             convergence=ConvergenceTest(believed, s_desired, controller.tolerance, tolerance_px,
                                         on_task_error=controller.law in POSE_LAWS),
             latency_frames=frames, held=held, depth_estimation=estimation, synthetic_lens=lens)

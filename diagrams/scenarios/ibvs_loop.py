@@ -39,6 +39,7 @@ from ibvs.camera import PinholeCamera
 from ibvs.depth_estimation import DEPTH_STATUSES
 from ibvs.ibvs_law import MIN_POINTS, STEP_STATUSES
 from ibvs.pose_laws import POSE_LAWS
+from ibvs.rigid_motion import camera_pose_error
 
 MEASUREMENT_PORTS = ("features", "depths", "visible")
 # Depth sources that measure no depth: the records keep their error.
@@ -286,6 +287,8 @@ class IbvsLoop(Loop):
                 "translation": X_WC.translation(),
                 "rpy_deg": np.degrees(X_WC.rotation().ToRollPitchYaw().vector()),
             },
+            **final_pose_error(self.resolved.desired_p_CP, arrays["p_CP"][-1] if recorded
+                               else None),
             "controller": {"law": scenario.controller.law,
                            "interaction": scenario.controller.interaction,
                            "period": period, "gain": scenario.controller.gain},
@@ -299,6 +302,16 @@ class IbvsLoop(Loop):
             metrics.update(self.extractor.stats(self.extractor.GetMyContextFromRoot(root_context)))
             metrics["detection_error_px"] = detection_error_px(self.camera_model, arrays)
         return metrics
+
+
+def final_pose_error(p_CP_desired, p_CP) -> dict:
+    """``final_position_error_m`` and ``final_rotation_error_deg``: the camera's pose relative
+    to the target at the last record against the desired one (None without a desired pose or
+    a record, or with a non-finite one)."""
+    if p_CP_desired is None or p_CP is None or not np.all(np.isfinite(p_CP)):
+        return {"final_position_error_m": None, "final_rotation_error_deg": None}
+    position, rotation = camera_pose_error(p_CP_desired, p_CP)
+    return {"final_position_error_m": position, "final_rotation_error_deg": rotation}
 
 
 def depth_errors(arrays: dict) -> dict:

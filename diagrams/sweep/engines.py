@@ -61,7 +61,8 @@ def batch_run(scenario: FreeCameraScenario) -> BatchRun:
         period=controller.period, max_time=scenario.max_time, tolerance=controller.tolerance,
         tolerance_px=controller.tolerance_px, lost_grace_time=scenario.lost_grace_time,
         depth_limit=scenario.divergence_depth_factor * float(np.max(law.Z_desired)),
-        stall_time=scenario.stall_time, stall_tolerance=scenario.stall_tolerance)
+        stall_time=scenario.stall_time, stall_tolerance=scenario.stall_tolerance,
+        p_CP_desired=resolved.desired_p_CP)
 
 
 def error_row(error: BaseException) -> dict:
@@ -96,7 +97,7 @@ def batch_task(template, runs: list[tuple[int, dict]], threads: int = 1) -> list
                            if results["iterations"][position] >= 0 else np.nan),
             **{name: float(results[name][position]) for name in (
                 "max_depth", "min_singular_value", "final_error_norm", "final_error_px",
-                "sim_time_s")},
+                "final_position_error_m", "final_rotation_error_deg", "sim_time_s")},
             "wall_time_s": share}
     return [{"run": index, **rows[index]} for index, _ in runs]
 

@@ -1,0 +1,54 @@
+"""A board's printed face for the renderer: RenderEngineVtk textures a mesh through its OBJ
+material (``map_Kd``), so a face is an OBJ quad on z = 0 facing -z, its material and its PNG
+texture, written once in a folder named by a hash of what they show and shared by every
+process that builds the same face.
+"""
+
+import hashlib
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+
+def face_folder(kind: str, key: dict, texture_rgb: np.ndarray, lo, hi, alpha: float = 1.0
+                ) -> Path:
+    """The folder of ``face.obj``, ``face.mtl`` and ``face.png`` for the texture
+    ``texture_rgb`` (rows, cols, 3) uint8 printed over the rectangle [lo, hi] (x, y in m) of
+    z = 0, its row 0 at y = lo[1] and column 0 at x = lo[0]; under the system's temporary
+    folder, in ``ibvs_<kind>`` and named by a hash of ``key`` (what the texture shows and the
+    code that drew it)."""
+    digest = hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
+    folder = Path(tempfile.gettempdir()) / f"ibvs_{kind}" / digest
+    if (folder / "face.obj").exists():
+        return folder
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=folder.parent))
+    cv2.imwrite(str(staging / "face.png"), cv2.cvtColor(texture_rgb, cv2.COLOR_RGB2BGR))
+    (staging / "face.mtl").write_text(f"newmtl face\nKd 1 1 1\nd {alpha:g}\nmap_Kd face.png\n")
+    (x0, y0), (x1, y1) = lo, hi
+    # The texture's row 0 (its top) is v = 1 in OBJ's texture coordinates.
+    (staging / "face.obj").write_text(f"""mtllib face.mtl
+v {x0:.12g} {y0:.12g} 0
+v {x1:.12g} {y0:.12g} 0
+v {x1:.12g} {y1:.12g} 0
+v {x0:.12g} {y1:.12g} 0
+vt 0 1
+vt 1 1
+vt 1 0
+vt 0 0
+vn 0 0 -1
+usemtl face
+f 1/1/1 4/4/1 3/3/1
+f 1/1/1 3/3/1 2/2/1
+""")
+    try:
+        os.rename(staging, folder)
+    except OSError:  # another process wrote the same face first
+        for path in staging.iterdir():
+            path.unlink()
+        staging.rmdir()
+    return folder
