@@ -301,6 +301,10 @@ def test_a_simulated_calibration_is_made_once_and_believed(tmp_path, monkeypatch
     noisy_report = json.loads((calibration_folder(
         noisy.camera, noisy.controller.intrinsics.calibration) / "calibration.json").read_text())
     assert noisy_report["rms_reprojection_error_px"] > 2 * report["rms_reprojection_error_px"]
+    charuco = scenario_believing({"views": 4, "board": "charuco"})
+    folder = calibration_folder(charuco.camera, charuco.controller.intrinsics.calibration)
+    assert json.loads((folder / "calibration.json").read_text())["board"]["kind"] == "charuco"
+    assert abs(charuco.resolve().believed.fx / 600.0 - 1) < 0.01
 
 
 def believed_pose_error(scenario) -> tuple[float, float]:
@@ -367,6 +371,8 @@ def test_calibration_error_moves_the_pose_laws_endpoint_and_not_ibvs(views, nois
      "controller.intrinsics.calibration.noise_stddev: must be >= 0"),
     ({"views": 4.5}, "controller.intrinsics.calibration.views: must be an integer"),
     ({"seed": -1}, "controller.intrinsics.calibration.seed: must be >= 0 (got -1)"),
+    ({"board": "circles"}, "controller.intrinsics.calibration.board: must be one of "
+                           "chessboard, charuco"),
 ])
 def test_a_bad_simulated_calibration_is_one_line(capsys, calibration, message):
     text = yaml.safe_dump({"controller": {"intrinsics": {"calibration": calibration}}})
