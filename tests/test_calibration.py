@@ -457,3 +457,24 @@ def test_twenty_views_of_a_charuco_board_calibrate_the_camera(tmp_path):
     assert abs(errors["k1"]["error_percent"]) < 5.0
     assert report["board"]["kind"] == "charuco" and len(report["views_used"]) >= 18
     assert read_intrinsics(out / "camera.yaml", "file").size == (640, 480)
+
+
+@pytest.mark.slow  # two arm runs
+@pytest.mark.parametrize("law", ["ibvs", "pbvs"])
+def test_a_wrong_hand_eye_mount_changes_the_path_not_the_endpoint(law):
+    """Eye-in-hand, the believed mount X_FC only maps the camera twist to the joints: 1.4 cm
+    and 3.7 degrees off, both laws still end at the desired pose (to 0.02 mm)."""
+    from pydrake.common.schema import Transform
+    from pydrake.math import RigidTransform, RollPitchYaw
+    from diagrams.notebook import load_scenario, run_scenario
+
+    scenario = load_scenario("eye-in-hand", {"camera.kind": "synthetic", "controller.law": law,
+                                             "controller.tolerance": 1e-5,
+                                             "controller.tolerance_px": 0.01})
+    true_run = run_scenario(scenario)
+    scenario.controller.camera_mount = Transform(scenario.resolve().X_FC @ RigidTransform(
+        RollPitchYaw(np.radians([2.0, -1.0, 3.0])), [0.01, -0.005, 0.008]))
+    wrong_run = run_scenario(scenario)
+    assert wrong_run.metrics["status"] == "converged"
+    assert wrong_run.metrics["final_position_error_m"] < 2e-5
+    assert wrong_run.metrics["iterations"] != true_run.metrics["iterations"]  # another path
