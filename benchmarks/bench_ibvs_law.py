@@ -5,8 +5,10 @@ The case is ViSP's tutorial-ibvs-4pts (the built-in scenario `visp-4pts`), run t
 (about 1330 samples):
 
 - law_us: microseconds per `IbvsLaw.step` (current L, SVD pseudo-inverse) for 4, 16, 64 points.
+- lines_law_us: the same for `LineLaw.step` (`features: lines`) on the polygon of 4, 16, 64
+  vertices.
 - diagram_us_per_sample: one controller sample of the Drake diagram, its run monitor and
-  loggers included (best of 5 runs).
+  loggers included (best of 5 runs); lines_diagram_us_per_sample with `features: lines`.
 - mvtb: the same case with MVTB 2.4.1's `IBVS.step` (benchmarks/mvtb_ibvs_step.py), run by the
   Python of MVTB's own virtual environment (MVTB needs opencv-python, which clashes with the
   headless OpenCV here): `$MVTB_PYTHON`, or `.venv-mvtb/bin/python` (`make mvtb-venv` makes
@@ -26,15 +28,17 @@ import numpy as np
 from diagrams.run.runner import run
 from diagrams.scenarios.registry import load_scenario
 from ibvs.ibvs_law import IbvsLaw, IbvsSettings
+from ibvs.lines import LineLaw
 
 HERE = Path(__file__).resolve().parent
 MVTB_PYTHON = Path(os.environ.get("MVTB_PYTHON", HERE.parent / ".venv-mvtb" / "bin" / "python"))
 
 
-def law_microseconds(num_points: int, repeats: int = 5000) -> float:
+def law_microseconds(num_points: int, law_class=IbvsLaw, repeats: int = 5000) -> float:
     rng = np.random.default_rng(0)
-    s_desired = rng.uniform(-0.2, 0.2, 2 * num_points)
-    law = IbvsLaw(IbvsSettings(), s_desired, np.ones(num_points))
+    angles = np.sort(rng.uniform(0, 2 * np.pi, num_points))  # a polygon, for lines
+    s_desired = (0.2 * np.column_stack([np.cos(angles), np.sin(angles)])).reshape(-1)
+    law = law_class(IbvsSettings(), s_desired, np.ones(num_points))
     s, Z = s_desired + rng.normal(0, 0.01, 2 * num_points), np.full(num_points, 1.1)
     visible = np.ones(num_points, bool)
     law.step(s, Z, visible)  # compiles the kernels (cached on disk after the first process)
@@ -62,11 +66,16 @@ def mvtb() -> dict:
 def main():
     scenario = load_scenario("visp-4pts")
     diagram_us, metrics = diagram_sample_microseconds(scenario)
+    lines_us, lines_metrics = diagram_sample_microseconds(
+        load_scenario("visp-4pts", overrides={"features": "lines"}))
     peer = mvtb()
     result = {
         "case": "visp-4pts",
         "law_us": {str(n): round(law_microseconds(n), 2) for n in (4, 16, 64)},
+        "lines_law_us": {str(n): round(law_microseconds(n, LineLaw), 2) for n in (4, 16, 64)},
         "diagram_us_per_sample": round(diagram_us, 2),
+        "lines_diagram_us_per_sample": round(lines_us, 2),
+        "lines_diagram_iterations": lines_metrics["iterations"],
         "diagram_iterations": metrics["iterations"],
         "diagram_final_error_norm": metrics["final_error_norm"],
         "mvtb": peer,

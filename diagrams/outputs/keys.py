@@ -47,8 +47,9 @@ METRICS = {
     "iterations": Key("samples", "controller samples to convergence (null unless converged "
                       "with a sampled law)", IBVS),
     "final_error_norm": Key("normalized", "|s - s*| at the last record over the points seen "
-                            "(null with fewer than the task needs); joint-tracking: |q - q_d| "
-                            "(rad or m)", f"{IBVS}, {TRACKING}"),
+                            "(null with fewer than the task needs); features lines: |e| of "
+                            "the lines (rho, theta); a pose law: of its task; joint-tracking: "
+                            "|q - q_d| (rad or m)", f"{IBVS}, {TRACKING}"),
     "final_error_px": Key("px", "|s - s*| in pixels at the last record", IBVS),
     "final_visible_points": Key("points", "points seen at the last record", IBVS),
     "max_depth": Key("m", "largest depth of a target point in front of the camera", IBVS),
@@ -141,8 +142,10 @@ SERIES = {
                    f"{IBVS}, {EXAMPLE_7_5}"),
     "twist": Key("m/s, rad/s", "(T, 6) the commanded camera twist (v, omega) in the camera "
                  "frame", IBVS),
-    "error_norm": Key("normalized", "(T,) |s - s*| over the points seen", IBVS),
-    "error_px_norm": Key("px", "(T,) |s - s*| in pixels", IBVS),
+    "error_norm": Key("normalized", "(T,) |e| of the task: |s - s*| over the points seen; "
+                      "features lines: of the lines seen (rho, theta); a pose law: its task's",
+                      IBVS),
+    "error_px_norm": Key("px", "(T,) |s - s*| of the points in pixels", IBVS),
     "min_singular_value": Key("", "(T,) smallest singular value of L_hat (NaN: none formed)",
                               IBVS),
     "desired_features": Key("normalized", "(2N,) s*", f"{IBVS}, {EXAMPLE_7_5}"),

@@ -29,6 +29,7 @@ from ibvs.convergence import ConvergenceTest
 from ibvs.depth_estimation import DepthEstimation
 from ibvs.ibvs_law import IbvsLaw, IbvsSettings
 from ibvs.interaction import interaction_matrix
+from ibvs.lines import LineLaw, check_polygon
 from ibvs.pose_laws import POSE_LAWS, PoseBasedLaw
 from ibvs.validation import (FieldError, fields_of, require_at_most, require_choice,
                              require_non_negative, require_positive, shown)
@@ -37,6 +38,9 @@ RENDERED_TOLERANCE_PX = 0.5
 # What the camera servos on: a board of dots at target_points, or a board of fiducial markers
 # whose corners are the target points.
 TARGETS = ("dots", "markers")
+# What the IBVS law servos on: the target points' images, or the lines of the polygon they
+# make (ibvs.lines).
+FEATURES = ("points", "lines")
 # Depth sources for which the synthetic camera's measurement is sampled and held
 # (cameras.depth_estimator.SampledMeasurement), as the rendered camera's extractor holds its.
 SAMPLED_DEPTHS = ("estimated", "constant")
@@ -134,6 +138,7 @@ class IbvsScenario(Scenario):
     camera: CameraConfig = field(default_factory=CameraConfig)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     target: str = "dots"
+    features: str = "points"
     # How the rendered board of dots looks; its dots sit at target_points.
     target_board: TargetBoardConfig = field(default_factory=TargetBoardConfig)
     # The markers of `target: markers`: their corners replace target_points.
@@ -161,6 +166,7 @@ class IbvsScenario(Scenario):
         """`ResolvedIbvs`'s fields; a kind adds its own."""
         super().validate()
         require_choice("target", self.target, TARGETS)
+        self.check_features()
         points = self.resolved_target_points()
         with fields_of("camera"):
             camera = self.camera.model()
@@ -209,7 +215,8 @@ class IbvsScenario(Scenario):
             board_frame=X_TB, desired_px=desired_px,
             desired_p_CP=None if self.desired_features_px else p_CP, law=law,
             convergence=ConvergenceTest(believed, s_desired, controller.tolerance, tolerance_px,
-                                        on_task_error=controller.law in POSE_LAWS),
+                                        on_task_error=controller.law in POSE_LAWS
+                                        or self.features != "points"),
             latency_frames=frames, held=held, depth_estimation=estimation, synthetic_lens=lens)
 
     def resolved_target_points(self) -> np.ndarray:
@@ -228,6 +235,21 @@ class IbvsScenario(Scenario):
                              f"(got {shown(self.target_points)})")
         check_target_geometry(points)
         return points
+
+    def check_features(self) -> None:
+        """``features`` against the law, the target and the camera."""
+        require_choice("features", self.features, FEATURES)
+        if self.features == "points":
+            return
+        for name, value, needed, why in (
+                ("controller.law", self.controller.law, "ibvs", ""),
+                ("target", self.target, "dots", ""),
+                ("camera.kind", self.camera.kind, "synthetic",
+                 "; the rendered camera does not measure lines yet")):
+            if value != needed:
+                raise FieldError("features", f"{self.features} needs {name} {needed} (got "
+                                 f"{value}{why})")
+        check_polygon(np.asarray(self.target_points, dtype=float))
 
     def resolved_board_frame(self, points: np.ndarray) -> RigidTransform:
         """X_TB of the rendered camera's board of dots: the dots on one plane (a board carries
@@ -374,6 +396,8 @@ class IbvsScenario(Scenario):
         """The law for the desired features s* (what the controller reads of the desired
         image) at depths Z*: IBVS, or a pose-based law to the desired target pose."""
         settings = self.controller.law_settings()
+        if self.features == "lines":
+            return LineLaw(settings, s_desired, Z_desired)
         if settings.law not in POSE_LAWS:
             return IbvsLaw(settings, s_desired, Z_desired)
         X_DT = self.camera_pose_desired.GetDeterministicValue().inverse()

@@ -35,6 +35,8 @@ def batch_gap(scenario) -> str | None:
         return f"it runs a sampled law (got controller.period {scenario.controller.period})"
     if scenario.controller.law != "ibvs":
         return f"it runs the IBVS law (got controller.law {scenario.controller.law})"
+    if scenario.features != "points":
+        return f"it servos on points (got features {scenario.features})"
     if scenario.extractor.depth_source in ("estimated", "constant", "pose"):
         return ("it measures the exact depth (got extractor.depth_source "
                 f"{scenario.extractor.depth_source})")

@@ -254,3 +254,60 @@ def test_joint_limit_avoidance_equals_visp():
     assert not np.any(secondary[24]) and np.any(secondary[25])  # q5 entered its zone at 25
     np.testing.assert_allclose(secondary[25], CASE_J_SECONDARY_AT_25, atol=1e-10)
     np.testing.assert_allclose(q, CASE_J_Q_AT_CONVERGENCE, atol=1e-8)
+
+
+# Case G (visp/caseG.cpp): vpServo on four vpFeatureLine, the edges of a 0.2 m square on the
+# object plane z = 0, built as ViSP's servoSimuSquareLine2DCamVelocityDisplay does; cdMo
+# (0, 0, 0.75), cMo_0 (0.05, -0.03, 1; theta-u (5, -5, 25) deg), lambda 0.5, dt 0.04, L
+# current, no velocity cap. ViSP's example gives lines 1 and 2 the other direction than the
+# square's corners run (its planes' order), so their (rho, theta) are ours with rho negated
+# and theta turned by pi; the servo is the same.
+CASE_G = {
+    "s_star": [-0.1333333333333333, 1.5707963267948966, 0.1333333333333333, 0,
+               0.1333333333333333, 1.5707963267948966, -0.1333333333333333, 0],
+    "s_0": [-0.1494897052341183, 2.019752098460807, 0.13014556016026557, 0.448835408002013,
+            0.051388765288402125, 1.9989460358572515, -0.06750258482732399,
+            0.4358431960116298],
+    "e_norms": (0.8874715562765992, 0.3232157850815558, 0.0437405677644608),  # k 0, 50, 149
+    "thresholds": (223, 450, 678, 906),
+    "v_0": [0.07935886545112122, 0.035973835213301816, 0.16366457660101758,
+            0.056111360893041626, -0.04601893126896828, 0.21580787510846472],
+    "cMo_149": ([0.0012392082321287523, -0.0017705600127307791, 0.7594144918542747],
+                [0.002893323873163426, -0.003933831321675559, 0.021702611810190044]),
+    "cMo_stop": ([2.70349242992296e-10, -4.047450118116469e-10, 0.7500000021213619],
+                 [6.418772041660858e-10, -8.931633765918434e-10, 4.9521518283648924e-09]),
+}
+
+
+def test_lines_equal_visp_iteration_for_iteration():
+    from ibvs.lines import edge_lines
+
+    text = ("target_points: [[-0.1, -0.1, 0], [0.1, -0.1, 0], [0.1, 0.1, 0], [-0.1, 0.1, 0]]\n"
+            "features: lines\ncamera_pose_desired: {translation: [0, 0, -0.75]}\n"
+            "controller: {gain: 0.5, period: 0.04, tolerance: 1.0e-8}\nmax_time: 60\n"
+            + UNBOUNDED + "camera_pose_initial: "
+            + pose_from_cMo([0.05, -0.03, 1.0], np.radians([5.0, -5.0, 25.0])) + "\n")
+    result = run_free_camera(text)
+    series, metrics = result.series, result.metrics
+    flipped = np.array([1, 1, -1, 1, -1, 1, 1, 1.0])  # ViSP's lines 1 and 2 run the other way
+
+    def as_visp(lines):
+        lines = lines * flipped
+        lines[[3, 5]] = np.angle(np.exp(1j * (lines[[3, 5]] + math.pi)))
+        return lines
+
+    np.testing.assert_allclose(as_visp(edge_lines(series["desired_features"])),
+                               CASE_G["s_star"], atol=1e-12)
+    np.testing.assert_allclose(as_visp(edge_lines(series["features"][0])), CASE_G["s_0"],
+                               atol=1e-12)
+    e = series["error_norm"]
+    np.testing.assert_allclose([e[0], e[50], e[149]], CASE_G["e_norms"], rtol=1e-9)
+    assert [first_below(e, threshold) for threshold in (1e-2, 1e-4, 1e-6, 1e-8)] == \
+        list(CASE_G["thresholds"])
+    assert metrics["status"] == "converged" and metrics["iterations"] == 906
+    np.testing.assert_allclose(series["twist"][0], CASE_G["v_0"], rtol=1e-8, atol=1e-12)
+    for k, (t_visp, tu_visp) in ((149, CASE_G["cMo_149"]), (906, CASE_G["cMo_stop"])):
+        t, tu = camera_in_target(series, k)
+        np.testing.assert_allclose(t, t_visp, atol=1e-10)
+        np.testing.assert_allclose(tu, tu_visp, atol=1e-10)
+    assert metrics["final_position_error_m"] < 1e-8
