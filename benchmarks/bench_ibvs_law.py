@@ -5,10 +5,12 @@ The case is ViSP's tutorial-ibvs-4pts (the built-in scenario `visp-4pts`), run t
 (about 1330 samples):
 
 - law_us: microseconds per `IbvsLaw.step` (current L, SVD pseudo-inverse) for 4, 16, 64 points.
-- lines_law_us: the same for `LineLaw.step` (`features: lines`) on the polygon of 4, 16, 64
-  vertices.
+- lines_law_us, moments_law_us: the same for `LineLaw.step` (`features: lines`) and
+  `MomentLaw.step` (`features: moments`) on a polygon of 4, 16, 64 vertices.
 - diagram_us_per_sample: one controller sample of the Drake diagram, its run monitor and
-  loggers included (best of 5 runs); lines_diagram_us_per_sample with `features: lines`.
+  loggers included (best of 5 runs); lines_ and moments_diagram_us_per_sample with
+  `features: lines` and `features: moments` (moments on ViSP's quadrilateral of its
+  servoMomentPolygon case, the tutorial's start and goal).
 - mvtb: the same case with MVTB 2.4.1's `IBVS.step` (benchmarks/mvtb_ibvs_step.py), run by the
   Python of MVTB's own virtual environment (MVTB needs opencv-python, which clashes with the
   headless OpenCV here): `$MVTB_PYTHON`, or `.venv-mvtb/bin/python` (`make mvtb-venv` makes
@@ -29,8 +31,10 @@ from diagrams.run.runner import run
 from diagrams.scenarios.registry import load_scenario
 from ibvs.ibvs_law import IbvsLaw, IbvsSettings
 from ibvs.lines import LineLaw
+from ibvs.moments import MomentLaw
 
 HERE = Path(__file__).resolve().parent
+QUADRILATERAL = [[-0.1, -0.08, 0.0], [0.12, -0.1, 0.0], [0.09, 0.11, 0.0], [-0.11, 0.07, 0.0]]
 MVTB_PYTHON = Path(os.environ.get("MVTB_PYTHON", HERE.parent / ".venv-mvtb" / "bin" / "python"))
 
 
@@ -68,6 +72,8 @@ def main():
     diagram_us, metrics = diagram_sample_microseconds(scenario)
     lines_us, lines_metrics = diagram_sample_microseconds(
         load_scenario("visp-4pts", overrides={"features": "lines"}))
+    moments_us, moments_metrics = diagram_sample_microseconds(load_scenario(
+        "visp-4pts", overrides={"features": "moments", "target_points": QUADRILATERAL}))
     peer = mvtb()
     result = {
         "case": "visp-4pts",
@@ -76,6 +82,10 @@ def main():
         "diagram_us_per_sample": round(diagram_us, 2),
         "lines_diagram_us_per_sample": round(lines_us, 2),
         "lines_diagram_iterations": lines_metrics["iterations"],
+        "moments_law_us": {str(n): round(law_microseconds(n, MomentLaw), 2)
+                           for n in (4, 16, 64)},
+        "moments_diagram_us_per_sample": round(moments_us, 2),
+        "moments_diagram_iterations": moments_metrics["iterations"],
         "diagram_iterations": metrics["iterations"],
         "diagram_final_error_norm": metrics["final_error_norm"],
         "mvtb": peer,

@@ -195,7 +195,7 @@ class LineLaw(IbvsLaw):
         self.lines_desired = edge_lines(self.s_desired)
         plane = plane_through(self.s_desired, self.Z_desired)
         if plane is None:
-            raise FieldError("target_points", "lines need the polygon on a plane that is "
+            raise FieldError("points", "lines need the polygon on a plane that is "
                              "not seen edge-on at the desired pose")
         self.L_desired_lines = line_interaction_matrix(self.lines_desired, plane)
         self._all_seen = np.ones(self.num_points, np.bool_)

@@ -120,7 +120,7 @@ def test_a_polygon_that_makes_no_lines_is_refused(points, field, message):
 
 
 @pytest.mark.parametrize("text, message", [
-    ("features: circles", "features: must be one of points, lines (got 'circles')"),
+    ("features: circles", "features: must be one of points, lines, moments (got 'circles')"),
     ("{features: lines, controller: {law: pbvs}}", "features: lines needs controller.law ibvs"),
     ("{features: lines, camera: {kind: rendered}}", "features: lines needs camera.kind "
      "synthetic (got rendered; the rendered camera does not measure lines yet)"),

@@ -30,6 +30,7 @@ from ibvs.depth_estimation import DepthEstimation
 from ibvs.ibvs_law import IbvsLaw, IbvsSettings
 from ibvs.interaction import interaction_matrix
 from ibvs.lines import LineLaw, check_polygon
+from ibvs.moments import INVARIANTS, MomentLaw
 from ibvs.pose_laws import POSE_LAWS, PoseBasedLaw
 from ibvs.validation import (FieldError, fields_of, require_at_most, require_choice,
                              require_non_negative, require_positive, shown)
@@ -38,9 +39,9 @@ RENDERED_TOLERANCE_PX = 0.5
 # What the camera servos on: a board of dots at target_points, or a board of fiducial markers
 # whose corners are the target points.
 TARGETS = ("dots", "markers")
-# What the IBVS law servos on: the target points' images, or the lines of the polygon they
-# make (ibvs.lines).
-FEATURES = ("points", "lines")
+# What the IBVS law servos on: the target points' images, the lines of the polygon they make
+# (ibvs.lines), or that polygon's image moments (ibvs.moments).
+FEATURES = ("points", "lines", "moments")
 # Depth sources for which the synthetic camera's measurement is sampled and held
 # (cameras.depth_estimator.SampledMeasurement), as the rendered camera's extractor holds its.
 SAMPLED_DEPTHS = ("estimated", "constant")
@@ -139,6 +140,8 @@ class IbvsScenario(Scenario):
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     target: str = "dots"
     features: str = "points"
+    # features moments: the two rotation invariants (auto: S_x, S_y for a symmetric object)
+    moment_invariants: str = "auto"
     # How the rendered board of dots looks; its dots sit at target_points.
     target_board: TargetBoardConfig = field(default_factory=TargetBoardConfig)
     # The markers of `target: markers`: their corners replace target_points.
@@ -239,13 +242,14 @@ class IbvsScenario(Scenario):
     def check_features(self) -> None:
         """``features`` against the law, the target and the camera."""
         require_choice("features", self.features, FEATURES)
+        require_choice("moment_invariants", self.moment_invariants, INVARIANTS)
         if self.features == "points":
             return
         for name, value, needed, why in (
                 ("controller.law", self.controller.law, "ibvs", ""),
                 ("target", self.target, "dots", ""),
                 ("camera.kind", self.camera.kind, "synthetic",
-                 "; the rendered camera does not measure lines yet")):
+                 f"; the rendered camera does not measure {self.features} yet")):
             if value != needed:
                 raise FieldError("features", f"{self.features} needs {name} {needed} (got "
                                  f"{value}{why})")
@@ -398,6 +402,8 @@ class IbvsScenario(Scenario):
         settings = self.controller.law_settings()
         if self.features == "lines":
             return LineLaw(settings, s_desired, Z_desired)
+        if self.features == "moments":
+            return MomentLaw(settings, s_desired, Z_desired, self.moment_invariants)
         if settings.law not in POSE_LAWS:
             return IbvsLaw(settings, s_desired, Z_desired)
         X_DT = self.camera_pose_desired.GetDeterministicValue().inverse()

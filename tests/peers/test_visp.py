@@ -11,6 +11,7 @@ import math
 import numpy as np
 import pytest
 
+from diagrams import load_scenario
 from peer_helpers import (UNBOUNDED, book_geometry, camera_in_target, first_below,
                           pose_from_cMo, run_free_camera)
 
@@ -311,3 +312,126 @@ def test_lines_equal_visp_iteration_for_iteration():
         np.testing.assert_allclose(t, t_visp, atol=1e-10)
         np.testing.assert_allclose(tu, tu_visp, atol=1e-10)
     assert metrics["final_position_error_m"] < 1e-8
+
+
+# Case H (visp/caseH.cpp): vpServo on vpFeatureMomentCommon's x_n, y_n, a_n, alpha and two
+# C-invariants (P_x, P_y; or S_x, S_y) of a dense quadrilateral, as ViSP's servoMomentPolygon
+# does; cdMo (0, 0, 0.8), cMo_0 (0.05, -0.04, 1; theta-u (3, -4, 30) deg), lambda 0.5, dt
+# 0.04, L current, its pseudo-inverse's threshold 1e-6, no velocity cap. Per invariants: s*,
+# s_0, |e| at k 0, 50, 149, the first k below 1e-2 ... 1e-8, v_0, cMo at k 149 and at the stop.
+MOMENTS_POLYGON = [[-0.1, -0.08, 0], [0.12, -0.1, 0], [0.09, 0.11, 0], [-0.11, 0.07, 0]]
+CASE_H = {
+    "pxpy": ([0.005999999999999991, -0.0006666666666666618, 0.8, -0.15722788023281475,
+              0.021333681111427683, 0.05751181853371573],
+             [0.05478425249529649, -0.038516527300406826, 1.0024505096723335,
+              0.3720045943512183, 0.020348968495309858, 0.052806479911236354],
+             (0.5700077597129128, 0.2122661394123375, 0.028711514482431106),
+             (202, 430, 658, 886),
+             [-0.0032224555542825304, 0.1442631753312448, 0.10774357309403398,
+              0.17929512838435285, 0.014629563013801779, 0.3329084089388952],
+             ([0.0024898340925981616, -0.001819166837253347, 0.8104333333850844],
+              [0.018138755350007776, -0.005301395234278224, 0.029395575322693466]),
+             ([8.537967416399894e-10, -6.088055060082809e-10, 0.8000000035853085],
+              [7.137183514333e-09, -1.9924752611699644e-09, 1.0124980269129984e-08])),
+    "sxsy": ([0.005999999999999991, -0.0006666666666666618, 0.8, -0.15722788023281475,
+              0.2099918330277358, -0.11582421420138037],
+             [0.05478425249529649, -0.038516527300406826, 1.0024505096723335,
+              0.3720045943512183, 0.12032219129515476, -0.19577806361584166],
+             (0.5825109431994261, 0.21212374560303937, 0.028704817224532216),
+             (202, 430, 658, 886),
+             [-0.05178720148501184, -0.062494120352914295, 0.1082354937223564,
+              -0.028149476001103513, 0.06485823892480483, 0.2701719310964436],
+             ([0.002596626392536369, -0.0019420171012320755, 0.8098359542070851],
+              [0.00527924442397615, -0.012023065361331707, 0.02556313394152691]),
+             ([8.894387865110431e-10, -6.605899507960977e-10, 0.8000000033751062],
+              [2.068537768157297e-09, -4.241838276464183e-09, 8.689985184565097e-09])),
+}
+
+
+def moments_text(invariants: str) -> str:
+    return (f"target_points: {MOMENTS_POLYGON}\nfeatures: moments\n"
+            f"moment_invariants: {invariants}\ncamera_pose_desired: {{translation: [0, 0, -0.8]}}\n"
+            "controller: {gain: 0.5, period: 0.04, tolerance: 1.0e-8, rank_threshold: 1.0e-6}\n"
+            "max_time: 60\n" + UNBOUNDED + "camera_pose_initial: "
+            + pose_from_cMo([0.05, -0.04, 1.0], np.radians([3.0, -4.0, 30.0])) + "\n")
+
+
+class VispMomentLaw:
+    """The moment law with ViSP 3.5's L_xn[vx] (-a_n C - A x_n - B y_n, where the derivative
+    has A x_n / 2): to show that this one entry is all that differs."""
+
+    def __new__(cls, law):
+        features = law.features
+
+        def visp_features(s, plane=None):
+            moments, L = features(s, plane)
+            if plane is not None:
+                L = L.copy()
+                L[0, 0] -= 0.5 * plane[0] * moments[0]
+            return moments, L
+        law.features = visp_features
+        return law
+
+
+def visp_loop(law, R_CT, p_CT, polygon, dt=0.04, tolerance=1e-8, limit=3000):
+    """ViSP's loop: e_k at cMo_k, then cMo_k+1 = exp(v_k dt)^-1 cMo_k. Returns |e_k|, v_0,
+    and cMo (t, theta-u) at k = 149 and at the stop."""
+    from ibvs.rigid_motion import exp_body_twist, theta_u
+
+    norms, twists, poses = [], [], []
+    for _ in range(limit):
+        p_C = np.asarray(polygon, float) @ R_CT.T + p_CT
+        step = law.step((p_C[:, :2] / p_C[:, 2:]).reshape(-1), p_C[:, 2])
+        norms.append(float(np.linalg.norm(step.error)))
+        twists.append(step.twist)
+        poses.append((p_CT, theta_u(R_CT)))
+        if norms[-1] < tolerance:
+            return np.array(norms), twists[0], poses[149], poses[-1]
+        R_step, p_step = exp_body_twist(step.twist, dt)
+        R_CT, p_CT = R_step.T @ R_CT, R_step.T @ (p_CT - p_step)
+    raise AssertionError("did not converge")
+
+
+@pytest.mark.parametrize("invariants", CASE_H)
+def test_moments_equal_visp(invariants):
+    """The features, the error and the iterations are ViSP's. One entry of the interaction
+    matrix is not (ViSP 3.5's L_xn[vx] lacks a half; ours is the derivative, as
+    tests/test_moments.py checks): with S_x, S_y the servo still ends at ViSP's pose, at the
+    same iteration; with P_x, P_y (a task near rank 5 here, sigma_min / sigma_max 5e-5) it
+    ends one iteration earlier, at another pose with the same features (6.8 cm and 4.9 deg
+    from the desired one; ViSP's path reaches the goal). With ViSP's entry (VispMomentLaw) our
+    law makes ViSP's run to the iteration and to 1e-9 m."""
+    s_star, s_0, norms, thresholds, v_0, (t149, tu149), (t_stop, tu_stop) = CASE_H[invariants]
+    result = run_free_camera(moments_text(invariants))
+    series, metrics = result.series, result.metrics
+    scenario = load_scenario("free-camera", None, moments_text(invariants))
+    law = scenario.resolve().law
+    np.testing.assert_allclose(law.moments_desired, s_star, atol=1e-14)
+    np.testing.assert_allclose(law.features(series["features"][0])[0], s_0, atol=1e-14)
+    e = series["error_norm"]
+    assert e[0] == pytest.approx(norms[0], rel=1e-12)
+    assert metrics["status"] == "converged"
+    found = [first_below(e, threshold) for threshold in (1e-2, 1e-4, 1e-6, 1e-8)]
+    assert all(abs(ours - visp) <= 1 for ours, visp in zip(found, thresholds)), found
+    t, tu = camera_in_target(series, metrics["iterations"])
+    if invariants == "sxsy":
+        assert found == list(thresholds)
+        np.testing.assert_allclose([e[50], e[149]], norms[1:], rtol=1e-4)
+        np.testing.assert_allclose(t, t_stop, atol=1e-8)
+        assert metrics["final_position_error_m"] < 1e-8
+    else:
+        assert 0.06 < metrics["final_position_error_m"] < 0.08
+        assert 4.0 < metrics["final_rotation_error_deg"] < 6.0
+    R_CT0 = np.linalg.inv(scenario.camera_pose_initial.GetDeterministicValue().rotation()
+                          .matrix())
+    p_CT0 = -R_CT0 @ scenario.camera_pose_initial.GetDeterministicValue().translation()
+    visp = VispMomentLaw(load_scenario("free-camera", None, moments_text(invariants))
+                         .resolve().law)
+    norms_visp, v_visp, at_149, at_stop = visp_loop(visp, R_CT0, p_CT0, MOMENTS_POLYGON)
+    np.testing.assert_allclose(norms_visp[[0, 50, 149]], norms, rtol=1e-9)
+    assert [first_below(norms_visp, threshold) for threshold in (1e-2, 1e-4, 1e-6, 1e-8)] \
+        == list(thresholds)
+    np.testing.assert_allclose(v_visp, v_0, rtol=1e-9, atol=1e-13)
+    for (t_ours, tu_ours), (t_v, tu_v) in ((at_149, (t149, tu149)), (at_stop, (t_stop, tu_stop))):
+        np.testing.assert_allclose(t_ours, t_v, atol=1e-9)
+        np.testing.assert_allclose(tu_ours, tu_v, atol=1e-9)
