@@ -30,6 +30,7 @@ from cameras.feature_extractor import ExtractorSettings, FrameTimes, to_gray
 from cameras.held_state import HeldState
 from cameras.lens import distort_normalized, undistort_pixels
 from cameras.markers import MarkerBoardConfig, corner_points
+from cameras.polygon_edges import plane_depths, refine_polygon
 from ibvs.camera import PinholeCamera
 from ibvs.depth_estimation import DepthEstimation
 from ibvs.validation import FieldError, require_positive
@@ -46,17 +47,9 @@ _CV_REFINEMENT = {"edges": cv2.aruco.CORNER_REFINE_NONE,
 APRILTAG_PIXEL_CENTRE = 0.5
 
 # The edge refinement: each side's normal profile spans EDGE_WINDOW_CELLS cells either side
-# of the edge (within the black border and the quiet zone), at most MAX_WINDOW_PX, sampled
-# every PROFILE_STEP_PX.
+# of the edge (within the black border and the quiet zone), at most MAX_WINDOW_PX.
 EDGE_WINDOW_CELLS = 0.4
 MAX_WINDOW_PX = 8.0
-PROFILE_STEP_PX = 0.25
-EDGE_STEP_PX = 1.0  # between profiles along a side
-MIN_EDGE_POINTS = 3
-MIN_CONTRAST = 20.0  # gray levels between the black border and the quiet zone
-# From the detector's corners (within a pixel or so) and again from the first fit's, which
-# the profiles then cross square on (a third fit left the RMS error as it was, to 0.001 px).
-REFINE_ITERATIONS = 2
 DEPTH_SAMPLES = 12  # per side of a marker's interior, for the depth image's plane
 
 
@@ -181,7 +174,8 @@ class MarkerExtractor(LeafSystem):
         if self._estimated is not None:
             Z = self._estimated.update(context, discrete_state, xy.reshape(-1), visible)
         elif depth is not None and found:
-            Z_plane = self._plane_depths(depth.data[:, :, 0], px, found, xy)
+            Z_plane = plane_depths(depth.data[:, :, 0], [px[4 * k:4 * k + 4] for k in found],
+                                   xy, self._believed, self._distortion, DEPTH_SAMPLES)
             valid = visible & (Z_plane > 0)
             Z[valid] = Z_plane[valid]
         status = (MarkerStatus.OK if len(found) == len(self._index) else
@@ -229,107 +223,18 @@ class MarkerExtractor(LeafSystem):
             found[self._index[marker_id]] = (xy, px)
         return found
 
-    def _plane_depths(self, depth: np.ndarray, px: np.ndarray, found: dict,
-                      xy: np.ndarray) -> np.ndarray:
-        """Each corner's depth on the board's plane fitted to the depth image over the found
-        markers' interiors (1/Z is affine in the normalized coordinates on a plane); 0 where
-        there is no fit."""
-        u = np.linspace(0.15, 0.85, DEPTH_SAMPLES)
-        a, b = np.meshgrid(u, u)
-        a, b = a.ravel()[:, None], b.ravel()[:, None]
-        samples = np.vstack([(1 - a) * (1 - b) * px[4 * k] + a * (1 - b) * px[4 * k + 1]
-                             + a * b * px[4 * k + 2] + (1 - a) * b * px[4 * k + 3]
-                             for k in found])
-        cols = np.clip(np.rint(samples[:, 0]).astype(int), 0, depth.shape[1] - 1)
-        rows = np.clip(np.rint(samples[:, 1]).astype(int), 0, depth.shape[0] - 1)
-        Z = depth[rows, cols].astype(float)
-        s = undistort_pixels(samples, self._believed, self._distortion)
-        ok = np.isfinite(Z) & (Z > 0) & np.isfinite(s).all(axis=1)
-        if ok.sum() < 3:
-            return np.zeros(len(xy))
-        A = np.column_stack([s[ok], np.ones(ok.sum())])
-        plane, *_ = np.linalg.lstsq(A, 1.0 / Z[ok], rcond=None)
-        inverse = np.column_stack([xy, np.ones(len(xy))]) @ plane
-        with np.errstate(divide="ignore"):
-            return np.where(inverse > 0, 1.0 / inverse, 0.0)
-
-
 def refine_edges(gray: np.ndarray, px: np.ndarray, cells: int, camera: PinholeCamera,
                  distortion=()) -> tuple[np.ndarray, np.ndarray] | None:
-    """A marker's corners from its four sides: ``px`` (4, 2), its corners in pixels to within
-    a pixel or so, in cv2.aruco's order; ``cells`` the cells across it (border included).
-    Each side's line is fitted, in normalized coordinates, to the edge crossings along it and
-    the lines intersected, twice. Returns (the corners normalized (4, 2), in pixels
-    (4, 2)), or None when a side has too few clear edge points (the image's border, poor
-    contrast) or the refinement wanders off by more than half a cell."""
-    start = px = np.asarray(px, dtype=float)
+    """A marker's corners from its four sides (`cameras.polygon_edges.refine_polygon`): ``px``
+    (4, 2), its corners in pixels to within a pixel or so, in cv2.aruco's order; ``cells``
+    the cells across it (border included), which size the profiles (EDGE_WINDOW_CELLS of a
+    cell, at most MAX_WINDOW_PX). Returns (the corners normalized (4, 2), in pixels (4, 2)),
+    or None when a side has too few clear edge points or a corner wanders off by more than
+    half a cell."""
+    px = np.asarray(px, dtype=float)
     cell = np.linalg.norm(np.roll(px, -1, axis=0) - px, axis=1).min() / cells
-    for _ in range(REFINE_ITERATIONS):
-        sides = np.linalg.norm(np.roll(px, -1, axis=0) - px, axis=1)
-        window = float(np.clip(EDGE_WINDOW_CELLS * sides.min() / cells, 1.0, MAX_WINDOW_PX))
-        lines = []
-        for points in _edge_points(gray, px, window):
-            if len(points) < MIN_EDGE_POINTS:
-                return None
-            xy = undistort_pixels(points, camera, distortion)
-            xy = xy[np.isfinite(xy).all(axis=1)]
-            if len(xy) < MIN_EDGE_POINTS:
-                return None
-            lines.append(_fit_line(xy))
-        normals = np.array([normal for normal, _ in lines])
-        offsets = np.array([offset for _, offset in lines])
-        corners = []
-        for k in range(4):  # corner k joins side k - 1 (from corner k - 1) and side k
-            A = normals[[k - 1, k]]
-            if abs(np.linalg.det(A)) < 1e-3:
-                return None
-            corners.append(np.linalg.solve(A, offsets[[k - 1, k]]))
-        xy = np.array(corners)
-        new = camera.normalized_to_pixel(distort_normalized(xy, distortion))
-        if not np.isfinite(new).all() or np.abs(new - start).max() > 0.5 * cell:
-            return None
-        px = new
-    return xy, px
-
-
-def _edge_points(gray: np.ndarray, px: np.ndarray, window: float) -> list[np.ndarray]:
-    """Sub-pixel points of the black-to-light edge near each side of the quadrilateral ``px``
-    (4, 2), side k from corner k to k + 1: a list of four arrays (K_k, 2). Along a side,
-    every pixel, the crossing of the profile across it (from ``window`` px inside to
-    ``window`` px outside), where the profile's mean puts it."""
-    d = np.roll(px, -1, axis=0) - px
-    length = np.linalg.norm(d, axis=1)
-    d = d / length[:, None]
-    normal = d[:, ::-1] * [1.0, -1.0]
-    normal[np.sum(normal * (px - px.mean(axis=0)), axis=1) < 0] *= -1.0  # outwards
-    t = [np.arange(window + 1.0, L - window - 1.0 + 1e-9, EDGE_STEP_PX) for L in length]
-    side = np.repeat(np.arange(4), [len(t_k) for t_k in t])
-    t = np.concatenate(t)
-    s = np.linspace(-window, window, 2 * int(np.ceil(window / PROFILE_STEP_PX)) + 1)
-    h, w = gray.shape
-    on_edge = px[side] + t[:, None] * d[side]
-    ends = on_edge[:, None, :] + s[[0, -1], None] * normal[side][:, None, :]
-    keep = ((ends >= 0) & (ends <= [w - 1, h - 1])).all(axis=(1, 2))  # in the image
-    side, on_edge, n = side[keep], on_edge[keep], normal[side[keep]]
-    if len(side) == 0:
-        return [np.zeros((0, 2))] * 4
-    map_x, map_y = ((on_edge[:, i, None] + s * n[:, i, None]).astype(np.float32)
-                    for i in (0, 1))
-    profiles = cv2.remap(gray, map_x, map_y, cv2.INTER_LINEAR)
-    dark, light = profiles[:, :2].mean(axis=1), profiles[:, -2:].mean(axis=1)
-    contrast = light - dark
-    clear = (contrast > MIN_CONTRAST) & (contrast > 0.5 * np.median(contrast))
-    f = np.clip((profiles - dark[:, None]) / np.maximum(contrast, 1.0)[:, None], 0.0, 1.0)
-    # A step at e over [-window, window] has the mean window - e: any symmetric blur keeps it.
-    e = window - np.trapezoid(f, dx=s[1] - s[0], axis=1)
-    points = on_edge + e[:, None] * n
-    return [points[clear & (side == k)] for k in range(4)]
-
-
-def _fit_line(xy: np.ndarray) -> tuple[np.ndarray, float]:
-    """The total least-squares line of points (K, 2): its unit normal n and offset c, n.x = c."""
-    mean = xy.mean(axis=0)
-    d = xy - mean
-    _, vectors = np.linalg.eigh(d.T @ d)
-    normal = vectors[:, 0]
-    return normal, float(normal @ mean)
+    xy, px, found = refine_polygon(
+        gray, px, camera, distortion,
+        lambda sides: np.clip(EDGE_WINDOW_CELLS * sides.min() / cells, 1.0, MAX_WINDOW_PX),
+        0.5 * cell)
+    return (xy, px) if found.all() else None

@@ -12,12 +12,16 @@ rotation about the optical axis.
 """
 
 
-from dataclasses import dataclass, field
+import hashlib
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
 
+import cv2
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.parsing import Parser
 
+from cameras.textured_face import face_folder
 from ibvs.validation import (FieldError, require_finite, require_non_negative, require_positive,
                              shown)
 
@@ -39,9 +43,9 @@ class TargetBoardConfig:
     dot_rgba: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0, 1.0])
     board_rgba: list[float] = field(default_factory=lambda: [1.0, 1.0, 1.0, 1.0])
 
-    def validate(self, points) -> None:
+    def validate(self, points, dots: bool = True) -> None:
         """Checks the look and that the dots at ``points`` (p_BP, on the board's plane z = 0)
-        do not overlap."""
+        do not overlap (``dots``; a polygon has none)."""
         p = board_points(points)
         require_positive(f"dot_radius", self.dot_radius)
         require_positive(f"marker_radius_scale", self.marker_radius_scale)
@@ -52,6 +56,8 @@ class TargetBoardConfig:
             if len(rgba) != 4 or not all(0 <= require_finite(f"{name}", c) <= 1
                                          for c in rgba):
                 raise FieldError(f"{name}", f"must be 4 numbers in [0, 1] (got {shown(rgba)})")
+        if not dots:
+            return
         r = self.dot_radii(len(p))
         gaps = np.linalg.norm(p[:, None, :2] - p[None, :, :2], axis=-1) - r[:, None] - r[None, :]
         np.fill_diagonal(gaps, np.inf)
@@ -126,20 +132,51 @@ def board_points(points) -> np.ndarray:
     return p
 
 
+POLYGON_TEXELS_PER_M = 2000.0  # the printed polygon's texture: half a millimetre
+POLYGON_SUPERSAMPLING = 8  # samples per texel side: each texel shaded by the share covered
+
+
+def polygon_texture(config: TargetBoardConfig, p_BP: np.ndarray, lo, hi) -> np.ndarray:
+    """The board's face over [lo, hi] (m, whole texels: `whole_texels`) as an RGB texture,
+    the polygon of corners ``p_BP``
+    filled in the dots' colour, each texel shaded by the share of it the polygon covers (so
+    that its edges keep their sub-texel place), row 0 at y = lo."""
+    n = POLYGON_SUPERSAMPLING
+    cols, rows = np.rint((np.asarray(hi) - lo) * POLYGON_TEXELS_PER_M).astype(int)
+    cover = np.zeros((rows * n, cols * n), np.uint8)
+    shift = 8  # fillPoly's fractional bits; it puts integer coordinates at sample centres
+    corners = ((p_BP[:, :2] - lo) * POLYGON_TEXELS_PER_M * n - 0.5) * (1 << shift)
+    cv2.fillPoly(cover, [np.rint(corners).astype(np.int32)], 255, cv2.LINE_8, shift)
+    share = cv2.resize(cover.astype(np.float32) / 255, (cols, rows),
+                       interpolation=cv2.INTER_AREA)[:, :, None]
+    board, dot = (np.asarray(c[:3], float) for c in (config.board_rgba, config.dot_rgba))
+    return np.rint(255 * ((1 - share) * board + share * dot)).astype(np.uint8)
+
+
+def whole_texels(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """``hi`` grown so that [lo, hi] spans whole texels of the polygon's texture (a texture
+    stretched over a face a fraction of a texel off would move the polygon's edges)."""
+    return lo + np.ceil((hi - lo) * POLYGON_TEXELS_PER_M - 1e-9) / POLYGON_TEXELS_PER_M
+
+
 # A light board (100 g): carried by an arm (eye-to-hand), not SDF's default 1 kg and 1 kg m^2.
 BOARD_INERTIAL = """
       <inertial><mass>0.1</mass>
         <inertia><ixx>1e-4</ixx><iyy>1e-4</iyy><izz>1e-4</izz></inertia></inertial>"""
 
 
-def target_board_sdf(config: TargetBoardConfig, points, model_name: str = "target_board") -> str:
-    """The board with dots at ``points`` (p_BP, on the plane z = 0 of the board's frame B) as an
+def target_board_sdf(config: TargetBoardConfig, points, model_name: str = "target_board",
+                     polygon: bool = False) -> str:
+    """The board with dots at ``points`` (p_BP, on the plane z = 0 of the board's frame B), or
+    with the filled polygon whose corners they are (``polygon``, printed as a texture), as an
     SDF model string: one body `board` (frame B), visuals only."""
     p = board_points(points)
-    config.validate(p)
-    r = config.dot_radii(len(p))
+    config.validate(p, dots=not polygon)
+    r = np.zeros(len(p)) if polygon else config.dot_radii(len(p))
     lo = (p[:, :2] - r[:, None]).min(axis=0) - config.board_margin
     hi = (p[:, :2] + r[:, None]).max(axis=0) + config.board_margin
+    if polygon:
+        hi = whole_texels(lo, hi)
     size = hi - lo
     centre = 0.5 * (lo + hi)
     z_board = BOARD_RECESS + 0.5 * config.board_thickness
@@ -147,7 +184,16 @@ def target_board_sdf(config: TargetBoardConfig, points, model_name: str = "targe
     def rgba(c):
         return " ".join(f"{x:g}" for x in c)
 
-    dots = "".join(f"""
+    if polygon:
+        folder = face_folder("polygon_boards", {"code": hashlib.sha256(
+            Path(__file__).read_bytes()).hexdigest(), "points": p.tolist(), "look": asdict(
+                config)}, polygon_texture(config, p, lo, hi), lo, hi)
+        dots = f"""
+      <visual name="polygon">
+        <geometry><mesh><uri>{(folder / "face.obj").as_uri()}</uri></mesh></geometry>
+      </visual>"""
+    else:
+        dots = "".join(f"""
       <visual name="dot_{i}">
         <pose>{x:.9g} {y:.9g} {0.5 * DOT_THICKNESS:.9g} 0 0 0</pose>
         <geometry><cylinder><radius>{ri:.9g}</radius><length>{DOT_THICKNESS:g}</length>
@@ -172,14 +218,14 @@ def target_board_sdf(config: TargetBoardConfig, points, model_name: str = "targe
 
 def add_target_board(plant, config: TargetBoardConfig, points, X_WT: RigidTransform,
                      X_TB: RigidTransform = RigidTransform(), model_name: str = "target_board",
-                     parent=None):
-    """Adds the board with dots at ``points`` (p_TP) to an unfinalized MultibodyPlant, its frame
-    B (X_TB: ``board_frame``; T itself for dots on T's plane z = 0) welded at X_WT X_TB to the
-    world, or to the plant frame ``parent`` (then X_WT is the target's pose in it). Returns the
-    model instance."""
+                     parent=None, polygon: bool = False):
+    """Adds the board with dots at ``points`` (p_TP; or the filled polygon of those corners,
+    ``polygon``) to an unfinalized MultibodyPlant, its frame B (X_TB: ``board_frame``; T
+    itself for points on T's plane z = 0) welded at X_WT X_TB to the world, or to the plant
+    frame ``parent`` (then X_WT is the target's pose in it). Returns the model instance."""
     p_BP = in_board_frame(points, X_TB)
-    (model,) = Parser(plant).AddModelsFromString(target_board_sdf(config, p_BP, model_name),
-                                                 "sdf")
+    (model,) = Parser(plant).AddModelsFromString(
+        target_board_sdf(config, p_BP, model_name, polygon), "sdf")
     plant.WeldFrames(parent or plant.world_frame(), plant.GetFrameByName("board", model),
                      X_WT @ X_TB)
     return model

@@ -146,11 +146,13 @@ class IbvsLaw:
         return 2 * self.num_points
 
     needs_pose = False  # whether `step` needs the target's pose
+    servos_on_image = True  # whether the task's error is the image error s - s*
 
     def task(self, s: np.ndarray, Z: np.ndarray, image_error: np.ndarray, visible, pose
-             ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | str:
-        """(the task's matrix and error over the points seen, its whole error) at this
-        sample, or the status of a step it cannot take: here L_hat and s - s*."""
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None] | str:
+        """(the task's matrix and error over what is seen, its whole error, and which of its
+        rows are used (None: all)) at this sample, or the status of a step it cannot take:
+        here L_hat and s - s*."""
         rows = None if visible is None else np.repeat(visible, 2)
         if self.settings.interaction in ("current", "mean"):
             used_Z = Z if rows is None else Z[visible]
@@ -158,8 +160,8 @@ class IbvsLaw:
                 return "invalid_depth"
         task = self.interaction_estimate(s, Z)
         if rows is None:
-            return task, image_error, image_error
-        return task[rows], image_error[rows], image_error
+            return task, image_error, image_error, None
+        return task[rows], image_error[rows], image_error, rows
 
     def interaction_estimate(self, s: np.ndarray, Z: np.ndarray) -> np.ndarray:
         """L_hat (2N, 6) for the current features ``s`` and depths ``Z``."""
@@ -180,9 +182,9 @@ class IbvsLaw:
         return span * np.exp(-st.gain_slope_at_zero / span * x) + st.gain
 
     def stopped(self, image_error: np.ndarray, status: str) -> IbvsStep:
-        """A step not taken: a zero twist, the image error as the task's (a pose-based law's
-        task error is then not known: NaN)."""
-        error = np.full(self.error_size, np.nan) if self.needs_pose else image_error
+        """A step not taken: a zero twist, the image error as the task's (the error of a task
+        on other features is then not known: NaN)."""
+        error = image_error if self.servos_on_image else np.full(self.error_size, np.nan)
         return IbvsStep(np.zeros(6), error, np.nan, 0, status, image_error=image_error)
 
     def step(self, s: np.ndarray, Z: np.ndarray, visible: np.ndarray | None = None,
@@ -213,11 +215,10 @@ class IbvsLaw:
         task = self.task(s, Z, error, visible, pose)
         if isinstance(task, str):
             return self.stopped(error, task)
-        task, e, task_error = task
+        task, e, task_error, rows = task
         settings = self.settings
         if error_offset is not None:
-            e = e - (error_offset if visible is None or self.needs_pose
-                     else error_offset[np.repeat(visible, 2)])
+            e = e - (error_offset if rows is None else error_offset[rows])
         gradient = np.empty(7)
         gradient[:6], gradient[6] = task.T @ e, math.sqrt(float(e @ e))
         if camera_jacobian is not None:

@@ -190,6 +190,8 @@ class LineLaw(IbvsLaw):
     pseudo-inverse, gain and limits apply unchanged. The vertices' image error is kept for the
     records; the task's error is the lines'."""
 
+    servos_on_image = False
+
     def __init__(self, settings: IbvsSettings, s_desired, Z_desired):
         super().__init__(settings, s_desired, Z_desired)
         self.lines_desired = edge_lines(self.s_desired)
@@ -208,6 +210,6 @@ class LineLaw(IbvsLaw):
         if status:
             return ("not_enough_features", "invalid_depth")[status - 1]
         if visible is None or edges.all():
-            return L, error, error
+            return L, error, error, None
         rows = np.repeat(edges, 2)
-        return L[rows], error[rows], error
+        return L[rows], error[rows], error, rows

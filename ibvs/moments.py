@@ -231,6 +231,8 @@ class MomentLaw(IbvsLaw):
     or ``auto`` (S_x, S_y when the desired object is symmetric, P_x, P_y otherwise, as ViSP's
     vpMomentCInvariant advises)."""
 
+    servos_on_image = False
+
     def __init__(self, settings: IbvsSettings, s_desired, Z_desired, invariants: str = "auto"):
         super().__init__(settings, s_desired, Z_desired)
         require_choice("moment_invariants", invariants, INVARIANTS)
@@ -280,7 +282,7 @@ class MomentLaw(IbvsLaw):
         kind = INTERACTIONS.index(self.settings.interaction)
         if kind == DESIRED:
             error = self.moment_error(self.features(s)[0])
-            return self.L_desired_moments, error, error
+            return self.L_desired_moments, error, error, None
         if kind == CONSTANT_DEPTH:
             plane = np.array([0.0, 0.0, 1.0 / self.depth_c])
         else:
@@ -294,4 +296,4 @@ class MomentLaw(IbvsLaw):
         if kind == MEAN:
             L = 0.5 * (L + self.L_desired_moments)
         error = self.moment_error(moments)
-        return L, error, error
+        return L, error, error, None

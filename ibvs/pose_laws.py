@@ -82,6 +82,7 @@ class PoseBasedLaw(IbvsLaw):
     point of 2 1/2-D is the target points' centroid ``p_TR``."""
 
     needs_pose = True
+    servos_on_image = False
 
     def __init__(self, settings: IbvsSettings, s_desired, Z_desired, R_DT, p_DT, p_TR):
         super().__init__(settings, s_desired, Z_desired)
@@ -104,4 +105,4 @@ class PoseBasedLaw(IbvsLaw):
             if task is None:
                 return "invalid_depth"
             L, e = task
-        return L, e, e
+        return L, e, e, None

@@ -122,8 +122,9 @@ def test_a_polygon_that_makes_no_lines_is_refused(points, field, message):
 @pytest.mark.parametrize("text, message", [
     ("features: circles", "features: must be one of points, lines, moments (got 'circles')"),
     ("{features: lines, controller: {law: pbvs}}", "features: lines needs controller.law ibvs"),
-    ("{features: lines, camera: {kind: rendered}}", "features: lines needs camera.kind "
-     "synthetic (got rendered; the rendered camera does not measure lines yet)"),
+    ("{features: lines, camera: {kind: rendered}, extractor: {depth_source: estimated}}",
+     "extractor.depth_source: must be one of depth_image, constant with features lines on "
+     "the rendered camera (got estimated)"),
     ("{features: lines, target_points: [[0, 0, 0], [0.1, 0, 0]]}",
      "target_points: lines need a polygon of at least 3 edges"),
 ])
@@ -151,8 +152,37 @@ def test_every_interaction_estimate_servos_on_lines(interaction):
 def test_the_arm_servos_on_lines():
     scenario = load_scenario("eye-in-hand", text=yaml.safe_dump({
         "features": "lines", "camera": {"kind": "synthetic"},
-        "controller": {"tolerance": 1e-5}}))
+        "controller": {"tolerance": 1e-5, "tolerance_px": 0.0}}))
     metrics = run_scenario(scenario).metrics
     assert metrics["status"] == "converged"
     assert metrics["final_position_error_m"] < 1e-4
     assert metrics["final_rotation_error_deg"] < 0.01
+
+
+@pytest.mark.slow  # a rendered run
+def test_the_rendered_camera_measures_the_polygons_lines():
+    """The rendered free camera (the board prints the filled pentagon): its corners are found
+    from its fitted sides to a tenth of a pixel, and the lines converge (to the default 0.5 px
+    of the corners) within 3 mm and 0.3 deg of the desired pose."""
+    result = run_scenario(load_scenario("free-camera", {
+        "features": "lines", "target_points": PENTAGON, "camera.kind": "rendered",
+        "max_time": 15.0}))
+    metrics = result.metrics
+    assert metrics["status"] == "converged"
+    assert metrics["detection_error_px"] < 0.15
+    assert metrics["final_position_error_m"] < 3e-3
+    assert metrics["final_rotation_error_deg"] < 0.3
+    assert result.series["visible"].all()
+
+
+@pytest.mark.slow  # a rendered run
+def test_a_polygon_partly_out_of_view_at_the_start_is_not_acquired():
+    """The polygon's region touches the image's border: no corner is taken from it (a side
+    along the border is not the polygon's), the twist stays zero and the run ends
+    features_lost, without raising."""
+    result = run_scenario(load_scenario("free-camera", {
+        "features": "lines", "target_points": PENTAGON, "camera.kind": "rendered",
+        "max_time": 3.0}, text="camera_pose_initial: {translation: [0.28, 0.0, -0.75]}"))
+    assert result.metrics["status"] == "features_lost"
+    assert not result.series["visible"].any()
+    assert not result.series["twist"].any()

@@ -49,7 +49,7 @@ def test_the_interaction_matrix_is_the_derivative_of_the_features(polygon, invar
         R_CT, _ = exp_body_twist(np.concatenate([np.zeros(3), rng.uniform(-0.4, 0.4, 3)]), 1.0)
         p_CT = np.array([*rng.uniform(-0.05, 0.05, 2), rng.uniform(0.7, 1.1)])
         s, Z = seen(polygon, R_CT, p_CT)
-        L, _, _ = law.task(s, Z, None, None, None)
+        L, *_ = law.task(s, Z, None, None, None)
         twist, h = rng.normal(size=6), 1e-6
         moved = []
         for sign in (1.0, -1.0):
@@ -74,9 +74,8 @@ def test_the_invariants_follow_the_objects_symmetry():
      "defined"),  # the default square
     ("{features: moments, moment_invariants: hu}", "moment_invariants: must be one of auto, "
      "pxpy, sxsy (got 'hu')"),
-    ("{features: moments, camera: {kind: rendered}, target_points: " + str(QUAD) + "}",
-     "features: moments needs camera.kind synthetic (got rendered; the rendered camera does "
-     "not measure moments yet)"),
+    ("{features: moments, target: markers}", "features: moments needs target dots (got "
+     "markers)"),
 ])
 def test_bad_moment_settings_are_one_line(capsys, text, message):
     assert main(["free-camera", "--scenario-text", text, "-q"]) == 2
@@ -108,9 +107,21 @@ def test_a_hidden_vertex_holds_the_moments_task():
 def test_the_arm_servos_on_moments():
     scenario = load_scenario("eye-in-hand", {
         "features": "moments", "target_points": RECTANGLE, "camera.kind": "synthetic",
-        "controller.tolerance": 1e-5})
+        "controller.tolerance": 1e-5, "controller.tolerance_px": 0.0})
     metrics = run_scenario(scenario).metrics
     assert metrics["status"] == "converged"
     assert metrics["final_position_error_m"] < 1e-4
     assert metrics["final_rotation_error_deg"] < 0.01
     assert not math.isnan(metrics["final_error_px"])
+
+
+@pytest.mark.slow  # a rendered run
+def test_the_rendered_camera_servos_on_the_regions_moments():
+    result = run_scenario(load_scenario("free-camera", {
+        "features": "moments", "target_points": RECTANGLE, "camera.kind": "rendered",
+        "max_time": 15.0}))
+    metrics = result.metrics
+    assert metrics["status"] == "converged"
+    assert metrics["detection_error_px"] < 0.2
+    assert metrics["final_position_error_m"] < 1e-2
+    assert metrics["final_rotation_error_deg"] < 0.6

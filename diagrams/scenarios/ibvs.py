@@ -21,6 +21,7 @@ from cameras.feature_extractor import ExtractorSettings
 from cameras.lens import distort_normalized, undistort_pixels
 from cameras.marker_extractor import DEPTH_SOURCES as MARKER_DEPTH_SOURCES
 from cameras.markers import MarkerBoardConfig, corner_points
+from cameras.polygon_extractor import DEPTH_SOURCES as POLYGON_DEPTH_SOURCES
 from cameras.pose_estimation import MIN_PNP_POINTS
 from cameras.targets import NotPlanar, TargetBoardConfig, board_frame, in_board_frame
 from diagrams.scenarios.base import Scenario
@@ -219,7 +220,8 @@ class IbvsScenario(Scenario):
             desired_p_CP=None if self.desired_features_px else p_CP, law=law,
             convergence=ConvergenceTest(believed, s_desired, controller.tolerance, tolerance_px,
                                         on_task_error=controller.law in POSE_LAWS
-                                        or self.features != "points"),
+                                        or (self.features != "points"
+                                            and tolerance_px == 0)),
             latency_frames=frames, held=held, depth_estimation=estimation, synthetic_lens=lens)
 
     def resolved_target_points(self) -> np.ndarray:
@@ -245,14 +247,16 @@ class IbvsScenario(Scenario):
         require_choice("moment_invariants", self.moment_invariants, INVARIANTS)
         if self.features == "points":
             return
-        for name, value, needed, why in (
-                ("controller.law", self.controller.law, "ibvs", ""),
-                ("target", self.target, "dots", ""),
-                ("camera.kind", self.camera.kind, "synthetic",
-                 f"; the rendered camera does not measure {self.features} yet")):
+        for name, value, needed in (("controller.law", self.controller.law, "ibvs"),
+                                    ("target", self.target, "dots")):
             if value != needed:
                 raise FieldError("features", f"{self.features} needs {name} {needed} (got "
-                                 f"{value}{why})")
+                                 f"{value})")
+        depth_source = self.extractor.depth_source
+        if self.camera.kind == "rendered" and depth_source not in POLYGON_DEPTH_SOURCES:
+            raise FieldError("extractor.depth_source", f"must be one of "
+                             f"{', '.join(POLYGON_DEPTH_SOURCES)} with features "
+                             f"{self.features} on the rendered camera (got {depth_source})")
         check_polygon(np.asarray(self.target_points, dtype=float))
 
     def resolved_board_frame(self, points: np.ndarray) -> RigidTransform:

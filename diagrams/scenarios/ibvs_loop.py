@@ -26,6 +26,7 @@ from pydrake.systems.primitives import ZeroOrderHold
 from cameras.depth_estimator import SampledMeasurement
 from cameras.feature_extractor import FeatureExtractor
 from cameras.marker_extractor import MarkerExtractor
+from cameras.polygon_extractor import PolygonExtractor
 from cameras.pose_estimation import PoseEstimation, TruePose
 from cameras.rendering import RenderedCamera, add_rendered_camera, connect_to_extractor
 from cameras.synthetic import SyntheticPointCamera
@@ -352,14 +353,15 @@ def target_scene(builder, resolved: ResolvedIbvs, X_WT: RigidTransform, time_ste
 
 
 def add_target(plant, resolved: ResolvedIbvs, X_PT: RigidTransform, parent=None) -> None:
-    """The scenario's target board (of dots or markers) at X_PT on the plant frame ``parent``
-    (None: the world)."""
+    """The scenario's target board (of dots, of markers, or the filled polygon of lines and
+    moments) at X_PT on the plant frame ``parent`` (None: the world)."""
     scenario = resolved.scenario
     if scenario.target == "markers":
         add_marker_board(plant, scenario.marker_board, X_PT, parent=parent)
     else:
         add_target_board(plant, scenario.target_board, resolved.target_points, X_PT,
-                         resolved.board_frame, parent=parent)
+                         resolved.board_frame, parent=parent,
+                         polygon=scenario.features != "points")
 
 
 def add_camera(builder, scene_graph, resolved: ResolvedIbvs, parent_frame_id,
@@ -373,14 +375,18 @@ def add_camera(builder, scene_graph, resolved: ResolvedIbvs, parent_frame_id,
 
 
 def add_extractor(builder, resolved: ResolvedIbvs, camera: RenderedCamera) -> FeatureExtractor:
-    """The extractor reading the images of ``camera`` at the controller's period (of dots or
-    of markers), converting its points with what the controller believes of the camera."""
+    """The extractor reading the images of ``camera`` at the controller's period (of dots, of
+    markers, or of the polygon that lines and moments servo on), converting its points with
+    what the controller believes of the camera."""
     scenario = resolved.scenario
     believed, distortion = resolved.believed, resolved.believed_distortion
     if scenario.target == "markers":
         extractor = MarkerExtractor(camera.camera, scenario.marker_board, resolved.period,
                                     scenario.extractor, believed, distortion,
                                     resolved.depth_estimation)
+    elif scenario.features != "points":
+        extractor = PolygonExtractor(camera.camera, resolved.law.s_desired, resolved.period,
+                                     scenario.extractor, believed, distortion)
     else:
         extractor = FeatureExtractor(
             camera.camera, resolved.law.s_desired, resolved.period, scenario.extractor,
