@@ -16,24 +16,16 @@ does not bend it, and intersects the lines (0.01 to 0.02 px RMS at 0.5 m; a text
 the image aliases, see `cameras.markers`). The cv2.aruco refinements remain to compare against.
 """
 
-import time
-from enum import IntEnum
-
 import cv2
 import numpy as np
-from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import LeafSystem
-from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U
 
-from cameras.depth_estimator import EstimatedDepths
-from cameras.feature_extractor import ExtractorSettings, FrameTimes, to_gray
-from cameras.held_state import HeldState
-from cameras.lens import distort_normalized, undistort_pixels
+from cameras.corner_extractor import CornerExtractor, CornerStatus
+from cameras.feature_extractor import ExtractorSettings
+from cameras.lens import undistort_pixels
 from cameras.markers import MarkerBoardConfig, corner_points
-from cameras.polygon_edges import plane_depths, refine_polygon
+from cameras.polygon_edges import refine_polygon
 from ibvs.camera import PinholeCamera
 from ibvs.depth_estimation import DepthEstimation
-from ibvs.validation import FieldError, require_positive
 
 # Where the depths come from: the depth image (the board's plane fitted to it), the motion
 # (estimated), else the constant (`pose`: the measurement chain replaces them).
@@ -50,23 +42,16 @@ APRILTAG_PIXEL_CENTRE = 0.5
 # of the edge (within the black border and the quiet zone), at most MAX_WINDOW_PX.
 EDGE_WINDOW_CELLS = 0.4
 MAX_WINDOW_PX = 8.0
-DEPTH_SAMPLES = 12  # per side of a marker's interior, for the depth image's plane
 
 
-class MarkerStatus(IntEnum):
-    """The ``status`` output."""
-
-    OK = 0  # every marker found
-    PARTIAL = 1  # some markers not found
-    LOST = 2  # no marker found
-    NO_IMAGE = 3  # no frame processed yet
+MarkerStatus = CornerStatus  # OK: every marker found; PARTIAL: some; LOST: none
 
 
-class MarkerExtractor(LeafSystem):
+class MarkerExtractor(CornerExtractor):
     """Finds the markers of ``board`` and outputs their N = 4M corners (`corner_points`'
     order: markers by ascending id, cv2.aruco's corner order) as features and their depths,
     at ``period`` seconds, with the settings ``corner_refinement`` and ``depth_source`` (one
-    of DEPTH_SOURCES) of the shared `ExtractorSettings`.
+    of DEPTH_SOURCES) of the shared `ExtractorSettings` (`CornerExtractor`'s outputs).
 
     .. pydrake_system::
 
@@ -83,113 +68,40 @@ class MarkerExtractor(LeafSystem):
         - features_px
         - depth_status (when depth_source is estimated)
 
-    - ``color_image``: ImageRgba8U, dark markers on a light board.
-    - ``depth_image``: ImageDepth32F (m).
-    - ``features``: s (2N), normalized ``[x0, y0, x1, y1, ...]``: the corners undistorted
-      through ``believed`` (intrinsics) and ``distortion`` (OpenCV's k1, k2, p1, p2, k3), what
-      the controller believes of the camera (by default, the camera itself).
-    - ``depths``: Z (N), m: from the depth image's plane, estimated from the motion (as the
-      dot extractor's), or ``constant_depth``.
-    - ``visible``: N values, 1 for the corners of the markers found in the last frame, else 0.
-      A corner not visible keeps its last feature, pixel and depth.
-    - ``status``: one `MarkerStatus` value.
-    - ``features_px``: the corners in pixels (2N), sub-pixel.
+    - ``color_image``: dark markers on a light board.
+    - ``depths``: from the depth image's plane over the markers found, estimated from the
+      motion (as the dot extractor's), or ``constant_depth``.
+    - ``visible``: 1 for the corners of the markers found in the last frame.
 
     Before the first frame the features and pixels are those of the board seen from
     X_TC = (0, 0, -constant_depth), unrotated.
     """
 
-    Status = MarkerStatus  # the values of the ``status`` output
-
     def __init__(self, camera: PinholeCamera, board: MarkerBoardConfig, period: float,
                  settings: ExtractorSettings | None = None,
                  believed: PinholeCamera | None = None, distortion=(),
                  estimation: DepthEstimation | None = None):
-        super().__init__()
         board.validate()
-        self._settings = settings = settings or ExtractorSettings(depth_source="constant")
-        settings.validate()
-        if settings.depth_source not in DEPTH_SOURCES:
-            raise FieldError("depth_source", f"must be one of {', '.join(DEPTH_SOURCES)} "
-                             f"with a marker board (got {settings.depth_source!r})")
-        require_positive("period", period)
-        self._camera, self._believed = camera, believed or camera
-        self._distortion = tuple(distortion)
-        self._points = corner_points(board)
+        settings = settings or ExtractorSettings(depth_source="constant")
+        points = corner_points(board)
+        super().__init__(camera, period, settings, DEPTH_SOURCES,
+                         points[:, :2] / settings.constant_depth, "a marker board",
+                         believed, distortion, estimation)
+        self._points = points
         self._index = {m.id: k for k, m in enumerate(board.ordered_markers())}
         self._cells = board.aruco_dictionary().markerSize + 2
         parameters = cv2.aruco.DetectorParameters()
         parameters.cornerRefinementMethod = _CV_REFINEMENT[settings.corner_refinement]
         self._detector = cv2.aruco.ArucoDetector(board.aruco_dictionary(), parameters)
+
+    def find_corners(self, gray, px, tracked):
         n = len(self._points)
-
-        self._color = self.DeclareAbstractInputPort(
-            "color_image", AbstractValue.Make(ImageRgba8U(camera.width, camera.height)))
-        self._depth = None
-        if settings.depth_source == "depth_image":
-            self._depth = self.DeclareAbstractInputPort(
-                "depth_image", AbstractValue.Make(ImageDepth32F(camera.width, camera.height)))
-
-        Z0 = settings.constant_depth
-        s0 = self._points[:, :2] / Z0
-        initial = {
-            "features": s0.reshape(-1),
-            "depths": np.full(n, Z0),
-            "visible": np.zeros(n),
-            "status": [float(MarkerStatus.NO_IMAGE)],
-            "features_px": self._to_pixels(s0).reshape(-1),
-        }
-        self._held = HeldState(self, initial)
-        self._times = FrameTimes(self)
-        estimation = estimation or settings.depth_estimation(n, period, self._believed.fx)
-        self._estimated = None if estimation is None else EstimatedDepths(self, estimation)
-        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
-
-    @property
-    def camera(self) -> PinholeCamera:
-        return self._camera
-
-    def stats(self, context) -> dict:
-        """``frames_rendered``, ``render_time_s`` (evaluating the input images, so rendering)
-        and ``extract_time_s`` (detection, refinement, depths), so far in ``context``."""
-        return self._times.stats(context)
-
-    def _to_pixels(self, xy) -> np.ndarray:
-        return self._believed.normalized_to_pixel(distort_normalized(xy, self._distortion))
-
-    def _update(self, context, discrete_state):
-        start = time.perf_counter()
-        color = self._color.Eval(context)
-        depth = self._depth.Eval(context) if self._depth is not None else None
-        rendered = time.perf_counter()
-        n = len(self._points)
-        xy = self._held.value(context, "features").reshape(n, 2).copy()
-        px = self._held.value(context, "features_px").reshape(n, 2).copy()
-        Z = self._held.value(context, "depths").copy()
-        visible = np.zeros(n, dtype=bool)
-        found = self._find(to_gray(color.data))
-        for k, (xy_k, px_k) in found.items():
+        xy, px, found = np.full((n, 2), np.nan), px.copy(), np.zeros(n, dtype=bool)
+        markers = self._find(gray)
+        for k, (xy_k, px_k) in markers.items():
             rows = slice(4 * k, 4 * k + 4)
-            xy[rows], px[rows], visible[rows] = xy_k, px_k, True
-        if self._estimated is not None:
-            Z = self._estimated.update(context, discrete_state, xy.reshape(-1), visible)
-        elif depth is not None and found:
-            Z_plane = plane_depths(depth.data[:, :, 0], [px[4 * k:4 * k + 4] for k in found],
-                                   xy, self._believed, self._distortion, DEPTH_SAMPLES)
-            valid = visible & (Z_plane > 0)
-            Z[valid] = Z_plane[valid]
-        status = (MarkerStatus.OK if len(found) == len(self._index) else
-                  MarkerStatus.PARTIAL if found else MarkerStatus.LOST)
-        values = {
-            "features": xy.reshape(-1),
-            "depths": Z,
-            "visible": visible.astype(float),
-            "status": [float(status)],
-            "features_px": px.reshape(-1),
-        }
-        self._held.set(discrete_state, values)
-        self._times.add(context, discrete_state, rendered - start,
-                        time.perf_counter() - rendered)
+            xy[rows], px[rows], found[rows] = xy_k, px_k, True
+        return xy, px, found, [px[4 * k:4 * k + 4] for k in markers]
 
     def _find(self, gray: np.ndarray) -> dict:
         """{marker index: (its corners normalized (4, 2), in pixels (4, 2))} for the board's

@@ -30,6 +30,7 @@ def calibration(tmp_path_factory):
     return out, json.loads((out / "calibration.json").read_text())
 
 
+@pytest.mark.slow  # twenty rendered views
 def test_twenty_views_calibrate_the_camera_within_the_tolerances(calibration):
     _, report = calibration
     errors = report["estimate_vs_truth"]
@@ -42,6 +43,7 @@ def test_twenty_views_calibrate_the_camera_within_the_tolerances(calibration):
     assert len(report["views_used"]) >= 15
 
 
+@pytest.mark.slow  # twenty rendered views (the fixture)
 def test_the_files_are_opencvs_and_ross_and_read_back_alike(calibration):
     out, report = calibration
     storage = cv2.FileStorage(str(out / "camera.yaml"), cv2.FILE_STORAGE_READ)
@@ -183,6 +185,7 @@ def test_a_calibration_file_and_error_fields_together_are_refused(tmp_path, caps
     assert "controller.intrinsics.file: cannot read" in capsys.readouterr().err
 
 
+@pytest.mark.slow  # fifteen rendered postures each
 @pytest.mark.parametrize("scenario", ["eye-in-hand", "panda-eye-in-hand", "eye-to-hand",
                                       "panda-eye-to-hand"])
 def test_fifteen_postures_calibrate_the_hand_eye_mount_by_every_method(tmp_path, scenario):
@@ -203,6 +206,7 @@ def test_fifteen_postures_calibrate_the_hand_eye_mount_by_every_method(tmp_path,
     storage.release()
 
 
+@pytest.mark.slow  # two hand-eye calibrations
 def test_encoder_noise_costs_the_hand_eye_estimate(tmp_path):
     from diagrams.hand_eye import calibrate_hand_eye
     from diagrams.notebook import load_scenario
@@ -446,6 +450,7 @@ def test_charuco_corners_are_known_by_id_even_with_part_of_the_board_hidden():
                                                 [half_out(chessboard)])[0]) is None
 
 
+@pytest.mark.slow  # twenty rendered views
 def test_twenty_views_of_a_charuco_board_calibrate_the_camera(tmp_path):
     out = tmp_path / "charuco"
     assert main(["calibrate-camera", "--views", "20", "--board", "charuco", "--out", str(out),
