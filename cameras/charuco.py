@@ -18,8 +18,7 @@ import cv2
 import numpy as np
 
 from cameras.markers import DICTIONARY_NAMES
-from cameras.targets import BOARD_INERTIAL, BOARD_RECESS
-from cameras.textured_face import face_folder
+from cameras.textured_face import face_folder, printed_board_sdf
 from ibvs.validation import FieldError
 
 MIN_CORNERS = 6  # a view with fewer corners found is not used (a homography and some)
@@ -93,24 +92,7 @@ class CharucoBoard:
                "opencv": cv2.__version__, **asdict(self)}
         folder = face_folder("charuco_boards", key, cv2.cvtColor(grey, cv2.COLOR_GRAY2RGB),
                              lo, hi)
-        centre, size = (lo + hi) / 2, hi - lo
-        return f"""<?xml version="1.0"?>
-<sdf version="1.9">
-  <model name="{model_name}">
-    <link name="board">{BOARD_INERTIAL}
-      <visual name="face">
-        <geometry><mesh><uri>{(folder / "face.obj").as_uri()}</uri></mesh></geometry>
-      </visual>
-      <visual name="board">
-        <pose>{centre[0]:.12g} {centre[1]:.12g} {BOARD_RECESS + BOARD_THICKNESS / 2:.12g} 0 0 0
-        </pose>
-        <geometry><box><size>{size[0]:.12g} {size[1]:.12g} {BOARD_THICKNESS:g}</size></box>
-        </geometry><material><diffuse>1 1 1 1</diffuse></material>
-      </visual>
-    </link>
-  </model>
-</sdf>
-"""
+        return printed_board_sdf(model_name, folder, lo, hi, BOARD_THICKNESS)
 
     def find_corners(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         """The inner corners OpenCV finds in the image ``rgb`` (rows, cols, 3) uint8, each by

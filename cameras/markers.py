@@ -25,8 +25,7 @@ import numpy as np
 from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser
 
-from cameras.targets import BOARD_INERTIAL, BOARD_RECESS
-from cameras.textured_face import face_folder
+from cameras.textured_face import face_folder, printed_board_sdf
 from ibvs.validation import FieldError, require_finite, require_positive, shown
 
 DICTIONARY_NAMES = tuple(sorted(name for name in dir(cv2.aruco) if name.startswith("DICT_")))
@@ -266,27 +265,9 @@ def board_mesh_folder(board: MarkerBoardConfig) -> Path:
 def marker_board_sdf(board: MarkerBoardConfig, model_name: str = "marker_board") -> str:
     """The board as an SDF model string: one body `board` (frame T), visuals only: the printed
     face (a textured quad on z = 0) and the board's body behind it."""
-    folder = board_mesh_folder(board)
-    (x0, y0), (x1, y1) = board.extent()
-    rgba = " ".join(f"{c:g}" for c in board.board_rgba)
-    return f"""<?xml version="1.0"?>
-<sdf version="1.9">
-  <model name="{model_name}">
-    <link name="board">{BOARD_INERTIAL}
-      <visual name="face">
-        <geometry><mesh><uri>{(folder / "face.obj").as_uri()}</uri></mesh></geometry>
-      </visual>
-      <visual name="board">
-        <pose>{0.5 * (x0 + x1):.12g} {0.5 * (y0 + y1):.12g} \
-{BOARD_RECESS + 0.5 * board.board_thickness:.12g} 0 0 0</pose>
-        <geometry><box><size>{x1 - x0:.12g} {y1 - y0:.12g} {board.board_thickness:g}</size>
-        </box></geometry>
-        <material><diffuse>{rgba}</diffuse></material>
-      </visual>
-    </link>
-  </model>
-</sdf>
-"""
+    lo, hi = board.extent()
+    return printed_board_sdf(model_name, board_mesh_folder(board), lo, hi,
+                             board.board_thickness, board.board_rgba)
 
 
 def add_marker_board(plant, board: MarkerBoardConfig, X_WT: RigidTransform,

@@ -21,14 +21,13 @@ import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.parsing import Parser
 
-from cameras.textured_face import face_folder
+from cameras.textured_face import BOARD_INERTIAL, BOARD_RECESS, face_folder
 from ibvs.validation import (FieldError, require_finite, require_non_negative, require_positive,
                              shown)
 
 # The dot discs span z in [0, DOT_THICKNESS] (front face exactly on z = 0) and the board starts
 # BOARD_RECESS behind them, so the dots win the depth test with no visible side wall to speak of.
 DOT_THICKNESS = 2e-4
-BOARD_RECESS = 1e-4
 
 
 @dataclass
@@ -159,10 +158,6 @@ def whole_texels(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     return lo + np.ceil((hi - lo) * POLYGON_TEXELS_PER_M - 1e-9) / POLYGON_TEXELS_PER_M
 
 
-# A light board (100 g): carried by an arm (eye-to-hand), not SDF's default 1 kg and 1 kg m^2.
-BOARD_INERTIAL = """
-      <inertial><mass>0.1</mass>
-        <inertia><ixx>1e-4</ixx><iyy>1e-4</iyy><izz>1e-4</izz></inertia></inertial>"""
 
 
 def target_board_sdf(config: TargetBoardConfig, points, model_name: str = "target_board",

@@ -13,6 +13,40 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+# A light board (100 g): carried by an arm (eye-to-hand), not SDF's default 1 kg and 1 kg m^2.
+BOARD_INERTIAL = """
+      <inertial><mass>0.1</mass>
+        <inertia><ixx>1e-4</ixx><iyy>1e-4</iyy><izz>1e-4</izz></inertia></inertial>"""
+# A board's body starts this far behind its face (z = 0), so the face wins the depth test.
+BOARD_RECESS = 1e-4
+
+
+def printed_board_sdf(model_name: str, folder: Path, lo, hi, thickness: float,
+                      rgba=(1.0, 1.0, 1.0, 1.0)) -> str:
+    """An SDF model string with one body ``board``, visuals only: the printed face of
+    ``folder`` (`face_folder`) on z = 0 over [lo, hi], and the board's body (``thickness``,
+    colour ``rgba``) just behind it."""
+    (x0, y0), (x1, y1) = lo, hi
+    colour = " ".join(f"{c:g}" for c in rgba)
+    return f"""<?xml version="1.0"?>
+<sdf version="1.9">
+  <model name="{model_name}">
+    <link name="board">{BOARD_INERTIAL}
+      <visual name="face">
+        <geometry><mesh><uri>{(folder / "face.obj").as_uri()}</uri></mesh></geometry>
+      </visual>
+      <visual name="board">
+        <pose>{0.5 * (x0 + x1):.12g} {0.5 * (y0 + y1):.12g} \
+{BOARD_RECESS + 0.5 * thickness:.12g} 0 0 0</pose>
+        <geometry><box><size>{x1 - x0:.12g} {y1 - y0:.12g} {thickness:g}</size>
+        </box></geometry>
+        <material><diffuse>{colour}</diffuse></material>
+      </visual>
+    </link>
+  </model>
+</sdf>
+"""
+
 
 def face_folder(kind: str, key: dict, texture_rgb: np.ndarray, lo, hi, alpha: float = 1.0
                 ) -> Path:

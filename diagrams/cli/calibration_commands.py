@@ -20,7 +20,7 @@ from cameras.calibration import BOARDS
 from diagrams.calibration import FILES, calibrate_camera
 from diagrams.cli.run_commands import (add_scenario_options, add_study_folder_options,
                                        scenario_from_args, study_folder)
-from diagrams.cli.sweep_commands import positive_int
+from diagrams.cli.sweep_commands import add_run_options, positive_int
 from diagrams.outputs.console import LOGGER
 from ibvs.ibvs_law import LAWS
 from ibvs.validation import FieldError
@@ -70,16 +70,7 @@ def add_commands(subparsers) -> None:
                          "(repeatable; default 0, 24, 64)")
     command.add_argument("--law", action="append", choices=list(LAWS),
                          help="a law to servo with (repeatable; default all)")
-    command.add_argument("--workers", type=positive_int, metavar="N",
-                         help="worker processes (default: the cores)")
-    command.add_argument("--limit", type=positive_int, metavar="N",
-                         help="run at most N of the runs not done yet (a trial; --resume "
-                         "goes on)")
-    again = command.add_mutually_exclusive_group()
-    again.add_argument("--resume", action="store_true",
-                       help="go on with the study in DIR (needs --out)")
-    again.add_argument("--overwrite", action="store_true",
-                       help="replace the study DIR holds")
+    add_run_options(command)
     command.set_defaults(run=run_calibration_to_servo)
 
 

@@ -32,10 +32,17 @@ def add_commands(subparsers) -> None:
     command.add_argument("--out", type=Path, metavar="DIR",
                          help="the output folder, new or empty (default: "
                               "results/sweep-<name>-<time>)")
-    command.add_argument("--workers", type=positive_int, metavar="N",
-                         help="worker processes of the local cluster (default: the cores)")
+    add_run_options(command)
     command.add_argument("--scheduler", metavar="ADDRESS",
                          help="an existing Dask scheduler (tcp://host:8786) instead")
+    command.set_defaults(run=sweep_command)
+
+
+def add_run_options(command) -> None:
+    """``--workers``, ``--limit``, and ``--resume`` or ``--overwrite``: how a sweep runs (the
+    sweep command's and a study's that runs one)."""
+    command.add_argument("--workers", type=positive_int, metavar="N",
+                         help="worker processes of the local cluster (default: the cores)")
     command.add_argument("--limit", type=positive_int, metavar="N",
                          help="run at most N of the runs not done yet, in order: a trial, or "
                               "a sweep in parts (--resume goes on; default: all)")
@@ -44,7 +51,6 @@ def add_commands(subparsers) -> None:
                        help="go on with the sweep in DIR: skip the runs it has (needs --out)")
     again.add_argument("--overwrite", action="store_true",
                        help="replace the sweep DIR holds (its files only)")
-    command.set_defaults(run=sweep_command)
 
 
 def sweep_command(args) -> int:
