@@ -63,6 +63,7 @@ def test_the_pseudo_inverse_halts_at_the_margin_and_ends_joint_limit(redundant):
     assert metrics["final_error_px"] > 50  # far from the goal
 
 
+@pytest.mark.slow  # arm runs
 @pytest.mark.parametrize("arm_control", [
     {"secondary": {"joint_limit_avoidance": {}}, "joint_limit_margin_deg": 1.0},
     {"secondary": {"joint_limit_avoidance": {}, "projection": "large"},
@@ -78,6 +79,7 @@ def test_avoidance_and_the_qp_converge_within_the_bounds(redundant, arm_control)
     assert result.series["condition_number"].shape == (len(q),)
 
 
+@pytest.mark.slow  # arm runs
 @pytest.mark.parametrize("solver", ["pseudo-inverse", "qp"])
 def test_a_posture_task_takes_the_arm_to_its_posture_in_the_null_space(redundant, solver):
     # The goal's camera pose with the base yaw doing all the turning and the spin at 0.
@@ -108,6 +110,7 @@ def test_singularity_scaling_slows_then_stops_the_arm(near_singular):
     assert np.all(series["velocity_scale"][rising] < 1.0)
 
 
+@pytest.mark.slow  # arm runs
 @pytest.mark.parametrize("solver", ["damped", "qp"])
 def test_damped_and_qp_cross_the_singularity_within_the_speed_limits(near_singular, solver):
     result = run_arm(near_singular, {"solver": solver})
@@ -117,6 +120,7 @@ def test_damped_and_qp_cross_the_singularity_within_the_speed_limits(near_singul
     assert np.abs(result.series["v"]).max() <= 2.0 * 1.02  # the model's 2 rad/s (m/s)
 
 
+@pytest.mark.slow  # arm runs
 def test_velocity_scale_bounds_every_joint_keeping_the_direction(near_singular):
     result = run_arm(near_singular, {"velocity_scale": 0.1})
     assert result.metrics["status"] == "converged"
@@ -232,6 +236,7 @@ def test_the_older_names_still_work_and_not_with_the_new_ones(capsys, tmp_path):
            "both" in capsys.readouterr().err
 
 
+@pytest.mark.slow  # arm runs
 def test_the_run_page_shows_the_joints_against_their_limits_and_margins(redundant, tmp_path):
     import cv2
 

@@ -145,6 +145,7 @@ def test_too_few_views_are_refused_naming_the_option(tmp_path, capsys):
     assert err.endswith("--views: must be at least 3 (got 2)") and len(err.splitlines()) == 1
 
 
+@pytest.mark.slow  # four runs
 @pytest.mark.parametrize("law", ["ibvs", "pbvs"])
 def test_a_calibration_file_is_what_the_controller_believes(tmp_path, law):
     """A camera.yaml whose fx is 10 % off runs exactly as `fx_error: 0.1` does: IBVS still
