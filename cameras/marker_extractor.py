@@ -83,6 +83,7 @@ class MarkerExtractor(CornerExtractor):
                  estimation: DepthEstimation | None = None):
         board.validate()
         settings = settings or ExtractorSettings(depth_source="constant")
+        settings.validate()  # before its constant depth makes the first features
         points = corner_points(board)
         super().__init__(camera, period, settings, DEPTH_SOURCES,
                          points[:, :2] / settings.constant_depth, "a marker board",
