@@ -177,10 +177,9 @@ def test_a_mesh_is_converted_once_and_again_when_it_changes(robot, monkeypatch):
     def refuse(*args, **kwargs):
         raise AssertionError("converted again")
 
-    monkeypatch.setattr(trimesh, "load", refuse)
-    add_robot(MultibodyPlant(0.0), config)  # nothing converted: the cache has it
-    monkeypatch.undo()
-    monkeypatch.setenv("XDG_CACHE_HOME", str(meshes.cache_dir().parents[1]))
+    with monkeypatch.context() as patch:  # the fixture's own cache stays set
+        patch.setattr(trimesh, "load", refuse)
+        add_robot(MultibodyPlant(0.0), config)  # nothing converted: the cache has it
     stl = robot["packages"]["gantry"] + "/meshes/wrist.stl"
     trimesh.creation.box([0.08, 0.06, 0.06]).export(stl)
     add_robot(MultibodyPlant(0.0), config)
