@@ -36,6 +36,7 @@ from cameras.chessboard import Chessboard
 from cameras.config import BelievedIntrinsics, CameraConfig, SimulatedCalibration
 from cameras.lens import check_distortion
 from cameras.rendering import add_rendered_camera, with_noise
+from ibvs.files import cache_dir
 from ibvs.validation import FieldError, fields_of
 
 MIN_VIEWS = 3  # cv2.calibrateCamera's least for K and the distortion
@@ -43,7 +44,6 @@ MAX_TILT_DEG = 30.0
 MAX_ROLL_DEG = 30.0
 EDGE_MARGIN_PX = 12  # every corner this far inside the image
 SUPERSAMPLING = 3  # rendered pixels per image pixel, along each side
-# What calibrate_camera writes into its folder.
 FILES = ("camera.yaml", "camera_info.yaml", "calibration.json")  # what `calibrate` writes
 CACHE_VERSION = 1  # raised when what `calibrate` computes changes
 Board = Chessboard | CharucoBoard
@@ -76,8 +76,7 @@ def calibration_folder(config: CameraConfig, calibration: SimulatedCalibration) 
     key = json.dumps({"version": CACHE_VERSION, "opencv": cv2.__version__,
                       "camera": asdict(camera), "views": int(calibration.views),
                       "board": board.describe()}, sort_keys=True)
-    root = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "ibvs" / \
-        "calibrations"
+    root = cache_dir("calibrations")
     folder = root / hashlib.sha256(key.encode()).hexdigest()[:16]
     if (folder / "calibration.json").exists():
         return folder

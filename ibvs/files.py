@@ -1,10 +1,18 @@
-"""Files written whole: a reader (another process, a resumed sweep) never sees half of one."""
+"""Files written whole: a reader (another process, a resumed sweep) never sees half of one;
+and where the project keeps its caches."""
 
 from __future__ import annotations
 
 import os
 import tempfile
 from pathlib import Path
+
+
+def cache_dir(name: str) -> Path:
+    """The project's cache ``name``: ``$XDG_CACHE_HOME/ibvs/<name>`` (``~/.cache/ibvs/<name>``),
+    read from the environment at each call (a test or a worker may set it)."""
+    root = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(root) / "ibvs" / name
 
 
 def write_atomically(path, write) -> Path:

@@ -19,7 +19,7 @@ import os
 import re
 from pathlib import Path
 
-from ibvs.files import write_atomically
+from ibvs.files import cache_dir as project_cache, write_atomically
 from ibvs.validation import FieldError
 
 CONVERTED = (".stl", ".dae")
@@ -31,8 +31,7 @@ SAFETY_CONTROLLER = re.compile(r"[ \t]*<safety_controller\b[^>]*/>[ \t]*\n?")
 
 
 def cache_dir() -> Path:
-    root = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
-    return Path(root) / "ibvs" / "meshes"
+    return project_cache("meshes")
 
 
 def readable_model(path: Path, package_map, field: str = "robot.model") -> Path:
