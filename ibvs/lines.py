@@ -52,10 +52,11 @@ def line_interaction_matrix(lines: np.ndarray, plane: np.ndarray) -> np.ndarray:
 def plane_through(s: np.ndarray, Z: np.ndarray) -> np.ndarray | None:
     """The camera-frame plane (A, B, C, D), unit normal and D < 0, through the points at
     normalized ``s`` (2M,) and depths ``Z`` (M,) (least squares), or None when they do not
-    span one (fewer than 3, on a line, or not finite)."""
+    span one (fewer than 3, on a line, or not finite) or it holds the camera's centre (seen
+    edge-on: the lines' and moments' interaction divides by D)."""
     Z = np.ascontiguousarray(Z, dtype=float)
     plane = _plane_through(np.ascontiguousarray(s, dtype=float), Z, np.ones(len(Z), np.bool_))
-    return plane if np.isfinite(plane[3]) else None
+    return plane if plane[3] < 0 else None
 
 
 # Compiled: the law runs these at every sample, where numpy's per-call overhead on 2N x 6
@@ -175,7 +176,7 @@ def check_polygon(points: np.ndarray) -> None:
     if np.any(lengths <= 1e-9 * lengths.max()):
         i = int(np.argmin(lengths))
         raise FieldError(f"target_points[{i}]", "lines need edges of non-zero length: the "
-                         f"point equals the next one")
+                         "point equals the next one")
     turn = np.linalg.norm(np.cross(edges, np.roll(edges, -1, axis=0)), axis=1) / (
         lengths * np.roll(lengths, -1))
     if np.any(turn <= 1e-9):

@@ -29,7 +29,7 @@ import numpy as np
 from numba import njit
 
 from ibvs.ibvs_law import INTERACTIONS, IbvsLaw, IbvsSettings
-from ibvs.lines import _plane_through
+from ibvs.lines import plane_through
 from ibvs.validation import FieldError, require_choice
 
 INVARIANTS = ("auto", "pxpy", "sxsy")
@@ -236,8 +236,8 @@ class MomentLaw(IbvsLaw):
     def __init__(self, settings: IbvsSettings, s_desired, Z_desired, invariants: str = "auto"):
         super().__init__(settings, s_desired, Z_desired)
         require_choice("moment_invariants", invariants, INVARIANTS)
-        plane = _plane_through(self.s_desired, self.Z_desired, np.ones(self.num_points, np.bool_))
-        if not plane[3] < 0:
+        plane = plane_through(self.s_desired, self.Z_desired)
+        if plane is None:
             raise FieldError("points", "moments need the polygon on a plane that is "
                              "not seen edge-on at the desired pose")
         m = _polygon_moments(self.s_desired)
@@ -286,10 +286,8 @@ class MomentLaw(IbvsLaw):
         if kind == CONSTANT_DEPTH:
             plane = np.array([0.0, 0.0, 1.0 / self.depth_c])
         else:
-            fitted = _plane_through(np.ascontiguousarray(s, dtype=float),
-                                    np.ascontiguousarray(Z, dtype=float),
-                                    np.ones(self.num_points, np.bool_))
-            if not fitted[3] < 0:
+            fitted = plane_through(s, Z)
+            if fitted is None:
                 return "invalid_depth"
             plane = inverse_depth_plane(fitted)
         moments, L = self.features(s, plane)
