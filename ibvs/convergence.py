@@ -27,8 +27,11 @@ class ConvergenceTest:
     def error_norms(self, error: np.ndarray, image_error: np.ndarray | None = None
                     ) -> tuple[float, float]:
         """(|e| of the task's error, the norm of the pixel error vector of ``image_error`` =
-        s - s*, zero for points not seen; ``error`` itself when the task's error is that)."""
+        s - s*, zero for points not seen; ``error`` itself when the task's error is that; NaN
+        when ``image_error`` is empty)."""
         image_error = error if image_error is None else image_error
+        if image_error.size == 0:  # a task on no image points (photometric)
+            return math.sqrt(error @ error), math.nan
         e_px = image_error.reshape(-1, 2) @ self._K2_T
         return math.sqrt(error @ error), math.sqrt(float(np.vdot(e_px, e_px)))
 

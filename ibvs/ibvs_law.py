@@ -145,6 +145,12 @@ class IbvsLaw:
         """The size of the task's error vector."""
         return 2 * self.num_points
 
+    @property
+    def input_sizes(self) -> tuple[int, int, int]:
+        """The sizes of what `step` reads: the features s, the depths Z, the visible mask."""
+        n = self.num_points
+        return 2 * n, n, n
+
     needs_pose = False  # whether `step` needs the target's pose
     servos_on_image = True  # whether the task's error is the image error s - s*
 
@@ -226,6 +232,15 @@ class IbvsLaw:
         direction, sigma, rank = pseudo_inverse_solve(
             task, e, settings.rank_threshold,
             settings.damping if settings.pseudo_inverse == "damped" else 0.0)
+        return self.servo(direction, sigma, rank, task_error, error, gradient, camera_jacobian)
+
+    def servo(self, direction: np.ndarray, sigma: np.ndarray, rank: int,
+              task_error: np.ndarray, image_error: np.ndarray, gradient: np.ndarray,
+              camera_jacobian: np.ndarray | None) -> IbvsStep:
+        """The step from the task's solution ``direction`` = pinv(L_hat [J_c]) e (and the
+        singular values and rank it had): the gain, the twist (through J_c) and the speed
+        limits, for every family of features."""
+        settings = self.settings
         # L_hat has 6 columns: a task through a redundant arm's J_c still has rank <= 6.
         full_rank = min(len(sigma), 6)
         gain = settings.gain if settings.gain_at_zero <= 0 else self.gain(
@@ -238,7 +253,7 @@ class IbvsLaw:
                 twist, command = twist * scale, command * scale
         return IbvsStep(twist, task_error, float(sigma[full_rank - 1]), min(rank, full_rank),
                         "ok" if rank >= full_rank else "rank_deficient",
-                        None if camera_jacobian is None else command, error, gradient)
+                        None if camera_jacobian is None else command, image_error, gradient)
 
 
 def pseudo_inverse_solve(A: np.ndarray, b: np.ndarray, rank_threshold: float,

@@ -22,7 +22,10 @@ from cameras.lens import distort_normalized, undistort_pixels
 from cameras.marker_extractor import DEPTH_SOURCES as MARKER_DEPTH_SOURCES
 from cameras.markers import MarkerBoardConfig, corner_points
 from cameras.polygon_extractor import DEPTH_SOURCES as POLYGON_DEPTH_SOURCES
+from cameras.photometric_camera import (PhotometricConfig, check_rectangle, downsampled,
+                                        plane_image, rendered_image)
 from cameras.pose_estimation import MIN_PNP_POINTS
+from cameras.textures import load_texture
 from cameras.targets import NotPlanar, TargetBoardConfig, board_frame, in_board_frame
 from diagrams.scenarios.base import Scenario
 from ibvs.camera import PinholeCamera
@@ -32,6 +35,7 @@ from ibvs.ibvs_law import IbvsLaw, IbvsSettings
 from ibvs.interaction import interaction_matrix
 from ibvs.lines import LineLaw, check_polygon
 from ibvs.moments import INVARIANTS, MomentLaw
+from ibvs.photometric import PhotometricLaw
 from ibvs.pose_laws import POSE_LAWS, PoseBasedLaw
 from ibvs.validation import (FieldError, fields_of, require_at_most, require_choice,
                              require_non_negative, require_positive, shown)
@@ -41,11 +45,20 @@ RENDERED_TOLERANCE_PX = 0.5
 # whose corners are the target points.
 TARGETS = ("dots", "markers")
 # What the IBVS law servos on: the target points' images, the lines of the polygon they make
-# (ibvs.lines), or that polygon's image moments (ibvs.moments).
-FEATURES = ("points", "lines", "moments")
+# (ibvs.lines), that polygon's image moments (ibvs.moments), or the intensities of the image of
+# a textured rectangle at the target points (ibvs.photometric).
+FEATURES = ("points", "lines", "moments", "photometric")
 # Depth sources for which the synthetic camera's measurement is sampled and held
 # (cameras.depth_estimator.SampledMeasurement), as the rendered camera's extractor holds its.
 SAMPLED_DEPTHS = ("estimated", "constant")
+# What features photometric needs of other settings (check_photometric).
+PHOTOMETRIC_NEEDS = {
+    "camera.distortion": "zero (the exact image is a pinhole's)",
+    "controller.intrinsics.distortion": "zero (the exact image is a pinhole's)",
+    "camera.latency": "0", "controller.period": "> 0 (an image per period)",
+    "desired_features_px": "empty (the desired image is the one at camera_pose_desired)",
+    "extractor.depth_source": "depth_image, the default (every pixel has the constant depth "
+                              "controller.constant_depth)"}
 MAX_PERIOD = 1e5  # s: a sanity limit on controller.period
 # The extractor's settings that configure the depth estimator, by the estimator's own names.
 DEPTH_ESTIMATION_FIELDS = {"method": "extractor.depth_estimator",
@@ -71,8 +84,9 @@ class ControllerConfig(IbvsSettings):
         """The law's own settings (checked when the law is made)."""
         return IbvsSettings(**{f.name: getattr(self, f.name) for f in fields(IbvsSettings)})
 
-    def check_sampling(self, image_diagonal: float) -> None:
-        """The sampling and the stopping rule, in the controller's own terms."""
+    def check_sampling(self, image_diagonal: float, photometric: bool = False) -> None:
+        """The sampling and the stopping rule, in the controller's own terms (a photometric
+        task's tolerance is in grey levels)."""
         require_non_negative("period", self.period)
         require_at_most("period", self.period, MAX_PERIOD, " s")
         require_non_negative("tolerance_px", self.tolerance_px)
@@ -80,7 +94,7 @@ class ControllerConfig(IbvsSettings):
                         " px (the image diagonal)")
         if self.tolerance_px == 0:
             require_positive("tolerance", self.tolerance)
-            if not self.tolerance < 1:
+            if not photometric and not self.tolerance < 1:
                 raise FieldError("tolerance", "must be < 1 (normalized image coordinates; got "
                                  f"{self.tolerance})")
         if self.period == 0:
@@ -143,6 +157,8 @@ class IbvsScenario(Scenario):
     features: str = "points"
     # features moments: the two rotation invariants (auto: S_x, S_y for a symmetric object)
     moment_invariants: str = "auto"
+    # features photometric: the texture on the target's rectangle, the image's downsampling
+    photometric: PhotometricConfig = field(default_factory=PhotometricConfig)
     # How the rendered board of dots looks; its dots sit at target_points.
     target_board: TargetBoardConfig = field(default_factory=TargetBoardConfig)
     # The markers of `target: markers`: their corners replace target_points.
@@ -176,7 +192,8 @@ class IbvsScenario(Scenario):
             camera = self.camera.model()
         controller = self.controller
         with fields_of("controller"):
-            controller.check_sampling(math.hypot(camera.width, camera.height))
+            controller.check_sampling(math.hypot(camera.width, camera.height),
+                                      self.features == "photometric")
         with fields_of("controller.intrinsics", distortion="controller.intrinsics.distortion"):
             intrinsics = believed_intrinsics(controller.intrinsics, self.camera)
             believed = intrinsics.model(camera)
@@ -198,10 +215,12 @@ class IbvsScenario(Scenario):
         s_desired = undistort_pixels(desired_px, believed, believed_distortion).reshape(-1)
         Z_desired = p_CP[:, 2]
         self.check_desired_image(camera, desired_px, s_desired, Z_desired, believed_distortion)
-        with fields_of("controller", points="target_points"):
-            law = self.make_law(s_desired, Z_desired, points)
-        tolerance_px = controller.tolerance_px
-        if tolerance_px == 0 and self.camera.kind == "rendered":
+        with fields_of("controller", points="target_points", photometric="photometric"):
+            law = self.make_law(s_desired, Z_desired, points, camera, believed)
+        # A photometric task stops on its error in grey levels: tolerance_px does not apply.
+        tolerance_px = controller.tolerance_px if self.features != "photometric" else 0.0
+        if tolerance_px == 0 and self.camera.kind == "rendered" \
+                and self.features != "photometric":
             tolerance_px = RENDERED_TOLERANCE_PX
         estimation = None
         if self.extractor.depth_source == "estimated":
@@ -247,17 +266,42 @@ class IbvsScenario(Scenario):
         require_choice("moment_invariants", self.moment_invariants, INVARIANTS)
         if self.features == "points":
             return
+        if self.features == "photometric":
+            self.check_photometric()
         for name, value, needed in (("controller.law", self.controller.law, "ibvs"),
                                     ("target", self.target, "dots")):
             if value != needed:
                 raise FieldError("features", f"{self.features} needs {name} {needed} (got "
                                  f"{value})")
         depth_source = self.extractor.depth_source
+        if self.features == "photometric":
+            check_rectangle(np.asarray(self.target_points, dtype=float))
+            return
         if self.camera.kind == "rendered" and depth_source not in POLYGON_DEPTH_SOURCES:
             raise FieldError("extractor.depth_source", f"must be one of "
                              f"{', '.join(POLYGON_DEPTH_SOURCES)} with features "
                              f"{self.features} on the rendered camera (got {depth_source})")
         check_polygon(np.asarray(self.target_points, dtype=float))
+
+    def check_photometric(self) -> None:
+        """What ``features: photometric`` needs of the camera and the measurement: an image
+        each period through a pinhole, no latency, compared with the image at
+        ``camera_pose_desired``, stopping on its error in grey levels."""
+        controller, camera = self.controller, self.camera
+        intrinsics_distortion = controller.intrinsics.distortion
+        for name, value, allowed in (
+                ("camera.distortion", list(camera.distortion), not any(camera.distortion)),
+                ("controller.intrinsics.distortion", intrinsics_distortion,
+                 not intrinsics_distortion or not any(intrinsics_distortion)),
+                ("camera.latency", camera.latency, camera.latency == 0),
+                ("controller.period", controller.period, controller.period > 0),
+                ("desired_features_px", self.desired_features_px,
+                 not self.desired_features_px),
+                ("extractor.depth_source", self.extractor.depth_source,
+                 self.extractor.depth_source == ExtractorSettings.depth_source)):
+            if not allowed:
+                raise FieldError("features", f"photometric needs {name} "
+                                 f"{PHOTOMETRIC_NEEDS[name]} (got {shown(value)})")
 
     def resolved_board_frame(self, points: np.ndarray) -> RigidTransform:
         """X_TB of the rendered camera's board of dots: the dots on one plane (a board carries
@@ -355,8 +399,8 @@ class IbvsScenario(Scenario):
             raise FieldError(name, "must have an inverse at the desired image (the lens model "
                              f"the controller believes folds over there; got "
                              f"{list(believed_distortion)})")
-        if self.camera.bounded_image:
-            outside = np.flatnonzero(~camera.in_image(desired_px))
+        if self.camera.bounded_image and self.features != "photometric":  # its corners may
+            outside = np.flatnonzero(~camera.in_image(desired_px))  # lie outside the image
             if outside.size:
                 name, what = self.named_point(int(outside[0]))
                 raise FieldError(name, f"{what} falls outside the {camera.width} x "
@@ -400,10 +444,18 @@ class IbvsScenario(Scenario):
                              f"(got depth_min {camera.depth_min:g}, depth_max "
                              f"{camera.depth_max:g})")
 
-    def make_law(self, s_desired, Z_desired, points: np.ndarray) -> IbvsLaw:
+    def make_law(self, s_desired, Z_desired, points: np.ndarray, camera: PinholeCamera,
+                 believed: PinholeCamera) -> IbvsLaw:
         """The law for the desired features s* (what the controller reads of the desired
-        image) at depths Z*: IBVS, or a pose-based law to the desired target pose."""
+        image) at depths Z*: IBVS, or a pose-based law to the desired target pose; the
+        ``camera`` and what the controller ``believed`` of it give a photometric task's
+        desired image."""
         settings = self.controller.law_settings()
+        if self.features == "photometric":
+            settings.validate()
+            with fields_of("photometric"):
+                return self.photometric_law(settings, s_desired, Z_desired, points, camera,
+                                            believed)
         if self.features == "lines":
             return LineLaw(settings, s_desired, Z_desired)
         if self.features == "moments":
@@ -413,6 +465,26 @@ class IbvsScenario(Scenario):
         X_DT = self.camera_pose_desired.GetDeterministicValue().inverse()
         return PoseBasedLaw(settings, s_desired, Z_desired, X_DT.rotation().matrix(),
                             X_DT.translation(), points.mean(axis=0))
+
+
+    def photometric_law(self, settings, s_desired, Z_desired, points, camera, believed
+                        ) -> PhotometricLaw:
+        """The photometric task: the image at camera_pose_desired (the texture's exact image
+        through the true camera, or the rendered camera's), downsampled, read with the
+        believed camera."""
+        config = self.photometric
+        config.validate(camera)
+        texture = load_texture(config.texture)
+        X_TC = self.camera_pose_desired.GetDeterministicValue()
+        if self.camera.kind == "rendered":
+            image = rendered_image(self.camera, texture, points, X_TC)
+        else:
+            image = plane_image(texture, X_TC.inverse().multiply(points.T).T, camera)
+        seen = config.image_camera(believed)
+        return PhotometricLaw(settings, s_desired, Z_desired,
+                              downsampled(image, int(config.downsample)),
+                              (seen.fx, seen.fy, seen.cx, seen.cy), int(config.border),
+                              config.mu)
 
 
 def check_target_geometry(points: np.ndarray) -> None:

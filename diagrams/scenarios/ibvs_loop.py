@@ -29,7 +29,10 @@ from cameras.marker_extractor import MarkerExtractor
 from cameras.polygon_extractor import PolygonExtractor
 from cameras.pose_estimation import PoseEstimation, TruePose
 from cameras.rendering import RenderedCamera, add_rendered_camera, connect_to_extractor
+from cameras.photometric_camera import (PhotometricExtractor, SyntheticImageCamera,
+                                        add_photometric_board)
 from cameras.synthetic import SyntheticPointCamera
+from cameras.textures import load_texture
 from cameras.markers import add_marker_board
 from cameras.targets import add_target_board
 from diagrams.run.loop import Loop, Observation, add_logs
@@ -84,6 +87,9 @@ def add_measurement(builder, resolved: ResolvedIbvs, X_WC_port, X_WT: RigidTrans
         p_WP, resolved.camera, scenario.camera.bounded_image, hidden,
         None if rendered is not None else resolved.synthetic_lens))
     builder.Connect(X_WC_port, point_camera.GetInputPort("X_WC"))
+    if scenario.features == "photometric":
+        return photometric_measurement(builder, resolved, point_camera, X_WC_port, p_WP,
+                                       rendered)
     extractor = None if rendered is None else add_extractor(builder, resolved, rendered)
     source = extractor or point_camera
     if extractor is None and held:
@@ -117,6 +123,25 @@ def add_measurement(builder, resolved: ResolvedIbvs, X_WC_port, X_WT: RigidTrans
     logged = source is not point_camera or frames > 0 or settings.depth_source == "pose"
     return Measurement(point_camera, extractor, ports, held, depth_estimator,
                        frames + held if logged else None, pose)
+
+
+def photometric_measurement(builder, resolved: ResolvedIbvs, point_camera, X_WC_port,
+                            p_WQ: np.ndarray, rendered: RenderedCamera | None) -> Measurement:
+    """What a photometric task reads: the image itself, exact from the synthetic camera or
+    the ``rendered`` camera's, downsampled (not logged; its error norm is)."""
+    downsample = int(resolved.scenario.photometric.downsample)
+    if rendered is None:
+        source = builder.AddNamedSystem("synthetic_image_camera", SyntheticImageCamera(
+            load_texture(resolved.scenario.photometric.texture), p_WQ, resolved.camera,
+            downsample))
+        builder.Connect(X_WC_port, source.GetInputPort("X_WC"))
+    else:
+        source = builder.AddNamedSystem("feature_extractor", PhotometricExtractor(
+            rendered.camera, resolved.period, downsample))
+        connect_to_extractor(builder, rendered, source)
+    return Measurement(point_camera, None if rendered is None else source,
+                       {name: source.GetOutputPort(name) for name in MEASUREMENT_PORTS},
+                       rendered is not None, None, None, None)
 
 
 def add_ibvs_logs(builder, resolved: ResolvedIbvs, controller: IbvsController,
@@ -267,7 +292,10 @@ class IbvsLoop(Loop):
         # The final errors are over the points seen in the last record, and only measured
         # when enough of them were seen to define the task.
         seen = int(np.count_nonzero(arrays["visible"][-1])) if recorded else 0
-        final = {key: float(arrays[key][-1]) if seen >= MIN_POINTS else None
+        # (A photometric task's error is the image's, whatever corners are seen.)
+        judged = seen >= MIN_POINTS or (recorded and scenario.features == "photometric")
+        final = {key: float(arrays[key][-1]) if judged and math.isfinite(arrays[key][-1])
+                 else None
                  for key in ("error_norm", "error_px_norm")}
         depths = arrays["p_CP"][..., 2]
         in_front = depths[depths > 0]
@@ -301,7 +329,8 @@ class IbvsLoop(Loop):
             metrics.update(depth_errors(arrays))
         if self.extractor is not None:
             metrics.update(self.extractor.stats(self.extractor.GetMyContextFromRoot(root_context)))
-            metrics["detection_error_px"] = detection_error_px(self.camera_model, arrays)
+            metrics["detection_error_px"] = (None if scenario.features == "photometric" else
+                                             detection_error_px(self.camera_model, arrays))
         return metrics
 
 
@@ -354,10 +383,14 @@ def target_scene(builder, resolved: ResolvedIbvs, X_WT: RigidTransform, time_ste
 
 def add_target(plant, resolved: ResolvedIbvs, X_PT: RigidTransform, parent=None) -> None:
     """The scenario's target board (of dots, of markers, or the filled polygon of lines and
-    moments) at X_PT on the plant frame ``parent`` (None: the world)."""
+    moments, or the textured rectangle of photometric features) at X_PT on the plant frame
+    ``parent`` (None: the world)."""
     scenario = resolved.scenario
     if scenario.target == "markers":
         add_marker_board(plant, scenario.marker_board, X_PT, parent=parent)
+    elif scenario.features == "photometric":
+        add_photometric_board(plant, load_texture(scenario.photometric.texture),
+                              resolved.target_points, X_PT, parent=parent)
     else:
         add_target_board(plant, scenario.target_board, resolved.target_points, X_PT,
                          resolved.board_frame, parent=parent,
@@ -370,7 +403,8 @@ def add_camera(builder, scene_graph, resolved: ResolvedIbvs, parent_frame_id,
     controller period (with a depth image when the extractor reads one)."""
     scenario = resolved.scenario
     return add_rendered_camera(builder, scene_graph, scenario.camera, parent_frame_id, X_PC,
-                               resolved.period, scenario.extractor.depth_source == "depth_image",
+                               resolved.period, scenario.extractor.depth_source == "depth_image"
+                               and scenario.features != "photometric",
                                camera=resolved.camera)
 
 

@@ -39,7 +39,6 @@ class IbvsLawEvaluation(LeafSystem):
     def __init__(self, law: IbvsLaw, period: float, num_joints: int,
                  convergence: ConvergenceTest | None, memory_period: float = 0.0):
         super().__init__()
-        n = law.num_points
         self.law, self.num_joints, self.convergence = law, num_joints, convergence
         settings = law.settings
         self._memory = None
@@ -51,7 +50,7 @@ class IbvsLawEvaluation(LeafSystem):
         if settings.smooth_start > 0 or settings.limits_acceleration:
             self._memory = self.DeclareDiscreteState(np.zeros(self.memory_layout.size))
         self.inputs = tuple(self.DeclareVectorInputPort(name, size) for name, size in
-                            (("features", 2 * n), ("depths", n), ("visible", n)))
+                            zip(("features", "depths", "visible"), law.input_sizes))
         self.jacobian = (self.DeclareVectorInputPort("camera_jacobian", 6 * num_joints)
                          if num_joints else None)
         self.pose = (self.DeclareVectorInputPort("target_pose", POSE_SIZE) if law.needs_pose

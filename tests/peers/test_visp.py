@@ -435,3 +435,118 @@ def test_moments_equal_visp(invariants):
     for (t_ours, tu_ours), (t_v, tu_v) in ((at_149, (t149, tu149)), (at_stop, (t_stop, tu_stop))):
         np.testing.assert_allclose(t_ours, t_v, atol=1e-9)
         np.testing.assert_allclose(tu_ours, tu_v, atol=1e-9)
+
+
+# ViSP, case K (caseK.cpp: its photometricVisualServoing examples on our texture, the built-in
+# value-noise, which gen_texture.py wrote): vpFeatureLuminance on a 320 x 240 image (px = py =
+# 870, u0 = 160, v0 = 120), border 10, Z = 1 for every pixel, the plane 0.6 x 0.43 m at cdMo
+# (0, 0, 1), cMo_0 (0, 0, 1.2; theta-u (15, -5, 20) deg). Its desired and initial images
+# (vpImageSimulator) are visp/caseK_desired.pgm and visp/caseK_initial.pgm. Numbers at k = 0:
+# Lsd^T Lsd, Lsd^T e_0, L(I_0)'s singular values, and v_0 of its two laws: the LM-like law
+# -30 (Hsd + 0.01 diag(Hsd))^-1 Lsd^T e (photometricVisualServoingWithoutVpServo) and vpServo's
+# -30 L(I_0)^+ e (photometricVisualServoing, current L, threshold 1e-6).
+CASE_K = {
+    "sse_0": 105267212,
+    "Hsd": [[1289084500061.7668, -8680230432.882774, -1308205830.25154, 8247523981.509987,
+             1301910801918.011, -1868809060.4539099],
+            [-8680230432.882774, 1986644744332.3853, 6733883656.342499, -1997292240251.2373,
+             -8596933233.27009, 10615455754.781757],
+            [-1308205830.25154, 6733883656.342499, 23473797775.045334, -6866524889.693263,
+             -1415177002.8028648, 349409251.76017195],
+            [8247523981.509987, -1997292240251.2373, -6866524889.693263, 2008115229478.2825,
+             8157892389.949417, -10718155108.571594],
+            [1301910801918.011, -8596933233.27009, -1415177002.8028648, 8157892389.949417,
+             1315065591536.4858, -1882238161.3468652],
+            [-1868809060.4539099, 10615455754.781757, 349409251.76017195, -10718155108.571594,
+             -1882238161.3468652, 26544298847.32548]],
+    "Lsd_t_e0": [-19634518.107626535, 99044812.56236702, -27952802.503801484,
+                 -98802475.60479997, -22166373.30293952, -46029306.50273237],
+    "sigma_L0": [8703.26975157078, 13095.844019286422, 176339.5098120438, 194413.24164796827,
+                 1801931.0717489477, 2348214.425147484],
+    "v0_lm": [-0.0025068964992614557, -0.0013686070518905654, 0.03518568664779669,
+              0.0005046089201807323, 0.0030568951291150663, 0.05183156022930073],
+    "v0_current": [-0.4417127776486905, -0.0152348873137468, 0.04239359439110328,
+                   -0.014848733205767349, 0.4394243993535102, 0.029105689279745318],
+    # The LM run: mu 0.01 for k = 0 ... 88, 1e-4 from k = 89 (the example's switch); it stops
+    # after the first pass with sse = |e|^2 <= 1e4: 137 passes, then 1.91150696 mm and
+    # 0.108935137 deg from the desired pose (after the last velocity); sse at k = 1, 50, 88.
+    "passes": 137, "final_mm": 1.91150696, "final_deg": 0.108935137,
+    "sse": {1: 104854949, 50: 88603096, 88: 73502027},
+}
+VISP_PLANE = np.array([[-0.3, -0.215, 0], [0.3, -0.215, 0], [0.3, 0.215, 0], [-0.3, 0.215, 0]])
+
+
+def visp_photometric_law(mu: float, interaction: str):
+    import cv2
+    from pathlib import Path
+    from ibvs.ibvs_law import IbvsSettings
+    from ibvs.photometric import PhotometricLaw
+
+    here = Path(__file__).parent / "visp"
+    desired, initial = (cv2.imread(str(here / f"caseK_{name}.pgm"), cv2.IMREAD_GRAYSCALE)
+                        .astype(float) for name in ("desired", "initial"))
+    law = PhotometricLaw(IbvsSettings(gain=30.0, interaction=interaction, rank_threshold=1e-6),
+                         VISP_PLANE[:, :2].reshape(-1), np.ones(4), desired,
+                         (870.0, 870.0, 160.0, 120.0), 10, mu)
+    return law, initial
+
+
+def test_photometric_law_equals_visp_on_its_own_images():
+    """From ViSP's images: its L (through H = L^T L), its error, its singular values and both
+    of its laws' first twists."""
+    lm, initial = visp_photometric_law(0.01, "desired")
+    np.testing.assert_allclose(lm.H_desired, CASE_K["Hsd"], rtol=1e-12,
+                               atol=1e-13 * np.abs(CASE_K["Hsd"]).max())
+    step = lm.step(initial.reshape(-1), np.ones(1))
+    assert step.error @ step.error == CASE_K["sse_0"]
+    np.testing.assert_allclose(lm.L_desired_image.T @ step.error, CASE_K["Lsd_t_e0"],
+                               rtol=1e-10)
+    np.testing.assert_allclose(step.twist, CASE_K["v0_lm"], rtol=1e-10, atol=1e-15)
+    current, _ = visp_photometric_law(0.0, "current")
+    step = current.step(initial.reshape(-1), np.ones(1))
+    np.testing.assert_allclose(step.twist, CASE_K["v0_current"], rtol=1e-9)
+    sigma = np.linalg.svd(current.interaction(initial), compute_uv=False)
+    np.testing.assert_allclose(sigma[::-1], CASE_K["sigma_L0"], rtol=1e-10)
+
+
+def test_photometric_servo_makes_visp_run_with_our_images():
+    """ViSP's LM loop (its mu schedule and stopping rule) on our exact images of the same plane,
+    rounded to grey levels as ViSP's are (its simulator also truncates 62 of the 256 levels by
+    one, which we do not): the same pass count within 2, sse within 0.5 %, and the final pose
+    within 0.2 mm and 0.01 deg of ViSP's."""
+    from cameras.photometric_camera import plane_image
+    from cameras.textures import value_noise
+    from ibvs.camera import PinholeCamera
+    from ibvs.rigid_motion import exp_body_twist, theta_u
+
+    camera = PinholeCamera(320, 240, 870.0, 870.0, 160.0, 120.0)
+    texture = value_noise().astype(float)
+
+    def image(R_CT, p_CT):
+        return np.floor(plane_image(texture, VISP_PLANE @ R_CT.T + p_CT, camera) + 0.5)
+
+    law, _ = visp_photometric_law(0.01, "desired")
+    law = type(law)(law.settings, law.s_desired, law.Z_desired, image(np.eye(3), [0, 0, 1.0]),
+                    (870.0, 870.0, 160.0, 120.0), 10, 0.01)
+    angle = np.radians([15.0, -5.0, 20.0])
+    theta = np.linalg.norm(angle)
+    K = np.cross(np.eye(3), angle / theta)
+    R_CT = np.eye(3) + math.sin(theta) * K + (1 - math.cos(theta)) * K @ K
+    p_CT = np.array([0.0, 0.0, 1.2])
+    sse = {}
+    for k in range(400):
+        law.mu = 0.01 if k < 89 else 1e-4
+        step = law.step(image(R_CT, p_CT).reshape(-1), np.ones(1))
+        sse[k] = float(step.error @ step.error)
+        R_step, p_step = exp_body_twist(step.twist, 0.04)
+        R_CT, p_CT = R_step.T @ R_CT, R_step.T @ (p_CT - p_step)
+        if sse[k] <= 1e4:
+            break
+    assert abs(k + 1 - CASE_K["passes"]) <= 2
+    for at, visp in CASE_K["sse"].items():
+        assert sse[at] == pytest.approx(visp, rel=5e-3)
+    # the camera's pose in the desired camera's frame: cdMc = cdMo cMo^-1
+    position_mm = 1e3 * np.linalg.norm(-R_CT.T @ p_CT + [0.0, 0.0, 1.0])
+    rotation_deg = math.degrees(np.linalg.norm(theta_u(R_CT)))
+    assert position_mm == pytest.approx(CASE_K["final_mm"], abs=0.2)
+    assert rotation_deg == pytest.approx(CASE_K["final_deg"], abs=0.01)

@@ -10,4 +10,8 @@ for c in A B C D E F G H J; do
   g++ -O2 -o "$out/case$c" "case$c.cpp" $(pkg-config --cflags --libs visp)
   "$out/case$c" > "$out/case$c.json"
 done
-echo "wrote $out/case[A-H,J].json"
+# Case K (photometric) reads texture.pgm (gen_texture.py) and writes desired.pgm and
+# initial.pgm, kept here as caseK_desired.pgm and caseK_initial.pgm.
+g++ -O2 -o "$out/caseK" caseK.cpp $(pkg-config --cflags --libs visp)
+(cd "$out" && python3 ../gen_texture.py && ./caseK > caseK.json)
+echo "wrote $out/case[A-H,J,K].json"
