@@ -5,7 +5,9 @@ where IBVS retreats, and a large combined motion, where PBVS's straight path tak
 out of the image. 2 1/2-D keeps both.
 
 The runs are the built-in sweep ``compare-laws`` (its cases crossed with the laws), run as a
-study (``diagrams.studies``); this module reads them: a row per run, and the figures.
+study (``diagrams.studies``); this module reads them: a row per run, and the figures. IBVS on
+other features of the same target (its lines, its image) joins them as a method of its own,
+named by its family.
 """
 
 from __future__ import annotations
@@ -21,9 +23,16 @@ from diagrams.outputs.plots import agg_figure
 from diagrams.studies import run_study, study_spec
 from diagrams.sweep.spec import load_sweep, plan_sweep
 from ibvs.ibvs_law import LAWS
+from ibvs.validation import require_choice
 
 STUDY = "compare-laws"
-LAW_COLORS = {"ibvs": "tab:blue", "pbvs": "tab:orange", "2.5d": "tab:green"}
+# The feature families the comparison's target (Example 7.1's square) can be servoed on by
+# IBVS besides its points, with the settings each needs there (moments refuse a square: it
+# has no orientation). The image is downsampled to 200 x 200 and servoed to 1 grey level.
+FEATURES = {"lines": {}, "photometric": {"photometric.downsample": [8],
+                                         "controller.tolerance": [1.0]}}
+LAW_COLORS = {"ibvs": "tab:blue", "pbvs": "tab:orange", "2.5d": "tab:green",
+              "lines": "tab:red", "photometric": "tab:purple"}
 
 
 def case_names() -> list[str]:
@@ -37,11 +46,20 @@ def comparison_scenario(case: str, law: str):
     return plan.templates[0].load()
 
 
-def compare_laws(cases=None, laws=LAWS) -> dict:
-    """Every case (by name; default all) under every law: {(case, law): RunResult}."""
-    runs = run_study(study_spec(STUDY, grid={"controller.law": list(laws)},
-                                cases=None if cases is None else list(cases)))
-    return {(run.case, run.grid["controller.law"]): run.result for run in runs}
+def compare_laws(cases=None, laws=LAWS, features=()) -> dict:
+    """Every case (by name; default all) under every law, and under IBVS on each feature
+    family of ``features`` (`FEATURES`): {(case, law or family): RunResult}."""
+    cases = None if cases is None else list(cases)
+    results = {}
+    if laws:
+        runs = run_study(study_spec(STUDY, grid={"controller.law": list(laws)}, cases=cases))
+        results.update({(run.case, run.grid["controller.law"]): run.result for run in runs})
+    for family in features:
+        require_choice("features", family, tuple(FEATURES))
+        grid = {"controller.law": ["ibvs"], "features": [family], **FEATURES[family]}
+        results.update({(run.case, family): run.result
+                        for run in run_study(study_spec(STUDY, grid=grid, cases=cases))})
+    return results
 
 
 def out_of_view(series: dict) -> tuple[np.ndarray, np.ndarray]:

@@ -152,6 +152,7 @@ class IbvsLaw:
         return 2 * n, n, n
 
     needs_pose = False  # whether `step` needs the target's pose
+    publishes_error = True  # whether a controller publishes the task's whole error
     servos_on_image = True  # whether the task's error is the image error s - s*
 
     def task(self, s: np.ndarray, Z: np.ndarray, image_error: np.ndarray, visible, pose

@@ -100,6 +100,7 @@ class PhotometricLaw(IbvsLaw):
     image was taken); the depths are not read."""
 
     servos_on_image = False
+    publishes_error = False  # a value per pixel: its norm is what a run records
 
     def __init__(self, settings: IbvsSettings, s_desired, Z_desired, image_desired,
                  camera: tuple[float, float, float, float], border: int, mu: float = 0.0):

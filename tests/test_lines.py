@@ -120,7 +120,7 @@ def test_a_polygon_that_makes_no_lines_is_refused(points, field, message):
 
 
 @pytest.mark.parametrize("text, message", [
-    ("features: circles", "features: must be one of points, lines, moments (got 'circles')"),
+    ("features: circles", "features: must be one of points, lines, moments, photometric (got 'circles')"),
     ("{features: lines, controller: {law: pbvs}}", "features: lines needs controller.law ibvs"),
     ("{features: lines, camera: {kind: rendered}, extractor: {depth_source: estimated}}",
      "extractor.depth_source: must be one of depth_image, constant with features lines on "

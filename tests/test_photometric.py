@@ -220,6 +220,7 @@ def test_visp_photometric_converges_on_the_rendered_camera():
     ({"desired_features_px": [[1, 1], [2, 1], [2, 2], [1, 2]]},
      "features: photometric needs desired_features_px empty"),
     ({"controller.law": "pbvs"}, "features: photometric needs controller.law ibvs"),
+    ({"controller.smooth_start": 2.0}, "features: photometric needs controller.smooth_start"),
     ({"target_points": [[0, 0, 0], [0.1, 0, 0], [0.1, 0.1, 0]]}, "target_points: .*4 corners"),
     ({"target_points": [[0, 0, 0], [0.1, 0, 0], [0.12, 0.1, 0], [0, 0.1, 0]]},
      "target_points: .*right angles"),

@@ -142,7 +142,22 @@ def test_compare_laws_command_writes_its_table_and_figures(tmp_path, capsys):
     assert rows[1]["retreat"] > 1.3 and rows[0]["retreat"] < 1.001
     for stem in ("camera_paths", "image_trajectories", "max_depth"):
         assert (out / f"{stem}.png").stat().st_size > 10_000
-    assert "rotation-90   pbvs  converged" in capsys.readouterr().out
+    assert "rotation-90   pbvs        converged" in capsys.readouterr().out
+
+
+def test_compare_laws_compares_ibvs_on_lines_with_ibvs_on_points(tmp_path, capsys):
+    # Turned 90 degrees about the optical axis, IBVS on the points retreats (the book's
+    # Table 7.1); on the square's lines it turns in place.
+    out = tmp_path / "cmp"
+    assert main(["compare-laws", "--case", "rotation-90", "--law", "ibvs", "--features",
+                 "lines", "--out", str(out)]) == 0
+    rows = json.loads((out / "comparison.json").read_text())
+    assert [(row["law"], row["status"]) for row in rows] == [("ibvs", "converged"),
+                                                            ("lines", "converged")]
+    assert rows[0]["retreat"] > 1.3 and rows[1]["retreat"] < 1.001
+    assert rows[1]["line_deviation_m"] < 1e-9
+    assert "rotation-90   lines       converged" in capsys.readouterr().out
+    assert (out / "max_depth.png").stat().st_size > 10_000
 
 
 @pytest.mark.parametrize("overrides, message", [

@@ -56,6 +56,7 @@ PHOTOMETRIC_NEEDS = {
     "camera.distortion": "zero (the exact image is a pinhole's)",
     "controller.intrinsics.distortion": "zero (the exact image is a pinhole's)",
     "camera.latency": "0", "controller.period": "> 0 (an image per period)",
+    "controller.smooth_start": "0 (its offset would be an image)",
     "desired_features_px": "empty (the desired image is the one at camera_pose_desired)",
     "extractor.depth_source": "depth_image, the default (every pixel has the constant depth "
                               "controller.constant_depth)"}
@@ -295,6 +296,8 @@ class IbvsScenario(Scenario):
                  not intrinsics_distortion or not any(intrinsics_distortion)),
                 ("camera.latency", camera.latency, camera.latency == 0),
                 ("controller.period", controller.period, controller.period > 0),
+                ("controller.smooth_start", controller.smooth_start,
+                 controller.smooth_start == 0),
                 ("desired_features_px", self.desired_features_px,
                  not self.desired_features_px),
                 ("extractor.depth_source", self.extractor.depth_source,

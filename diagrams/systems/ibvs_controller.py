@@ -3,6 +3,8 @@ system, continuous-time or sampled."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Demultiplexer
@@ -45,8 +47,11 @@ class IbvsLawEvaluation(LeafSystem):
         self._memory_period = period or memory_period
         # Inputs held by their source: at a sample they still hold the sample before's frame.
         self._held_inputs = period == 0 and memory_period > 0
-        self.layout = output_layout(law.error_size, num_joints)
-        self.memory_layout = memory_layout(law.error_size, num_joints)
+        # A photometric task's error (a value per pixel) is not published: its norm is.
+        self._publishes_error = law.publishes_error
+        error_size = law.error_size if law.publishes_error else 1
+        self.layout = output_layout(error_size, num_joints)
+        self.memory_layout = memory_layout(error_size, num_joints)
         if settings.smooth_start > 0 or settings.limits_acceleration:
             self._memory = self.DeclareDiscreteState(np.zeros(self.memory_layout.size))
         self.inputs = tuple(self.DeclareVectorInputPort(name, size) for name, size in
@@ -80,7 +85,7 @@ class IbvsLawEvaluation(LeafSystem):
         """The law's step on the inputs: every output's value, stacked in order."""
         features, depths, visible = (port.Eval(context) for port in self.inputs)
         if visible.min() < 0:  # nothing measured yet (MeasurementDelay's first frames)
-            return self.layout.stack(error=np.full(self.law.error_size, np.nan),
+            return self.layout.stack(error=np.full(self.layout.sizes["error"], np.nan),
                                      error_norms=(np.nan, np.nan), min_singular_value=np.nan,
                                      step_status=STEP_STATUSES.index("waiting"))
         seen = visible > 0.5
@@ -113,7 +118,9 @@ class IbvsLawEvaluation(LeafSystem):
             norms = self.convergence.error_norms(step.error, step.image_error)
             converged = self.convergence.converged(*norms, seen)
         return self.layout.stack(
-            camera_twist=twist, error=step.error, error_norms=norms,
+            camera_twist=twist,
+            error=step.error if self._publishes_error else math.sqrt(step.error @ step.error),
+            error_norms=norms,
             min_singular_value=step.min_singular_value,
             step_status=STEP_STATUSES.index(step.status), converged=float(converged),
             task_gradient=np.zeros(7) if step.task_gradient is None else step.task_gradient,
@@ -195,7 +202,8 @@ class IbvsController(Diagram):
       start), its change between samples limited by the acceleration limits.
     - ``target_pose`` (13): X_CT as [valid, p_CT, R_CT row by row], for `pbvs` and `2.5d`.
     - ``error``: the task's error of the last evaluation: ``s - s*`` (2N; zero rows for points
-      not seen) for IBVS, the law's 6-vector for a pose-based one.
+      not seen) for IBVS, the law's 6-vector for a pose-based one; for a photometric task
+      (a value per pixel) its norm alone (1).
     - ``error_norms`` (2): |e| of the task's error (normalized coordinates for IBVS) and the
       norm of the pixel error vector s - s*, over the points seen, as ``convergence`` measures
       them (zeros without one).
