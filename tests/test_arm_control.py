@@ -7,6 +7,7 @@ near its singularity (pitch 0, also the goal), singularity scaling slows and sto
 solvers' and scalings' algebra on their own."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -143,6 +144,26 @@ def test_the_qp_equals_the_pseudo_inverse_when_no_bound_acts(redundant):
     exact, _ = layer_on(redundant, ArmControl(damping=Damping(constant=0.0)))
     np.testing.assert_allclose(qp.joint_velocity_command(q0, twist)[0],
                                exact.joint_velocity_command(q0, twist)[0], atol=1e-9)
+
+
+def test_the_qp_keeps_the_models_acceleration_limits(redundant):
+    # The gantry's joints given 0.5 rad/s^2 (m/s^2) in the URDF (drake:acceleration): from
+    # rest, each command changes by at most 0.5 times the command period (1 ms) per joint.
+    path = Path(redundant["model"])
+    path.write_text(path.read_text().replace(
+        '<robot name="gantry">', '<robot name="gantry" xmlns:drake="http://drake.mit.edu">')
+        .replace('velocity="2"/>', 'velocity="2" drake:acceleration="0.5"/>'))
+    qp, q0 = layer_on(redundant, ArmControl(solver="qp"))
+    twist = np.array([0.2, -0.1, 0.3, 0.5, 0.0, -1.0])
+    commands = [np.zeros(7)]
+    for _ in range(3):
+        commands.append(qp.joint_velocity_command(q0, twist, previous=commands[-1])[0])
+    steps = np.abs(np.diff(commands, axis=0))
+    assert steps.max() <= 0.5e-3 * (1 + 1e-6) and steps.max() > 0.4e-3
+    free, _ = layer_on(redundant | {"model": gantry_urdf(path.parent / "free",
+                                                          joints=JOINTS + (SPIN,))},
+                       ArmControl(solver="qp"))
+    assert np.abs(free.joint_velocity_command(q0, twist, previous=np.zeros(7))[0]).max() > 0.01
 
 
 def test_damped_least_squares_is_the_pseudo_inverse_far_from_singularities():

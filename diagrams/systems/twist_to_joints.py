@@ -32,6 +32,7 @@ from ibvs.validation import FieldError, fields_of, require_positive
 
 # Without damping, J_c's singular values below this fraction of the largest are dropped.
 JACOBIAN_RANK_THRESHOLD = 1e-9
+UNLIMITED = 1e6  # a joint's speed or acceleration bound where the model gives none
 
 
 def camera_jacobian(plant, plant_context, camera_frame, reference_frame=None) -> np.ndarray:
@@ -195,7 +196,7 @@ class CameraTwistToJointTrajectory(LeafSystem):
         with fields_of("arm_control"):
             self.q_lower, self.q_upper = joint_bounds(plant, control, position_limits)
         v_limit = plant.GetVelocityUpperLimits()
-        self.v_bound = control.velocity_scale * np.where(np.isfinite(v_limit), v_limit, 1e6)
+        self.v_bound = control.velocity_scale * np.where(np.isfinite(v_limit), v_limit, UNLIMITED)
         self.q_nominal = self._posture_target(np.asarray(q0, dtype=float))
         self.qp = self._qp_parameters() if control.solver == "qp" else None
         self.command_is_twist = control.form == "twist"
@@ -249,12 +250,20 @@ class CameraTwistToJointTrajectory(LeafSystem):
 
     def _qp_parameters(self) -> DifferentialInverseKinematicsParameters:
         """Drake's differential IK over the arm's joints: the bounds, the speed limits, the
-        command period, and the posture task as its joint centring."""
+        model's acceleration limits when it gives any (on the change from the last command
+        over the command period), the command period, and the posture task as its joint
+        centring."""
         free, nf = self.free, int(np.count_nonzero(self.free))
         parameters = DifferentialInverseKinematicsParameters(nf, nf)
         parameters.set_time_step(self.command_period)
         parameters.set_joint_position_limits((self.q_lower[free], self.q_upper[free]))
         parameters.set_joint_velocity_limits((-self.v_bound[free], self.v_bound[free]))
+        lower = self.plant.GetAccelerationLowerLimits()[free]
+        upper = self.plant.GetAccelerationUpperLimits()[free]
+        if np.isfinite(lower).any() or np.isfinite(upper).any():
+            parameters.set_joint_acceleration_limits((
+                np.where(np.isfinite(lower), lower, -UNLIMITED),
+                np.where(np.isfinite(upper), upper, UNLIMITED)))
         posture = self.control.secondary.posture
         parameters.set_joint_centering_gain((posture.gain if posture else 0.0) * np.eye(nf))
         parameters.set_nominal_joint_position(self.q_nominal[free])
@@ -269,11 +278,13 @@ class CameraTwistToJointTrajectory(LeafSystem):
         return J
 
     def joint_velocity_command(self, q: np.ndarray, command: np.ndarray,
-                               task_gradient: np.ndarray | None = None
+                               task_gradient: np.ndarray | None = None,
+                               previous: np.ndarray | None = None
                                ) -> tuple[np.ndarray, float, float, bool, bool]:
         """The joint velocities for the input (before the position and speed limits), and the
         condition number of J_c, the singularity scale applied, whether it halts the arm, and
-        whether the `qp` solver is stuck at the bounds."""
+        whether the `qp` solver is stuck at the bounds; ``previous``: the last command (nq;
+        None: at rest), from which the `qp` solver's acceleration limits count."""
         if not math.isfinite(float(q @ q) + float(command @ command)):
             return np.zeros(self.n), np.nan, 1.0, False, False  # the monitor says what is wrong
         free, control = self.free, self.control
@@ -288,7 +299,8 @@ class CameraTwistToJointTrajectory(LeafSystem):
             primary, sigma = damped_least_squares(J, command, control.damping.epsilon,
                                                   control.damping.max)
         else:
-            primary, stuck = self._qp_step(q, J, command)
+            primary, stuck = self._qp_step(
+                q, J, command, np.zeros(self.n) if previous is None else previous)
         qdot = primary + self._secondary(q[free], primary, J, task_gradient)
         condition, scale, singular = condition_number(J, sigma), 1.0, False
         if control.singularity is not None:
@@ -309,13 +321,14 @@ class CameraTwistToJointTrajectory(LeafSystem):
         q[self.free] = q_free
         return q
 
-    def _qp_step(self, q: np.ndarray, J: np.ndarray, twist: np.ndarray
+    def _qp_step(self, q: np.ndarray, J: np.ndarray, twist: np.ndarray, previous: np.ndarray
                  ) -> tuple[np.ndarray, bool]:
-        """Drake's differential IK on the twist (Drake's [w; v] order), and whether the bounds
-        leave it (almost) no motion along the twist: zero when it finds no solution."""
+        """Drake's differential IK on the twist (Drake's [w; v] order) from the last command
+        ``previous``, and whether the bounds leave it (almost) no motion along the twist: zero
+        when it finds no solution."""
         free = self.free
         result = DoDifferentialInverseKinematics(  # the swap of halves goes back to Drake's
-            q[free], np.zeros(np.count_nonzero(free)), textbook_rows_from_drake(twist),
+            q[free], previous[free], textbook_rows_from_drake(twist),
             textbook_rows_from_drake(J), self.qp)
         if result.status == DifferentialInverseKinematicsStatus.kNoSolutionFound:
             return np.zeros(np.count_nonzero(free)), True
@@ -361,7 +374,7 @@ class CameraTwistToJointTrajectory(LeafSystem):
         if abs(samples - round(samples)) < 1e-6:
             gradient = None if self.gradient_port is None else self.gradient_port.Eval(context)
             raw_command, condition, scale, singular, stuck = self.joint_velocity_command(
-                parts["q_d"], self.command_port.Eval(context), gradient)
+                parts["q_d"], self.command_port.Eval(context), gradient, raw_command)
             measured = (scale, condition, float(singular), float(stuck))
         trajectory = filtered_step(
             x, np.ascontiguousarray(raw_command, dtype=float), self.q_lower, self.q_upper,
