@@ -8,8 +8,9 @@
   (`plane_image` + `downsampled`); and the rendered camera's frame made grey and downsampled
   (the extractor's work, the render not included).
 - iteration_ms: a whole 160 x 120 iteration without Drake: the exact image, then the law.
-- diagram_ms_per_sample: one controller sample of the free-camera diagram (synthetic,
-  640 x 480 downsampled 4 times), its monitor and loggers included (best of 3 runs).
+- diagram_ms_per_sample: one controller sample of the built-in `visp-photometric` (synthetic;
+  its 320 x 240 image downsampled twice, to 160 x 120), its monitor and loggers included (best
+  of 3 runs).
 """
 
 import json
@@ -29,15 +30,6 @@ from ibvs.photometric import PhotometricLaw
 
 PLATE = np.array([[-0.3, -0.225, 0], [0.3, -0.225, 0], [0.3, 0.225, 0], [-0.3, 0.225, 0]])
 CAMERA = PinholeCamera(640, 480, 600.0, 600.0, 319.5, 239.5)
-FREE_CAMERA = """
-features: photometric
-target_points: [[-0.3, -0.225, 0], [0.3, -0.225, 0], [0.3, 0.225, 0], [-0.3, 0.225, 0]]
-camera: {fx: 600.0, fy: 600.0}
-camera_pose_desired: {translation: [0, 0, -0.45]}
-camera_pose_initial: {translation: [0.03, -0.02, -0.5], rotation: !Rpy {deg: [4.0, -3.0, 8.0]}}
-controller: {gain: 10.0, tolerance: 1.0}
-max_time: 20.0
-"""
 
 
 def best_ms(function, number: int = 20) -> float:
@@ -76,7 +68,8 @@ def main():
                          desired, intrinsics, 5)
     iteration_ms = round(best_ms(lambda: law.step(downsampled(plane_image(
         texture, PLATE + [0.01, -0.01, 0.5], CAMERA), 4).reshape(-1), np.ones(1))), 3)
-    scenario = load_scenario("free-camera", None, FREE_CAMERA)
+    scenario = load_scenario("visp-photometric", overrides={"photometric.downsample": 2,
+                                                            "photometric.border": 5})
     run(scenario)
     metrics = min((run(scenario).metrics for _ in range(3)), key=lambda m: m["wall_time_s"])
     samples = round(metrics["sim_time_s"] / scenario.controller.period) + 1

@@ -240,3 +240,14 @@ def test_bad_photometric_input_names_the_field(change, message):
 def test_the_tolerance_is_in_grey_levels():
     scenario = load_scenario("free-camera", {"controller.tolerance": 250.0}, FREE_CAMERA)
     assert scenario.resolve().convergence.tolerance == 250.0
+
+
+def test_a_plate_that_leaves_the_view_ends_the_run_with_a_status():
+    # Started with most of the plate out of view and a gain that throws the camera: the
+    # background fills the image; the run ends on its rules, every record finite.
+    result = run_scenario(load_scenario("free-camera", {
+        "camera_pose_initial.translation": [0.45, 0.3, -0.6], "controller.gain": 30.0,
+        "max_time": 3.0}, FREE_CAMERA))
+    assert result.metrics["status"] in ("max_time", "stalled", "diverged")
+    assert np.all(np.isfinite(result.series["error_norm"]))
+    assert result.metrics["final_position_error_m"] > 0.05
