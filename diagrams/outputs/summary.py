@@ -25,7 +25,9 @@ def ibvs_summary(metrics: dict) -> str:
     return (f"  status {metrics['status']} after {metrics['sim_time_s']:.2f} s simulated"
             + (f" (converged at sample {iterations})" if iterations is not None else "")
             + f", wall {metrics['wall_time_s']:.2f} s; final error "
-            f"{number(metrics['final_error_px'], '.3g')} px"
+            + (f"{number(metrics['final_error_px'], '.3g')} px"
+               if metrics["final_error_px"] is not None or metrics["final_error_norm"] is None
+               else f"|e| {number(metrics['final_error_norm'], '.3g')}")  # no image points
             + (f" (of the pose, {number(metrics['final_error_norm'], '.3g')})" if pose_law
                else "")
             + f"; max depth {number(metrics['max_depth'], '.4g')}"

@@ -83,8 +83,10 @@ def add_measurement(builder, resolved: ResolvedIbvs, X_WC_port, X_WT: RigidTrans
     scenario, settings = resolved.scenario, resolved.scenario.extractor
     period, n, held = resolved.period, resolved.num_points, resolved.held
     p_WP = X_WT.multiply(resolved.target_points.T).T
+    # A photometric task's corners are recorded wherever they are (the plate may fill the view).
     point_camera = builder.AddNamedSystem("synthetic_camera", SyntheticPointCamera(
-        p_WP, resolved.camera, scenario.camera.bounded_image, hidden,
+        p_WP, resolved.camera, scenario.camera.bounded_image and scenario.features != "photometric",
+        hidden,
         None if rendered is not None else resolved.synthetic_lens))
     builder.Connect(X_WC_port, point_camera.GetInputPort("X_WC"))
     if scenario.features == "photometric":
