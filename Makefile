@@ -17,11 +17,14 @@ $(BIN)/.installed: pyproject.toml constraints.txt
 run: $(BIN)/.installed
 	$(BIN)/ibvs-sim $(ARGS)
 
+# The suite on every core (pytest-xdist); `make test PARALLEL=` runs it in one process.
+PARALLEL ?= -n auto
+
 test: $(BIN)/.installed
-	$(BIN)/python -m pytest $(PYTEST_ARGS)
+	$(BIN)/python -m pytest $(PARALLEL) $(PYTEST_ARGS)
 
 test-fast: $(BIN)/.installed  # the suite without the long closed-loop runs (marked slow)
-	$(BIN)/python -m pytest -m "not slow" $(PYTEST_ARGS)
+	$(BIN)/python -m pytest -m "not slow" $(PARALLEL) $(PYTEST_ARGS)
 
 # JupyterLab on the notebooks (the `notebooks` extra, installed the first time).
 $(BIN)/.notebooks: $(BIN)/.installed

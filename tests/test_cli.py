@@ -1,9 +1,13 @@
 """The `ibvs-sim` command line: outputs of a run, and bad input as one line with exit status 2."""
 
 import json
+import os
 import re
+import signal
 import subprocess
 import sys
+import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -206,3 +210,18 @@ def test_plot_names_a_damaged_member_of_the_series(tmp_path, capsys):
     assert main(["plot", str(tmp_path / "run")]) == 2
     err = capsys.readouterr().err
     assert "trajectory.npz: member features is not an array" in err and err.count("\n") == 1
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("delay", [0.2, 0.5, 0.8, 1.1, 1.5])
+def test_a_ctrl_c_while_the_command_starts_is_one_line(delay, tmp_path):
+    # Early on, the Ctrl-C lands in an import: pydrake turns it into an ImportError.
+    process = subprocess.Popen(
+        [str(Path(sys.executable).with_name("ibvs-sim")), "free-camera", "--out",
+         str(tmp_path / "out"), "-q"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        text=True, preexec_fn=os.setsid)
+    time.sleep(delay)
+    os.killpg(process.pid, signal.SIGINT)
+    _, err = process.communicate(timeout=120)
+    assert process.returncode == 130 and "Traceback" not in err, err
+    assert err.strip().splitlines()[-1] == "ibvs-sim: interrupted"

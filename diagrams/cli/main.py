@@ -140,9 +140,22 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
         sys.stdout = open(os.devnull, "w")  # what could not be written is dropped at exit
         return 2
-    except KeyboardInterrupt:  # outside a run (a run ends `interrupted` and writes its files)
+    except (KeyboardInterrupt, ImportError) as error:
+        # Outside a run (a run ends `interrupted` and writes its files); a Ctrl-C while a
+        # compiled module (pydrake) initializes reaches here as an ImportError it caused.
+        if not interrupted(error):
+            raise
         print("ibvs-sim: interrupted", file=sys.stderr)
         return 130
+
+
+def interrupted(error: BaseException | None) -> bool:
+    """Whether ``error`` is a KeyboardInterrupt or was caused by one (through any chain)."""
+    while error is not None:
+        if isinstance(error, KeyboardInterrupt):
+            return True
+        error = error.__cause__ or error.__context__
+    return False
 
 
 if __name__ == "__main__":
