@@ -194,8 +194,10 @@ def board_frame(points: np.ndarray) -> RigidTransform:
     """X_TB of the printed rectangle: B at point 0, x towards point 1, y towards point 3, so
     that the face (facing -z of B) is the side the texture is seen unmirrored from."""
     u, v = points[1] - points[0], points[3] - points[0]
-    u, v = u / np.linalg.norm(u), v / np.linalg.norm(v)
-    return RigidTransform(RotationMatrix(np.column_stack([u, v, np.cross(u, v)])), points[0])
+    u = u / np.linalg.norm(u)
+    n = np.cross(u, v)
+    n /= np.linalg.norm(n)
+    return RigidTransform(RotationMatrix(np.column_stack([u, np.cross(n, u), n])), points[0])
 
 
 def board_sdf(texture: np.ndarray, points: np.ndarray, model_name: str) -> str:
