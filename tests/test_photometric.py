@@ -251,3 +251,24 @@ def test_a_plate_that_leaves_the_view_ends_the_run_with_a_status():
     assert result.metrics["status"] in ("max_time", "stalled", "diverged")
     assert np.all(np.isfinite(result.series["error_norm"]))
     assert result.metrics["final_position_error_m"] > 0.05
+
+
+def test_the_rendered_board_is_the_exact_image_of_a_tilted_rectangle_off_the_origin():
+    # A rectangle turned and tilted, away from its frame's origin (the board's frame must
+    # follow the points, unmirrored): the renderer's image and the exact one agree.
+    from cameras.config import CameraConfig
+    from cameras.photometric_camera import rendered_image
+    from pydrake.math import RigidTransform, RollPitchYaw
+
+    X = RigidTransform(RollPitchYaw(0.3, -0.2, 0.7), [0.1, -0.05, 0.3])
+    points = X.multiply(PLATE.T).T
+    X_TC = X @ RigidTransform(RollPitchYaw(0.05, 0.1, -0.2), [0.02, 0.01, -0.5])
+    config = CameraConfig(kind="rendered", fx=600.0, fy=600.0)
+    texture = value_noise().astype(float)
+    rendered = rendered_image(config, texture, points, X_TC)
+    exact = plane_image(texture, X_TC.inverse().multiply(points.T).T, config.model())
+    inside = exact > 0
+    assert inside.mean() > 0.8
+    correlation = np.corrcoef(rendered[inside], exact[inside])[0, 1]
+    assert correlation > 0.97, correlation
+    assert abs(rendered[inside].mean() - exact[inside].mean()) < 8
