@@ -43,12 +43,14 @@ BACKGROUND = 0.0  # grey level where no texture is seen
 class PhotometricConfig:
     """The ``photometric:`` section (``features: photometric``): the ``texture`` printed on
     the target's rectangle (``value-noise``, the built-in, or an image file), the image's
-    ``downsample`` factor (block averages of downsample x downsample pixels), the ``border``
-    of the downsampled image left out (pixels) and ``mu`` > 0 for the Levenberg-Marquardt-
-    like law (0: the pseudo-inverse)."""
+    ``downsample`` factor (block averages of downsample x downsample pixels), the standard
+    deviation ``blur_px`` of a Gaussian blur of the downsampled image (0: none; a blur widens
+    the task's convergence domain), the ``border`` of the downsampled image left out (pixels)
+    and ``mu`` > 0 for the Levenberg-Marquardt-like law (0: the pseudo-inverse)."""
 
     texture: str = BUILT_IN
     downsample: int = 4
+    blur_px: float = 0.0
     border: int = 5
     mu: float = 0.0
 
@@ -65,6 +67,13 @@ class PhotometricConfig:
             raise FieldError("border", f"must be a whole number >= {MIN_BORDER} (the "
                              f"gradient's reach, in downsampled pixels; got {self.border})")
         require_non_negative("mu", self.mu)
+        require_non_negative("blur_px", self.blur_px)
+
+    def servoed(self, image: np.ndarray) -> np.ndarray:
+        """The image the task servos on: a camera's ``image`` (grey levels) downsampled, then
+        blurred."""
+        small = downsampled(image, int(self.downsample))
+        return cv2.GaussianBlur(small, (0, 0), self.blur_px) if self.blur_px > 0 else small
 
     def image_camera(self, camera: PinholeCamera) -> PinholeCamera:
         """The intrinsics of the downsampled image: a block's centre is its pixels' mean."""
@@ -142,8 +151,9 @@ def downsampled(image: np.ndarray, factor: int) -> np.ndarray:
 
 
 class SyntheticImageCamera(LeafSystem):
-    """The exact, downsampled image of the textured rectangle at p_WQ (4, 3) seen from X_WC:
-    the synthetic camera of ``features: photometric``.
+    """The exact image of the textured rectangle at p_WQ (4, 3) seen from X_WC, as ``config``
+    servos on it (`PhotometricConfig.servoed`): the synthetic camera of ``features:
+    photometric``.
 
     .. pydrake_system::
 
@@ -155,17 +165,18 @@ class SyntheticImageCamera(LeafSystem):
         - depths
         - visible
 
-    - ``features`` (h w): the downsampled image's grey levels, row by row.
+    - ``features`` (h w): the servoed image's grey levels, row by row.
     - ``depths`` (1): the rectangle's centre's depth (the photometric law reads none).
     - ``visible`` (1): 1 (an image is always taken).
     """
 
     def __init__(self, texture: np.ndarray, p_WQ: np.ndarray, camera: PinholeCamera,
-                 downsample: int):
+                 config: PhotometricConfig):
         super().__init__()
         self.texture, self.p_WQ = texture, np.asarray(p_WQ, dtype=float)
-        self.camera, self.downsample = camera, int(downsample)
-        size = (camera.width // self.downsample) * (camera.height // self.downsample)
+        self.camera, self.config = camera, config
+        d = int(config.downsample)
+        size = (camera.width // d) * (camera.height // d)
         self.pose_port = self.DeclareAbstractInputPort("X_WC",
                                                        AbstractValue.Make(RigidTransform()))
         ticket = {self.pose_port.ticket()}
@@ -180,7 +191,7 @@ class SyntheticImageCamera(LeafSystem):
 
     def _image(self, context, output):
         image = plane_image(self.texture, self._corners(context), self.camera)
-        output.SetFromVector(downsampled(image, self.downsample).reshape(-1))
+        output.SetFromVector(self.config.servoed(image).reshape(-1))
 
     def _depth(self, context, output):
         output.SetFromVector([self._corners(context)[:, 2].mean()])
@@ -253,8 +264,9 @@ def rendered_image(config: CameraConfig, texture: np.ndarray, points: np.ndarray
 
 
 class PhotometricExtractor(LeafSystem):
-    """The rendered camera's image, grey and downsampled, at ``period`` seconds: what a
-    photometric task reads of a rendered camera (held between frames).
+    """The rendered camera's image, grey, as ``config`` servos on it
+    (`PhotometricConfig.servoed`), at ``period`` seconds: what a photometric task reads of a
+    rendered camera (held between frames).
 
     .. pydrake_system::
 
@@ -267,16 +279,16 @@ class PhotometricExtractor(LeafSystem):
         - visible
 
     - ``color_image``: ImageRgba8U of ``camera``.
-    - ``features`` (h w): the last frame's grey levels, ``downsample`` x ``downsample``
-      blocks averaged, row by row.
+    - ``features`` (h w): the last frame's servoed grey levels, row by row.
     - ``depths`` (1): 0 (the photometric law reads none).
     - ``visible`` (1): 1 once a frame was processed, -1 before (the controller waits).
     """
 
-    def __init__(self, camera, period: float, downsample: int):
+    def __init__(self, camera, period: float, config: PhotometricConfig):
         super().__init__()
-        self._camera, self._downsample = camera, int(downsample)
-        size = (camera.width // self._downsample) * (camera.height // self._downsample)
+        self._camera, self._config = camera, config
+        d = int(config.downsample)
+        size = (camera.width // d) * (camera.height // d)
         self._color = self.DeclareAbstractInputPort(
             "color_image", AbstractValue.Make(ImageRgba8U(camera.width, camera.height)))
         self._held = HeldState(self, {"features": np.zeros(size), "depths": [0.0],
@@ -296,7 +308,7 @@ class PhotometricExtractor(LeafSystem):
         start = time.perf_counter()
         color = self._color.Eval(context)
         rendered = time.perf_counter()
-        grey = downsampled(to_gray(color.data).astype(float), self._downsample)
+        grey = self._config.servoed(to_gray(color.data).astype(float))
         self._held.set(discrete_state, {"features": grey.reshape(-1), "visible": [1.0]})
         self._times.add(context, discrete_state, rendered - start,
                         time.perf_counter() - rendered)

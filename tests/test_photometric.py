@@ -191,6 +191,18 @@ def test_the_arm_converges_on_the_image():
     assert metrics["final_rotation_error_deg"] < 0.01
 
 
+def test_a_blur_widens_the_convergence_domain():
+    # The arm 2.9 cm and 4.6 deg from the goal: without a blur no setting converged (gain 2
+    # or 10, current or mean L, downsampled 1, 2 or 4 times; measured once, 10 s each); with a
+    # Gaussian blur of 4 downsampled pixels on both images it converges.
+    metrics = run_scenario(load_scenario("eye-in-hand", {
+        "camera.kind": "synthetic", "q0_deg": [6.0, -81.0, 70.0, -78.0, -88.0, 100.0],
+        "photometric.blur_px": 4.0}, ARM)).metrics
+    assert metrics["status"] == "converged"
+    assert metrics["final_position_error_m"] < 1e-4
+    assert metrics["final_rotation_error_deg"] < 0.01
+
+
 @pytest.mark.slow
 def test_the_arm_converges_on_the_rendered_image():
     # The rendered image (8 bits, the renderer's texture filtering and light) is compared
@@ -229,6 +241,7 @@ def test_visp_photometric_converges_on_the_rendered_camera():
     ({"photometric.downsample": 0}, "photometric.downsample: must be a whole number"),
     ({"photometric.border": 2}, "photometric.border: must be a whole number >= 3"),
     ({"photometric.mu": -1.0}, "photometric.mu: must be"),
+    ({"photometric.blur_px": -2.0}, "photometric.blur_px: must be"),
     ({"camera.width": 64, "camera.height": 48, "camera.fx": 60.0, "camera.fy": 60.0,
       "camera.cx": 31.5, "camera.cy": 23.5}, "photometric.downsample: leaves an image too small"),
 ])

@@ -22,8 +22,8 @@ from cameras.lens import distort_normalized, undistort_pixels
 from cameras.marker_extractor import DEPTH_SOURCES as MARKER_DEPTH_SOURCES
 from cameras.markers import MarkerBoardConfig, corner_points
 from cameras.polygon_extractor import DEPTH_SOURCES as POLYGON_DEPTH_SOURCES
-from cameras.photometric_camera import (PhotometricConfig, check_rectangle, downsampled,
-                                        plane_image, rendered_image)
+from cameras.photometric_camera import (PhotometricConfig, check_rectangle, plane_image,
+                                        rendered_image)
 from cameras.pose_estimation import MIN_PNP_POINTS
 from cameras.textures import load_texture
 from cameras.targets import NotPlanar, TargetBoardConfig, board_frame, in_board_frame
@@ -473,8 +473,8 @@ class IbvsScenario(Scenario):
     def photometric_law(self, settings, s_desired, Z_desired, points, camera, believed
                         ) -> PhotometricLaw:
         """The photometric task: the image at camera_pose_desired (the texture's exact image
-        through the true camera, or the rendered camera's), downsampled, read with the
-        believed camera."""
+        through the true camera, or the rendered camera's), downsampled and blurred as the
+        camera's are, read with the believed camera."""
         config = self.photometric
         config.validate(camera)
         texture = load_texture(config.texture)
@@ -484,8 +484,7 @@ class IbvsScenario(Scenario):
         else:
             image = plane_image(texture, X_TC.inverse().multiply(points.T).T, camera)
         seen = config.image_camera(believed)
-        return PhotometricLaw(settings, s_desired, Z_desired,
-                              downsampled(image, int(config.downsample)),
+        return PhotometricLaw(settings, s_desired, Z_desired, config.servoed(image),
                               (seen.fx, seen.fy, seen.cx, seen.cy), int(config.border),
                               config.mu)
 

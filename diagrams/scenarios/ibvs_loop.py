@@ -131,15 +131,14 @@ def photometric_measurement(builder, resolved: ResolvedIbvs, point_camera, X_WC_
                             p_WQ: np.ndarray, rendered: RenderedCamera | None) -> Measurement:
     """What a photometric task reads: the image itself, exact from the synthetic camera or
     the ``rendered`` camera's, downsampled (not logged; its error norm is)."""
-    downsample = int(resolved.scenario.photometric.downsample)
+    config = resolved.scenario.photometric
     if rendered is None:
         source = builder.AddNamedSystem("synthetic_image_camera", SyntheticImageCamera(
-            load_texture(resolved.scenario.photometric.texture), p_WQ, resolved.camera,
-            downsample))
+            load_texture(config.texture), p_WQ, resolved.camera, config))
         builder.Connect(X_WC_port, source.GetInputPort("X_WC"))
     else:
         source = builder.AddNamedSystem("feature_extractor", PhotometricExtractor(
-            rendered.camera, resolved.period, downsample))
+            rendered.camera, resolved.period, config))
         connect_to_extractor(builder, rendered, source)
     return Measurement(point_camera, None if rendered is None else source,
                        {name: source.GetOutputPort(name) for name in MEASUREMENT_PORTS},
