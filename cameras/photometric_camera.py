@@ -30,7 +30,7 @@ from cameras.feature_extractor import FrameTimes, to_gray
 from cameras.held_state import HeldState
 from cameras.rendering import add_rendered_camera
 from cameras.textured_face import face_folder, printed_board_sdf
-from cameras.textures import BUILT_IN, load_texture
+from cameras.textures import BUILT_IN
 from ibvs.camera import PinholeCamera
 from ibvs.photometric import MIN_BORDER
 from ibvs.validation import FieldError, require_non_negative
@@ -55,8 +55,8 @@ class PhotometricConfig:
     mu: float = 0.0
 
     def validate(self, camera: PinholeCamera) -> None:
-        """Each setting in its own terms, the downsampling against the camera's image."""
-        load_texture(self.texture)
+        """Each setting but the texture (`cameras.textures.load_texture` checks it as it
+        loads it) in its own terms, the downsampling against the camera's image."""
         if int(self.downsample) != self.downsample or self.downsample < 1:
             raise FieldError("downsample", f"must be a whole number >= 1 (got "
                              f"{self.downsample})")

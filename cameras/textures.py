@@ -72,8 +72,9 @@ def load_texture(texture: str, base: Path | None = None) -> np.ndarray:
             path = base / path
         grey = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE) if path.is_file() else None
         if grey is None:
+            why = "unreadable" if path.is_file() else "not a file"
             raise FieldError("texture", f"must be {BUILT_IN} or an image file OpenCV reads "
-                             f"(got {texture!r}, {'not a file' if not path.is_file() else 'unreadable'})")
+                             f"(got {texture!r}, {why})")
     if min(grey.shape) < MIN_TEXTURE_PX:
         raise FieldError("texture", f"must be at least {MIN_TEXTURE_PX} x {MIN_TEXTURE_PX} "
                          f"pixels (got {grey.shape[1]} x {grey.shape[0]})")

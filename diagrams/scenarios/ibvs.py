@@ -125,6 +125,7 @@ class ResolvedIbvs:
     held: bool  # the measurement is held by its source over each period
     depth_estimation: Optional[DepthEstimation]  # for extractor.depth_source estimated
     synthetic_lens: Optional[tuple]  # the synthetic camera's (cameras.synthetic)
+    texture: Optional[np.ndarray] = None  # features photometric: its texture (grey levels)
 
     @property
     def period(self) -> float:
@@ -216,12 +217,16 @@ class IbvsScenario(Scenario):
         s_desired = undistort_pixels(desired_px, believed, believed_distortion).reshape(-1)
         Z_desired = p_CP[:, 2]
         self.check_desired_image(camera, desired_px, s_desired, Z_desired, believed_distortion)
+        texture = None
+        if self.features == "photometric":
+            with fields_of("photometric"):
+                texture = load_texture(self.photometric.texture)
         with fields_of("controller", points="target_points", photometric="photometric"):
-            law = self.make_law(s_desired, Z_desired, points, camera, believed)
-        # A photometric task stops on its error in grey levels: tolerance_px does not apply.
-        tolerance_px = controller.tolerance_px if self.features != "photometric" else 0.0
-        if tolerance_px == 0 and self.camera.kind == "rendered" \
-                and self.features != "photometric":
+            law = self.make_law(s_desired, Z_desired, points, camera, believed, texture)
+        tolerance_px = controller.tolerance_px
+        if self.features == "photometric":  # it stops on its error in grey levels
+            tolerance_px = 0.0
+        elif tolerance_px == 0 and self.camera.kind == "rendered":
             tolerance_px = RENDERED_TOLERANCE_PX
         estimation = None
         if self.extractor.depth_source == "estimated":
@@ -242,7 +247,8 @@ class IbvsScenario(Scenario):
                                         on_task_error=controller.law in POSE_LAWS
                                         or (self.features != "points"
                                             and tolerance_px == 0)),
-            latency_frames=frames, held=held, depth_estimation=estimation, synthetic_lens=lens)
+            latency_frames=frames, held=held, depth_estimation=estimation, synthetic_lens=lens,
+            texture=texture)
 
     def resolved_target_points(self) -> np.ndarray:
         """p_TP (N, 3): ``target_points``, or the corners of the markers of ``marker_board``."""
@@ -267,17 +273,15 @@ class IbvsScenario(Scenario):
         require_choice("moment_invariants", self.moment_invariants, INVARIANTS)
         if self.features == "points":
             return
-        if self.features == "photometric":
-            self.check_photometric()
         for name, value, needed in (("controller.law", self.controller.law, "ibvs"),
                                     ("target", self.target, "dots")):
             if value != needed:
                 raise FieldError("features", f"{self.features} needs {name} {needed} (got "
                                  f"{value})")
-        depth_source = self.extractor.depth_source
         if self.features == "photometric":
-            check_rectangle(np.asarray(self.target_points, dtype=float))
+            self.check_photometric()
             return
+        depth_source = self.extractor.depth_source
         if self.camera.kind == "rendered" and depth_source not in POLYGON_DEPTH_SOURCES:
             raise FieldError("extractor.depth_source", f"must be one of "
                              f"{', '.join(POLYGON_DEPTH_SOURCES)} with features "
@@ -287,7 +291,8 @@ class IbvsScenario(Scenario):
     def check_photometric(self) -> None:
         """What ``features: photometric`` needs of the camera and the measurement: an image
         each period through a pinhole, no latency, compared with the image at
-        ``camera_pose_desired``, stopping on its error in grey levels."""
+        ``camera_pose_desired``, stopping on its error in grey levels; its target points a
+        rectangle's corners."""
         controller, camera = self.controller, self.camera
         intrinsics_distortion = controller.intrinsics.distortion
         for name, value, allowed in (
@@ -305,6 +310,7 @@ class IbvsScenario(Scenario):
             if not allowed:
                 raise FieldError("features", f"photometric needs {name} "
                                  f"{PHOTOMETRIC_NEEDS[name]} (got {shown(value)})")
+        check_rectangle(np.asarray(self.target_points, dtype=float))
 
     def resolved_board_frame(self, points: np.ndarray) -> RigidTransform:
         """X_TB of the rendered camera's board of dots: the dots on one plane (a board carries
@@ -448,17 +454,17 @@ class IbvsScenario(Scenario):
                              f"{camera.depth_max:g})")
 
     def make_law(self, s_desired, Z_desired, points: np.ndarray, camera: PinholeCamera,
-                 believed: PinholeCamera) -> IbvsLaw:
+                 believed: PinholeCamera, texture: np.ndarray | None = None) -> IbvsLaw:
         """The law for the desired features s* (what the controller reads of the desired
         image) at depths Z*: IBVS, or a pose-based law to the desired target pose; the
         ``camera`` and what the controller ``believed`` of it give a photometric task's
-        desired image."""
+        desired image of its ``texture``."""
         settings = self.controller.law_settings()
         if self.features == "photometric":
             settings.validate()
             with fields_of("photometric"):
                 return self.photometric_law(settings, s_desired, Z_desired, points, camera,
-                                            believed)
+                                            believed, texture)
         if self.features == "lines":
             return LineLaw(settings, s_desired, Z_desired)
         if self.features == "moments":
@@ -470,14 +476,13 @@ class IbvsScenario(Scenario):
                             X_DT.translation(), points.mean(axis=0))
 
 
-    def photometric_law(self, settings, s_desired, Z_desired, points, camera, believed
-                        ) -> PhotometricLaw:
+    def photometric_law(self, settings, s_desired, Z_desired, points, camera, believed,
+                        texture) -> PhotometricLaw:
         """The photometric task: the image at camera_pose_desired (the texture's exact image
         through the true camera, or the rendered camera's), downsampled and blurred as the
         camera's are, read with the believed camera."""
         config = self.photometric
         config.validate(camera)
-        texture = load_texture(config.texture)
         X_TC = self.camera_pose_desired.GetDeterministicValue()
         if self.camera.kind == "rendered":
             image = rendered_image(self.camera, texture, points, X_TC)

@@ -32,7 +32,6 @@ from cameras.rendering import RenderedCamera, add_rendered_camera, connect_to_ex
 from cameras.photometric_camera import (PhotometricExtractor, SyntheticImageCamera,
                                         add_photometric_board)
 from cameras.synthetic import SyntheticPointCamera
-from cameras.textures import load_texture
 from cameras.markers import add_marker_board
 from cameras.targets import add_target_board
 from diagrams.run.loop import Loop, Observation, add_logs
@@ -134,7 +133,7 @@ def photometric_measurement(builder, resolved: ResolvedIbvs, point_camera, X_WC_
     config = resolved.scenario.photometric
     if rendered is None:
         source = builder.AddNamedSystem("synthetic_image_camera", SyntheticImageCamera(
-            load_texture(config.texture), p_WQ, resolved.camera, config))
+            resolved.texture, p_WQ, resolved.camera, config))
         builder.Connect(X_WC_port, source.GetInputPort("X_WC"))
     else:
         source = builder.AddNamedSystem("feature_extractor", PhotometricExtractor(
@@ -390,8 +389,8 @@ def add_target(plant, resolved: ResolvedIbvs, X_PT: RigidTransform, parent=None)
     if scenario.target == "markers":
         add_marker_board(plant, scenario.marker_board, X_PT, parent=parent)
     elif scenario.features == "photometric":
-        add_photometric_board(plant, load_texture(scenario.photometric.texture),
-                              resolved.target_points, X_PT, parent=parent)
+        add_photometric_board(plant, resolved.texture, resolved.target_points, X_PT,
+                              parent=parent)
     else:
         add_target_board(plant, scenario.target_board, resolved.target_points, X_PT,
                          resolved.board_frame, parent=parent,
