@@ -1,7 +1,10 @@
 """Speed of one controller sample on a 7-joint arm (the Panda built-in, synthetic camera): the
 IBVS law, the arm control (J_c, solver, secondary tasks, scalings) and one evaluation of the
-joint controller (Drake's InverseDynamicsController), per `arm_control` setting. Prints JSON:
-microseconds per sample and per part (best of 5 rounds of 200 calls), the QP separately.
+joint controller (Drake's InverseDynamicsController, its desired input changed in place as
+the simulator changes it, not replaced), per `arm_control` setting. Prints JSON: microseconds
+per part and their sum (best of 25 rounds of 200 calls: this machine's timings vary by half
+from one round to the next), and the three called in turn (``chained_sample_us``: each then
+finds less of its code and data in the caches), the QP separately.
 """
 
 import json
@@ -22,7 +25,7 @@ SETTINGS = {
     "singularity scaling": {"singularity": {}},
     "qp": {"solver": "qp"},
 }
-CALLS, ROUNDS = 200, 5
+CALLS, ROUNDS = 200, 25
 
 
 def best_us(call) -> float:
@@ -43,11 +46,11 @@ def measure(arm_control: dict) -> dict:
     n = layer.plant.num_positions()
     joint_controller.get_estimated_state_input_port().FixValue(context, np.zeros(2 * n))
     desired = np.concatenate([q, np.zeros(2 * n)])
-    desired_port = joint_controller.get_desired_input_port()
+    desired_value = joint_controller.get_desired_input_port().FixValue(context, desired)
     torque = joint_controller.get_torque_output_port()
 
     def control():
-        desired_port.FixValue(context, desired)
+        desired_value.GetMutableData().get_mutable_value().SetFromVector(desired)
         return torque.Eval(context)
 
     parts = {"law_us": best_us(lambda: law.step(s, Z)),
@@ -56,6 +59,13 @@ def measure(arm_control: dict) -> dict:
              "joint_controller_us": best_us(control)}
     parts = {name: round(value, 1) for name, value in parts.items()}
     parts["sample_us"] = round(sum(parts.values()), 1)
+
+    def sample():  # the three in turn, as a sample runs them
+        step = law.step(s, Z)
+        layer.joint_velocity_command(q, step.twist, step.task_gradient)
+        return control()
+
+    parts["chained_sample_us"] = round(best_us(sample), 1)
     return parts
 
 

@@ -13,12 +13,25 @@ from typing import Optional
 import numpy as np
 from numba import njit
 
+from ibvs.small_matrices import null_space_projector, svd_solve, thin_svd
 from ibvs.validation import (FieldError, fields_of, require_at_most, require_choice,
                              require_non_negative, require_positive)
 
 FORMS = ("twist", "direct")
 SOLVERS = ("pseudo-inverse", "damped", "qp")
+PSEUDO_INVERSE, DAMPED, GIVEN = 0, 1, 2  # `joint_command`'s solver codes (GIVEN: no solve)
 PROJECTIONS = ("classic", "large")
+DOUBLE_EPSILON = 2.220446049250313e-16
+# Singular values of J below these fractions of the largest are dropped: by the undamped
+# solvers, the null-space projector (JACOBIAN_), and the `damped` solver (DAMPED_).
+JACOBIAN_RANK_THRESHOLD = 1e-9
+DAMPED_RANK_THRESHOLD = 1e-12
+LOOK_AHEAD = 1e-3  # rad or m: `approaching_singularity`'s step
+COMMAND_PARAMETERS = ("solver", "constant_damping", "epsilon", "max_damping", "avoidance_gain",
+                      "rho", "rho1", "lambda_tune", "posture_gain", "large_projection", "e0",
+                      "e1")
+(SOLVER, CONSTANT_DAMPING, EPSILON, MAX_DAMPING, AVOIDANCE_GAIN, RHO, RHO1, LAMBDA_TUNE,
+ POSTURE_GAIN, LARGE_PROJECTION, E0, E1) = range(len(COMMAND_PARAMETERS))
 
 
 @dataclass
@@ -140,6 +153,7 @@ class ArmControl:
                     require_positive("gain", secondary.posture.gain)
 
 
+@njit(cache=True)
 def variable_damping(sigma_min: float, epsilon: float, max_damping: float) -> float:
     """mu^2 of damped least squares with variable damping (Nakamura & Hanafusa 1986; Chiaverini
     1997): 0 while the smallest singular value ``sigma_min`` is at least ``epsilon``, rising to
@@ -149,35 +163,41 @@ def variable_damping(sigma_min: float, epsilon: float, max_damping: float) -> fl
     return (1.0 - (sigma_min / epsilon) ** 2) * max_damping ** 2
 
 
+@njit(cache=True)
 def damped_least_squares(J: np.ndarray, x: np.ndarray, epsilon: float, max_damping: float
                          ) -> tuple[np.ndarray, np.ndarray]:
     """``J^T (J J^T + mu^2 I)^-1 x`` with mu^2 from ``variable_damping``: the pseudo-inverse
     ``pinv(J) x`` far from singularities, bounded joint speeds near them; and J's singular
     values."""
-    U, sigma, Vt = np.linalg.svd(J, full_matrices=False)
-    mu2 = variable_damping(sigma[-1], epsilon, max_damping)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        gains = np.where(sigma > 1e-12 * sigma[0], sigma / (sigma ** 2 + mu2), 0.0)
-    return Vt.T @ (gains * (U.T @ x)), sigma
+    U, sigma, Vt = thin_svd(J)
+    return _damped_solve(U, sigma, Vt, x, epsilon, max_damping), sigma
+
+
+@njit(cache=True)
+def _damped_solve(U, sigma, Vt, x, epsilon, max_damping):
+    damping = math.sqrt(variable_damping(sigma[-1], epsilon, max_damping))
+    return svd_solve(U, sigma, Vt, x, DAMPED_RANK_THRESHOLD, damping)
 
 
 def condition_number(J: np.ndarray, sigma: np.ndarray | None = None) -> float:
     """sigma_max / sigma_min of J (inf when J loses rank), from its singular values ``sigma``
     when they are known."""
-    sigma = np.linalg.svd(J, compute_uv=False) if sigma is None else sigma
+    sigma = thin_svd(np.asarray(J, dtype=float))[1] if sigma is None else sigma
     return float(sigma[0] / sigma[-1]) if sigma[-1] > 0 else math.inf
 
 
-def towards_singularity(J: np.ndarray, jacobian_at, q: np.ndarray) -> np.ndarray:
-    """The task-space direction (unit, J's rows) in which J loses rank fastest: the left
-    singular vector of sigma_min, its sign (arbitrary in an SVD) chosen by looking a small step
-    ahead (``jacobian_at(q)``: J at another configuration), as MoveIt Servo does."""
-    U, sigma, Vt = np.linalg.svd(J, full_matrices=False)
-    direction = U[:, -1]
-    step = Vt.T @ ((U.T @ direction / 100.0) / np.where(sigma > 0, sigma, np.inf))
-    if condition_number(jacobian_at(q + step)) <= condition_number(J):
-        direction = -direction
-    return direction
+def approaching_singularity(condition: float, jacobian_at, q: np.ndarray, qdot: np.ndarray
+                            ) -> bool:
+    """Whether the joint velocities ``qdot`` raise the condition number of J (``condition`` at
+    ``q``; ``jacobian_at(q)``: J at another configuration): J a small step ahead along them,
+    LOOK_AHEAD in the joint that moves most. MoveIt Servo instead projects the command on the
+    left singular vector of sigma_min, its sign set by a step pinv(J) u / 100 ahead; near a
+    singularity that step is not small, the sign can come out either way and its test says
+    the arm leaves while the condition number rises (measured on the Z-Y-Z wrist)."""
+    largest = float(np.max(np.abs(qdot), initial=0.0))
+    if not largest > 0:
+        return False
+    return condition_number(jacobian_at(q + (LOOK_AHEAD / largest) * qdot)) > condition
 
 
 def singularity_scale(condition: float, moving_towards: bool, lower: float, hard: float,
@@ -201,22 +221,16 @@ def velocity_scale(qdot: np.ndarray, v_limit: np.ndarray, fraction: float = 1.0)
     return 1.0 if ratio <= 1.0 else float(1.0 / ratio)
 
 
+@njit(cache=True)
 def classic_projection(J: np.ndarray) -> np.ndarray:
     """I - pinv(J) J: the projector onto J's null space (motions the task does not see)."""
-    return _classic_projection(np.ascontiguousarray(J, dtype=float))
+    _, sigma, Vt = thin_svd(J)
+    return null_space_projector(sigma, Vt, JACOBIAN_RANK_THRESHOLD)
 
 
 @njit(cache=True)
-def _classic_projection(J):
-    # Compiled: numpy's SVD wrapper costs more than the 6 x 7 factorization it calls.
-    _, sigma, Vt = np.linalg.svd(J, full_matrices=False)
-    rank = np.sum(sigma > 1e-9 * sigma[0])  # sigma is sorted: the row space is Vt[:rank]
-    row_space = np.ascontiguousarray(Vt[:rank])
-    return np.eye(J.shape[1]) - np.ascontiguousarray(row_space.T) @ row_space
-
-
 def large_projection(classic: np.ndarray, gradient: np.ndarray, error_norm: float,
-                     e0: float = 0.1, e1: float = 0.7) -> np.ndarray:
+                     e0: float, e1: float) -> np.ndarray:
     """Marey & Chaumette's (ICRA 2010) large projection operator of a task with error e and
     Jacobian J, from the task's ``classic`` projector, ``gradient`` = J^T e and |e|: while |e|
     > ``e1`` only the decrease of |e| is kept, I - (J^T e)(J^T e)^T / |J^T e|^2, leaving n - 1
@@ -227,15 +241,17 @@ def large_projection(classic: np.ndarray, gradient: np.ndarray, error_norm: floa
     weight = 1.0 if error_norm > e1 else 1.0 / (
         1.0 + math.exp(-12.0 * (error_norm - e0) / (e1 - e0) + 6.0))
     n = classic.shape[0]
-    squared = float(gradient @ gradient)
-    along_norm = (np.eye(n) - np.outer(gradient, gradient) / squared if squared > 0
-                  else np.eye(n))
+    squared = np.sum(gradient * gradient)
+    along_norm = np.eye(n)
+    if squared > 0:
+        along_norm -= np.outer(gradient, gradient) / squared
     return weight * along_norm + (1.0 - weight) * classic
 
 
+@njit(cache=True)
 def joint_limit_avoidance(q: np.ndarray, dq: np.ndarray, q_min: np.ndarray,
-                          q_max: np.ndarray, P: np.ndarray, rho: float = 0.1,
-                          rho1: float = 0.3, lambda_tune: float = 0.7) -> np.ndarray:
+                          q_max: np.ndarray, P: np.ndarray, rho: float, rho1: float,
+                          lambda_tune: float) -> np.ndarray:
     """Marey & Chaumette's (IROS 2010) joint-limit avoidance as ViSP's
     vpServo::secondaryTaskJointLimitAvoidance after its fixes (ViSP #1945, #1979): for each
     joint in its activation zone (within rho of its range from a limit), a motion along
@@ -252,7 +268,7 @@ def joint_limit_avoidance(q: np.ndarray, dq: np.ndarray, q_min: np.ndarray,
         g = -1.0 if q[i] < l0_min[i] else 1.0
         pushed = g * P[:, i]
         diagonal = abs(pushed[i])
-        b = abs(dq[i]) / diagonal if diagonal >= 10 * np.finfo(float).eps else 1.0
+        b = abs(dq[i]) / diagonal if diagonal >= 10 * DOUBLE_EPSILON else 1.0
         if q[i] < l1_min[i] or q[i] > l1_max[i]:
             q2 -= (1.0 + lambda_tune) * b * pushed
             continue
@@ -265,7 +281,79 @@ def joint_limit_avoidance(q: np.ndarray, dq: np.ndarray, q_min: np.ndarray,
     return q2
 
 
+@njit(cache=True)
 def posture_task(q: np.ndarray, q_nominal: np.ndarray, gain: float, P: np.ndarray
                  ) -> np.ndarray:
     """Joint centring in the null space: ``-gain P (q - q_nominal)``."""
     return -gain * (P @ (q - q_nominal))
+
+
+def command_parameters(control: ArmControl) -> np.ndarray:
+    """``control``'s constants for `joint_command`, one vector indexed by `COMMAND_PARAMETERS`
+    (a compiled call takes one array faster than a dozen arguments)."""
+    solver = {"pseudo-inverse": PSEUDO_INVERSE, "damped": DAMPED}.get(control.solver, GIVEN)
+    if control.form == "direct":
+        solver = GIVEN
+    secondary = control.secondary
+    avoidance, posture = secondary.joint_limit_avoidance, secondary.posture
+    if control.solver == "qp":  # the QP keeps the bounds and centres the posture itself
+        avoidance = posture = None
+    values = {"solver": solver, "constant_damping": control.damping.constant,
+              "epsilon": control.damping.epsilon, "max_damping": control.damping.max,
+              "posture_gain": posture.gain if posture else 0.0,
+              "large_projection": float(secondary.projection == "large"),
+              "e0": secondary.e0, "e1": secondary.e1}
+    if avoidance is not None:
+        values.update(avoidance_gain=avoidance.gain, rho=avoidance.rho, rho1=avoidance.rho1,
+                      lambda_tune=avoidance.lambda_tune)
+    return np.array([values.get(name, 0.0) for name in COMMAND_PARAMETERS])
+
+
+@njit(cache=True)
+def joint_command(J_drake: np.ndarray, columns: np.ndarray, command: np.ndarray,
+                  q: np.ndarray, task_gradient: np.ndarray, joints: np.ndarray,
+                  parameters: np.ndarray) -> tuple[np.ndarray, float]:
+    """One controller sample's joint velocities over the arm's joints ``columns``, in one
+    compiled call: the primary task through the solver (``command`` a camera twist) or given
+    (``command`` the joint velocities: the direct form's, the QP's), plus the secondary tasks
+    in its null space; and the condition number of the arm's J_c (inf when it loses rank).
+
+    ``J_drake``: the camera's spatial-velocity Jacobian as Drake gives it (6 x nq, rows [w; v]);
+    ``q`` (nq); ``task_gradient`` [L_hat^T e; |e|] of the IBVS task for a large projection
+    (empty, or not finite: the classic projector); ``joints`` (3 x columns): the arm joints'
+    lower and upper bounds and the posture target; ``parameters``: `command_parameters`."""
+    nf = columns.shape[0]
+    J = np.empty((6, nf))  # the textbook's rows [v; w], the arm's columns
+    for j in range(nf):
+        for i in range(3):
+            J[i, j], J[i + 3, j] = J_drake[i + 3, columns[j]], J_drake[i, columns[j]]
+    U, sigma, Vt = thin_svd(J)
+    solver = parameters[SOLVER]
+    if solver == PSEUDO_INVERSE:
+        primary = svd_solve(U, sigma, Vt, command, JACOBIAN_RANK_THRESHOLD,
+                            parameters[CONSTANT_DAMPING])
+    elif solver == DAMPED:
+        primary = _damped_solve(U, sigma, Vt, command, parameters[EPSILON],
+                                parameters[MAX_DAMPING])
+    else:
+        primary = command.copy()
+    condition = sigma[0] / sigma[-1] if sigma[-1] > 0 else np.inf
+    avoids, posture_gain = parameters[AVOIDANCE_GAIN] > 0, parameters[POSTURE_GAIN]
+    if not (avoids or posture_gain > 0):
+        return primary, condition
+    P = null_space_projector(sigma, Vt, JACOBIAN_RANK_THRESHOLD)
+    if parameters[LARGE_PROJECTION] > 0 and task_gradient.shape[0] == 7 \
+            and np.all(np.isfinite(task_gradient)):
+        P = large_projection(P, J.T @ task_gradient[:6], task_gradient[6], parameters[E0],
+                             parameters[E1])
+    q_arm = np.empty(nf)
+    for j in range(nf):
+        q_arm[j] = q[columns[j]]
+    qdot = primary.copy()
+    if avoids:
+        qdot += parameters[AVOIDANCE_GAIN] * joint_limit_avoidance(
+            q_arm, primary, joints[0], joints[1], P, parameters[RHO], parameters[RHO1],
+            parameters[LAMBDA_TUNE])
+    if posture_gain > 0:
+        qdot += posture_task(q_arm, joints[2], posture_gain, P)
+    return qdot, condition

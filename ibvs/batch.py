@@ -28,15 +28,14 @@ import numpy as np
 from numba import njit, prange
 
 from ibvs.camera import PinholeCamera
-from ibvs.ibvs_law import INTERACTIONS, MIN_POINTS, IbvsLaw, _pseudo_inverse_solve
+from ibvs.ibvs_law import (CONSTANT_DEPTH, DESIRED, INTERACTIONS, MEAN, MIN_POINTS, IbvsLaw,
+                           _pseudo_inverse_solve)
 from ibvs.interaction import _interaction_matrix
 from ibvs.rigid_motion import camera_pose_error, exp_body_twist_into
 from ibvs.run_rules import CONVERGED, GOING_ON, MAX_TIME, RUN_STATUSES, judge
 from ibvs.small_matrices import (CERTIFIED_RELATIVE, cholesky_into, smallest_eigenvalue_into,
                                  solve_factored_into, starting_subspace)
 
-CURRENT, DESIRED, MEAN, CONSTANT_DEPTH = (INTERACTIONS.index(name) for name in (
-    "current", "desired", "mean", "constant_depth"))
 # The Cholesky path's condition: lambda_min > FAST_PATH_CONDITION * trace of L^T L.
 FAST_PATH_CONDITION = 1e-6
 EIGEN_ITERATIONS = 8  # inverse iterations for lambda_min before the step takes the SVD

@@ -29,11 +29,13 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from ibvs.interaction import interaction_matrix
+from ibvs.interaction import _interaction_matrix, interaction_matrix
+from ibvs.small_matrices import svd_solve, thin_svd
 from ibvs.validation import (FieldError, require_at_most, require_choice, require_non_negative,
                              require_positive, shown)
 
 INTERACTIONS = ("current", "desired", "mean", "constant_depth")
+CURRENT, DESIRED, MEAN, CONSTANT_DEPTH = range(len(INTERACTIONS))  # their codes, compiled
 # `ibvs` servos on image points; `pbvs` and `2.5d` on errors from the target's pose
 # (ibvs.pose_laws), through the same pseudo-inverse, gain and limits.
 LAWS = ("ibvs", "pbvs", "2.5d")
@@ -47,6 +49,7 @@ MAX_GAIN = 1e4
 # `waiting` (nothing measured yet: a camera's first delayed frame has not arrived); the twist
 # is then held at zero.
 STEP_STATUSES = ("ok", "rank_deficient", "not_enough_features", "invalid_depth", "waiting")
+NO_JACOBIAN = np.empty((0, 0))  # `solve_task` without a camera Jacobian
 
 
 @dataclass
@@ -135,6 +138,8 @@ class IbvsLaw:
             raise FieldError("s_desired", f"must be finite (got {shown(self.s_desired)})")
         self.L_desired = interaction_matrix(self.s_desired, self.Z_desired)
         self.depth_c = settings.constant_depth or float(np.mean(self.Z_desired))
+        self.interaction_code = INTERACTIONS.index(settings.interaction)
+        self._all_seen = np.ones(n, dtype=np.bool_)
 
     @property
     def num_points(self) -> int:
@@ -160,25 +165,20 @@ class IbvsLaw:
         """(the task's matrix and error over what is seen, its whole error, and which of its
         rows are used (None: all)) at this sample, or the status of a step it cannot take:
         here L_hat and s - s*."""
-        rows = None if visible is None else np.repeat(visible, 2)
-        if self.settings.interaction in ("current", "mean"):
-            used_Z = Z if rows is None else Z[visible]
-            if not (used_Z.min() > 0 and math.isfinite(used_Z.sum())):
-                return "invalid_depth"
-        task = self.interaction_estimate(s, Z)
-        if rows is None:
-            return task, image_error, image_error, None
-        return task[rows], image_error[rows], image_error, rows
+        L, valid = _point_task(s, Z, self._all_seen if visible is None else visible,
+                               self.L_desired, self.interaction_code, self.depth_c)
+        if not valid:
+            return "invalid_depth"
+        if visible is None:
+            return L, image_error, image_error, None
+        rows = np.repeat(visible, 2)
+        return L[rows], image_error[rows], image_error, rows
 
     def interaction_estimate(self, s: np.ndarray, Z: np.ndarray) -> np.ndarray:
         """L_hat (2N, 6) for the current features ``s`` and depths ``Z``."""
-        kind = self.settings.interaction
-        if kind == "desired":
-            return self.L_desired
-        if kind == "constant_depth":
-            return interaction_matrix(s, np.full(self.num_points, self.depth_c))
-        L = interaction_matrix(s, Z)
-        return L if kind == "current" else 0.5 * (L + self.L_desired)
+        return _point_task(np.asarray(s, dtype=float), np.asarray(Z, dtype=float),
+                           self._all_seen, self.L_desired, self.interaction_code,
+                           self.depth_c)[0]
 
     def gain(self, x: float) -> float:
         """The gain for ``x``, the infinity norm of ``pinv(L_hat) e``."""
@@ -226,12 +226,9 @@ class IbvsLaw:
         settings = self.settings
         if error_offset is not None:
             e = e - (error_offset if rows is None else error_offset[rows])
-        gradient = np.empty(7)
-        gradient[:6], gradient[6] = task.T @ e, math.sqrt(float(e @ e))
-        if camera_jacobian is not None:
-            task = task @ camera_jacobian
-        direction, sigma, rank = pseudo_inverse_solve(
-            task, e, settings.rank_threshold,
+        direction, sigma, rank, gradient = solve_task(
+            task, e, NO_JACOBIAN if camera_jacobian is None else camera_jacobian,
+            settings.rank_threshold,
             settings.damping if settings.pseudo_inverse == "damped" else 0.0)
         return self.servo(direction, sigma, rank, task_error, error, gradient, camera_jacobian)
 
@@ -269,21 +266,47 @@ def pseudo_inverse_solve(A: np.ndarray, b: np.ndarray, rank_threshold: float,
 
 @njit(cache=True)
 def _pseudo_inverse_solve(A, b, rank_threshold, damping):
-    # Compiled: numpy's SVD wrapper alone costs more than the 8 x 6 factorization it calls.
-    U, sigma, Vt = np.linalg.svd(A, full_matrices=False)
-    threshold = rank_threshold * sigma[0]
+    U, sigma, Vt = thin_svd(A)
     rank = 0
     for value in sigma:
-        rank += value > threshold
-    coefficients = U.T @ b
-    for i in range(sigma.shape[0]):
-        if damping > 0:
-            coefficients[i] *= sigma[i] / (sigma[i] * sigma[i] + damping * damping)
-        elif sigma[i] > threshold:
-            coefficients[i] /= sigma[i]
-        else:
-            coefficients[i] = 0.0
-    return Vt.T @ coefficients, sigma, rank
+        rank += value > rank_threshold * sigma[0]
+    return svd_solve(U, sigma, Vt, b, rank_threshold, damping), sigma, rank
+
+
+@njit(cache=True)
+def solve_task(task, e, camera_jacobian, rank_threshold, damping):
+    """One compiled call for the step of any task with matrix ``task`` (rows x 6) and error
+    ``e``: (``pinv(task [J_c]) e`` (`_pseudo_inverse_solve`), its singular values and rank,
+    and [task^T e; |e|], the gradient a large projection needs). ``camera_jacobian`` J_c (6 x
+    nq) for the direct form, or `NO_JACOBIAN`."""
+    gradient = np.empty(7)
+    gradient[:6] = task.T @ e
+    gradient[6] = math.sqrt(np.sum(e * e))
+    A = np.ascontiguousarray(task)
+    if camera_jacobian.shape[0] > 0:
+        A = A @ np.ascontiguousarray(camera_jacobian)
+    direction, sigma, rank = _pseudo_inverse_solve(A, np.ascontiguousarray(e), rank_threshold,
+                                                   damping)
+    return direction, sigma, rank, gradient
+
+
+@njit(cache=True, error_model="numpy")  # a zero depth gives inf, as numpy does, not an error
+def _point_task(s, Z, visible, L_desired, interaction, depth_c):
+    """(L_hat (2N, 6) of the interaction estimate with code ``interaction``, whether the depths
+    it reads are > 0 and finite where ``visible``)."""
+    valid = True
+    if interaction == CURRENT or interaction == MEAN:
+        for i in range(Z.shape[0]):
+            if visible[i] and not (Z[i] > 0 and math.isfinite(Z[i])):
+                valid = False
+    if interaction == DESIRED:
+        return L_desired, valid
+    if interaction == CONSTANT_DEPTH:
+        return _interaction_matrix(s, np.full(Z.shape[0], depth_c)), valid
+    L = _interaction_matrix(s, Z)
+    if interaction == MEAN:
+        L = 0.5 * (L + L_desired)
+    return L, valid
 
 
 def scale_within(twist: np.ndarray, max_linear: float, max_angular: float) -> float:

@@ -19,12 +19,10 @@ import math
 import numpy as np
 from numba import njit
 
-from ibvs.ibvs_law import INTERACTIONS, IbvsLaw, IbvsSettings
+from ibvs.ibvs_law import CONSTANT_DEPTH, DESIRED, INTERACTIONS, MEAN, IbvsLaw, IbvsSettings
 from ibvs.validation import FieldError, shown
 
 MIN_LINES = 3
-DESIRED, MEAN, CONSTANT_DEPTH = (INTERACTIONS.index(name)
-                                 for name in ("desired", "mean", "constant_depth"))
 
 
 def edge_lines(s: np.ndarray) -> np.ndarray:

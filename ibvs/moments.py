@@ -28,15 +28,13 @@ import math
 import numpy as np
 from numba import njit
 
-from ibvs.ibvs_law import INTERACTIONS, IbvsLaw, IbvsSettings
+from ibvs.ibvs_law import CONSTANT_DEPTH, DESIRED, INTERACTIONS, MEAN, IbvsLaw, IbvsSettings
 from ibvs.lines import plane_through
 from ibvs.validation import FieldError, require_choice
 
 INVARIANTS = ("auto", "pxpy", "sxsy")
 ORDER = 5  # moments m_pq with p + q < ORDER: the third-order features' matrices need order 4
 SYMMETRIC = 1e-6  # third-order moments below this, relative to I3^(3/2): a symmetric object
-DESIRED, MEAN, CONSTANT_DEPTH = (INTERACTIONS.index(name)
-                                 for name in ("desired", "mean", "constant_depth"))
 
 
 BINOMIAL = np.array([[math.comb(n, k) for k in range(2 * ORDER)] for n in range(2 * ORDER)],

@@ -1,10 +1,11 @@
-"""Compiled kernels for the 6 x 6 normal matrix ``G = L_hat^T L_hat`` of one IBVS step, written
-out because a LAPACK call through numba costs microseconds of overhead on matrices this small
-(benchmarks/bench_batch.py): a Cholesky factorization and solve, and G's smallest eigenvalue
-by subspace inverse iteration from a warm start, certified by the factorization of a shifted
-G. All
-work in place on caller-owned arrays so that a loop over samples allocates nothing; the factorizations
-read only the lower triangle of a symmetric matrix."""
+"""Compiled kernels for the small matrices of one controller sample, written out because a LAPACK
+call through numba or numpy costs more overhead on matrices this small than the arithmetic
+(benchmarks/bench_batch.py, bench_arm_control.py): the thin SVD of a task matrix or an arm's
+Jacobian (one-sided Jacobi), and for the 6 x 6 normal matrix ``G = L_hat^T L_hat`` a Cholesky
+factorization and solve, and G's smallest eigenvalue by subspace inverse iteration from a warm
+start, certified by the factorization of a shifted G. The normal-matrix kernels work in place
+on caller-owned arrays so that a loop over samples allocates nothing; they read only the lower
+triangle of a symmetric matrix."""
 
 from __future__ import annotations
 
@@ -15,6 +16,114 @@ from numba import njit
 
 # A certified smallest eigenvalue r satisfies r (1 - CERTIFIED_RELATIVE) < lambda_min <= r.
 CERTIFIED_RELATIVE = 1e-7
+JACOBI_MAX_SWEEPS = 40  # one-sided Jacobi converges quadratically: about 6 sweeps at 8 x 6
+
+
+@njit(cache=True, fastmath={"contract"}, error_model="numpy")
+def thin_svd(A):
+    """``A = U diag(sigma) Vt`` with ``k = min(m, n)`` singular values in decreasing order, U
+    (m x k) and Vt (k x n) orthonormal, as numpy's ``svd(A, full_matrices=False)`` (signs may
+    differ). One-sided Jacobi (Hestenes) on the taller of A and A^T: plane rotations of its
+    columns until every pair is orthogonal to rounding, accurate to rounding in every singular
+    value, small ones included."""
+    m, n = A.shape
+    tall = m >= n
+    B = np.copy(A) if tall else np.copy(A.T)  # r x k, r >= k; its columns are rotated
+    r, k = B.shape
+    W = np.eye(k)  # the accumulated rotations: B_final = B W
+    tolerance = r * 2.220446049250313e-16
+    for _ in range(JACOBI_MAX_SWEEPS):
+        rotated = False
+        for p in range(k - 1):
+            for q in range(p + 1, k):
+                alpha, beta, gamma = 0.0, 0.0, 0.0
+                for i in range(r):
+                    alpha += B[i, p] * B[i, p]
+                    beta += B[i, q] * B[i, q]
+                    gamma += B[i, p] * B[i, q]
+                if not abs(gamma) > tolerance * math.sqrt(alpha * beta):
+                    continue
+                rotated = True
+                zeta = (beta - alpha) / (2.0 * gamma)
+                t = math.copysign(1.0, zeta) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
+                c = 1.0 / math.sqrt(1.0 + t * t)
+                s = c * t
+                for i in range(r):
+                    bp, bq = B[i, p], B[i, q]
+                    B[i, p], B[i, q] = c * bp - s * bq, s * bp + c * bq
+                for i in range(k):
+                    wp, wq = W[i, p], W[i, q]
+                    W[i, p], W[i, q] = c * wp - s * wq, s * wp + c * wq
+        if not rotated:
+            break
+    norms = np.empty(k)
+    for j in range(k):
+        total = 0.0
+        for i in range(r):
+            total += B[i, j] * B[i, j]
+        norms[j] = math.sqrt(total)
+    order = np.argsort(-norms)
+    sigma = norms[order]
+    left = np.zeros((r, k))  # B's normalized columns: the left vectors of the taller matrix
+    for j in range(k):
+        column = order[j]
+        if sigma[j] > tolerance * sigma[0]:
+            for i in range(r):
+                left[i, j] = B[i, column] / sigma[j]
+            continue
+        # B's column is rounding: a unit vector orthogonal to the others instead (twice
+        # orthogonalized against them, which keeps it orthogonal to rounding)
+        for e in range(r):
+            for i in range(r):
+                left[i, j] = 1.0 if i == e else 0.0
+            for _ in range(2):
+                for other in range(j):
+                    overlap = 0.0
+                    for i in range(r):
+                        overlap += left[i, other] * left[i, j]
+                    for i in range(r):
+                        left[i, j] -= overlap * left[i, other]
+            total = 0.0
+            for i in range(r):
+                total += left[i, j] * left[i, j]
+            if total > 0.25:
+                for i in range(r):
+                    left[i, j] /= math.sqrt(total)
+                break
+    right = np.empty((k, k))  # W's columns in sigma's order, as rows
+    for j in range(k):
+        right[j, :] = W[:, order[j]]
+    if tall:
+        return left, sigma, right
+    return np.ascontiguousarray(right.T), sigma, np.ascontiguousarray(left.T)
+
+
+@njit(cache=True)
+def svd_solve(U, sigma, Vt, b, rank_threshold, damping):
+    """``pinv(A) b`` from A's `thin_svd` (U, sigma, Vt): singular values below
+    ``rank_threshold`` times the largest are dropped; with ``damping > 0`` it is damped least
+    squares instead, ``sigma / (sigma^2 + damping^2)``."""
+    threshold = rank_threshold * sigma[0]
+    coefficients = U.T @ b
+    for i in range(sigma.shape[0]):
+        if damping > 0:
+            coefficients[i] *= sigma[i] / (sigma[i] * sigma[i] + damping * damping)
+        elif sigma[i] > threshold:
+            coefficients[i] /= sigma[i]
+        else:
+            coefficients[i] = 0.0
+    return Vt.T @ coefficients
+
+
+@njit(cache=True)
+def null_space_projector(sigma, Vt, rank_threshold):
+    """``I - pinv(A) A`` from A's `thin_svd` (sigma, Vt): the projector onto A's null space,
+    A's rank counted above ``rank_threshold`` times the largest singular value."""
+    rank = 0
+    for value in sigma:
+        rank += value > rank_threshold * sigma[0]
+    row_space = np.ascontiguousarray(Vt[:rank])  # sigma is sorted
+    return np.eye(Vt.shape[1]) - np.ascontiguousarray(row_space.T) @ row_space
 
 
 @njit(cache=True, fastmath={"contract"}, error_model="numpy")

@@ -21,7 +21,7 @@ from diagrams.scenarios.registry import load_scenario
 from diagrams.systems.twist_to_joints import CameraTwistToJointTrajectory
 from ibvs.arm_control import (ArmControl, Damping, classic_projection, condition_number,
                               damped_least_squares, large_projection, posture_task,
-                              singularity_scale, towards_singularity, velocity_scale)
+                              singularity_scale, approaching_singularity, velocity_scale)
 from test_own_robot import BASE_POSE, JOINTS, Q0, gantry_urdf
 
 SPIN = ("spin", "revolute", "tool", "spin", "0 0 1", -0.1, 0.1, 50)
@@ -109,6 +109,10 @@ def test_singularity_scaling_slows_then_stops_the_arm(near_singular):
     rising = series["condition_number"] > 17
     assert np.all(series["velocity_scale"][~rising] == 1.0)
     assert np.all(series["velocity_scale"][rising] < 1.0)
+    # Approaching all the way: the scale on the approach ramp, falling at every sample (a
+    # test that mistook the approach for a retreat made it jump up onto the leaving ramp).
+    assert np.all(np.diff(series["condition_number"][rising]) > 0)
+    assert np.all(np.diff(series["velocity_scale"][rising]) < 0)
 
 
 @pytest.mark.slow  # arm runs
@@ -186,15 +190,15 @@ def test_singularity_scale_is_moveits_ramp():
     assert singularity_scale(30, False, 17, 30, 2) == 0.0
 
 
-def test_the_direction_towards_a_singularity_raises_the_condition_number():
+def test_a_command_approaches_a_singularity_when_it_raises_the_condition_number():
     def jacobian(q):  # a planar two-link arm of unit links: singular when stretched, q1 = 0
         return np.array([[-math.sin(q[0]) - math.sin(q[0] + q[1]), -math.sin(q[0] + q[1])],
                          [math.cos(q[0]) + math.cos(q[0] + q[1]), math.cos(q[0] + q[1])]])
     q = np.array([0.3, 0.4])
-    J = jacobian(q)
-    direction = towards_singularity(J, jacobian, q)
-    step = np.linalg.pinv(J) @ (0.01 * direction)
-    assert condition_number(jacobian(q + step)) > condition_number(J)
+    condition = condition_number(jacobian(q))
+    assert approaching_singularity(condition, jacobian, q, np.array([0.0, -0.5]))  # stretching
+    assert not approaching_singularity(condition, jacobian, q, np.array([0.0, 0.5]))
+    assert not approaching_singularity(condition, jacobian, q, np.zeros(2))  # at rest
 
 
 def test_velocity_scale_and_projections():
@@ -205,8 +209,8 @@ def test_velocity_scale_and_projections():
     J, e = rng.normal(size=(6, 7)), rng.normal(size=6)
     P = classic_projection(J)
     np.testing.assert_allclose(J @ P, 0.0, atol=1e-12)
-    np.testing.assert_array_equal(large_projection(P, J.T @ e, 0.05), P)  # below e0
-    large = large_projection(P, J.T @ e, 1.0)  # above e1: only |e| must not change
+    np.testing.assert_array_equal(large_projection(P, J.T @ e, 0.05, 0.1, 0.7), P)  # < e0
+    large = large_projection(P, J.T @ e, 1.0, 0.1, 0.7)  # > e1: only |e| must not change
     np.testing.assert_allclose((J.T @ e) @ large, 0.0, atol=1e-12)
     assert np.linalg.matrix_rank(large) == 6
     q = rng.normal(size=7)

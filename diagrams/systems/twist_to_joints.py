@@ -22,17 +22,16 @@ from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from diagrams.plants.robots import prismatic_positions
-from ibvs.arm_control import (ArmControl, classic_projection, condition_number,
-                              damped_least_squares, joint_limit_avoidance, large_projection,
-                              posture_task, singularity_scale, towards_singularity)
-from ibvs.ibvs_law import pseudo_inverse_solve
+from ibvs.arm_control import (ArmControl, approaching_singularity, command_parameters,
+                              condition_number, joint_command, singularity_scale)
 from ibvs.layout import Layout
 from ibvs.rigid_motion import textbook_rows_from_drake
 from ibvs.validation import FieldError, fields_of, require_positive
 
-# Without damping, J_c's singular values below this fraction of the largest are dropped.
-JACOBIAN_RANK_THRESHOLD = 1e-9
 UNLIMITED = 1e6  # a joint's speed or acceleration bound where the model gives none
+NO_GRADIENT = np.empty(0)  # `joint_command` then projects with the classic projector
+ORIGIN = np.zeros(3)
+HALT_SCALE = 0.01  # a singularity scale below which the arm, approaching it, halts
 
 
 def camera_jacobian(plant, plant_context, camera_frame, reference_frame=None) -> np.ndarray:
@@ -40,10 +39,16 @@ def camera_jacobian(plant, plant_context, camera_frame, reference_frame=None) ->
     (the spatial velocity of C measured in ``reference_frame``, the frame the target is fixed
     in: the world, or for a camera fixed in the world the target's frame on the arm;
     expressed in C)."""
-    J = plant.CalcJacobianSpatialVelocity(
-        plant_context, JacobianWrtVariable.kV, camera_frame, np.zeros(3),
+    return textbook_rows_from_drake(spatial_velocity_jacobian(plant, plant_context,
+                                                              camera_frame, reference_frame))
+
+
+def spatial_velocity_jacobian(plant, plant_context, camera_frame, reference_frame=None
+                              ) -> np.ndarray:
+    """`camera_jacobian` in Drake's row order ``[w; v]``."""
+    return plant.CalcJacobianSpatialVelocity(
+        plant_context, JacobianWrtVariable.kV, camera_frame, ORIGIN,
         reference_frame or plant.world_frame(), camera_frame)
-    return textbook_rows_from_drake(J)
 
 
 @njit(cache=True)
@@ -185,7 +190,8 @@ class CameraTwistToJointTrajectory(LeafSystem):
         require_positive("smoothing_time", smoothing_time)
         self.plant, self.control = plant, control
         self.plant_context = plant.CreateDefaultContext()
-        self.camera_frame, self.reference_frame = camera_frame, reference_frame
+        self.camera_frame = camera_frame
+        self.reference_frame = reference_frame or plant.world_frame()
         self.time_step = float(time_step)
         self.smoothing_time = float(smoothing_time)
         n = plant.num_positions()
@@ -193,11 +199,16 @@ class CameraTwistToJointTrajectory(LeafSystem):
             raise FieldError("CameraTwistToJointTrajectory", "needs a plant with qdot = v")
         self.n = n
         self.free = np.ones(n, dtype=bool) if held is None else ~np.asarray(held, dtype=bool)
+        self.held_columns = np.flatnonzero(~self.free)
         with fields_of("arm_control"):
             self.q_lower, self.q_upper = joint_bounds(plant, control, position_limits)
         v_limit = plant.GetVelocityUpperLimits()
         self.v_bound = control.velocity_scale * np.where(np.isfinite(v_limit), v_limit, UNLIMITED)
         self.q_nominal = self._posture_target(np.asarray(q0, dtype=float))
+        self.columns = np.flatnonzero(self.free)
+        self.arm_joints = np.array([self.q_lower[self.free], self.q_upper[self.free],
+                                    self.q_nominal[self.free]])
+        self.command_parameters = command_parameters(control)
         self.qp = self._qp_parameters() if control.solver == "qp" else None
         self.command_is_twist = control.form == "twist"
         self.command_port = self.DeclareVectorInputPort(
@@ -274,7 +285,8 @@ class CameraTwistToJointTrajectory(LeafSystem):
         self.plant.SetPositions(self.plant_context, q)
         J = camera_jacobian(self.plant, self.plant_context, self.camera_frame,
                             self.reference_frame)
-        J[:, ~self.free] = 0.0
+        if self.held_columns.size:
+            J[:, self.held_columns] = 0.0
         return J
 
     def joint_velocity_command(self, q: np.ndarray, command: np.ndarray,
@@ -287,30 +299,32 @@ class CameraTwistToJointTrajectory(LeafSystem):
         None: at rest), from which the `qp` solver's acceleration limits count."""
         if not math.isfinite(float(q @ q) + float(command @ command)):
             return np.zeros(self.n), np.nan, 1.0, False, False  # the monitor says what is wrong
-        free, control = self.free, self.control
-        J = self.jacobian(q)[:, free]
-        stuck, sigma = False, None
+        control, free, stuck = self.control, self.free, False
+        self.plant.SetPositions(self.plant_context, q)
+        J_drake = spatial_velocity_jacobian(self.plant, self.plant_context, self.camera_frame,
+                                            self.reference_frame)
         if not self.command_is_twist:
-            primary = np.asarray(command, dtype=float)[free]
-        elif control.solver == "pseudo-inverse":
-            primary, sigma, _ = pseudo_inverse_solve(J, command, JACOBIAN_RANK_THRESHOLD,
-                                                     control.damping.constant)
-        elif control.solver == "damped":
-            primary, sigma = damped_least_squares(J, command, control.damping.epsilon,
-                                                  control.damping.max)
-        else:
-            primary, stuck = self._qp_step(
-                q, J, command, np.zeros(self.n) if previous is None else previous)
-        qdot = primary + self._secondary(q[free], primary, J, task_gradient)
-        condition, scale, singular = condition_number(J, sigma), 1.0, False
+            command = np.ascontiguousarray(command[free], dtype=float)
+        elif self.qp is not None:
+            command, stuck = self._qp_step(q, self.jacobian(q)[:, free], command,
+                                           np.zeros(self.n) if previous is None else previous)
+        qdot, condition = joint_command(
+            J_drake, self.columns, command, q,
+            NO_GRADIENT if task_gradient is None else task_gradient, self.arm_joints,
+            self.command_parameters)
+        scale, singular = 1.0, False
         if control.singularity is not None:
             scaling = control.singularity
-            direction = towards_singularity(J, lambda q_free: self.jacobian(
-                self._with_free(q, q_free))[:, free], q[free])
-            scale = singularity_scale(condition, float(direction @ (J @ qdot)) > 0,
-                                      scaling.lower_condition, scaling.hard_condition,
-                                      scaling.leaving_multiplier)
-            singular = condition >= scaling.hard_condition
+            towards = approaching_singularity(condition, lambda q_free: self.jacobian(
+                self._with_free(q, q_free))[:, free], q[free], qdot)
+            scale = singularity_scale(condition, towards, scaling.lower_condition,
+                                      scaling.hard_condition, scaling.leaving_multiplier)
+            # The ramp only nears the hard threshold: the arm halts where it has all but
+            # stopped on it.
+            singular = condition >= scaling.hard_condition or (towards and scale < HALT_SCALE)
+            scale = 0.0 if singular else scale
+        if not self.held_columns.size:
+            return (qdot if scale == 1.0 else scale * qdot), condition, scale, singular, stuck
         full = np.zeros(self.n)
         full[free] = scale * qdot
         return full, condition, scale, singular, stuck
@@ -334,28 +348,6 @@ class CameraTwistToJointTrajectory(LeafSystem):
             return np.zeros(np.count_nonzero(free)), True
         return (np.asarray(result.joint_velocities).reshape(-1),
                 result.status == DifferentialInverseKinematicsStatus.kStuck)
-
-    def _secondary(self, q: np.ndarray, primary: np.ndarray, J: np.ndarray,
-                   task_gradient: np.ndarray | None) -> np.ndarray:
-        """The secondary tasks' joint velocities (arm joints), in the primary's null space."""
-        secondary = self.control.secondary
-        if not secondary.any or self.qp is not None:
-            return np.zeros_like(primary)
-        P = classic_projection(J)
-        if secondary.projection == "large" and task_gradient is not None \
-                and np.all(np.isfinite(task_gradient)):
-            P = large_projection(P, J.T @ task_gradient[:6], float(task_gradient[6]),
-                                 secondary.e0, secondary.e1)
-        free = self.free
-        out = np.zeros_like(primary)
-        avoidance = secondary.joint_limit_avoidance
-        if avoidance is not None:
-            out += avoidance.gain * joint_limit_avoidance(
-                q, primary, self.q_lower[free], self.q_upper[free], P, avoidance.rho,
-                avoidance.rho1, avoidance.lambda_tune)
-        if secondary.posture is not None:
-            out += posture_task(q, self.q_nominal[free], secondary.posture.gain, P)
-        return out
 
     def _arm_control(self, context, out):
         x = self.layout.split(context.get_discrete_state(0).value())

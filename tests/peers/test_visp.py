@@ -241,8 +241,8 @@ def test_joint_limit_avoidance_equals_visp():
         e = s - s_desired
         J1 = interaction_matrix(s, p_CP[:, 2]) @ EYE_JACOBIAN
         qdot1 = -0.5 * np.linalg.pinv(J1, rcond=1e-6) @ e
-        P = large_projection(classic_projection(J1), J1.T @ e, np.linalg.norm(e))
-        secondary[k] = joint_limit_avoidance(q, qdot1, q_min, q_max, P)
+        P = large_projection(classic_projection(J1), J1.T @ e, np.linalg.norm(e), 0.1, 0.7)
+        secondary[k] = joint_limit_avoidance(q, qdot1, q_min, q_max, P, 0.1, 0.3, 0.7)
         peak = max(peak, q[5])
         if np.linalg.norm(e) < 1e-6:
             break
