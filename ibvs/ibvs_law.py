@@ -210,14 +210,14 @@ class IbvsLaw:
         s = np.asarray(s, dtype=float)
         Z = np.asarray(Z, dtype=float)
         error = s - self.s_desired
-        if visible is not None and visible.all():
+        if visible is not None and np.count_nonzero(visible) == len(visible):
             visible = None
         if visible is not None:
             visible = np.asarray(visible, dtype=bool)
             error = np.where(np.repeat(visible, 2), error, 0.0)
         if visible is not None and np.count_nonzero(visible) < MIN_POINTS:
             return self.stopped(error, "not_enough_features")
-        if not math.isfinite(error @ error):
+        if not math.isfinite(error.dot(error)):
             return self.stopped(np.nan_to_num(error), "invalid_depth")
         task = self.task(s, Z, error, visible, pose)
         if isinstance(task, str):

@@ -28,19 +28,24 @@ def thin_svd(A):
     value, small ones included."""
     m, n = A.shape
     tall = m >= n
-    B = np.copy(A) if tall else np.copy(A.T)  # r x k, r >= k; its columns are rotated
-    r, k = B.shape
-    W = np.eye(k)  # the accumulated rotations: B_final = B W
+    C = np.copy(A.T) if tall else np.copy(A)  # k x r, k <= r: the taller matrix's columns
+    k, r = C.shape
+    W = np.eye(k)  # the rotations, as rows: C_final = W C_initial
+    squared = np.empty(k)  # the columns' squared norms, updated with each rotation
     tolerance = r * 2.220446049250313e-16
     for _ in range(JACOBI_MAX_SWEEPS):
+        for j in range(k):  # afresh at each sweep, so the updates do not drift
+            total = 0.0
+            for i in range(r):
+                total += C[j, i] * C[j, i]
+            squared[j] = total
         rotated = False
         for p in range(k - 1):
             for q in range(p + 1, k):
-                alpha, beta, gamma = 0.0, 0.0, 0.0
+                alpha, beta = squared[p], squared[q]
+                gamma = 0.0
                 for i in range(r):
-                    alpha += B[i, p] * B[i, p]
-                    beta += B[i, q] * B[i, q]
-                    gamma += B[i, p] * B[i, q]
+                    gamma += C[p, i] * C[q, i]
                 if not abs(gamma) > tolerance * math.sqrt(alpha * beta):
                     continue
                 rotated = True
@@ -49,53 +54,54 @@ def thin_svd(A):
                 c = 1.0 / math.sqrt(1.0 + t * t)
                 s = c * t
                 for i in range(r):
-                    bp, bq = B[i, p], B[i, q]
-                    B[i, p], B[i, q] = c * bp - s * bq, s * bp + c * bq
+                    cp, cq = C[p, i], C[q, i]
+                    C[p, i], C[q, i] = c * cp - s * cq, s * cp + c * cq
                 for i in range(k):
-                    wp, wq = W[i, p], W[i, q]
-                    W[i, p], W[i, q] = c * wp - s * wq, s * wp + c * wq
+                    wp, wq = W[p, i], W[q, i]
+                    W[p, i], W[q, i] = c * wp - s * wq, s * wp + c * wq
+                squared[p], squared[q] = alpha - t * gamma, beta + t * gamma
         if not rotated:
             break
     norms = np.empty(k)
     for j in range(k):
         total = 0.0
         for i in range(r):
-            total += B[i, j] * B[i, j]
+            total += C[j, i] * C[j, i]
         norms[j] = math.sqrt(total)
     order = np.argsort(-norms)
     sigma = norms[order]
-    left = np.zeros((r, k))  # B's normalized columns: the left vectors of the taller matrix
+    left = np.zeros((k, r))  # C's normalized rows: the left vectors of the taller matrix
     for j in range(k):
-        column = order[j]
+        row = order[j]
         if sigma[j] > tolerance * sigma[0]:
             for i in range(r):
-                left[i, j] = B[i, column] / sigma[j]
+                left[j, i] = C[row, i] / sigma[j]
             continue
-        # B's column is rounding: a unit vector orthogonal to the others instead (twice
+        # C's row is rounding: a unit vector orthogonal to the others instead (twice
         # orthogonalized against them, which keeps it orthogonal to rounding)
         for e in range(r):
             for i in range(r):
-                left[i, j] = 1.0 if i == e else 0.0
+                left[j, i] = 1.0 if i == e else 0.0
             for _ in range(2):
                 for other in range(j):
                     overlap = 0.0
                     for i in range(r):
-                        overlap += left[i, other] * left[i, j]
+                        overlap += left[other, i] * left[j, i]
                     for i in range(r):
-                        left[i, j] -= overlap * left[i, other]
+                        left[j, i] -= overlap * left[other, i]
             total = 0.0
             for i in range(r):
-                total += left[i, j] * left[i, j]
+                total += left[j, i] * left[j, i]
             if total > 0.25:
                 for i in range(r):
-                    left[i, j] /= math.sqrt(total)
+                    left[j, i] /= math.sqrt(total)
                 break
-    right = np.empty((k, k))  # W's columns in sigma's order, as rows
+    right = np.empty((k, k))  # W's rows in sigma's order
     for j in range(k):
-        right[j, :] = W[:, order[j]]
+        right[j, :] = W[order[j], :]
     if tall:
-        return left, sigma, right
-    return np.ascontiguousarray(right.T), sigma, np.ascontiguousarray(left.T)
+        return np.ascontiguousarray(left.T), sigma, right
+    return np.ascontiguousarray(right.T), sigma, left
 
 
 @njit(cache=True)

@@ -297,7 +297,7 @@ class CameraTwistToJointTrajectory(LeafSystem):
         condition number of J_c, the singularity scale applied, whether it halts the arm, and
         whether the `qp` solver is stuck at the bounds; ``previous``: the last command (nq;
         None: at rest), from which the `qp` solver's acceleration limits count."""
-        if not math.isfinite(float(q @ q) + float(command @ command)):
+        if not math.isfinite(q.dot(q) + command.dot(command)):
             return np.zeros(self.n), np.nan, 1.0, False, False  # the monitor says what is wrong
         control, free, stuck = self.control, self.free, False
         self.plant.SetPositions(self.plant_context, q)
