@@ -2,8 +2,10 @@
 down towards a singularity, velocity limits, and secondary tasks (joint-limit avoidance,
 posture) in the null space of the primary task.
 
-Pure numpy on (J, qdot, q): the Drake layer (``diagrams.systems.twist_to_joints``) evaluates
-J and calls these; the ViSP peer test calls them on ViSP's own fixed Jacobian.
+Numpy on (J, qdot, q), compiled where a controller sample runs it: the Drake layer
+(``diagrams.systems.twist_to_joints``) evaluates J and calls `joint_command`, which runs the
+solver, the projector and the secondary tasks in one compiled call; the ViSP peer test calls
+the parts on ViSP's own fixed Jacobian.
 """
 
 import math
@@ -212,13 +214,6 @@ def singularity_scale(condition: float, moving_towards: bool, lower: float, hard
         return 1.0
     upper = hard if moving_towards else lower + (hard - lower) * leaving_multiplier
     return 1.0 - (condition - lower) / (upper - lower)
-
-
-def velocity_scale(qdot: np.ndarray, v_limit: np.ndarray, fraction: float = 1.0) -> float:
-    """The largest s in (0, 1] with |s qdot_i| <= fraction v_limit_i for every joint: one
-    factor for all joints keeps the command's direction (and the camera's)."""
-    ratio = np.max(np.abs(qdot) / (fraction * v_limit), initial=0.0)
-    return 1.0 if ratio <= 1.0 else float(1.0 / ratio)
 
 
 @njit(cache=True)

@@ -19,9 +19,9 @@ from diagrams.plants.robots import add_robot
 from diagrams.run.runner import run
 from diagrams.scenarios.registry import load_scenario
 from diagrams.systems.twist_to_joints import CameraTwistToJointTrajectory
-from ibvs.arm_control import (ArmControl, Damping, classic_projection, condition_number,
-                              damped_least_squares, large_projection, posture_task,
-                              singularity_scale, approaching_singularity, velocity_scale)
+from ibvs.arm_control import (ArmControl, Damping, approaching_singularity, classic_projection,
+                              condition_number, damped_least_squares, large_projection,
+                              posture_task, singularity_scale)
 from test_own_robot import BASE_POSE, JOINTS, Q0, gantry_urdf
 
 SPIN = ("spin", "revolute", "tool", "spin", "0 0 1", -0.1, 0.1, 50)
@@ -201,10 +201,7 @@ def test_a_command_approaches_a_singularity_when_it_raises_the_condition_number(
     assert not approaching_singularity(condition, jacobian, q, np.zeros(2))  # at rest
 
 
-def test_velocity_scale_and_projections():
-    qdot = np.array([4.0, -1.0, 0.5])
-    scale = velocity_scale(qdot, np.array([2.0, 2.0, 2.0]), 0.5)
-    assert scale == pytest.approx(0.25) and np.max(np.abs(scale * qdot)) == pytest.approx(1.0)
+def test_the_projections_keep_the_task():
     rng = np.random.default_rng(5)
     J, e = rng.normal(size=(6, 7)), rng.normal(size=6)
     P = classic_projection(J)

@@ -306,7 +306,7 @@ class CameraTwistToJointTrajectory(LeafSystem):
         if not self.command_is_twist:
             command = np.ascontiguousarray(command[free], dtype=float)
         elif self.qp is not None:
-            command, stuck = self._qp_step(q, self.jacobian(q)[:, free], command,
+            command, stuck = self._qp_step(q, J_drake[:, free], command,
                                            np.zeros(self.n) if previous is None else previous)
         qdot, condition = joint_command(
             J_drake, self.columns, command, q,
@@ -335,15 +335,14 @@ class CameraTwistToJointTrajectory(LeafSystem):
         q[self.free] = q_free
         return q
 
-    def _qp_step(self, q: np.ndarray, J: np.ndarray, twist: np.ndarray, previous: np.ndarray
-                 ) -> tuple[np.ndarray, bool]:
-        """Drake's differential IK on the twist (Drake's [w; v] order) from the last command
-        ``previous``, and whether the bounds leave it (almost) no motion along the twist: zero
-        when it finds no solution."""
+    def _qp_step(self, q: np.ndarray, J_drake: np.ndarray, twist: np.ndarray,
+                 previous: np.ndarray) -> tuple[np.ndarray, bool]:
+        """Drake's differential IK on the twist with J_c (``J_drake``: in Drake's [w; v] row
+        order, the arm's columns) from the last command ``previous``, and whether the bounds
+        leave it (almost) no motion along the twist: zero when it finds no solution."""
         free = self.free
-        result = DoDifferentialInverseKinematics(  # the swap of halves goes back to Drake's
-            q[free], previous[free], textbook_rows_from_drake(twist),
-            textbook_rows_from_drake(J), self.qp)
+        result = DoDifferentialInverseKinematics(  # the swap of halves goes to Drake's order
+            q[free], previous[free], textbook_rows_from_drake(twist), J_drake, self.qp)
         if result.status == DifferentialInverseKinematicsStatus.kNoSolutionFound:
             return np.zeros(np.count_nonzero(free)), True
         return (np.asarray(result.joint_velocities).reshape(-1),
