@@ -188,10 +188,10 @@ def condition_number(J: np.ndarray, sigma: np.ndarray | None = None) -> float:
     return float(sigma[0] / sigma[-1]) if sigma[-1] > 0 else math.inf
 
 
-def approaching_singularity(condition: float, jacobian_at, q: np.ndarray, qdot: np.ndarray
+def approaching_singularity(condition: float, condition_at, q: np.ndarray, qdot: np.ndarray
                             ) -> bool:
     """Whether the joint velocities ``qdot`` raise the condition number of J (``condition`` at
-    ``q``; ``jacobian_at(q)``: J at another configuration): J a small step ahead along them,
+    ``q``; ``condition_at(q)``: at another configuration): a small step ahead along them,
     LOOK_AHEAD in the joint that moves most. MoveIt Servo instead projects the command on the
     left singular vector of sigma_min, its sign set by a step pinv(J) u / 100 ahead; near a
     singularity that step is not small, the sign can come out either way and its test says
@@ -199,7 +199,7 @@ def approaching_singularity(condition: float, jacobian_at, q: np.ndarray, qdot: 
     largest = float(np.max(np.abs(qdot), initial=0.0))
     if not largest > 0:
         return False
-    return condition_number(jacobian_at(q + (LOOK_AHEAD / largest) * qdot)) > condition
+    return condition_at(q + (LOOK_AHEAD / largest) * qdot) > condition
 
 
 def singularity_scale(condition: float, moving_towards: bool, lower: float, hard: float,
@@ -283,6 +283,28 @@ def posture_task(q: np.ndarray, q_nominal: np.ndarray, gain: float, P: np.ndarra
     return -gain * (P @ (q - q_nominal))
 
 
+@njit(cache=True)
+def arm_jacobian(J_drake: np.ndarray, columns: np.ndarray) -> np.ndarray:
+    """J_c in the textbook's rows [v; w] over the arm's joints ``columns``, from the camera's
+    spatial-velocity Jacobian as Drake gives it (6 x nq, rows [w; v])."""
+    J = np.empty((6, columns.shape[0]))
+    for j in range(columns.shape[0]):
+        for i in range(3):
+            J[i, j], J[i + 3, j] = J_drake[i + 3, columns[j]], J_drake[i, columns[j]]
+    return J
+
+
+@njit(cache=True)
+def arm_condition(J_drake: np.ndarray, columns: np.ndarray) -> float:
+    """The condition number of `arm_jacobian` (inf when it loses rank)."""
+    return _condition(thin_svd(arm_jacobian(J_drake, columns))[1])
+
+
+@njit(cache=True)
+def _condition(sigma):
+    return sigma[0] / sigma[-1] if sigma[-1] > 0 else np.inf
+
+
 def command_parameters(control: ArmControl) -> np.ndarray:
     """``control``'s constants for `joint_command`, one vector indexed by `COMMAND_PARAMETERS`
     (a compiled call takes one array faster than a dozen arguments)."""
@@ -318,10 +340,7 @@ def joint_command(J_drake: np.ndarray, columns: np.ndarray, command: np.ndarray,
     (empty, or not finite: the classic projector); ``joints`` (3 x columns): the arm joints'
     lower and upper bounds and the posture target; ``parameters``: `command_parameters`."""
     nf = columns.shape[0]
-    J = np.empty((6, nf))  # the textbook's rows [v; w], the arm's columns
-    for j in range(nf):
-        for i in range(3):
-            J[i, j], J[i + 3, j] = J_drake[i + 3, columns[j]], J_drake[i, columns[j]]
+    J = arm_jacobian(J_drake, columns)
     U, sigma, Vt = thin_svd(J)
     solver = parameters[SOLVER]
     if solver == PSEUDO_INVERSE:
@@ -332,7 +351,7 @@ def joint_command(J_drake: np.ndarray, columns: np.ndarray, command: np.ndarray,
                                 parameters[MAX_DAMPING])
     else:
         primary = command.copy()
-    condition = sigma[0] / sigma[-1] if sigma[-1] > 0 else np.inf
+    condition = _condition(sigma)
     avoids, posture_gain = parameters[AVOIDANCE_GAIN] > 0, parameters[POSTURE_GAIN]
     if not (avoids or posture_gain > 0):
         return primary, condition

@@ -194,11 +194,13 @@ def test_a_command_approaches_a_singularity_when_it_raises_the_condition_number(
     def jacobian(q):  # a planar two-link arm of unit links: singular when stretched, q1 = 0
         return np.array([[-math.sin(q[0]) - math.sin(q[0] + q[1]), -math.sin(q[0] + q[1])],
                          [math.cos(q[0]) + math.cos(q[0] + q[1]), math.cos(q[0] + q[1])]])
+    def condition_at(q):
+        return condition_number(jacobian(q))
     q = np.array([0.3, 0.4])
-    condition = condition_number(jacobian(q))
-    assert approaching_singularity(condition, jacobian, q, np.array([0.0, -0.5]))  # stretching
-    assert not approaching_singularity(condition, jacobian, q, np.array([0.0, 0.5]))
-    assert not approaching_singularity(condition, jacobian, q, np.zeros(2))  # at rest
+    condition = condition_at(q)
+    assert approaching_singularity(condition, condition_at, q, np.array([0.0, -0.5]))  # stretch
+    assert not approaching_singularity(condition, condition_at, q, np.array([0.0, 0.5]))
+    assert not approaching_singularity(condition, condition_at, q, np.zeros(2))  # at rest
 
 
 def test_the_projections_keep_the_task():

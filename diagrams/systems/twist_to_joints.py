@@ -22,8 +22,9 @@ from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from diagrams.plants.robots import prismatic_positions
-from ibvs.arm_control import (ArmControl, approaching_singularity, command_parameters,
-                              condition_number, joint_command, singularity_scale)
+from ibvs.arm_control import (ArmControl, approaching_singularity, arm_condition,
+                              command_parameters, condition_number, joint_command,
+                              singularity_scale)
 from ibvs.layout import Layout
 from ibvs.rigid_motion import textbook_rows_from_drake
 from ibvs.validation import FieldError, fields_of, require_positive
@@ -280,11 +281,15 @@ class CameraTwistToJointTrajectory(LeafSystem):
         parameters.set_nominal_joint_position(self.q_nominal[free])
         return parameters
 
+    def drake_jacobian(self, q: np.ndarray) -> np.ndarray:
+        """J_c at ``q`` in Drake's row order [w; v] (`spatial_velocity_jacobian`)."""
+        self.plant.SetPositions(self.plant_context, q)
+        return spatial_velocity_jacobian(self.plant, self.plant_context, self.camera_frame,
+                                         self.reference_frame)
+
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         """J_c at ``q``, zero in the columns of held joints."""
-        self.plant.SetPositions(self.plant_context, q)
-        J = camera_jacobian(self.plant, self.plant_context, self.camera_frame,
-                            self.reference_frame)
+        J = textbook_rows_from_drake(self.drake_jacobian(q))
         if self.held_columns.size:
             J[:, self.held_columns] = 0.0
         return J
@@ -300,9 +305,7 @@ class CameraTwistToJointTrajectory(LeafSystem):
         if not math.isfinite(q.dot(q) + command.dot(command)):
             return np.zeros(self.n), np.nan, 1.0, False, False  # the monitor says what is wrong
         control, free, stuck = self.control, self.free, False
-        self.plant.SetPositions(self.plant_context, q)
-        J_drake = spatial_velocity_jacobian(self.plant, self.plant_context, self.camera_frame,
-                                            self.reference_frame)
+        J_drake = self.drake_jacobian(q)
         if not self.command_is_twist:
             command = np.ascontiguousarray(command[free], dtype=float)
         elif self.qp is not None:
@@ -315,8 +318,8 @@ class CameraTwistToJointTrajectory(LeafSystem):
         scale, singular = 1.0, False
         if control.singularity is not None:
             scaling = control.singularity
-            towards = approaching_singularity(condition, lambda q_free: self.jacobian(
-                self._with_free(q, q_free))[:, free], q[free], qdot)
+            towards = approaching_singularity(condition, lambda q_free: arm_condition(
+                self.drake_jacobian(self._with_free(q, q_free)), self.columns), q[free], qdot)
             scale = singularity_scale(condition, towards, scaling.lower_condition,
                                       scaling.hard_condition, scaling.leaving_multiplier)
             # The ramp only nears the hard threshold: the arm halts where it has all but
