@@ -175,8 +175,8 @@ class SyntheticImageCamera(LeafSystem):
         super().__init__()
         self.texture, self.p_WQ = texture, np.asarray(p_WQ, dtype=float)
         self.camera, self.config = camera, config
-        d = int(config.downsample)
-        size = (camera.width // d) * (camera.height // d)
+        seen = config.image_camera(camera)
+        size = seen.width * seen.height
         self.pose_port = self.DeclareAbstractInputPort("X_WC",
                                                        AbstractValue.Make(RigidTransform()))
         ticket = {self.pose_port.ticket()}
@@ -287,8 +287,8 @@ class PhotometricExtractor(LeafSystem):
     def __init__(self, camera, period: float, config: PhotometricConfig):
         super().__init__()
         self._camera, self._config = camera, config
-        d = int(config.downsample)
-        size = (camera.width // d) * (camera.height // d)
+        seen = config.image_camera(camera)
+        size = seen.width * seen.height
         self._color = self.DeclareAbstractInputPort(
             "color_image", AbstractValue.Make(ImageRgba8U(camera.width, camera.height)))
         self._held = HeldState(self, {"features": np.zeros(size), "depths": [0.0],

@@ -30,7 +30,7 @@ import numpy as np
 from numba import njit
 
 from ibvs.interaction import _interaction_matrix, interaction_matrix
-from ibvs.small_matrices import svd_solve, thin_svd
+from ibvs.small_matrices import numerical_rank, svd_solve, thin_svd
 from ibvs.validation import (FieldError, require_at_most, require_choice, require_non_negative,
                              require_positive, shown)
 
@@ -267,10 +267,8 @@ def pseudo_inverse_solve(A: np.ndarray, b: np.ndarray, rank_threshold: float,
 @njit(cache=True)
 def _pseudo_inverse_solve(A, b, rank_threshold, damping):
     U, sigma, Vt = thin_svd(A)
-    rank = 0
-    for value in sigma:
-        rank += value > rank_threshold * sigma[0]
-    return svd_solve(U, sigma, Vt, b, rank_threshold, damping), sigma, rank
+    return (svd_solve(U, sigma, Vt, b, rank_threshold, damping), sigma,
+            numerical_rank(sigma, rank_threshold))
 
 
 @njit(cache=True)

@@ -122,12 +122,20 @@ def svd_solve(U, sigma, Vt, b, rank_threshold, damping):
 
 
 @njit(cache=True)
-def null_space_projector(sigma, Vt, rank_threshold):
-    """``I - pinv(A) A`` from A's `thin_svd` (sigma, Vt): the projector onto A's null space,
-    A's rank counted above ``rank_threshold`` times the largest singular value."""
+def numerical_rank(sigma, rank_threshold):
+    """How many of the singular values ``sigma`` are above ``rank_threshold`` times the
+    largest."""
     rank = 0
     for value in sigma:
         rank += value > rank_threshold * sigma[0]
+    return rank
+
+
+@njit(cache=True)
+def null_space_projector(sigma, Vt, rank_threshold):
+    """``I - pinv(A) A`` from A's `thin_svd` (sigma, Vt): the projector onto A's null space,
+    A's rank counted by `numerical_rank`."""
+    rank = numerical_rank(sigma, rank_threshold)
     row_space = np.ascontiguousarray(Vt[:rank])  # sigma is sorted
     return np.eye(Vt.shape[1]) - np.ascontiguousarray(row_space.T) @ row_space
 

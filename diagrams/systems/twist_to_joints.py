@@ -23,8 +23,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 
 from diagrams.plants.robots import prismatic_positions
 from ibvs.arm_control import (ArmControl, approaching_singularity, arm_condition,
-                              command_parameters, condition_number, joint_command,
-                              singularity_scale)
+                              command_parameters, joint_command, singularity_scale)
 from ibvs.layout import Layout
 from ibvs.rigid_motion import textbook_rows_from_drake
 from ibvs.validation import FieldError, fields_of, require_positive
@@ -221,7 +220,7 @@ class CameraTwistToJointTrajectory(LeafSystem):
         self.layout = layout = state_layout(n)
         state = self.DeclareDiscreteState(BasicVector(layout.stack(
             q_d=q0, speed_scale=1.0, singularity_scale=1.0,
-            condition_number=condition_number(self.jacobian(q0)[:, self.free]))))
+            condition_number=arm_condition(self.drake_jacobian(q0), self.columns))))
         self.DeclarePeriodicDiscreteUpdateEvent(self.time_step, 0.0, self._update)
         ticket = {self.discrete_state_ticket(state)}
         trajectory = slice(0, layout["qddot_d"].stop)  # [q_d; qdot_d; qddot_d]
