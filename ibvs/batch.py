@@ -29,7 +29,7 @@ from numba import njit, prange
 
 from ibvs.camera import PinholeCamera
 from ibvs.ibvs_law import (CONSTANT_DEPTH, DESIRED, INTERACTIONS, MEAN, MIN_POINTS, IbvsLaw,
-                           _pseudo_inverse_solve)
+                           _pseudo_inverse_solve, adaptive_gain, scale_within)
 from ibvs.interaction import _interaction_matrix
 from ibvs.rigid_motion import camera_pose_error, exp_body_twist_into
 from ibvs.run_rules import CONVERGED, GOING_ON, MAX_TIME, RUN_STATUSES, judge
@@ -278,22 +278,13 @@ def _simulate_run(p_WP, s_desired, Z_desired, R_WC0, p_WC0, prm, R_final, p_fina
                                                           prm.rank_threshold, prm.damping)
                 direction[:] = solved
                 sigma = sigmas[5]
-            gain = prm.gain
-            if prm.gain_at_zero > 0:
-                largest = 0.0
-                for j in range(6):
-                    largest = max(largest, abs(direction[j]))
-                span = prm.gain_at_zero - prm.gain
-                gain = span * np.exp(-prm.gain_slope_at_zero / span * largest) + prm.gain
+            largest = 0.0
+            for j in range(6):
+                largest = max(largest, abs(direction[j]))
+            gain = adaptive_gain(largest, prm.gain, prm.gain_at_zero, prm.gain_slope_at_zero)
             for j in range(6):
                 twist[j] = -gain * direction[j]
-            scale = 1.0
-            for limit, first in ((prm.max_linear_speed, 0), (prm.max_angular_speed, 3)):
-                if limit > 0:
-                    norm = math.sqrt(twist[first] ** 2 + twist[first + 1] ** 2
-                                     + twist[first + 2] ** 2)
-                    if norm > limit:
-                        scale = min(scale, limit / norm)
+            scale = scale_within(twist, prm.max_linear_speed, prm.max_angular_speed)
             if scale < 1.0:
                 for j in range(6):
                     twist[j] *= scale

@@ -140,6 +140,10 @@ class IbvsLaw:
         self.depth_c = settings.constant_depth or float(np.mean(self.Z_desired))
         self.interaction_code = INTERACTIONS.index(settings.interaction)
         self._all_seen = np.ones(n, dtype=np.bool_)
+        # The gain and the speed limits, as the compiled `servo_command` reads them.
+        self.servo_parameters = np.array([
+            settings.gain, settings.gain_at_zero, settings.gain_slope_at_zero,
+            settings.max_linear_speed, settings.max_angular_speed])
 
     @property
     def num_points(self) -> int:
@@ -183,10 +187,7 @@ class IbvsLaw:
     def gain(self, x: float) -> float:
         """The gain for ``x``, the infinity norm of ``pinv(L_hat) e``."""
         st = self.settings
-        if st.gain_at_zero <= 0:
-            return st.gain
-        span = st.gain_at_zero - st.gain
-        return span * np.exp(-st.gain_slope_at_zero / span * x) + st.gain
+        return adaptive_gain(float(x), st.gain, st.gain_at_zero, st.gain_slope_at_zero)
 
     def stopped(self, image_error: np.ndarray, status: str) -> IbvsStep:
         """A step not taken: a zero twist, the image error as the task's (the error of a task
@@ -226,32 +227,50 @@ class IbvsLaw:
         settings = self.settings
         if error_offset is not None:
             e = e - (error_offset if rows is None else error_offset[rows])
-        direction, sigma, rank, gradient = solve_task(
+        return self.servo(*solve_task(
             task, e, NO_JACOBIAN if camera_jacobian is None else camera_jacobian,
             settings.rank_threshold,
-            settings.damping if settings.pseudo_inverse == "damped" else 0.0)
-        return self.servo(direction, sigma, rank, task_error, error, gradient, camera_jacobian)
+            settings.damping if settings.pseudo_inverse == "damped" else 0.0,
+            self.servo_parameters), task_error, error, camera_jacobian)
 
-    def servo(self, direction: np.ndarray, sigma: np.ndarray, rank: int,
-              task_error: np.ndarray, image_error: np.ndarray, gradient: np.ndarray,
-              camera_jacobian: np.ndarray | None) -> IbvsStep:
-        """The step from the task's solution ``direction`` = pinv(L_hat [J_c]) e (and the
-        singular values and rank it had): the gain, the twist (through J_c) and the speed
-        limits, for every family of features."""
-        settings = self.settings
-        # L_hat has 6 columns: a task through a redundant arm's J_c still has rank <= 6.
-        full_rank = min(len(sigma), 6)
-        gain = settings.gain if settings.gain_at_zero <= 0 else self.gain(
-            float(np.abs(direction).max()))
-        command = -gain * direction
-        twist = command if camera_jacobian is None else camera_jacobian @ command
-        if settings.max_linear_speed > 0 or settings.max_angular_speed > 0:
-            scale = scale_within(twist, settings.max_linear_speed, settings.max_angular_speed)
-            if scale < 1.0:
-                twist, command = twist * scale, command * scale
-        return IbvsStep(twist, task_error, float(sigma[full_rank - 1]), min(rank, full_rank),
-                        "ok" if rank >= full_rank else "rank_deficient",
+    def servo(self, command: np.ndarray, twist: np.ndarray, min_singular_value: float,
+              rank: int, full_rank: bool, gradient: np.ndarray, task_error: np.ndarray,
+              image_error: np.ndarray, camera_jacobian: np.ndarray | None) -> IbvsStep:
+        """The step from `servo_command`'s results (and the task's gradient), for every family
+        of features."""
+        return IbvsStep(twist, task_error, min_singular_value, rank,
+                        "ok" if full_rank else "rank_deficient",
                         None if camera_jacobian is None else command, image_error, gradient)
+
+
+@njit(cache=True)
+def adaptive_gain(x, gain, gain_at_zero, slope):
+    """The gain for ``x``, the infinity norm of ``pinv(L_hat) e``: ``gain``, or adaptive when
+    ``gain_at_zero`` > 0 (`IbvsSettings`)."""
+    if gain_at_zero <= 0:
+        return gain
+    span = gain_at_zero - gain
+    return span * math.exp(-slope / span * x) + gain
+
+
+@njit(cache=True)
+def servo_command(direction, sigma, rank, camera_jacobian, parameters):
+    """From the task's solution ``direction`` = pinv(L_hat [J_c]) e, its singular values and
+    rank: the command -gain direction and the twist (through J_c, or `NO_JACOBIAN`), both
+    scaled within the speed limits (``parameters`` = `IbvsLaw.servo_parameters`), and the
+    smallest singular value, the rank and whether it is full among the (at most 6) that
+    count: L_hat has 6 columns, so a task through a redundant arm's J_c has rank <= 6."""
+    full_rank = min(sigma.shape[0], 6)
+    gain = adaptive_gain(np.abs(direction).max(), parameters[0], parameters[1], parameters[2])
+    command = -gain * direction
+    twist = command
+    if camera_jacobian.shape[0] > 0:
+        twist = np.ascontiguousarray(camera_jacobian) @ command
+    if parameters[3] > 0 or parameters[4] > 0:
+        scale = scale_within(twist, parameters[3], parameters[4])
+        if scale < 1.0:
+            twist, command = twist * scale, command * scale
+    return command, twist, sigma[full_rank - 1], min(rank, full_rank), rank >= full_rank
 
 
 def pseudo_inverse_solve(A: np.ndarray, b: np.ndarray, rank_threshold: float,
@@ -272,11 +291,11 @@ def _pseudo_inverse_solve(A, b, rank_threshold, damping):
 
 
 @njit(cache=True)
-def solve_task(task, e, camera_jacobian, rank_threshold, damping):
+def solve_task(task, e, camera_jacobian, rank_threshold, damping, servo_parameters):
     """One compiled call for the step of any task with matrix ``task`` (rows x 6) and error
-    ``e``: (``pinv(task [J_c]) e`` (`_pseudo_inverse_solve`), its singular values and rank,
-    and [task^T e; |e|], the gradient a large projection needs). ``camera_jacobian`` J_c (6 x
-    nq) for the direct form, or `NO_JACOBIAN`."""
+    ``e``: `servo_command` on ``pinv(task [J_c]) e`` (`_pseudo_inverse_solve`), and [task^T e;
+    |e|], the gradient a large projection needs. ``camera_jacobian`` J_c (6 x nq) for the
+    direct form, or `NO_JACOBIAN`."""
     gradient = np.empty(7)
     gradient[:6] = task.T @ e
     gradient[6] = math.sqrt(np.sum(e * e))
@@ -285,7 +304,9 @@ def solve_task(task, e, camera_jacobian, rank_threshold, damping):
         A = A @ np.ascontiguousarray(camera_jacobian)
     direction, sigma, rank = _pseudo_inverse_solve(A, np.ascontiguousarray(e), rank_threshold,
                                                    damping)
-    return direction, sigma, rank, gradient
+    command, twist, min_singular_value, rank, full_rank = servo_command(
+        direction, sigma, rank, camera_jacobian, servo_parameters)
+    return command, twist, min_singular_value, rank, full_rank, gradient
 
 
 @njit(cache=True, error_model="numpy")  # a zero depth gives inf, as numpy does, not an error
@@ -307,15 +328,16 @@ def _point_task(s, Z, visible, L_desired, interaction, depth_c):
     return L, valid
 
 
-def scale_within(twist: np.ndarray, max_linear: float, max_angular: float) -> float:
+@njit(cache=True)
+def scale_within(twist, max_linear, max_angular):
     """The fraction (0 to 1) of ``twist`` whose linear and angular parts have norms within
     ``max_linear`` and ``max_angular`` (0 = no limit): scaling it as a whole keeps its
     direction. One rule for the speed limits (of a twist) and the acceleration limits (of its
     change between samples)."""
     scale = 1.0
-    for limit, part in ((max_linear, twist[0:3]), (max_angular, twist[3:6])):
+    for start, limit in ((0, max_linear), (3, max_angular)):
         if limit > 0:
-            norm = float(np.linalg.norm(part))
+            norm = math.sqrt(twist[start] ** 2 + twist[start + 1] ** 2 + twist[start + 2] ** 2)
             if norm > limit:
                 scale = min(scale, limit / norm)
     return scale

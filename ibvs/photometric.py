@@ -26,7 +26,7 @@ import math
 
 import numpy as np
 
-from ibvs.ibvs_law import IbvsLaw, IbvsSettings, IbvsStep
+from ibvs.ibvs_law import NO_JACOBIAN, IbvsLaw, IbvsSettings, IbvsStep, servo_command
 from ibvs.validation import FieldError, require_non_negative
 
 DERIVATIVE = ((1, 2047.0), (2, 913.0), (3, 112.0))  # ViSP's vpImageFilter::derivativeFilterX
@@ -174,4 +174,6 @@ class PhotometricLaw(IbvsLaw):
         direction, sigma, rank = normal_solve(
             H, g, settings.rank_threshold,
             settings.damping if settings.pseudo_inverse == "damped" else 0.0, self.mu)
-        return self.servo(direction, sigma, rank, error, no_pixels, gradient, camera_jacobian)
+        return self.servo(*servo_command(
+            direction, sigma, rank, NO_JACOBIAN if camera_jacobian is None else camera_jacobian,
+            self.servo_parameters), gradient, error, no_pixels, camera_jacobian)

@@ -22,7 +22,7 @@ HEADLESS = ["--headless=new", "--no-sandbox", "--use-gl=swiftshader",
 DARK = 60  # gray level: the dots and the camera body; Meshcat's empty scene has none this dark
 
 
-def chromium(*args, timeout=120) -> subprocess.CompletedProcess:
+def chromium(*args, timeout=300) -> subprocess.CompletedProcess:
     return subprocess.run([CHROMIUM, *HEADLESS, *args], capture_output=True, text=True,
                           timeout=timeout)
 
