@@ -330,8 +330,8 @@ def command_parameters(control: ArmControl) -> np.ndarray:
 def joint_command(J_drake: np.ndarray, columns: np.ndarray, command: np.ndarray,
                   q: np.ndarray, task_gradient: np.ndarray, joints: np.ndarray,
                   parameters: np.ndarray) -> tuple[np.ndarray, float]:
-    """One controller sample's joint velocities over the arm's joints ``columns``, in one
-    compiled call: the primary task through the solver (``command`` a camera twist) or given
+    """One controller sample's joint velocities (nq: zero but for the arm's joints
+    ``columns``), in one compiled call: the primary task through the solver (``command`` a camera twist) or given
     (``command`` the joint velocities: the direct form's, the QP's), plus the secondary tasks
     in its null space; and the condition number of the arm's J_c (inf when it loses rank).
 
@@ -354,7 +354,7 @@ def joint_command(J_drake: np.ndarray, columns: np.ndarray, command: np.ndarray,
     condition = _condition(sigma)
     avoids, posture_gain = parameters[AVOIDANCE_GAIN] > 0, parameters[POSTURE_GAIN]
     if not (avoids or posture_gain > 0):
-        return primary, condition
+        return _over_every_joint(primary, columns, q.shape[0]), condition
     P = null_space_projector(sigma, Vt, JACOBIAN_RANK_THRESHOLD)
     if parameters[LARGE_PROJECTION] > 0 and task_gradient.shape[0] == 7 \
             and np.all(np.isfinite(task_gradient)):
@@ -370,4 +370,25 @@ def joint_command(J_drake: np.ndarray, columns: np.ndarray, command: np.ndarray,
             parameters[LAMBDA_TUNE])
     if posture_gain > 0:
         qdot += posture_task(q_arm, joints[2], posture_gain, P)
-    return qdot, condition
+    return _over_every_joint(qdot, columns, q.shape[0]), condition
+
+
+@njit(cache=True)
+def all_finite(q, command):
+    """Whether every value of ``q`` and ``command`` is finite (Drake refuses other positions)."""
+    for value in q:
+        if not math.isfinite(value):
+            return False
+    for value in command:
+        if not math.isfinite(value):
+            return False
+    return True
+
+
+@njit(cache=True)
+def _over_every_joint(qdot_arm, columns, nq):
+    """``qdot_arm`` (of the joints ``columns``) as velocities of all nq joints, zero elsewhere."""
+    qdot = np.zeros(nq)
+    for j in range(columns.shape[0]):
+        qdot[columns[j]] = qdot_arm[j]
+    return qdot

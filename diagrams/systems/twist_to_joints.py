@@ -11,7 +11,6 @@ that any chapter-6 controller can track.
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 from numba import njit
@@ -22,7 +21,7 @@ from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from diagrams.plants.robots import prismatic_positions
-from ibvs.arm_control import (ArmControl, approaching_singularity, arm_condition,
+from ibvs.arm_control import (ArmControl, all_finite, approaching_singularity, arm_condition,
                               command_parameters, joint_command, singularity_scale)
 from ibvs.layout import Layout
 from ibvs.rigid_motion import textbook_rows_from_drake
@@ -301,7 +300,7 @@ class CameraTwistToJointTrajectory(LeafSystem):
         condition number of J_c, the singularity scale applied, whether it halts the arm, and
         whether the `qp` solver is stuck at the bounds; ``previous``: the last command (nq;
         None: at rest), from which the `qp` solver's acceleration limits count."""
-        if not math.isfinite(q.dot(q) + command.dot(command)):
+        if not all_finite(q, command):
             return np.zeros(self.n), np.nan, 1.0, False, False  # the monitor says what is wrong
         control, free, stuck = self.control, self.free, False
         J_drake = self.drake_jacobian(q)
@@ -318,18 +317,15 @@ class CameraTwistToJointTrajectory(LeafSystem):
         if control.singularity is not None:
             scaling = control.singularity
             towards = approaching_singularity(condition, lambda q_free: arm_condition(
-                self.drake_jacobian(self._with_free(q, q_free)), self.columns), q[free], qdot)
+                self.drake_jacobian(self._with_free(q, q_free)), self.columns), q[free],
+                qdot[free])
             scale = singularity_scale(condition, towards, scaling.lower_condition,
                                       scaling.hard_condition, scaling.leaving_multiplier)
             # The ramp only nears the hard threshold: the arm halts where it has all but
             # stopped on it.
             singular = condition >= scaling.hard_condition or (towards and scale < HALT_SCALE)
             scale = 0.0 if singular else scale
-        if not self.held_columns.size:
-            return (qdot if scale == 1.0 else scale * qdot), condition, scale, singular, stuck
-        full = np.zeros(self.n)
-        full[free] = scale * qdot
-        return full, condition, scale, singular, stuck
+        return (qdot if scale == 1.0 else scale * qdot), condition, scale, singular, stuck
 
     def _with_free(self, q: np.ndarray, q_free: np.ndarray) -> np.ndarray:
         """``q`` with the arm's joints at ``q_free``."""
