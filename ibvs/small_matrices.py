@@ -30,7 +30,21 @@ def thin_svd(A):
     tall = m >= n
     C = np.copy(A.T) if tall else np.copy(A)  # k x r, k <= r: the taller matrix's columns
     k, r = C.shape
-    W = np.eye(k)  # the rotations, as rows: C_final = W C_initial
+    # Entries far from 1 are scaled by a power of two (exactly) so that no square under- or
+    # overflows; sigma is scaled back at the end.
+    largest = 0.0
+    for j in range(k):
+        for i in range(r):
+            largest = max(largest, abs(C[j, i]))
+    scale = 1.0
+    if largest > 0 and not 1e-100 < largest < 1e100:
+        scale = math.ldexp(1.0, -math.frexp(largest)[1])
+        for j in range(k):
+            for i in range(r):
+                C[j, i] *= scale
+    W = np.zeros((k, k))  # the rotations, as rows: C_final = W C_initial
+    for j in range(k):
+        W[j, j] = 1.0
     squared = np.empty(k)  # the columns' squared norms, updated with each rotation
     tolerance = r * 2.220446049250313e-16
     for _ in range(JACOBI_MAX_SWEEPS):
@@ -68,8 +82,15 @@ def thin_svd(A):
         for i in range(r):
             total += C[j, i] * C[j, i]
         norms[j] = math.sqrt(total)
-    order = np.argsort(-norms)
-    sigma = norms[order]
+    # Decreasing order by insertion (k <= 9 here; numba's argsort costs seconds to compile).
+    order = np.empty(k, dtype=np.int64)
+    sigma = np.empty(k)
+    for j in range(k):
+        at = j
+        while at > 0 and sigma[at - 1] < norms[j]:
+            sigma[at], order[at] = sigma[at - 1], order[at - 1]
+            at -= 1
+        sigma[at], order[at] = norms[j], j
     left = np.zeros((k, r))  # C's normalized rows: the left vectors of the taller matrix
     for j in range(k):
         row = order[j]
@@ -96,12 +117,26 @@ def thin_svd(A):
                 for i in range(r):
                     left[j, i] /= math.sqrt(total)
                 break
+    for j in range(k):
+        sigma[j] /= scale
     right = np.empty((k, k))  # W's rows in sigma's order
     for j in range(k):
-        right[j, :] = W[order[j], :]
+        for i in range(k):
+            right[j, i] = W[order[j], i]
     if tall:
-        return np.ascontiguousarray(left.T), sigma, right
-    return np.ascontiguousarray(right.T), sigma, left
+        return _transposed(left), sigma, right
+    return _transposed(right), sigma, left
+
+
+@njit(cache=True)
+def _transposed(A):
+    """A copy of A's transpose, C-ordered (written out: cheaper to compile than numpy's)."""
+    m, n = A.shape
+    T = np.empty((n, m))
+    for i in range(m):
+        for j in range(n):
+            T[j, i] = A[i, j]
+    return T
 
 
 @njit(cache=True)

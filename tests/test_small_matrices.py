@@ -39,6 +39,21 @@ def test_thin_svd_equals_lapack_and_keeps_its_vectors_orthonormal(shape):
     check_decomposition(np.zeros(shape))  # every column zero: U still orthonormal
 
 
+@pytest.mark.parametrize("size", [1e-200, 4.5e-160, 1e160, 1e200])
+def test_thin_svd_of_tiny_and_huge_entries(size):
+    """Entries whose squares under- or overflow (hypothesis found 4.5e-160 everywhere, whose
+    left vector came out 1.9e-7 off unit length): as accurate, relative to the entries."""
+    rng = np.random.default_rng(3)
+    for A in (rng.normal(size=(8, 6)) * size, np.full((8, 6), size), rng.normal(size=(6, 9)) * size):
+        U, sigma, Vt = thin_svd(A)
+        k = min(A.shape)
+        np.testing.assert_allclose(sigma / size, np.linalg.svd(A / size, compute_uv=False),
+                                   rtol=0, atol=1e-13)
+        np.testing.assert_allclose(U @ np.diag(sigma / size) @ Vt, A / size, rtol=0, atol=1e-13)
+        np.testing.assert_allclose(U.T @ U, np.eye(k), atol=1e-12)
+        np.testing.assert_allclose(Vt @ Vt.T, np.eye(k), atol=1e-12)
+
+
 @settings(max_examples=200, deadline=None)
 @given(arrays(np.float64, st.sampled_from(SHAPES), elements=st.floats(-1e3, 1e3)))
 def test_thin_svd_on_any_matrix(A):
