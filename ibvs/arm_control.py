@@ -237,10 +237,13 @@ def large_projection(classic: np.ndarray, gradient: np.ndarray, error_norm: floa
         1.0 + math.exp(-12.0 * (error_norm - e0) / (e1 - e0) + 6.0))
     n = classic.shape[0]
     squared = np.sum(gradient * gradient)
-    along_norm = np.eye(n)
-    if squared > 0:
-        along_norm -= np.outer(gradient, gradient) / squared
-    return weight * along_norm + (1.0 - weight) * classic
+    large = (1.0 - weight) * classic
+    for i in range(n):  # weight (I - g g^T / |g|^2), written out (np.outer compiles slowly)
+        large[i, i] += weight
+        for j in range(n):
+            if squared > 0:
+                large[i, j] -= weight * gradient[i] * gradient[j] / squared
+    return large
 
 
 @njit(cache=True)
