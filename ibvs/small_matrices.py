@@ -36,12 +36,12 @@ def thin_svd(A):
     for j in range(k):
         for i in range(r):
             largest = max(largest, abs(C[j, i]))
-    scale = 1.0
+    exponent = 0
     if largest > 0 and not 1e-100 < largest < 1e100:
-        scale = math.ldexp(1.0, -math.frexp(largest)[1])
+        exponent = math.frexp(largest)[1]
         for j in range(k):
             for i in range(r):
-                C[j, i] *= scale
+                C[j, i] = math.ldexp(C[j, i], -exponent)
     W = np.zeros((k, k))  # the rotations, as rows: C_final = W C_initial
     for j in range(k):
         W[j, j] = 1.0
@@ -118,7 +118,7 @@ def thin_svd(A):
                     left[j, i] /= math.sqrt(total)
                 break
     for j in range(k):
-        sigma[j] /= scale
+        sigma[j] = math.ldexp(sigma[j], exponent)
     right = np.empty((k, k))  # W's rows in sigma's order
     for j in range(k):
         for i in range(k):

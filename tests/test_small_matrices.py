@@ -39,12 +39,14 @@ def test_thin_svd_equals_lapack_and_keeps_its_vectors_orthonormal(shape):
     check_decomposition(np.zeros(shape))  # every column zero: U still orthonormal
 
 
-@pytest.mark.parametrize("size", [1e-200, 4.5e-160, 1e160, 1e200])
+@pytest.mark.parametrize("size", [2.2e-309, 1e-200, 4.5e-160, 1e160, 1e200, 1e307])
 def test_thin_svd_of_tiny_and_huge_entries(size):
-    """Entries whose squares under- or overflow (hypothesis found 4.5e-160 everywhere, whose
-    left vector came out 1.9e-7 off unit length): as accurate, relative to the entries."""
+    """Entries whose squares under- or overflow, subnormal ones too (hypothesis found 4.5e-160
+    everywhere, whose left vector came out 1.9e-7 off unit length, then 2.2e-309): as
+    accurate, relative to the entries."""
     rng = np.random.default_rng(3)
-    for A in (rng.normal(size=(8, 6)) * size, np.full((8, 6), size), rng.normal(size=(6, 9)) * size):
+    for A in (rng.normal(size=(8, 6)) * size, np.full((8, 6), size),
+              rng.normal(size=(6, 9)) * size):
         U, sigma, Vt = thin_svd(A)
         k = min(A.shape)
         np.testing.assert_allclose(sigma / size, np.linalg.svd(A / size, compute_uv=False),
