@@ -236,8 +236,9 @@ def positive_definite_after_shift(a, n, shift, l, d):
 @njit(cache=True, fastmath={"contract"}, error_model="numpy")
 def smallest_eigenvalue_into(a, factor, inverse_diagonal, n, V, W, l, d, max_iterations):
     """The smallest eigenvalue of the positive definite ``a`` (every entry; ``factor`` and
-    ``inverse_diagonal``: its Cholesky factor, from ``cholesky_into``) by inverse iteration on a two-dimensional subspace with Rayleigh-Ritz, from the
-    orthonormal rows of ``V`` (2 x n), at most ``max_iterations``. Two vectors, because the
+    ``inverse_diagonal``: its Cholesky factor, from ``cholesky_into``) by inverse iteration
+    on a two-dimensional subspace with Rayleigh-Ritz, from the orthonormal rows of ``V`` (2 x
+    n), at most ``max_iterations``. Two vectors, because the
     two smallest eigenvalues of an IBVS normal matrix come in near-equal pairs (a symmetric
     target), where one vector's Rayleigh quotient converges at their ratio, near 1; the pair
     converges at its ratio to the third. On return ``V`` spans the estimate, the next call's
