@@ -336,7 +336,8 @@ def joint_command(J_drake: np.ndarray, columns: np.ndarray, command: np.ndarray,
     """One controller sample's joint velocities (nq: zero but for the arm's joints
     ``columns``), in one compiled call: the primary task through the solver (``command`` a
     camera twist) or given (``command`` the joint velocities: the direct form's, the QP's),
-    plus the secondary tasks in its null space; and the condition number of the arm's J_c (inf when it loses rank).
+    plus the secondary tasks in its null space; and the condition number of the arm's J_c
+    (inf when it loses rank).
 
     ``J_drake``: the camera's spatial-velocity Jacobian as Drake gives it (6 x nq, rows [w; v]);
     ``q`` (nq); ``task_gradient`` [L_hat^T e; |e|] of the IBVS task for a large projection

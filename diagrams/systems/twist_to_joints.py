@@ -11,7 +11,6 @@ that any chapter-6 controller can track.
 
 from __future__ import annotations
 
-
 import numpy as np
 from numba import njit
 from pydrake.multibody.inverse_kinematics import (DifferentialInverseKinematicsParameters,
