@@ -8,13 +8,9 @@ YAML file) prints one line and exits with status 2, never a traceback.
 from __future__ import annotations
 
 import argparse
-import importlib
-import importlib.metadata
 import os
 import re
 import sys
-
-from diagrams.outputs.console import configure_logging
 
 COMMAND_MODULES = (
     "diagrams.cli.eye_in_hand_commands",
@@ -84,6 +80,7 @@ OVERRIDE = re.compile(r"override ([A-Za-z_][\w.]*)")
 
 
 def build_parser() -> Parser:
+    import importlib.metadata  # here, not at the top: see `main`
     parser = Parser(prog="ibvs-sim", description="Image-based visual servoing on Drake.")
     parser.add_argument("--version", action="version",
                         version=f"ibvs-sim {importlib.metadata.version('ibvs-drake')}")
@@ -119,8 +116,11 @@ def show_defaults(command, scenario_name: str) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    # This module imports little at its top, so that a Ctrl-C an instant after the command
+    # starts lands here, in the try, and not in an import before it (a traceback).
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
+        from diagrams.outputs.console import configure_logging
         parser = build_parser()
         if not argv or argv[0].startswith("-") and argv[0] not in ("-h", "--help", "--version"):
             argv.insert(0, DEFAULT_COMMAND)
