@@ -181,11 +181,9 @@ def _damped_solve(U, sigma, Vt, x, epsilon, max_damping):
     return svd_solve(U, sigma, Vt, x, DAMPED_RANK_THRESHOLD, damping)
 
 
-def condition_number(J: np.ndarray, sigma: np.ndarray | None = None) -> float:
-    """sigma_max / sigma_min of J (inf when J loses rank), from its singular values ``sigma``
-    when they are known."""
-    sigma = thin_svd(np.asarray(J, dtype=float))[1] if sigma is None else sigma
-    return float(sigma[0] / sigma[-1]) if sigma[-1] > 0 else math.inf
+def condition_number(J: np.ndarray) -> float:
+    """sigma_max / sigma_min of J (inf when J loses rank)."""
+    return float(_condition(thin_svd(np.ascontiguousarray(J, dtype=float))[1]))
 
 
 def approaching_singularity(condition: float, condition_at, q: np.ndarray, qdot: np.ndarray
@@ -240,8 +238,9 @@ def large_projection(classic: np.ndarray, gradient: np.ndarray, error_norm: floa
     large = (1.0 - weight) * classic
     for i in range(n):  # weight (I - g g^T / |g|^2), written out (np.outer compiles slowly)
         large[i, i] += weight
-        for j in range(n):
-            if squared > 0:
+    if squared > 0:
+        for i in range(n):
+            for j in range(n):
                 large[i, j] -= weight * gradient[i] * gradient[j] / squared
     return large
 
