@@ -19,7 +19,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
 from diagrams.outputs.files import write_json
-from diagrams.outputs.plots import agg_figure
+from diagrams.outputs.plots import agg_figure, log_axis
 from diagrams.studies import run_study, study_spec
 from diagrams.sweep.spec import load_sweep, plan_sweep
 from ibvs.ibvs_law import LAWS
@@ -177,7 +177,7 @@ def draw_comparison(results: dict) -> dict[str, Figure]:
         ax.bar(np.arange(len(cases)) + j * width, values, width, color=LAW_COLORS[law],
                label=law)
     ax.set_xticks(np.arange(len(cases)) + width * (len(laws) - 1) / 2, cases)
-    ax.set_yscale("log")
+    log_axis(ax, [results[case, law].metrics["max_depth"] for case in cases for law in laws])
     ax.set_ylabel("max depth of a point (m)")
     ax.legend()
     ax.set_title("The retreat: the largest depth of a target point during the run")

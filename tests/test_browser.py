@@ -103,12 +103,12 @@ samples: 30
     assert console == []
     loaded = re.search(r'id="loaded" data-figures="(\d+)/(\d+)"', dom)
     assert loaded and int(loaded[1]) == int(loaded[2]) == 4, dom[:500]
-    assert "controller.interaction=desired" in dom and "60 runs" in dom
+    assert "controller.interaction=desired" in dom.replace("<wbr>", "") and "60 runs" in dom
 
 
 def test_a_sweep_page_fits_a_1400_px_window(tmp_path):
     """Its tables (the summary, the runs that did not converge, with a vector sampled and a
-    grid) and figures are no wider than the window."""
+    grid) and figures are no wider than the window, and no table scrolls sideways in it."""
     sweep = tmp_path / "wide.yaml"
     sweep.write_text(
         "scenario: example-7.1\n"
@@ -131,3 +131,5 @@ def test_a_sweep_page_fits_a_1400_px_window(tmp_path):
     width = re.search(r'data-page-width="(\d+)"', result.stdout)
     assert width, result.stdout[:500]
     assert int(width[1]) <= 1400
+    scrolling = re.search(r'data-tables-scrolling="(\d+)"', result.stdout)
+    assert scrolling and int(scrolling[1]) == 0, result.stdout[:2000]

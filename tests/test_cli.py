@@ -225,3 +225,63 @@ def test_a_ctrl_c_while_the_command_starts_is_one_line(delay, tmp_path):
     _, err = process.communicate(timeout=120)
     assert process.returncode == 130 and "Traceback" not in err, err
     assert err.strip().splitlines()[-1] == "ibvs-sim: interrupted"
+
+
+def test_every_listed_command_has_its_own_options(capsys):
+    """`ibvs-sim --help` lists the commands from a table without importing their modules;
+    each one listed is added, with its options, by the module that runs it."""
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    listing = capsys.readouterr().out.split("options:")[0]
+    names = re.findall(r"^    (\S+)", listing, re.MULTILINE)
+    assert len(names) == 20 and names[0] == "eye-in-hand"
+    for name in names:
+        with pytest.raises(SystemExit) as exit_info:
+            main([name, "--help"])
+        out = capsys.readouterr().out
+        assert exit_info.value.code == 0 and out.startswith(f"usage: ibvs-sim {name} "), name
+        assert "--verbose" in out, name
+
+
+@pytest.mark.parametrize("argv, unused", [
+    (["--help"], ("pydrake", "numba", "matplotlib", "cv2", "diagrams.cli.run_commands")),
+    (["--version"], ("pydrake", "numba", "matplotlib", "cv2")),
+    (["eye-in-hand", "--print-scenario"], ("matplotlib", "imageio", "dask")),
+])
+def test_a_command_imports_only_what_it_uses(argv, unused):
+    """`ibvs-sim --help` and `--version` read the command table alone; a run imports the
+    figures' matplotlib only once it has ended (here, never)."""
+    script = ("import sys\nfrom diagrams.cli.main import main\ntry:\n"
+              f"    main({argv!r})\nexcept SystemExit:\n    pass\n"
+              "print(' '.join(sorted(sys.modules)))")
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                            timeout=120)
+    loaded = set(result.stdout.split("\n")[-2].split())
+    assert "diagrams.cli.main" in loaded, result.stderr
+    assert not {name for name in loaded if name.split(".")[0] in unused or name in unused}
+
+
+def test_a_count_off_a_terminal_is_a_line_every_few_seconds(monkeypatch):
+    import io
+
+    from diagrams.outputs import console
+
+    stream = io.StringIO()  # not a terminal: a log file, CI
+    with console.progress_bar(264, "run", "sweep", stream=stream) as bar:
+        for _ in range(263):
+            bar.update()
+        bar.refresh()
+        bar.update()
+    text = stream.getvalue()
+    assert "\r" not in text and text.splitlines() == ["  sweep: 264/264 runs (0 s)"]
+    monkeypatch.setattr(console, "PLAIN_COUNT_PERIOD_S", 0.0)  # every update is due
+    stream = io.StringIO()
+    with console.progress_bar(2, "scenario", "planning", stream=stream) as bar:
+        bar.update()
+        bar.update()
+    assert stream.getvalue().splitlines() == [
+        "  planning: 1/2 scenarios (0 s)", "  planning: 2/2 scenarios (0 s)"]
+    quiet = io.StringIO()
+    with console.progress_bar(3, "run", "sweep", enabled=False, stream=quiet) as bar:
+        bar.update(3)
+    assert quiet.getvalue() == ""

@@ -123,3 +123,78 @@ def test_titles_name_the_scenario_the_law_and_the_status(run_dir):
     title = run_title(metrics)
     for part in ("example-7.1-rot45deg", "current", "continuous", "converged"):
         assert part in title
+
+
+def arm_series(joints: int, samples: int = 120) -> dict:
+    """An arm run's series, made up: every figure's keys, joint values of very different
+    magnitudes (the widest tick labels a panel can get) and a narrow condition number."""
+    t = np.linspace(0.0, 6.0, samples)
+    decay = np.exp(-t)[:, None]
+    corners = np.array([[200.0, 150.0], [440.0, 150.0], [440.0, 330.0], [200.0, 330.0]])
+    features_px = corners + 60.0 * decay[..., None] * np.array([1.0, -0.5])
+    q = np.column_stack([10.0 ** (j - 3) * np.sin((j + 1) * t) - 1.57 for j in range(joints)])
+    return {
+        "t": t, "features_px": features_px, "features": (features_px.reshape(samples, -1) - 320)
+        / 600, "desired_features_px": corners, "desired_features": (corners.ravel() - 320) / 600,
+        "visible": np.ones((samples, 4), bool), "image_size": np.array([640, 480]),
+        "p_CP": np.stack([features_px[..., 0] / 1e3, features_px[..., 1] / 1e3,
+                          0.5 + 0.1 * decay.repeat(4, 1)], axis=-1),
+        "min_singular_value": 0.05 + 0.01 * decay[:, 0], "error_px_norm": 300 * decay[:, 0],
+        "error_norm": 0.5 * decay[:, 0], "twist": np.column_stack([decay[:, 0] * k for k in
+                                                                   range(1, 7)]),
+        "q": q, "tau": 80.0 * np.cos(q), "joint_is_prismatic": np.zeros(joints, bool),
+        "joint_limits": np.tile([-2.9, 2.9], (joints, 1)),
+        "joint_bounds": np.tile([-2.8, 2.8], (joints, 1)),
+        "condition_number": 12.0 + 6.0 * decay[:, 0], "velocity_scale": np.ones(samples),
+        "depths": 0.55 + 0.1 * decay.repeat(4, 1), "depth_error": 0.1 * decay.repeat(4, 1),
+        "tracking_error": 1e-3 * q}
+
+
+@pytest.mark.parametrize("joints", [6, 7])
+def test_every_figure_plots_its_series_and_fits_its_texts(joints):
+    from diagrams.outputs.plots import draw_figures
+    series = arm_series(joints)
+    metrics = {"scenario": "made-up", "status": "converged",
+               "controller": {"interaction": "current", "period": 0.04, "gain": 0.8}}
+    figures = draw_figures(series, metrics)
+    assert set(figures) == {"image_trajectories", "camera_coordinates", "min_singular_value",
+                            "error_norm", "camera_twist", "joint_positions", "arm_control",
+                            "joint_torques", "depth_estimate", "tracking_error"}
+    # What is plotted is the series: each joint's panel, the error norm, the twist.
+    for stem, key in (("joint_positions", "q"), ("joint_torques", "tau")):
+        panels = [ax for ax in figures[stem].axes if ax.get_visible()]
+        assert len(panels) == joints
+        for j, ax in enumerate(panels):
+            np.testing.assert_array_equal(ax.lines[0].get_ydata(), series[key][:, j])
+    np.testing.assert_array_equal(figures["error_norm"].axes[0].lines[0].get_ydata(),
+                                  series["error_px_norm"])
+    linear, angular = figures["camera_twist"].axes
+    for k in range(3):
+        np.testing.assert_array_equal(linear.lines[k].get_ydata(), series["twist"][:, k])
+        np.testing.assert_array_equal(angular.lines[k].get_ydata(), series["twist"][:, 3 + k])
+    for k, line in enumerate(figures["image_trajectories"].axes[0].lines[:4]):
+        np.testing.assert_array_equal(line.get_xydata(), series["features_px"][:, k])
+    # A narrow log axis reads in plain numbers, not 5 x 10^-2.
+    figure = figures["min_singular_value"]
+    figure.canvas.draw()
+    ticks = [label.get_text() for label in figure.axes[0].get_yticklabels(minor=True)
+             + figure.axes[0].get_yticklabels() if label.get_text()]
+    assert ticks and not any("10^" in tick or "times" in tick for tick in ticks), ticks
+    assert figures["arm_control"].axes[joints].get_yscale() == "linear"  # 12 to 18: no decade
+    # The fixed layout: each panel with all it draws (tick labels, labels, title, legend)
+    # inside the figure and off every other panel, and the figure's title above them all.
+    for stem, figure in figures.items():
+        figure.canvas.draw()
+        renderer = figure.canvas.get_renderer()
+        inside = figure.bbox.padded(1)
+        panels = [ax for ax in figure.axes if ax.get_visible()]
+        drawn = [ax.get_tightbbox(renderer) for ax in panels]
+        for ax, box in zip(panels, drawn):
+            assert inside.containsx(box.x0) and inside.containsx(box.x1) and \
+                inside.containsy(box.y0) and inside.containsy(box.y1), (stem, ax.get_title())
+            for other in panels:
+                assert other is ax or not box.overlaps(other.get_window_extent()), \
+                    (stem, ax.get_title(), other.get_title())
+        if figure._suptitle is not None:
+            title = figure._suptitle.get_window_extent(renderer)
+            assert inside.containsy(title.y1) and not any(title.overlaps(box) for box in drawn)

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from diagrams.cli.main import add_command
 from diagrams import hand_eye
 from cameras.calibration import BOARDS
 from diagrams.calibration import FILES, calibrate_camera
@@ -31,9 +32,7 @@ BOARD_HELP = ("the calibration board: chessboard (9 x 6 inner corners, 25 mm squ
 
 
 def add_commands(subparsers) -> None:
-    command = subparsers.add_parser(
-        "calibrate-camera", help="calibrate the scenario's camera from rendered views of a "
-        "chessboard (OpenCV), writing OpenCV and ROS calibration files")
+    command = add_command(subparsers, "calibrate-camera")
     add_scenario_options(command)
     command.add_argument("--views", type=int, default=20,
                          help="board poses to render (default 20)")
@@ -42,9 +41,7 @@ def add_commands(subparsers) -> None:
     command.add_argument("--seed", type=int, default=0, help="seed of the board poses")
     add_study_folder_options(command, "calibrate-camera", "the calibration")
     command.set_defaults(run=run_calibration)
-    command = subparsers.add_parser(
-        "calibrate-hand-eye", help="calibrate the camera's mount on the flange (eye-to-hand: "
-        "its pose in the world) from arm postures (OpenCV's calibrateHandEye)")
+    command = add_command(subparsers, "calibrate-hand-eye")
     add_scenario_options(command)
     command.add_argument("--poses", type=int, default=15,
                          help="arm postures to calibrate from (default 15)")
@@ -58,9 +55,7 @@ def add_commands(subparsers) -> None:
     command.add_argument("--seed", type=int, default=0, help="seed of the postures")
     add_study_folder_options(command, "calibrate-hand-eye", "the calibration")
     command.set_defaults(run=run_hand_eye)
-    command = subparsers.add_parser(
-        "calibration-to-servo", help="what calibration error does to IBVS, PBVS and 2.5-D on "
-        "the arm: the built-in sweep calibration-to-servo, tabulated")
+    command = add_command(subparsers, "calibration-to-servo")
     command.add_argument("--out", type=Path, metavar="DIR", help="the sweep's folder, new or "
                          "empty (default: results/sweep-calibration-to-servo-<time>)")
     command.add_argument("--views", type=positive_int, action="append", metavar="N",

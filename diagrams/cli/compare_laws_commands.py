@@ -8,6 +8,7 @@ run ran (whatever its status), 1 when one failed with an error, 2 on bad input.
 
 from __future__ import annotations
 
+from diagrams.cli.main import add_command
 from diagrams.cli.run_commands import add_study_folder_options, study_folder
 from diagrams.compare_laws import (FEATURES, case_names, compare_laws, summary_rows,
                                    write_comparison)
@@ -16,8 +17,7 @@ from ibvs.ibvs_law import LAWS
 
 
 def add_commands(subparsers) -> None:
-    command = subparsers.add_parser(
-        "compare-laws", help="IBVS, PBVS and 2.5-D servoing on the classic cases")
+    command = add_command(subparsers, "compare-laws")
     command.add_argument("--case", action="append", choices=case_names(),
                          help="a case to run (repeatable; default all)")
     command.add_argument("--law", action="append", choices=list(LAWS),

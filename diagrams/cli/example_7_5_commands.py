@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from diagrams.cli.main import add_command
 from cameras.config import CAMERA_KINDS
 from diagrams.cli.run_commands import add_output_options, add_scenario_options, run_command
 from diagrams.cli.tracking_commands import parse_numbers
@@ -13,7 +14,7 @@ FLAGS = (("case", "case"), ("camera", "camera.kind"), ("depth_desired", "depth_d
 
 def add_commands(subparsers) -> None:
     title = "Example 7.5: visual task-space computed torque of the spherical arm (u, v, Z)"
-    parser = subparsers.add_parser("example-7.5", help=title, description=title)
+    parser = add_command(subparsers, "example-7.5", description=title)
     add_scenario_options(parser)
     parser.add_argument("--case", type=int, choices=(1, 2), help="initial condition: 1 = "
                         "(pi/4, pi/2, 1), 2 = (pi/2, pi/4, 1) (default 2)")

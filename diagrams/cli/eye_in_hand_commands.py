@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from diagrams.cli.main import add_command
 from diagrams.cli.run_commands import (IBVS_FLAGS, add_camera_option, add_run_options,
                                        run_command)
 from diagrams.scenarios.eye_in_hand import EYE_IN_HAND_CONTROLLERS
@@ -12,8 +13,7 @@ ARM_FLAGS = IBVS_FLAGS + (("controller", "joint_controller"),)
 
 
 def add_commands(subparsers) -> None:
-    parser = subparsers.add_parser(
-        "eye-in-hand", help="the 6-DOF arm with a rendered camera on its flange (the default)")
+    parser = add_command(subparsers, "eye-in-hand")
     add_run_options(parser)
     add_camera_option(parser)
     parser.add_argument("--controller", choices=EYE_IN_HAND_CONTROLLERS,

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from diagrams.cli.main import add_command
 from diagrams.cli.run_commands import (add_camera_option, add_run_options,
                                        add_scenario_options, check_output_paths,
                                        run_command, scenario_from_args)
@@ -24,12 +25,12 @@ RENDERED_SCALE = 0.05  # example-7.2 --camera rendered: the book's geometry scal
 
 
 def add_commands(subparsers) -> None:
-    free = subparsers.add_parser("free-camera", help="free-flying camera servoing on 4 points")
+    free = add_command(subparsers, "free-camera")
     add_run_options(free)
     add_camera_option(free)
     free.set_defaults(run=lambda args: run_command(args, "free-camera"))
 
-    ex71 = subparsers.add_parser("example-7.1", help="Example 7.1: rotation about the optical axis")
+    ex71 = add_command(subparsers, "example-7.1")
     add_run_options(ex71)
     ex71.add_argument("--angle-deg", type=float, help="rotation about the optical axis "
                       "(default 45; Example 7.3: 90, 135, 157.5, 178.2); sets "
@@ -37,7 +38,7 @@ def add_commands(subparsers) -> None:
     ex71.set_defaults(run=lambda args: run_command(args, "example-7.1",
                                                    customize=set_rotation))
 
-    ex72 = subparsers.add_parser("example-7.2", help="Example 7.2: tilted and offset by D")
+    ex72 = add_command(subparsers, "example-7.2")
     add_run_options(ex72)
     add_camera_option(ex72)
     ex72.add_argument("--distance", type=float, help="the offset D (default 8; with --camera "
@@ -47,8 +48,7 @@ def add_commands(subparsers) -> None:
         args, "example-7.2-rendered" if args.camera == "rendered" else "example-7.2",
         customize=set_distance))
 
-    table = subparsers.add_parser("table-7-1", help="Table 7.1: range and singular value vs "
-                                  "angle (the built-in sweep table-7-1)")
+    table = add_command(subparsers, "table-7-1")
     add_scenario_options(table)
     table.add_argument("--period", type=float,
                        help="sample period of the law in seconds (0 = continuous, the default)")

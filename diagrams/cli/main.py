@@ -12,16 +12,42 @@ import os
 import re
 import sys
 
-COMMAND_MODULES = (
-    "diagrams.cli.eye_in_hand_commands",
-    "diagrams.cli.free_camera_commands",
-    "diagrams.cli.tracking_commands",
-    "diagrams.cli.example_7_5_commands",
-    "diagrams.cli.plot_commands",
-    "diagrams.cli.sweep_commands",
-    "diagrams.cli.compare_laws_commands",
-    "diagrams.cli.calibration_commands",
-)
+# Every command: the module that adds it (its ``add_commands(subparsers)`` adds all of that
+# module's commands) and its one line in ``ibvs-sim --help``. The top-level help, --version and
+# a command's parse read only this table and that one command's module: a module imports what
+# its commands run (pydrake, numba's kernels), which `ibvs-sim --help` does not need.
+COMMANDS = {name: (f"diagrams.cli.{module}_commands", summary) for name, module, summary in (
+    ("eye-in-hand", "eye_in_hand",
+     "the 6-DOF arm with a rendered camera on its flange (the default)"),
+    ("free-camera", "free_camera", "free-flying camera servoing on 4 points"),
+    ("example-7.1", "free_camera", "Example 7.1: rotation about the optical axis"),
+    ("example-7.2", "free_camera", "Example 7.2: tilted and offset by D"),
+    ("table-7-1", "free_camera",
+     "Table 7.1: range and singular value vs angle (the built-in sweep table-7-1)"),
+    ("joint-tracking", "tracking",
+     "one chapter-6 tracking run (an arm, a torque controller, a desired trajectory)"),
+    ("example-6.6", "tracking", "Example 6.6: exact computed torque, setpoint q_d = (1, 1, 1)"),
+    ("example-6.7", "tracking", "Example 6.7: exact computed torque, sinusoidal tracking"),
+    ("example-6.8", "tracking",
+     "Example 6.8: PD with gravity compensation, setpoint q_d = (1, 1, 1)"),
+    ("example-6.9", "tracking",
+     "Example 6.9: sliding mode with a 20%% mass error, setpoint q_d = (1, 1, 1)"),
+    ("example-6.10", "tracking", "Example 6.10: passivity-based tracking"),
+    ("example-7.4", "tracking",
+     "Example 7.4: task-space computed torque of the tip, x_d = 1 + 0.1 sin 2t"),
+    ("example-7.5", "example_7_5",
+     "Example 7.5: visual task-space computed torque of the spherical arm (u, v, Z)"),
+    ("plot", "plot", "redraw the figures of a finished run"),
+    ("report", "plot", "write a finished run's (or sweep's) page, report.html"),
+    ("sweep", "sweep", "many runs of a scenario on Dask: cases, grid and random samples"),
+    ("compare-laws", "compare_laws", "IBVS, PBVS and 2.5-D servoing on the classic cases"),
+    ("calibrate-camera", "calibration", "calibrate the scenario's camera from rendered views "
+     "of a chessboard (OpenCV), writing OpenCV and ROS calibration files"),
+    ("calibrate-hand-eye", "calibration", "calibrate the camera's mount on the flange "
+     "(eye-to-hand: its pose in the world) from arm postures (OpenCV's calibrateHandEye)"),
+    ("calibration-to-servo", "calibration", "what calibration error does to IBVS, PBVS and "
+     "2.5-D on the arm: the built-in sweep calibration-to-servo, tabulated"),
+)}
 DEFAULT_COMMAND = "eye-in-hand"
 
 
@@ -79,20 +105,45 @@ COMMAND_SCENARIOS = {"table-7-1": "example-7.1"}
 OVERRIDE = re.compile(r"override ([A-Za-z_][\w.]*)")
 
 
-def build_parser() -> Parser:
-    import importlib.metadata  # here, not at the top: see `main`
+def add_command(subparsers, name: str, **options):
+    """The parser of command ``name``, listed with its line in COMMANDS (``options``:
+    argparse's ``add_parser``'s)."""
+    return subparsers.add_parser(name, help=COMMANDS[name][1], **options)
+
+
+def build_parser(command: str | None = None) -> Parser:
+    """The command line's parser, with ``command``'s options (every command's when it is
+    None); the other commands are listed with their line, their modules left unimported."""
+    import importlib
     parser = Parser(prog="ibvs-sim", description="Image-based visual servoing on Drake.")
-    parser.add_argument("--version", action="version",
-                        version=f"ibvs-sim {importlib.metadata.version('ibvs-drake')}")
+    parser.add_argument("--version", action=VersionAction)
     subparsers = parser.add_subparsers(dest="command", metavar="SCENARIO", parser_class=Parser)
-    for name in COMMAND_MODULES:
-        importlib.import_module(name).add_commands(subparsers)
-    for name, command in subparsers.choices.items():
+    modules = {module for name, (module, _) in COMMANDS.items() if command in (None, name)}
+    for module in sorted(modules):
+        importlib.import_module(module).add_commands(subparsers)
+    loaded = dict(subparsers.choices)
+    for name in COMMANDS:
+        if name not in loaded:
+            add_command(subparsers, name)
+    for name, command in loaded.items():
         add_verbosity_options(command)
         show_defaults(command, COMMAND_SCENARIOS.get(name, name))
         example = COMMAND_EXAMPLES.get(name, f"ibvs-sim {name}")
         command.epilog = f"example: {example}"
     return parser
+
+
+class VersionAction(argparse.Action):
+    """``--version``: prints the installed package's version (its metadata read only then)."""
+
+    def __init__(self, option_strings, dest, **kwargs):
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS,
+                         help="show program's version number and exit")
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        import importlib.metadata
+        print(f"ibvs-sim {importlib.metadata.version('ibvs-drake')}")
+        parser.exit()
 
 
 def show_defaults(command, scenario_name: str) -> None:
@@ -121,10 +172,9 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
         from diagrams.outputs.console import configure_logging
-        parser = build_parser()
         if not argv or argv[0].startswith("-") and argv[0] not in ("-h", "--help", "--version"):
             argv.insert(0, DEFAULT_COMMAND)
-        args = parser.parse_args(argv)
+        args = build_parser(argv[0]).parse_args(argv)
         configure_logging(args.verbose, args.quiet)
         status = int(args.run(args))
         sys.stdout.flush()  # a stdout that cannot be written fails here, not at exit

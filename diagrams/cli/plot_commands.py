@@ -6,19 +6,19 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from diagrams.cli.main import add_command
 from diagrams.outputs.plots import load_run, write_figures
 from diagrams.outputs.report import write_report
 
 
 def add_commands(subparsers) -> None:
-    plot = subparsers.add_parser("plot", help="redraw the figures of a finished run")
+    plot = add_command(subparsers, "plot")
     plot.add_argument("run_dir", type=Path, metavar="RUN_DIR",
                       help="a run folder holding metrics.json and trajectory.npz")
     plot.add_argument("--out", type=Path, metavar="DIR",
                       help="where to write the figures (default: RUN_DIR/figures)")
     plot.set_defaults(run=plot_command)
-    report = subparsers.add_parser("report", help="write a finished run's (or sweep's) page, "
-                                                  "report.html")
+    report = add_command(subparsers, "report")
     report.add_argument("run_dir", type=Path, metavar="RUN_DIR",
                         help="a run folder holding metrics.json and trajectory.npz, or a sweep "
                              "folder holding summary.json and runs.csv")

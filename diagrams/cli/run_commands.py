@@ -17,11 +17,7 @@ from cameras.config import CAMERA_KINDS
 from diagrams.outputs.console import LOGGER, Progress
 from diagrams.outputs.files import (METRICS_FILE, SCENARIO_FILE, SERIES_FILE, new_results_dir,
                                    save_run, write_json, write_npz)
-from diagrams.outputs.meshcat import MeshcatView, add_meshcat_options
-from diagrams.outputs.plots import add_plots_option, write_figures
-from diagrams.outputs.report import gather_media, write_report
 from diagrams.outputs.summary import summary
-from diagrams.outputs.video import CameraVideo, add_video_option
 from diagrams.run.loop import RunHook
 from diagrams.run.result import RunResult
 from diagrams.run.runner import one_line, run_loop
@@ -60,6 +56,29 @@ def add_output_options(parser) -> None:
                         "one)")
     parser.add_argument("--no-report", action="store_true", help="write no page")
     add_plots_option(parser)
+
+
+def add_plots_option(parser) -> None:
+    """Adds ``--plots DIR`` to a run command: write the figures of the run into DIR."""
+    parser.add_argument("--plots", type=Path, metavar="DIR",
+                        help="write the figures of the run (PNG) into DIR")
+
+
+def add_video_option(parser) -> None:
+    """Adds ``--video FILE`` to a run command."""
+    parser.add_argument("--video", type=Path, metavar="FILE", help="write the rendered "
+                        "camera's view with the detected (green) and desired (blue) features, "
+                        "as .mp4 or .gif")
+
+
+def add_meshcat_options(parser) -> None:
+    """Adds ``--meshcat``, ``--meshcat-wait`` and ``--meshcat-html FILE`` to a run command."""
+    parser.add_argument("--meshcat", action="store_true", help="show the run live in Meshcat "
+                        "(prints the URL; paced at real time; it closes when the run ends)")
+    parser.add_argument("--meshcat-wait", action="store_true", help="with --meshcat: keep "
+                        "serving the replay after the run, until Ctrl-C")
+    parser.add_argument("--meshcat-html", type=Path, metavar="FILE", help="save a replay of "
+                        "the run in Meshcat as a standalone HTML file")
 
 
 def add_run_options(parser) -> None:
@@ -101,6 +120,8 @@ def scenario_from_args(args, name: str, flags=IBVS_FLAGS, customize=None):
 
 def hooks_from_args(args) -> list[RunHook]:
     """What the run drives besides its records: the camera video, Meshcat."""
+    from diagrams.outputs.meshcat import MeshcatView  # what these hooks draw with: imported
+    from diagrams.outputs.video import CameraVideo  # only when a run asks for them
     hooks = []
     if getattr(args, "video", None) is not None:
         hooks.append(CameraVideo(args.video))
@@ -151,6 +172,8 @@ def report_run(args, result: RunResult, out: Path | None, hooks=()) -> int:
     ``output_errors``, never costing the rest): the figures, and the page whenever the run has
     a results folder (unless ``--no-report``). Then prints its summary line and, last, the
     page's path; the exit status says how the run ended."""
+    from diagrams.outputs.plots import write_figures  # matplotlib: only once a run has ended
+    from diagrams.outputs.report import gather_media, write_report
     paths = write_outputs(args, result, out)
     for path in paths:
         print(f"  wrote {path}")
@@ -188,6 +211,7 @@ def report_run(args, result: RunResult, out: Path | None, hooks=()) -> int:
     if page is not None:
         print(page)  # the last line: the page to open
     if getattr(args, "meshcat_wait", False):
+        from diagrams.outputs.meshcat import MeshcatView
         next(hook for hook in hooks if isinstance(hook, MeshcatView)).wait()
     return exit_status(result.metrics["status"])
 

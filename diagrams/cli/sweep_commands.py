@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from diagrams.cli.main import add_command
 from diagrams.outputs.console import LOGGER
 from diagrams.sweep.spec import builtin_sweeps, load_sweep
 from ibvs.validation import FieldError
@@ -23,9 +24,8 @@ def positive_int(text: str) -> int:
 
 
 def add_commands(subparsers) -> None:
-    command = subparsers.add_parser(
-        "sweep", help="many runs of a scenario on Dask: cases, grid and random samples",
-        description="Runs a sweep file (or a built-in sweep: "
+    command = add_command(
+        subparsers, "sweep", description="Runs a sweep file (or a built-in sweep: "
                     f"{', '.join(builtin_sweeps())}) on a Dask LocalCluster or cluster.")
     command.add_argument("sweep_file", metavar="SWEEP",
                          help="a sweep YAML file, or the name of a built-in sweep")

@@ -14,6 +14,7 @@ from __future__ import annotations
 from dataclasses import replace
 from pathlib import Path
 
+from diagrams.cli.main import add_command
 from diagrams.cli.run_commands import (add_output_options, add_scenario_options,
                                        check_output_paths, run_command, scenario_from_args)
 from diagrams.outputs.console import LOGGER
@@ -28,8 +29,7 @@ TRACKING_FLAGS = (("max_time", "max_time"),)
 
 
 def add_commands(subparsers) -> None:
-    tracking = subparsers.add_parser("joint-tracking", help="one chapter-6 tracking run "
-                                     "(an arm, a torque controller, a desired trajectory)")
+    tracking = add_command(subparsers, "joint-tracking")
     add_scenario_options(tracking)
     tracking.add_argument("--max-time", type=float, help="override max_time (s)")
     add_output_options(tracking)
@@ -38,8 +38,8 @@ def add_commands(subparsers) -> None:
     for name, example in EXAMPLES.items():
         title = example.title.replace("%", "%%")  # argparse formats help strings with %
         grid = load_sweep(name).grid
-        parser = subparsers.add_parser(name, help=title, description=title + " (the built-in "
-                                       f"sweep {name})")
+        parser = add_command(subparsers, name, description=f"{title} (the built-in sweep "
+                             f"{name})")
         add_scenario_options(parser)
         parser.add_argument("--gains", nargs="+", metavar="A,B",
                             help="gain pairs: g0,g1 (lambda,k for passivity); default: the "

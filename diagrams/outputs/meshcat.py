@@ -22,16 +22,6 @@ from diagrams.run.loop import Loop, RunHook
 from ibvs.validation import FieldError
 
 
-def add_meshcat_options(parser) -> None:
-    """Adds ``--meshcat``, ``--meshcat-wait`` and ``--meshcat-html FILE`` to a run command."""
-    parser.add_argument("--meshcat", action="store_true", help="show the run live in Meshcat "
-                        "(prints the URL; paced at real time; it closes when the run ends)")
-    parser.add_argument("--meshcat-wait", action="store_true", help="with --meshcat: keep "
-                        "serving the replay after the run, until Ctrl-C")
-    parser.add_argument("--meshcat-html", type=Path, metavar="FILE", help="save a replay of "
-                        "the run in Meshcat as a standalone HTML file")
-
-
 class MeshcatView(RunHook):
     """Meshcat for a run: live (``live``) and/or saved to ``html`` when the run ends."""
 

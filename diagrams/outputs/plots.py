@@ -28,6 +28,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Polygon, Rectangle
+from matplotlib.ticker import FuncFormatter
 
 from diagrams.outputs.files import METRICS_FILE, SERIES_FILE
 from ibvs.validation import FieldError
@@ -40,6 +41,14 @@ POINT_COLORS = ("tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink"
                 "tab:cyan", "tab:gray")
 POINT_LINESTYLES = ("-", "--", "-.", ":")
 MAX_LEGEND_POINTS = 8
+# Where every run figure's panels sit, in inches from the figure's edges (the two-line titles
+# above, tick labels and axis labels at the left and below) and between panels as fractions
+# of a panel: a fixed layout, drawn in one pass (matplotlib's constrained layout measured every
+# text twice per figure and cost half of a page's time). A figure whose legend stands
+# outside its panel widens its right margin (OUTSIDE_LEGEND_IN).
+MARGINS_IN = {"left": 0.9, "right": 0.2, "bottom": 0.55, "top": 0.85}
+PANEL_SPACING = {"wspace": 0.6, "hspace": 0.55}
+OUTSIDE_LEGEND_IN = 1.55
 # A tracking run's arrays, joint (or coordinate) first, time last: load_run checks they match
 # `time`.
 TRACKING_SERIES = ("q", "v", "torque", "desired", "error", "error_rate")
@@ -157,11 +166,20 @@ def draw_figures(series: dict, metrics: dict) -> dict[str, Figure]:
         return figures
     for stem, keys, draw in FIGURES:
         if all(key in series for key in keys):
-            figure = agg_figure((FIGURE_SIZE_PX[0] / DPI, FIGURE_SIZE_PX[1] / DPI), dpi=DPI,
-                                layout="constrained")
+            figure = agg_figure((FIGURE_SIZE_PX[0] / DPI, FIGURE_SIZE_PX[1] / DPI), dpi=DPI)
+            set_margins(figure)
             draw(figure, series, metrics)
             figures[stem] = figure
     return figures
+
+
+def set_margins(figure, right_in: float = MARGINS_IN["right"]) -> None:
+    """Places the figure's panels by MARGINS_IN (the right margin ``right_in``) and
+    PANEL_SPACING."""
+    width, height = figure.get_size_inches()
+    figure.subplots_adjust(left=MARGINS_IN["left"] / width, right=1 - right_in / width,
+                           bottom=MARGINS_IN["bottom"] / height,
+                           top=1 - MARGINS_IN["top"] / height, **PANEL_SPACING)
 
 
 def write_figures(series: dict, metrics: dict, out_dir) -> list[Path]:
@@ -173,12 +191,6 @@ def write_figures(series: dict, metrics: dict, out_dir) -> list[Path]:
         paths.append(out_dir / f"{stem}.png")
         figure.savefig(paths[-1], dpi=DPI)
     return paths
-
-
-def add_plots_option(parser) -> None:
-    """Adds ``--plots DIR`` to a run command: write the figures of the run into DIR."""
-    parser.add_argument("--plots", type=Path, metavar="DIR",
-                        help="write the figures of the run (PNG) into DIR")
 
 
 def law_settings(metrics: dict) -> dict:
@@ -270,6 +282,7 @@ def draw_image_trajectories(figure, series, metrics) -> None:
     ax.autoscale_view()
     ax.grid(True, alpha=0.3)
     point_legend(ax, paths.shape[1], loc="upper left", bbox_to_anchor=(1.02, 1.0))
+    set_margins(figure, right_in=OUTSIDE_LEGEND_IN)
     ax.set_title(f"Feature trajectories in the image plane\n{run_title(metrics)}")
 
 
@@ -292,11 +305,24 @@ def log_panel(ax, t, values, label: str) -> None:
     values = finite(values)
     values[values <= 0] = np.nan
     ax.plot(t, values)
-    if np.any(np.isfinite(values)):
-        ax.set_yscale("log")
+    log_axis(ax, values)
     ax.set_xlabel("time t (s)")
     ax.set_ylabel(label)
     ax.grid(True, which="both", alpha=0.3)
+
+
+def log_axis(ax, values) -> None:
+    """A log y axis for the positive finite ``values`` (none: left linear); when they span
+    less than a decade its ticks read as plain numbers (0.05, not 5 x 10^-2)."""
+    values = np.asarray(values, dtype=float)
+    positive = values[np.isfinite(values) & (values > 0)]
+    if positive.size == 0:
+        return
+    ax.set_yscale("log")
+    if positive.max() < 10 * positive.min():
+        plain = FuncFormatter(lambda value, _: f"{value:g}")
+        ax.yaxis.set_major_formatter(plain)
+        ax.yaxis.set_minor_formatter(plain)
 
 
 def draw_min_singular_value(figure, series, metrics) -> None:
@@ -423,8 +449,9 @@ def draw_arm_control(figure, series, metrics) -> None:
     condition_ax = figure.add_subplot(grid[rows - 1, :max(columns - 1, 1)])
     condition = finite(series["condition_number"])
     condition_ax.plot(t, condition)
-    if np.nanmax(condition, initial=1.0) > 10 * np.nanmin(condition, initial=1.0):
-        condition_ax.set_yscale("log")  # a singularity approached: decades
+    seen = condition[np.isfinite(condition)]
+    if seen.size and seen.max() > 10 * seen.min():
+        log_axis(condition_ax, condition)  # a singularity approached: decades
     condition_ax.set_ylabel(r"$\kappa(J_c)$")
     condition_ax.set_xlabel("time t (s)")
     condition_ax.grid(True, which="both", alpha=0.3)

@@ -12,6 +12,8 @@ figures, and the video's duration once its metadata is read.
 from __future__ import annotations
 
 import html
+import math
+import re
 import shutil
 from pathlib import Path
 
@@ -25,11 +27,14 @@ FIGURES_DIR = "figures"
 STATUS_COLORS = {"converged": "#1b7f3b", "interrupted": "#8a6d00"}  # any other status: red
 
 STYLE = """
-body { font-family: sans-serif; margin: 2em auto; max-width: 1000px; color: #222; }
+body { font-family: sans-serif; margin: 2em auto; max-width: 1360px; color: #222;
+       padding: 0 1em; }
 h1 { font-size: 1.6em; } h2 { font-size: 1.2em; margin-top: 1.6em; }
 .status { color: white; padding: 0.15em 0.6em; border-radius: 0.3em; }
-table { border-collapse: collapse; display: block; max-width: 100%; overflow-x: auto; }
-td { padding: 0.2em 0.8em; border-bottom: 1px solid #ddd; overflow-wrap: anywhere; }
+table { border-collapse: collapse; display: block; max-width: 100%; overflow-x: auto;
+        font-size: 0.9em; }
+td { padding: 0.2em 0.8em; border-bottom: 1px solid #ddd; overflow-wrap: break-word; }
+th { font-size: 0.9em; }
 td:first-child { font-weight: bold; } th { text-align: left; padding: 0.2em 0.8em; } pre { background: #f4f4f4; padding: 1em; overflow: auto; }
 img, video { max-width: 100%; border: 1px solid #ccc; margin: 0.4em 0; }
 iframe { width: 100%; height: 600px; border: 1px solid #ccc; } #loaded { color: #555; }
@@ -51,6 +56,8 @@ function report() {
   line.textContent = text;
   line.dataset.figures = `${loaded}/${images.length}`;
   line.dataset.pageWidth = document.documentElement.scrollWidth;
+  line.dataset.tablesScrolling = [...document.querySelectorAll("table")].filter(
+      t => t.scrollWidth > t.clientWidth + 1).length;
   if (video) line.dataset.videoDuration = isFinite(video.duration) ? video.duration : 0;
 }
 window.addEventListener("load", report);
@@ -111,9 +118,7 @@ def write_sweep_report(sweep_dir: Path) -> Path:
     groups = summary.get("groups") or []
     if not isinstance(groups, list) or not all(isinstance(group, dict) for group in groups):
         raise FieldError(str(sweep_dir / "summary.json"), "groups: not a list of objects")
-    header = "".join(f"<th>{html.escape(name)}</th>" for name in SUMMARY_COLUMNS)
-    rows = "".join("<tr>" + "".join(f"<td>{html.escape(readable(group.get(name)))}</td>"
-                                    for name in SUMMARY_COLUMNS) + "</tr>\n" for group in groups)
+    rows = [[group.get(name) for name in SUMMARY_COLUMNS] for group in groups]
     rate = (summary.get("overall") or {}).get("convergence_rate")
     errors = summary.get("errors") or {}
     errored = f", {errors['count']} ended with an error" if errors.get("count") else ""
@@ -121,7 +126,7 @@ def write_sweep_report(sweep_dir: Path) -> Path:
              f"{int(summary.get('runs', len(runs)))} runs, "
              f"{'n/a' if rate is None else f'{100 * rate:.1f} %'} converged{errored}</h1>",
              '<p id="loaded">loading...</p>',
-             "<h2>Summary per group</h2>", f"<table><tr>{header}</tr>\n{rows}</table>",
+             "<h2>Summary per group</h2>", table(SUMMARY_COLUMNS, rows),
              "<h2>Sweep</h2>", metrics_table({key: value for key, value in summary.items()
                                               if key not in ("groups", "overall")})]
     if errors.get("count"):
@@ -144,8 +149,7 @@ def write_sweep_report(sweep_dir: Path) -> Path:
         shown = shown[[name for name in shown.columns if name not in FAILURE_COLUMNS_LEFT_OUT
                        and shown[name].notna().any()]]
         parts += [f"<h2>Runs that did not converge ({len(failed)})</h2>",
-                  shown.to_html(index=False, na_rep="", float_format=lambda v: f"{v:.6g}",
-                                border=0)]
+                  table(shown.columns, shown.itertuples(index=False))]
     sweep_file = sweep_dir / "sweep.yaml"
     if sweep_file.is_file():
         parts += ["<h2>Sweep file</h2>",
@@ -176,6 +180,21 @@ def write_page(folder: Path, title: str, parts: list[str]) -> Path:
             f"<style>{STYLE}</style></head><body>\n" + "\n".join(parts)
             + f"\n<script>{CHECK_SCRIPT}</script>\n</body></html>\n")
     return write_atomically(folder / REPORT_FILE, lambda file: file.write(page.encode()))
+
+
+def table(columns, rows) -> str:
+    """An HTML table of ``rows`` (sequences of values) under ``columns``: each value as
+    ``readable`` writes it (a NaN, as a table reads an empty cell: nothing), long names
+    breaking after their dots (not a number's), equals signs, slashes and commas (and, in the
+    header, underscores), never inside a word."""
+    def cell(value, breaks=r"[=,/]|\.(?=[^\W\d])") -> str:
+        if isinstance(value, float) and math.isnan(value):
+            return ""
+        return re.sub(f"({breaks})", r"\1<wbr>", html.escape(readable(value)))
+    header = "".join(f"<th>{cell(name, r'[_=,/.]')}</th>" for name in columns)
+    body = "".join("<tr>" + "".join(f"<td>{cell(value)}</td>" for value in row) + "</tr>\n"
+                   for row in rows)
+    return f"<table><tr>{header}</tr>\n{body}</table>"
 
 
 def status_badge(status: str) -> str:

@@ -42,13 +42,6 @@ SUBPIXEL_BITS = 4  # cv2 drawing with fixed-point sub-pixel centres
 EXTRACTOR_RESULTS = ("features_px", "visible", "status")
 
 
-def add_video_option(parser) -> None:
-    """Adds ``--video FILE`` to a run command."""
-    parser.add_argument("--video", type=Path, metavar="FILE", help="write the rendered "
-                        "camera's view with the detected (green) and desired (blue) features, "
-                        "as .mp4 or .gif")
-
-
 class ProcessedFrames(LeafSystem):
     """Hands each color frame the extractor processes, with the extractor's results for it, to
     ``on_frame(t, rgb, features_px, visible, status)``; it renders nothing of its own.

@@ -26,7 +26,7 @@ from pathlib import Path
 import pandas as pd
 from distributed.diagnostics.plugin import WorkerPlugin
 
-from diagrams.outputs.console import LOGGER
+from diagrams.outputs.console import LOGGER, progress_bar
 from diagrams.outputs.files import new_results_dir, write_atomically
 from diagrams.outputs.keys import RUN_ROW
 from diagrams.sweep.engines import batch_task, diagram_task
@@ -283,7 +283,6 @@ def run_pending(client, plan: SweepPlan, pending, csv_path: Path, columns: list[
     """Submits the pending runs, appends each finished task's rows to ``csv_path`` (checking
     for Ctrl-C between them); returns the workers' peak memory."""
     from dask.distributed import wait
-    from tqdm import tqdm
 
     workers = max(1, len(client.scheduler_info()["workers"]))
     futures, by_template = [], {}
@@ -300,7 +299,7 @@ def run_pending(client, plan: SweepPlan, pending, csv_path: Path, columns: list[
             futures.extend(client.submit(diagram_task, template, run.run, run.values,
                                          pure=False) for run, _ in runs)
     identity_of = {run.run: (plan.columns(run), identity) for run, identity in pending}
-    with tqdm(total=len(pending), unit="run", disable=not progress, desc=plan.spec.name) as bar:
+    with progress_bar(len(pending), "run", plan.spec.name, enabled=progress) as bar:
         waiting = set(futures)
         while waiting:
             try:

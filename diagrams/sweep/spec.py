@@ -24,10 +24,10 @@ from typing import NamedTuple
 
 import numpy as np
 import yaml
-from tqdm import tqdm
 from pydrake.math import RollPitchYaw, RotationMatrix
 from pydrake.common.eigen_geometry import Quaternion
 
+from diagrams.outputs.console import progress_bar
 from diagrams.outputs.keys import RUN_ROW
 from diagrams.scenarios.base import merge_yaml, scenario_yaml
 from diagrams.scenarios.checks import read_text
@@ -260,8 +260,8 @@ def plan_sweep(spec: SweepSpec, progress: bool = False) -> SweepPlan:
                    for values in itertools.product(*spec.grid.values())]
     cases = spec.cases or [None]
     templates, points, engines, runs = [], [], [], []
-    bar = tqdm(total=count_templates, unit="scenario", desc="planning",
-               disable=not progress or count_templates < PLANNING_BAR_FROM)
+    bar = progress_bar(count_templates, "scenario", "planning",
+                       enabled=progress and count_templates >= PLANNING_BAR_FROM)
     for c, case in enumerate(cases):
         for point in grid_points:
             bar.update()

@@ -20,7 +20,7 @@ import pandas as pd
 
 from diagrams.outputs.files import to_jsonable, write_atomically, write_json
 from diagrams.outputs.keys import field_label
-from diagrams.outputs.plots import agg_figure
+from diagrams.outputs.plots import agg_figure, log_axis
 from diagrams.outputs.report import write_report
 from diagrams.sweep.spec import column_value
 
@@ -249,7 +249,7 @@ def draw_sweep_figures(plan, table: pd.DataFrame, groups, rates: list[float]
         for label, rows in groups:
             measured = rows[pd.to_numeric(rows["max_depth"], errors="coerce") > 0]
             ax.scatter(measured[x_name], measured["max_depth"], s=8, alpha=0.6, label=label)
-        ax.set_yscale("log")
+        log_axis(ax, depth)
         ax.set_xlabel(field_label(x_name))
         ax.set_ylabel("max depth of a point (m)")
         ax.set_title("the retreat: largest depth of a point during the run")
