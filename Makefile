@@ -12,6 +12,7 @@ $(BIN)/.installed: pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet $(CONSTRAINTS) -e '.[test]'
+	$(BIN)/python -m diagrams.precompile  # numba's kernels into its cache: a first run loads them
 	touch $@
 
 run: $(BIN)/.installed

@@ -247,12 +247,15 @@ def test_every_listed_command_has_its_own_options(capsys):
     (["--help"], ("pydrake", "numba", "matplotlib", "cv2", "diagrams.cli.run_commands")),
     (["--version"], ("pydrake", "numba", "matplotlib", "cv2")),
     (["eye-in-hand", "--print-scenario"], ("matplotlib", "imageio", "dask")),
+    (["free-camera", "--max-time", "0.1", "--no-report", "--json", "{tmp}/m.json", "-q"],
+     ("matplotlib", "imageio", "dask")),
 ])
-def test_a_command_imports_only_what_it_uses(argv, unused):
+def test_a_command_imports_only_what_it_uses(argv, unused, tmp_path):
     """`ibvs-sim --help` and `--version` read the command table alone; a run imports the
     figures' matplotlib only once it has ended (here, never)."""
     script = ("import sys\nfrom diagrams.cli.main import main\ntry:\n"
-              f"    main({argv!r})\nexcept SystemExit:\n    pass\n"
+              f"    main({[word.format(tmp=tmp_path) for word in argv]!r})\n"
+              "except SystemExit:\n    pass\n"
               "print(' '.join(sorted(sys.modules)))")
     result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
                             timeout=120)

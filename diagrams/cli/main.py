@@ -149,9 +149,12 @@ class VersionAction(argparse.Action):
 def show_defaults(command, scenario_name: str) -> None:
     """Each option's help says its default: an option that overrides a field of the command's
     built-in scenario, that field's value there; any other, argparse's default."""
-    from diagrams.scenarios.registry import builtin_scenarios, load_scenario
-    scenario = (load_scenario(scenario_name, validate=False)
-                if scenario_name in builtin_scenarios() else None)
+    if not any(action.help and OVERRIDE.search(action.help) for action in command._actions):
+        scenario = None  # no option of this command sets a scenario's field
+    else:
+        from diagrams.scenarios.registry import builtin_scenarios, load_scenario
+        scenario = (load_scenario(scenario_name, validate=False)
+                    if scenario_name in builtin_scenarios() else None)
     for action in command._actions:
         if not action.help or action.help == argparse.SUPPRESS or "default" in action.help:
             continue

@@ -120,12 +120,12 @@ def scenario_from_args(args, name: str, flags=IBVS_FLAGS, customize=None):
 
 def hooks_from_args(args) -> list[RunHook]:
     """What the run drives besides its records: the camera video, Meshcat."""
-    from diagrams.outputs.meshcat import MeshcatView  # what these hooks draw with: imported
-    from diagrams.outputs.video import CameraVideo  # only when a run asks for them
-    hooks = []
+    hooks = []  # each imported only when a run asks for it
     if getattr(args, "video", None) is not None:
+        from diagrams.outputs.video import CameraVideo
         hooks.append(CameraVideo(args.video))
     if getattr(args, "meshcat", False) or getattr(args, "meshcat_html", None) is not None:
+        from diagrams.outputs.meshcat import MeshcatView
         hooks.append(MeshcatView(args.meshcat, args.meshcat_html))
     return hooks
 
@@ -172,8 +172,6 @@ def report_run(args, result: RunResult, out: Path | None, hooks=()) -> int:
     ``output_errors``, never costing the rest): the figures, and the page whenever the run has
     a results folder (unless ``--no-report``). Then prints its summary line and, last, the
     page's path; the exit status says how the run ended."""
-    from diagrams.outputs.plots import write_figures  # matplotlib: only once a run has ended
-    from diagrams.outputs.report import gather_media, write_report
     paths = write_outputs(args, result, out)
     for path in paths:
         print(f"  wrote {path}")
@@ -182,11 +180,14 @@ def report_run(args, result: RunResult, out: Path | None, hooks=()) -> int:
             print(f"  wrote {path}")
     optional = []
     if args.plots is not None:
-        optional.append(("--plots", lambda: write_figures(result.series, result.metrics,
-                                                          args.plots)))
+        def figures():
+            from diagrams.outputs.plots import write_figures  # matplotlib: only when drawn
+            return write_figures(result.series, result.metrics, args.plots)
+        optional.append(("--plots", figures))
     page = None
     if out is not None and not getattr(args, "no_report", False):
         def report():
+            from diagrams.outputs.report import gather_media, write_report
             nonlocal page
             result.metrics.update(gather_media(out, result.metrics))
             write_json(out / METRICS_FILE, result.metrics)
