@@ -77,8 +77,9 @@ def test_print_scenario_gives_the_resolved_yaml(capsys):
 
 
 def run_folder(argv, out):
-    """Runs ``argv`` into the folder ``out``; its metrics."""
-    main([*argv, "--out", str(out)])
+    """Runs ``argv`` into the folder ``out`` (no page: the metrics and the scenario are what is
+    compared); its metrics."""
+    main([*argv, "--out", str(out), "--no-report"])
     return json.loads((out / "metrics.json").read_text())
 
 

@@ -272,10 +272,10 @@ base:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("workers", [1, 2])
-def test_a_first_sweep_on_a_cold_cache_converges_every_run(tmp_path, workers):
-    """As a user meets it after a fresh install: the console command, numba's cache empty (the
-    batch kernel is compiled in each worker), several workers. Every run must converge."""
+def test_a_first_sweep_on_a_cold_cache_converges_every_run(tmp_path, workers=2):
+    """The console command with numba's cache empty (as after `pip install` without make's
+    precompile, or another NUMBA_CACHE_DIR): the batch kernel is compiled in each of two
+    workers at once, each writing the cache. Every run must converge."""
     sweep_file = write(tmp_path, POSES.replace("samples: 20", "samples: 3").replace(
         "[-10, -10, -80], max: [10, 10, 80]", "[-5, -5, -40], max: [5, 5, 40]"))
     command = Path(sys.executable).with_name("ibvs-sim")
