@@ -2,7 +2,9 @@
 
 Per resolution (4 dots, camera 0.75 m from the board, tilted 20 degrees, rolled 30 degrees):
 
-- render_color_ms: one RenderEngineVtk color frame (RgbdSensor output evaluated at a new time).
+- render_color_ms: one color frame (RgbdSensor output evaluated at a new time), of the default
+  engine (``camera.renderer: auto``, GL for the dot board); vtk_render_color_ms: the same
+  frame by RenderEngineVtk; gl_speedup: the ratio of the two.
 - render_color_depth_ms: one color frame and one depth frame.
 - extract_ms: the extractor's image work per tracked frame (gray, dots, tracking, depths, L),
   as its ``extract_time_s`` counter measures it; extract_update_ms: the whole periodic update
@@ -48,20 +50,22 @@ def per_call_ms(function, calls=FRAMES) -> float:
     return (time.perf_counter() - start) / calls * 1e3
 
 
-def bench(width: int, height: int) -> dict:
+def board_camera(width: int, height: int, renderer: str, depth: bool):
+    """The board at the world origin seen by a camera of ``renderer`` mounted on the world
+    frame at X_TC: the `RenderedCamera` and ``render(ports)``, which evaluates them at a new
+    time (a new context state, so each evaluation renders)."""
     f = 600.0 * width / 640
-    # The board is at the world origin and the camera is mounted on the world frame at X_TC;
-    # a new time is a new context state, so each evaluation renders.
     config = CameraConfig(kind="rendered", width=width, height=height, fx=f, fy=f,
-                          cx=width / 2 - 0.5, cy=height / 2 - 0.5)
+                          cx=width / 2 - 0.5, cy=height / 2 - 0.5, renderer=renderer,
+                          renderer_name=f"bench_{renderer}")
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 1e-3)
     add_target_board(plant, TARGET, POINTS, RigidTransform())
     plant.Finalize()
     camera = add_rendered_camera(builder, scene_graph, config, scene_graph.world_frame_id(),
-                                 camera_pose_in_target(), 1.0 / 30.0, depth=True)
-    diagram = builder.Build()
-    context = diagram.CreateDefaultContext()
+                                 camera_pose_in_target(), 1.0 / 30.0, depth=depth,
+                                 edge_features=False)
+    context = builder.Build().CreateDefaultContext()
     sensor_context = camera.sensor.GetMyContextFromRoot(context)
     clock = iter(range(1, 10**9))
 
@@ -69,6 +73,11 @@ def bench(width: int, height: int) -> dict:
         context.SetTime(next(clock) * 1e-3)
         return [port.Eval(sensor_context) for port in ports]
 
+    return camera, render
+
+
+def bench(width: int, height: int) -> dict:
+    camera, render = board_camera(width, height, "auto", depth=True)
     color_ms = per_call_ms(lambda: render([camera.color_image]))
     color_depth_ms = per_call_ms(lambda: render([camera.color_image, camera.depth_image]))
     color, depth = render([camera.color_image, camera.depth_image])
@@ -98,8 +107,12 @@ def bench(width: int, height: int) -> dict:
     tracks = track(blobs, no_tracks(reference), reference, TARGET.relative_dot_areas(len(POINTS)),
                    (width, height), settings.gate_px, settings.area_ratio)
     assert tracks.visible.all(), "the benchmark scene must show every dot"
+    vtk_camera, vtk_render = board_camera(width, height, "vtk", depth=False)
+    vtk_ms = per_call_ms(lambda: vtk_render([vtk_camera.color_image]))
     return {
         "render_color_ms": round(color_ms, 3),
+        "vtk_render_color_ms": round(vtk_ms, 3),
+        "gl_speedup": round(vtk_ms / color_ms, 2),
         "render_color_depth_ms": round(color_depth_ms, 3),
         "extract_ms": round(extract_s / frames * 1e3, 3),
         "extract_update_ms": round(update_ms, 3),

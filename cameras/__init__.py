@@ -2,9 +2,10 @@
 
 - `cameras.config`: `CameraConfig`, the one camera configuration (YAML), and `to_camera_info`.
 - `cameras.synthetic`: `SyntheticPointCamera`, the exact projection (the fast stand-in).
-- `cameras.rendering`: `add_rendered_camera` (RgbdSensor + RenderEngineVtk on any SceneGraph
-  frame), `connect_to_extractor`, the half-pixel correction `VTK_CENTROID_OFFSET_PX`,
+- `cameras.rendering`: `add_rendered_camera` (RgbdSensor + RenderEngineGl or RenderEngineVtk
+  on any SceneGraph frame), `connect_to_extractor`, the half-pixel correction `CENTROID_OFFSET_PX`,
   `ColorImageNoise`.
+- `cameras.display`: `x_display`, the X display GL renders on (Xvfb when there is none).
 - `cameras.targets`: `TargetBoardConfig` (YAML), `target_board_sdf`, `add_target_board`.
 - `cameras.dot_detection`: blobs, the initial correspondence and tracking (OpenCV, no Drake).
 - `cameras.feature_extractor`: `FeatureExtractor`, the system that turns images into s, Z, L,

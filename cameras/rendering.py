@@ -1,5 +1,6 @@
-"""Mounting a rendered camera (Drake's `RgbdSensor` with `RenderEngineVtk`, EGL, no display)
-on any SceneGraph frame.
+"""Mounting a rendered camera (Drake's `RgbdSensor`) on any SceneGraph frame, rendered by
+`RenderEngineGl` (on an X display, a virtual one when there is none) or `RenderEngineVtk`:
+``camera.renderer``.
 
 The sensor renders whenever its output is evaluated with a new context, so nothing here pulls
 it: the consumer (the `FeatureExtractor`) evaluates the image inside its periodic update at
@@ -8,31 +9,37 @@ the camera's period, and that is the only render per frame.
 
 from __future__ import annotations
 
+import functools
+import logging
 from typing import NamedTuple
 
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.geometry import (ClippingRange, ColorRenderCamera, DepthRange, DepthRenderCamera,
-                              MakeRenderEngineVtk, RenderCameraCore, RenderEngineVtkParams)
+                              MakeRenderEngineGl, MakeRenderEngineVtk, RenderCameraCore,
+                              RenderEngineGlParams, RenderEngineVtkParams)
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem, OutputPort
 from pydrake.systems.sensors import CameraInfo, ImageRgba8U, RgbdSensor
 
 from cameras.config import CameraConfig, to_camera_info
+from cameras.display import NoDisplay, x_display
 from cameras.lens import ImageDistortion
 from ibvs.camera import PinholeCamera
 from ibvs.validation import FieldError
 
-# RenderEngineVtk draws the image of p_CP half a pixel up and left of K p_CP (measured: mean
-# (-0.49, -0.50) px, spread 0.04 px, over 45 dots in 5 camera set-ups; Drake PR #10190). This is
-# the one place that accounts for it: the renderer is handed a principal point shifted by its
-# opposite, so rendered images agree with the camera model everywhere else in the code.
-VTK_CENTROID_OFFSET_PX = np.array([-0.5, -0.5])
+# Both engines draw the image of p_CP half a pixel up and left of K p_CP (measured: VTK mean
+# (-0.49, -0.50) px, spread 0.04 px, over 45 dots in 5 camera set-ups, Drake PR #10190; GL
+# (-0.50, -0.50) px on the same dots). This is the one place that accounts for it: the renderer
+# is handed a principal point shifted by its opposite, so rendered images agree with the
+# camera model everywhere else in the code.
+CENTROID_OFFSET_PX = np.array([-0.5, -0.5])
+LOGGER = logging.getLogger("ibvs")
 
 
 def render_camera_info(camera: PinholeCamera) -> CameraInfo:
-    """The `CameraInfo` to give RenderEngineVtk so that its images follow ``camera``'s K."""
-    du, dv = -VTK_CENTROID_OFFSET_PX
+    """The `CameraInfo` to give the renderer so that its images follow ``camera``'s K."""
+    du, dv = -CENTROID_OFFSET_PX
     return to_camera_info(PinholeCamera(camera.width, camera.height, camera.fx, camera.fy,
                                         camera.cx + du, camera.cy + dv))
 
@@ -49,16 +56,18 @@ class RenderedCamera(NamedTuple):
 
 def add_rendered_camera(builder, scene_graph, config: CameraConfig, parent_id,
                         X_PC: RigidTransform, period: float, depth: bool,
-                        name: str = "camera", camera: PinholeCamera | None = None
-                        ) -> RenderedCamera:
+                        name: str = "camera", camera: PinholeCamera | None = None,
+                        edge_features: bool = True) -> RenderedCamera:
     """Adds an `RgbdSensor` named ``name`` whose camera frame C sits at ``X_PC`` on the
     SceneGraph frame ``parent_id`` (a FrameId: a plant body's
     ``plant.GetBodyFrameIdOrThrow(body.index())``, a frame registered by any geometry source, or
     ``scene_graph.world_frame_id()``), for frames every ``period`` seconds, with a depth image
-    when ``depth``. Adds a RenderEngineVtk named ``config.renderer_name`` to ``scene_graph`` if
-    it has none. With ``config.distortion`` the renderer draws a pinhole image wide enough for
-    what the lens sees, warped into the image that lens gives (`ImageDistortion`).
-    ``camera``: the model of ``config`` when the caller has made it (``config.model()``).
+    when ``depth``. Adds the engine of ``config.renderer`` (`make_render_engine`; ``auto``:
+    `auto_renderer` of ``edge_features``, whether what the image is measured on is edges and
+    textures) named ``config.renderer_name`` to ``scene_graph`` if it has none. With
+    ``config.distortion`` the renderer draws a pinhole image wide enough for what the lens
+    sees, warped into the image that lens gives (`ImageDistortion`). ``camera``: the model of
+    ``config`` when the caller has made it (``config.model()``).
     """
     camera = camera or config.model()
     lenses = {}
@@ -68,7 +77,9 @@ def add_rendered_camera(builder, scene_graph, config: CameraConfig, parent_id,
                                                            else ("color",))}
     rendered = lenses["color"].ideal_camera if lenses else camera
     if not scene_graph.HasRenderer(config.renderer_name):
-        scene_graph.AddRenderer(config.renderer_name, MakeRenderEngineVtk(RenderEngineVtkParams()))
+        renderer = (auto_renderer(edge_features) if config.renderer == "auto"
+                    else config.renderer)
+        scene_graph.AddRenderer(config.renderer_name, make_render_engine(renderer))
     core = RenderCameraCore(config.renderer_name, render_camera_info(rendered),
                             ClippingRange(config.clipping_near, config.clipping_far),
                             RigidTransform())
@@ -90,6 +101,50 @@ def add_rendered_camera(builder, scene_graph, config: CameraConfig, parent_id,
         builder.Connect(color, noise.get_input_port())
         color = noise.get_output_port()
     return RenderedCamera(sensor, color, depth_image, camera, period)
+
+
+def auto_renderer(edge_features: bool) -> str:
+    """``camera.renderer: auto``: VTK where features are measured on edges and textures
+    (corners, lines, moments, photometric, calibration boards), since its anti-aliasing puts
+    marker corners 3-5x closer to the projection than GL's staircase edges (0.01-0.02 against
+    0.05-0.08 px RMS); GL for dot centroids, where the two agree to 0.05 px."""
+    return "vtk" if edge_features else "gl"
+
+
+def make_render_engine(renderer: str):
+    """A new render engine: ``"gl"`` is `RenderEngineGl` (5-7x faster on a CPU) where GL can
+    run, else `RenderEngineVtk`; ``"vtk"`` is `RenderEngineVtk`. Every engine of a process
+    draws through the X display when one can be had: VTK through EGL fails once a GL context is
+    current in the process (eglMakeCurrent: EGL_BAD_ACCESS), through GLX it does not."""
+    if renderer == "gl" and gl_problem() is None:
+        return MakeRenderEngineGl(RenderEngineGlParams())
+    backend = "GLX" if display_problem() is None else "EGL"
+    return MakeRenderEngineVtk(RenderEngineVtkParams(backend=backend))
+
+
+@functools.cache
+def display_problem() -> str | None:
+    """Why this process can have no X display, or None when it has one."""
+    try:
+        x_display()
+        return None
+    except NoDisplay as error:
+        return str(error)
+
+
+@functools.cache
+def gl_problem() -> str | None:
+    """Why GL cannot render in this process (warned once), or None when it can."""
+    problem = display_problem()
+    if problem is None:
+        try:
+            MakeRenderEngineGl(RenderEngineGlParams())
+        except RuntimeError as error:
+            problem = str(error)
+    if problem is not None:
+        LOGGER.warning("ibvs-sim: warning: camera.renderer: gl cannot run here (%s); "
+                       "rendering with vtk", problem)
+    return problem
 
 
 def connect_to_extractor(builder, camera: RenderedCamera, extractor) -> None:

@@ -21,13 +21,17 @@ import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.parsing import Parser
 
-from cameras.textured_face import BOARD_INERTIAL, BOARD_RECESS, face_folder
+from cameras.textured_face import BOARD_INERTIAL, face_folder
 from ibvs.validation import (FieldError, require_finite, require_non_negative, require_positive,
                              shown)
 
-# The dot discs span z in [0, DOT_THICKNESS] (front face exactly on z = 0) and the board starts
-# BOARD_RECESS behind them, so the dots win the depth test with no visible side wall to speak of.
-DOT_THICKNESS = 2e-4
+# The dot discs span z in [0, DOT_THICKNESS] (front face exactly on z = 0: thin, so no side wall
+# to speak of shows) and the board's face is BOARD_GAP behind z = 0, so the dots win the depth
+# test: 1 mm is some 5 steps of RenderEngineGl's depth buffer at 6 m with the near plane at 1 cm
+# (at 0.1 mm the dots vanished into the board from 3 m with the far plane at 20 m). Around a
+# disc, at any angle, what shows is the board's own face.
+DOT_THICKNESS = 2e-5
+BOARD_GAP = 1e-3
 
 
 @dataclass
@@ -174,7 +178,7 @@ def target_board_sdf(config: TargetBoardConfig, points, model_name: str = "targe
         hi = whole_texels(lo, hi)
     size = hi - lo
     centre = 0.5 * (lo + hi)
-    z_board = BOARD_RECESS + 0.5 * config.board_thickness
+    z_board = BOARD_GAP + 0.5 * config.board_thickness
 
     def rgba(c):
         return " ".join(f"{x:g}" for x in c)

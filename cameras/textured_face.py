@@ -1,4 +1,4 @@
-"""A board's printed face for the renderer: RenderEngineVtk textures a mesh through its OBJ
+"""A board's printed face for the renderer: Drake's render engines texture a mesh through its OBJ
 material (``map_Kd``), so a face is an OBJ quad on z = 0 facing -z, its material and its PNG
 texture, written once in a folder named by a hash of what they show and shared by every
 process that builds the same face.
@@ -17,6 +17,7 @@ import numpy as np
 BOARD_INERTIAL = """
       <inertial><mass>0.1</mass>
         <inertia><ixx>1e-4</ixx><iyy>1e-4</iyy><izz>1e-4</izz></inertia></inertial>"""
+FACE_FORMAT = 2  # the files' layout, in the folder's hash: a new layout is a new folder
 # A board's body starts this far behind its face (z = 0), so the face wins the depth test.
 BOARD_RECESS = 1e-4
 
@@ -55,13 +56,16 @@ def face_folder(kind: str, key: dict, texture_rgb: np.ndarray, lo, hi, alpha: fl
     z = 0, its row 0 at y = lo[1] and column 0 at x = lo[0]; under the system's temporary
     folder, in ``ibvs_<kind>`` and named by a hash of ``key`` (what the texture shows and the
     code that drew it)."""
-    digest = hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
+    digest = hashlib.sha256(json.dumps([FACE_FORMAT, key], sort_keys=True).encode()
+                            ).hexdigest()[:16]
     folder = Path(tempfile.gettempdir()) / f"ibvs_{kind}" / digest
     if (folder / "face.obj").exists():
         return folder
     folder.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=folder.parent))
-    cv2.imwrite(str(staging / "face.png"), cv2.cvtColor(texture_rgb, cv2.COLOR_RGB2BGR))
+    # RGBA: RenderEngineGl reads a texture's rows as 4-byte aligned, so an RGB one whose width
+    # is not a multiple of 4 comes out sheared.
+    cv2.imwrite(str(staging / "face.png"), cv2.cvtColor(texture_rgb, cv2.COLOR_RGB2BGRA))
     (staging / "face.mtl").write_text(f"newmtl face\nKd 1 1 1\nd {alpha:g}\nmap_Kd face.png\n")
     (x0, y0), (x1, y1) = lo, hi
     # The texture's row 0 (its top) is v = 1 in OBJ's texture coordinates.

@@ -3,6 +3,7 @@ and where the project keeps its caches."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import tempfile
 from pathlib import Path
@@ -20,20 +21,18 @@ def write_atomically(path, write) -> Path:
     into place: a reader never sees half a file, and a failure leaves the old one."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.NamedTemporaryFile(dir=path.parent, prefix=f".{path.name}.", delete=False
-                                     ) as file:
-        try:
+    file = tempfile.NamedTemporaryFile(dir=path.parent, prefix=f".{path.name}.", delete=False)
+    try:  # to the rename: a Ctrl-C after the file is closed leaves no temporary file either
+        with file:  # closing may fail again (a full disk): the file goes all the same
             write(file)
             file.flush()
             os.fsync(file.fileno())
             os.chmod(file.name, 0o666 & ~current_umask())
-        except BaseException:
-            try:
-                file.close()  # may fail again (a full disk): the file goes all the same
-            finally:
-                os.unlink(file.name)
-            raise
-    os.replace(file.name, path)
+        os.replace(file.name, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(file.name)
+        raise
     return path
 
 

@@ -47,6 +47,16 @@ def finalized(add_arm, *args):
 
 
 @pytest.fixture(scope="session")
+def client():
+    """One local Dask cluster of two worker processes for the session's sweeps (a pytest
+    worker's): starting one costs seconds, and its workers' compiled kernels are reused."""
+    from dask.distributed import Client, LocalCluster
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster, Client(cluster) as dask_client:
+        yield dask_client
+
+
+@pytest.fixture(scope="session")
 def spherical():
     """The textbook's spherical RRP arm: (plant, arm)."""
     return finalized(add_spherical_arm)

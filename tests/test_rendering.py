@@ -1,5 +1,8 @@
 """The rendered camera: sub-pixel agreement with the camera model, the half-pixel correction,
+the GL and VTK engines against each other and the fallback from one to the other,
 depth, mounting on a registered frame and on a plant body, image noise, configuration."""
+
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -14,8 +17,9 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.sensors import ImageRgba8U
 
+from cameras import display, rendering
 from cameras.config import CameraConfig, to_camera_info
-from cameras.rendering import (VTK_CENTROID_OFFSET_PX, ColorImageNoise, add_rendered_camera,
+from cameras.rendering import (CENTROID_OFFSET_PX, ColorImageNoise, add_rendered_camera,
                                connect_to_extractor, render_camera_info)
 from cameras.targets import TargetBoardConfig, add_target_board
 from ibvs.camera import PinholeCamera
@@ -94,8 +98,14 @@ class Scene:
 
 
 @pytest.fixture(scope="module")
-def scene():
-    return Scene(RENDERED)
+def scenes():
+    """The scene in each engine."""
+    return {name: Scene(replace(RENDERED, renderer=name)) for name in ("gl", "vtk")}
+
+
+@pytest.fixture(scope="module")
+def scene(scenes):
+    return scenes["gl"]
 
 
 def orbit(tilt_deg, roll_deg=0.0, offset=(0.0, 0.0)):
@@ -130,16 +140,61 @@ def test_tilted_45_degrees_centroids_within_0_3_pixel(scene):
     assert rms(errors) < 0.3, errors
 
 
-def test_the_vtk_half_pixel_offset_is_still_what_we_correct_for(scene):
-    """Against the projection through the K that RenderEngineVtk was given, the rendered
-    centroids sit at VTK_CENTROID_OFFSET_PX. If Drake fixes the half pixel, this fails."""
+@pytest.mark.parametrize("renderer", ["gl", "vtk"])
+def test_the_half_pixel_offset_is_still_what_we_correct_for(renderer, scenes):
+    """Against the projection through the K that the engine was given, the rendered centroids
+    sit at CENTROID_OFFSET_PX, in both engines. If Drake fixes the half pixel, this fails."""
+    scene = scenes[renderer]
     X_TC = orbit(0.0, offset=(0.01, 0.02))
     blobs = detect_blobs(to_gray(scene.color(X_TC).data), 100, 12, 10000)
     render_K = PinholeCamera.from_camera_info(render_camera_info(scene.model))
     exact = render_K.project(scene.points_C(X_TC))
     nearest = np.argmin(np.linalg.norm(blobs.centroids[:, None] - exact[None], axis=2), axis=0)
     offset = (blobs.centroids[nearest] - exact).mean(axis=0)
-    np.testing.assert_allclose(offset, VTK_CENTROID_OFFSET_PX, atol=0.05)
+    np.testing.assert_allclose(offset, CENTROID_OFFSET_PX, atol=0.05)
+
+
+@pytest.mark.parametrize("tilt_deg, roll_deg", [(0.0, 7.0), (30.0, -20.0), (50.0, 110.0)])
+def test_gl_and_vtk_draw_the_same_image(scenes, tilt_deg, roll_deg):
+    """The two engines' images of one scene: under one grey level apart on average, and the
+    dot centroids the extractor finds in each within 0.05 px of each other."""
+    X_TC = orbit(tilt_deg, roll_deg, offset=(0.02, -0.01))
+    gl, vtk = (scenes[name].color(X_TC).data[:, :, :3].astype(float) for name in ("gl", "vtk"))
+    assert np.abs(gl - vtk).mean() < 1.0
+    (gl_status, gl_errors, _), (vtk_status, vtk_errors, _) = (
+        centroid_errors(scenes[name], X_TC) for name in ("gl", "vtk"))
+    assert gl_status == vtk_status == ExtractorStatus.OK
+    np.testing.assert_allclose(gl_errors, vtk_errors, atol=0.05)
+
+
+@pytest.mark.parametrize("edge_features, engine", [(False, "RenderEngineGl"),
+                                                  (True, "RenderEngineVtk")])
+def test_auto_draws_dots_with_gl_and_edges_with_vtk(edge_features, engine):
+    builder = DiagramBuilder()
+    _, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
+    add_rendered_camera(builder, scene_graph, RENDERED, scene_graph.world_frame_id(),
+                        RigidTransform(), PERIOD, False, edge_features=edge_features)
+    assert RENDERED.renderer == "auto"
+    assert scene_graph.GetRendererTypeName(RENDERED.renderer_name).endswith(engine)
+
+
+def test_gl_where_it_cannot_run_falls_back_to_vtk_saying_so(monkeypatch, caplog):
+    """No X display and no Xvfb: the engine is VTK, and one warning names the field."""
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.setattr(display.shutil, "which", lambda name: None)
+    rendering.gl_problem.cache_clear()
+    rendering.display_problem.cache_clear()
+    try:
+        builder = DiagramBuilder()
+        _, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
+        scene_graph.AddRenderer("fallback", rendering.make_render_engine("gl"))
+        scene_graph.AddRenderer("again", rendering.make_render_engine("gl"))
+    finally:
+        rendering.gl_problem.cache_clear()
+        rendering.display_problem.cache_clear()
+    assert scene_graph.GetRendererTypeName("fallback").endswith("RenderEngineVtk")
+    warnings = [r.getMessage() for r in caplog.records if "camera.renderer" in r.getMessage()]
+    assert len(warnings) == 1 and "xvfb" in warnings[0] and "vtk" in warnings[0], warnings
 
 
 def test_correspondence_survives_a_170_degree_roll(scene):
@@ -267,7 +322,7 @@ def test_fov_gives_square_pixels_and_centred_principal_point():
     ("fx", 0.0), ("fy", -1.0), ("cx", 700.0), ("cy", -3.0), ("fov_y_deg", 180.0),
     ("clipping_near", 0.0), ("clipping_far", 0.001), ("depth_min", 0.001),
     ("depth_max", 20.0), ("noise_stddev", -1.0), ("width", 0), ("skew", 1.0),
-    ("kind", "fisheye")])
+    ("kind", "fisheye"), ("renderer", "opengl")])
 def test_bad_configuration_names_the_field(field, value):
     config = CameraConfig(**{"kind": "rendered", field: value})
     with pytest.raises(ValueError, match=f"^{field}: "):

@@ -42,14 +42,6 @@ def write(tmp_path: Path, text: str, name: str = "poses.yaml") -> Path:
     return path
 
 
-@pytest.fixture(scope="module")
-def client():
-    from dask.distributed import Client, LocalCluster
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                      dashboard_address=None) as cluster, Client(cluster) as dask_client:
-        yield dask_client
-
-
 def one_at_a_time(plan, run_spec) -> dict:
     """The run's metrics from the Drake diagram, from its template and values."""
     scenario = apply_values(plan.templates[run_spec.template].scenario(), run_spec.values)

@@ -40,14 +40,6 @@ seed: 3
 TIMES = ("wall_time_s",)
 
 
-@pytest.fixture(scope="module")
-def client():
-    from dask.distributed import Client, LocalCluster
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                      dashboard_address=None) as cluster, Client(cluster) as dask_client:
-        yield dask_client
-
-
 def spec_of(tmp_path: Path, text: str, name: str = "s.yaml"):
     path = tmp_path / name
     path.write_text(text)

@@ -9,7 +9,7 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.framework import DiagramBuilder
 
-from cameras.targets import (BOARD_RECESS, DOT_THICKNESS, TargetBoardConfig, add_target_board,
+from cameras.targets import (BOARD_GAP, DOT_THICKNESS, TargetBoardConfig, add_target_board,
                              target_board_sdf)
 from diagrams.scenarios.free_camera import FreeCameraScenario
 from diagrams.scenarios.registry import load_scenario
@@ -71,8 +71,8 @@ def test_board_geometry_in_the_target_frame():
         front_face = X_TG.translation() - [0.0, 0.0, shape.length() / 2]
         np.testing.assert_allclose(front_face, p_TP, atol=1e-12)  # the dot centre, on z = 0
     box, X_TB = shapes["board"]
-    assert X_TB.translation()[2] - box.height() / 2 == pytest.approx(BOARD_RECESS)  # behind
-    assert DOT_THICKNESS > BOARD_RECESS  # the dots reach into the board: no gap to see through
+    assert X_TB.translation()[2] - box.height() / 2 == pytest.approx(BOARD_GAP)  # behind
+    assert DOT_THICKNESS < BOARD_GAP  # thin discs before the board: around them, its face
 
 
 def test_loads_next_to_a_robot_arm():

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import os
 import re
+import signal
 import sys
 
 # Every command: the module that adds it (its ``add_commands(subparsers)`` adds all of that
@@ -173,6 +174,7 @@ def main(argv: list[str] | None = None) -> int:
     # This module imports little at its top, so that a Ctrl-C an instant after the command
     # starts lands here, in the try, and not in an import before it (a traceback).
     argv = list(sys.argv[1:] if argv is None else argv)
+    sys.unraisablehook = interrupts_kept(sys.unraisablehook)
     try:
         from diagrams.outputs.console import configure_logging
         if not argv or argv[0].startswith("-") and argv[0] not in ("-h", "--help", "--version"):
@@ -200,6 +202,24 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print("ibvs-sim: interrupted", file=sys.stderr)
         return 130
+
+
+def interrupts_kept(hook):
+    """``sys.unraisablehook`` that re-raises a Ctrl-C which Python had to drop because it landed
+    in a C callback (llvmlite's, while numba loads its cache: "Exception ignored"), so that it
+    interrupts the command once back in Python; other unraisables go to ``hook``."""
+    if getattr(hook, "keeps_interrupts", False):
+        return hook
+
+    def keep(unraisable):
+        if unraisable.exc_type is not None and issubclass(unraisable.exc_type,
+                                                           KeyboardInterrupt):
+            signal.raise_signal(signal.SIGINT)
+        else:
+            hook(unraisable)
+
+    keep.keeps_interrupts = True
+    return keep
 
 
 def interrupted(error: BaseException | None) -> bool:

@@ -11,6 +11,7 @@ printed), 2 on bad input.
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 
 from cameras.config import CAMERA_KINDS
@@ -214,6 +215,8 @@ def report_run(args, result: RunResult, out: Path | None, hooks=()) -> int:
     if getattr(args, "meshcat_wait", False):
         from diagrams.outputs.meshcat import MeshcatView
         next(hook for hook in hooks if isinstance(hook, MeshcatView)).wait()
+    if result.metrics["status"] == "interrupted":  # as a Ctrl-C outside the run says it
+        print("ibvs-sim: interrupted", file=sys.stderr)
     return exit_status(result.metrics["status"])
 
 

@@ -24,6 +24,7 @@ import math
 import zipfile
 from pathlib import Path
 
+import matplotlib
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
@@ -165,12 +166,15 @@ def draw_figures(series: dict, metrics: dict) -> dict[str, Figure]:
     series = time_first(series)
     if len(series.get("t", ())) == 0:
         return figures
-    for stem, keys, draw in FIGURES:
-        if all(key in series for key in keys):
-            figure = agg_figure((FIGURE_SIZE_PX[0] / DPI, FIGURE_SIZE_PX[1] / DPI), dpi=DPI)
-            set_margins(figure)
-            draw(figure, series, metrics)
-            figures[stem] = figure
+    # Titles at a fixed height: placing them clear of top tick labels (there are none) took a
+    # third of the drawing.
+    with matplotlib.rc_context({"axes.titley": 1.0}):
+        for stem, keys, draw in FIGURES:
+            if all(key in series for key in keys):
+                figure = agg_figure((FIGURE_SIZE_PX[0] / DPI, FIGURE_SIZE_PX[1] / DPI), dpi=DPI)
+                set_margins(figure)
+                draw(figure, series, metrics)
+                figures[stem] = figure
     return figures
 
 
