@@ -2,7 +2,12 @@
 the GL and VTK engines against each other and the fallback from one to the other,
 depth, mounting on a registered frame and on a plant body, image noise, configuration."""
 
+import json
+import os
+import subprocess
+import sys
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -349,3 +354,20 @@ def test_image_noise_is_gaussian_and_reproducible():
     assert np.any(first != later)
     assert np.std(first[:, :, :3] - 128) == pytest.approx(8.0, rel=0.1)
     assert np.all(first[:, :, 3] == 128)  # alpha is left alone
+
+
+@pytest.mark.slow
+def test_a_machine_without_xvfb_runs_the_main_job_with_vtk_and_one_warning(tmp_path):
+    """No DISPLAY and no Xvfb on the PATH: the run renders with VTK through EGL (in a process
+    where GL never ran) and says why once."""
+    bin_dir = Path(sys.executable).parent
+    environment = {key: value for key, value in os.environ.items() if key != "DISPLAY"}
+    done = subprocess.run(
+        [str(bin_dir / "ibvs-sim"), "eye-in-hand", "--max-time", "0.2", "--no-report", "--out",
+         str(tmp_path / "run")], env=environment | {"PATH": str(bin_dir)}, capture_output=True,
+        text=True, timeout=300)
+    assert done.returncode == 1, done.stderr  # stopped at its --max-time
+    warnings = [line for line in done.stderr.splitlines() if "camera.renderer" in line]
+    assert len(warnings) == 1 and "rendering with vtk" in warnings[0], done.stderr
+    metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    assert metrics["status"] == "max_time" and metrics["frames_rendered"] >= 5
