@@ -16,6 +16,10 @@ The case is ViSP's tutorial-ibvs-4pts (the built-in scenario `visp-4pts`), run t
   headless OpenCV here): `$MVTB_PYTHON`, or `.venv-mvtb/bin/python` (`make mvtb-venv` makes
   it). Left out, with a note, when that Python is missing.
 - mvtb_over_diagram: how many times faster a diagram sample is than an MVTB step.
+- pydrake_floor_us: what pydrake itself costs per sample, measured on Python systems that do
+  nothing: ``per_system`` (one more periodic Python system: its update and one output read
+  by the next) and ``one_system`` (a diagram of one, the Simulator's step included). Against
+  diagram_us_per_sample, it says how much of a sample is our Python and how much pydrake's.
 """
 
 import json
@@ -58,6 +62,42 @@ def diagram_sample_microseconds(scenario) -> tuple[float, dict]:
     return metrics["wall_time_s"] / samples * 1e6, metrics
 
 
+def pydrake_floor_us(samples: int = 2000, period: float = 0.04) -> dict:
+    """Microseconds per sample of chains of 0 and 4 Python systems that do nothing but a
+    periodic discrete update reading the previous system's output (pydrake's own cost)."""
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
+
+    class Idle(LeafSystem):
+        def __init__(self, chained: bool):
+            super().__init__()
+            self.DeclareDiscreteState(6)
+            self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+            self.DeclareVectorOutputPort("y", 6, self._output)
+            self.input = self.DeclareVectorInputPort("u", 6) if chained else None
+
+        def _update(self, context, state):
+            if self.input is not None:
+                state.set_value(0, self.input.Eval(context))
+
+        def _output(self, context, output: BasicVector):
+            output.SetFromVector(context.get_discrete_state_vector().value())
+
+    def per_sample(count: int) -> float:
+        builder = DiagramBuilder()
+        systems = [builder.AddSystem(Idle(chained=i > 0)) for i in range(max(count, 1))]
+        for first, second in zip(systems, systems[1:]):
+            builder.Connect(first.get_output_port(), second.input)
+        simulator = Simulator(builder.Build())
+        simulator.Initialize()
+        start = timeit.default_timer()
+        simulator.AdvanceTo(samples * period)
+        return (timeit.default_timer() - start) / samples * 1e6
+
+    one, five = per_sample(1), per_sample(5)
+    return {"per_system": round((five - one) / 4, 2), "one_system": round(one, 2)}
+
+
 def mvtb() -> dict:
     if not MVTB_PYTHON.exists():
         return {"note": f"no MVTB Python at {MVTB_PYTHON}: run `make mvtb-venv`"}
@@ -89,6 +129,7 @@ def main():
         "diagram_iterations": metrics["iterations"],
         "diagram_final_error_norm": metrics["final_error_norm"],
         "mvtb": peer,
+        "pydrake_floor_us": pydrake_floor_us(),
     }
     if "us_per_step" in peer:
         result["mvtb_over_diagram"] = round(peer["us_per_step"] / diagram_us, 2)
