@@ -40,6 +40,7 @@ from ibvs.files import cache_dir
 from ibvs.validation import FieldError, fields_of
 
 MIN_VIEWS = 3  # cv2.calibrateCamera's least for K and the distortion
+MAX_VIEWS = 200  # a sanity bound: each view is rendered and searched (about 0.2 s)
 MAX_TILT_DEG = 30.0
 MAX_ROLL_DEG = 30.0
 EDGE_MARGIN_PX = 12  # every corner this far inside the image
@@ -68,7 +69,7 @@ def calibration_folder(config: CameraConfig, calibration: SimulatedCalibration) 
     """The folder of `calibrate`'s files for the camera of ``config`` calibrated as
     ``calibration`` says, in the cache (calibrated there the first time; processes that race
     keep the first folder written)."""
-    calibration.validate(MIN_VIEWS, tuple(BOARDS))
+    calibration.validate(MIN_VIEWS, MAX_VIEWS, tuple(BOARDS))
     board = BOARDS[calibration.board]
     camera = replace(config, kind="rendered", bounded_image=True, latency=0.0,
                      noise_stddev=float(calibration.noise_stddev),
@@ -205,6 +206,8 @@ def calibrate(config: CameraConfig, views: int, out: Path, seed: int = 0,
     board.validate()
     if views < MIN_VIEWS:
         raise FieldError("--views", f"must be at least {MIN_VIEWS} (got {views})")
+    if views > MAX_VIEWS:
+        raise FieldError("--views", f"must be at most {MAX_VIEWS} (got {views})")
     truth = true_intrinsics(config)
     poses = view_poses(truth, board, views, seed)
     if len(poses) < views:

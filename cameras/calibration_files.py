@@ -13,6 +13,7 @@ import cv2
 import numpy as np
 import yaml
 
+from ibvs.files import read_text_file
 from ibvs.validation import FieldError
 
 
@@ -61,12 +62,9 @@ def read_intrinsics(path: Path, field: str) -> Intrinsics:
     that cannot be read or lacks a key raises a FieldError naming ``field``, the file and the
     key."""
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as error:
-        raise FieldError(field, f"cannot read {path} ({error.strerror})") from None
+    text = read_text_file(path, field)
     if text.lstrip().startswith("%YAML"):  # OpenCV's FileStorage
-        return _read_opencv(path, field)
+        return _read_opencv(text, path, field)
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as error:
@@ -105,47 +103,48 @@ def read_hand_eye(path: Path, field: str) -> tuple[np.ndarray, np.ndarray]:
     """(R, t) of a ``hand_eye.yaml``; a file that cannot be read, lacks a key or whose R is
     not a rotation raises a FieldError naming ``field``, the file and the key."""
     path = Path(path)
-    if not path.is_file():
-        raise FieldError(field, f"cannot read {path} (no such file)")
-    node = _storage_reader(path, field)
-    try:
-        R = _array(node("R").mat(), (3, 3), path, "R", field)
-        t = _array(node("t").mat(), (3, 1), path, "t", field).ravel()
-    finally:
-        node.storage.release()
+
+    def read(node):
+        return (_array(node("R").mat(), (3, 3), path, "R", field),
+                _array(node("t").mat(), (3, 1), path, "t", field).ravel())
+
+    R, t = _read_storage(read_text_file(path, field), path, field, read)
     if not (np.allclose(R.T @ R, np.eye(3), atol=1e-6) and np.linalg.det(R) > 0):
         raise FieldError(field, f"{path}: R must be a rotation matrix")
     return R, t
 
 
-def _storage_reader(path: Path, field: str):
-    """A function from a key to its FileStorage node in ``path`` (a missing key raises a
-    FieldError naming ``field``, the file and the key); its ``storage`` to release."""
-    try:
-        storage = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
-    except cv2.error:
-        raise FieldError(field, f"{path} is not an OpenCV FileStorage file") from None
-
+def _read_storage(text: str, path: Path, field: str, read):
+    """``read(node)`` on the OpenCV FileStorage ``text`` of the file ``path``, where
+    ``node(key)`` is the key's node (a missing key raises a FieldError naming ``field``, the
+    file and the key). OpenCV's own errors on a damaged file (a SystemError when truncated or
+    mis-indented, a cv2.error when a node is not what is read from it) are a FieldError."""
     def node(key):
         entry = storage.getNode(key)
         if entry.empty():
             raise FieldError(field, f"{path} lacks {key}")
         return entry
 
-    node.storage = storage
-    return node
-
-
-def _read_opencv(path: Path, field: str) -> Intrinsics:
-    node = _storage_reader(path, field)
+    storage = None
     try:
+        storage = cv2.FileStorage(text, cv2.FILE_STORAGE_READ | cv2.FILE_STORAGE_MEMORY)
+        return read(node)
+    except (cv2.error, SystemError):
+        raise FieldError(field, f"{path} is not an OpenCV FileStorage file") from None
+    finally:
+        if storage is not None:
+            storage.release()
+
+
+def _read_opencv(text: str, path: Path, field: str) -> Intrinsics:
+    def read(node):
         K = _array(node("camera_matrix").mat(), (3, 3), path, "camera_matrix", field)
         distortion = _array(node("distortion_coefficients").mat(), None, path,
                             "distortion_coefficients", field)
-        size = (int(node("image_width").real()), int(node("image_height").real()))
-    finally:
-        node.storage.release()
-    return Intrinsics(K, _five(distortion), size)
+        return Intrinsics(K, _five(distortion), (int(node("image_width").real()),
+                                                 int(node("image_height").real())))
+
+    return _read_storage(text, path, field, read)
 
 
 def _array(values, shape, path: Path, key: str, field: str) -> np.ndarray:

@@ -127,7 +127,7 @@ class SimulatedCalibration:
     seed: int = 0
     board: str = "chessboard"
 
-    def validate(self, least_views: int, boards: tuple[str, ...]) -> None:
+    def validate(self, least_views: int, most_views: int, boards: tuple[str, ...]) -> None:
         require_choice("board", self.board, boards)
         for name in ("views", "seed"):
             value = getattr(self, name)
@@ -135,6 +135,8 @@ class SimulatedCalibration:
                 raise FieldError(name, f"must be an integer (got {value})")
         if self.views < least_views:
             raise FieldError("views", f"must be at least {least_views} (got {self.views})")
+        if self.views > most_views:
+            raise FieldError("views", f"must be at most {most_views} (got {self.views})")
         if self.seed < 0:
             raise FieldError("seed", f"must be >= 0 (got {self.seed})")
         require_non_negative("noise_stddev", self.noise_stddev)

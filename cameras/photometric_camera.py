@@ -33,7 +33,7 @@ from cameras.textured_face import face_folder, printed_board_sdf
 from cameras.textures import BUILT_IN
 from ibvs.camera import PinholeCamera
 from ibvs.photometric import MIN_BORDER
-from ibvs.validation import FieldError, require_non_negative
+from ibvs.validation import FieldError, require_at_most, require_non_negative
 
 RECTANGLE_TOLERANCE = 1e-9  # relative: the four points' departure from a rectangle
 BACKGROUND = 0.0  # grey level where no texture is seen
@@ -68,6 +68,11 @@ class PhotometricConfig:
                              f"gradient's reach, in downsampled pixels; got {self.border})")
         require_non_negative("mu", self.mu)
         require_non_negative("blur_px", self.blur_px)
+        # Wider than the downsampled image, a blur leaves a flat image with no gradient to
+        # servo on (and OpenCV's kernel grows with it: 1e6 took 15 GB).
+        require_at_most("blur_px", self.blur_px,
+                        min(camera.width, camera.height) // int(self.downsample),
+                        " px (the downsampled image's shorter side)")
 
     def servoed(self, image: np.ndarray) -> np.ndarray:
         """The image the task servos on: a camera's ``image`` (grey levels) downsampled, then

@@ -38,6 +38,7 @@ METHODS = {"tsai": cv2.CALIB_HAND_EYE_TSAI, "park": cv2.CALIB_HAND_EYE_PARK,
            "horaud": cv2.CALIB_HAND_EYE_HORAUD, "andreff": cv2.CALIB_HAND_EYE_ANDREFF,
            "daniilidis": cv2.CALIB_HAND_EYE_DANIILIDIS}
 MIN_POSES = 3  # calibrateHandEye's least: two motions
+MAX_POSES = 100  # a sanity bound: each posture is solved for, rendered and searched
 JOINT_SPREAD_RAD = 0.3  # each arm joint drawn within this of its initial angle
 BOARD_SPAN = 0.6  # of the image's width, at the initial posture
 FILES = ("hand_eye.yaml", "calibration.json")
@@ -52,6 +53,8 @@ def calibrate_hand_eye(scenario: EyeInHandScenario, poses: int, out: Path, seed:
         raise FieldError("--method", f"must be one of {', '.join(METHODS)} (got {method})")
     if poses < MIN_POSES:
         raise FieldError("--poses", f"must be at least {MIN_POSES} (got {poses})")
+    if poses > MAX_POSES:
+        raise FieldError("--poses", f"must be at most {MAX_POSES} (got {poses})")
     require_non_negative("--joint-noise-deg", joint_noise_deg)
     resolved = scenario.resolve()
     kinematics = MultibodyPlant(0.0)

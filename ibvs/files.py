@@ -1,5 +1,5 @@
 """Files written whole: a reader (another process, a resumed sweep) never sees half of one;
-and where the project keeps its caches."""
+input files read through one reader; and where the project keeps its caches."""
 
 from __future__ import annotations
 
@@ -8,12 +8,35 @@ import os
 import tempfile
 from pathlib import Path
 
+from ibvs.validation import FieldError
+
 
 def cache_dir(name: str) -> Path:
     """The project's cache ``name``: ``$XDG_CACHE_HOME/ibvs/<name>`` (``~/.cache/ibvs/<name>``),
     read from the environment at each call (a test or a worker may set it)."""
     root = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
     return Path(root) / "ibvs" / name
+
+
+def read_text_file(path, field: str) -> str:
+    """The text of the input file ``path``, which the field ``field`` names; a FieldError naming
+    it and the file when the file is missing, not a regular file (a folder, a FIFO, a device:
+    they are never opened, so nothing blocks), binary or not UTF-8."""
+    path = Path(path)
+    if not path.exists():
+        raise FieldError(field, f"no such file (got {path})")
+    if not path.is_file():
+        raise FieldError(field, f"not a file (got {path})")
+    try:
+        data = path.read_bytes()
+    except OSError as error:
+        raise FieldError(field, f"cannot read {path} ({error.strerror})") from None
+    if b"\0" in data:
+        raise FieldError(field, f"a binary file, not text (got {path})")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as error:
+        raise FieldError(field, f"not UTF-8 text at byte {error.start} (got {path})") from None
 
 
 def write_atomically(path, write) -> Path:

@@ -5,6 +5,8 @@ camera projects the board's; the files are OpenCV's FileStorage and ROS's camera
 back by OpenCV and by us; bad input is one line naming the option or the file's key."""
 
 import json
+import os
+import threading
 
 import cv2
 import numpy as np
@@ -139,10 +141,13 @@ def test_a_file_without_what_it_needs_is_named_with_the_key(tmp_path, text, mess
     assert str(error.value).startswith(f"controller.intrinsics.file: {path}")
 
 
-def test_too_few_views_are_refused_naming_the_option(tmp_path, capsys):
-    assert main(["calibrate-camera", "--views", "2", "--out", str(tmp_path / "c")]) == 2
+@pytest.mark.parametrize("views, message", [("2", "--views: must be at least 3 (got 2)"),
+                                            ("100000", "--views: must be at most 200 (got 100000)")])
+def test_too_few_or_too_many_views_are_refused_naming_the_option(tmp_path, capsys, views,
+                                                                  message):
+    assert main(["calibrate-camera", "--views", views, "--out", str(tmp_path / "c")]) == 2
     err = capsys.readouterr().err.strip()
-    assert err.endswith("--views: must be at least 3 (got 2)") and len(err.splitlines()) == 1
+    assert err.endswith(message) and len(err.splitlines()) == 1
 
 
 @pytest.mark.slow  # four runs
@@ -183,7 +188,47 @@ def test_a_calibration_file_and_error_fields_together_are_refused(tmp_path, caps
         capsys.readouterr().err
     assert main(["free-camera", "--scenario-text", yaml.safe_dump(
         {"controller": {"intrinsics": {"file": str(tmp_path / "none.yaml")}}}), "-q"]) == 2
-    assert "controller.intrinsics.file: cannot read" in capsys.readouterr().err
+    assert "controller.intrinsics.file: no such file" in capsys.readouterr().err
+
+
+def damaged_calibration_file(folder, damage: str):
+    """A calibration file damaged as ``damage`` says: a FIFO (which blocks whoever opens it), a
+    truncated or mis-indented OpenCV FileStorage, a binary file."""
+    path = folder / f"{damage}.yaml"
+    if damage == "fifo":
+        os.mkfifo(path)
+    elif damage == "binary":
+        path.write_bytes(b"%YAML:1.0\n\0\xfb\x01")
+    else:
+        whole = "%YAML:1.0\n---\nR: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n"
+        path.write_text(whole[:30] if damage == "truncated" else whole.replace("   rows", "rows"))
+    return path
+
+
+@pytest.mark.parametrize("damage", ["fifo", "truncated", "mis-indented", "binary"])
+@pytest.mark.parametrize("command, field", [
+    ("free-camera", "controller.intrinsics.file"),
+    ("eye-in-hand", "controller.camera_mount.file")])
+def test_a_damaged_calibration_file_is_one_line_naming_its_field(tmp_path, capsys, damage,
+                                                                  command, field):
+    path = damaged_calibration_file(tmp_path, damage)
+    section, key = field.rsplit(".", 1)
+    text = yaml.safe_dump({"controller": {section.split(".")[1]: {key: str(path)}}})
+    status = []
+
+    def run():
+        try:
+            status.append(main([command, "--camera", "synthetic", "--scenario-text", text, "-q",
+                                "--max-time", "0.1", "--out", str(tmp_path / "run")]))
+        except BaseException as error:  # noqa: BLE001 -- shown by the assertion
+            status.append(error)
+
+    worker = threading.Thread(target=run, daemon=True)  # a read that blocks fails the test
+    worker.start()
+    worker.join(60)
+    assert status == [2], status or f"{damage}: still reading after 60 s"
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"ibvs-sim: error: {field}: ") and len(err.splitlines()) == 1, err
 
 
 @pytest.mark.slow  # fifteen rendered postures each
@@ -221,6 +266,7 @@ def test_encoder_noise_costs_the_hand_eye_estimate(tmp_path):
 
 @pytest.mark.parametrize("arguments, message", [
     (["--poses", "2"], "--poses: must be at least 3 (got 2)"),
+    (["--poses", "100000"], "--poses: must be at most 100 (got 100000)"),
     (["--method", "zhang"], "invalid choice: 'zhang'"),
 ])
 def test_bad_hand_eye_input_is_one_line(tmp_path, capsys, arguments, message):
@@ -372,6 +418,8 @@ def test_calibration_error_moves_the_pose_laws_endpoint_and_not_ibvs(views, nois
 
 @pytest.mark.parametrize("calibration, message", [
     ({"views": 2}, "controller.intrinsics.calibration.views: must be at least 3 (got 2)"),
+    ({"views": 100000},
+     "controller.intrinsics.calibration.views: must be at most 200 (got 100000)"),
     ({"views": 4, "noise_stddev": -1.0},
      "controller.intrinsics.calibration.noise_stddev: must be >= 0"),
     ({"views": 4.5}, "controller.intrinsics.calibration.views: must be an integer"),

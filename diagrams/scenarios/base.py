@@ -17,7 +17,8 @@ from pydrake.math import RollPitchYaw, RotationMatrix
 from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 
 from cameras.calibration_files import read_hand_eye
-from diagrams.scenarios.checks import check_yaml, read_text
+from diagrams.scenarios.checks import check_yaml
+from ibvs.files import read_text_file
 from ibvs.validation import FieldError, require_at_most, require_choice, require_non_negative, require_positive
 
 
@@ -57,7 +58,7 @@ def merge_yaml(scenario: Scenario, text: str | None = None, filename: str | Path
     it (a new object). Raises ValueError naming the field (or the source) and the problem."""
     source = str(filename) if filename is not None else origin
     if filename is not None:
-        text = read_text(Path(filename), origin)
+        text = read_text_file(Path(filename), origin)
     text = with_mount_file_read(undotted(text, source))
     check_yaml(type(scenario), text, source)
     try:

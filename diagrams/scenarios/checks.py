@@ -11,7 +11,6 @@ import dataclasses
 import math
 import types
 import typing
-from pathlib import Path
 
 import yaml
 from pydrake.common.schema import Transform
@@ -21,22 +20,6 @@ ROTATION_TAGS = {"!Rpy": {"deg"}, "!AngleAxis": {"angle_deg", "axis"}}
 RANDOM_TAGS = ("!Uniform", "!UniformVector", "!Gaussian", "!GaussianVector", "!Deterministic",
                "!DeterministicVector")
 MAX_SHOWN = 60  # characters of a bad value shown in a message
-
-
-def read_text(path: Path, name: str = "--config") -> str:
-    """A scenario file's text; a ValueError naming ``name`` and the file when it is missing, a
-    folder, binary or not UTF-8."""
-    if not path.exists():
-        raise FieldError(f"{name}", f"no such file (got {path})")
-    if not path.is_file():
-        raise FieldError(f"{name}", f"not a file (got {path})")
-    data = path.read_bytes()
-    if b"\0" in data:
-        raise FieldError(f"{name}", f"a binary file, not YAML (got {path})")
-    try:
-        return data.decode("utf-8")
-    except UnicodeDecodeError as error:
-        raise FieldError(f"{name}", f"not UTF-8 text at byte {error.start} (got {path})") from None
 
 
 def check_yaml(schema: type, text: str, source: str) -> None:

@@ -13,7 +13,7 @@ from typing import Callable
 import yaml
 
 from diagrams.scenarios.base import Scenario, merge_yaml, overrides_yaml
-from diagrams.scenarios.checks import read_text
+from ibvs.files import read_text_file
 from diagrams.scenarios.example_7_5 import Example75Scenario, build_example_7_5
 from diagrams.scenarios.eye_in_hand import EyeInHandScenario, build_eye_in_hand
 from diagrams.scenarios.free_camera import FreeCameraScenario, build_free_camera
@@ -84,7 +84,7 @@ def load_scenario(name: str, config=None, scenario_text: str | None = None,
     kind = KINDS[builtin_kind(name)]
     scenario = merge_yaml(kind.schema(), filename=builtin_scenarios()[name])
     if config is not None:
-        given = kind_field(read_text(Path(config), "--config"))
+        given = kind_field(read_text_file(Path(config), "--config"))
         if given is not None and given != kind.name:
             article = "an" if given[:1] in "aeiou" else "a"
             raise FieldError("--config", f"{config} is {article} {given} scenario, which "

@@ -30,7 +30,7 @@ from pydrake.common.eigen_geometry import Quaternion
 from diagrams.outputs.console import progress_bar
 from diagrams.outputs.keys import RUN_ROW
 from diagrams.scenarios.base import merge_yaml, scenario_yaml
-from diagrams.scenarios.checks import read_text
+from ibvs.files import read_text_file
 from diagrams.scenarios.registry import builtin_scenarios, load_scenario
 from diagrams.sweep.engines import ENGINES, batch_gap
 from diagrams.sweep.overrides import Template, apply_values
@@ -123,7 +123,7 @@ class SweepSpec:
         """The base: ``base``, or the mapping read from ``base_file``."""
         if not self.base_file:
             return self.base
-        base = load_yaml(read_text(self.folder / self.base_file, "base_file"), "base_file")
+        base = load_yaml(read_text_file(self.folder / self.base_file, "base_file"), "base_file")
         base = {} if base is None else base
         if not isinstance(base, dict):
             raise FieldError("base_file", f"{self.base_file} must hold a mapping of fields")
@@ -154,7 +154,7 @@ def load_sweep(source: str | Path) -> SweepSpec:
     """The sweep of the file ``source`` (or of the built-in sweep of that name). Raises
     ValueError naming the field and what it allows."""
     path = builtin_sweeps().get(str(source), Path(source))
-    data = load_yaml(read_text(path, "sweep"), str(path))
+    data = load_yaml(read_text_file(path, "sweep"), str(path))
     data = {} if data is None else data
     if not isinstance(data, dict):
         raise FieldError(f"{path}", f"a sweep file is a mapping of {', '.join(FIELDS)}")
