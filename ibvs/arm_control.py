@@ -15,6 +15,7 @@ from typing import Optional
 import numpy as np
 from numba import njit
 
+from ibvs.ibvs_law import MAX_GAIN
 from ibvs.small_matrices import null_space_projector, svd_solve, thin_svd
 from ibvs.validation import (FieldError, fields_of, require_at_most, require_choice,
                              require_non_negative, require_positive)
@@ -153,6 +154,7 @@ class ArmControl:
             if secondary.posture is not None:
                 with fields_of("posture"):
                     require_positive("gain", secondary.posture.gain)
+                    require_at_most("gain", secondary.posture.gain, MAX_GAIN, " /s")
 
 
 @njit(cache=True)

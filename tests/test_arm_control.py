@@ -228,6 +228,11 @@ def test_the_projections_keep_the_task():
      "arm_control.secondary.joint_limit_avoidance.gain: must be > 0"),
     ({"joint_limit_margin_deg": 6.0}, "arm_control.joint_limit_margin_deg: must leave a range"),
     ({"solver": "damped", "form": "direct"}, "arm_control.solver: must be pseudo-inverse"),
+    ({"secondary": {"posture": {"gain": 1.0e12}}},
+     "arm_control.secondary.posture.gain: must be at most 10000 /s (got 1e+12)"),
+    ({"secondary": {"posture": {"q": [-0.5, -0.15, 0.5, 0.0, 0.0, 0.0, 9.0]}}},
+     "arm_control.secondary.posture.q[6]: must be within the joint's limits [-0.1, 0.1] "
+     "(got 9)"),
 ])
 def test_bad_arm_control_is_one_line_naming_the_field(redundant, change, message, capsys,
                                                       tmp_path):

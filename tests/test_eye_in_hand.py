@@ -149,6 +149,7 @@ def test_a_joint_limit_that_stops_the_motion_ends_the_run():
     ("q0_deg", [0.0, 0, 0, 0, 0, 400.0], r"q0_deg\[5\]: must be within the position limits"),
     ("joint_position_limits_deg", [[0, 1]], "joint_position_limits_deg: must have 6 pairs"),
     ("plant_time_step", 0.003, "controller.period: must be a whole number of plant_time_step"),
+    ("smoothing_time", 1.0e6, "smoothing_time: must be at most 10 s"),
 ])
 def test_bad_arm_settings_name_the_field(field, value, message):
     from diagrams.scenarios.eye_in_hand import build_eye_in_hand

@@ -47,6 +47,7 @@ KIND = "eye-in-hand"
 CAMERA_PLACEMENTS = ("eye-in-hand", "eye-to-hand")
 # Below this a run crawls (0.2 s simulated at 1e-7 took 235 s): a sanity limit, not physics.
 MIN_PLANT_TIME_STEP = 1e-5
+MAX_SMOOTHING_TIME = 10.0  # s: a sanity bound on the joint reference filter's time constant
 EYE_IN_HAND_CONTROLLERS = JOINT_CONTROLLERS + ("computed-torque-reference",)
 # The main job's posture of the built-in arm (deg): the camera at the desired pose composed with
 # a rotation of 60 degrees about the optical axis and an offset of (0.05, -0.02, -0.12) m (found
@@ -138,6 +139,7 @@ class EyeInHandScenario(IbvsScenario):
         require_at_most("joint_bandwidth", self.joint_bandwidth, 1e4, " rad/s")
         arm_control = self.effective_arm_control()
         require_positive("smoothing_time", self.smoothing_time)
+        require_at_most("smoothing_time", self.smoothing_time, MAX_SMOOTHING_TIME, " s")
         require_positive("plant_time_step", self.plant_time_step)
         if not MIN_PLANT_TIME_STEP <= self.plant_time_step <= self.controller.period:
             raise FieldError("plant_time_step", f"must be in [{MIN_PLANT_TIME_STEP:g}, "

@@ -254,6 +254,12 @@ class CameraTwistToJointTrajectory(LeafSystem):
                 raise FieldError("arm_control.secondary.posture.q", f"must have "
                                  f"{np.count_nonzero(free)} entries, one per arm joint (got "
                                  f"{q.size})")
+            lower, upper = self.q_lower[free], self.q_upper[free]
+            outside = np.flatnonzero((q < lower) | (q > upper))
+            if outside.size:
+                i = outside[0]
+                raise FieldError(f"arm_control.secondary.posture.q[{i}]", f"must be within the "
+                                 f"joint's limits [{lower[i]:g}, {upper[i]:g}] (got {q[i]:g})")
             target[free] = q
         return target
 
