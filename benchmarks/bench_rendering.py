@@ -2,9 +2,10 @@
 
 Per resolution (4 dots, camera 0.75 m from the board, tilted 20 degrees, rolled 30 degrees):
 
-- render_color_ms: one color frame (RgbdSensor output evaluated at a new time), of the default
-  engine (``camera.renderer: auto``, GL for the dot board); vtk_render_color_ms: the same
-  frame by RenderEngineVtk; gl_speedup: the ratio of the two.
+- render_color_ms: one RenderEngineVtk color frame (RgbdSensor output evaluated at a new
+  time); gl_render_color_ms: the same frame by RenderEngineGl (``camera.renderer: gl``, on
+  its X display; run last, since VTK draws through GLX once GL has run); gl_speedup: the
+  ratio of the two.
 - render_color_depth_ms: one color frame and one depth frame.
 - extract_ms: the extractor's image work per tracked frame (gray, dots, tracking, depths, L),
   as its ``extract_time_s`` counter measures it; extract_update_ms: the whole periodic update
@@ -63,8 +64,7 @@ def board_camera(width: int, height: int, renderer: str, depth: bool):
     add_target_board(plant, TARGET, POINTS, RigidTransform())
     plant.Finalize()
     camera = add_rendered_camera(builder, scene_graph, config, scene_graph.world_frame_id(),
-                                 camera_pose_in_target(), 1.0 / 30.0, depth=depth,
-                                 edge_features=False)
+                                 camera_pose_in_target(), 1.0 / 30.0, depth=depth)
     context = builder.Build().CreateDefaultContext()
     sensor_context = camera.sensor.GetMyContextFromRoot(context)
     clock = iter(range(1, 10**9))
@@ -77,7 +77,7 @@ def board_camera(width: int, height: int, renderer: str, depth: bool):
 
 
 def bench(width: int, height: int) -> dict:
-    camera, render = board_camera(width, height, "auto", depth=True)
+    camera, render = board_camera(width, height, "vtk", depth=True)
     color_ms = per_call_ms(lambda: render([camera.color_image]))
     color_depth_ms = per_call_ms(lambda: render([camera.color_image, camera.depth_image]))
     color, depth = render([camera.color_image, camera.depth_image])
@@ -107,12 +107,8 @@ def bench(width: int, height: int) -> dict:
     tracks = track(blobs, no_tracks(reference), reference, TARGET.relative_dot_areas(len(POINTS)),
                    (width, height), settings.gate_px, settings.area_ratio)
     assert tracks.visible.all(), "the benchmark scene must show every dot"
-    vtk_camera, vtk_render = board_camera(width, height, "vtk", depth=False)
-    vtk_ms = per_call_ms(lambda: vtk_render([vtk_camera.color_image]))
     return {
         "render_color_ms": round(color_ms, 3),
-        "vtk_render_color_ms": round(vtk_ms, 3),
-        "gl_speedup": round(vtk_ms / color_ms, 2),
         "render_color_depth_ms": round(color_depth_ms, 3),
         "extract_ms": round(extract_s / frames * 1e3, 3),
         "extract_update_ms": round(update_ms, 3),
@@ -141,10 +137,18 @@ def rendered_loop(width: int, height: int) -> dict:
             "realtime_factor": round(metrics["realtime_factor"], 2)}
 
 
+def gl_frames(width: int, height: int, vtk_ms: float) -> dict:
+    gl_camera, gl_render = board_camera(width, height, "gl", depth=False)
+    gl_ms = per_call_ms(lambda: gl_render([gl_camera.color_image]))
+    return {"gl_render_color_ms": round(gl_ms, 3), "gl_speedup": round(vtk_ms / gl_ms, 2)}
+
+
 def main():
     results = {}
     for w, h in ((640, 480), (320, 240)):
         results[f"{w}x{h}"] = bench(w, h) | {"rendered_loop": rendered_loop(w, h)}
+    for w, h in ((640, 480), (320, 240)):
+        results[f"{w}x{h}"] |= gl_frames(w, h, results[f"{w}x{h}"]["render_color_ms"])
     print(json.dumps(results, indent=2))
 
 

@@ -2,7 +2,7 @@
 
 - `cameras.config`: `CameraConfig`, the one camera configuration (YAML), and `to_camera_info`.
 - `cameras.synthetic`: `SyntheticPointCamera`, the exact projection (the fast stand-in).
-- `cameras.rendering`: `add_rendered_camera` (RgbdSensor + RenderEngineGl or RenderEngineVtk
+- `cameras.rendering`: `add_rendered_camera` (RgbdSensor + RenderEngineVtk or RenderEngineGl
   on any SceneGraph frame), `connect_to_extractor`, the half-pixel correction `CENTROID_OFFSET_PX`,
   `ColorImageNoise`.
 - `cameras.display`: `x_display`, the X display GL renders on (Xvfb when there is none).

@@ -27,7 +27,7 @@ from ibvs.validation import (FieldError, require_at_most, require_choice,
                              require_non_negative, require_positive, shown)
 
 CAMERA_KINDS = ("synthetic", "rendered")
-RENDERERS = ("auto", "gl", "vtk")  # Drake's RenderEngineGl (fast; an X display), RenderEngineVtk
+RENDERERS = ("vtk", "gl")  # Drake's RenderEngineVtk, RenderEngineGl (faster; an X display)
 # Sanity limits on the image's sides (px): the renderer's, and the exact projection's.
 MAX_IMAGE_SIDE = {"rendered": 8192, "synthetic": 1_000_000}
 
@@ -42,9 +42,9 @@ class CameraConfig:
     Gaussian noise of ``noise_stddev`` (0-255 levels) from ``noise_seed`` to its color image.
     ``distortion``: the lens's OpenCV coefficients (k1, k2, p1, p2[, k3]); empty = none.
     ``latency``: seconds from taking an image to its measurement reaching the controller.
-    ``renderer``: ``gl`` (Drake's RenderEngineGl, 5-7x faster, on an X display or a virtual one
-    started for it; RenderEngineVtk with a warning where neither can be had), ``vtk``
-    (RenderEngineVtk, anti-aliased) or ``auto``: GL for dots, VTK for edges and textures.
+    ``renderer``: ``vtk`` (Drake's RenderEngineVtk, anti-aliased) or ``gl`` (RenderEngineGl,
+    faster, on an X display or a virtual one started for it; VTK with a warning where neither
+    can be had).
     """
 
     kind: str = "synthetic"
@@ -63,7 +63,7 @@ class CameraConfig:
     clipping_far: float = 10.0
     depth_min: float = 0.05
     depth_max: float = 5.0
-    renderer: str = "auto"
+    renderer: str = "vtk"
     renderer_name: str = "ibvs_renderer"
     distortion: list[float] = field(default_factory=list)
     latency: float = 0.0

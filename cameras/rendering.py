@@ -56,15 +56,14 @@ class RenderedCamera(NamedTuple):
 
 def add_rendered_camera(builder, scene_graph, config: CameraConfig, parent_id,
                         X_PC: RigidTransform, period: float, depth: bool,
-                        name: str = "camera", camera: PinholeCamera | None = None,
-                        edge_features: bool = True) -> RenderedCamera:
+                        name: str = "camera", camera: PinholeCamera | None = None
+                        ) -> RenderedCamera:
     """Adds an `RgbdSensor` named ``name`` whose camera frame C sits at ``X_PC`` on the
     SceneGraph frame ``parent_id`` (a FrameId: a plant body's
     ``plant.GetBodyFrameIdOrThrow(body.index())``, a frame registered by any geometry source, or
     ``scene_graph.world_frame_id()``), for frames every ``period`` seconds, with a depth image
-    when ``depth``. Adds the engine of ``config.renderer`` (`make_render_engine`; ``auto``:
-    `auto_renderer` of ``edge_features``, whether what the image is measured on is edges and
-    textures) named ``config.renderer_name`` to ``scene_graph`` if it has none. With
+    when ``depth``. Adds the engine of ``config.renderer`` (`make_render_engine`) named
+    ``config.renderer_name`` to ``scene_graph`` if it has none. With
     ``config.distortion`` the renderer draws a pinhole image wide enough for what the lens
     sees, warped into the image that lens gives (`ImageDistortion`). ``camera``: the model of
     ``config`` when the caller has made it (``config.model()``).
@@ -77,9 +76,7 @@ def add_rendered_camera(builder, scene_graph, config: CameraConfig, parent_id,
                                                            else ("color",))}
     rendered = lenses["color"].ideal_camera if lenses else camera
     if not scene_graph.HasRenderer(config.renderer_name):
-        renderer = (auto_renderer(edge_features) if config.renderer == "auto"
-                    else config.renderer)
-        scene_graph.AddRenderer(config.renderer_name, make_render_engine(renderer))
+        scene_graph.AddRenderer(config.renderer_name, make_render_engine(config.renderer))
     core = RenderCameraCore(config.renderer_name, render_camera_info(rendered),
                             ClippingRange(config.clipping_near, config.clipping_far),
                             RigidTransform())
@@ -103,48 +100,31 @@ def add_rendered_camera(builder, scene_graph, config: CameraConfig, parent_id,
     return RenderedCamera(sensor, color, depth_image, camera, period)
 
 
-def auto_renderer(edge_features: bool) -> str:
-    """``camera.renderer: auto``: VTK where features are measured on edges and textures
-    (corners, lines, moments, photometric, calibration boards), since its anti-aliasing puts
-    marker corners 3-5x closer to the projection than GL's staircase edges (0.01-0.02 against
-    0.05-0.08 px RMS); GL for dot centroids, where the two agree to 0.05 px."""
-    return "vtk" if edge_features else "gl"
-
-
 def make_render_engine(renderer: str):
-    """A new render engine: ``"gl"`` is `RenderEngineGl` (5-7x faster on a CPU) where GL can
-    run, else `RenderEngineVtk`; ``"vtk"`` is `RenderEngineVtk`. Every engine of a process
-    draws through the X display when one can be had: VTK through EGL fails once a GL context is
-    current in the process (eglMakeCurrent: EGL_BAD_ACCESS), through GLX it does not."""
+    """A new render engine: ``"vtk"`` is `RenderEngineVtk`; ``"gl"`` is `RenderEngineGl` (a
+    frame 2.7x sooner here) where GL can run, else `RenderEngineVtk`. VTK draws through EGL,
+    except once the process has made a GL engine: EGL then cannot make VTK's context current
+    (EGL_BAD_ACCESS), and VTK draws through GLX on GL's X display (a VTK engine made before
+    the first GL one cannot render after it)."""
     if renderer == "gl" and gl_problem() is None:
         return MakeRenderEngineGl(RenderEngineGlParams())
-    backend = "GLX" if display_problem() is None else "EGL"
+    gl_made = gl_problem.cache_info().currsize and gl_problem() is None  # GL asked for, ran
+    backend = "GLX" if gl_made else "EGL"
     return MakeRenderEngineVtk(RenderEngineVtkParams(backend=backend))
 
 
 @functools.cache
-def display_problem() -> str | None:
-    """Why this process can have no X display, or None when it has one."""
+def gl_problem() -> str | None:
+    """Why GL cannot render in this process (warned once), or None when it can (and a GL
+    context exists)."""
     try:
         x_display()
+        MakeRenderEngineGl(RenderEngineGlParams())
         return None
-    except NoDisplay as error:
-        return str(error)
-
-
-@functools.cache
-def gl_problem() -> str | None:
-    """Why GL cannot render in this process (warned once), or None when it can."""
-    problem = display_problem()
-    if problem is None:
-        try:
-            MakeRenderEngineGl(RenderEngineGlParams())
-        except RuntimeError as error:
-            problem = str(error)
-    if problem is not None:
+    except (NoDisplay, RuntimeError) as error:
         LOGGER.warning("ibvs-sim: warning: camera.renderer: gl cannot run here (%s); "
-                       "rendering with vtk", problem)
-    return problem
+                       "rendering with vtk", error)
+        return str(error)
 
 
 def connect_to_extractor(builder, camera: RenderedCamera, extractor) -> None:

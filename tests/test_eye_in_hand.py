@@ -53,30 +53,6 @@ def test_rendered_eye_in_hand_converges_with_every_joint_controller(controller):
     assert result.metrics["frames_rendered"] == result.metrics["iterations"] + 1
 
 
-@pytest.mark.slow
-def test_the_main_job_ends_alike_in_gl_and_vtk():
-    """The default scenario (the dot board: ``renderer: auto`` is GL) against RenderEngineVtk
-    and the exact projection: the same status and final camera pose (1 mm); GL's run within 2
-    samples of the exact one's, VTK's within 3 of GL's (measured: 197, 200 and 196 samples;
-    detection errors 0.056 and 0.068 px)."""
-    results = {}
-    for renderer in ("gl", "vtk", "exact"):
-        scenario = EyeInHandScenario()
-        if renderer == "exact":
-            scenario.camera.kind = "synthetic"
-        else:
-            scenario.camera.renderer = renderer
-        result = run_eye_in_hand(scenario)
-        check_converged(result.metrics, result.series)
-        results[renderer] = result.metrics
-    iterations = {name: metrics["iterations"] for name, metrics in results.items()}
-    print(f"\niterations: {iterations}")
-    assert abs(iterations["gl"] - iterations["exact"]) <= 2
-    assert abs(iterations["gl"] - iterations["vtk"]) <= 3
-    np.testing.assert_allclose(results["gl"]["camera_pose_final"]["translation"],
-                               results["vtk"]["camera_pose_final"]["translation"], atol=1e-3)
-
-
 @pytest.mark.slow  # a few seconds: out of `make test-fast`
 def test_synthetic_eye_in_hand_converges_faster_than_realtime():
     scenario = EyeInHandScenario()

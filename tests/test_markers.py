@@ -1,9 +1,8 @@
 """Fiducial-marker targets: the board and its texture, corners rendered by RgbdSensor +
-RenderEngineVtk against the exact projection and against RenderEngineGl, ids to corners, the pose, lost markers, depth,
+RenderEngineVtk against the exact projection, ids to corners, the pose, lost markers, depth,
 configuration."""
 
 import math
-from dataclasses import replace
 
 import cv2
 import numpy as np
@@ -26,7 +25,7 @@ from cameras.pose_estimation import estimate_pose
 from cameras.rendering import add_rendered_camera, connect_to_extractor
 from diagrams.scenarios.registry import load_scenario
 
-RENDERED = CameraConfig(kind="rendered", fx=600.0, fy=600.0, renderer="vtk")  # 640 x 480
+RENDERED = CameraConfig(kind="rendered", fx=600.0, fy=600.0)  # 640 x 480
 CAMERA = RENDERED.model()
 PERIOD = 1.0 / 30.0
 TAG = MarkerBoardConfig()  # one 0.1 m AprilTag 36h11, id 0, at T's origin
@@ -120,23 +119,6 @@ def test_rendered_corners_match_the_projection(name, X_TC, bound):
     assert error < bound
     np.testing.assert_allclose(run.out("features"),
                                CAMERA.pixel_to_normalized(run.px).reshape(-1), atol=1e-12)
-
-
-@pytest.mark.parametrize("name, X_TC", [("fronto-parallel", FRONTO), ("tilted 45 deg", TILTED)])
-def test_gl_corners_are_near_vtk_s_but_vtk_is_nearer_the_projection(name, X_TC):
-    """Why ``camera.renderer: auto`` draws markers with VTK: GL's corners of one board are
-    within 0.2 px of VTK's, but VTK's anti-aliased edges put them 3-5x nearer the projection
-    (measured: RMS 0.01-0.02 px against GL's 0.05-0.08)."""
-    exact = CAMERA.project(points_C(BOARD, X_TC))
-    corners, errors = {}, {}
-    for renderer in ("gl", "vtk"):
-        run = Frames(BOARD).frame(render(BOARD, X_TC, replace(RENDERED, renderer=renderer)))
-        assert run.status == MarkerStatus.OK, renderer
-        corners[renderer], errors[renderer] = run.px, rms(run.px - exact)
-    print(f"\n{name}: corner RMS {errors}, GL - VTK max "
-          f"{np.abs(corners['gl'] - corners['vtk']).max():.3f} px")
-    np.testing.assert_allclose(corners["gl"], corners["vtk"], atol=0.2)
-    assert errors["vtk"] < 0.03 and 2 * errors["vtk"] < errors["gl"]
 
 
 def test_edge_refinement_beats_the_cv2_refinements():

@@ -1,12 +1,11 @@
 """The rendered camera: sub-pixel agreement with the camera model, the half-pixel correction,
-the GL and VTK engines against each other and the fallback from one to the other,
+the GL engine's checks (in a process of their own) and the fallback from GL to VTK,
 depth, mounting on a registered frame and on a plant body, image noise, configuration."""
 
 import json
 import os
 import subprocess
 import sys
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -103,14 +102,8 @@ class Scene:
 
 
 @pytest.fixture(scope="module")
-def scenes():
-    """The scene in each engine."""
-    return {name: Scene(replace(RENDERED, renderer=name)) for name in ("gl", "vtk")}
-
-
-@pytest.fixture(scope="module")
-def scene(scenes):
-    return scenes["gl"]
+def scene():
+    return Scene(RENDERED)
 
 
 def orbit(tilt_deg, roll_deg=0.0, offset=(0.0, 0.0)):
@@ -145,11 +138,14 @@ def test_tilted_45_degrees_centroids_within_0_3_pixel(scene):
     assert rms(errors) < 0.3, errors
 
 
-@pytest.mark.parametrize("renderer", ["gl", "vtk"])
-def test_the_half_pixel_offset_is_still_what_we_correct_for(renderer, scenes):
-    """Against the projection through the K that the engine was given, the rendered centroids
-    sit at CENTROID_OFFSET_PX, in both engines. If Drake fixes the half pixel, this fails."""
-    scene = scenes[renderer]
+def test_the_vtk_half_pixel_offset_is_still_what_we_correct_for(scene):
+    """Against the projection through the K that RenderEngineVtk was given, the rendered
+    centroids sit at CENTROID_OFFSET_PX (GL's: tests/gl_engine_checks.py). If Drake fixes the
+    half pixel, this fails."""
+    assert_centroid_offset(scene)
+
+
+def assert_centroid_offset(scene):
     X_TC = orbit(0.0, offset=(0.01, 0.02))
     blobs = detect_blobs(to_gray(scene.color(X_TC).data), 100, 12, 10000)
     render_K = PinholeCamera.from_camera_info(render_camera_info(scene.model))
@@ -159,28 +155,14 @@ def test_the_half_pixel_offset_is_still_what_we_correct_for(renderer, scenes):
     np.testing.assert_allclose(offset, CENTROID_OFFSET_PX, atol=0.05)
 
 
-@pytest.mark.parametrize("tilt_deg, roll_deg", [(0.0, 7.0), (30.0, -20.0), (50.0, 110.0)])
-def test_gl_and_vtk_draw_the_same_image(scenes, tilt_deg, roll_deg):
-    """The two engines' images of one scene: under one grey level apart on average, and the
-    dot centroids the extractor finds in each within 0.05 px of each other."""
-    X_TC = orbit(tilt_deg, roll_deg, offset=(0.02, -0.01))
-    gl, vtk = (scenes[name].color(X_TC).data[:, :, :3].astype(float) for name in ("gl", "vtk"))
-    assert np.abs(gl - vtk).mean() < 1.0
-    (gl_status, gl_errors, _), (vtk_status, vtk_errors, _) = (
-        centroid_errors(scenes[name], X_TC) for name in ("gl", "vtk"))
-    assert gl_status == vtk_status == ExtractorStatus.OK
-    np.testing.assert_allclose(gl_errors, vtk_errors, atol=0.05)
-
-
-@pytest.mark.parametrize("edge_features, engine", [(False, "RenderEngineGl"),
-                                                  (True, "RenderEngineVtk")])
-def test_auto_draws_dots_with_gl_and_edges_with_vtk(edge_features, engine):
-    builder = DiagramBuilder()
-    _, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
-    add_rendered_camera(builder, scene_graph, RENDERED, scene_graph.world_frame_id(),
-                        RigidTransform(), PERIOD, False, edge_features=edge_features)
-    assert RENDERED.renderer == "auto"
-    assert scene_graph.GetRendererTypeName(RENDERED.renderer_name).endswith(engine)
+@pytest.mark.parametrize("subset", ["not slow", pytest.param("slow", marks=pytest.mark.slow)])
+def test_the_gl_engine_checks_pass_in_a_process_of_their_own(subset):
+    """tests/gl_engine_checks.py in a pytest of its own: a process that makes a GL engine
+    draws VTK through GLX (`make_render_engine`), which this process's VTK tests must not."""
+    done = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+                           "-m", subset, str(Path(__file__).with_name("gl_engine_checks.py"))],
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stdout[-4000:] + done.stderr[-2000:]
 
 
 def test_gl_where_it_cannot_run_falls_back_to_vtk_saying_so(monkeypatch, caplog):
@@ -188,7 +170,6 @@ def test_gl_where_it_cannot_run_falls_back_to_vtk_saying_so(monkeypatch, caplog)
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.setattr(display.shutil, "which", lambda name: None)
     rendering.gl_problem.cache_clear()
-    rendering.display_problem.cache_clear()
     try:
         builder = DiagramBuilder()
         _, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
@@ -196,7 +177,6 @@ def test_gl_where_it_cannot_run_falls_back_to_vtk_saying_so(monkeypatch, caplog)
         scene_graph.AddRenderer("again", rendering.make_render_engine("gl"))
     finally:
         rendering.gl_problem.cache_clear()
-        rendering.display_problem.cache_clear()
     assert scene_graph.GetRendererTypeName("fallback").endswith("RenderEngineVtk")
     warnings = [r.getMessage() for r in caplog.records if "camera.renderer" in r.getMessage()]
     assert len(warnings) == 1 and "xvfb" in warnings[0] and "vtk" in warnings[0], warnings
@@ -357,14 +337,15 @@ def test_image_noise_is_gaussian_and_reproducible():
 
 
 @pytest.mark.slow
-def test_a_machine_without_xvfb_runs_the_main_job_with_vtk_and_one_warning(tmp_path):
-    """No DISPLAY and no Xvfb on the PATH: the run renders with VTK through EGL (in a process
-    where GL never ran) and says why once."""
+def test_gl_on_a_machine_without_xvfb_runs_the_main_job_with_vtk_and_one_warning(tmp_path):
+    """No DISPLAY and no Xvfb on the PATH, GL asked for: the run renders with VTK through EGL
+    (in a process where GL never ran) and says why once."""
     bin_dir = Path(sys.executable).parent
     environment = {key: value for key, value in os.environ.items() if key != "DISPLAY"}
     done = subprocess.run(
-        [str(bin_dir / "ibvs-sim"), "eye-in-hand", "--max-time", "0.2", "--no-report", "--out",
-         str(tmp_path / "run")], env=environment | {"PATH": str(bin_dir)}, capture_output=True,
+        [str(bin_dir / "ibvs-sim"), "eye-in-hand", "--scenario-text", "{camera: {renderer: gl}}",
+         "--max-time", "0.2", "--no-report", "--out", str(tmp_path / "run")],
+        env=environment | {"PATH": str(bin_dir)}, capture_output=True,
         text=True, timeout=300)
     assert done.returncode == 1, done.stderr  # stopped at its --max-time
     warnings = [line for line in done.stderr.splitlines() if "camera.renderer" in line]

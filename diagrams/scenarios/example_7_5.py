@@ -246,8 +246,7 @@ def build_example_7_5(scenario: Example75Scenario, hooks=()) -> Example75Loop:
     if scenario.camera.kind == "rendered":
         rendered = add_rendered_camera(builder, scene_graph, scenario.camera,
                                        plant.GetBodyFrameIdOrThrow(arm.tool.body().index()),
-                                       arm.tool.GetFixedPoseInBodyFrame(), period, depth=True,
-                                       edge_features=False)
+                                       arm.tool.GetFixedPoseInBodyFrame(), period, depth=True)
         extractor = builder.AddNamedSystem("feature_extractor", FeatureExtractor(
             rendered.camera, scenario.desired_features(), rendered.period,
             ExtractorSettings(depth_source="depth_image"),

@@ -405,8 +405,7 @@ def add_camera(builder, scene_graph, resolved: ResolvedIbvs, parent_frame_id,
     return add_rendered_camera(builder, scene_graph, scenario.camera, parent_frame_id, X_PC,
                                resolved.period, scenario.extractor.depth_source == "depth_image"
                                and scenario.features != "photometric",
-                               camera=resolved.camera, edge_features=scenario.target == "markers"
-                               or scenario.features != "points")
+                               camera=resolved.camera)
 
 
 def add_extractor(builder, resolved: ResolvedIbvs, camera: RenderedCamera) -> FeatureExtractor:
