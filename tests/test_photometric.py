@@ -243,7 +243,7 @@ def test_visp_photometric_converges_on_the_rendered_camera():
     ({"photometric.mu": -1.0}, "photometric.mu: must be"),
     ({"photometric.blur_px": -2.0}, "photometric.blur_px: must be"),
     ({"photometric.blur_px": 1.0e6}, r"photometric.blur_px: must be at most \d+ px \(the "
-     "downsampled image's shorter side\)"),
+     r"downsampled image's shorter side\)"),
     ({"camera.width": 64, "camera.height": 48, "camera.fx": 60.0, "camera.fy": 60.0,
       "camera.cx": 31.5, "camera.cy": 23.5}, "photometric.downsample: leaves an image too small"),
 ])
