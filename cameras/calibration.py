@@ -37,7 +37,7 @@ from cameras.config import BelievedIntrinsics, CameraConfig, SimulatedCalibratio
 from cameras.lens import check_distortion
 from cameras.rendering import add_rendered_camera, with_noise
 from ibvs.files import cache_dir
-from ibvs.validation import FieldError, fields_of
+from ibvs.validation import FieldError, fields_of, require_count
 
 MIN_VIEWS = 3  # cv2.calibrateCamera's least for K and the distortion
 MAX_VIEWS = 200  # a sanity bound: each view is rendered and searched (about 0.2 s)
@@ -204,10 +204,7 @@ def calibrate(config: CameraConfig, views: int, out: Path, seed: int = 0,
     (what calibration.json holds) and the corners found in each view used (pixels). Too few
     views, or too few in which the board is found, raise a FieldError naming ``--views``."""
     board.validate()
-    if views < MIN_VIEWS:
-        raise FieldError("--views", f"must be at least {MIN_VIEWS} (got {views})")
-    if views > MAX_VIEWS:
-        raise FieldError("--views", f"must be at most {MAX_VIEWS} (got {views})")
+    require_count("--views", views, MIN_VIEWS, MAX_VIEWS)
     truth = true_intrinsics(config)
     poses = view_poses(truth, board, views, seed)
     if len(poses) < views:

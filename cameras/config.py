@@ -23,7 +23,7 @@ from cameras.calibration_files import read_intrinsics
 from cameras.lens import check_distortion, undistort_pixels
 
 from ibvs.camera import PinholeCamera
-from ibvs.validation import (FieldError, require_at_most, require_choice,
+from ibvs.validation import (FieldError, require_at_most, require_choice, require_count,
                              require_non_negative, require_positive, shown)
 
 CAMERA_KINDS = ("synthetic", "rendered")
@@ -133,10 +133,7 @@ class SimulatedCalibration:
             value = getattr(self, name)
             if isinstance(value, bool) or int(value) != value:
                 raise FieldError(name, f"must be an integer (got {value})")
-        if self.views < least_views:
-            raise FieldError("views", f"must be at least {least_views} (got {self.views})")
-        if self.views > most_views:
-            raise FieldError("views", f"must be at most {most_views} (got {self.views})")
+        require_count("views", self.views, least_views, most_views)
         if self.seed < 0:
             raise FieldError("seed", f"must be >= 0 (got {self.seed})")
         require_non_negative("noise_stddev", self.noise_stddev)

@@ -39,8 +39,8 @@ def _start_xvfb(xvfb: str) -> str:
     with os.fdopen(read_end, "rb", buffering=0) as reader:
         try:
             _server = subprocess.Popen(
-                ["sh", "-c", '"$0" "$@" & server=$!; read _; kill $server; wait', xvfb, "-displayfd",
-                 str(write_end), "-screen", "0", "64x64x24", "-nolisten", "tcp"],
+                ["sh", "-c", '"$0" "$@" & server=$!; read _; kill $server; wait', xvfb,
+                 "-displayfd", str(write_end), "-screen", "0", "64x64x24", "-nolisten", "tcp"],
                 pass_fds=(write_end,), stdin=subprocess.PIPE, stdout=subprocess.DEVNULL,
                 stderr=subprocess.DEVNULL, start_new_session=True)
         finally:

@@ -108,8 +108,8 @@ def make_render_engine(renderer: str):
     the first GL one cannot render after it)."""
     if renderer == "gl" and gl_problem() is None:
         return MakeRenderEngineGl(RenderEngineGlParams())
-    gl_made = gl_problem.cache_info().currsize and gl_problem() is None  # GL asked for, ran
-    backend = "GLX" if gl_made else "EGL"
+    gl_asked = gl_problem.cache_info().currsize > 0  # asked (and cached) in this process
+    backend = "GLX" if gl_asked and gl_problem() is None else "EGL"
     return MakeRenderEngineVtk(RenderEngineVtkParams(backend=backend))
 
 

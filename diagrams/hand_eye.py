@@ -32,7 +32,7 @@ from cameras.chessboard import Chessboard
 from cameras.rendering import add_rendered_camera
 from diagrams.plants.robots import add_robot, arm_positions
 from diagrams.scenarios.eye_in_hand import EyeInHandScenario, initial_posture
-from ibvs.validation import FieldError, require_non_negative
+from ibvs.validation import FieldError, require_count, require_non_negative
 
 METHODS = {"tsai": cv2.CALIB_HAND_EYE_TSAI, "park": cv2.CALIB_HAND_EYE_PARK,
            "horaud": cv2.CALIB_HAND_EYE_HORAUD, "andreff": cv2.CALIB_HAND_EYE_ANDREFF,
@@ -51,10 +51,7 @@ def calibrate_hand_eye(scenario: EyeInHandScenario, poses: int, out: Path, seed:
     (the estimate of ``method``); returns the report (calibration.json's)."""
     if method not in METHODS:
         raise FieldError("--method", f"must be one of {', '.join(METHODS)} (got {method})")
-    if poses < MIN_POSES:
-        raise FieldError("--poses", f"must be at least {MIN_POSES} (got {poses})")
-    if poses > MAX_POSES:
-        raise FieldError("--poses", f"must be at most {MAX_POSES} (got {poses})")
+    require_count("--poses", poses, MIN_POSES, MAX_POSES)
     require_non_negative("--joint-noise-deg", joint_noise_deg)
     resolved = scenario.resolve()
     kinematics = MultibodyPlant(0.0)

@@ -94,3 +94,13 @@ def require_at_most(name: str, value: float, limit: float, unit: str = "") -> fl
     if value > limit:
         raise FieldError(name, f"must be at most {limit:g}{unit} (got {value:g})")
     return value
+
+
+def require_count(name: str, value: int, least: int, most: int) -> int:
+    """Returns the count ``value`` if it is in [``least``, ``most``] (``most``: a sanity
+    limit), each bound said in the message."""
+    if value < least:
+        raise FieldError(name, f"must be at least {least} (got {value})")
+    if value > most:
+        raise FieldError(name, f"must be at most {most} (got {value})")
+    return value
