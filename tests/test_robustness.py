@@ -1,9 +1,12 @@
 """Nothing is lost: Ctrl-C ends a run `interrupted` with its files, runs started together get
-their own folders, files are written whole, and an optional output that fails costs nothing
+their own folders (or, on one folder, one of them is refused), files are written whole, and an optional output that fails costs nothing
 else."""
 
 import json
+import os
+import re
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -13,6 +16,7 @@ import pytest
 
 from diagrams.cli.main import main
 from diagrams.outputs.files import write_npz
+from diagrams.outputs.folder_lock import LOCK_FILE
 
 
 def ibvs_sim(*args, cwd) -> subprocess.Popen:
@@ -104,6 +108,36 @@ def test_a_folder_that_holds_a_run_is_kept_unless_overwrite(tmp_path, capsys):
     assert main(["free-camera", "--max-time", "0.2", "--quiet", "--out", out,
                  "--overwrite"]) == 1
     assert json.loads((tmp_path / "run" / "metrics.json").read_text())["sim_time_s"] == 0.2
+
+
+@pytest.mark.parametrize("command", [
+    ["free-camera", "--max-time", "0.1"], ["calibrate-camera", "--views", "4"],
+    ["calibrate-hand-eye", "--poses", "4"], ["compare-laws", "--case", "rotation-90"]])
+def test_a_folder_another_command_is_writing_is_refused_naming_it(tmp_path, capsys, command):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / LOCK_FILE).write_text(f"{socket.gethostname()} {os.getpid()}\n")  # alive
+    assert main([*command, "--quiet", "--out", str(out)] if command[0] == "free-camera" else
+                [*command, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err == (f"ibvs-sim: error: --out: {out} is being written by another command "
+                   f"(process {os.getpid()}); wait for it, or give another folder\n")
+    assert sorted(path.name for path in out.iterdir()) == [LOCK_FILE]  # nothing written
+
+
+def test_two_runs_started_together_on_one_folder_lose_nothing(tmp_path):
+    """Both processes start before either has written: one writes the folder, the other is
+    refused (the folder is being written, or it holds a run by then), and the lock is gone."""
+    out = tmp_path / "same"
+    runs = [ibvs_sim("eye-in-hand", "--camera", "synthetic", "--max-time", "0.2", "--no-report",
+                     "--quiet", "--out", str(out), cwd=tmp_path) for _ in range(2)]
+    ends = sorted((run.wait(timeout=120), run.stderr.read()) for run in runs)
+    assert [status for status, _ in ends] == [1, 2], ends
+    assert re.fullmatch(r"ibvs-sim: error: --out: \S+ (is being written by another command "
+                        r"\(process \d+\); wait for it, or give|already holds a run; give "
+                        r"--overwrite to replace it, or) another folder\n", ends[1][1]), ends
+    assert sorted(path.name for path in out.iterdir()) == [
+        "metrics.json", "scenario.yaml", "trajectory.npz"]
 
 
 def test_config_files_that_are_not_yaml_text_are_named(tmp_path, capsys):

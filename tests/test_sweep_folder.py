@@ -19,8 +19,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from diagrams.cli.main import main
+from diagrams.outputs.folder_lock import LOCK_FILE
 from diagrams.sweep.execute import not_a_heartbeat_failure, sweep
-from diagrams.sweep.folder import LOCK_FILE
 from diagrams.sweep.spec import load_sweep
 
 # 6 batch runs: two gains, three drawn poses.
@@ -166,7 +166,7 @@ def test_a_folder_being_written_is_locked(tmp_path, client):
     out = tmp_path / "out"
     out.mkdir()
     (out / LOCK_FILE).write_text(f"{os.uname().nodename} {os.getpid()}\n")  # alive
-    with pytest.raises(ValueError, match=f"being written by another sweep .process "
+    with pytest.raises(ValueError, match=f"being written by another command .process "
                                          f"{os.getpid()}"):
         sweep(spec_of(tmp_path, SAMPLED), out, resume=False, overwrite=True, client=client,
               progress=False)

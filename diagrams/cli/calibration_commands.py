@@ -71,9 +71,10 @@ def add_commands(subparsers) -> None:
 
 def run_calibration(args) -> int:
     scenario = scenario_from_args(args, "eye-in-hand", ())
-    out = study_folder(args, "calibrate-camera", "a calibration",
-                       lambda folder: any((folder / name).exists() for name in FILES))
-    report = calibrate_camera(scenario.camera, args.views, out, args.seed, BOARDS[args.board])
+    with study_folder(args, "calibrate-camera", "a calibration",
+                      lambda names: any(name in names for name in FILES)) as out:
+        report = calibrate_camera(scenario.camera, args.views, out, args.seed,
+                                  BOARDS[args.board])
     print(f"{len(report['views_used'])} of {report['views']} views used; RMS reprojection "
           f"error {report['rms_reprojection_error_px']:.3f} px")
     units = {"error_percent": " %", "error_px": " px", "error": ""}
@@ -88,10 +89,10 @@ def run_calibration(args) -> int:
 
 def run_hand_eye(args) -> int:
     scenario = scenario_from_args(args, "eye-in-hand", ())
-    out = study_folder(args, "calibrate-hand-eye", "a calibration",
-                       lambda folder: any((folder / name).exists() for name in hand_eye.FILES))
-    report = hand_eye.calibrate_hand_eye(scenario, args.poses, out, args.seed, args.method,
-                                         args.joint_noise_deg, BOARDS[args.board])
+    with study_folder(args, "calibrate-hand-eye", "a calibration",
+                      lambda names: any(name in names for name in hand_eye.FILES)) as out:
+        report = hand_eye.calibrate_hand_eye(scenario, args.poses, out, args.seed, args.method,
+                                             args.joint_noise_deg, BOARDS[args.board])
     print(f"{len(report['poses_used'])} of {report['poses']} postures used; "
           f"{report['estimated']} against the truth:")
     for name, entry in report["methods"].items():

@@ -30,10 +30,10 @@ def add_commands(subparsers) -> None:
 
 
 def run_comparison(args) -> int:
-    out = study_folder(args, "compare-laws", "files", lambda folder: any(folder.iterdir()))
     laws = tuple(args.law or (() if args.features else LAWS))
-    results = compare_laws(args.case, laws, tuple(args.features or ()))
-    paths = write_comparison(results, out)
+    with study_folder(args, "compare-laws", "files", bool) as out:
+        results = compare_laws(args.case, laws, tuple(args.features or ()))
+        paths = write_comparison(results, out)
     print(f"{'case':<14}{'law':<12}{'status':<11}{'iterations':>10}{'retreat':>9}"
           f"{'off line (m)':>13}  target in view  reference in view")
     rows = summary_rows(results)

@@ -12,12 +12,14 @@ from __future__ import annotations
 
 import os
 import sys
+from contextlib import contextmanager
 from pathlib import Path
 
 from cameras.config import CAMERA_KINDS
 from diagrams.outputs.console import LOGGER, Progress
 from diagrams.outputs.files import (METRICS_FILE, SCENARIO_FILE, SERIES_FILE, new_results_dir,
                                    save_run, write_json, write_npz)
+from diagrams.outputs.folder_lock import FolderLock, held_files
 from diagrams.outputs.summary import summary
 from diagrams.run.loop import RunHook
 from diagrams.run.result import RunResult
@@ -144,18 +146,34 @@ def run_command(args, name: str, flags=IBVS_FLAGS, customize=None, describe=None
     if getattr(args, "meshcat_wait", False) and not args.meshcat:
         raise FieldError("--meshcat-wait", "needs --meshcat (it keeps the live view open)")
     check_output_paths(args)
-    hooks = hooks_from_args(args)
-    loop = build(scenario, hooks)  # bad input fails here, before any message
-    out = args.out
-    if out is None and args.json is None and args.npz is None:
-        out = new_results_dir(scenario.name)  # before the run: a folder that fails costs none
-    LOGGER.info("ibvs-sim: running %s (%s)", scenario.name, (describe or describe_ibvs)(scenario))
-    progress = Progress(enabled=not args.quiet)
-    try:
-        result = run_loop(loop, progress)
-    finally:
-        progress.close()
-    return report_run(args, result, out, hooks)
+    with run_folder(args):
+        hooks = hooks_from_args(args)
+        loop = build(scenario, hooks)  # bad input fails here, before any message
+        out = args.out
+        if out is None and args.json is None and args.npz is None:
+            out = new_results_dir(scenario.name)  # unique: no other command writes it
+        LOGGER.info("ibvs-sim: running %s (%s)", scenario.name,
+                    (describe or describe_ibvs)(scenario))
+        progress = Progress(enabled=not args.quiet)
+        try:
+            result = run_loop(loop, progress)
+        finally:
+            progress.close()
+        return report_run(args, result, out, hooks)
+
+
+@contextmanager
+def run_folder(args):
+    """``--out`` locked for this run (`FolderLock`) while the ``with`` block runs, refused when
+    it holds an earlier run unless ``--overwrite``; nothing to lock without ``--out``."""
+    if args.out is None:
+        yield
+        return
+    with FolderLock(args.out):
+        if (Path(args.out) / METRICS_FILE).exists() and not getattr(args, "overwrite", False):
+            raise FieldError("--out", f"{args.out} already holds a run; give --overwrite to "
+                             "replace it, or another folder")
+        yield
 
 
 def describe_ibvs(scenario) -> str:
@@ -239,7 +257,7 @@ def write_outputs(args, result: RunResult, out: Path | None) -> list[Path]:
 
 def check_output_paths(args) -> None:
     """Before a run: every output can be written, none is an input, no two are the same file,
-    and ``--out`` holds no earlier run unless ``--overwrite``. ValueError naming the option."""
+    ValueError naming the option."""
     files = {option: getattr(args, attribute, None) for option, attribute in (
         ("--json", "json"), ("--npz", "npz"), ("--video", "video"),
         ("--meshcat-html", "meshcat_html"))}
@@ -253,9 +271,6 @@ def check_output_paths(args) -> None:
     if out is not None:
         written.update({f"--out {name}": Path(out) / name
                         for name in (METRICS_FILE, SERIES_FILE, SCENARIO_FILE)})
-        if (Path(out) / METRICS_FILE).exists() and not getattr(args, "overwrite", False):
-            raise FieldError("--out", f"{out} already holds a run; give --overwrite to replace "
-                             "it, or another folder")
     inputs = [Path(path) for path in (getattr(args, "config", None),) if path is not None]
     seen = {}
     for option, path in written.items():
@@ -275,16 +290,19 @@ def add_study_folder_options(parser, command: str, what: str) -> None:
                         help=f"let --out replace the {what} a folder already holds")
 
 
-def study_folder(args, command: str, what: str, holds) -> Path:
-    """The folder ``--out`` names (checked writable; refused when ``holds(folder)`` says it
+@contextmanager
+def study_folder(args, command: str, what: str, holds):
+    """The folder ``--out`` names, locked (`FolderLock`) while the ``with`` block runs (checked
+    writable; refused when ``holds(names)``, given the names of the files it holds, says it
     holds ``what`` already, unless ``--overwrite``), or a new ``results/<command>-<time>``."""
-    if args.out is None:
-        return new_results_dir(command)
-    check_writable("--out", args.out, folder=True)
-    if args.out.is_dir() and holds(args.out) and not args.overwrite:
-        raise FieldError("--out", f"{args.out} already holds {what}; give --overwrite to "
-                         "replace it, or another folder")
-    return args.out
+    if args.out is not None:
+        check_writable("--out", args.out, folder=True)
+    out = args.out if args.out is not None else new_results_dir(command)
+    with FolderLock(out):
+        if holds(held_files(out)) and not args.overwrite:
+            raise FieldError("--out", f"{out} already holds {what}; give --overwrite to "
+                             "replace it, or another folder")
+        yield out
 
 
 def check_writable(option: str, path: Path, folder: bool) -> None:

@@ -81,12 +81,9 @@ def sweep(spec: SweepSpec, out_dir: str | Path | None = None, workers: int | Non
         plan = plan_sweep(spec, progress)
         interrupts.check()
         out = Path(out_dir) if out_dir is not None else default_out_dir(spec)
-        lock = claim(out, spec.input_files(), resume, overwrite)
-        try:
+        with claim(out, spec.input_files(), resume, overwrite):
             return run_in_folder(plan, out, resume, lambda: connect(client, scheduler, workers),
                                  progress, interrupts, limit)
-        finally:
-            lock.release()
 
 
 def run_in_folder(plan: SweepPlan, out: Path, resume: bool, connection, progress: bool,

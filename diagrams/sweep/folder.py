@@ -15,14 +15,14 @@ import hashlib
 import io
 import json
 import os
-import socket
+from contextlib import contextmanager
 from pathlib import Path
 
+from diagrams.outputs.folder_lock import FolderLock, held_files
 from diagrams.run.monitor import STATUSES
 from ibvs.validation import FieldError
 
-RUNS_FILE, SUMMARY_FILE, SWEEP_FILE, LOCK_FILE = ("runs.csv", "summary.json", "sweep.yaml",
-                                                  ".sweep.lock")
+RUNS_FILE, SUMMARY_FILE, SWEEP_FILE = "runs.csv", "summary.json", "sweep.yaml"
 # What a sweep writes into its folder: --overwrite removes these and nothing else.
 WRITTEN = (RUNS_FILE, SUMMARY_FILE, SWEEP_FILE, "report.html", "convergence_rate.png",
            "iterations.png", "basin.png", "max_depth.png")
@@ -37,11 +37,14 @@ def run_id(template_text: str, values: dict) -> str:
     return digest.hexdigest()[:16]
 
 
-def claim(out: Path, inputs: list[Path], resume: bool, overwrite: bool) -> "Lock":
-    """Checks that ``out`` may hold this sweep and locks it. A folder that holds anything is
-    refused unless it is a sweep's and ``resume`` or ``overwrite`` says what to do with it (to
-    resume an empty one is to start it); a run's folder is refused outright. ``overwrite`` removes the files a sweep writes (and no
-    other). ``inputs`` (the sweep file, its base file) are never written over."""
+@contextmanager
+def claim(out: Path, inputs: list[Path], resume: bool, overwrite: bool):
+    """Locks ``out`` for this sweep (`FolderLock`) while the ``with`` block runs, once it is
+    checked to be a folder that may hold it. A folder that holds anything is refused unless it
+    is a sweep's and ``resume`` or ``overwrite`` says what to do with it (to resume an empty
+    one is to start it); a run's folder is refused outright. ``overwrite`` removes the files a
+    sweep writes (and no other). ``inputs`` (the sweep file, its base file) are never written
+    over."""
     if out.exists() and not out.is_dir():
         raise FieldError("--out", f"{out} is a file; a sweep writes a folder")
     written = {(out / name).resolve() for name in WRITTEN}
@@ -49,62 +52,22 @@ def claim(out: Path, inputs: list[Path], resume: bool, overwrite: bool) -> "Lock
         if path.resolve() in written and not (resume and path.name == SWEEP_FILE):
             raise FieldError("--out", f"the sweep would write over its input {path}; give "
                              "another folder")
-    holds = sorted(path.name for path in out.iterdir()  # not the hidden: the lock, a file
-                   if not path.name.startswith(".")) if out.is_dir() else []  # half written
-    if "metrics.json" in holds:
-        raise FieldError("--out", f"{out} holds a run (metrics.json), not a sweep; give "
-                         "another folder")
-    is_sweep = RUNS_FILE in holds or SWEEP_FILE in holds
-    if resume and holds and not is_sweep:  # (an empty folder: a sweep stopped at its start)
-        raise FieldError("--resume", f"{out} holds no sweep to resume (no {SWEEP_FILE})")
-    if holds and not (resume or overwrite):
-        what = "a sweep" if is_sweep else f"{len(holds)} files ({', '.join(holds[:3])}...)"
-        raise FieldError("--out", f"{out} already holds {what}; give --resume to go on with "
-                         "it, --overwrite to replace it, or another folder")
-    out.mkdir(parents=True, exist_ok=True)
-    lock = Lock(out / LOCK_FILE)
-    if overwrite and not resume:
-        for name in WRITTEN:
-            (out / name).unlink(missing_ok=True)
-    return lock
-
-
-class Lock:
-    """The folder's lock while a sweep writes it: a file naming the process that holds it,
-    made exclusively; one left by a process that no longer runs is taken over."""
-
-    def __init__(self, path: Path):
-        self.path = path
-        owner = f"{socket.gethostname()} {os.getpid()}\n"
-        for _ in range(2):
-            try:
-                fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
-            except FileExistsError:
-                holder = self.holder()
-                if holder is not None:
-                    raise FieldError("--out", f"{path.parent} is being written by another "
-                                     f"sweep ({holder}); wait for it, or give another folder"
-                                     ) from None
-                path.unlink(missing_ok=True)  # left by a process that is gone
-                continue
-            os.write(fd, owner.encode())
-            os.close(fd)
-            return
-        raise FieldError("--out", f"{path.parent}: its lock could not be taken")
-
-    def holder(self) -> str | None:
-        """Who holds the lock, while that process runs on this machine; None otherwise."""
-        try:
-            host, pid = self.path.read_text().split()
-            if host != socket.gethostname():
-                return f"process {pid} on {host}"
-            os.kill(int(pid), 0)
-            return f"process {pid}"
-        except (OSError, ValueError):
-            return None
-
-    def release(self) -> None:
-        self.path.unlink(missing_ok=True)
+    with FolderLock(out):
+        holds = held_files(out)
+        if "metrics.json" in holds:
+            raise FieldError("--out", f"{out} holds a run (metrics.json), not a sweep; give "
+                             "another folder")
+        is_sweep = RUNS_FILE in holds or SWEEP_FILE in holds
+        if resume and holds and not is_sweep:  # (an empty folder: a sweep stopped at its start)
+            raise FieldError("--resume", f"{out} holds no sweep to resume (no {SWEEP_FILE})")
+        if holds and not (resume or overwrite):
+            what = "a sweep" if is_sweep else f"{len(holds)} files ({', '.join(holds[:3])}...)"
+            raise FieldError("--out", f"{out} already holds {what}; give --resume to go on "
+                             "with it, --overwrite to replace it, or another folder")
+        if overwrite and not resume:
+            for name in WRITTEN:
+                (out / name).unlink(missing_ok=True)
+        yield
 
 
 def append_rows(path: Path, columns: list[str], rows: list[dict]) -> None:
