@@ -85,7 +85,8 @@ def read_intrinsics(path: Path, field: str) -> Intrinsics:
     model = data.get("distortion_model", "plumb_bob")
     if model != "plumb_bob":
         raise FieldError(field, f"{path}: distortion_model must be plumb_bob (got {model})")
-    return Intrinsics(values["camera_matrix"], _five(values["distortion_coefficients"]),
+    return Intrinsics(values["camera_matrix"],
+                      _five(values["distortion_coefficients"], path, field),
                       (data["image_width"], data["image_height"]))
 
 
@@ -141,8 +142,8 @@ def _read_opencv(text: str, path: Path, field: str) -> Intrinsics:
         K = _array(node("camera_matrix").mat(), (3, 3), path, "camera_matrix", field)
         distortion = _array(node("distortion_coefficients").mat(), None, path,
                             "distortion_coefficients", field)
-        return Intrinsics(K, _five(distortion), (int(node("image_width").real()),
-                                                 int(node("image_height").real())))
+        return Intrinsics(K, _five(distortion, path, field),
+                          (int(node("image_width").real()), int(node("image_height").real())))
 
     return _read_storage(text, path, field, read)
 
@@ -162,7 +163,23 @@ def _array(values, shape, path: Path, key: str, field: str) -> np.ndarray:
     return array
 
 
-def _five(distortion: np.ndarray) -> np.ndarray:
-    """(k1, k2, p1, p2, k3): OpenCV's first five coefficients (zeros where fewer are given)."""
-    values = distortion.ravel()[:5]
+# OpenCV's distortion models by their number of coefficients. The camera model here is
+# k1 k2 p1 p2 k3: a file of a larger model is read when its further coefficients are zero.
+OPENCV_MODELS = {0: "none", 4: "k1 k2 p1 p2", 5: "k1 k2 p1 p2 k3", 8: "rational",
+                 12: "rational with thin prism", 14: "rational with thin prism and tilt"}
+
+
+def _five(distortion: np.ndarray, path: Path, field: str) -> np.ndarray:
+    """(k1, k2, p1, p2, k3) of a file's coefficients: a count OpenCV does not write, or a
+    model the camera here cannot represent (a coefficient past the fifth not zero), is refused
+    naming ``field``, the file and the model."""
+    values = distortion.ravel()
+    if values.size not in OPENCV_MODELS:
+        raise FieldError(field, f"{path}: distortion_coefficients must have 4, 5, 8, 12 or 14 "
+                         f"values, as OpenCV's models have (got {values.size})")
+    if np.any(values[5:]):
+        raise FieldError(field, f"{path}: {values.size} distortion coefficients, OpenCV's "
+                         f"{OPENCV_MODELS[values.size]} model: the camera model here is k1 k2 "
+                         "p1 p2 k3 (those past the fifth must be 0)")
+    values = values[:5]
     return np.concatenate([values, np.zeros(5 - values.size)])

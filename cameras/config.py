@@ -19,7 +19,7 @@ from pydrake.systems.sensors import CameraInfo
 
 import numpy as np
 
-from cameras.calibration_files import read_intrinsics
+from cameras.calibration_files import Intrinsics, read_intrinsics
 from cameras.lens import check_distortion, undistort_pixels
 
 from ibvs.camera import PinholeCamera
@@ -147,7 +147,9 @@ class BelievedIntrinsics:
     (``fx_error: 0.1`` believes fx 10 % larger); ``distortion`` is the camera's unless given.
     ``file``: a calibration file (OpenCV's FileStorage ``camera.yaml`` or ROS's
     ``camera_info.yaml``, as ``ibvs-sim calibrate-camera`` writes them) that gives all of
-    them instead. ``calibration``: a calibration simulated for it (`SimulatedCalibration`),
+    them instead; a scenario file's is read as it loads, into the values it holds
+    (`calibration_values`), ``image_size`` among them: the image they calibrate, which must be
+    the camera's. ``calibration``: a calibration simulated for it (`SimulatedCalibration`),
     which gives them as its file would."""
 
     file: str = ""
@@ -160,11 +162,13 @@ class BelievedIntrinsics:
     fy_error: float = 0.0
     cx_error: float = 0.0
     cy_error: float = 0.0
+    skew: Optional[float] = None
     distortion: Optional[list[float]] = None
+    image_size: Optional[list[int]] = None
 
     def values_given(self) -> list[str]:
         """The fields given as values or errors (what a file or a calibration replaces)."""
-        return [name for name in ("fx", "fy", "cx", "cy", "distortion")
+        return [name for name in ("fx", "fy", "cx", "cy", "skew", "distortion", "image_size")
                 if getattr(self, name) is not None] + [
             f"{name}_error" for name in ("fx", "fy", "cx", "cy") if getattr(self, f"{name}_error")]
 
@@ -177,10 +181,7 @@ class BelievedIntrinsics:
         if others:
             raise FieldError("file", f"give a file or {', '.join(others)}, not both")
         intrinsics = read_intrinsics(Path(self.file), "file")
-        if tuple(intrinsics.size) != (camera.width, camera.height):
-            raise FieldError("file", f"{self.file} calibrates a {intrinsics.size[0]} x "
-                             f"{intrinsics.size[1]} image; the camera's is {camera.width} x "
-                             f"{camera.height}")
+        check_image_size("file", f"{self.file} calibrates", intrinsics.size, camera)
         return intrinsics
 
     def model(self, camera: PinholeCamera) -> PinholeCamera:
@@ -190,7 +191,9 @@ class BelievedIntrinsics:
             K = calibrated.K
             return PinholeCamera(camera.width, camera.height, K[0, 0], K[1, 1], K[0, 2],
                                  K[1, 2], skew=K[0, 1])
-        values = {}
+        if self.image_size is not None:
+            check_image_size("image_size", "the intrinsics calibrate", self.image_size, camera)
+        values = {"skew": camera.skew if self.skew is None else float(self.skew)}
         for name in ("fx", "fy", "cx", "cy"):
             error = getattr(self, f"{name}_error")
             if not math.isfinite(error) or error <= -1:
@@ -201,7 +204,11 @@ class BelievedIntrinsics:
                 raise FieldError(name, f"give {name} or {name}_error, not both")
             values[name] = (getattr(camera, name) * (1 + error) if given is None
                             else float(given))
-        return PinholeCamera(camera.width, camera.height, skew=camera.skew, **values)
+        return PinholeCamera(camera.width, camera.height, **values)
+
+    def from_calibration(self) -> bool:
+        """Whether the believed values are a calibration's (a file, or its values read)."""
+        return bool(self.file) or self.image_size is not None
 
     def lens(self, camera_distortion, camera: PinholeCamera) -> tuple[float, ...]:
         """The believed distortion coefficients (of the true ``camera``'s lens
@@ -211,6 +218,47 @@ class BelievedIntrinsics:
             return tuple(calibrated.distortion)
         return tuple(check_distortion(camera_distortion if self.distortion is None
                                       else self.distortion))
+
+
+def calibration_values(intrinsics: Intrinsics) -> dict:
+    """A calibration as the `BelievedIntrinsics` fields that believe it."""
+    K = np.asarray(intrinsics.K, dtype=float)
+    values = {"fx": K[0, 0], "fy": K[1, 1], "cx": K[0, 2], "cy": K[1, 2]}
+    values = {name: float(value) for name, value in values.items()}
+    if K[0, 1]:
+        values["skew"] = float(K[0, 1])
+    return {**values, "distortion": [float(v) for v in intrinsics.distortion],
+            "image_size": [int(v) for v in intrinsics.size]}
+
+
+def check_image_size(name: str, what: str, size, camera: PinholeCamera) -> None:
+    if not isinstance(size, (list, tuple)) or len(size) != 2:
+        raise FieldError(name, f"must be [width, height] (got {size})")
+    if tuple(size) != (camera.width, camera.height):
+        raise FieldError(name, f"{what} a {size[0]} x {size[1]} image; the camera's is "
+                         f"{camera.width} x {camera.height}")
+
+
+# How far a calibration may be from the camera it is believed for before a run says so:
+# calibrations of one camera agree to well within these (docs/calibration.md).
+FAR_FOCAL, FAR_CENTRE = 0.05, 0.05  # relative to fx, fy; to the image's width, height
+
+
+def far_from(believed: PinholeCamera, camera: PinholeCamera) -> list[str]:
+    """How a believed calibration is far from the true ``camera``: each of fx, fy off by more
+    than 5 %, cx, cy by more than 5 % of the image's side (empty when near)."""
+    far = []
+    for name in ("fx", "fy"):
+        value, true = getattr(believed, name), getattr(camera, name)
+        if abs(value / true - 1) > FAR_FOCAL:
+            far.append(f"{name} {value:.6g} is {value / true - 1:+.1%} from the camera's "
+                       f"{true:.6g}")
+    for name, side in (("cx", camera.width), ("cy", camera.height)):
+        value, true = getattr(believed, name), getattr(camera, name)
+        if abs(value - true) > FAR_CENTRE * side:
+            far.append(f"{name} {value:.6g} is {value - true:+.4g} px from the camera's "
+                       f"{true:.6g}")
+    return far
 
 
 def image_border(camera: PinholeCamera, step: float = 4.0) -> np.ndarray:

@@ -12,6 +12,7 @@ quantized error near the goal.
 """
 
 import hashlib
+import math
 import time
 from dataclasses import dataclass, replace
 
@@ -37,6 +38,9 @@ from ibvs.validation import FieldError, require_at_most, require_non_negative
 
 RECTANGLE_TOLERANCE = 1e-9  # relative: the four points' departure from a rectangle
 BACKGROUND = 0.0  # grey level where no texture is seen
+# The RMS difference per pixel, in grey levels, between the rendered image at the goal and the
+# desired one rendered alike (8 bits, the renderer's texture filtering): measured 0.2.
+RENDERED_FLOOR_RMS = 0.2
 
 
 @dataclass
@@ -46,13 +50,17 @@ class PhotometricConfig:
     ``downsample`` factor (block averages of downsample x downsample pixels), the standard
     deviation ``blur_px`` of a Gaussian blur of the downsampled image (0: none; a blur widens
     the task's convergence domain), the ``border`` of the downsampled image left out (pixels)
-    and ``mu`` > 0 for the Levenberg-Marquardt-like law (0: the pseudo-inverse)."""
+    and ``mu`` > 0 for the Levenberg-Marquardt-like law (0: the pseudo-inverse).
+    ``rendered_tolerance``: the |e| (grey levels) that a run on the rendered camera stops at;
+    0 = ``controller.tolerance``, or, when that is below it, twice the floor of |e| that the
+    renderer's 8-bit, filtered image leaves at the goal (`rendered_tolerance_of`)."""
 
     texture: str = BUILT_IN
     downsample: int = 4
     blur_px: float = 0.0
     border: int = 5
     mu: float = 0.0
+    rendered_tolerance: float = 0.0
 
     def validate(self, camera: PinholeCamera) -> None:
         """Each setting but the texture (`cameras.textures.load_texture` checks it as it
@@ -67,12 +75,21 @@ class PhotometricConfig:
             raise FieldError("border", f"must be a whole number >= {MIN_BORDER} (the "
                              f"gradient's reach, in downsampled pixels; got {self.border})")
         require_non_negative("mu", self.mu)
+        require_non_negative("rendered_tolerance", self.rendered_tolerance)
         require_non_negative("blur_px", self.blur_px)
         # Wider than the downsampled image, a blur leaves a flat image with no gradient to
         # servo on (and OpenCV's kernel grows with it: 1e6 took 15 GB).
         require_at_most("blur_px", self.blur_px,
                         min(camera.width, camera.height) // int(self.downsample),
                         " px (the downsampled image's shorter side)")
+
+    def rendered_tolerance_of(self, tolerance: float, pixels: int) -> float:
+        """The |e| a run on the rendered camera stops at, for the scenario's ``tolerance`` and
+        the number of ``pixels`` servoed on: ``rendered_tolerance`` when given, else the
+        larger of ``tolerance`` and 0.4 grey levels RMS per pixel (the floor is some 0.2)."""
+        if self.rendered_tolerance > 0:
+            return float(self.rendered_tolerance)
+        return max(float(tolerance), RENDERED_FLOOR_RMS * 2 * math.sqrt(pixels))
 
     def servoed(self, image: np.ndarray) -> np.ndarray:
         """The image the task servos on: a camera's ``image`` (grey levels) downsampled, then

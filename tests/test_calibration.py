@@ -191,6 +191,81 @@ def test_a_calibration_file_and_error_fields_together_are_refused(tmp_path, caps
     assert "controller.intrinsics.file: no such file" in capsys.readouterr().err
 
 
+def intrinsics_text(path) -> str:
+    return yaml.safe_dump({"controller": {"intrinsics": {"file": str(path)}}})
+
+
+def believed_of(path):
+    from diagrams.notebook import load_scenario
+    return load_scenario("free-camera", {"controller.intrinsics.file": str(path)}
+                         ).controller.intrinsics
+
+
+def test_a_calibration_file_is_read_into_the_scenario_it_runs_in(tmp_path, capsys):
+    """The saved scenario holds the file's values, so that the run's folder runs the same
+    after the file changed; a file of another image size is refused."""
+    K = np.array([[812.5, 0.25, 321.0], [0, 798.0, 238.5], [0, 0, 1]])
+    write_camera_info(tmp_path / "c.yaml", Intrinsics(K, np.array(LENS + [0.0]), (640, 480)))
+    assert main(["free-camera", "--scenario-text", intrinsics_text(tmp_path / "c.yaml"),
+                 "--print-scenario"]) == 0
+    saved = capsys.readouterr().out
+    believed = believed_of(tmp_path / "c.yaml")
+    assert believed.file == "" and believed.image_size == [640, 480]
+    assert [getattr(believed, name) for name in ("fx", "fy", "cx", "cy", "skew")] == [
+        812.5, 798.0, 321.0, 238.5, 0.25]
+    assert believed.distortion == LENS + [0.0]
+    write_camera_info(tmp_path / "c.yaml", Intrinsics(K * 2, np.zeros(5), (320, 240)))
+    (tmp_path / "saved.yaml").write_text(saved)
+    assert main(["free-camera", "--config", str(tmp_path / "saved.yaml"),
+                 "--print-scenario"]) == 0
+    assert capsys.readouterr().out == saved
+    assert main(["free-camera", "--scenario-text", intrinsics_text(tmp_path / "c.yaml")]) == 2
+    assert capsys.readouterr().err == (
+        "ibvs-sim: error: controller.intrinsics.image_size: the intrinsics calibrate a 320 x "
+        "240 image; the camera's is 640 x 480\n")
+
+
+@pytest.mark.parametrize("fx, cx, far", [
+    (800.0, 319.5, ""), (820.0, 340.0, ""),  # the free camera's own, and near it
+    (600.0, 319.5, "fx 600 is -25.0% from the camera's 800"),
+    (800.0, 360.0, "cx 360 is +40.5 px from the camera's 319.5")])
+def test_a_calibration_far_from_the_camera_is_said(tmp_path, capsys, fx, cx, far):
+    K = np.array([[fx, 0, cx], [0, 800.0, 239.5], [0, 0, 1]])
+    write_camera_info(tmp_path / "c.yaml", Intrinsics(K, np.zeros(5), (640, 480)))
+    assert main(["free-camera", "--scenario-text", intrinsics_text(tmp_path / "c.yaml"),
+                 "--print-scenario"]) == 0
+    err = capsys.readouterr().err
+    assert err == ("" if not far else "ibvs-sim: warning: controller.intrinsics: a calibration "
+                   f"far from the camera it is believed for ({far}): is it this camera's?\n")
+
+
+@pytest.mark.parametrize("coefficients, message", [
+    (LENS[:3], "distortion_coefficients must have 4, 5, 8, 12 or 14 values, as OpenCV's models "
+               "have (got 3)"),
+    (LENS + [0, 0.1, 0, 0], "8 distortion coefficients, OpenCV's rational model: the camera "
+                            "model here is k1 k2 p1 p2 k3 (those past the fifth must be 0)"),
+    (LENS + [0] * 9 + [0.01], "14 distortion coefficients, OpenCV's rational with thin prism "
+                              "and tilt model"),
+    (LENS + [0] * 8, None)])  # a rational model whose further coefficients are 0: read
+def test_a_lens_the_camera_model_cannot_hold_is_refused(tmp_path, capsys, coefficients,
+                                                        message):
+    """OpenCV's FileStorage, as cv2.calibrateCamera with CALIB_RATIONAL_MODEL writes it."""
+    storage = cv2.FileStorage(str(tmp_path / "c.yaml"), cv2.FILE_STORAGE_WRITE)
+    storage.write("image_width", 640)
+    storage.write("image_height", 480)
+    storage.write("camera_matrix", np.array([[800.0, 0, 319.5], [0, 800.0, 239.5], [0, 0, 1]]))
+    storage.write("distortion_coefficients", np.array([coefficients], dtype=float))
+    storage.release()
+    status = main(["free-camera", "--scenario-text", intrinsics_text(tmp_path / "c.yaml"),
+                   "--print-scenario"])
+    err = capsys.readouterr().err
+    if message is None:
+        assert status == 0 and believed_of(tmp_path / "c.yaml").distortion == LENS + [0.0]
+    else:
+        assert status == 2 and err.startswith(
+            f"ibvs-sim: error: controller.intrinsics.file: {tmp_path / 'c.yaml'}: {message}")
+
+
 def damaged_calibration_file(folder, damage: str):
     """A calibration file damaged as ``damage`` says: a FIFO (which blocks whoever opens it), a
     truncated or mis-indented OpenCV FileStorage, a binary file."""

@@ -219,10 +219,23 @@ def test_the_arm_converges_on_the_rendered_image():
 @pytest.mark.slow
 def test_visp_photometric_converges_on_the_rendered_camera():
     metrics = run_scenario(load_scenario("visp-photometric", {
-        "camera.kind": "rendered", "controller.tolerance": 50.0})).metrics
+        "camera.kind": "rendered", "photometric.rendered_tolerance": 50.0})).metrics
     assert metrics["status"] == "converged"
     assert metrics["final_position_error_m"] < 5e-4
     assert metrics["final_rotation_error_deg"] < 0.03
+
+
+@pytest.mark.parametrize("camera, given, stop", [
+    ("synthetic", {}, 1.0),  # the built-in's controller.tolerance
+    ("rendered", {}, 0.4 * (300 * 220) ** 0.5),  # above the floor, as ViSP's |e|^2 <= 10^4
+    ("rendered", {"controller.tolerance": 200.0}, 200.0),
+    ("rendered", {"photometric.rendered_tolerance": 50.0}, 50.0)])
+def test_the_photometric_stop_on_each_camera_is_above_its_floor(camera, given, stop):
+    """visp-photometric stops at |e| < 1 on the exact image; the rendered one, whose floor is
+    some 0.2 grey levels per pixel, at twice that over its 300 x 220 pixels servoed on (the
+    image less its border of 10) unless told otherwise."""
+    resolved = load_scenario("visp-photometric", {"camera.kind": camera, **given}).resolve()
+    assert resolved.convergence.tolerance == pytest.approx(stop, rel=1e-12)
 
 
 @pytest.mark.parametrize("change, message", [
@@ -241,6 +254,7 @@ def test_visp_photometric_converges_on_the_rendered_camera():
     ({"photometric.downsample": 0}, "photometric.downsample: must be a whole number"),
     ({"photometric.border": 2}, "photometric.border: must be a whole number >= 3"),
     ({"photometric.mu": -1.0}, "photometric.mu: must be"),
+    ({"photometric.rendered_tolerance": -1.0}, "photometric.rendered_tolerance: must be"),
     ({"photometric.blur_px": -2.0}, "photometric.blur_px: must be"),
     ({"photometric.blur_px": 1.0e6}, r"photometric.blur_px: must be at most \d+ px \(the "
      r"downsampled image's shorter side\)"),

@@ -16,7 +16,8 @@ from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from pydrake.math import RollPitchYaw, RotationMatrix
 from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 
-from cameras.calibration_files import read_hand_eye
+from cameras.calibration_files import read_hand_eye, read_intrinsics
+from cameras.config import calibration_values
 from diagrams.scenarios.checks import check_yaml
 from ibvs.files import read_text_file
 from ibvs.validation import FieldError, require_at_most, require_choice, require_non_negative, require_positive
@@ -59,7 +60,7 @@ def merge_yaml(scenario: Scenario, text: str | None = None, filename: str | Path
     source = str(filename) if filename is not None else origin
     if filename is not None:
         text = read_text_file(Path(filename), origin)
-    text = with_mount_file_read(undotted(text, source))
+    text = with_files_read(undotted(text, source))
     check_yaml(type(scenario), text, source)
     try:
         return yaml_load_typed(schema=type(scenario), data=text, defaults=scenario)
@@ -82,35 +83,50 @@ def undotted(text: str, source: str) -> str:
     return yaml.serialize(root)
 
 
-def with_mount_file_read(text: str) -> str:
-    """The YAML ``text`` with ``controller.camera_mount: {file: PATH}`` replaced by the mount
-    the hand_eye.yaml at PATH holds (``translation``, ``rotation`` as roll-pitch-yaw degrees),
-    so that the scenario, saved, holds the values it ran with."""
+def with_files_read(text: str) -> str:
+    """The YAML ``text`` with the calibration files it names read into it, so that the
+    scenario, saved, holds the values it ran with: ``controller.camera_mount: {file: PATH}``
+    replaced by the mount the hand_eye.yaml at PATH holds (``translation``, ``rotation`` as
+    roll-pitch-yaw degrees), ``controller.intrinsics: {file: PATH}`` by the values of the
+    camera calibration at PATH (`calibration_values`, its ``image_size`` among them)."""
     try:
         root = yaml.compose(text)
     except yaml.YAMLError:
         return text  # check_yaml names the problem
-    mount = root
-    for name in ("controller", "camera_mount"):
-        if not isinstance(mount, yaml.MappingNode):
-            return text
-        mount = next((value for key, value in mount.value
-                      if isinstance(key, yaml.ScalarNode) and key.value == name), None)
-    if not isinstance(mount, yaml.MappingNode):
-        return text
-    keys = [key.value for key, _ in mount.value if isinstance(key, yaml.ScalarNode)]
-    if "file" not in keys:
-        return text
-    if len(keys) > 1:
-        raise FieldError("controller.camera_mount", "give file or translation and rotation, "
-                         f"not both (got {', '.join(keys)})")
-    path = next(value for key, value in mount.value if key.value == "file")
-    R, t = read_hand_eye(Path(str(path.value)), "controller.camera_mount.file")
+    read = False
+    for section, values_in in (("camera_mount", mount_values),
+                               ("intrinsics", intrinsics_values)):
+        node = root
+        for name in ("controller", section):
+            node = next((value for key, value in node.value
+                         if isinstance(key, yaml.ScalarNode) and key.value == name),
+                        None) if isinstance(node, yaml.MappingNode) else None
+        if not isinstance(node, yaml.MappingNode):
+            continue
+        given = {key.value: value for key, value in node.value
+                 if isinstance(key, yaml.ScalarNode)}
+        path = given.pop("file", None)
+        if path is None or path.value in ("", None) or "calibration" in given:
+            continue  # (no file: a saved scenario's ''; the calibration refuses a file)
+        if given:
+            raise FieldError(f"controller.{section}.file", f"give a file or "
+                             f"{', '.join(given)}, not both")
+        node.value = yaml.compose(values_in(Path(str(path.value)),
+                                            f"controller.{section}.file")).value
+        read = True
+    return yaml.serialize(root) if read else text
+
+
+def mount_values(path: Path, field: str) -> str:
+    R, t = read_hand_eye(path, field)
     rpy = np.degrees(RollPitchYaw(RotationMatrix(R)).vector())
     numbers = [", ".join(repr(float(v)) for v in vector) for vector in (t, rpy)]
-    values = yaml.compose(f"translation: [{numbers[0]}]\nrotation: !Rpy {{deg: [{numbers[1]}]}}")
-    mount.value = values.value
-    return yaml.serialize(root)
+    return f"translation: [{numbers[0]}]\nrotation: !Rpy {{deg: [{numbers[1]}]}}"
+
+
+def intrinsics_values(path: Path, field: str) -> str:
+    return yaml.safe_dump(calibration_values(read_intrinsics(path, field)),
+                          default_flow_style=True)
 
 
 def nest_keys(pairs: list, source: str) -> list:

@@ -7,6 +7,7 @@ the builders read. This is also the one place that says which field of the file 
 error is about (``fields_of``): the camera names its ``fx``, the file has ``camera.fx``.
 """
 
+import logging
 import math
 from dataclasses import dataclass, field, fields
 from typing import Optional
@@ -16,7 +17,7 @@ from pydrake.common.schema import Transform
 from pydrake.math import RigidTransform
 
 from cameras.calibration import believed_intrinsics
-from cameras.config import BelievedIntrinsics, CameraConfig
+from cameras.config import BelievedIntrinsics, CameraConfig, far_from
 from cameras.feature_extractor import ExtractorSettings
 from cameras.lens import distort_normalized, undistort_pixels
 from cameras.marker_extractor import DEPTH_SOURCES as MARKER_DEPTH_SOURCES
@@ -40,6 +41,7 @@ from ibvs.pose_laws import POSE_LAWS, PoseBasedLaw
 from ibvs.validation import (FieldError, fields_of, require_at_most, require_choice,
                              require_non_negative, require_positive, shown)
 
+LOGGER = logging.getLogger("ibvs")
 RENDERED_TOLERANCE_PX = 0.5
 # What the camera servos on: a board of dots at target_points, or a board of fiducial markers
 # whose corners are the target points.
@@ -200,6 +202,11 @@ class IbvsScenario(Scenario):
             intrinsics = believed_intrinsics(controller.intrinsics, self.camera)
             believed = intrinsics.model(camera)
             believed_distortion = intrinsics.lens(self.camera.distortion, camera)
+        far = far_from(believed, camera) if intrinsics.from_calibration() else []
+        if far:
+            LOGGER.warning("ibvs-sim: warning: controller.intrinsics: a calibration far from "
+                           "the camera it is believed for (%s): is it this camera's?",
+                           "; ".join(far))
         require_non_negative("lost_grace_time", self.lost_grace_time)
         if self.camera.kind == "rendered" and controller.period <= 0:
             raise FieldError("controller.period", "must be > 0 with camera.kind rendered (the "
@@ -223,9 +230,12 @@ class IbvsScenario(Scenario):
                 texture = load_texture(self.photometric.texture)
         with fields_of("controller", points="target_points", photometric="photometric"):
             law = self.make_law(s_desired, Z_desired, points, camera, believed, texture)
-        tolerance_px = controller.tolerance_px
+        tolerance, tolerance_px = controller.tolerance, controller.tolerance_px
         if self.features == "photometric":  # it stops on its error in grey levels
             tolerance_px = 0.0
+            if self.camera.kind == "rendered":
+                tolerance = self.photometric.rendered_tolerance_of(
+                    tolerance, law.intensities_desired.size)
         elif tolerance_px == 0 and self.camera.kind == "rendered":
             tolerance_px = RENDERED_TOLERANCE_PX
         estimation = None
@@ -243,7 +253,7 @@ class IbvsScenario(Scenario):
             believed=believed, believed_distortion=believed_distortion, target_points=points,
             board_frame=X_TB, desired_px=desired_px,
             desired_p_CP=None if self.desired_features_px else p_CP, law=law,
-            convergence=ConvergenceTest(believed, s_desired, controller.tolerance, tolerance_px,
+            convergence=ConvergenceTest(believed, s_desired, tolerance, tolerance_px,
                                         on_task_error=controller.law in POSE_LAWS
                                         or (self.features != "points"
                                             and tolerance_px == 0)),
