@@ -149,12 +149,12 @@ def shows_board(truth: Intrinsics, board: Board, X_CB: RigidTransform) -> bool:
 
 
 def render_views(config: CameraConfig, board: Board, poses,
-                 supersampling: int = SUPERSAMPLING) -> list[np.ndarray]:
+                 supersampling: int = SUPERSAMPLING, rendered=None) -> list[np.ndarray]:
     """The rendered camera's RGB images (rows, cols, 3) of the board at each pose X_CB, each
     pixel the mean of ``supersampling`` x ``supersampling`` rendered ones (as a sensor's pixel
     integrates the light over its area; the renderer itself does not anti-alias, and its
     staircase edges would cost the corners a fifth of a pixel), then the camera's noise
-    (`sensor_image`)."""
+    (`sensor_image`). ``rendered()``, when given, is called after each view (progress)."""
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
     (model,) = Parser(plant).AddModelsFromString(board.sdf(), "sdf")
@@ -168,7 +168,10 @@ def render_views(config: CameraConfig, board: Board, poses,
 
     def image_at(view: int, X_CB):
         plant.SetFreeBodyPose(plant_context, body, X_CB)
-        return sensor_image(camera, context, config, view, supersampling)
+        image = sensor_image(camera, context, config, view, supersampling)
+        if rendered is not None:
+            rendered()
+        return image
 
     return [image_at(view, X_CB) for view, X_CB in enumerate(poses)]
 
@@ -199,7 +202,7 @@ def sensor_image(camera, context, config: CameraConfig, view: int, n: int) -> np
 
 
 def calibrate(config: CameraConfig, views: int, out: Path, seed: int = 0,
-              board: Board = Chessboard()) -> tuple[dict, list[np.ndarray]]:
+              board: Board = Chessboard(), rendered=None) -> tuple[dict, list[np.ndarray]]:
     """Renders ``views`` views, calibrates, writes FILES into ``out``; returns the report
     (what calibration.json holds) and the corners found in each view used (pixels). Too few
     views, or too few in which the board is found, raise a FieldError naming ``--views``."""
@@ -210,7 +213,7 @@ def calibrate(config: CameraConfig, views: int, out: Path, seed: int = 0,
     if len(poses) < views:
         raise FieldError("--views", f"only {len(poses)} board poses fit in a "
                          f"{truth.size[0]} x {truth.size[1]} image (asked {views})")
-    images = render_views(config, board, poses)
+    images = render_views(config, board, poses, rendered=rendered)
     found = [board.find_corners(image) for image in images]
     used = [i for i, corners in enumerate(found) if corners is not None]
     if len(used) < MIN_VIEWS:

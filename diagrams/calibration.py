@@ -17,9 +17,10 @@ FILES = DATA_FILES + ("reprojection_error.png", "coverage.png")
 
 
 def calibrate_camera(config: CameraConfig, views: int, out: Path, seed: int = 0,
-                     board: Board = Chessboard()) -> dict:
-    """`calibrate`, and the figures: FILES into ``out``; returns the report."""
-    report, corners = calibrate(config, views, out, seed, board)
+                     board: Board = Chessboard(), rendered=None) -> dict:
+    """`calibrate`, and the figures: FILES into ``out``; returns the report. ``rendered()``,
+    when given, is called after each view is rendered."""
+    report, corners = calibrate(config, views, out, seed, board, rendered)
     camera = config.model()
     draw_figures(report, corners, report["views_used"], (camera.width, camera.height), out)
     return report

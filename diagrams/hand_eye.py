@@ -46,9 +46,10 @@ FILES = ("hand_eye.yaml", "calibration.json")
 
 def calibrate_hand_eye(scenario: EyeInHandScenario, poses: int, out: Path, seed: int = 0,
                        method: str = "tsai", joint_noise_deg: float = 0.0,
-                       board: Board = Chessboard()) -> dict:
+                       board: Board = Chessboard(), rendered=None) -> dict:
     """Calibrates X_FC (eye-to-hand: X_WC) from ``poses`` postures, writes FILES into ``out``
-    (the estimate of ``method``); returns the report (calibration.json's)."""
+    (the estimate of ``method``); returns the report (calibration.json's). ``rendered()``,
+    when given, is called after each posture's image is rendered."""
     if method not in METHODS:
         raise FieldError("--method", f"must be one of {', '.join(METHODS)} (got {method})")
     require_count("--poses", poses, MIN_POSES, MAX_POSES)
@@ -84,7 +85,7 @@ def calibrate_hand_eye(scenario: EyeInHandScenario, poses: int, out: Path, seed:
         raise FieldError("--poses", f"only {len(postures)} postures within "
                          f"{JOINT_SPREAD_RAD} rad of the initial one see the whole board "
                          f"(asked {poses})")
-    images = render_postures(scenario, resolved, board, board_pose, postures)
+    images = render_postures(scenario, resolved, board, board_pose, postures, rendered)
     believed = resolved.believed
     K = np.array([[believed.fx, 0, believed.cx], [0, believed.fy, believed.cy], [0, 0, 1]])
     distortion = np.asarray(resolved.believed_distortion, dtype=float)
@@ -165,7 +166,7 @@ def draw_postures(kinematics, arm, q0, board_in_camera, board, scenario, count: 
 
 
 def render_postures(scenario, resolved, board: Board, board_pose: RigidTransform,
-                    postures) -> list[np.ndarray]:
+                    postures, rendered=None) -> list[np.ndarray]:
     """The rendered camera's images in each posture: the arm (its meshes) and the board,
     welded at ``board_pose`` to the world (eye-in-hand: X_WB) or to the flange (X_FB)."""
     builder = DiagramBuilder()
@@ -189,7 +190,10 @@ def render_postures(scenario, resolved, board: Board, board_pose: RigidTransform
 
     def image_at(view: int, q):
         plant.SetPositions(plant_context, q)
-        return sensor_image(camera, context, scenario.camera, view, SUPERSAMPLING)
+        image = sensor_image(camera, context, scenario.camera, view, SUPERSAMPLING)
+        if rendered is not None:
+            rendered()
+        return image
 
     return [image_at(view, q) for view, q in enumerate(postures)]
 

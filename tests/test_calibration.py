@@ -6,6 +6,7 @@ back by OpenCV and by us; bad input is one line naming the option or the file's 
 
 import json
 import os
+import re
 import threading
 
 import cv2
@@ -189,6 +190,14 @@ def test_a_calibration_file_and_error_fields_together_are_refused(tmp_path, caps
     assert main(["free-camera", "--scenario-text", yaml.safe_dump(
         {"controller": {"intrinsics": {"file": str(tmp_path / "none.yaml")}}}), "-q"]) == 2
     assert "controller.intrinsics.file: no such file" in capsys.readouterr().err
+
+
+def test_a_calibration_shows_its_progress_unless_quiet(tmp_path, capsys):
+    """In a log (stderr not a terminal): a line every few seconds and one at the end."""
+    assert main(["calibrate-camera", "--views", "4", "--out", str(tmp_path / "c")]) == 0
+    assert re.search(r"^  rendered: 4/4 views \(\d+ s\)$", capsys.readouterr().err, re.M)
+    assert main(["calibrate-camera", "--views", "4", "--out", str(tmp_path / "q"), "-q"]) == 0
+    assert capsys.readouterr().err == ""
 
 
 def intrinsics_text(path) -> str:

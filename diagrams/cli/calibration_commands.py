@@ -22,7 +22,7 @@ from diagrams.calibration import FILES, calibrate_camera
 from diagrams.cli.run_commands import (add_scenario_options, add_study_folder_options,
                                        scenario_from_args, study_folder)
 from diagrams.cli.sweep_commands import add_run_options, positive_int
-from diagrams.outputs.console import LOGGER
+from diagrams.outputs.console import LOGGER, progress_bar
 from ibvs.ibvs_law import LAWS
 from ibvs.validation import FieldError
 
@@ -73,8 +73,9 @@ def run_calibration(args) -> int:
     scenario = scenario_from_args(args, "eye-in-hand", ())
     with study_folder(args, "calibrate-camera", "a calibration",
                       lambda names: any(name in names for name in FILES)) as out:
-        report = calibrate_camera(scenario.camera, args.views, out, args.seed,
-                                  BOARDS[args.board])
+        with progress_bar(args.views, "view", "rendered", not args.quiet) as count:
+            report = calibrate_camera(scenario.camera, args.views, out, args.seed,
+                                      BOARDS[args.board], count.update)
     print(f"{len(report['views_used'])} of {report['views']} views used; RMS reprojection "
           f"error {report['rms_reprojection_error_px']:.3f} px")
     units = {"error_percent": " %", "error_px": " px", "error": ""}
@@ -91,8 +92,10 @@ def run_hand_eye(args) -> int:
     scenario = scenario_from_args(args, "eye-in-hand", ())
     with study_folder(args, "calibrate-hand-eye", "a calibration",
                       lambda names: any(name in names for name in hand_eye.FILES)) as out:
-        report = hand_eye.calibrate_hand_eye(scenario, args.poses, out, args.seed, args.method,
-                                             args.joint_noise_deg, BOARDS[args.board])
+        with progress_bar(args.poses, "posture", "rendered", not args.quiet) as count:
+            report = hand_eye.calibrate_hand_eye(scenario, args.poses, out, args.seed,
+                                                 args.method, args.joint_noise_deg,
+                                                 BOARDS[args.board], count.update)
     print(f"{len(report['poses_used'])} of {report['poses']} postures used; "
           f"{report['estimated']} against the truth:")
     for name, entry in report["methods"].items():
