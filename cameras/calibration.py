@@ -36,7 +36,7 @@ from cameras.chessboard import Chessboard
 from cameras.config import BelievedIntrinsics, CameraConfig, SimulatedCalibration
 from cameras.lens import check_distortion
 from cameras.rendering import add_rendered_camera, with_noise
-from ibvs.files import cache_dir
+from ibvs.files import cache_dir, writing_cache
 from ibvs.validation import FieldError, fields_of, require_count
 
 MIN_VIEWS = 3  # cv2.calibrateCamera's least for K and the distortion
@@ -81,8 +81,9 @@ def calibration_folder(config: CameraConfig, calibration: SimulatedCalibration) 
     folder = root / hashlib.sha256(key.encode()).hexdigest()[:16]
     if (folder / "calibration.json").exists():
         return folder
-    root.mkdir(parents=True, exist_ok=True)
-    partial = Path(tempfile.mkdtemp(dir=root, prefix=".partial-"))
+    with writing_cache(root):
+        root.mkdir(parents=True, exist_ok=True)
+        partial = Path(tempfile.mkdtemp(dir=root, prefix=".partial-"))
     try:
         try:
             calibrate(camera, int(calibration.views), partial, int(calibration.seed), board)

@@ -18,18 +18,33 @@ def cache_dir(name: str) -> Path:
     return Path(root) / "ibvs" / name
 
 
+@contextlib.contextmanager
+def writing_cache(folder: Path):
+    """Writes into the cache ``folder`` (a ``cache_dir``): an OSError there is a FieldError
+    naming XDG_CACHE_HOME, which places the caches, and the folder."""
+    try:
+        yield
+    except OSError as error:
+        given = os.environ.get("XDG_CACHE_HOME") or f"unset, so {Path.home() / '.cache'}"
+        reason = error.strerror or str(error)
+        if error.filename:
+            reason += f": {error.filename}"
+        raise FieldError("XDG_CACHE_HOME", f"cannot write the cache {folder} ({reason}); give "
+                         f"a writable folder (got {given})") from None
+
+
 def read_text_file(path, field: str) -> str:
     """The text of the input file ``path``, which the field ``field`` names; a FieldError naming
     it and the file when the file is missing, not a regular file (a folder, a FIFO, a device:
     they are never opened, so nothing blocks), binary or not UTF-8."""
     path = Path(path)
-    if not path.exists():
-        raise FieldError(field, f"no such file (got {path})")
-    if not path.is_file():
-        raise FieldError(field, f"not a file (got {path})")
     try:
+        if not path.exists():
+            raise FieldError(field, f"no such file (got {path})")
+        if not path.is_file():
+            raise FieldError(field, f"not a file (got {path})")
         data = path.read_bytes()
-    except OSError as error:
+    except OSError as error:  # a name too long, a folder that cannot be entered, ...
         raise FieldError(field, f"cannot read {path} ({error.strerror})") from None
     if b"\0" in data:
         raise FieldError(field, f"a binary file, not text (got {path})")

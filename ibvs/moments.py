@@ -71,6 +71,49 @@ def _polygon_moments(s):
 
 
 @njit(cache=True)
+def _turn(s, a, b, c):
+    """The cross product (b - a) x (c - a) of the polygon s's vertices a, b, c."""
+    return ((s[2 * b] - s[2 * a]) * (s[2 * c + 1] - s[2 * a + 1])
+            - (s[2 * b + 1] - s[2 * a + 1]) * (s[2 * c] - s[2 * a]))
+
+
+@njit(cache=True)
+def _between(s, a, b, c):
+    """Whether the vertex c, on the line through a and b, lies on the segment ab."""
+    x, y = s[2 * c], s[2 * c + 1]
+    return (min(s[2 * a], s[2 * b]) <= x <= max(s[2 * a], s[2 * b])
+            and min(s[2 * a + 1], s[2 * b + 1]) <= y <= max(s[2 * a + 1], s[2 * b + 1]))
+
+
+@njit(cache=True)
+def _edges_meet(s, a, b, c, d):
+    """Whether the segments ab and cd of the polygon s's vertices cross or touch."""
+    t1, t2, t3, t4 = _turn(s, a, b, c), _turn(s, a, b, d), _turn(s, c, d, a), _turn(s, c, d, b)
+    if t1 * t2 < 0 and t3 * t4 < 0:
+        return True
+    return ((t1 == 0 and _between(s, a, b, c)) or (t2 == 0 and _between(s, a, b, d))
+            or (t3 == 0 and _between(s, c, d, a)) or (t4 == 0 and _between(s, c, d, b)))
+
+
+@njit(cache=True)
+def _crossing_edges(s):
+    """(i, j), the first two edges of the polygon s (2N,) that meet though they are not
+    neighbours (edge i runs from vertex i to i + 1), or (-1, -1): the polygon is simple."""
+    n = s.shape[0] // 2
+    for i in range(n):
+        for j in range(i + 2, n - 1 if i == 0 else n):
+            if _edges_meet(s, i, i + 1, j, (j + 1) % n):
+                return i, j
+    return -1, -1
+
+
+@njit(cache=True)
+def _is_region(s):
+    """Whether the polygon s (2N,) bounds a region: simple, with an area."""
+    return _crossing_edges(s)[0] < 0 and _polygon_moments(s)[0, 0] > 0
+
+
+@njit(cache=True)
 def _centred(m):
     """(mu_ij, x_g, y_g): the moments about the centre of gravity."""
     xg, yg = m[1, 0] / m[0, 0], m[0, 1] / m[0, 0]
@@ -234,6 +277,12 @@ class MomentLaw(IbvsLaw):
     def __init__(self, settings: IbvsSettings, s_desired, Z_desired, invariants: str = "auto"):
         super().__init__(settings, s_desired, Z_desired)
         require_choice("moment_invariants", invariants, INVARIANTS)
+        i, j = _crossing_edges(self.s_desired)
+        if i >= 0:
+            n = len(self.s_desired) // 2
+            raise FieldError("points", "moments need a simple polygon, its points in order "
+                             f"around it: the edges [{i}]-[{i + 1}] and [{j}]-[{(j + 1) % n}] "
+                             "cross in the desired image")
         plane = plane_through(self.s_desired, self.Z_desired)
         if plane is None:
             raise FieldError("points", "moments need the polygon on a plane that is "
@@ -276,6 +325,8 @@ class MomentLaw(IbvsLaw):
 
     def task(self, s, Z, image_error, visible, pose):
         if visible is not None and not visible.all():  # the region is the whole polygon
+            return "not_enough_features"
+        if not _is_region(np.ascontiguousarray(s, dtype=float)):  # edge-on, or folded
             return "not_enough_features"
         kind = INTERACTIONS.index(self.settings.interaction)
         if kind == DESIRED:

@@ -19,7 +19,10 @@ class FieldError(ValueError):
 
     def within(self, prefix: str, renames: dict | None = None) -> FieldError:
         """The error as its owner ``prefix`` names it: ``camera`` + ``fx`` is ``camera.fx``;
-        ``renames`` maps a field's first part to the owner's own path for it."""
+        ``renames`` maps a field's first part to the owner's own path for it. An environment
+        variable (``XDG_CACHE_HOME``) is nobody's field: it stays as it is."""
+        if self.field.isupper():
+            return self
         head, dot, rest = self.field.partition(".")
         bracket = head.find("[")
         name, index = (head, "") if bracket < 0 else (head[:bracket], head[bracket:])

@@ -616,3 +616,14 @@ def test_a_wrong_hand_eye_mount_changes_the_path_not_the_endpoint(law):
     assert wrong_run.metrics["status"] == "converged"
     assert wrong_run.metrics["final_position_error_m"] < 2e-5
     assert wrong_run.metrics["iterations"] != true_run.metrics["iterations"]  # another path
+
+
+def test_a_cache_that_cannot_be_written_is_named_by_its_variable(tmp_path, monkeypatch, capsys):
+    (tmp_path / "a-file").write_text("")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "a-file"))
+    text = yaml.safe_dump({"controller": {"intrinsics": {"calibration": {"views": 4}}}})
+    assert main(["free-camera", "--scenario-text", text, "-q", "--max-time", "0.1"]) == 2
+    assert capsys.readouterr().err == (
+        f"ibvs-sim: error: XDG_CACHE_HOME: cannot write the cache {tmp_path}/a-file/ibvs/"
+        f"calibrations (Not a directory: {tmp_path}/a-file/ibvs/calibrations); give a writable folder (got "
+        f"{tmp_path}/a-file)\n")

@@ -83,6 +83,33 @@ def test_bad_moment_settings_are_one_line(capsys, text, message):
     assert message in err and len(err.splitlines()) == 1
 
 
+@pytest.mark.parametrize("corners", [
+    [[-0.1, -0.1, 0.0], [0.1, 0.1, 0.0], [0.1, -0.1, 0.0], [-0.1, 0.1, 0.0]],  # no area
+    [[-0.1, -0.1, 0.0], [0.15, 0.1, 0.0], [0.1, -0.1, 0.0], [-0.1, 0.12, 0.0]],  # one lobe more
+])
+def test_a_polygon_whose_edges_cross_is_refused_naming_them(capsys, corners):
+    """A bow tie (the corners out of order) has no region: refused at build time, as ViSP's
+    DENSE_POLYGON needs a simple polygon (it divides by its area, or gives another's moments)."""
+    text = f"{{features: moments, target_points: {corners}}}"
+    assert main(["free-camera", "--scenario-text", text, "--print-scenario"]) == 2
+    assert capsys.readouterr().err == (
+        "ibvs-sim: error: target_points: moments need a simple polygon, its points in order "
+        "around it: the edges [0]-[1] and [2]-[3] cross in the desired image\n")
+
+
+@pytest.mark.parametrize("interaction", ["current", "desired"])
+def test_a_region_seen_edge_on_or_folded_holds_the_task(interaction):
+    """A measured polygon without an area (seen edge-on) or whose edges cross holds the
+    twist at zero, as a hidden vertex does (its moments would divide by zero)."""
+    s, Z = seen(RECTANGLE, np.eye(3), np.array([0.0, 0.0, 0.8]))
+    law = MomentLaw(IbvsSettings(interaction=interaction), s, Z)
+    edge_on = np.column_stack([s[::2], np.zeros(4)]).reshape(-1)  # on the image's x axis
+    folded = s.reshape(-1, 2)[[0, 2, 1, 3]].reshape(-1)
+    for image in (edge_on, folded):
+        step = law.step(image, Z)
+        assert step.status == "not_enough_features" and not step.twist.any()
+
+
 @pytest.mark.parametrize("interaction", ["current", "desired", "mean", "constant_depth"])
 def test_every_interaction_estimate_servos_on_moments(interaction):
     """The free camera's default start, on the rectangle's moments (S_x, S_y): each L estimate

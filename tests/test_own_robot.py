@@ -4,8 +4,11 @@ the arm, held and not logged) servos to convergence, the logged camera pose is b
 STL mesh is converted once into the cache, the same gantry in MJCF servos alike, and a bad
 robot is one line naming the field."""
 
+import hashlib
 import math
+import os
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -205,27 +208,116 @@ def test_a_bad_robot_is_one_line_naming_the_field(robot, change, message, capsys
     assert re.search(message, err), err
 
 
-def test_a_mesh_that_cannot_be_converted_is_named(robot, capsys):
-    stl = robot["packages"]["gantry"] + "/meshes/wrist.stl"
-    with open(stl, "wb") as file:
-        file.write(b"not a mesh at all")
+def bad_robot(robot: dict, capsys) -> tuple[int, str]:
+    """(the exit status, stderr) of an eye-in-hand run of ``robot``."""
     status = main(["eye-in-hand", "--camera", "synthetic", "--max-time", "0.1", "--quiet",
                    "--scenario-text", yaml.safe_dump({"robot": robot})])
-    err = capsys.readouterr().err
-    assert status == 2 and "robot.model: the mesh" in err and "wrist.stl" in err, err
+    return status, capsys.readouterr().err
 
 
-def test_a_collada_mesh_keeps_its_colour(tmp_path, monkeypatch):
+@pytest.mark.parametrize("content", [
+    b"not a mesh at all",
+    trimesh.creation.box([0.06, 0.06, 0.06]).export(file_type="stl")[:300],  # cut short
+])
+def test_a_mesh_that_cannot_be_converted_is_named(robot, capsys, content):
+    """A damaged binary STL is read as text that is not UTF-8, which trimesh decodes with
+    charset-normalizer (a dependency: without it, a missing module)."""
+    stl = Path(robot["packages"]["gantry"], "meshes", "wrist.stl")
+    stl.write_bytes(content)
+    assert bad_robot(robot, capsys) == (2, f"ibvs-sim: error: robot.model: the mesh "
+                                           f"{stl.resolve()} cannot be converted to OBJ "
+                                           "(ValueError: no triangles)\n")
+
+
+def test_an_ascii_stl_named_in_latin_1_is_converted(tmp_path, monkeypatch):
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
-    box = trimesh.creation.box([0.1, 0.1, 0.1])
-    box.visual.face_colors = [200, 30, 30, 255]
-    (tmp_path / "red.dae").write_bytes(trimesh.exchange.dae.export_collada(box))
-    obj = meshes.converted_mesh(tmp_path / "red.dae", "robot.model")
-    assert obj.suffix == ".obj" and "\nvn " in obj.read_text()  # with its normals
-    diffuse = [line.split()[1:] for line in (obj.parent / "red.mtl").read_text().splitlines()
-               if line.startswith("Kd")]
-    np.testing.assert_allclose(np.asarray(diffuse, dtype=float), [[200 / 255, 30 / 255,
-                                                                   30 / 255]], atol=1e-6)
+    text = trimesh.creation.box([0.1, 0.1, 0.1]).export(file_type="stl_ascii")
+    (tmp_path / "teil.stl").write_bytes(text.replace("solid ", "solid Teil_\xfc ", 1)
+                                        .encode("latin-1"))
+    obj = meshes.converted_mesh(tmp_path / "teil.stl", "robot.model")
+    assert obj.read_text().count("\nf ") == 12
+
+
+def test_a_mesh_cache_that_cannot_be_written_names_xdg_cache_home(robot, tmp_path, capsys,
+                                                                   monkeypatch):
+    cache = tmp_path / "a-file"
+    cache.write_text("")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(cache))
+    folder = cache / "ibvs" / "meshes"
+    digest = hashlib.sha256(Path(robot["packages"]["gantry"], "meshes", "wrist.stl")
+                            .read_bytes()).hexdigest()[:16]
+    assert bad_robot(robot, capsys) == (2, f"ibvs-sim: error: XDG_CACHE_HOME: cannot write "
+                                           f"the cache {folder} (Not a directory: {folder}/"
+                                           f".wrist-{digest}-{os.getpid()}); give a writable "
+                                           f"folder (got {cache})\n")
+
+
+DRAKE_LIMITS = "(lower_limits.array() <= upper_limits.array()).all()"
+
+
+@pytest.mark.parametrize("edits, drake_says", [
+    ([('lower="-1.0" upper="0.0"', 'lower="0.5" upper="-0.5"')],
+     ": Failure in Joint(): condition '(pos_lower_limits.array() <= pos_upper_limits.array())"
+     ".all()' failed."),
+    ([('velocity="2"/>', 'velocity="2" drake:acceleration="-1"/>')],
+     f": Failure in set_acceleration_limits(): condition '{DRAKE_LIMITS}' failed."),
+    ([('effort="500"', 'effort="-5"')],
+     ": JointActuator effort limit must be strictly positive (not -5)"),
+    # Drake reads a copy (the STL mesh made OBJ, the safety controller left out): the message
+    # names the user's file at its line.
+    ([('<axis xyz="0 1 0"/>', '<axis xyz="0 1 0"/><safety_controller k_velocity="1"/>\n'),
+      ('effort="50"', 'effort="x"')],
+     ":{line}: error: Expected single value for attribute 'effort' got 'x'"),
+])
+def test_what_drake_refuses_in_the_model_is_one_line_naming_it(robot, capsys, edits,
+                                                              drake_says):
+    model = Path(robot["model"]).with_name("edited.urdf")
+    text = Path(robot["model"]).read_text()
+    for old, new in edits:
+        text = text.replace(old, new, 1)
+    model.write_text(text)
+    line = next(n for n, row in enumerate(text.splitlines(), 1) if 'effort="x"' in row) \
+        if 'effort="x"' in text else None
+    assert bad_robot({**robot, "model": str(model)}, capsys) == (
+        2, f"ibvs-sim: error: robot.model: {model}{drake_says.format(line=line)}\n")
+
+
+@pytest.mark.parametrize("content, problem", [(bytes(range(256)), "a binary file, not text"),
+                                              (b"<robot name='\xfb'/>",
+                                               "not UTF-8 text at byte 13")])
+def test_a_model_that_is_not_text_is_one_line_naming_it(robot, tmp_path, capsys, content,
+                                                        problem):
+    model = tmp_path / "robot.urdf"
+    model.write_bytes(content)
+    assert bad_robot({**robot, "model": str(model)}, capsys) == (
+        2, f"ibvs-sim: error: robot.model: {problem} (got {model})\n")
+
+
+TAKEN = "the package name {!r} is taken by {}: give the package another name (got {{{}}})"
+
+
+@pytest.mark.parametrize("xml_name, folders, message", [
+    ("drake", {}, "robot.package_xml[0]: " + TAKEN.format("drake", "Drake", "mine")),
+    ("ibvs", {}, "robot.package_xml[0]: " + TAKEN.format("ibvs", "this project's models",
+                                                          "mine")),
+    ("example-robot-data", {}, "robot.package_xml[0]: " + TAKEN.format(
+        "example-robot-data", "the vendor models (example-robot-data)", "mine")),
+    ("mine", {"ibvs": "mine"}, "robot.packages.ibvs: " + TAKEN.format(
+        "ibvs", "this project's models", "mine")),
+    ("gantry", {}, "robot.packages.gantry: " + TAKEN.format("gantry", "robot.package_xml[0]",
+                                                            "gantry")),
+])
+def test_a_package_named_as_a_known_one_is_one_line_naming_who_has_it(
+        robot, tmp_path, capsys, xml_name, folders, message):
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "package.xml").write_text(f'<?xml version="1.0"?><package format="2"><name>'
+                                      f"{xml_name}</name></package>")
+    packages = {**robot["packages"], **{name: str(tmp_path / f) for name, f in folders.items()}}
+    status, err = bad_robot({**robot, "package_xml": [str(mine / "package.xml")],
+                             "packages": packages}, capsys)
+    expected = message.format(mine=mine, gantry=robot["packages"]["gantry"])
+    assert (status, err) == (2, f"ibvs-sim: error: {expected}\n")
 
 
 def test_without_q0_the_posture_is_the_srdfs_then_mid_range(robot, tmp_path):

@@ -67,6 +67,41 @@ def test_a_file_of_another_kind_is_bad_input(tmp_path, capsys):
     assert f"is an eye-in-hand scenario, which `ibvs-sim eye-in-hand --config {config}` runs" in err
 
 
+QUOTE = ", in quotes for YAML to read it as one"
+
+
+@pytest.mark.parametrize("command, text, message", [
+    ("eye-in-hand", "{robot: {model: 42}}", f"robot.model: must be a string{QUOTE} (got 42)"),
+    ("free-camera", "features: 3", f"features: must be a string{QUOTE} (got 3)"),
+    ("eye-in-hand", "{arm_control: {solver: 5}}",
+     f"arm_control.solver: must be a string{QUOTE} (got 5)"),
+    ("eye-in-hand", "{robot: {arm_joints: [elbow, true]}}",
+     f"robot.arm_joints[1]: must be a string{QUOTE} (got true)"),
+    ("eye-in-hand", "{robot: {packages: {gantry: 7}}}",
+     f"robot.packages.gantry: must be a string{QUOTE} (got 7)"),
+    ("free-camera", "{simulator: {integration_scheme: 3}}",  # a pydrake struct's field
+     f"simulator.integration_scheme: must be a string{QUOTE} (got 3)"),
+    ("joint-tracking", "name: 2026-12-20", f"name: must be a string{QUOTE} (got 2026-12-20)"),
+    ("eye-in-hand", "{robot: {model: null}}", "robot.model: must be a string (got null)"),
+    ("eye-in-hand", "{robot: {model: [a.urdf]}}", "robot.model: must be a string (got [a.urdf])"),
+])
+def test_a_value_that_is_not_a_string_is_named_by_its_dotted_field(capsys, command, text,
+                                                                   message):
+    """Every section's text fields, checked before Drake's typed load (whose message names
+    neither the section nor the field's path)."""
+    assert main([command, "--scenario-text", text, "--print-scenario"]) == 2
+    assert capsys.readouterr().err == f"ibvs-sim: error: {message}\n"
+
+
+def test_null_is_an_optional_fields_default():
+    scenario = load_scenario("eye-in-hand", scenario_text=(
+        "{ibvs_form: null, joint_limit_time: null, controller: {camera_mount: null, "
+        "intrinsics: {fx: null}}}"))
+    controller = scenario.controller
+    assert scenario.ibvs_form is scenario.joint_limit_time is controller.camera_mount \
+        is controller.intrinsics.fx is None
+
+
 def test_print_scenario_gives_the_resolved_yaml(capsys):
     assert main(["example-7.1", "--angle-deg", "90", "--gain", "2", "--print-scenario"]) == 0
     text = capsys.readouterr().out

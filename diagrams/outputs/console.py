@@ -106,5 +106,7 @@ class PlainCount:
     def __enter__(self):
         return self
 
-    def __exit__(self, *exc_info) -> None:
-        self.close()
+    def __exit__(self, failure, *exc_info) -> None:
+        if failure is None or issubclass(failure, KeyboardInterrupt):
+            self.close()
+        self.closed = True  # an error's count says nothing: the error says it

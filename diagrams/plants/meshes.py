@@ -19,7 +19,7 @@ import os
 import re
 from pathlib import Path
 
-from ibvs.files import cache_dir as project_cache, write_atomically
+from ibvs.files import cache_dir as project_cache, read_text_file, write_atomically, writing_cache
 from ibvs.validation import FieldError
 
 CONVERTED = (".stl", ".dae")
@@ -27,7 +27,8 @@ CONVERTED = (".stl", ".dae")
 REFERENCES = (re.compile(r'(<mesh\b[^>]*?\bfilename\s*=\s*")([^"]+)(")'),
               re.compile(r"(<uri>\s*)([^<\s]+)(\s*</uri>)"),
               re.compile(r'(<mesh\b[^>]*?\bfile\s*=\s*")([^"]+)(")'))
-SAFETY_CONTROLLER = re.compile(r"[ \t]*<safety_controller\b[^>]*/>[ \t]*\n?")
+# Left out of the copy, its line breaks kept: Drake's messages give the user's line numbers.
+SAFETY_CONTROLLER = re.compile(r"[ \t]*<safety_controller\b[^>]*/>[ \t]*")
 
 
 def cache_dir() -> Path:
@@ -38,7 +39,7 @@ def readable_model(path: Path, package_map, field: str = "robot.model") -> Path:
     """``path``, or a copy of it in the cache whose STL and DAE meshes are OBJ copies.
     ``package_map``: Drake's PackageMap, to find `package://` meshes. A mesh that is missing or
     cannot be converted raises a FieldError naming ``field`` and the mesh file."""
-    text = path.read_text()
+    text = read_text_file(path, field)
     converted = []
 
     def replace(match: re.Match) -> str:
@@ -61,7 +62,8 @@ def readable_model(path: Path, package_map, field: str = "robot.model") -> Path:
     digest = hashlib.sha256(rewritten.encode()).hexdigest()[:16]
     copy = cache_dir() / "models" / f"{path.stem}-{digest}{path.suffix}"
     if not copy.is_file():
-        write_atomically(copy, lambda file: file.write(rewritten.encode()))
+        with writing_cache(cache_dir()):
+            write_atomically(copy, lambda file: file.write(rewritten.encode()))
     return copy
 
 
@@ -114,15 +116,16 @@ def converted_mesh(mesh: Path, field: str) -> Path:
         raise FieldError(field, f"the mesh {mesh} cannot be converted to OBJ "
                          f"({type(error).__name__}: {error})") from None
     text, files = data if isinstance(data, tuple) else (data, {})
-    staging = folder.with_name(f".{folder.name}-{os.getpid()}")
-    staging.mkdir(parents=True, exist_ok=True)
-    for name, content in files.items():
-        (staging / name).write_bytes(content)
-    (staging / obj.name).write_text(text)
-    try:
-        staging.rename(folder)
-    except OSError:  # another process converted it meanwhile
-        for child in staging.iterdir():
-            child.unlink()
-        staging.rmdir()
+    with writing_cache(cache_dir()):
+        staging = folder.with_name(f".{folder.name}-{os.getpid()}")
+        staging.mkdir(parents=True, exist_ok=True)
+        for name, content in files.items():
+            (staging / name).write_bytes(content)
+        (staging / obj.name).write_text(text)
+        try:
+            staging.rename(folder)
+        except OSError:  # another process converted it meanwhile
+            for child in staging.iterdir():
+                child.unlink()
+            staging.rmdir()
     return obj

@@ -10,6 +10,7 @@ way.
 """
 
 
+import contextlib
 import importlib.metadata
 import re
 from dataclasses import dataclass, field
@@ -18,11 +19,12 @@ from pathlib import Path
 import numpy as np
 from pydrake.common.schema import Transform
 from pydrake.math import RigidTransform
-from pydrake.multibody.parsing import Parser
+from pydrake.multibody.parsing import PackageMap, Parser
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import FixedOffsetFrame, Frame, ModelInstanceIndex
 
 from diagrams.plants.meshes import package_path, readable_model
+from ibvs.files import read_text_file
 from ibvs.validation import FieldError
 
 MODELS = Path(__file__).resolve().parent / "models"
@@ -34,6 +36,7 @@ MODEL_SUFFIXES = (".urdf", ".sdf", ".xml")  # .xml: MJCF
 # Vendor models offline (Franka Panda, UR, xArm, ...): PyPI's example-robot-data, whose URDFs
 # name their meshes package://example-robot-data/robots/...
 VENDOR_PACKAGE = "example-robot-data"
+DRAKE_ASSERTION = re.compile(r"Failure at \S+ in ")  # its source file, in Drake's build tree
 
 # The spherical arm's book parameters (Examples 6.6 to 6.10), as written in its SDF.
 SPHERICAL_ARM_MASS = 10.0  # m1 = m2 = m3 [kg]
@@ -99,24 +102,74 @@ def add_robot(plant: MultibodyPlant, robot: RobotConfig,
     joint between the base and the flange. Raises a FieldError naming the `robot.` field."""
     parser = Parser(plant)
     packages = parser.package_map()
+    add_packages(packages, robot)
+    path = model_file(robot.model, packages)
+    read = readable_model(path, packages)
+    with drake_errors("robot.model", path, read):
+        return add_model(plant, parser, robot, path, read, X_FC)
+
+
+@contextlib.contextmanager
+def drake_errors(field: str, path, read=None):
+    """Drake's error on the user's file ``path`` (a RuntimeError, or a C++ assertion, which
+    pydrake raises as SystemExit) as a FieldError ``<field>: <path>: <Drake's message>`` on one
+    line; ``read``: the copy of ``path`` that Drake read, named as ``path``."""
+    try:
+        yield
+    except (RuntimeError, SystemExit) as error:
+        message = DRAKE_ASSERTION.sub("Failure in ", " ".join(str(error).split()))
+        if read is not None:
+            message = message.replace(str(read), str(path))
+        if not message.startswith(f"{path}:"):
+            message = f"{path}: {message}"
+        raise FieldError(field, message) from None
+
+
+def add_packages(packages, robot: RobotConfig) -> None:
+    """Adds ours (``ibvs``, example-robot-data's) and the robot's packages to ``packages``,
+    Drake's PackageMap; a package whose name is taken is a FieldError naming its field."""
+    owners = {name: "Drake" for name in packages.GetPackageNames()}
+    owners[PACKAGE] = "this project's models"
     packages.Add(PACKAGE, str(MODELS))
     vendor = vendor_models()
     if vendor is not None:
+        owners[VENDOR_PACKAGE] = "the vendor models (example-robot-data)"
         packages.Add(VENDOR_PACKAGE, str(vendor))
     for index, xml in enumerate(robot.package_xml):
+        field_name = f"robot.package_xml[{index}]"
         if not Path(xml).is_file():
-            raise FieldError(f"robot.package_xml[{index}]", f"is not a file (got {xml})")
-        packages.AddPackageXml(str(xml))
+            raise FieldError(field_name, f"is not a file (got {xml})")
+        found = PackageMap.MakeEmpty()
+        with drake_errors(field_name, xml):
+            found.AddPackageXml(str(xml))
+        add_package(packages, found, field_name, owners)
     for name, folder in robot.packages.items():
+        field_name = f"robot.packages.{name}"
         if not Path(folder).is_dir():
-            raise FieldError(f"robot.packages.{name}", f"is not a folder (got {folder})")
-        packages.Add(name, str(folder))
-    path = model_file(robot.model, packages)
+            raise FieldError(field_name, f"is not a folder (got {folder})")
+        found = PackageMap.MakeEmpty()
+        found.Add(name, str(folder))
+        add_package(packages, found, field_name, owners)
+
+
+def add_package(packages, found, field_name: str, owners: dict) -> None:
+    """Adds the package map ``found`` (the one package ``field_name`` gives) to ``packages``;
+    ``owners``: who gave each name there (a field, Drake, this project)."""
+    (name,) = found.GetPackageNames()
     try:
-        instances = parser.AddModels(str(readable_model(path, packages)))
-    except RuntimeError as error:
-        raise FieldError("robot.model", f"Drake cannot parse {robot.model}: "
-                         f"{str(error).strip().splitlines()[0]}") from None
+        packages.AddMap(found)  # refuses a name it holds for another folder
+    except RuntimeError:
+        raise FieldError(field_name, f"the package name {name!r} is taken by "
+                         f"{owners.get(name, 'Drake')}: give the package another name "
+                         f"(got {found.GetPath(name)})") from None
+    owners[name] = field_name
+
+
+def add_model(plant: MultibodyPlant, parser: Parser, robot: RobotConfig, path: Path,
+              read: Path, X_FC: RigidTransform | None) -> Arm:
+    """``add_robot``'s model: Drake parses the file ``read`` (``path``, its meshes made
+    readable) and the arm is made of it."""
+    instances = parser.AddModels(str(read))
     if len(instances) != 1:
         raise FieldError("robot.model", f"must hold one model (got {len(instances)})")
     (instance,) = instances
@@ -155,7 +208,8 @@ def srdf_posture(model: Path) -> dict:
     for srdf in (model.parent.parent / "srdf" / f"{model.stem}.srdf",
                  model.with_suffix(".srdf")):
         if srdf.is_file():
-            state = re.search(r"<group_state\b.*?</group_state>", srdf.read_text(), flags=re.S)
+            state = re.search(r"<group_state\b.*?</group_state>",
+                              read_text_file(srdf, "robot.model"), flags=re.S)
             if state:
                 return {name: float(value) for name, value in re.findall(
                     r'<joint\s+name="([^"]+)"\s+value="([^"]+)"', state[0])}
@@ -262,8 +316,8 @@ def add_missing_actuators(plant: MultibodyPlant, instance, path: Path) -> None:
     actuated = {int(plant.get_joint_actuator(a).joint().index())
                 for a in plant.GetJointActuatorIndices()}  # (per instance: only once finalized)
     efforts = dict(re.findall(r'<joint\b[^>]*?\bname\s*=\s*"([^"]+)"(?:(?!</joint>).)*?'
-                              r'<limit\b[^>]*?\beffort\s*=\s*"([^"]+)"', path.read_text(),
-                              flags=re.S))
+                              r'<limit\b[^>]*?\beffort\s*=\s*"([^"]+)"',
+                              read_text_file(path, "robot.model"), flags=re.S))
     for index in plant.GetJointIndices(instance):
         joint = plant.get_joint(index)
         if joint.num_velocities() == 0 or int(index) in actuated:

@@ -106,8 +106,9 @@ def with_files_read(text: str) -> str:
         given = {key.value: value for key, value in node.value
                  if isinstance(key, yaml.ScalarNode)}
         path = given.pop("file", None)
-        if path is None or path.value in ("", None) or "calibration" in given:
-            continue  # (no file: a saved scenario's ''; the calibration refuses a file)
+        if not isinstance(path, yaml.ScalarNode) or path.value == "" or "calibration" in given:
+            continue  # (not a name: check_yaml says; a saved scenario's ''; the calibration
+            # refuses a file itself)
         if given:
             raise FieldError(f"controller.{section}.file", f"give a file or "
                              f"{', '.join(given)}, not both")

@@ -20,6 +20,7 @@ ROTATION_TAGS = {"!Rpy": {"deg"}, "!AngleAxis": {"angle_deg", "axis"}}
 RANDOM_TAGS = ("!Uniform", "!UniformVector", "!Gaussian", "!GaussianVector", "!Deterministic",
                "!DeterministicVector")
 MAX_SHOWN = 60  # characters of a bad value shown in a message
+STRING, NULL = "tag:yaml.org,2002:str", "tag:yaml.org,2002:null"  # the tags YAML resolves
 
 
 def check_yaml(schema: type, text: str, source: str) -> None:
@@ -72,6 +73,8 @@ def check_node(node, schema, path: str) -> None:
     if origin is dict:
         return check_mapping(node, typing.get_args(schema)[1], path)
     if origin in (typing.Union, types.UnionType):
+        if node.tag == NULL:  # an Optional field's None
+            return None
         options = [option for option in typing.get_args(schema) if option is not type(None)]
         return check_node(node, options[0], path)
     if dataclasses.is_dataclass(schema) or hasattr(schema, "__fields__"):
@@ -84,8 +87,10 @@ def check_node(node, schema, path: str) -> None:
     elif schema is float:
         check_number(node, path)
     elif schema is str:
-        if not isinstance(node, yaml.ScalarNode) or node.tag.startswith("!"):
-            fail(path, "must be text", node)
+        if node.tag != STRING:  # unquoted, 42 and true are not strings to YAML
+            quoted = isinstance(node, yaml.ScalarNode) and node.tag != NULL
+            fail(path, "must be a string" + (", in quotes for YAML to read it as one"
+                                             if quoted else ""), node)
 
 
 def check_struct(node, schema, path: str) -> None:
