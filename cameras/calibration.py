@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import math
 import os
 import shutil
@@ -39,6 +40,7 @@ from cameras.rendering import add_rendered_camera, with_noise
 from ibvs.files import cache_dir, writing_cache
 from ibvs.validation import FieldError, fields_of, require_count
 
+LOGGER = logging.getLogger("ibvs")
 MIN_VIEWS = 3  # cv2.calibrateCamera's least for K and the distortion
 MAX_VIEWS = 200  # a sanity bound: each view is rendered and searched (about 0.2 s)
 MAX_TILT_DEG = 30.0
@@ -84,6 +86,8 @@ def calibration_folder(config: CameraConfig, calibration: SimulatedCalibration) 
     with writing_cache(root):
         root.mkdir(parents=True, exist_ok=True)
         partial = Path(tempfile.mkdtemp(dir=root, prefix=".partial-"))
+    LOGGER.info("ibvs-sim: calibrating the camera from %d rendered views (once: kept in %s)",
+                calibration.views, root)
     try:
         try:
             calibrate(camera, int(calibration.views), partial, int(calibration.seed), board)
