@@ -24,6 +24,8 @@ FORMS = ("twist", "direct")
 SOLVERS = ("pseudo-inverse", "damped", "qp")
 PSEUDO_INVERSE, DAMPED, GIVEN = 0, 1, 2  # `joint_command`'s solver codes (GIVEN: no solve)
 PROJECTIONS = ("classic", "large")
+SMOOTHINGS = ("none", "butterworth")  # stages between the joint command and the driver
+MAX_BUTTERWORTH_COEFFICIENT = 1e3  # a sanity bound: the filter's lag grows with it
 DOUBLE_EPSILON = 2.220446049250313e-16
 # Singular values of J below these fractions of the largest are dropped: by the undamped
 # solvers, the null-space projector (JACOBIAN_), and the `damped` solver (DAMPED_).
@@ -101,7 +103,8 @@ class ArmControl:
     (prismatic) of its limit: the `pseudo-inverse` and `damped` solvers halt the arm there, and
     a halt that lasts ``joint_limit_time`` (s) ends the run `joint_limit`; `qp` keeps within
     the bounds. Joint speeds are scaled, all by one factor, within ``velocity_scale`` of the
-    model's limits."""
+    model's limits. ``smoothing``: a stage between the joint command and the driver (`none`,
+    or `butterworth`: MoveIt Servo's filter of coefficient ``butterworth_coefficient`` > 1)."""
 
     form: str = "twist"
     solver: str = "pseudo-inverse"
@@ -112,6 +115,8 @@ class ArmControl:
     joint_limit_time: float = 1.0
     velocity_scale: float = 1.0
     secondary: SecondaryTasks = field(default_factory=SecondaryTasks)
+    smoothing: str = "none"
+    butterworth_coefficient: float = 1.5
 
     def check(self) -> None:
         """Refuses settings out of range, naming the field (relative to this section)."""
@@ -137,6 +142,11 @@ class ArmControl:
         require_non_negative("joint_limit_time", self.joint_limit_time)
         require_positive("velocity_scale", self.velocity_scale)
         require_at_most("velocity_scale", self.velocity_scale, 1.0)
+        require_choice("smoothing", self.smoothing, SMOOTHINGS)
+        if not 1 < self.butterworth_coefficient <= MAX_BUTTERWORTH_COEFFICIENT:
+            raise FieldError("butterworth_coefficient", f"must be in (1, "
+                             f"{MAX_BUTTERWORTH_COEFFICIENT:g}] (got "
+                             f"{self.butterworth_coefficient})")
         secondary = self.secondary
         with fields_of("secondary"):
             require_choice("projection", secondary.projection, PROJECTIONS)

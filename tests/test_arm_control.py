@@ -64,6 +64,17 @@ def test_the_pseudo_inverse_halts_at_the_margin_and_ends_joint_limit(redundant):
     assert metrics["final_error_px"] > 50  # far from the goal
 
 
+def test_the_butterworth_stage_keeps_the_halt_at_the_margin(redundant):
+    """The filtered command is a weighted mean of the commands (all weights > 0): it never
+    passes the bound they stop at."""
+    result = run_arm(redundant, {"joint_limit_margin_deg": 1.0, "joint_limit_time": 0.5,
+                                 "smoothing": "butterworth"})
+    spin = result.series["q"][:, 6]
+    assert result.metrics["status"] == "joint_limit"
+    assert spin.max() < 0.1 - math.radians(1.0) + 1e-4
+    assert result.metrics["min_joint_limit_margin_deg"] > 1.0 - 0.01
+
+
 @pytest.mark.slow  # arm runs
 @pytest.mark.parametrize("arm_control", [
     {"secondary": {"joint_limit_avoidance": {}}, "joint_limit_margin_deg": 1.0},

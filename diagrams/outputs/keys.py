@@ -25,6 +25,14 @@ EYE_IN_HAND = "eye-in-hand"
 RENDERED = "a rendered camera"
 TRACKING = "joint-tracking"
 EXAMPLE_7_5 = "example-7.5"
+DRIVER = "eye-in-hand with driver_limits"
+# (name, unit, what, how it is measured) of what a driver checks
+DIFFERENCED = ", from the commanded positions' differences at the driver's rate"
+DRIVER_QUANTITIES = (("velocity", "rad/s", "commanded velocity", DIFFERENCED),
+                     ("acceleration", "rad/s^2", "commanded acceleration", DIFFERENCED),
+                     ("jerk", "rad/s^3", "commanded jerk", DIFFERENCED),
+                     ("torque", "N m", "torque", ""),
+                     ("torque_rate", "N m/s", "torque rate", " (one driver cycle apart)"))
 MONOCULAR = "a camera that measures no depth (extractor.depth_source estimated, constant, pose)"
 
 METRICS = {
@@ -94,6 +102,17 @@ METRICS = {
                                 "J_c at the commands", EYE_IN_HAND),
     "min_velocity_scale": Key("", "smallest factor the joint command was scaled by "
                               "(singularity and speed limits; 1 = never)", EYE_IN_HAND),
+    **{f"max_joint_{name}": Key(unit, f"(n,) largest |{words}| of each arm joint{how}", DRIVER)
+       for name, unit, words, how in DRIVER_QUANTITIES},
+    **{f"max_joint_{name}_overall": Key(unit, f"the largest of max_joint_{name}", DRIVER)
+       for name, unit, _, _ in DRIVER_QUANTITIES},
+    "driver_rate_hz": Key("Hz", "the rate the driver checks its commands at", DRIVER),
+    "command_rate_hz": Key("Hz", "the rate of the joint commands (1 / plant_time_step)",
+                           DRIVER),
+    "command_to_driver_rate": Key("", "command_rate_hz / driver_rate_hz: below 1, the driver "
+                                  "sees each command several times, as steps", DRIVER),
+    "driver_limit_exceeded": Key("text", "the first command beyond a driver limit: joint, "
+                                 "quantity, value, limit, time (null: none)", DRIVER),
     "arm": Key("text", "the arm model", TRACKING),
     "gains": Key("list", "the gain pair each joint ran with (from joint_bandwidth when set); "
                  "example-7.5: g0, g1", f"{TRACKING}, {EXAMPLE_7_5}"),
@@ -200,6 +219,8 @@ STATUSES = {
                    "halted for arm_control.joint_limit_time (eye-in-hand)",
     "singular": "the camera Jacobian's condition number reached "
                 "arm_control.singularity.hard_condition: the arm is halted (eye-in-hand)",
+    "driver_limit": "a command beyond driver_limits, which the real driver would have "
+                    "aborted (metric driver_limit_exceeded says which; eye-in-hand)",
     "error": "the simulation raised; the message is the metric `error`",
     "interrupted": "Ctrl-C; the records so far are kept",
 }

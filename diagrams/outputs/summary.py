@@ -16,6 +16,8 @@ def summary(metrics: dict) -> str:
     """The run's line, by its kind."""
     line = {"example-7.5": example_7_5_summary,
             "joint-tracking": tracking_summary}.get(metrics.get("kind"), ibvs_summary)(metrics)
+    if metrics.get("driver_limit_exceeded"):
+        line += f"; {metrics['driver_limit_exceeded']}"
     return line + (f"; {metrics['error']}" if "error" in metrics else "")
 
 

@@ -34,12 +34,14 @@ from diagrams.scenarios.ibvs import ControllerConfig, IbvsScenario, ResolvedIbvs
 from diagrams.scenarios.ibvs_loop import (IbvsLoop, add_camera, add_ibvs_controller, add_target,
                                           add_ibvs_logs, add_measurement, target_scene)
 from diagrams.systems.camera_pose import CameraMotion, CameraPose
+from diagrams.systems.driver import ButterworthSmoothing, DriverLimitMonitor
 from diagrams.systems.joint_control import PdGains
 from diagrams.systems.joint_controllers import (JOINT_CONTROLLERS, DrakeComputedTorque,
                                                 bandwidth_gains, make_joint_controller)
 from diagrams.systems.occluder import Occluder
 from diagrams.systems.twist_to_joints import CameraTwistToJointTrajectory, camera_jacobian
 from ibvs.arm_control import ArmControl, Damping
+from ibvs.driver_limits import QUANTITIES, DriverLimits, violation_text
 from ibvs.validation import (FieldError, fields_of, require_at_most, require_choice,
                              require_non_negative, require_positive, shown)
 
@@ -117,6 +119,10 @@ class EyeInHandScenario(IbvsScenario):
     joint_bandwidth: float = 20.0
     smoothing_time: float = 0.05
     plant_time_step: float = 1e-3
+    # What the arm's real driver accepts (ibvs.driver_limits.DriverLimits: a preset, franka,
+    # or per-joint lists), checked at its rate; the first command beyond a limit ends the run
+    # `driver_limit`. None: nothing checked.
+    driver_limits: Optional[DriverLimits] = None
     occlusion: Occlusion = field(default_factory=Occlusion)
     max_time: float = 20.0
 
@@ -227,11 +233,13 @@ class ResolvedEyeInHand(ResolvedIbvs):
 class EyeInHandLoop(IbvsLoop):
     """The built eye-in-hand diagram."""
 
-    def __init__(self, plant, arm, reference_frame, resolved_rate, joint_controller, **loop):
+    def __init__(self, plant, arm, reference_frame, resolved_rate, joint_controller, driver,
+                 **loop):
         super().__init__(**loop)
         self.plant, self.arm, self.reference_frame = plant, arm, reference_frame
         self.resolved_rate = resolved_rate
         self.joint_controller = joint_controller
+        self.driver = driver  # a DriverLimitMonitor, or None
         self.task_context = plant.CreateDefaultContext()
         self.arm_q, self.arm_tau = arm_positions(plant, arm), arm_actuators(plant, arm)
         self.limited_since = None
@@ -247,6 +255,8 @@ class EyeInHandLoop(IbvsLoop):
         torque = self.joint_controller.get_torque_output_port().Eval(
             self.joint_controller.GetMyContextFromRoot(root_context))
         diverged = not np.all(np.isfinite(torque))
+        if self.driver is not None and self.driver.watch.violation is not None:
+            return diverged, "driver_limit"
         layer_context = self.resolved_rate.GetMyContextFromRoot(root_context)
         if self.resolved_rate.GetOutputPort("arm_control").Eval(layer_context)[2] > 0.5:
             return diverged, "singular"
@@ -300,6 +310,7 @@ class EyeInHandLoop(IbvsLoop):
             return float(values.min()) if values.size else None
 
         return {
+            **self.driver_metrics(),
             "min_joint_limit_margin_deg": smallest(np.degrees(margin[~prismatic])),
             "min_joint_limit_margin_m": smallest(margin[prismatic]),
             "max_condition_number": (float(np.nanmax(condition))
@@ -312,6 +323,24 @@ class EyeInHandLoop(IbvsLoop):
             "task_min_singular_value": float(np.nanmin(task_sv)) if np.any(
                 np.isfinite(task_sv)) else None,
         }
+
+
+    def driver_metrics(self) -> dict:
+        """What the driver saw: each quantity's largest magnitude per arm joint (commanded
+        positions' differences at its rate; torques), the first violation, and the rate of
+        the joint commands (the arm control's, every plant_time_step) against its own."""
+        if self.driver is None:
+            return {}
+        watch = self.driver.watch
+        metrics = {f"max_joint_{name}": watch.largest[name] for name in QUANTITIES}
+        metrics.update({f"max_joint_{name}_overall": float(np.max(watch.largest[name]))
+                        for name in QUANTITIES})
+        metrics["driver_rate_hz"] = self.driver.rate_hz
+        metrics["command_rate_hz"] = 1.0 / self.scenario.plant_time_step
+        metrics["command_to_driver_rate"] = metrics["command_rate_hz"] / self.driver.rate_hz
+        metrics["driver_limit_exceeded"] = (None if watch.violation is None
+                                            else violation_text(watch.violation))
+        return metrics
 
 
 def joint_position_limits(resolved: ResolvedEyeInHand, plant) -> tuple[np.ndarray, np.ndarray]:
@@ -468,8 +497,24 @@ def build_eye_in_hand(scenario: EyeInHandScenario, hooks=()) -> EyeInHandLoop:
         "joint_controller", make_eye_in_hand_joint_controller(scenario, plant))
     builder.Connect(arm_and_board.GetOutputPort("state"),
                     joint_controller.get_estimated_state_input_port())
-    builder.Connect(resolved_rate.GetOutputPort("desired_trajectory"),
-                    joint_controller.get_desired_input_port())
+    command = resolved_rate.GetOutputPort("desired_trajectory")
+    if arm_control.smoothing == "butterworth":
+        smoothing = builder.AddNamedSystem("command_smoothing", ButterworthSmoothing(
+            plant.GetDefaultPositions(), scenario.plant_time_step,
+            arm_control.butterworth_coefficient))
+        builder.Connect(command, smoothing.command_port)
+        command = smoothing.GetOutputPort("smoothed_trajectory")
+    builder.Connect(command, joint_controller.get_desired_input_port())
+    driver = None
+    if scenario.driver_limits is not None:
+        arm_q = np.flatnonzero(arm_positions(plant, arm))
+        with fields_of("driver_limits"):
+            limits, rate = scenario.driver_limits.resolved(len(arm_q))
+        driver = builder.AddNamedSystem("driver", DriverLimitMonitor(
+            limits, rate, plant.num_positions(), plant.num_actuators(), arm_q,
+            arm_actuators(plant, arm)))
+        builder.Connect(command, driver.command_port)
+        builder.Connect(joint_controller.get_torque_output_port(), driver.torque_port)
     builder.Connect(joint_controller.get_torque_output_port(),
                     arm_and_board.GetInputPort("actuation"))
     logs = add_ibvs_logs(builder, resolved, controller, measurement, {
@@ -478,7 +523,7 @@ def build_eye_in_hand(scenario: EyeInHandScenario, hooks=()) -> EyeInHandLoop:
         "arm_control": resolved_rate.GetOutputPort("arm_control")}, discrete_plant=True)
     diagram = build_diagram(builder, scenario.name, arm_and_board.GetOutputPort("query_object"),
                             measurement.extractor, hooks)
-    return EyeInHandLoop(plant, arm, reference, resolved_rate, joint_controller,
+    return EyeInHandLoop(plant, arm, reference, resolved_rate, joint_controller, driver,
                          resolved=resolved, diagram=diagram,
                          build_time_s=time.perf_counter() - start, hooks=hooks,
                          controller=controller, measurement=measurement, logs=logs)

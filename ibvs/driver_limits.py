@@ -1,0 +1,114 @@
+"""What a real arm's driver accepts: per-joint limits on the commanded joint velocity,
+acceleration and jerk and on the torque and its rate, checked at the driver's own rate as
+libfranka checks them (backward differences of the commanded positions, one cycle apart), and
+the largest of each over a run.
+
+Franka's published limits (FER/Panda, libfranka's `rate_limiting.h` and the robot's
+datasheet) are the ``franka`` preset.
+"""
+
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ibvs.validation import FieldError, require_choice, require_positive, shown
+
+QUANTITIES = ("velocity", "acceleration", "jerk", "torque", "torque_rate")
+UNITS = {"velocity": "rad/s", "acceleration": "rad/s^2", "jerk": "rad/s^3",
+         "torque": "N m", "torque_rate": "N m/s"}
+PRESETS = {
+    "franka": {
+        "velocity": [2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61],
+        "acceleration": [15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0],
+        "jerk": [7500.0, 3750.0, 5000.0, 6250.0, 7500.0, 10000.0, 10000.0],
+        "torque": [87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0],
+        "torque_rate": [1000.0] * 7,
+        "rate_hz": 1000.0,
+    },
+}
+MAX_RATE_HZ = 1e5  # a sanity bound on a driver's control rate
+
+
+@dataclass
+class DriverLimits:
+    """The YAML ``driver_limits:`` section: a ``preset`` (``franka``) and/or per-joint lists
+    (one value per arm joint, > 0; a list given replaces the preset's), checked every
+    1 / ``rate_hz`` s (0: the preset's, else 1 kHz). A quantity with no list is not checked."""
+
+    preset: str = ""
+    velocity: list[float] = field(default_factory=list)
+    acceleration: list[float] = field(default_factory=list)
+    jerk: list[float] = field(default_factory=list)
+    torque: list[float] = field(default_factory=list)
+    torque_rate: list[float] = field(default_factory=list)
+    rate_hz: float = 0.0
+
+    def resolved(self, joints: int) -> tuple[dict[str, np.ndarray], float]:
+        """({quantity: its limits (joints,)} of the quantities checked, the rate in Hz);
+        refuses a preset, a length or a value out of range, naming the field."""
+        if self.preset:
+            require_choice("preset", self.preset, tuple(PRESETS))
+        preset = PRESETS.get(self.preset, {})
+        limits = {}
+        for name in QUANTITIES:
+            values = getattr(self, name) or preset.get(name, [])
+            if not values:
+                continue
+            array = np.asarray(values, dtype=float).ravel()
+            where = name if getattr(self, name) else f"preset {self.preset}'s {name}"
+            if array.size != joints:
+                raise FieldError(name if getattr(self, name) else "preset",
+                                 f"{where} must have {joints} values, one per arm joint (got "
+                                 f"{array.size})")
+            if not (np.all(np.isfinite(array)) and np.all(array > 0)):
+                raise FieldError(name, f"must be finite numbers > 0 (got {shown(array)})")
+            limits[name] = array
+        rate = float(self.rate_hz or preset.get("rate_hz", 1000.0))
+        require_positive("rate_hz", rate)
+        if rate > MAX_RATE_HZ:
+            raise FieldError("rate_hz", f"must be at most {MAX_RATE_HZ:g} Hz (got {rate:g})")
+        return limits, rate
+
+
+class LimitWatch:
+    """The driver's check, one cycle of ``period`` s at a time (`step`): the commanded
+    positions' backward differences (velocity, acceleration, jerk; the history starts at rest
+    at the first command) and the torque and its rate, against ``limits``; keeps each
+    quantity's largest magnitude per joint and the first violation."""
+
+    def __init__(self, limits: dict[str, np.ndarray], period: float, joints: int):
+        self.limits, self.period = limits, float(period)
+        self.history = None  # the last three commanded positions, newest first
+        self.last_torque = None
+        self.largest = {name: np.zeros(joints) for name in QUANTITIES}
+        self.violation = None  # (t, joint, quantity, value, limit) of the first
+
+    def step(self, t: float, q: np.ndarray, torque: np.ndarray) -> None:
+        q, torque = np.asarray(q, dtype=float), np.asarray(torque, dtype=float)
+        if self.history is None:
+            self.history = [q.copy()] * 3
+            self.last_torque = torque.copy()
+        q1, q2, q3 = self.history
+        T = self.period
+        values = {"velocity": (q - q1) / T, "acceleration": (q - 2 * q1 + q2) / T ** 2,
+                  "jerk": (q - 3 * q1 + 3 * q2 - q3) / T ** 3, "torque": torque,
+                  "torque_rate": (torque - self.last_torque) / T}
+        self.history = [q.copy(), q1, q2]
+        self.last_torque = torque.copy()
+        for name, value in values.items():
+            magnitude = np.abs(value)
+            np.maximum(self.largest[name], magnitude, out=self.largest[name])
+            limit = self.limits.get(name)
+            if self.violation is None and limit is not None and np.any(magnitude > limit):
+                joint = int(np.argmax(magnitude / limit))
+                self.violation = (float(t), joint, name, float(value[joint]),
+                                  float(limit[joint]))
+
+
+def violation_text(violation) -> str:
+    """The first violation as a person reads it: joint, quantity, value, limit, time."""
+    t, joint, name, value, limit = violation
+    unit = UNITS[name]
+    return (f"joint {joint + 1} {name.replace('_', ' ')} {value:.4g} {unit} beyond the "
+            f"driver's {limit:.4g} {unit} at t = {t:.3f} s")

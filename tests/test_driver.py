@@ -1,0 +1,132 @@
+"""What a real driver accepts (`driver_limits`, `arm_control.smoothing`): the Butterworth
+stage is MoveIt Servo's filter to 1e-12; the driver's check differentiates the commanded
+positions at its rate as libfranka does, keeps each quantity's largest value and names the
+first violation; from rest with a large error the Panda's first command breaks Franka's jerk
+limit (the status says which joint, at which instant), and the Butterworth stage keeps it
+within; bad limits are one line naming the field."""
+
+import re
+
+import numpy as np
+import pytest
+import yaml
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource
+
+from diagrams.cli.main import main
+from diagrams.run.runner import run
+from diagrams.scenarios.registry import load_scenario
+from diagrams.systems.driver import ButterworthSmoothing
+from ibvs.driver_limits import PRESETS, LimitWatch, violation_text
+
+
+@pytest.mark.parametrize("c", [1.5, 4.0])
+def test_the_butterworth_step_response_is_moveit_servos_formula(c):
+    """A step from rest: y_k = 1 - c / (1 + c) ((c - 1) / (c + 1))^k, the closed form of
+    MoveIt Servo's y_k = (x_k + x_{k-1} - (1 - c) y_{k-1}) / (1 + c)."""
+    T, steps = 1e-3, 30
+    builder = DiagramBuilder()
+    stage = builder.AddSystem(ButterworthSmoothing(np.zeros(2), T, c))
+    step = builder.AddSystem(ConstantVectorSource(np.array([1.0, -2.0, 0, 0, 0, 0])))
+    builder.Connect(step.get_output_port(), stage.command_port)
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    context = stage.GetMyContextFromRoot(simulator.get_mutable_context())
+    y, ydot = [], []
+    for k in range(steps):
+        simulator.AdvanceTo(k * T + T / 2)  # after the k-th update
+        out = stage.GetOutputPort("smoothed_trajectory").Eval(context)
+        y.append(out[:2])
+        ydot.append(out[2:4])
+    k = np.arange(steps)
+    closed = 1 - c / (1 + c) * ((c - 1) / (c + 1)) ** k
+    np.testing.assert_allclose(np.array(y), np.outer(closed, [1.0, -2.0]), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(np.array(ydot)[1:], np.diff(np.array(y), axis=0) / T, atol=1e-9)
+
+
+def test_the_driver_check_differentiates_the_commands_at_its_rate():
+    """q = a t^3 / 6 sampled every T: the third backward difference is a exactly; the
+    first violation is kept with its joint, value, limit and time."""
+    T, a = 1e-3, np.array([6000.0, -20000.0])
+    limits = {"jerk": np.array([7500.0, 10000.0]), "velocity": np.array([10.0, 10.0])}
+    watch = LimitWatch(limits, T, 2)
+    for k in range(12):
+        t = k * T
+        watch.step(t, a * t ** 3 / 6, np.zeros(2))
+    np.testing.assert_allclose(watch.largest["jerk"], np.abs(a), rtol=1e-6)
+    t, joint, name, value, limit = watch.violation
+    # From rest at t = 0, the cubic's third difference is a / 6 at T, 5 a / 6 at 2 T, then a.
+    assert (joint, name, limit, value) == (1, "jerk", 10000.0, pytest.approx(-20000.0 * 5 / 6))
+    assert t == pytest.approx(2 * T)
+    assert violation_text(watch.violation).startswith("joint 2 jerk -")
+    assert watch.largest["torque"].tolist() == [0.0, 0.0]
+
+
+# What a velocity-mode Franka driver checks of the commands it is sent (its torque, and the
+# torque's rate, are its own then).
+FRANKA_MOTION = {f"driver_limits.{name}": PRESETS["franka"][name]
+                 for name in ("velocity", "acceleration", "jerk")}
+
+
+def panda(smoothing: str, limits: dict = FRANKA_MOTION):
+    return run(load_scenario("panda-eye-in-hand", overrides={
+        "camera.kind": "synthetic", "plant_time_step": 0.001, **limits,
+        "arm_control.smoothing": smoothing})).metrics
+
+
+@pytest.mark.slow  # three arm runs
+def test_the_first_command_from_rest_breaks_frankas_jerk_limit_unless_smoothed():
+    """The Panda built-in from rest: its first joint commands jump in acceleration (the
+    first-order lag of arm_control), a jerk Franka's driver aborts on; with the Butterworth
+    stage every command of the run is within Franka's velocity, acceleration and jerk limits,
+    and the run converges in as many samples."""
+    plain = panda("none")
+    assert plain["status"] == "driver_limit"
+    assert re.fullmatch(r"joint 7 jerk -1\.\d+e\+04 rad/s\^3 beyond the driver's 1e\+04 "
+                        r"rad/s\^3 at t = 0\.00[1-3] s", plain["driver_limit_exceeded"])
+    smoothed = panda("butterworth")
+    assert smoothed["status"] == "converged" and smoothed["driver_limit_exceeded"] is None
+    for name in ("velocity", "acceleration", "jerk"):
+        assert np.all(np.asarray(smoothed[f"max_joint_{name}"])
+                      < np.asarray(PRESETS["franka"][name])), name
+    unchecked = panda("none", {"driver_limits.rate_hz": 1000.0})  # the same, nothing checked
+    assert unchecked["status"] == "converged"
+    assert smoothed["iterations"] <= 1.25 * unchecked["iterations"]
+    assert unchecked["max_joint_jerk_overall"] == plain["max_joint_jerk_overall"]
+    assert smoothed["command_to_driver_rate"] == 1.0
+
+
+def test_a_command_slower_than_the_driver_is_seen_as_steps():
+    """The Panda built-in commands every 2 ms: a 1 kHz driver sees each command twice, its
+    velocity alternating between zero and double, and the run ends at the first cycles."""
+    metrics = run(load_scenario("panda-eye-in-hand", overrides={
+        "camera.kind": "synthetic", "max_time": 0.1,
+        "driver_limits.preset": "franka"})).metrics
+    assert metrics["command_to_driver_rate"] == 0.5
+    assert metrics["status"] == "driver_limit"
+
+
+@pytest.mark.parametrize("limits, message", [
+    ({"preset": "kuka"}, "driver_limits.preset: must be one of franka (got 'kuka')"),
+    ({"velocity": [1.0, 2.0]}, "driver_limits.velocity: velocity must have 7 values, one per "
+                               "arm joint (got 2)"),
+    ({"jerk": [1.0, 1.0, 1.0, -1.0, 1.0, 1.0, 1.0]}, "driver_limits.jerk: must be finite "
+                                                     "numbers > 0"),
+    ({"preset": "franka", "rate_hz": 1.0e9}, "driver_limits.rate_hz: must be at most"),
+])
+def test_bad_driver_limits_are_one_line_naming_the_field(tmp_path, capsys, limits, message):
+    text = yaml.safe_dump({"driver_limits": limits})
+    assert main(["eye-in-hand", "--config", "diagrams/scenarios/builtin/panda-eye-in-hand.yaml",
+                 "--camera", "synthetic", "--scenario-text", text, "--max-time", "0.04",
+                 "-q", "--json", str(tmp_path / "m.json")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"ibvs-sim: error: {message}") and err.count("\n") == 1, err
+
+
+def test_the_franka_preset_is_for_seven_joints(capsys):
+    assert main(["eye-in-hand", "--camera", "synthetic", "--scenario-text",
+                 "driver_limits: {preset: franka}", "--max-time", "0.04", "-q"]) == 2
+    assert capsys.readouterr().err == ("ibvs-sim: error: driver_limits.preset: preset franka's "
+                                       "velocity must have 6 values, one per arm joint (got "
+                                       "7)\n")
