@@ -24,7 +24,7 @@ FORMS = ("twist", "direct")
 SOLVERS = ("pseudo-inverse", "damped", "qp")
 PSEUDO_INVERSE, DAMPED, GIVEN = 0, 1, 2  # `joint_command`'s solver codes (GIVEN: no solve)
 PROJECTIONS = ("classic", "large")
-SMOOTHINGS = ("none", "butterworth")  # stages between the joint command and the driver
+SMOOTHINGS = ("none", "butterworth", "ruckig")  # stages between the joint command and driver
 MAX_BUTTERWORTH_COEFFICIENT = 1e3  # a sanity bound: the filter's lag grows with it
 DOUBLE_EPSILON = 2.220446049250313e-16
 # Singular values of J below these fractions of the largest are dropped: by the undamped
@@ -103,8 +103,9 @@ class ArmControl:
     (prismatic) of its limit: the `pseudo-inverse` and `damped` solvers halt the arm there, and
     a halt that lasts ``joint_limit_time`` (s) ends the run `joint_limit`; `qp` keeps within
     the bounds. Joint speeds are scaled, all by one factor, within ``velocity_scale`` of the
-    model's limits. ``smoothing``: a stage between the joint command and the driver (`none`,
-    or `butterworth`: MoveIt Servo's filter of coefficient ``butterworth_coefficient`` > 1)."""
+    model's limits. ``smoothing``: a stage between the joint command and the driver (`none`;
+    `butterworth`: MoveIt Servo's filter of coefficient ``butterworth_coefficient`` > 1;
+    `ruckig`: Ruckig's jerk-limited trajectories, within the driver's limits)."""
 
     form: str = "twist"
     solver: str = "pseudo-inverse"

@@ -64,15 +64,25 @@ def test_the_pseudo_inverse_halts_at_the_margin_and_ends_joint_limit(redundant):
     assert metrics["final_error_px"] > 50  # far from the goal
 
 
-def test_the_butterworth_stage_keeps_the_halt_at_the_margin(redundant):
-    """The filtered command is a weighted mean of the commands (all weights > 0): it never
-    passes the bound they stop at."""
-    result = run_arm(redundant, {"joint_limit_margin_deg": 1.0, "joint_limit_time": 0.5,
-                                 "smoothing": "butterworth"})
+@pytest.mark.parametrize("smoothing, kept", [("butterworth", 1.0 - 0.01), ("ruckig", 0.95)])
+def test_a_smoothing_stage_keeps_the_margin(redundant, smoothing, kept):
+    """Butterworth's command is a weighted mean of the commands (all weights > 0): it never
+    passes the bound they stop at (to the joints' tracking, 0.01 deg). Ruckig closes its gap
+    to them and slows towards a bound so as to stop before it, from rest in acceleration: its
+    jerk-limited braking from an accelerating state costs a little more (0.98 deg of 1 kept
+    with acceleration 20 rad/s^2, jerk 2000 rad/s^3)."""
+    result = run(load_scenario("eye-in-hand", scenario_text=yaml.safe_dump({
+        "robot": redundant, "camera": {"kind": "synthetic"},
+        "arm_control": {"joint_limit_margin_deg": 1.0, "joint_limit_time": 0.5,
+                        "smoothing": smoothing},  # Ruckig's limits, which it keeps:
+        **({"driver_limits": {"acceleration": [20.0] * 7, "jerk": [2000.0] * 7}}
+           if smoothing == "ruckig" else {})})))
     spin = result.series["q"][:, 6]
     assert result.metrics["status"] == "joint_limit"
-    assert spin.max() < 0.1 - math.radians(1.0) + 1e-4
-    assert result.metrics["min_joint_limit_margin_deg"] > 1.0 - 0.01
+    if smoothing == "ruckig":
+        assert result.metrics["driver_limit_exceeded"] is None
+    assert spin.max() < 0.1 - math.radians(kept)
+    assert result.metrics["min_joint_limit_margin_deg"] > kept
 
 
 @pytest.mark.slow  # arm runs

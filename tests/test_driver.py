@@ -2,8 +2,8 @@
 stage is MoveIt Servo's filter to 1e-12; the driver's check differentiates the commanded
 positions at its rate as libfranka does, keeps each quantity's largest value and names the
 first violation; from rest with a large error the Panda's first command breaks Franka's jerk
-limit (the status says which joint, at which instant), and the Butterworth stage keeps it
-within; bad limits are one line naming the field."""
+limit (the status says which joint, at which instant), and the Butterworth and Ruckig stages
+keep every command within; bad limits are one line naming the field."""
 
 import re
 
@@ -78,23 +78,25 @@ def panda(smoothing: str, limits: dict = FRANKA_MOTION):
 @pytest.mark.slow  # three arm runs
 def test_the_first_command_from_rest_breaks_frankas_jerk_limit_unless_smoothed():
     """The Panda built-in from rest: its first joint commands jump in acceleration (the
-    first-order lag of arm_control), a jerk Franka's driver aborts on; with the Butterworth
-    stage every command of the run is within Franka's velocity, acceleration and jerk limits,
-    and the run converges in as many samples."""
+    first-order lag of arm_control), a jerk Franka's driver aborts on; with the Butterworth or
+    the Ruckig stage every command of the run is within Franka's velocity, acceleration and
+    jerk limits, and the run converges within 25 % of the samples it takes unchecked."""
     plain = panda("none")
     assert plain["status"] == "driver_limit"
     assert re.fullmatch(r"joint 7 jerk -1\.\d+e\+04 rad/s\^3 beyond the driver's 1e\+04 "
                         r"rad/s\^3 at t = 0\.00[1-3] s", plain["driver_limit_exceeded"])
-    smoothed = panda("butterworth")
-    assert smoothed["status"] == "converged" and smoothed["driver_limit_exceeded"] is None
-    for name in ("velocity", "acceleration", "jerk"):
-        assert np.all(np.asarray(smoothed[f"max_joint_{name}"])
-                      < np.asarray(PRESETS["franka"][name])), name
     unchecked = panda("none", {"driver_limits.rate_hz": 1000.0})  # the same, nothing checked
     assert unchecked["status"] == "converged"
-    assert smoothed["iterations"] <= 1.25 * unchecked["iterations"]
     assert unchecked["max_joint_jerk_overall"] == plain["max_joint_jerk_overall"]
-    assert smoothed["command_to_driver_rate"] == 1.0
+    for stage in ("butterworth", "ruckig"):
+        smoothed = panda(stage)
+        assert smoothed["status"] == "converged", stage
+        assert smoothed["driver_limit_exceeded"] is None
+        for name in ("velocity", "acceleration", "jerk"):
+            assert np.all(np.asarray(smoothed[f"max_joint_{name}"])
+                          < np.asarray(PRESETS["franka"][name])), (stage, name)
+        assert smoothed["iterations"] <= 1.25 * unchecked["iterations"], stage
+        assert smoothed["command_to_driver_rate"] == 1.0
 
 
 def test_a_command_slower_than_the_driver_is_seen_as_steps():
@@ -122,6 +124,14 @@ def test_bad_driver_limits_are_one_line_naming_the_field(tmp_path, capsys, limit
                  "-q", "--json", str(tmp_path / "m.json")]) == 2
     err = capsys.readouterr().err
     assert err.startswith(f"ibvs-sim: error: {message}") and err.count("\n") == 1, err
+
+
+def test_ruckig_needs_the_drivers_acceleration_and_jerk(capsys):
+    assert main(["eye-in-hand", "--camera", "synthetic", "--scenario-text",
+                 "arm_control: {smoothing: ruckig}", "--max-time", "0.04", "-q"]) == 2
+    assert capsys.readouterr().err == (
+        "ibvs-sim: error: arm_control.smoothing: ruckig needs the driver's acceleration and "
+        "jerk limits: give driver_limits (a preset, or acceleration and jerk)\n")
 
 
 def test_the_franka_preset_is_for_seven_joints(capsys):

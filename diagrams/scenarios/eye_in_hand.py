@@ -34,7 +34,7 @@ from diagrams.scenarios.ibvs import ControllerConfig, IbvsScenario, ResolvedIbvs
 from diagrams.scenarios.ibvs_loop import (IbvsLoop, add_camera, add_ibvs_controller, add_target,
                                           add_ibvs_logs, add_measurement, target_scene)
 from diagrams.systems.camera_pose import CameraMotion, CameraPose
-from diagrams.systems.driver import ButterworthSmoothing, DriverLimitMonitor
+from diagrams.systems.driver import ButterworthSmoothing, DriverLimitMonitor, RuckigSmoothing
 from diagrams.systems.joint_control import PdGains
 from diagrams.systems.joint_controllers import (JOINT_CONTROLLERS, DrakeComputedTorque,
                                                 bandwidth_gains, make_joint_controller)
@@ -50,6 +50,10 @@ CAMERA_PLACEMENTS = ("eye-in-hand", "eye-to-hand")
 # Below this a run crawls (0.2 s simulated at 1e-7 took 235 s): a sanity limit, not physics.
 MIN_PLANT_TIME_STEP = 1e-5
 MAX_SMOOTHING_TIME = 10.0  # s: a sanity bound on the joint reference filter's time constant
+RUCKIG_UNLIMITED = 1e6  # Ruckig's bound where none is given (a gripper's, a model's infinite)
+# The share of the driver's limits Ruckig moves within, as libfranka's rate limiter keeps a
+# margin below Franka's: at the limit itself, rounding would put a command beyond it.
+RUCKIG_SHARE = 0.999
 EYE_IN_HAND_CONTROLLERS = JOINT_CONTROLLERS + ("computed-torque-reference",)
 # The main job's posture of the built-in arm (deg): the camera at the desired pose composed with
 # a rotation of 60 degrees about the optical axis and an offset of (0.05, -0.02, -0.12) m (found
@@ -452,6 +456,35 @@ def make_eye_in_hand_joint_controller(scenario: EyeInHandScenario, plant):
         plant, name, scenario.joint_bandwidth, posture))
 
 
+def make_smoothing(scenario: EyeInHandScenario, plant, arm_q: np.ndarray, limits: dict,
+                   bounds):
+    """The stage of ``arm_control.smoothing`` between the joint command and the driver (None
+    for `none`); `ruckig` moves within a share (RUCKIG_SHARE) of the driver's ``limits``
+    (velocity: the model's where the driver gives none), which it needs for the acceleration
+    and the jerk, and within the arm control's position ``bounds``."""
+    control, q0 = scenario.effective_arm_control(), plant.GetDefaultPositions()
+    if control.smoothing == "butterworth":
+        return ButterworthSmoothing(q0, scenario.plant_time_step,
+                                    control.butterworth_coefficient)
+    if control.smoothing != "ruckig":
+        return None
+    missing = [name for name in ("acceleration", "jerk") if name not in limits]
+    if missing:
+        raise FieldError("arm_control.smoothing", f"ruckig needs the driver's "
+                         f"{' and '.join(missing)} limits: give driver_limits (a preset, or "
+                         "acceleration and jerk)")
+    speeds = {"velocity": plant.GetVelocityUpperLimits().copy(),
+              "acceleration": np.full(len(q0), RUCKIG_UNLIMITED),
+              "jerk": np.full(len(q0), RUCKIG_UNLIMITED)}
+    for name, bound in speeds.items():
+        if name in limits:
+            bound[arm_q] = RUCKIG_SHARE * limits[name]
+        bound[~np.isfinite(bound)] = RUCKIG_UNLIMITED
+    return RuckigSmoothing(q0, scenario.plant_time_step, speeds["velocity"],
+                           speeds["acceleration"], speeds["jerk"], scenario.smoothing_time,
+                           bounds)
+
+
 def build_eye_in_hand(scenario: EyeInHandScenario, hooks=()) -> EyeInHandLoop:
     """Builds the diagram of ``scenario`` (resolved here: bad input raises a FieldError), with
     what the `RunHook`s ``hooks`` add."""
@@ -498,18 +531,20 @@ def build_eye_in_hand(scenario: EyeInHandScenario, hooks=()) -> EyeInHandLoop:
     builder.Connect(arm_and_board.GetOutputPort("state"),
                     joint_controller.get_estimated_state_input_port())
     command = resolved_rate.GetOutputPort("desired_trajectory")
-    if arm_control.smoothing == "butterworth":
-        smoothing = builder.AddNamedSystem("command_smoothing", ButterworthSmoothing(
-            plant.GetDefaultPositions(), scenario.plant_time_step,
-            arm_control.butterworth_coefficient))
+    arm_q = np.flatnonzero(arm_positions(plant, arm))
+    limits, rate = {}, None
+    if scenario.driver_limits is not None:
+        with fields_of("driver_limits"):
+            limits, rate = scenario.driver_limits.resolved(len(arm_q))
+    smoothing = make_smoothing(scenario, plant, arm_q, limits,
+                               (resolved_rate.q_lower, resolved_rate.q_upper))
+    if smoothing is not None:
+        builder.AddNamedSystem("command_smoothing", smoothing)
         builder.Connect(command, smoothing.command_port)
         command = smoothing.GetOutputPort("smoothed_trajectory")
     builder.Connect(command, joint_controller.get_desired_input_port())
     driver = None
-    if scenario.driver_limits is not None:
-        arm_q = np.flatnonzero(arm_positions(plant, arm))
-        with fields_of("driver_limits"):
-            limits, rate = scenario.driver_limits.resolved(len(arm_q))
+    if rate is not None:
         driver = builder.AddNamedSystem("driver", DriverLimitMonitor(
             limits, rate, plant.num_positions(), plant.num_actuators(), arm_q,
             arm_actuators(plant, arm)))
