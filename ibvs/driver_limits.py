@@ -75,14 +75,18 @@ class LimitWatch:
     """The driver's check, one cycle of ``period`` s at a time (`step`): the commanded
     positions' backward differences (velocity, acceleration, jerk; the history starts at rest
     at the first command) and the torque and its rate, against ``limits``; keeps each
-    quantity's largest magnitude per joint and the first violation."""
+    quantity's largest magnitude per joint, the first violation and, every ``window`` s, the
+    acceleration's and the jerk's largest since the last window (`windows`)."""
 
-    def __init__(self, limits: dict[str, np.ndarray], period: float, joints: int):
-        self.limits, self.period = limits, float(period)
+    def __init__(self, limits: dict[str, np.ndarray], period: float, joints: int,
+                 window: float = 0.0):
+        self.limits, self.period, self.window = limits, float(period), float(window)
         self.history = None  # the last three commanded positions, newest first
         self.last_torque = None
         self.largest = {name: np.zeros(joints) for name in QUANTITIES}
         self.violation = None  # (t, joint, quantity, value, limit) of the first
+        self.windows = {"t": [], "acceleration": [], "jerk": []}
+        self.in_window = {name: np.zeros(joints) for name in ("acceleration", "jerk")}
 
     def step(self, t: float, q: np.ndarray, torque: np.ndarray) -> None:
         q, torque = np.asarray(q, dtype=float), np.asarray(torque, dtype=float)
@@ -99,11 +103,29 @@ class LimitWatch:
         for name, value in values.items():
             magnitude = np.abs(value)
             np.maximum(self.largest[name], magnitude, out=self.largest[name])
+            if name in self.in_window:
+                np.maximum(self.in_window[name], magnitude, out=self.in_window[name])
             limit = self.limits.get(name)
             if self.violation is None and limit is not None and np.any(magnitude > limit):
                 joint = int(np.argmax(magnitude / limit))
                 self.violation = (float(t), joint, name, float(value[joint]),
                                   float(limit[joint]))
+        if self.window > 0 and abs(t / self.window - round(t / self.window)) < 1e-6:
+            self.windows["t"].append(float(t))  # a window's end: the record at t
+            for name, largest in self.in_window.items():
+                self.windows[name].append(largest.copy())
+                largest[:] = 0.0
+
+    def at(self, times: np.ndarray, name: str) -> np.ndarray:
+        """(T, joints) the largest of ``name`` in the window that ends at each of ``times``
+        (NaN where none ended there)."""
+        ends = np.asarray(self.windows["t"])
+        values = np.full((len(times), len(self.in_window[name])), np.nan)
+        for k, t in enumerate(times):
+            match = np.flatnonzero(np.abs(ends - t) < 0.5 * self.period) if ends.size else []
+            if len(match):
+                values[k] = self.windows[name][match[0]]
+        return values
 
 
 def violation_text(violation) -> str:

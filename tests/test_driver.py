@@ -140,3 +140,24 @@ def test_the_franka_preset_is_for_seven_joints(capsys):
     assert capsys.readouterr().err == ("ibvs-sim: error: driver_limits.preset: preset franka's "
                                        "velocity must have 6 values, one per arm joint (got "
                                        "7)\n")
+
+
+def test_the_run_page_draws_the_commands_against_the_driver_limits():
+    """Each record's largest acceleration and jerk since the previous one, per joint: they
+    cover every driver cycle (their largest is the run's), and the figure draws them over
+    the limits."""
+    from diagrams.outputs.plots import draw_figures
+    result = run(load_scenario("panda-eye-in-hand", overrides={
+        "camera.kind": "synthetic", "plant_time_step": 0.001, "max_time": 0.4,
+        "arm_control.smoothing": "butterworth", **FRANKA_MOTION}))
+    series, metrics = result.series, result.metrics
+    for name in ("acceleration", "jerk"):
+        windows = series[f"joint_{name}"]
+        assert windows.shape == (len(series["t"]), 7)
+        np.testing.assert_array_equal(np.nanmax(windows, axis=0), metrics[f"max_joint_{name}"])
+    figure = draw_figures(series, metrics)["driver"]
+    jerk_axes = figure.axes[1]
+    limit = np.asarray(PRESETS["franka"]["jerk"])
+    for j, line in enumerate(jerk_axes.get_lines()[:7]):
+        np.testing.assert_allclose(line.get_ydata(), series["joint_jerk"][:, j] / limit[j])
+    assert list(jerk_axes.get_lines()[7].get_ydata()) == [1.0, 1.0]  # the limit

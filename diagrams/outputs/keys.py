@@ -193,6 +193,13 @@ SERIES = {
                         EYE_IN_HAND),
     "joint_bounds": Key("rad or m", "(n, 2) the limits narrowed by arm_control's margins",
                         EYE_IN_HAND),
+    "joint_acceleration": Key("rad/s^2", "(T, n) largest |commanded acceleration| at the "
+                              "driver's rate since the previous record", DRIVER),
+    "joint_jerk": Key("rad/s^3", "(T, n) the same for the commanded jerk", DRIVER),
+    "driver_acceleration_limit": Key("rad/s^2", "(n,) the driver's acceleration limits (NaN: "
+                                     "not checked)", DRIVER),
+    "driver_jerk_limit": Key("rad/s^3", "(n,) the driver's jerk limits (NaN: not checked)",
+                             DRIVER),
     "time": Key("s", "(T,) the log's instants", TRACKING),
     "torque": Key("N m or N", "(n, T) joint torques", TRACKING),
     "desired": Key("rad or m", "(3n, T) q_d, its rate and its acceleration (a task-space "

@@ -471,6 +471,31 @@ def draw_arm_control(figure, series, metrics) -> None:
                     f"{run_title(metrics)}")
 
 
+def draw_driver(figure, series, metrics) -> None:
+    """The commands as the driver saw them: each joint's largest acceleration and jerk since
+    the previous record, as a fraction of its limit (1: the driver aborts) where there is one,
+    else in their units."""
+    t = series["t"]
+    for row, (name, unit) in enumerate((("acceleration", "rad/s$^2$"),
+                                        ("jerk", "rad/s$^3$"))):
+        ax = figure.add_subplot(2, 1, row + 1)
+        values = finite(series[f"joint_{name}"])
+        limit = np.asarray(series[f"driver_{name}_limit"], dtype=float)
+        checked = bool(np.all(np.isfinite(limit)))
+        for j in range(values.shape[1]):
+            ax.plot(t, values[:, j] / limit[j] if checked else values[:, j],
+                    label=f"joint {j + 1}", lw=1)
+        if checked:
+            ax.axhline(1.0, color="tab:red", lw=1.5, ls="--", label="limit")
+        ax.set_ylabel(f"{name} / limit" if checked else f"{name} ({unit})")
+        ax.set_title(f"({chr(ord('a') + row)}) largest |{name}| per record", fontsize="medium")
+        ax.grid(True, alpha=0.3)
+        if row == 0:
+            ax.legend(fontsize="x-small", ncol=4)
+    ax.set_xlabel("time t (s)")
+    figure.suptitle(f"The commands as the driver checked them\n{run_title(metrics)}")
+
+
 def draw_tracking_error(figure, series, metrics) -> None:
     """The tracking error of each coordinate against time (joint, or the tip's for a task-space
     controller), log scale of its norm beside it."""
@@ -498,6 +523,8 @@ FIGURES = (
     ("joint_positions", ("q",), draw_joint_positions),
     ("arm_control", ("q", "joint_limits", "joint_bounds", "condition_number",
                      "velocity_scale"), draw_arm_control),
+    ("driver", ("joint_acceleration", "joint_jerk", "driver_acceleration_limit",
+                "driver_jerk_limit"), draw_driver),
     ("tracking_error", ("tracking_error",), draw_tracking_error),
     ("joint_torques", ("tau",), draw_joint_torques),
 )

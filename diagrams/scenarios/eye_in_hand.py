@@ -295,7 +295,14 @@ class EyeInHandLoop(IbvsLoop):
         limits = np.column_stack(joint_position_limits(self.resolved, self.plant))[self.arm_q]
         layer = self.resolved_rate
         bounds = np.column_stack((layer.q_lower, layer.q_upper))[self.arm_q]
-        return {"q": q, "v": v, "tau": arrays.pop("torque")[:, self.arm_tau],
+        driver = {}
+        if self.driver is not None:  # each record's largest since the last, and the limits
+            watch = self.driver.watch
+            for name in ("acceleration", "jerk"):
+                driver[f"joint_{name}"] = watch.at(arrays["t"], name)
+                driver[f"driver_{name}_limit"] = watch.limits.get(
+                    name, np.full(len(self.driver.positions), np.nan))
+        return {**driver, "q": q, "v": v, "tau": arrays.pop("torque")[:, self.arm_tau],
                 "task_min_singular_value": task_sv, "condition_number": condition,
                 "velocity_scale": speed_scale, "joint_limits": limits, "joint_bounds": bounds,
                 "joint_is_prismatic": prismatic_positions(self.plant)[self.arm_q]}
@@ -547,7 +554,7 @@ def build_eye_in_hand(scenario: EyeInHandScenario, hooks=()) -> EyeInHandLoop:
     if rate is not None:
         driver = builder.AddNamedSystem("driver", DriverLimitMonitor(
             limits, rate, plant.num_positions(), plant.num_actuators(), arm_q,
-            arm_actuators(plant, arm)))
+            arm_actuators(plant, arm), resolved.period))
         builder.Connect(command, driver.command_port)
         builder.Connect(joint_controller.get_torque_output_port(), driver.torque_port)
     builder.Connect(joint_controller.get_torque_output_port(),

@@ -121,7 +121,8 @@ class DriverLimitMonitor(LeafSystem):
     """A real arm's driver checking what it is sent, every 1 / ``rate_hz`` s
     (`ibvs.driver_limits.LimitWatch`): the commanded positions of the arm's joints
     (``positions``: their indices in q) and their torques (``torques``: indices in the
-    actuation), against ``limits``. It reads them as the other periodic updates at the same
+    actuation), against ``limits``, with the largest acceleration and jerk in each
+    ``record_period`` (the run's records). It reads them as the other periodic updates at the same
     instant do (the command one cycle old, as a driver receives it), and its state is the
     count of cycles checked; its record (the largest of each quantity, the first violation)
     is the run's, as the run monitor's is.
@@ -134,11 +135,13 @@ class DriverLimitMonitor(LeafSystem):
         - torque
     """
 
-    def __init__(self, limits: dict, rate_hz: float, nq: int, nu: int, positions, torques):
+    def __init__(self, limits: dict, rate_hz: float, nq: int, nu: int, positions, torques,
+                 record_period: float = 0.0):
         super().__init__()
         self.positions, self.torques = np.asarray(positions), np.asarray(torques)
         self.rate_hz = float(rate_hz)
-        self.watch = LimitWatch(limits, 1.0 / self.rate_hz, len(self.positions))
+        self.watch = LimitWatch(limits, 1.0 / self.rate_hz, len(self.positions),
+                                record_period)
         self.command_port = self.DeclareVectorInputPort("commanded_trajectory", 3 * nq)
         self.torque_port = self.DeclareVectorInputPort("torque", nu)
         self.DeclareDiscreteState(1)
