@@ -24,8 +24,8 @@ run: $(BIN)/.installed
 # The suite on every core (pytest-xdist); `make test PARALLEL=` runs it in one process.
 PARALLEL ?= -n auto
 
-test: $(BIN)/.installed
-	$(BIN)/python -m pytest $(PARALLEL) $(PYTEST_ARGS)
+test: $(BIN)/.installed  # ends with the 30 slowest tests: where the suite's time goes
+	$(BIN)/python -m pytest $(PARALLEL) --durations=30 $(PYTEST_ARGS)
 
 test-fast: $(BIN)/.installed  # the suite without the long closed-loop runs (marked slow)
 	$(BIN)/python -m pytest -m "not slow" $(PARALLEL) $(PYTEST_ARGS)
