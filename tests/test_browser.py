@@ -76,8 +76,14 @@ def test_the_replay_shows_the_scene(run_dir, tmp_path):
     empty.write_text(Meshcat().StaticHtml())
     for page, shot in ((run_dir / "replay.html", tmp_path / "replay.png"),
                        (empty, tmp_path / "empty.png")):
-        chromium("--window-size=1000,700", "--virtual-time-budget=8000",
-                 f"--screenshot={shot}", page.as_uri())
+        for attempt in range(3):  # headless Chromium's virtual time on Meshcat's animated
+            try:  # WebGL page hangs now and then (one run in four here); a run takes 10 s
+                chromium("--window-size=1000,700", "--virtual-time-budget=8000",
+                         f"--screenshot={shot}", page.as_uri(), timeout=90)
+                break
+            except subprocess.TimeoutExpired:
+                if attempt == 2:
+                    raise
     assert dark_pixels(tmp_path / "empty.png") == 0  # the measure sees nothing in no scene
     assert dark_pixels(tmp_path / "replay.png") > 200  # the board's dots, the camera body
 
