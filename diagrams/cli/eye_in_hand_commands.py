@@ -6,10 +6,13 @@ from diagrams.cli.main import add_command
 from diagrams.cli.run_commands import (IBVS_FLAGS, add_camera_option, add_run_options,
                                        run_command)
 from diagrams.scenarios.eye_in_hand import EYE_IN_HAND_CONTROLLERS
+from diagrams.scenarios.station_config import STATION_KINDS
+from diagrams.systems.lcm_arm import PROTOCOLS
 from ibvs.arm_control import FORMS
 from ibvs.validation import FieldError, require_finite
 
-ARM_FLAGS = IBVS_FLAGS + (("controller", "joint_controller"),)
+ARM_FLAGS = IBVS_FLAGS + (("controller", "joint_controller"), ("station", "station.kind"),
+                          ("lcm_url", "station.lcm_url"), ("protocol", "station.protocol"))
 
 
 def add_commands(subparsers) -> None:
@@ -21,6 +24,14 @@ def add_commands(subparsers) -> None:
     parser.add_argument("--ibvs-form", choices=FORMS,
                         help="twist (the law's camera twist through J_c^+) or direct (ViSP's "
                         "qdot = -lambda pinv(L J_c) e); override arm_control.form")
+    parser.add_argument("--station", choices=STATION_KINDS, help="simulated (the world in "
+                        "this process) or lcm (the controller alone, talking to a station or "
+                        "a real arm over Drake's LCM: docs/hardware.md); override station.kind")
+    parser.add_argument("--lcm-url", metavar="URL", help="the LCM bus of --station lcm "
+                        "(memq:// runs the simulated station in this process); override "
+                        "station.lcm_url")
+    parser.add_argument("--protocol", choices=PROTOCOLS, help="the arm's LCM messages "
+                        "(iiwa or panda); override station.protocol")
     parser.add_argument("--occlude", nargs=3, metavar=("DOT", "START", "END"), type=float,
                         help="hide dot DOT from START to END seconds (override occlusion)")
     parser.set_defaults(run=lambda args: run_command(args, "eye-in-hand", ARM_FLAGS,

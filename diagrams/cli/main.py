@@ -46,6 +46,8 @@ COMMANDS = {name: (f"diagrams.cli.{module}_commands", summary) for name, module,
      "of a chessboard (OpenCV), writing OpenCV and ROS calibration files"),
     ("calibrate-hand-eye", "calibration", "calibrate the camera's mount on the flange "
      "(eye-to-hand: its pose in the world) from arm postures (OpenCV's calibrateHandEye)"),
+    ("station", "station", "an arm scenario's simulated world alone, in real time, behind "
+     "Drake's LCM as a real arm and camera are (docs/hardware.md)"),
     ("calibration-to-servo", "calibration", "what calibration error does to IBVS, PBVS and "
      "2.5-D on the arm: the built-in sweep calibration-to-servo, tabulated"),
 )}
@@ -100,9 +102,10 @@ COMMAND_EXAMPLES = {
     "compare-laws": "ibvs-sim compare-laws --case rotation-170 --law ibvs --law pbvs",
     "calibrate-camera": "ibvs-sim calibrate-camera --views 20 --out calibration",
     "calibrate-hand-eye": "ibvs-sim calibrate-hand-eye --poses 15 --method park",
+    "station": "ibvs-sim station panda-eye-in-hand --protocol panda",
 }
 # The built-in scenario a command's overrides apply to, where it is not the command's name.
-COMMAND_SCENARIOS = {"table-7-1": "example-7.1"}
+COMMAND_SCENARIOS = {"table-7-1": "example-7.1", "station": "eye-in-hand"}
 OVERRIDE = re.compile(r"override ([A-Za-z_][\w.]*)")
 
 

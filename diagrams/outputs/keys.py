@@ -26,6 +26,8 @@ RENDERED = "a rendered camera"
 TRACKING = "joint-tracking"
 EXAMPLE_7_5 = "example-7.5"
 DRIVER = "eye-in-hand with driver_limits"
+OVER_LCM = "eye-in-hand with station.kind lcm (the controller)"
+STATION = "ibvs-sim station (its --json)"
 # (name, unit, what, how it is measured) of what a driver checks
 DIFFERENCED = ", from the commanded positions' differences at the driver's rate"
 DRIVER_QUANTITIES = (("velocity", "rad/s", "commanded velocity", DIFFERENCED),
@@ -113,6 +115,33 @@ METRICS = {
                                   "sees each command several times, as steps", DRIVER),
     "driver_limit_exceeded": Key("text", "the first command beyond a driver limit: joint, "
                                  "quantity, value, limit, time (null: none)", DRIVER),
+    "station": Key("object", "where the world was: kind, protocol, lcm_url, the status, "
+                   "command and image channels (and whether the station ran in this "
+                   "process, memq://)", f"{OVER_LCM}, {STATION}"),
+    "station_lost": Key("text", "which channel went quiet, for how long, when the status is "
+                        "`station_lost` (null: none)", OVER_LCM),
+    **{f"{name}_messages": Key("count", f"{words} that arrived during the run", OVER_LCM)
+       for name, words in (("status", "the arm's status messages"),
+                           ("image", "the camera's image messages"))},
+    **{f"max_{name}_age_s": Key("s", f"the longest wait for a {words}, on the controller's "
+                                "clock (between arrivals, and from the last to the end)",
+                                OVER_LCM)
+       for name, words in (("status", "status"), ("image", "image"))},
+    "status_dropped": Key("count", "statuses missing from the sender's stamps (gaps of more "
+                          "than one station.status_period)", OVER_LCM),
+    "images_dropped": Key("count", "frames missing from the sender's stamps (gaps of more "
+                          "than one controller.period)", OVER_LCM),
+    "status_duplicated": Key("count", "statuses whose stamp arrived again", OVER_LCM),
+    "images_duplicated": Key("count", "frames whose stamp arrived again", OVER_LCM),
+    "malformed_messages": Key("count", "messages on the status or image channel that did "
+                              "not decode", OVER_LCM),
+    "commands_accepted": Key("count", "position commands the station's driver took", STATION),
+    "commands_expired": Key("count", "commands it dropped as the real driver would (Panda: "
+                            "stamped more than 0.1 s from the wall clock)", STATION),
+    "max_command_stamp_offset_s": Key("s", "the largest gap between a Panda command's stamp "
+                                      "and the wall clock (null: iiwa)", STATION),
+    "driver_aborted": Key("text", "why the driver aborted (iiwa: a command within 0.25 s of "
+                          "its first status; null: it did not)", STATION),
     "arm": Key("text", "the arm model", TRACKING),
     "gains": Key("list", "the gain pair each joint ran with (from joint_bandwidth when set); "
                  "example-7.5: g0, g1", f"{TRACKING}, {EXAMPLE_7_5}"),
@@ -228,6 +257,11 @@ STATUSES = {
                 "arm_control.singularity.hard_condition: the arm is halted (eye-in-hand)",
     "driver_limit": "a command beyond driver_limits, which the real driver would have "
                     "aborted (metric driver_limit_exceeded says which; eye-in-hand)",
+    "station_lost": "the station's status or images stopped arriving for longer than "
+                    "station.status_timeout_s / image_timeout_s (metric station_lost says "
+                    "which channel; station.kind lcm)",
+    "driver_aborted": "the station's driver aborted, as the real one would (metric "
+                      "driver_aborted says why; ibvs-sim station)",
     "error": "the simulation raised; the message is the metric `error`",
     "interrupted": "Ctrl-C; the records so far are kept",
 }

@@ -32,9 +32,21 @@ def ibvs_summary(metrics: dict) -> str:
                else f"|e| {number(metrics['final_error_norm'], '.3g')}")  # no image points
             + (f" (of the pose, {number(metrics['final_error_norm'], '.3g')})" if pose_law
                else "")
-            + f"; max depth {number(metrics['max_depth'], '.4g')}"
+            + (f"; max depth {number(metrics['max_depth'], '.4g')}" if "max_depth" in metrics
+               else "")  # the truth's: a controller over LCM has none
             + ("" if pose_law else "; min singular value "
-               f"{number(metrics['min_singular_value'], '.3g')}"))
+               f"{number(metrics['min_singular_value'], '.3g')}")
+            + (link_summary(metrics) if "status_messages" in metrics else ""))
+
+
+def link_summary(metrics: dict) -> str:
+    """What arrived over LCM: the status and images, their largest ages, and the losses."""
+    lost = metrics.get("station_lost")
+    return (f"; station: {metrics['status_messages']} status "
+            f"(max age {number(metrics['max_status_age_s'], '.3f')} s), "
+            f"{metrics['image_messages']} images "
+            f"(max age {number(metrics['max_image_age_s'], '.3f')} s, "
+            f"{metrics['images_dropped']} dropped)" + (f"; {lost}" if lost else ""))
 
 
 def tracking_summary(metrics: dict) -> str:

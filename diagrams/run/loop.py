@@ -90,8 +90,17 @@ class Loop:
         """What the loop sees now."""
         raise NotImplementedError
 
+    def advance_to(self, simulator, t: float):
+        """Advances ``simulator`` to ``t`` (or until its monitor ends the run); a loop that
+        runs beside another simulator steps both."""
+        return simulator.AdvanceTo(t)
+
     def skip(self, root_context) -> None:
         """Called instead of ``observe`` at the first sample of a lagged loop."""
+
+    def stop(self, root_context) -> None:
+        """Called once the run has ended, before its series are read (a controller beside a
+        real arm tells it to hold)."""
 
     def scene_points(self, root_context):
         """World points (N, 3) a view of the run should frame; the world origin by default."""

@@ -41,6 +41,7 @@ def run_loop(loop: Loop, progress=None) -> RunResult:
     with interrupts_to(monitor):
         wall_time = advance_until_done(simulator, monitor, scenario.max_time, progress)
     context = simulator.get_context()
+    loop.stop(context)
     arrays = monitor.arrays()
     arrays.update(loop.series(arrays, context))
     monitor.status = loop.final_status(monitor.status, arrays)
@@ -94,7 +95,7 @@ def advance_until_done(simulator, monitor: RunMonitor, max_time: float, progress
         t = 0.0
         while monitor.status == "max_time" and t < max_time:
             t = min(t + 1.0, max_time) if progress else max_time
-            simulator.AdvanceTo(t)
+            monitor.loop.advance_to(simulator, t)
             if progress:
                 progress(simulator.get_context().get_time(), max_time)
     except Exception as error:  # noqa: BLE001 -- a run that fails still reports

@@ -15,7 +15,7 @@ subdiagram, ``arm_and_board``, exporting the ports a user wires to: ``actuation`
 import math
 import time
 from dataclasses import dataclass, field, replace
-from typing import Optional
+from typing import NamedTuple, Optional
 
 import numpy as np
 from pydrake.common.schema import Transform
@@ -26,6 +26,7 @@ from pydrake.systems.framework import DiagramBuilder
 
 from cameras.config import CameraConfig
 from cameras.targets import in_board_frame
+from diagrams.plants.controller_model import ControllerModel, controller_model
 from diagrams.plants.robots import (SIX_DOF_POSTURE, RobotConfig, add_robot, arm_actuators,
                                     arm_positions, joint_names, prismatic_positions,
                                     require_within_limits)
@@ -33,6 +34,7 @@ from diagrams.run.loop import build_diagram
 from diagrams.scenarios.ibvs import ControllerConfig, IbvsScenario, ResolvedIbvs
 from diagrams.scenarios.ibvs_loop import (IbvsLoop, add_camera, add_ibvs_controller, add_target,
                                           add_ibvs_logs, add_measurement, target_scene)
+from diagrams.scenarios.station_config import StationConfig
 from diagrams.systems.camera_pose import CameraMotion, CameraPose
 from diagrams.systems.driver import ButterworthSmoothing, DriverLimitMonitor, RuckigSmoothing
 from diagrams.systems.joint_control import PdGains
@@ -128,6 +130,8 @@ class EyeInHandScenario(IbvsScenario):
     # `driver_limit`. None: nothing checked.
     driver_limits: Optional[DriverLimits] = None
     occlusion: Occlusion = field(default_factory=Occlusion)
+    # Where the world is: simulated in this diagram, or across Drake's LCM (docs/hardware.md).
+    station: StationConfig = field(default_factory=StationConfig)
     max_time: float = 20.0
 
     def resolve(self) -> "ResolvedEyeInHand":
@@ -178,6 +182,13 @@ class EyeInHandScenario(IbvsScenario):
         if occlusion.end < occlusion.start:
             raise FieldError("occlusion.end", f"must be >= occlusion.start "
                              f"(got {occlusion.end} < {occlusion.start})")
+        self.station.check(self.controller.period)
+        commands = self.station.status_period / self.plant_time_step
+        if self.station.kind == "lcm" and (abs(commands - round(commands)) > 1e-9
+                                           or round(commands) < 1):
+            raise FieldError("station.status_period", f"must be a whole number of "
+                             f"plant_time_step ({self.plant_time_step:g} s; got "
+                             f"{self.station.status_period:g} s)")
         believed_mount = self.controller.camera_mount
         return ResolvedEyeInHand(
             **fields, X_WT=self.target_pose.GetDeterministicValue(), eye_to_hand=eye_to_hand,
@@ -261,18 +272,7 @@ class EyeInHandLoop(IbvsLoop):
         diverged = not np.all(np.isfinite(torque))
         if self.driver is not None and self.driver.watch.violation is not None:
             return diverged, "driver_limit"
-        layer_context = self.resolved_rate.GetMyContextFromRoot(root_context)
-        if self.resolved_rate.GetOutputPort("arm_control").Eval(layer_context)[2] > 0.5:
-            return diverged, "singular"
-        limited = self.resolved_rate.GetOutputPort("at_joint_limit").Eval(
-            layer_context)[0] > 0.5
-        if not limited:
-            self.limited_since = None
-            return diverged, None
-        t = root_context.get_time()
-        self.limited_since = t if self.limited_since is None else self.limited_since
-        ended = t - self.limited_since >= self.resolved.arm_control.joint_limit_time
-        return diverged, "joint_limit" if ended else None
+        return diverged, arm_control_status(self, root_context)
 
     def extra_series(self, arrays: dict) -> dict:
         """The arm joints' positions, velocities and torques (not a gripper's), and the smallest
@@ -354,6 +354,23 @@ class EyeInHandLoop(IbvsLoop):
         return metrics
 
 
+def arm_control_status(loop, root_context) -> str | None:
+    """`singular` when the arm control halts at a singularity, `joint_limit` when a joint at
+    its bound has kept the arm halted for ``arm_control.joint_limit_time``, else None; the
+    ``loop`` (its ``resolved_rate``, ``resolved``) keeps ``limited_since``."""
+    layer = loop.resolved_rate
+    layer_context = layer.GetMyContextFromRoot(root_context)
+    if layer.GetOutputPort("arm_control").Eval(layer_context)[2] > 0.5:
+        return "singular"
+    if layer.GetOutputPort("at_joint_limit").Eval(layer_context)[0] < 0.5:
+        loop.limited_since = None
+        return None
+    t = root_context.get_time()
+    loop.limited_since = t if loop.limited_since is None else loop.limited_since
+    ended = t - loop.limited_since >= loop.resolved.arm_control.joint_limit_time
+    return "joint_limit" if ended else None
+
+
 def joint_position_limits(resolved: ResolvedEyeInHand, plant) -> tuple[np.ndarray, np.ndarray]:
     """The arm's joint limits, narrowed by ``joint_position_limits_deg``."""
     lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
@@ -389,9 +406,9 @@ def add_arm_and_board(builder, resolved: ResolvedEyeInHand):
     board, SceneGraph, the rendered camera (when ``camera.kind`` is rendered) and the occluder.
     It exports ``actuation`` and ``state`` (the arm's), ``query_object`` (for visualizers) and,
     with a rendered camera, ``color_image`` (and ``depth_image``). Eye-to-hand: the board on
-    the flange, the camera frame (``arm.tool``) fixed in the world. Returns (subdiagram, plant,
-    arm, the camera frame the controller believes in, the frame the target is fixed in (None:
-    the world), the rendered camera or None)."""
+    the flange, the camera frame (``arm.tool``) fixed in the world. Returns (subdiagram, the
+    world's plant, arm, the frame the target is fixed in (None: the world), the rendered camera
+    or None); the controller builds a plant of its own (``controller_model``)."""
     scenario, X_WT = resolved.scenario, resolved.X_WT
     inner = DiagramBuilder()
     reference = None
@@ -406,10 +423,6 @@ def add_arm_and_board(builder, resolved: ResolvedEyeInHand):
     else:
         plant, scene_graph = target_scene(inner, resolved, X_WT, scenario.plant_time_step)
         arm = add_robot(plant, resolved.robot, resolved.X_FC)
-    believed_frame = arm.tool
-    if resolved.X_FC_believed is not None:  # a hand-eye calibration error
-        believed_frame = plant.AddFrame(FixedOffsetFrame(
-            "camera_believed", arm.flange, resolved.X_FC_believed, arm.model_instance))
     plant.Finalize()
     name, q0 = initial_posture(scenario, plant, arm)
     q0 = require_within_limits(plant, name, q0, "position")
@@ -447,7 +460,7 @@ def add_arm_and_board(builder, resolved: ResolvedEyeInHand):
         camera = camera._replace(color_image=subdiagram.GetOutputPort("color_image"),
                                  depth_image=(subdiagram.GetOutputPort("depth_image")
                                               if camera.depth_image is not None else None))
-    return subdiagram, plant, arm, believed_frame, reference, camera
+    return subdiagram, plant, arm, reference, camera
 
 
 def make_eye_in_hand_joint_controller(scenario: EyeInHandScenario, plant):
@@ -461,6 +474,21 @@ def make_eye_in_hand_joint_controller(scenario: EyeInHandScenario, plant):
     name = "computed-torque" if name == "computed-torque-reference" else name
     return make_joint_controller(name, plant, bandwidth_gains(
         plant, name, scenario.joint_bandwidth, posture))
+
+
+def believed_model(resolved: ResolvedEyeInHand, q0: np.ndarray | None = None,
+                   world_joints: list[str] | None = None) -> ControllerModel:
+    """The controller's plant: the arm it believes in (``controller.robot``, else ``robot``) at
+    ``q0`` (None: the model's own posture), with the believed camera mount (or, eye-to-hand,
+    the target on its flange and the camera in the world); ``world_joints``: the world's
+    joints, which a believed robot must have (None: not known)."""
+    believed = resolved.scenario.controller.robot
+    if resolved.eye_to_hand:
+        return controller_model(resolved.robot, q0, world_joints, X_FT=resolved.X_FT,
+                                X_WC=resolved.X_WC, believed_robot=believed)
+    X_FC = resolved.X_FC if resolved.X_FC_believed is None else resolved.X_FC_believed
+    return controller_model(resolved.robot, q0, world_joints, X_FC=X_FC,
+                            believed_robot=believed)
 
 
 def make_smoothing(scenario: EyeInHandScenario, plant, arm_q: np.ndarray, limits: dict,
@@ -492,37 +520,40 @@ def make_smoothing(scenario: EyeInHandScenario, plant, arm_q: np.ndarray, limits
                            bounds)
 
 
-def build_eye_in_hand(scenario: EyeInHandScenario, hooks=()) -> EyeInHandLoop:
-    """Builds the diagram of ``scenario`` (resolved here: bad input raises a FieldError), with
-    what the `RunHook`s ``hooks`` add."""
-    start = time.perf_counter()
-    resolved = scenario.resolve()
-    builder = DiagramBuilder()
-    arm_and_board, plant, arm, believed_frame, reference, rendered = add_arm_and_board(
-        builder, resolved)
-    camera_pose = builder.AddNamedSystem("camera_pose", CameraPose(plant, arm.tool, reference))
-    builder.Connect(arm_and_board.GetOutputPort("state"), camera_pose.get_input_port())
-    occlusion = scenario.occlusion
-    hidden = ((occlusion.dot, occlusion.start, occlusion.end)
-              if occlusion.dot >= 0 and rendered is None else None)  # rendered: the Occluder
-    # Eye-to-hand, the measurement's world is the target's frame, where the target stands still.
-    X_WT = RigidTransform() if resolved.eye_to_hand else resolved.X_WT
-    measurement = add_measurement(builder, resolved, camera_pose.GetOutputPort("X_WC"), X_WT,
-                                  rendered, hidden)
+class ArmController(NamedTuple):
+    """What `add_arm_controller` built: the IBVS ``controller``, the arm control
+    (``resolved_rate``), the joint ``command`` port (desired [q; v] of the controller plant's
+    joints, smoothed when asked) and the driver's resolved limits and rate (None: none
+    given)."""
+
+    controller: object
+    resolved_rate: CameraTwistToJointTrajectory
+    command: object
+    driver_limits: dict
+    driver_rate: float | None
+
+
+def add_arm_controller(builder, resolved: ResolvedEyeInHand, model: ControllerModel,
+                       measurement, state_port) -> ArmController:
+    """The controller's side of an arm loop, on its own ``model``: the camera's motion
+    measured from the arm's ``state_port`` ([q; v] of the model's joints; for an estimated
+    depth), the IBVS law reading ``measurement``, the arm control and the smoothing stage."""
+    scenario = resolved.scenario
     if measurement.depth_estimator is not None:  # the camera's motion, measured
         motion = builder.AddNamedSystem("camera_motion", CameraMotion(
-            plant, believed_frame, resolved.period, reference))
-        builder.Connect(arm_and_board.GetOutputPort("state"), motion.get_input_port())
+            model.plant, model.arm.tool, resolved.period, model.reference_frame))
+        builder.Connect(state_port, motion.get_input_port())
         builder.Connect(motion.get_output_port(),
                         measurement.depth_estimator.GetInputPort("camera_twist"))
     arm_control = resolved.arm_control
     direct = arm_control.form == "direct"
     controller = add_ibvs_controller(builder, resolved, measurement,
-                                     plant.num_positions() if direct else 0)
+                                     model.plant.num_positions() if direct else 0)
     resolved_rate = builder.AddNamedSystem("resolved_rate", CameraTwistToJointTrajectory(
-        plant, believed_frame, plant.GetDefaultPositions(), scenario.plant_time_step,
-        arm_control, scenario.smoothing_time, joint_position_limits(resolved, plant),
-        resolved.period, reference, held=~arm_positions(plant, arm)))
+        model.plant, model.arm.tool, model.plant.GetDefaultPositions(),
+        scenario.plant_time_step, arm_control, scenario.smoothing_time,
+        joint_position_limits(resolved, model.plant), resolved.period, model.reference_frame,
+        held=~arm_positions(model.plant, model.arm)))
     if resolved_rate.gradient_port is not None:
         builder.Connect(controller.GetOutputPort("task_gradient"), resolved_rate.gradient_port)
     if direct:
@@ -533,27 +564,53 @@ def build_eye_in_hand(scenario: EyeInHandScenario, hooks=()) -> EyeInHandLoop:
     else:
         builder.Connect(controller.GetOutputPort("camera_twist"),
                         resolved_rate.command_port)
-    joint_controller = builder.AddNamedSystem(
-        "joint_controller", make_eye_in_hand_joint_controller(scenario, plant))
-    builder.Connect(arm_and_board.GetOutputPort("state"),
-                    joint_controller.get_estimated_state_input_port())
     command = resolved_rate.GetOutputPort("desired_trajectory")
-    arm_q = np.flatnonzero(arm_positions(plant, arm))
+    arm_q = np.flatnonzero(arm_positions(model.plant, model.arm))
     limits, rate = {}, None
     if scenario.driver_limits is not None:
         with fields_of("driver_limits"):
             limits, rate = scenario.driver_limits.resolved(len(arm_q))
-    smoothing = make_smoothing(scenario, plant, arm_q, limits,
+    smoothing = make_smoothing(scenario, model.plant, arm_q, limits,
                                (resolved_rate.q_lower, resolved_rate.q_upper))
     if smoothing is not None:
         builder.AddNamedSystem("command_smoothing", smoothing)
         builder.Connect(command, smoothing.command_port)
         command = smoothing.GetOutputPort("smoothed_trajectory")
+    return ArmController(controller, resolved_rate, command, limits, rate)
+
+
+def build_eye_in_hand(scenario: EyeInHandScenario, hooks=()) -> EyeInHandLoop:
+    """Builds the diagram of ``scenario`` (resolved here: bad input raises a FieldError), with
+    what the `RunHook`s ``hooks`` add."""
+    start = time.perf_counter()
+    resolved = scenario.resolve()
+    builder = DiagramBuilder()
+    arm_and_board, plant, arm, reference, rendered = add_arm_and_board(builder, resolved)
+    model = believed_model(resolved, plant.GetDefaultPositions(arm.model_instance),
+                           joint_names(plant))
+    camera_pose = builder.AddNamedSystem("camera_pose", CameraPose(plant, arm.tool, reference))
+    builder.Connect(arm_and_board.GetOutputPort("state"), camera_pose.get_input_port())
+    occlusion = scenario.occlusion
+    hidden = ((occlusion.dot, occlusion.start, occlusion.end)
+              if occlusion.dot >= 0 and rendered is None else None)  # rendered: the Occluder
+    # Eye-to-hand, the measurement's world is the target's frame, where the target stands still.
+    X_WT = RigidTransform() if resolved.eye_to_hand else resolved.X_WT
+    measurement = add_measurement(builder, resolved, camera_pose.GetOutputPort("X_WC"), X_WT,
+                                  rendered, hidden)
+    arm_controller = add_arm_controller(builder, resolved, model, measurement,
+                                        arm_and_board.GetOutputPort("state"))
+    controller, resolved_rate = arm_controller.controller, arm_controller.resolved_rate
+    command, rate = arm_controller.command, arm_controller.driver_rate
+    joint_controller = builder.AddNamedSystem(
+        "joint_controller", make_eye_in_hand_joint_controller(scenario, plant))
+    builder.Connect(arm_and_board.GetOutputPort("state"),
+                    joint_controller.get_estimated_state_input_port())
     builder.Connect(command, joint_controller.get_desired_input_port())
+    arm_q = np.flatnonzero(arm_positions(plant, arm))
     driver = None
     if rate is not None:
         driver = builder.AddNamedSystem("driver", DriverLimitMonitor(
-            limits, rate, plant.num_positions(), plant.num_actuators(), arm_q,
+            arm_controller.driver_limits, rate, plant.num_positions(), plant.num_actuators(), arm_q,
             arm_actuators(plant, arm), resolved.period))
         builder.Connect(command, driver.command_port)
         builder.Connect(joint_controller.get_torque_output_port(), driver.torque_port)

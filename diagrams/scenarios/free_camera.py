@@ -49,6 +49,9 @@ class FreeCameraScenario(IbvsScenario):
         if self.controller.camera_mount is not None:
             raise FieldError("controller.camera_mount", "must not be set for the free camera "
                              "(it is the hand-eye transform an arm's controller believes)")
+        if self.controller.robot is not None:
+            raise FieldError("controller.robot", "must not be set for the free camera (it is "
+                             "the arm model an arm's controller believes)")
         return ResolvedFreeCamera(**self.resolved_fields(),
                                   X_TC0=self.camera_pose_initial.GetDeterministicValue())
 

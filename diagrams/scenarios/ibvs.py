@@ -28,6 +28,7 @@ from cameras.photometric_camera import (PhotometricConfig, check_rectangle, plan
 from cameras.pose_estimation import MIN_PNP_POINTS
 from cameras.textures import load_texture
 from cameras.targets import NotPlanar, TargetBoardConfig, board_frame, in_board_frame
+from diagrams.plants.robots import RobotConfig
 from diagrams.scenarios.base import Scenario
 from ibvs.camera import PinholeCamera
 from ibvs.convergence import ConvergenceTest
@@ -75,13 +76,15 @@ DEPTH_ESTIMATION_FIELDS = {"method": "extractor.depth_estimator",
 class ControllerConfig(IbvsSettings):
     """The IBVS law's settings plus its sampling and stopping rule, and what it believes of
     the camera: its ``intrinsics`` and, on an arm, its mount ``camera_mount`` (X_FC; None =
-    the true mount). The law converts pixels and forms L_hat with what it believes."""
+    the true mount) and the arm's model ``robot`` (None: the world's ``robot``). The law
+    converts pixels and forms L_hat with what it believes."""
 
     period: float = 0.04  # seconds between samples; 0 = continuous-time law
     tolerance: float = 1e-6  # stop when the norm of e (normalized coordinates) falls below
     tolerance_px: float = 0.0  # if > 0: stop on the norm of the pixel error vector instead
     intrinsics: BelievedIntrinsics = field(default_factory=BelievedIntrinsics)
     camera_mount: Optional[Transform] = None
+    robot: Optional[RobotConfig] = None
 
     def law_settings(self) -> IbvsSettings:
         """The law's own settings (checked when the law is made)."""

@@ -98,6 +98,17 @@ def add_measurement(builder, resolved: ResolvedIbvs, X_WC_port, X_WT: RigidTrans
             n, period, settings.constant_depth, resolved.depth_estimation))
         for name in ("features", "visible"):
             builder.Connect(point_camera.GetOutputPort(name), source.GetInputPort(name))
+    return measured_by(builder, resolved, source, extractor, point_camera, X_WC_port, X_WT)
+
+
+def measured_by(builder, resolved: ResolvedIbvs, source, extractor, point_camera=None,
+                X_WC_port=None, X_WT: RigidTransform | None = None) -> Measurement:
+    """The measurement chain after the camera's ``source`` (the extractor, or the synthetic
+    camera): depth -> latency -> pose -> what the law reads. Without the truth
+    (``point_camera``, ``X_WC_port``: None, as beside a real arm) the target's pose can only
+    be estimated (``pose_source: pnp``)."""
+    scenario, settings = resolved.scenario, resolved.scenario.extractor
+    n, period, held = resolved.num_points, resolved.period, resolved.held
     depth_estimator = source if settings.depth_source == "estimated" else None
     ports = {name: source.GetOutputPort(name) for name in MEASUREMENT_PORTS}
     frames = resolved.latency_frames

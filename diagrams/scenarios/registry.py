@@ -15,9 +15,10 @@ import yaml
 from diagrams.scenarios.base import Scenario, merge_yaml, overrides_yaml
 from ibvs.files import read_text_file
 from diagrams.scenarios.example_7_5 import Example75Scenario, build_example_7_5
-from diagrams.scenarios.eye_in_hand import EyeInHandScenario, build_eye_in_hand
+from diagrams.scenarios.eye_in_hand import EyeInHandScenario
 from diagrams.scenarios.free_camera import FreeCameraScenario, build_free_camera
 from diagrams.scenarios.joint_tracking import JointTrackingScenario, build_joint_tracking
+from diagrams.scenarios.lcm_controller import build_arm_servo
 from ibvs.validation import FieldError
 
 BUILTIN_DIR = Path(__file__).resolve().parent / "builtin"
@@ -34,7 +35,7 @@ class ScenarioKind:
 
 KINDS = {kind.name: kind for kind in (
     ScenarioKind("free-camera", FreeCameraScenario, build_free_camera),
-    ScenarioKind("eye-in-hand", EyeInHandScenario, build_eye_in_hand),
+    ScenarioKind("eye-in-hand", EyeInHandScenario, build_arm_servo),
     ScenarioKind("example-7.5", Example75Scenario, build_example_7_5),
     ScenarioKind("joint-tracking", JointTrackingScenario, build_joint_tracking),
 )}

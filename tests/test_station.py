@@ -1,0 +1,152 @@
+"""Station, controller and truth apart: the controller runs on a plant of its own, made from
+what it believes (``robot:``, ``controller.robot``, ``controller.camera_mount``), and never
+holds the world's plant."""
+
+import re
+
+import numpy as np
+import pytest
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import Frame
+
+from diagrams.plants.robots import MODELS
+from diagrams.run.runner import run, run_loop
+from diagrams.scenarios.registry import build, load_scenario
+
+# The systems of the station (the world's plant, its driver) and of the truth (the camera's
+# true pose, which the exact projection reads): the only ones that may hold the world's plant.
+WORLD_SIDE = {"arm_and_board", "joint_controller", "driver", "camera_pose"}
+
+
+def plants_held(system) -> set:
+    """The plants a Python system refers to, directly or through a frame, one level down."""
+    held = set()
+    for value in vars(system).values():
+        if isinstance(value, MultibodyPlant):
+            held.add(id(value))
+        elif isinstance(value, Frame):
+            held.add(id(value.GetParentPlant()))
+    return held
+
+
+def systems_holding(diagram, plant) -> set:
+    """The names of the diagram's systems (at every depth) that hold ``plant``."""
+    names = set()
+    for system in diagram.GetSystems():
+        if hasattr(system, "GetSystems"):
+            names |= {f"{system.get_name()}/{name}" for name in systems_holding(system, plant)}
+        if id(plant) in plants_held(system) or system is plant:
+            names.add(system.get_name())
+    return names
+
+
+@pytest.mark.parametrize("name", ["eye-in-hand", "eye-to-hand"])
+def test_the_controller_holds_no_reference_to_the_worlds_plant(name):
+    scenario = load_scenario(name, overrides={"camera.kind": "synthetic",
+                                              "extractor.depth_source": "estimated",
+                                              "arm_control.smoothing": "butterworth"})
+    loop = build(scenario)
+    holding = {path.split("/")[0] for path in systems_holding(loop.diagram, loop.plant)}
+    assert holding <= WORLD_SIDE, holding - WORLD_SIDE
+    controller_side = [loop.diagram.GetSubsystemByName(name)
+                       for name in ("resolved_rate", "camera_motion", "command_smoothing")]
+    models = set().union(*(plants_held(system) for system in controller_side))
+    assert len(models) == 1 and id(loop.plant) not in models
+
+
+def scaled_arm(path, scale: float) -> str:
+    """The built-in arm's SDF with every link's offset from its joint scaled by ``scale``."""
+
+    def scaled(match):
+        numbers = [float(x) for x in match[2].split()]
+        numbers[:3] = [scale * x for x in numbers[:3]]
+        return f'{match[1]}{" ".join(repr(x) for x in numbers)}</pose>'
+
+    text = (MODELS / "six_dof_arm.sdf").read_text()
+    text = re.sub(r'(<pose relative_to="joint\d">)([^<]+)</pose>', scaled, text)
+    path.write_text(text)
+    return str(path)
+
+
+def test_a_believed_arm_one_percent_long_changes_the_path_not_the_truth(tmp_path):
+    exact = load_scenario("eye-in-hand", overrides={"camera.kind": "synthetic"})
+    believed = load_scenario("eye-in-hand", overrides={
+        "camera.kind": "synthetic",
+        "controller.robot.model": scaled_arm(tmp_path / "long_arm.sdf", 1.01)})
+    runs = [run(scenario) for scenario in (exact, believed)]
+    for result in runs:
+        assert result.status == "converged"
+    exact_series, believed_series = (result.series for result in runs)
+    # The world is the same: the same first view, from the same posture.
+    np.testing.assert_array_equal(exact_series["q"][0], believed_series["q"][0])
+    np.testing.assert_array_equal(exact_series["features"][0], believed_series["features"][0])
+    # The controller's Jacobian is not the world's: the joints take another path.
+    steps = min(len(exact_series["q"]), len(believed_series["q"]))
+    gap = np.max(np.abs(exact_series["q"][:steps] - believed_series["q"][:steps]))
+    assert gap > 1e-3
+    assert exact.controller.robot is None
+
+
+def test_a_believed_robot_with_other_joints_is_refused(tmp_path):
+    panda = load_scenario("panda-eye-in-hand").robot
+    scenario = load_scenario("eye-in-hand", overrides={"camera.kind": "synthetic"})
+    scenario.controller.robot = panda
+    with pytest.raises(ValueError, match=r"controller\.robot: must have robot's joints"):
+        build(scenario)
+
+
+# --- The controller over Drake's LCM (memq://: the station stepped beside it, in process) ---
+
+def lcm_scenario(name: str, **fields):
+    overrides = {"station.kind": "lcm", "station.lcm_url": "memq://"}
+    overrides.update({f"station.{key}": value for key, value in fields.items()})
+    return load_scenario(name, overrides=overrides)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name, protocol, status_period", [
+    ("eye-in-hand", "iiwa", 0.005),  # the 6-joint arm speaking iiwa at its 200 Hz
+    ("panda-eye-in-hand", "panda", 0.002),  # a 7-joint arm with a gripper, Panda messages
+])
+def test_the_controller_over_lcm_converges_as_in_one_diagram(name, protocol, status_period):
+    simulated = run(load_scenario(name))
+    over_lcm = run(lcm_scenario(name, protocol=protocol, status_period=status_period))
+    assert simulated.status == over_lcm.status == "converged"
+    # The same images, sampled at the same instants; the arm a few ms behind its commands.
+    assert abs(over_lcm.metrics["iterations"] - simulated.metrics["iterations"]) <= 2
+    assert over_lcm.metrics["final_error_px"] < 0.6
+    metrics = over_lcm.metrics
+    assert metrics["station"]["protocol"] == protocol
+    assert metrics["status_dropped"] == metrics["images_dropped"] == 0
+    assert metrics["status_duplicated"] == metrics["images_duplicated"] == 0
+    assert metrics["max_status_age_s"] <= status_period + 0.002
+    assert metrics["max_image_age_s"] <= 0.04 + 0.002
+    # Every frame the controller sampled came over LCM, one per period.
+    assert metrics["image_messages"] == pytest.approx(metrics["frames_rendered"], abs=2)
+    assert metrics["station_lost"] is None
+    # The joints the controller measured are the station's: it ends where the world ends.
+    np.testing.assert_allclose(over_lcm.series["q"][-1], simulated.series["q"][-1], atol=0.01)
+
+
+def test_the_lcm_controller_holds_nothing_of_the_world():
+    loop = build(lcm_scenario("eye-in-hand"))
+    world = loop.pump.station_loop.plant
+    assert systems_holding(loop.diagram, world) == set()
+    kinds = {type(system).__name__ for system in loop.diagram.GetSystems()}
+    assert not kinds & {"MultibodyPlant", "SceneGraph", "RgbdSensor", "SyntheticPointCamera"}
+    held = set().union(*(plants_held(system) for system in loop.diagram.GetSystems()))
+    assert held == {id(loop.model.plant)}
+
+
+@pytest.mark.slow
+def test_a_station_that_dies_ends_the_run_station_lost():
+    scenario = lcm_scenario("eye-in-hand")
+    loop = build(scenario)
+    loop.pump.stopped_at = loop.pump.simulator.get_context().get_time() + 1.0
+    result = run_loop(loop)
+    assert result.status == "station_lost"
+    ended = result.metrics["sim_time_s"]
+    assert 1.0 < ended < 1.0 + 0.5
+    assert "IIWA_STATUS" in result.metrics["station_lost"]
+    # What was recorded up to the loss is kept.
+    assert result.series["t"][-1] > 0.9 and len(result.series["q"]) == len(result.series["t"])
