@@ -2,7 +2,13 @@
 what it believes (``robot:``, ``controller.robot``, ``controller.camera_mount``), and never
 holds the world's plant."""
 
+import json
+import os
 import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -150,3 +156,100 @@ def test_a_station_that_dies_ends_the_run_station_lost():
     assert "IIWA_STATUS" in result.metrics["station_lost"]
     # What was recorded up to the loss is kept.
     assert result.series["t"][-1] > 0.9 and len(result.series["q"]) == len(result.series["t"])
+
+
+# --- Two processes over udpm://, inside a network namespace of the test's own ---
+
+UDPM = "udpm://239.255.76.67:7667?ttl=0"
+SMALL_CAMERA = "camera: {width: 320, height: 240, fx: 300, fy: 300, cx: 159.5, cy: 119.5}"
+NAMESPACE_SETUP = ("ip link set lo up && ip link set lo multicast on && "
+                   "ip route add 224.0.0.0/4 dev lo")
+
+
+def namespace_unavailable() -> str | None:
+    """Why a network namespace with multicast on its loopback cannot be made here (None: it
+    can). LCM's multicast must never reach the machine's real network."""
+    if os.geteuid() != 0:
+        return "making a network namespace (unshare -n) needs root"
+    if not (shutil.which("unshare") and shutil.which("ip")):
+        return "unshare or ip is missing"
+    made = subprocess.run(["unshare", "-n", "sh", "-c", NAMESPACE_SETUP],
+                          capture_output=True, text=True)
+    return None if made.returncode == 0 else f"unshare -n failed: {made.stderr.strip()}"
+
+
+@pytest.mark.slow
+def test_the_station_and_the_controller_in_two_processes_over_udpm(tmp_path):
+    """`ibvs-sim station` in one process, the controller in another, started 2 s before it
+    (it waits for the station's first status); both against the wall clock."""
+    reason = namespace_unavailable()
+    if reason is not None:
+        print(f"skipped: {reason}")
+        pytest.skip(reason)
+    ibvs = Path(sys.executable).parent / "ibvs-sim"
+    script = f"""
+        {NAMESPACE_SETUP}
+        {ibvs} eye-in-hand --station lcm --lcm-url '{UDPM}' --no-report -q --out {tmp_path}/run \
+            --scenario-text '{{station: {{start_timeout_s: 30}}, {SMALL_CAMERA}}}' \
+            > {tmp_path}/controller.log 2>&1 &
+        controller=$!
+        sleep 2
+        {ibvs} station --lcm-url '{UDPM}' --scenario-text '{{{SMALL_CAMERA}}}' --max-time 60 \
+            --json {tmp_path}/station.json > {tmp_path}/station.log 2>&1 &
+        station=$!
+        wait $controller; echo "controller $?"
+        kill -INT $station; wait $station; echo "station $?"
+    """
+    done = subprocess.run(["unshare", "-n", "bash", "-c", script], capture_output=True,
+                          text=True, timeout=240, env={**os.environ, "DISPLAY": ""})
+    logs = {name: (tmp_path / f"{name}.log").read_text() for name in ("controller", "station")}
+    assert "controller 0" in done.stdout and "station 0" in done.stdout, (done.stdout, logs)
+    metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    assert metrics["status"] == "converged" and metrics["final_error_px"] < 0.6
+    assert metrics["station"]["lcm_url"] == UDPM and not metrics["station"]["in_process"]
+    assert metrics["status_messages"] > 100 and metrics["image_messages"] > 100
+    station = json.loads((tmp_path / "station.json").read_text())
+    assert station["commands_accepted"] > 100 and station["driver_aborted"] is None
+
+
+def test_late_dropped_and_duplicated_messages_are_counted():
+    """The controller's watch of the link, fed a status stream with two statuses missing and
+    one sent twice, and frames with one missing, on a clock it is given."""
+    from drake import lcmt_iiwa_status, lcmt_image_array
+    from pydrake.lcm import DrakeLcm
+
+    from diagrams.scenarios.lcm_controller import LinkWatch
+    from diagrams.scenarios.station_config import StationConfig
+
+    bus = DrakeLcm("memq://")
+    station = StationConfig(kind="lcm", lcm_url="memq://")
+    watch = LinkWatch(bus, station)
+    now = [0.0]
+    watch.started(lambda: now[0])
+
+    def send(channel, message, utime, t):
+        if hasattr(message, "header"):
+            message.header.utime = utime
+        else:
+            message.utime = utime
+        now[0] = t
+        bus.Publish(channel, message.encode())
+        bus.HandleSubscriptions(0)
+
+    status = lcmt_iiwa_status()
+    for k in (0, 1, 2, 5, 5, *range(6, 23)):  # 3 and 4 lost, 5 twice; 10 ms late after
+        send("IIWA_STATUS", status, k * 5000, 0.005 * k + (0.01 if k >= 5 else 0.0))
+    for k in (0, 1, 3):
+        send("DRAKE_RGBD_CAMERA_IMAGES_camera", lcmt_image_array(), k * 40000, 0.04 * k)
+    metrics = watch.metrics(end=0.12, image_period=0.04)
+    assert metrics["status_messages"] == 22
+    assert metrics["status_dropped"] == 2 and metrics["status_duplicated"] == 1
+    assert metrics["max_status_age_s"] == pytest.approx(0.025)  # 0.010 -> 0.035
+    assert metrics["image_messages"] == 3
+    assert metrics["images_dropped"] == 1 and metrics["images_duplicated"] == 0
+    assert metrics["max_image_age_s"] == pytest.approx(0.08)
+    assert watch.lost(0.12 + 0.2) is None
+    assert "IIWA_STATUS" in watch.lost(0.12 + station.status_timeout_s + 0.01)
+    bus.Publish("IIWA_STATUS", b"not a status")
+    bus.HandleSubscriptions(0)
+    assert watch.metrics(end=0.12, image_period=0.04)["malformed_messages"] == 1

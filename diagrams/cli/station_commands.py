@@ -5,7 +5,6 @@ Drake's LCM as a real arm and camera are (the controller runs elsewhere:
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 from pathlib import Path
 
 from diagrams.cli.main import add_command
@@ -59,7 +58,7 @@ def run_station(args) -> int:
                          "there has no controller (run `ibvs-sim eye-in-hand --station lcm "
                          "--lcm-url memq://`, which runs the station itself), or give udpm://")
     scenario.max_time = math.inf if args.max_time is None else args.max_time
-    scenario.simulator = replace(scenario.simulator, target_realtime_rate=1.0)
+    scenario.simulator.target_realtime_rate = 1.0
     from diagrams.scenarios.station import build_station
     loop = build_station(scenario)
     status, command, images = scenario.station.channels

@@ -31,14 +31,14 @@ from diagrams.scenarios.station import build_station, selection
 from diagrams.scenarios.station_config import lcm_bus
 from diagrams.systems.lcm_arm import add_controller_arm_lcm
 from diagrams.systems.lcm_camera import add_image_receiver
-from diagrams.systems.simulated_driver import COMMAND_TYPES
+from diagrams.systems.simulated_driver import COMMAND_TYPES, IIWA_START_GUARD_S
 from ibvs.ibvs_law import MIN_POINTS
 from ibvs.validation import FieldError
 
 STATUS_TYPES = {"iiwa": lcmt_iiwa_status, "panda": lcmt_panda_status}
-# The station stepped beside an in-process controller runs ahead of its first status by more
-# than drake-iiwa-driver's start guard (0.25 s), as a real station started first does.
-IN_PROCESS_HEAD_START_S = 0.3
+# How long after its first status the controller waits to command an iiwa: drake-iiwa-driver
+# aborts on a command within IIWA_START_GUARD_S of its first status.
+IIWA_START_WAIT_S = IIWA_START_GUARD_S + 0.05
 
 
 def measured_positions(protocol: str, status) -> np.ndarray:
@@ -193,7 +193,8 @@ class LcmControllerLoop(Loop):
         self._context = self.controller.GetMyContextFromRoot(root_context)
 
     def advance_to(self, simulator, t: float):
-        if self.pump.simulator is None:
+        if self.pump.simulator is None:  # beside a real arm: its clock is the wall's
+            simulator.set_target_realtime_rate(1.0)
             return simulator.AdvanceTo(t)
         status = None
         while simulator.get_context().get_time() < t - 1e-12:
@@ -315,9 +316,9 @@ def build_lcm_controller(scenario, hooks=(), bus=None) -> LcmControllerLoop:
     bus = bus or lcm_bus(station.lcm_url)
     watch = LinkWatch(bus, station)
     pump = Pump(bus, build_station(scenario, bus) if station.in_process else None)
-    if pump.simulator is not None:
-        pump.wait(IN_PROCESS_HEAD_START_S)
     q_arm = wait_for_messages(watch, pump, station)
+    if station.protocol == "iiwa":  # the station may have just started: its guard
+        pump.wait(IIWA_START_WAIT_S)
     model = believed_model(resolved)
     arm_q = arm_positions(model.plant, model.arm)
     if arm_q.sum() != len(q_arm):

@@ -36,8 +36,8 @@ class StationConfig:
     camera_name: str = "camera"
     status_period: float = 0.005
     start_timeout_s: float = 10.0
-    status_timeout_s: float = 0.1
-    image_timeout_s: float = 0.25
+    status_timeout_s: float = 0.25
+    image_timeout_s: float = 0.5
 
     def check(self, camera_period: float) -> None:
         require_choice("station.kind", self.kind, STATION_KINDS)
