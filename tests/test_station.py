@@ -109,19 +109,8 @@ def lcm_scenario(name: str, **fields):
     return load_scenario(name, overrides=overrides)
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("name, protocol, status_period", [
-    ("eye-in-hand", "iiwa", 0.005),  # the 6-joint arm speaking iiwa at its 200 Hz
-    ("panda-eye-in-hand", "panda", 0.002),  # a 7-joint arm with a gripper, Panda messages
-])
-def test_the_controller_over_lcm_converges_as_in_one_diagram(name, protocol, status_period):
-    simulated = run(load_scenario(name))
-    over_lcm = run(lcm_scenario(name, protocol=protocol, status_period=status_period))
-    assert simulated.status == over_lcm.status == "converged"
-    # The same images, sampled at the same instants; the arm a few ms behind its commands.
-    assert abs(over_lcm.metrics["iterations"] - simulated.metrics["iterations"]) <= 2
-    assert over_lcm.metrics["final_error_px"] < 0.6
-    metrics = over_lcm.metrics
+def check_link(metrics, protocol: str, status_period: float) -> None:
+    """Nothing lost, late or sent twice on an in-process bus."""
     assert metrics["station"]["protocol"] == protocol
     assert metrics["status_dropped"] == metrics["images_dropped"] == 0
     assert metrics["status_duplicated"] == metrics["images_duplicated"] == 0
@@ -130,8 +119,41 @@ def test_the_controller_over_lcm_converges_as_in_one_diagram(name, protocol, sta
     # Every frame the controller sampled came over LCM, one per period.
     assert metrics["image_messages"] == pytest.approx(metrics["frames_rendered"], abs=2)
     assert metrics["station_lost"] is None
+
+
+@pytest.mark.slow
+def test_the_main_job_over_lcm_converges_as_in_one_diagram():
+    """The 6-joint built-in speaking iiwa at its 200 Hz: the same images, sampled at the same
+    instants; the arm a few ms behind its commands (one status period, and the derivative of
+    the positions its driver tracks)."""
+    simulated = run(load_scenario("eye-in-hand"))
+    over_lcm = run(lcm_scenario("eye-in-hand"))
+    assert simulated.status == over_lcm.status == "converged"
+    assert abs(over_lcm.metrics["iterations"] - simulated.metrics["iterations"]) <= 2
+    assert over_lcm.metrics["final_error_px"] < 0.5
+    check_link(over_lcm.metrics, "iiwa", 0.005)
     # The joints the controller measured are the station's: it ends where the world ends.
     np.testing.assert_allclose(over_lcm.series["q"][-1], simulated.series["q"][-1], atol=0.01)
+
+
+@pytest.mark.slow
+def test_the_panda_protocol_follows_the_one_diagram_run_sample_by_sample():
+    """The Panda built-in (7 joints and a gripper the station holds) over Panda messages at
+    500 Hz, for its first 2 s: each sample's image error within 1 % (and 1 px) of the
+    one-diagram run's (the first within 1e-6 px: the same first image)."""
+    short = {"max_time": 2.0}
+    simulated = run(load_scenario("panda-eye-in-hand", overrides=short))
+    over_lcm = run(load_scenario("panda-eye-in-hand", overrides={
+        **short, "station.kind": "lcm", "station.lcm_url": "memq://",
+        "station.protocol": "panda", "station.status_period": 0.002}))
+    assert simulated.status == over_lcm.status == "max_time"
+    errors = [result.series["error_px_norm"] for result in (simulated, over_lcm)]
+    steps = min(map(len, errors))
+    assert steps >= 49
+    assert abs(errors[0][0] - errors[1][0]) < 1e-6
+    np.testing.assert_allclose(errors[1][:steps], errors[0][:steps], rtol=0.01, atol=1.0)
+    assert errors[1][steps - 1] < 0.5 * errors[1][0]  # well on its way
+    check_link(over_lcm.metrics, "panda", 0.002)
 
 
 def test_the_lcm_controller_holds_nothing_of_the_world():
