@@ -234,7 +234,7 @@ def test_every_listed_command_has_its_own_options(capsys):
         main(["--help"])
     listing = capsys.readouterr().out.split("options:")[0]
     names = re.findall(r"^    (\S+)", listing, re.MULTILINE)
-    assert len(names) == 21 and names[0] == "eye-in-hand"
+    assert len(names) == 22 and names[0] == "eye-in-hand"
     for name in names:
         with pytest.raises(SystemExit) as exit_info:
             main([name, "--help"])

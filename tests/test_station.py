@@ -275,3 +275,30 @@ def test_late_dropped_and_duplicated_messages_are_counted():
     bus.Publish("IIWA_STATUS", b"not a status")
     bus.HandleSubscriptions(0)
     assert watch.metrics(end=0.12, image_period=0.04)["malformed_messages"] == 1
+
+
+def test_a_run_over_lcm_logged_and_replayed_into_a_run_folder(tmp_path):
+    """The controller's LCM log (station.log_file) read back by `ibvs-sim replay`: the joints
+    the arm reported, the camera's frames as a video, how the run ended, and the page."""
+    from diagrams.cli.main import main
+
+    log = tmp_path / "run.lcmlog"
+    scenario = lcm_scenario("eye-in-hand", log_file=str(log))
+    scenario.max_time = 1.0
+    result = run(scenario)
+    assert result.status == "max_time" and log.is_file()
+    assert main(["replay", str(log), "--out", str(tmp_path / "replayed"), "-q"]) == 0
+    folder = tmp_path / "replayed"
+    metrics = json.loads((folder / "metrics.json").read_text())
+    assert metrics["status"] == "max_time" and metrics["replay_of"] == str(log)
+    assert metrics["image_messages"] >= result.metrics["image_messages"]
+    assert metrics["status_messages"] >= result.metrics["status_messages"]
+    assert metrics["command_messages"] > 100
+    series = np.load(folder / "trajectory.npz")
+    # The last posture the controller recorded is one the arm reported in the log.
+    closest = np.min(np.max(np.abs(series["q"] - result.series["q"][-1]), axis=1))
+    assert closest < 1e-3
+    assert np.all(np.diff(series["t"]) > 0)
+    assert (folder / "camera.mp4").stat().st_size > 10_000
+    page = (folder / "report.html").read_text()
+    assert "camera.mp4" in page and "joint_positions.png" in page

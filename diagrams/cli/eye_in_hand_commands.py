@@ -12,7 +12,8 @@ from ibvs.arm_control import FORMS
 from ibvs.validation import FieldError, require_finite
 
 ARM_FLAGS = IBVS_FLAGS + (("controller", "joint_controller"), ("station", "station.kind"),
-                          ("lcm_url", "station.lcm_url"), ("protocol", "station.protocol"))
+                          ("lcm_url", "station.lcm_url"), ("protocol", "station.protocol"),
+                          ("lcm_log", "station.log_file"))
 
 
 def add_commands(subparsers) -> None:
@@ -32,6 +33,9 @@ def add_commands(subparsers) -> None:
                         "station.lcm_url")
     parser.add_argument("--protocol", choices=PROTOCOLS, help="the arm's LCM messages "
                         "(iiwa or panda); override station.protocol")
+    parser.add_argument("--lcm-log", metavar="FILE", help="with --station lcm: write every "
+                        "message to this LCM log (ibvs-sim replay reads it); override "
+                        "station.log_file")
     parser.add_argument("--occlude", nargs=3, metavar=("DOT", "START", "END"), type=float,
                         help="hide dot DOT from START to END seconds (override occlusion)")
     parser.set_defaults(run=lambda args: run_command(args, "eye-in-hand", ARM_FLAGS,

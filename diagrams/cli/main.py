@@ -48,6 +48,8 @@ COMMANDS = {name: (f"diagrams.cli.{module}_commands", summary) for name, module,
      "(eye-to-hand: its pose in the world) from arm postures (OpenCV's calibrateHandEye)"),
     ("station", "station", "an arm scenario's simulated world alone, in real time, behind "
      "Drake's LCM as a real arm and camera are (docs/hardware.md)"),
+    ("replay", "replay", "the LCM log of a run beside an arm (station.log_file) as a run "
+     "folder with its page: the joints, the camera's video"),
     ("calibration-to-servo", "calibration", "what calibration error does to IBVS, PBVS and "
      "2.5-D on the arm: the built-in sweep calibration-to-servo, tabulated"),
 )}
@@ -103,6 +105,7 @@ COMMAND_EXAMPLES = {
     "calibrate-camera": "ibvs-sim calibrate-camera --views 20 --out calibration",
     "calibrate-hand-eye": "ibvs-sim calibrate-hand-eye --poses 15 --method park",
     "station": "ibvs-sim station panda-eye-in-hand --protocol panda",
+    "replay": "ibvs-sim replay run.lcmlog --out replayed",
 }
 # The built-in scenario a command's overrides apply to, where it is not the command's name.
 COMMAND_SCENARIOS = {"table-7-1": "example-7.1", "station": "eye-in-hand"}

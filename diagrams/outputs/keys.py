@@ -120,7 +120,8 @@ METRICS = {
                    "process, memq://)", f"{OVER_LCM}, {STATION}"),
     "station_lost": Key("text", "which channel went quiet, for how long, when the status is "
                         "`station_lost` (null: none)", OVER_LCM),
-    **{f"{name}_messages": Key("count", f"{words} that arrived during the run", OVER_LCM)
+    **{f"{name}_messages": Key("count", f"{words} that arrived during the run (a replay: "
+                               "that its log holds)", f"{OVER_LCM}, ibvs-sim replay")
        for name, words in (("status", "the arm's status messages"),
                            ("image", "the camera's image messages"))},
     **{f"max_{name}_age_s": Key("s", f"the longest wait for a {words}, on the controller's "
@@ -142,6 +143,9 @@ METRICS = {
                                       "and the wall clock (null: iiwa)", STATION),
     "driver_aborted": Key("text", "why the driver aborted (iiwa: a command within 0.25 s of "
                           "its first status; null: it did not)", STATION),
+    "replay_of": Key("path", "the LCM log a replayed run folder was made of",
+                     "ibvs-sim replay"),
+    "command_messages": Key("count", "the commands the log holds", "ibvs-sim replay"),
     "arm": Key("text", "the arm model", TRACKING),
     "gains": Key("list", "the gain pair each joint ran with (from joint_bandwidth when set); "
                  "example-7.5: g0, g1", f"{TRACKING}, {EXAMPLE_7_5}"),

@@ -98,9 +98,9 @@ class Loop:
     def skip(self, root_context) -> None:
         """Called instead of ``observe`` at the first sample of a lagged loop."""
 
-    def stop(self, root_context) -> None:
-        """Called once the run has ended, before its series are read (a controller beside a
-        real arm tells it to hold)."""
+    def stop(self, root_context, status: str) -> None:
+        """Called once the run has ended with ``status``, before its series are read (a
+        controller beside a real arm tells it to hold)."""
 
     def scene_points(self, root_context):
         """World points (N, 3) a view of the run should frame; the world origin by default."""

@@ -41,7 +41,7 @@ def run_loop(loop: Loop, progress=None) -> RunResult:
     with interrupts_to(monitor):
         wall_time = advance_until_done(simulator, monitor, scenario.max_time, progress)
     context = simulator.get_context()
-    loop.stop(context)
+    loop.stop(context, monitor.status)
     arrays = monitor.arrays()
     arrays.update(loop.series(arrays, context))
     monitor.status = loop.final_status(monitor.status, arrays)

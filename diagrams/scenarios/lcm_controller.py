@@ -11,6 +11,7 @@ process, the same messages); otherwise the controller runs against the wall cloc
 
 import math
 import time
+from pathlib import Path
 
 import numpy as np
 from drake import lcmt_iiwa_command, lcmt_iiwa_status, lcmt_image_array, lcmt_panda_status
@@ -22,6 +23,7 @@ from pydrake.systems.primitives import AffineSystem, MatrixGain, Multiplexer
 from cameras.rendering import RenderedCamera
 from diagrams.plants.robots import arm_positions
 from diagrams.run.loop import Loop, Observation, add_logs, build_diagram
+from diagrams.scenarios.base import scenario_yaml
 from diagrams.scenarios.eye_in_hand import (add_arm_controller, arm_control_status,
                                             believed_model, build_eye_in_hand,
                                             initial_posture)
@@ -36,6 +38,8 @@ from ibvs.ibvs_law import MIN_POINTS
 from ibvs.validation import FieldError
 
 STATUS_TYPES = {"iiwa": lcmt_iiwa_status, "panda": lcmt_panda_status}
+SCENARIO_CHANNEL = "IBVS_SCENARIO"  # a log's first message: the scenario's YAML
+END_CHANNEL = "IBVS_RUN_END"  # its last: how the run ended (a status, as text)
 # How long after its first status the controller waits to command an iiwa: drake-iiwa-driver
 # aborts on a command within IIWA_START_GUARD_S of its first status.
 IIWA_START_WAIT_S = IIWA_START_GUARD_S + 0.05
@@ -180,6 +184,7 @@ class LcmControllerLoop(Loop):
         self.step = scenario.plant_time_step
         self.limited_since = None
         self.lost_why = None
+        self.lcm_log = []  # the writer of station.log_file, while it is written
         self._ports = [self.controller.GetOutputPort(name) for name in
                        ("camera_twist", "error_norms", "step_status", "converged")]
 
@@ -218,13 +223,21 @@ class LcmControllerLoop(Loop):
                            seen=status != NOT_ENOUGH_FEATURES, converged=converged > 0.5,
                            error_norm=error_norm, status=own)
 
-    def stop(self, root_context) -> None:
+    def stop(self, root_context, status: str) -> None:
         """The arm told to hold where it was last measured (a real driver would hold too,
-        once commands stop; this says so at once)."""
-        status = self.watch.last_status
-        if status is None:
-            return
-        q = measured_positions(self.watch.protocol, status)
+        once commands stop; this says so at once); the log ended with the run's ``status``
+        and closed."""
+        if self.watch.last_status is not None:
+            self.bus.Publish(self.watch.command_channel, self.hold_command(root_context))
+            self.pump.step_station(root_context.get_time() + self.offset + 2 * self.step)
+            self.bus.HandleSubscriptions(0)  # the hold command reaches the log too
+        if self.lcm_log:
+            self.lcm_log[0].Publish(END_CHANNEL, status.encode())
+            self.lcm_log.clear()
+
+    def hold_command(self, root_context) -> bytes:
+        """The protocol's command of the last measured joints, encoded."""
+        q = measured_positions(self.watch.protocol, self.watch.last_status)
         if self.watch.protocol == "iiwa":
             command = lcmt_iiwa_command()
             command.utime = int(root_context.get_time() * 1e6)
@@ -234,8 +247,7 @@ class LcmControllerLoop(Loop):
             command.utime = time.time_ns() // 1000
             command.num_joint_position, command.joint_position = len(q), list(q)
             command.control_mode_expected = lcmt_panda_status.CONTROL_MODE_POSITION
-        self.bus.Publish(self.watch.command_channel, command.encode())
-        self.pump.step_station(root_context.get_time() + self.offset + 2 * self.step)
+        return command.encode()
 
     def series(self, arrays: dict, root_context) -> dict:
         n = self.law.num_points
@@ -291,6 +303,21 @@ class LcmControllerLoop(Loop):
         }
 
 
+def start_log(bus, scenario) -> list:
+    """The LCM log of ``station.log_file`` (Drake's ``file://`` provider): the scenario's YAML
+    first, then every message on ``bus`` as it arrives, while the returned list holds the
+    writer (empty when there is no log). Clearing the list closes the file."""
+    path = scenario.station.log_file
+    if not path:
+        return []
+    path = Path(path).resolve()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    writer = [lcm_bus(f"file://{path}?mode=w")]
+    writer[0].Publish(SCENARIO_CHANNEL, scenario_yaml(scenario).encode())
+    bus.SubscribeAllChannels(lambda channel, data: writer and writer[0].Publish(channel, data))
+    return writer
+
+
 def check_controllable(resolved) -> None:
     """What a controller without the world's truth cannot run, as FieldErrors."""
     scenario = resolved.scenario
@@ -314,6 +341,7 @@ def build_lcm_controller(scenario, hooks=(), bus=None) -> LcmControllerLoop:
     check_controllable(resolved)
     station = scenario.station
     bus = bus or lcm_bus(station.lcm_url)
+    log = start_log(bus, scenario)
     watch = LinkWatch(bus, station)
     pump = Pump(bus, build_station(scenario, bus) if station.in_process else None)
     q_arm = wait_for_messages(watch, pump, station)
@@ -361,8 +389,10 @@ def build_lcm_controller(scenario, hooks=(), bus=None) -> LcmControllerLoop:
     diagram = build_diagram(builder, scenario.name, None, extractor, hooks)
     # The diagram's subscribers hold what arrives from their making on: a status and an image.
     wait_for_messages(watch, pump, station)
-    return LcmControllerLoop(scenario, resolved, diagram, time.perf_counter() - start, hooks,
+    loop = LcmControllerLoop(scenario, resolved, diagram, time.perf_counter() - start, hooks,
                              arm_controller, model, extractor, watch, bus, pump, logs, arm_q)
+    loop.lcm_log = log
+    return loop
 
 
 def build_arm_servo(scenario, hooks=()):

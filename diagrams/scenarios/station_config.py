@@ -26,7 +26,9 @@ class StationConfig:
     DRAKE_RGBD_CAMERA_IMAGES_<camera_name>). ``status_period``: the station's status and the
     controller's commands, every this many seconds (iiwa 0.005, Panda 0.001). The controller
     waits ``start_timeout_s`` for a first status; a run whose status or images are older than
-    ``status_timeout_s`` / ``image_timeout_s`` ends ``station_lost``."""
+    ``status_timeout_s`` / ``image_timeout_s`` ends ``station_lost``. ``log_file``: an LCM log
+    the controller writes of every message it hears and sends, with its scenario (empty:
+    none; ``ibvs-sim replay`` turns it into a run folder)."""
 
     kind: str = "simulated"
     lcm_url: str = DEFAULT_LCM_URL
@@ -38,6 +40,7 @@ class StationConfig:
     start_timeout_s: float = 10.0
     status_timeout_s: float = 0.25
     image_timeout_s: float = 0.5
+    log_file: str = ""
 
     def check(self, camera_period: float) -> None:
         require_choice("station.kind", self.kind, STATION_KINDS)
