@@ -302,3 +302,21 @@ def test_a_run_over_lcm_logged_and_replayed_into_a_run_folder(tmp_path):
     assert (folder / "camera.mp4").stat().st_size > 10_000
     page = (folder / "report.html").read_text()
     assert "camera.mp4" in page and "joint_positions.png" in page
+
+
+def test_a_controller_without_a_station_stops_at_its_start_timeout():
+    """No status within start_timeout_s: one line naming the channel and the URL (the command
+    line's exit 2), after waiting that long on the wall clock."""
+    import time as clock
+
+    from pydrake.lcm import DrakeLcm
+
+    from diagrams.scenarios.lcm_controller import build_lcm_controller
+
+    scenario = load_scenario("eye-in-hand", overrides={
+        "station.kind": "lcm", "station.lcm_url": UDPM, "station.start_timeout_s": 0.3})
+    start = clock.monotonic()
+    with pytest.raises(ValueError, match=r"^station\.lcm_url: no message on IIWA_STATUS at "
+                       r"udpm://239\.255\.76\.67:7667\?ttl=0 within start_timeout_s \(0\.3 s\)"):
+        build_lcm_controller(scenario, bus=DrakeLcm("memq://"))  # a bus nobody talks on
+    assert 0.3 <= clock.monotonic() - start < 2.0
