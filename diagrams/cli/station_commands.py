@@ -32,6 +32,8 @@ def add_commands(subparsers) -> None:
     parser.add_argument("--max-time", type=float, help="stop after this many seconds "
                         "(default: run until Ctrl-C)")
     parser.add_argument("--json", type=Path, help="write the station's metrics here")
+    parser.add_argument("--meshcat", action="store_true", help="show the world live in "
+                        "Meshcat (prints the URL)")
     parser.set_defaults(run=run_station)
 
 
@@ -60,7 +62,11 @@ def run_station(args) -> int:
     scenario.max_time = math.inf if args.max_time is None else args.max_time
     scenario.simulator.target_realtime_rate = 1.0
     from diagrams.scenarios.station import build_station
-    loop = build_station(scenario)
+    hooks = []
+    if args.meshcat:
+        from diagrams.outputs.meshcat import MeshcatView
+        hooks.append(MeshcatView(live=True))
+    loop = build_station(scenario, hooks=hooks)
     status, command, images = scenario.station.channels
     LOGGER.info("ibvs-sim station: %s on %s: publishing %s every %g s and %s every %g s, "
                 "taking commands on %s (Ctrl-C stops it)", scenario.name,

@@ -41,6 +41,12 @@ class StationLoop(Loop):
         self.state_log, self.record_period = state_log, record_period
         self.arm_q = arm_positions(plant, arm)
 
+    def scene_points(self, root_context):
+        """The target and the arm's base, for a view of the world."""
+        scenario = self.scenario
+        return np.vstack([scenario.target_pose.GetDeterministicValue().translation(),
+                          scenario.robot.base_pose.GetDeterministicValue().translation()])
+
     def observe(self, root_context) -> Observation:
         aborted = self.driver.report.aborted is not None
         return Observation(root_context.get_time(), {},
