@@ -42,10 +42,11 @@ def test_the_notebooks_show_figures():
 @pytest.mark.slow  # renders or executes whole runs
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[path.name for path in NOTEBOOKS])
 def test_notebook_executes(path, monkeypatch):
-    # The kernel inherits the environment: the monocular notebook's calibration sweep on 4
-    # initial poses per case, not 16 (the same code; that notebook took 263 s under the
-    # suite, 97 s alone with 4).
-    monkeypatch.setenv("IBVS_MONOCULAR_SAMPLES", "4")
+    # The kernel inherits the environment: the monocular notebook's calibration sweep on 2
+    # initial poses per case, not 16 (the same code; two poses still make each case's
+    # statistics and the pivot of poses against cases). That notebook took 263 s under the
+    # suite, 97 s alone with 4; its sweep (12 arm runs on 2 workers) 24-40 s, with 2 14-18 s.
+    monkeypatch.setenv("IBVS_MONOCULAR_SAMPLES", "2")
     notebook = nbformat.read(path, as_version=4)
     client = NotebookClient(notebook, timeout=CELL_TIMEOUT_S, kernel_name="python3",
                             resources={"metadata": {"path": str(NOTEBOOKS_DIR)}})

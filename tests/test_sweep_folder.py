@@ -319,7 +319,7 @@ def start_sweep(folder: Path, limit_bytes: int | None = None) -> subprocess.Pope
           suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(after=st.floats(2.0, 9.0), limit=st.integers(300, 1800))
 def test_an_interrupted_sweep_resumed_gives_the_uninterrupted_table(
-        tmp_path_factory, uninterrupted, way, after, limit):
+        tmp_path_factory, client, uninterrupted, way, after, limit):
     folder = tmp_path_factory.mktemp("interrupted")
     (folder / "s.yaml").write_text(INTERRUPTED)
     process = start_sweep(folder, limit if way == "full disk" else None)
@@ -336,9 +336,11 @@ def test_an_interrupted_sweep_resumed_gives_the_uninterrupted_table(
                 os.kill(int(workers[-1]), signal.SIGKILL)  # Dask reruns its tasks
     _, err = process.communicate(timeout=300)
     assert "Traceback" not in err, err
-    if process.returncode != 0:
+    if process.returncode != 0:  # resumed on the session's cluster: the folder's resume is
+        # the same on any; a LocalCluster of its own (--workers, as the interrupted sweep has)
+        # cost 5-10 s more each time
         status, message = cli("sweep", str(folder / "s.yaml"), "--out", str(folder / "out"),
-                              "--workers", "2", "--resume", "-q")
+                              "--scheduler", client.scheduler.address, "--resume", "-q")
         assert status == 0, message
     same_table(pd.read_csv(folder / "out" / "runs.csv").pipe(typed),
                uninterrupted.pipe(typed))
