@@ -4,10 +4,18 @@ libfranka checks them (backward differences of the commanded positions, one cycl
 the largest of each over a run.
 
 Franka's published limits (FER/Panda, libfranka's `rate_limiting.h` and the robot's
-datasheet) are the ``franka`` preset.
+datasheet) are the ``franka`` preset; Universal Robots' UR5 (CB3 and e-Series: the UR5 user
+manual's joint speed and UR's "Max. joint torques" article, as Universal Robots' ROS
+description gives them; acceleration and jerk limits are not published) is ``ur5``, at the
+e-Series' 500 Hz (a CB3 runs at 125 Hz: give ``rate_hz``).
+
+Which of a preset's quantities a driver checks depends on what it is sent (``interface``):
+joint positions (its own controller then makes the torque) or joint torques (libfranka's
+torque control: the torque and its rate are the command).
 """
 
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -15,6 +23,8 @@ import numpy as np
 from ibvs.validation import FieldError, require_choice, require_positive, shown
 
 QUANTITIES = ("velocity", "acceleration", "jerk", "torque", "torque_rate")
+INTERFACES = {"position": ("velocity", "acceleration", "jerk", "torque"),
+              "torque": ("torque", "torque_rate")}
 UNITS = {"velocity": "rad/s", "acceleration": "rad/s^2", "jerk": "rad/s^3",
          "torque": "N m", "torque_rate": "N m/s"}
 PRESETS = {
@@ -26,17 +36,25 @@ PRESETS = {
         "torque_rate": [1000.0] * 7,
         "rate_hz": 1000.0,
     },
+    "ur5": {
+        "velocity": [math.pi] * 6,  # 180 deg/s
+        "torque": [150.0, 150.0, 150.0, 28.0, 28.0, 28.0],
+        "rate_hz": 500.0,
+    },
 }
 MAX_RATE_HZ = 1e5  # a sanity bound on a driver's control rate
 
 
 @dataclass
 class DriverLimits:
-    """The YAML ``driver_limits:`` section: a ``preset`` (``franka``) and/or per-joint lists
-    (one value per arm joint, > 0; a list given replaces the preset's), checked every
-    1 / ``rate_hz`` s (0: the preset's, else 1 kHz). A quantity with no list is not checked."""
+    """The YAML ``driver_limits:`` section: a ``preset`` (``franka``, ``ur5``) and/or
+    per-joint lists (one value per arm joint, > 0; a list given replaces the preset's and is
+    checked), checked every 1 / ``rate_hz`` s (0: the preset's, else 1 kHz). Of a preset, the
+    quantities of its ``interface`` are checked (INTERFACES: ``position``, what this project's
+    arm control sends, or ``torque``); a quantity with no list is not checked."""
 
     preset: str = ""
+    interface: str = "position"
     velocity: list[float] = field(default_factory=list)
     acceleration: list[float] = field(default_factory=list)
     jerk: list[float] = field(default_factory=list)
@@ -49,10 +67,12 @@ class DriverLimits:
         refuses a preset, a length or a value out of range, naming the field."""
         if self.preset:
             require_choice("preset", self.preset, tuple(PRESETS))
+        require_choice("interface", self.interface, tuple(INTERFACES))
         preset = PRESETS.get(self.preset, {})
         limits = {}
         for name in QUANTITIES:
-            values = getattr(self, name) or preset.get(name, [])
+            values = getattr(self, name) or (preset.get(name, [])
+                                             if name in INTERFACES[self.interface] else [])
             if not values:
                 continue
             array = np.asarray(values, dtype=float).ravel()

@@ -18,7 +18,7 @@ from diagrams.cli.main import main
 from diagrams.run.runner import run
 from diagrams.scenarios.registry import load_scenario
 from diagrams.systems.driver import ButterworthSmoothing
-from ibvs.driver_limits import PRESETS, LimitWatch, violation_text
+from ibvs.driver_limits import INTERFACES, PRESETS, DriverLimits, LimitWatch, violation_text
 
 
 @pytest.mark.parametrize("c", [1.5, 4.0])
@@ -63,24 +63,28 @@ def test_the_driver_check_differentiates_the_commands_at_its_rate():
     assert watch.largest["torque"].tolist() == [0.0, 0.0]
 
 
-# What a velocity-mode Franka driver checks of the commands it is sent (its torque, and the
-# torque's rate, are its own then).
-FRANKA_MOTION = {f"driver_limits.{name}": PRESETS["franka"][name]
-                 for name in ("velocity", "acceleration", "jerk")}
+FRANKA = {"driver_limits.preset": "franka"}  # what Franka checks of joint positions
 
 
-def panda(smoothing: str, limits: dict = FRANKA_MOTION):
+def panda(smoothing: str, limits: dict = FRANKA, **overrides):
     return run(load_scenario("panda-eye-in-hand", overrides={
         "camera.kind": "synthetic", "plant_time_step": 0.001, **limits,
-        "arm_control.smoothing": smoothing})).metrics
+        "arm_control.smoothing": smoothing, **overrides})).metrics
+
+
+def assert_within_franka(metrics: dict, quantities=INTERFACES["position"]) -> None:
+    assert metrics["driver_limit_exceeded"] is None
+    for name in quantities:
+        assert np.all(np.asarray(metrics[f"max_joint_{name}"])
+                      < np.asarray(PRESETS["franka"][name])), name
 
 
 @pytest.mark.slow  # three arm runs
 def test_the_first_command_from_rest_breaks_frankas_jerk_limit_unless_smoothed():
     """The Panda built-in from rest: its first joint commands jump in acceleration (the
-    first-order lag of arm_control), a jerk Franka's driver aborts on; with the Butterworth or
-    the Ruckig stage every command of the run is within Franka's velocity, acceleration and
-    jerk limits, and the run converges within 25 % of the samples it takes unchecked."""
+    first-order lag of arm_control), a jerk Franka's driver aborts on; with the Butterworth
+    stage every command of the run is within Franka's velocity, acceleration, jerk and torque
+    limits, and the run converges within 25 % of the samples it takes unchecked."""
     plain = panda("none")
     assert plain["status"] == "driver_limit"
     assert re.fullmatch(r"joint 7 jerk -1\.\d+e\+04 rad/s\^3 beyond the driver's 1e\+04 "
@@ -88,15 +92,56 @@ def test_the_first_command_from_rest_breaks_frankas_jerk_limit_unless_smoothed()
     unchecked = panda("none", {"driver_limits.rate_hz": 1000.0})  # the same, nothing checked
     assert unchecked["status"] == "converged"
     assert unchecked["max_joint_jerk_overall"] == plain["max_joint_jerk_overall"]
-    for stage in ("butterworth", "ruckig"):
-        smoothed = panda(stage)
-        assert smoothed["status"] == "converged", stage
-        assert smoothed["driver_limit_exceeded"] is None
-        for name in ("velocity", "acceleration", "jerk"):
-            assert np.all(np.asarray(smoothed[f"max_joint_{name}"])
-                          < np.asarray(PRESETS["franka"][name])), (stage, name)
-        assert smoothed["iterations"] <= 1.25 * unchecked["iterations"], stage
-        assert smoothed["command_to_driver_rate"] == 1.0
+    smoothed = panda("butterworth")
+    assert smoothed["status"] == "converged"
+    assert_within_franka(smoothed)
+    assert smoothed["iterations"] <= 1.25 * unchecked["iterations"]
+    assert smoothed["command_to_driver_rate"] == 1.0
+
+
+@pytest.mark.slow  # two rendered arm runs
+def test_the_rendered_panda_with_image_noise_runs_on_a_franka_with_ruckig():
+    """The Panda built-in as it ships (rendered camera, image noise of 3 levels) converges
+    unchecked; commanded at Franka's 1 kHz without a stage, Franka aborts it on its first
+    commands; with Ruckig every command of the run is within Franka's limits and it still
+    converges, within 25 % of the built-in's samples."""
+    noise = {"camera.noise_stddev": 3.0}
+    shipped = run(load_scenario("panda-eye-in-hand", overrides=noise)).metrics
+    assert shipped["status"] == "converged"
+    plain = panda("none", **{"camera.kind": "rendered", **noise})
+    assert plain["status"] == "driver_limit"
+    assert plain["driver_limit_exceeded"].startswith("joint 7 jerk")
+    smoothed = panda("ruckig", **{"camera.kind": "rendered", **noise})
+    assert smoothed["status"] == "converged"
+    assert_within_franka(smoothed)
+    assert smoothed["iterations"] <= 1.25 * shipped["iterations"]
+
+
+def test_the_preset_checks_what_its_interface_is_sent():
+    """Joint positions: velocity, acceleration, jerk and torque (the driver's own controller
+    makes the torque, its rate is not the command); joint torques: the torque and its
+    rate (libfranka's 1000 N m/s)."""
+    position, _ = DriverLimits(preset="franka").resolved(7)
+    torque, _ = DriverLimits(preset="franka", interface="torque").resolved(7)
+    assert sorted(position) == ["acceleration", "jerk", "torque", "velocity"]
+    assert sorted(torque) == ["torque", "torque_rate"]
+    np.testing.assert_array_equal(torque["torque_rate"], [1000.0] * 7)
+    given, _ = DriverLimits(preset="franka", torque_rate=[500.0] * 7).resolved(7)
+    assert given["torque_rate"].tolist() == [500.0] * 7  # a list given is checked
+
+
+def test_the_ur5_preset_is_universal_robots_published_limits():
+    """UR5 user manual (CB3): every joint 180 deg/s; UR's "Max. joint torques": 150 N m
+    (base, shoulder, elbow), 28 N m (wrists); no published acceleration or jerk, so Ruckig
+    cannot use it alone."""
+    limits, rate = DriverLimits(preset="ur5").resolved(6)
+    np.testing.assert_allclose(limits["velocity"], np.radians(180.0))
+    assert limits["torque"].tolist() == [150.0, 150.0, 150.0, 28.0, 28.0, 28.0]
+    assert sorted(limits) == ["torque", "velocity"] and rate == 500.0
+    metrics = run(load_scenario("ur5-eye-in-hand", overrides={
+        "camera.kind": "synthetic", "max_time": 1.0, "driver_limits.preset": "ur5"})).metrics
+    assert metrics["driver_limit_exceeded"] is None
+    assert 0 < metrics["max_joint_velocity_overall"] < np.pi
 
 
 def test_a_command_slower_than_the_driver_is_seen_as_steps():
@@ -110,7 +155,9 @@ def test_a_command_slower_than_the_driver_is_seen_as_steps():
 
 
 @pytest.mark.parametrize("limits, message", [
-    ({"preset": "kuka"}, "driver_limits.preset: must be one of franka (got 'kuka')"),
+    ({"preset": "kuka"}, "driver_limits.preset: must be one of franka, ur5 (got 'kuka')"),
+    ({"preset": "franka", "interface": "velocity"},
+     "driver_limits.interface: must be one of position, torque (got 'velocity')"),
     ({"velocity": [1.0, 2.0]}, "driver_limits.velocity: velocity must have 7 values, one per "
                                "arm joint (got 2)"),
     ({"jerk": [1.0, 1.0, 1.0, -1.0, 1.0, 1.0, 1.0]}, "driver_limits.jerk: must be finite "
@@ -149,7 +196,7 @@ def test_the_run_page_draws_the_commands_against_the_driver_limits():
     from diagrams.outputs.plots import draw_figures
     result = run(load_scenario("panda-eye-in-hand", overrides={
         "camera.kind": "synthetic", "plant_time_step": 0.001, "max_time": 0.4,
-        "arm_control.smoothing": "butterworth", **FRANKA_MOTION}))
+        "arm_control.smoothing": "butterworth", **FRANKA}))
     series, metrics = result.series, result.metrics
     for name in ("acceleration", "jerk"):
         windows = series[f"joint_{name}"]
