@@ -227,6 +227,32 @@ def test_a_ctrl_c_while_the_command_starts_is_one_line(delay, tmp_path):
     assert err.strip().splitlines()[-1] == "ibvs-sim: interrupted"
 
 
+DROPPED_CTRL_C = """
+import sys, time
+from diagrams.cli import main as cli
+sys.unraisablehook = cli.interrupts_kept(sys.unraisablehook)
+class Callback:  # a Ctrl-C that lands where Python must drop it (a C callback; here, __del__)
+    def __del__(self):
+        raise KeyboardInterrupt
+Callback()
+try:
+    deadline = time.monotonic() + 5
+    while time.monotonic() < deadline:
+        pass
+except KeyboardInterrupt:
+    sys.exit(130)
+"""
+
+
+def test_a_ctrl_c_that_python_drops_still_interrupts_the_command():
+    """Caught by the unraisable hook, the Ctrl-C is raised again where Python runs (it once
+    re-raised it inside the hook, where Python dropped it a second time: the command ran on
+    and ended 0)."""
+    process = subprocess.run([sys.executable, "-c", DROPPED_CTRL_C], capture_output=True,
+                             text=True, timeout=60)
+    assert process.returncode == 130 and "Traceback" not in process.stderr, process.stderr
+
+
 def test_every_listed_command_has_its_own_options(capsys):
     """`ibvs-sim --help` lists the commands from a table without importing their modules;
     each one listed is added, with its options, by the module that runs it."""

@@ -7,11 +7,13 @@ YAML file) prints one line and exits with status 2, never a traceback.
 
 from __future__ import annotations
 
+import _thread
 import argparse
 import os
 import re
 import signal
 import sys
+import time
 
 # Every command: the module that adds it (its ``add_commands(subparsers)`` adds all of that
 # module's commands) and its one line in ``ibvs-sim --help``. The top-level help, --version and
@@ -54,6 +56,7 @@ COMMANDS = {name: (f"diagrams.cli.{module}_commands", summary) for name, module,
      "2.5-D on the arm: the built-in sweep calibration-to-servo, tabulated"),
 )}
 DEFAULT_COMMAND = "eye-in-hand"
+REINTERRUPT_DELAY_S = 0.01  # a dropped Ctrl-C is raised again this long after
 
 
 class ArgumentError(Exception):
@@ -220,12 +223,19 @@ def interrupts_kept(hook):
     def keep(unraisable):
         if unraisable.exc_type is not None and issubclass(unraisable.exc_type,
                                                            KeyboardInterrupt):
-            signal.raise_signal(signal.SIGINT)
+            # Later, from another thread: raised in the hook, Python would drop it again.
+            _thread.start_new_thread(interrupt_soon, ())
         else:
             hook(unraisable)
 
     keep.keeps_interrupts = True
     return keep
+
+
+def interrupt_soon() -> None:
+    """A Ctrl-C for the main thread, once its unraisable hook has returned."""
+    time.sleep(REINTERRUPT_DELAY_S)
+    _thread.interrupt_main(signal.SIGINT)
 
 
 def interrupted(error: BaseException | None) -> bool:
