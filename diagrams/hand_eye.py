@@ -58,7 +58,7 @@ def calibrate_hand_eye(scenario: EyeInHandScenario, poses: int, out: Path, seed:
     kinematics = MultibodyPlant(0.0)
     arm = add_robot(kinematics, resolved.robot, resolved.X_FC)
     kinematics.Finalize()
-    _, q0 = initial_posture(scenario, kinematics, arm)
+    _, q0 = initial_posture(resolved, kinematics, arm)
     camera = scenario.camera.model()
     context = kinematics.CreateDefaultContext()
 

@@ -329,7 +329,7 @@ def test_without_q0_the_posture_is_the_srdfs_then_mid_range(robot, tmp_path):
     plant = MultibodyPlant(0.0)
     arm = add_robot(plant, scenario.robot)
     plant.Finalize()
-    field, q0 = initial_posture(scenario, plant, arm)
+    field, q0 = initial_posture(scenario.resolve(), plant, arm)
     # slide_x, slide_y, pitch and roll: the middle of their ranges; lift and yaw: the SRDF's.
     assert field == "robot.q0"
     np.testing.assert_allclose(q0, [-0.5, 0.0, 0.9, 0.25, 0.0, 0.0])

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from diagrams.cli.main import add_command
 from diagrams.cli.run_commands import (IBVS_FLAGS, add_camera_option, add_run_options,
-                                       run_command)
+                                       run_command, scenario_from_args)
 from diagrams.scenarios.eye_in_hand import EYE_IN_HAND_CONTROLLERS
 from diagrams.scenarios.station_config import STATION_KINDS
 from diagrams.systems.lcm_arm import PROTOCOLS
@@ -38,8 +38,20 @@ def add_commands(subparsers) -> None:
                         "station.log_file")
     parser.add_argument("--occlude", nargs=3, metavar=("DOT", "START", "END"), type=float,
                         help="hide dot DOT from START to END seconds (override occlusion)")
-    parser.set_defaults(run=lambda args: run_command(args, "eye-in-hand", ARM_FLAGS,
-                                                     customize=set_arm_options))
+    parser.add_argument("--print-posture", action="store_true", help="print the initial "
+                        "posture (found for camera_pose_initial, or the one given) as robot.q0 "
+                        "YAML with each joint's distance to its limits, and exit")
+    parser.set_defaults(run=lambda args: posture_command(args) if args.print_posture
+                        else run_command(args, "eye-in-hand", ARM_FLAGS,
+                                         customize=set_arm_options))
+
+
+def posture_command(args) -> int:
+    """--print-posture: the scenario's initial posture as YAML."""
+    from diagrams.scenarios.eye_in_hand import posture_yaml
+    scenario = scenario_from_args(args, "eye-in-hand", ARM_FLAGS, set_arm_options)
+    print(posture_yaml(scenario.resolve()), end="")
+    return 0
 
 
 def set_arm_options(scenario, args) -> None:

@@ -62,6 +62,12 @@ METRICS = {
                             "|q - q_d| (rad or m)", f"{IBVS}, {TRACKING}"),
     "final_error_px": Key("px", "|s - s*| in pixels at the last record", IBVS),
     "final_visible_points": Key("points", "points seen at the last record", IBVS),
+    "first_visible_points": Key("points", "points seen at the first record", IBVS),
+    "most_visible_points": Key("points", "the most points seen at one record: below the task's "
+                               "least, the camera never saw the target", IBVS),
+    "target_points": Key("points", "the target's points (of its features)", IBVS),
+    "target_never_seen": Key("", "true when no record saw enough points for the task (the "
+                             "camera never looked at the target)", IBVS),
     "max_depth": Key("m", "largest depth of a target point in front of the camera", IBVS),
     "min_singular_value": Key("", "smallest singular value of the estimated interaction matrix "
                               "L_hat (example-7.5: of its task Jacobian) over the run",

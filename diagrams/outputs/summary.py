@@ -36,7 +36,18 @@ def ibvs_summary(metrics: dict) -> str:
                else "")  # the truth's: a controller over LCM has none
             + ("" if pose_law else "; min singular value "
                f"{number(metrics['min_singular_value'], '.3g')}")
-            + (link_summary(metrics) if "status_messages" in metrics else ""))
+            + (link_summary(metrics) if "status_messages" in metrics else "")
+            + never_seen(metrics))
+
+
+def never_seen(metrics: dict) -> str:
+    """What a run that lost its features before it ever had them needs to say: the camera
+    never saw the target (a posture or a camera pose that does not look at it)."""
+    if metrics["status"] != "features_lost" or not metrics.get("target_never_seen"):
+        return ""
+    return (f"; the camera never saw the target: at most {metrics['most_visible_points']} of "
+            f"its {metrics['target_points']} points in a frame "
+            f"({metrics['first_visible_points']} in the first)")
 
 
 def link_summary(metrics: dict) -> str:

@@ -20,13 +20,16 @@ from typing import NamedTuple, Optional
 import numpy as np
 from pydrake.common.schema import Transform
 from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.multibody.tree import FixedOffsetFrame
 from pydrake.systems.framework import DiagramBuilder
 
 from cameras.config import CameraConfig
 from cameras.targets import in_board_frame
-from diagrams.plants.controller_model import ControllerModel, controller_model
+from diagrams.plants.controller_model import (ControllerModel, controller_model,
+                                              parser_warnings_said)
+from diagrams.plants.posture import (FoundPosture, PostureNotFound, add_sight_lines,
+                                     solve_posture, visuals_as_obstacles)
 from diagrams.plants.robots import (SIX_DOF_POSTURE, RobotConfig, add_robot, arm_actuators,
                                     arm_positions, joint_names, prismatic_positions,
                                     require_within_limits)
@@ -104,9 +107,13 @@ class EyeInHandScenario(IbvsScenario):
         RotationMatrix.MakeXRotation(math.pi), [0.0, 0.0, 0.01])))
     robot: RobotConfig = field(default_factory=RobotConfig)
     # The initial posture, deg for a revolute joint and m for a prismatic one; empty: robot.q0,
-    # else the main job's posture on the built-in arm (MAIN_JOB_Q0_DEG), else the model's SRDF
-    # posture (its first group_state), else the middle of each joint's range.
+    # else the posture that camera_pose_initial asks for, else the main job's posture on the
+    # built-in arm (MAIN_JOB_Q0_DEG), else the model's SRDF posture (its first group_state),
+    # else the middle of each joint's range.
     q0_deg: list[float] = field(default_factory=list)
+    # X_TC0, the camera's pose in the target's frame at the start: the initial posture is then
+    # found by Drake's InverseKinematics (diagrams.plants.posture; give it or a q0, not both).
+    camera_pose_initial: Optional[Transform] = None
     # A narrower range of motion than the arm's, [lower, upper] per joint (deg); empty = the
     # arm's own limits. A limit that stops the motion ends the run `joint_limit`.
     joint_position_limits_deg: list[list[float]] = field(default_factory=list)
@@ -146,9 +153,10 @@ class EyeInHandScenario(IbvsScenario):
         if eye_to_hand and self.controller.camera_mount is not None:
             raise FieldError("controller.camera_mount", "is a hand-eye error of a camera on "
                              "the flange: leave it empty with camera_placement eye-to-hand")
-        if eye_to_hand and not (self.q0_deg or self.robot.q0):
+        if eye_to_hand and not (self.q0_deg or self.robot.q0 or self.camera_pose_initial):
             raise FieldError("robot.q0", "must be given with camera_placement eye-to-hand (a "
-                             "posture that shows the target on the flange to the camera)")
+                             "posture that shows the target on the flange to the camera), or "
+                             "camera_pose_initial to find one")
         require_positive("joint_bandwidth", self.joint_bandwidth)
         require_at_most("joint_bandwidth", self.joint_bandwidth, 1e4, " rad/s")
         arm_control = self.effective_arm_control()
@@ -171,6 +179,9 @@ class EyeInHandScenario(IbvsScenario):
         if self.q0_deg and self.robot.q0:
             raise FieldError("q0_deg", f"give q0_deg or robot.q0, not both (got "
                              f"{shown(self.q0_deg)} and {shown(self.robot.q0)})")
+        if self.camera_pose_initial is not None and (self.q0_deg or self.robot.q0):
+            raise FieldError("camera_pose_initial", "give camera_pose_initial (a posture found "
+                             "for it) or a posture (q0_deg, robot.q0), not both")
         occlusion = self.occlusion
         if occlusion.dot >= 0 and self.target != "dots":
             raise FieldError("occlusion.dot", f"must be negative (none) with target "
@@ -383,8 +394,9 @@ def joint_position_limits(resolved: ResolvedEyeInHand, plant) -> tuple[np.ndarra
     return np.maximum(limits[:, 0], lower), np.minimum(limits[:, 1], upper)
 
 
-def initial_posture(scenario: EyeInHandScenario, plant, arm) -> tuple[str, np.ndarray]:
+def initial_posture(resolved: ResolvedEyeInHand, plant, arm) -> tuple[str, np.ndarray]:
     """The initial joint positions in SI units, and the field they come from."""
+    scenario = resolved.scenario
     if scenario.q0_deg:
         q0 = np.asarray(scenario.q0_deg, dtype=float)
         if q0.shape != (plant.num_positions(),):
@@ -393,12 +405,75 @@ def initial_posture(scenario: EyeInHandScenario, plant, arm) -> tuple[str, np.nd
         return "q0_deg", np.where(prismatic_positions(plant), q0, np.radians(q0))
     if scenario.robot.q0:
         return "robot.q0", np.asarray(scenario.robot.q0, dtype=float)
+    if scenario.camera_pose_initial is not None:
+        return "camera_pose_initial", found_posture(resolved).q
+    return "robot.q0", nominal_posture(scenario, plant, arm)
+
+
+def nominal_posture(scenario: EyeInHandScenario, plant, arm) -> np.ndarray:
+    """The posture no field gives: the main job's on the built-in arm, else the model's SRDF
+    posture, else the middle of each joint's range."""
     if scenario.robot.builtin:
-        return "q0_deg", np.radians(MAIN_JOB_Q0_DEG)
+        return np.radians(MAIN_JOB_Q0_DEG)
     lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
     middle = np.where(np.isfinite(lower) & np.isfinite(upper), (lower + upper) / 2, 0.0)
     named = [arm.nominal.get(name) for name in joint_names(plant)]
-    return "robot.q0", np.array([m if n is None else n for m, n in zip(middle, named)])
+    return np.array([m if n is None else n for m, n in zip(middle, named)])
+
+
+def found_posture(resolved: ResolvedEyeInHand) -> FoundPosture:
+    """The posture that puts the camera at ``camera_pose_initial`` in the target's frame
+    (`diagrams.plants.posture.solve_posture`: the robot, as it is seen and as it collides,
+    clear of itself and of the camera's lines of sight to the target's points; the board
+    itself is not an obstacle), the arm's
+    joints moved from the nominal posture, the others held there."""
+    scenario = resolved.scenario
+    X_TC = scenario.camera_pose_initial.GetDeterministicValue()
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
+    with parser_warnings_said():
+        arm = add_robot(plant, resolved.robot, None if resolved.eye_to_hand else resolved.X_FC)
+    if resolved.eye_to_hand:
+        target = plant.AddFrame(FixedOffsetFrame("target", arm.flange, resolved.X_FT))
+        camera = plant.AddFrame(FixedOffsetFrame("camera", plant.world_frame(),
+                                                 resolved.X_WC))
+    else:
+        target = plant.AddFrame(FixedOffsetFrame("target", plant.world_frame(),
+                                                 resolved.X_WT))
+        camera = arm.tool
+    sight_lines = add_sight_lines(plant, camera, (X_TC.inverse() @ resolved.target_points.T).T)
+    visuals = visuals_as_obstacles(plant, scene_graph, arm.model_instance)
+    plant.Finalize()
+    diagram = builder.Build()
+    try:
+        return solve_posture(plant, scene_graph, diagram.CreateDefaultContext(), camera,
+                             target, X_TC, arm_positions(plant, arm),
+                             nominal_posture(scenario, plant, arm), frozenset(sight_lines),
+                             frozenset(visuals))
+    except PostureNotFound as error:
+        raise FieldError("camera_pose_initial", f"no posture of the robot puts the camera "
+                         f"there: {error}") from None
+
+
+def posture_yaml(resolved: ResolvedEyeInHand) -> str:
+    """The initial posture as ``robot.q0`` YAML (to keep in the scenario), with where it comes
+    from and each arm joint's distance to its nearer limit (deg; m for a prismatic joint)."""
+    plant = MultibodyPlant(0.0)
+    arm = add_robot(plant, resolved.robot, resolved.X_FC)
+    plant.Finalize()
+    source, q0 = initial_posture(resolved, plant, arm)
+    lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+    prismatic = prismatic_positions(plant)
+    margins = np.minimum(q0 - lower, upper - q0)
+    shown_margins = ", ".join(
+        f"{name} {margin if is_prismatic else math.degrees(margin):.4g}"
+        for name, margin, is_prismatic, moved in zip(joint_names(plant), margins, prismatic,
+                                                     arm_positions(plant, arm)) if moved)
+    how = {"camera_pose_initial": "found by Drake's InverseKinematics for camera_pose_initial",
+           "q0_deg": "q0_deg", "robot.q0": "robot.q0 or the model's nominal posture"}[source]
+    return (f"# the initial posture of {resolved.scenario.name}, {how}\n"
+            f"# each arm joint's distance to its nearer limit (deg, or m): {shown_margins}\n"
+            f"robot:\n  q0: [{', '.join(f'{value:.6g}' for value in q0)}]\n")
 
 
 def add_arm_and_board(builder, resolved: ResolvedEyeInHand):
@@ -424,7 +499,7 @@ def add_arm_and_board(builder, resolved: ResolvedEyeInHand):
         plant, scene_graph = target_scene(inner, resolved, X_WT, scenario.plant_time_step)
         arm = add_robot(plant, resolved.robot, resolved.X_FC)
     plant.Finalize()
-    name, q0 = initial_posture(scenario, plant, arm)
+    name, q0 = initial_posture(resolved, plant, arm)
     q0 = require_within_limits(plant, name, q0, "position")
     q_lower, q_upper = joint_position_limits(resolved, plant)
     if np.any(q0 < q_lower) or np.any(q0 > q_upper):

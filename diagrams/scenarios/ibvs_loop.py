@@ -321,6 +321,13 @@ class IbvsLoop(Loop):
             "final_error_norm": final["error_norm"],
             "final_error_px": final["error_px_norm"],
             "final_visible_points": seen,
+            "first_visible_points": int(np.count_nonzero(arrays["visible"][0])) if recorded
+            else 0,
+            "most_visible_points": int(np.max(np.count_nonzero(arrays["visible"], axis=1)))
+            if recorded else 0,
+            "target_points": int(arrays["visible"].shape[1]) if recorded else None,
+            "target_never_seen": bool(not recorded or np.max(np.count_nonzero(
+                arrays["visible"], axis=1)) < MIN_POINTS),
             "max_depth": float(in_front.max()) if in_front.size else None,
             "min_singular_value": float(np.nanmin(sv)) if np.any(np.isfinite(sv)) else None,
             "camera_pose_final": None if X_WC is None else {

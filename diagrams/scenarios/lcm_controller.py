@@ -352,7 +352,7 @@ def build_lcm_controller(scenario, hooks=(), bus=None) -> LcmControllerLoop:
     if arm_q.sum() != len(q_arm):
         raise FieldError("station.protocol", f"the station's arm has {len(q_arm)} joints, "
                          f"the controller's model {int(arm_q.sum())}")
-    _, q0 = initial_posture(scenario, model.plant, model.arm)
+    _, q0 = initial_posture(resolved, model.plant, model.arm)
     q0[arm_q] = q_arm
     model.plant.SetDefaultPositions(model.arm.model_instance, q0)
 
