@@ -333,3 +333,22 @@ def test_without_q0_the_posture_is_the_srdfs_then_mid_range(robot, tmp_path):
     # slide_x, slide_y, pitch and roll: the middle of their ranges; lift and yaw: the SRDF's.
     assert field == "robot.q0"
     np.testing.assert_allclose(q0, [-0.5, 0.0, 0.9, 0.25, 0.0, 0.0])
+
+
+def test_a_drake_model_this_machine_cannot_download_is_one_line(capsys):
+    """Drake fetches its `drake_models` package from GitHub when first used; offline (as
+    here) the run is refused naming robot.model and what works instead, not with the
+    downloader's message."""
+    status = main(["eye-in-hand", "--camera", "synthetic", "--scenario-text",
+                   "robot: {model: 'package://drake_models/iiwa_description/urdf/"
+                   "iiwa14_no_collision.urdf', flange_frame: iiwa_link_7}", "--max-time", "0.04",
+                   "--no-report", "-q"])
+    err = capsys.readouterr().err
+    if status != 2:
+        pytest.skip("this machine downloaded drake_models")
+    assert err == ("ibvs-sim: error: robot.model: names the package 'drake_models', which "
+                   "Drake downloads from the internet when first used, and this machine could "
+                   "not download it: give a local copy under a name of your own "
+                   "(robot.packages: {my_models: FOLDER}, the model as package://my_models/...)"
+                   " or use a model of example-robot-data (got package://drake_models/"
+                   "iiwa_description/urdf/iiwa14_no_collision.urdf)\n")

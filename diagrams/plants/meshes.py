@@ -90,7 +90,17 @@ def package_path(url: str, package_map, field: str, what: str) -> Path:
         raise FieldError(field, f"{what}names the package {name!r}, which is not known: add it "
                          "with robot.package_xml or robot.packages (known: "
                          f"{', '.join(sorted(package_map.GetPackageNames()))}; got {url})")
-    return Path(package_map.GetPath(name)) / rest
+    try:
+        return Path(package_map.GetPath(name)) / rest
+    except RuntimeError as error:  # a remote package (drake_models) Drake could not fetch
+        if "download" not in str(error):
+            raise
+        raise FieldError(field, f"{what}names the package {name!r}, which Drake downloads "
+                         "from the internet when first used, and this machine could not "
+                         "download it: give a local copy under a name of your own "
+                         "(robot.packages: {my_models: FOLDER}, the model as "
+                         "package://my_models/...) or use a model of example-robot-data (got "
+                         f"{url})") from None
 
 
 def converted_mesh(mesh: Path, field: str) -> Path:
