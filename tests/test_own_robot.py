@@ -352,3 +352,30 @@ def test_a_drake_model_this_machine_cannot_download_is_one_line(capsys):
                    "(robot.packages: {my_models: FOLDER}, the model as package://my_models/...)"
                    " or use a model of example-robot-data (got package://drake_models/"
                    "iiwa_description/urdf/iiwa14_no_collision.urdf)\n")
+
+
+PITCH_TRANSMISSION = ('<transmission name="pitch_drive"><type>transmission_interface/'
+                      'SimpleTransmission</type><joint name="pitch"><hardwareInterface>'
+                      'hardware_interface/EffortJointInterface</hardwareInterface></joint>'
+                      '<actuator name="pitch_motor"><mechanicalReduction>1</mechanicalReduction>'
+                      '</actuator></transmission>')
+
+
+def test_a_transmission_on_some_joints_only_keeps_the_actuators_in_joint_order(robot,
+                                                                                tmp_path):
+    """The gantry with a <transmission> on its fifth joint alone: Drake makes that actuator
+    first, ours come after; they are made again in the joints' order (the actuation matrix
+    is I, the file's actuator keeps its name), and computed-torque runs the arm as without
+    the transmission."""
+    path = Path(gantry_urdf(tmp_path / "gantry"))
+    path.write_text(path.read_text().replace("</robot>", PITCH_TRANSMISSION + "</robot>"))
+    scenario = scenario_of({**robot, "model": str(path)}, "synthetic")
+    plant = MultibodyPlant(0.0)
+    add_robot(plant, scenario.robot)
+    plant.Finalize()
+    np.testing.assert_array_equal(plant.MakeActuationMatrix(), np.eye(6))
+    assert plant.GetActuatorNames(add_model_instance_prefix=False)[4] == "pitch_motor"
+    metrics = run(scenario).metrics
+    plain = run(scenario_of(robot, "synthetic")).metrics
+    assert metrics["joint_controller"] == "computed-torque" and metrics["status"] == "converged"
+    assert metrics["iterations"] == plain["iterations"]  # a reduction of 1: the same arm

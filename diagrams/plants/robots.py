@@ -312,21 +312,36 @@ def root_body(plant: MultibodyPlant, instance):
 
 def add_missing_actuators(plant: MultibodyPlant, instance, path: Path) -> None:
     """An actuator for each movable joint without one (a URDF joint without a
-    <transmission>), with the effort limit the file gives it (none: unbounded)."""
-    actuated = {int(plant.get_joint_actuator(a).joint().index())
-                for a in plant.GetJointActuatorIndices()}  # (per instance: only once finalized)
+    <transmission>), with the effort limit the file gives it (none: unbounded); when some
+    joints have one, every actuator is made again in the joints' order (the file's first,
+    the added ones after, would make an actuation matrix that is not I), keeping its limit,
+    gear ratio and rotor inertia."""
+    existing = {int(plant.get_joint_actuator(a).joint().index()): plant.get_joint_actuator(a)
+                for a in plant.GetJointActuatorIndices()  # (per instance: once finalized)
+                if plant.get_joint_actuator(a).joint().model_instance() == instance}
     efforts = dict(re.findall(r'<joint\b[^>]*?\bname\s*=\s*"([^"]+)"(?:(?!</joint>).)*?'
                               r'<limit\b[^>]*?\beffort\s*=\s*"([^"]+)"',
                               read_text_file(path, "robot.model"), flags=re.S))
-    for index in plant.GetJointIndices(instance):
-        joint = plant.get_joint(index)
-        if joint.num_velocities() == 0 or int(index) in actuated:
-            continue
-        if joint.type_name() not in ("revolute", "prismatic"):
+    movable = [plant.get_joint(index) for index in plant.GetJointIndices(instance)
+               if plant.get_joint(index).num_velocities() > 0]
+    for joint in movable:
+        if int(joint.index()) not in existing and joint.type_name() not in ("revolute",
+                                                                              "prismatic"):
             raise FieldError("robot.model", f"the joint {joint.name()} is a {joint.type_name()} "
                              "joint; an arm's movable joints must be revolute or prismatic")
-        effort = float(efforts.get(joint.name(), "inf")) or np.inf
-        plant.AddJointActuator(joint.name(), joint, effort)
+    if all(int(joint.index()) in existing for joint in movable):
+        return
+    kept = {}
+    for index, actuator in existing.items():
+        kept[index] = (actuator.name(), actuator.effort_limit(), actuator.default_gear_ratio(),
+                       actuator.default_rotor_inertia())
+        plant.RemoveJointActuator(actuator)
+    for joint in movable:
+        name, effort, gear_ratio, rotor_inertia = kept.get(int(joint.index()), (
+            joint.name(), float(efforts.get(joint.name(), "inf")) or np.inf, 1.0, 0.0))
+        actuator = plant.AddJointActuator(name, joint, effort)
+        actuator.set_default_gear_ratio(gear_ratio)
+        actuator.set_default_rotor_inertia(rotor_inertia)
 
 
 def add_spherical_arm(plant: MultibodyPlant, X_WBase: RigidTransform | None = None) -> Arm:

@@ -83,7 +83,9 @@ class DrakeComputedTorque(Diagram):
         super().__init__()
         n = plant.num_velocities()
         if not np.array_equal(plant.MakeActuationMatrix(), np.eye(n)):
-            raise FieldError("DrakeComputedTorque", "needs a plant whose actuation matrix is I")
+            raise FieldError("joint_controller", "computed-torque needs one actuator per "
+                             "joint, in the joints' order (this model's actuation matrix is "
+                             "not I): pd-gravity runs it")
         kp = np.diag(gain_matrix("gains.g0", gains.g0, n, diagonal=True))
         kd = np.diag(gain_matrix("gains.g1", gains.g1, n, diagonal=True))
         builder = DiagramBuilder()
