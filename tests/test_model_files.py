@@ -1,0 +1,129 @@
+"""Models read as XML: a commented-out mesh is not a reference, any quoting is one, MJCF's
+<compiler meshdir> and SDF's <mesh><uri> (only there: not a Gazebo material's script) are
+followed, and in the cached copy every relative reference (meshes, textures, included files)
+is made absolute; each model loads with every link's visual geometry."""
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+import trimesh
+from pydrake.geometry import Role, SceneGraph
+from pydrake.multibody.plant import MultibodyPlant
+
+from diagrams.plants import meshes
+from diagrams.plants.robots import RobotConfig, add_robot
+
+INERTIAL = ('<inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" '
+            'ixz="0" iyz="0"/></inertial>')
+
+
+@pytest.fixture
+def folder(tmp_path, monkeypatch):
+    """A model folder with an STL and an OBJ mesh and a texture, and an empty mesh cache."""
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    (tmp_path / "model" / "meshes").mkdir(parents=True)
+    box = trimesh.creation.box([0.05, 0.05, 0.05])
+    box.export(tmp_path / "model" / "meshes" / "link.stl")
+    box.export(tmp_path / "model" / "meshes" / "link.obj")
+    (tmp_path / "model" / "textures").mkdir()
+    cv2.imwrite(str(tmp_path / "model" / "textures" / "grain.png"),
+                np.full((8, 8, 3), 128, np.uint8))
+    return tmp_path / "model"
+
+
+def urdf(visual: str, extra: str = "") -> str:
+    return (f'<?xml version="1.0"?><robot name="arm"><link name="base">{INERTIAL}</link>'
+            f'<link name="tip">{INERTIAL}<visual><geometry>{visual}</geometry>{extra}</visual>'
+            '</link><joint name="j" type="revolute"><parent link="base"/><child link="tip"/>'
+            '<axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>'
+            "</robot>")
+
+
+def loaded(path: Path, packages=None):
+    """(the plant with the model, the shapes of each body's visual geometries by body)."""
+    plant = MultibodyPlant(0.0)
+    scene_graph = SceneGraph()
+    plant.RegisterAsSourceForSceneGraph(scene_graph)
+    add_robot(plant, RobotConfig(model=str(path), packages=packages or {}, flange_frame="tip"))
+    inspector = scene_graph.model_inspector()
+    shapes = {}
+    for body in ("base", "tip"):
+        frame = plant.GetBodyFrameIdOrThrow(plant.GetBodyByName(body).index())
+        shapes[body] = [inspector.GetShape(g) for g in
+                        inspector.GetGeometries(frame, Role.kPerception)]
+    return plant, shapes
+
+
+def cached_copy() -> str:
+    (copy,) = (meshes.cache_dir() / "models").iterdir()
+    return copy.read_text()
+
+
+def test_a_commented_out_mesh_is_not_a_reference(folder):
+    path = folder / "arm.urdf"
+    path.write_text(urdf('<!-- <mesh filename="package://gone/old.stl"/> -->'
+                         '<mesh filename="meshes/link.stl"/>'))
+    _, shapes = loaded(path)
+    (mesh,) = shapes["tip"]
+    assert mesh.source().path().name == "link.obj"
+
+
+def test_a_single_quoted_mesh_is_converted(folder):
+    path = folder / "arm.urdf"
+    path.write_text(urdf("<mesh filename='meshes/link.stl' scale='1 1 1'/>"))
+    _, shapes = loaded(path)
+    (mesh,) = shapes["tip"]
+    assert mesh.source().path().name == "link.obj"
+    assert "'" + str(folder) not in cached_copy()  # written absolute, in its own quotes
+
+
+def test_a_relative_texture_beside_a_converted_mesh_is_made_absolute(folder):
+    path = folder / "arm.urdf"
+    path.write_text(urdf('<mesh filename="meshes/link.stl"/>',
+                         '<material name="wood"><texture filename="textures/grain.png"/>'
+                         '</material>'))
+    loaded(path)
+    assert f'filename="{(folder / "textures" / "grain.png").resolve()}"' in cached_copy()
+
+
+def mjcf(meshdir: str, mesh: str) -> str:
+    return (f'<mujoco model="arm"><compiler angle="radian" meshdir="{meshdir}"/><asset>'
+            f'<mesh name="link" file="{mesh}"/></asset><worldbody><body name="base">'
+            '<inertial pos="0 0 0" mass="1" diaginertia="0.01 0.01 0.01"/><body name="tip">'
+            '<joint name="j" type="hinge" axis="0 0 1" range="-1 1" limited="true"/>'
+            '<inertial pos="0 0 0" mass="1" diaginertia="0.01 0.01 0.01"/>'
+            '<geom type="mesh" mesh="link"/></body></body></worldbody></mujoco>')
+
+
+@pytest.mark.parametrize("mesh", ["link.obj", "link.stl"])
+def test_mjcf_meshes_are_found_in_the_compilers_meshdir(folder, mesh):
+    """The usual MJCF layout: meshes named relative to <compiler meshdir>; an OBJ needs no
+    copy (Drake reads meshdir itself), an STL is converted."""
+    path = folder / "arm.xml"
+    path.write_text(mjcf("meshes", mesh))
+    _, shapes = loaded(path)
+    assert len(shapes["tip"]) == 1
+    assert shapes["tip"][0].source().path().name == "link.obj"
+
+
+def sdf(material: str) -> str:
+    def link(name, visual=""):
+        return f'<link name="{name}"><inertial><mass>1</mass></inertial>{visual}</link>'
+    visual = (f'<visual name="v"><geometry><mesh><uri>meshes/link.stl</uri></mesh></geometry>'
+              f'{material}</visual>')
+    return ('<?xml version="1.0"?><sdf version="1.9"><model name="arm">'
+            f'{link("base")}{link("tip", visual)}<joint name="j" type="revolute">'
+            '<parent>base</parent><child>tip</child><axis><xyz>0 0 1</xyz><limit>'
+            '<lower>-1</lower><upper>1</upper></limit></axis></joint></model></sdf>')
+
+
+def test_an_sdf_gazebo_material_script_is_not_a_mesh(folder):
+    path = folder / "arm.sdf"
+    path.write_text(sdf('<material><script><uri>file://media/materials/scripts/gazebo.material'
+                        '</uri><name>Gazebo/Grey</name></script></material>'))
+    _, shapes = loaded(path)
+    (mesh,) = shapes["tip"]
+    assert mesh.source().path().name == "link.obj"
+    assert "file://media/materials/scripts/gazebo.material" in cached_copy()
