@@ -127,3 +127,38 @@ def test_an_sdf_gazebo_material_script_is_not_a_mesh(folder):
     (mesh,) = shapes["tip"]
     assert mesh.source().path().name == "link.obj"
     assert "file://media/materials/scripts/gazebo.material" in cached_copy()
+
+
+def test_a_material_defined_again_in_another_colour_keeps_its_first(folder, caplog):
+    """Drake refuses a material name defined twice with two colours (example-robot-data's
+    Kinova); the copy keeps the first definition, says so with the user's file and line, and
+    keeps every line where it was (Drake's line numbers stay the user's)."""
+    text = urdf('<mesh filename="meshes/link.stl"/>',
+                '<material name="paint"><color rgba="1 0 0 1"/></material>')
+    text = text.replace('<link name="base">', '<link name="base"><visual><geometry><box size='
+                        '"0.1 0.1 0.1"/></geometry><material name="paint">\n<color rgba="0 0 1 '
+                        '1"/>\n</material></visual>', 1)
+    path = folder / "arm.urdf"
+    path.write_text(text)
+    with caplog.at_level("WARNING", logger="ibvs"):
+        _, shapes = loaded(path)
+    assert len(shapes["tip"]) == 1 and len(shapes["base"]) == 1
+    assert caplog.messages == [f"{path}:3: the material 'paint' is defined again with another "
+                               "look (color rgba=1 0 0 1): the copy Drake reads keeps its "
+                               "first definition, line 1"]
+    assert cached_copy().count("\n") == text.count("\n")
+
+
+def test_a_fixed_joint_that_mimics_loses_its_mimic(folder, caplog):
+    """Drake refuses a 0-DOF joint that mimics (example-robot-data's Talos arm)."""
+    text = urdf('<mesh filename="meshes/link.stl"/>').replace("</robot>", (
+        f'<link name="pad">{INERTIAL}</link><joint name="pad_joint" type="fixed"><parent '
+        'link="tip"/><child link="pad"/><mimic joint="j" multiplier="1"/></joint></robot>'))
+    path = folder / "arm.urdf"
+    path.write_text(text)
+    with caplog.at_level("WARNING", logger="ibvs"):
+        plant, _ = loaded(path)
+    assert plant.HasBodyNamed("pad")
+    assert caplog.messages == [f"{path}:1: the fixed joint 'pad_joint' mimics 'j', which a "
+                               "joint that cannot move cannot do: the copy Drake reads leaves "
+                               "the <mimic> out"]

@@ -3,6 +3,7 @@ meshes converted) servo on both cameras, and the camera pose over a run is the v
 published kinematics (Franka's for the Panda, Universal Robots' for the UR5)."""
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -89,3 +90,51 @@ def test_the_panda_loads_without_drakes_warnings(caplog, tmp_path, monkeypatch):
     assert not [record for record in caplog.records if record.name.startswith("drake")]
     copies = list((tmp_path / "ibvs" / "meshes" / "models").glob("panda-*.urdf"))
     assert len(copies) == 1 and "safety_controller" not in copies[0].read_text()
+
+
+# The arms of example-robot-data and the frame a camera would go on (docs/robots.md's table).
+VENDOR_ARMS = (("Franka Panda", "panda_description/urdf/panda.urdf", "panda_link8"),
+               ("Universal Robots UR3", "ur_description/urdf/ur3_robot.urdf", "tool0"),
+               ("Universal Robots UR5", "ur_description/urdf/ur5_robot.urdf", "tool0"),
+               ("Universal Robots UR10", "ur_description/urdf/ur10_robot.urdf", "tool0"),
+               ("UFACTORY xArm7", "xarm_description/urdf/xarm7.urdf", "link_eef"),
+               ("Kinova Jaco 2 (6 DOF)", "kinova_description/robots/kinova.urdf",
+                "j2s6s200_end_effector"),
+               ("Unitree Z1", "z1_description/urdf/z1.urdf", "link06"),
+               ("SO-ARM100", "so_arm_description/urdf/so100.urdf", "gripper"),
+               ("SO-ARM101", "so_arm_description/urdf/so101.urdf", "gripper_frame_link"),
+               ("PAL Tiago (no hand)", "tiago_description/robots/tiago_no_hand.urdf",
+                "arm_7_link"),
+               ("PAL Talos, left arm", "talos_data/robots/talos_left_arm.urdf",
+                "arm_left_7_link"))
+TABLE_START, TABLE_END = "<!-- vendor arms: start -->", "<!-- vendor arms: end -->"
+
+
+def vendor_arm_table() -> str:
+    """Each arm tried as robot.model (offline, as here): loads, with its arm joints, or the
+    one line it is refused with."""
+    from diagrams.plants.robots import RobotConfig, add_robot
+    from ibvs.validation import FieldError
+    from pydrake.multibody.plant import MultibodyPlant
+    rows = ["| arm | `robot.model` (`package://example-robot-data/robots/...`), "
+            "`flange_frame` | here |", "|---|---|---|"]
+    for name, path, flange in VENDOR_ARMS:
+        plant = MultibodyPlant(0.0)
+        try:
+            arm = add_robot(plant, RobotConfig(
+                model=f"package://example-robot-data/robots/{path}", flange_frame=flange))
+            said = f"loads: {len(arm.arm_joints)} arm joints"
+        except FieldError as error:
+            drake = re.search(r":(\d+): error: (.*)", str(error))
+            said = (f"refused by Drake's parser, line {drake[1]}: {drake[2]}" if drake
+                    else f"refused: {error}")
+        rows.append(f"| {name} | `{path}`, `{flange}` | {said} |")
+    return "\n".join(rows) + "\n"
+
+
+@pytest.mark.slow  # converts the meshes of eleven arms on a cold cache
+def test_docs_robots_says_which_vendor_arms_load():
+    from pathlib import Path
+    text = (Path(__file__).parents[1] / "docs" / "robots.md").read_text()
+    table = text.split(TABLE_START)[1].split(TABLE_END)[0].strip("\n") + "\n"
+    assert table == vendor_arm_table(), "docs/robots.md's table is:\n" + vendor_arm_table()

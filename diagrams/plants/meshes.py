@@ -17,6 +17,7 @@ are never modified. The cache is
 from __future__ import annotations
 
 import hashlib
+import logging
 import os
 import re
 from dataclasses import dataclass
@@ -43,6 +44,14 @@ FILE_ATTRIBUTES = {("mesh", "filename"): "mesh",  # URDF
 FILE_TEXTS = {("mesh", "uri"): "mesh", ("include", "uri"): "include",  # SDF
               ("material", "drake:diffuse_map"): "texture"}
 MJCF_FOLDERS = {"mesh": "meshdir", "texture": "texturedir"}
+QUOTES = {'"': "&quot;", "'": "&apos;"}
+LOGGER = logging.getLogger("ibvs")
+
+
+def shown_look(look: tuple) -> str:
+    """A material's <color> and <texture> as a person reads them."""
+    return ", ".join(f"{element} " + " ".join(f"{key}={value}" for key, value in attributes)
+                     for element, *attributes in look)
 
 
 @dataclass(frozen=True)
@@ -59,13 +68,48 @@ class Reference:
     uri: bool
 
 
-def file_references(data: bytes) -> list[Reference] | None:
-    """The files the XML model ``data`` names (comments, any quoting and character references
-    as XML reads them), or None when it is not well-formed XML (Drake then says why)."""
+@dataclass(frozen=True)
+class Mend:
+    """A repair of a rule of Drake's parser that a vendor file breaks, with one obvious fix:
+    bytes [start, end) of the model (from ``line``) become ``replacement`` (its line breaks
+    kept), and ``said`` tells the user what was done."""
+
+    start: int
+    end: int
+    replacement: str
+    line: int
+    said: str
+
+
+def file_references(data: bytes):
+    """(the files the XML model ``data`` names, the `Mend`s it needs: a URDF material defined
+    again with another look becomes a reference to its first definition; a <mimic> on a
+    fixed joint, which cannot move, is left out), comments, any quoting and character
+    references as XML reads them; None when it is not well-formed XML (Drake then says
+    why)."""
     parser = expat.ParserCreate(encoding="UTF-8")
     found, stack, texts, folders = [], [], {}, {}
+    materials, mends, open_material, joint_types = {}, [], [], []
+
+    def element_end() -> int:  # the byte after the element that ends here
+        return data.index(b">", parser.CurrentByteIndex) + 1
 
     def start(name, attributes):
+        if open_material and name in ("color", "texture"):
+            open_material[-1]["look"].append((name, *sorted(attributes.items())))
+        if name == "material" and "name" in attributes and stack and stack[-1] == "visual":
+            open_material.append({"name": attributes["name"], "look": [],
+                                  "start": parser.CurrentByteIndex,
+                                  "line": parser.CurrentLineNumber})
+        if name == "joint" and stack and stack[-1] == "robot":
+            joint_types.append((attributes.get("name", ""), attributes.get("type", "")))
+        if name == "mimic" and stack and stack[-1] == "joint" and joint_types \
+                and joint_types[-1][1] == "fixed":
+            mends.append(Mend(parser.CurrentByteIndex, element_end(), "",
+                              parser.CurrentLineNumber,
+                              f"the fixed joint {joint_types[-1][0]!r} mimics "
+                              f"{attributes.get('joint', '')!r}, which a joint that cannot "
+                              "move cannot do: the copy Drake reads leaves the <mimic> out"))
         if name == "compiler":
             folders.update({key: attributes[key] for key in ("meshdir", "texturedir")
                             if key in attributes})
@@ -87,6 +131,17 @@ def file_references(data: bytes) -> list[Reference] | None:
     def end(name):
         opened = texts.pop(len(stack), None)
         stack.pop()
+        if name == "material" and open_material and len(stack) and stack[-1] == "visual":
+            material = open_material.pop()
+            look = tuple(material["look"])
+            first = materials.setdefault(material["name"], (look, material["line"]))
+            if look and first[0] and look != first[0]:
+                mends.append(Mend(
+                    material["start"], element_end(),
+                    f'<material name="{escape(material["name"], QUOTES)}"/>', material["line"],
+                    f"the material {material['name']!r} is defined again with another look "
+                    f"({shown_look(look)}): the copy Drake reads keeps its first definition, "
+                    f"line {first[1]}"))
         if opened is not None:
             kind, begin = opened
             finish = parser.CurrentByteIndex
@@ -102,7 +157,7 @@ def file_references(data: bytes) -> list[Reference] | None:
         parser.Parse(data, True)
     except expat.ExpatError:
         return None
-    return found
+    return found, mends
 
 
 def cache_dir() -> Path:
@@ -117,11 +172,21 @@ def readable_model(path: Path, package_map, field: str = "robot.model") -> Path:
     and the mesh file."""
     text = read_text_file(path, field)
     data = text.encode("utf-8")
-    references = file_references(data)
-    if references is None:  # not XML: Drake says what is wrong, on the user's file
+    read = file_references(data)
+    if read is None:  # not XML: Drake says what is wrong, on the user's file
         return path
-    pieces, last, converted = [], 0, False
-    for reference in sorted(references, key=lambda reference: reference.start):
+    references, mends = read
+    pieces, last, converted = [], 0, bool(mends)
+    for mend in mends:
+        LOGGER.warning("%s:%d: %s", path, mend.line, mend.said)
+    for reference in sorted([*references, *mends], key=lambda edit: edit.start):
+        if isinstance(reference, Mend):
+            lines = data.count(b"\n", reference.start, reference.end)
+            pieces += [data[last:reference.start], reference.replacement.encode() + b"\n" * lines]
+            last = reference.end
+            continue
+        if reference.start < last:
+            continue  # inside what a mend left out
         value = reference.value
         if "://" in value and not value.startswith(("package://", "file://")):
             continue  # model://, http://: Drake's to resolve
@@ -132,8 +197,7 @@ def readable_model(path: Path, package_map, field: str = "robot.model") -> Path:
         if reference.kind == "mesh" and found.suffix.lower() in CONVERTED:
             found = converted_mesh(found, field)
             converted = True
-        written = found.as_uri() if reference.uri else escape(str(found), {'"': "&quot;",
-                                                                            "'": "&apos;"})
+        written = found.as_uri() if reference.uri else escape(str(found), QUOTES)
         pieces += [data[last:reference.start], written.encode()]
         last = reference.end
     if not converted:

@@ -12,6 +12,7 @@ subdiagram, ``arm_and_board``, exporting the ports a user wires to: ``actuation`
 ``state``, ``query_object`` and, with a rendered camera, ``color_image`` (and ``depth_image``).
 """
 
+import logging
 import math
 import time
 from dataclasses import dataclass, field, replace
@@ -51,6 +52,7 @@ from ibvs.validation import (FieldError, fields_of, require_at_most, require_cho
                              require_non_negative, require_positive, shown)
 
 KIND = "eye-in-hand"
+LOGGER = logging.getLogger("ibvs")
 CAMERA_PLACEMENTS = ("eye-in-hand", "eye-to-hand")
 # Below this a run crawls (0.2 s simulated at 1e-7 took 235 s): a sanity limit, not physics.
 MIN_PLANT_TIME_STEP = 1e-5
@@ -417,8 +419,16 @@ def nominal_posture(scenario: EyeInHandScenario, plant, arm) -> np.ndarray:
         return np.radians(MAIN_JOB_Q0_DEG)
     lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
     middle = np.where(np.isfinite(lower) & np.isfinite(upper), (lower + upper) / 2, 0.0)
-    named = [arm.nominal.get(name) for name in joint_names(plant)]
-    return np.array([m if n is None else n for m, n in zip(middle, named)])
+    posture = middle.copy()
+    for k, name in enumerate(joint_names(plant)):
+        named = arm.nominal.get(name)
+        if named is not None and lower[k] <= named <= upper[k]:
+            posture[k] = named
+        elif named is not None:
+            LOGGER.warning("the model's SRDF posture puts the joint %s at %.6g, outside its "
+                           "limits [%.6g, %.6g]: the middle of its range instead", name, named,
+                           lower[k], upper[k])
+    return posture
 
 
 def found_posture(resolved: ResolvedEyeInHand) -> FoundPosture:
