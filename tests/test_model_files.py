@@ -162,3 +162,24 @@ def test_a_fixed_joint_that_mimics_loses_its_mimic(folder, caplog):
     assert caplog.messages == [f"{path}:1: the fixed joint 'pad_joint' mimics 'j', which a "
                                "joint that cannot move cannot do: the copy Drake reads leaves "
                                "the <mimic> out"]
+
+
+def test_a_model_welded_to_the_world_with_a_mimic_is_one_line(folder, capsys):
+    """Drake removes no joint of a plant with constraints, and a <mimic> is one: the weld that
+    base_pose replaces cannot be taken out, which is said naming robot.model, not as Drake's
+    RemoveJoint message."""
+    from diagrams.cli.main import main
+    text = urdf('<mesh filename="meshes/link.stl"/>').replace("</robot>", (
+        f'<link name="world"/><joint name="to_world" type="fixed"><parent link="world"/>'
+        f'<child link="base"/></joint><link name="finger">{INERTIAL}</link>'
+        '<joint name="finger_joint" type="prismatic"><parent link="tip"/><child link="finger"/>'
+        '<axis xyz="1 0 0"/><limit lower="0" upper="0.04" effort="1" velocity="1"/>'
+        '<mimic joint="j" multiplier="0.01"/></joint></robot>'))
+    path = folder / "arm.urdf"
+    path.write_text(text)
+    assert main(["eye-in-hand", "--camera", "synthetic", "--scenario-text",
+                 f"robot: {{model: '{path}', flange_frame: tip}}", "--print-posture"]) == 2
+    assert capsys.readouterr().err == (
+        "ibvs-sim: error: robot.model: welds itself to the world (the joint to_world) and "
+        "couples joints (1 <mimic> or equality constraints): Drake cannot then move it to "
+        "base_pose; leave the world link and its joint out of the file (base_pose places it)\n")

@@ -112,11 +112,12 @@ def test_vendor_arms_servo_rendered_from_a_camera_pose_alone(robot):
     assert metrics["status"] == "converged", metrics["status"]
 
 
-def test_a_users_urdf_servos_from_a_camera_pose_alone():
+@pytest.mark.slow  # a rendered arm run
+def test_a_users_urdf_servos_rendered_from_a_camera_pose_alone():
     """The gantry of examples/gantry (three slides, a three-joint wrist) without its q0."""
     metrics = run(load_scenario("eye-in-hand", config="examples/gantry/eye-in-hand.yaml",
-                                scenario_text="robot: {q0: []}\n" + MAIN_JOB_START,
-                                overrides={"camera.kind": "synthetic"})).metrics
+                                scenario_text="robot: {q0: []}\n" + MAIN_JOB_START)).metrics
+    assert metrics["first_visible_points"] == 4
     assert metrics["status"] == "converged"
 
 

@@ -295,6 +295,11 @@ def unweld_from_world(plant: MultibodyPlant, instance):
         raise FieldError("robot.model", f"must be free, or welded to the world once (got the "
                          f"{joint.type_name()} joint {joint.name()} to the world)")
     frame, X_WJ = joint.frame_on_child(), joint.frame_on_parent().GetFixedPoseInBodyFrame()
+    if plant.num_constraints():  # Drake removes no joint of a plant with constraints
+        raise FieldError("robot.model", f"welds itself to the world (the joint {joint.name()}) "
+                         f"and couples joints ({plant.num_constraints()} <mimic> or equality "
+                         "constraints): Drake cannot then move it to base_pose; leave the "
+                         "world link and its joint out of the file (base_pose places it)")
     plant.RemoveJoint(joint)
     return frame, X_WJ
 
