@@ -43,6 +43,8 @@ PRESETS = {
     },
 }
 MAX_RATE_HZ = 1e5  # a sanity bound on a driver's control rate
+ON_VIOLATION = ("stop", "count")  # the run ends at the first violation, or goes on counting
+STEP_WINDOW_S = 0.1  # the start and the end of a run, where command steps are counted
 
 
 @dataclass
@@ -51,7 +53,9 @@ class DriverLimits:
     per-joint lists (one value per arm joint, > 0; a list given replaces the preset's and is
     checked), checked every 1 / ``rate_hz`` s (0: the preset's, else 1 kHz). Of a preset, the
     quantities of its ``interface`` are checked (INTERFACES: ``position``, what this project's
-    arm control sends, or ``torque``); a quantity with no list is not checked."""
+    arm control sends, or ``torque``); a quantity with no list is not checked. The first
+    violation ends the run (``on_violation: stop``, as the real driver aborts), or the run
+    goes on and the violations are counted (``count``)."""
 
     preset: str = ""
     interface: str = "position"
@@ -61,6 +65,7 @@ class DriverLimits:
     torque: list[float] = field(default_factory=list)
     torque_rate: list[float] = field(default_factory=list)
     rate_hz: float = 0.0
+    on_violation: str = "stop"
 
     def resolved(self, joints: int) -> tuple[dict[str, np.ndarray], float]:
         """({quantity: its limits (joints,)} of the quantities checked, the rate in Hz);
@@ -68,6 +73,7 @@ class DriverLimits:
         if self.preset:
             require_choice("preset", self.preset, tuple(PRESETS))
         require_choice("interface", self.interface, tuple(INTERFACES))
+        require_choice("on_violation", self.on_violation, ON_VIOLATION)
         preset = PRESETS.get(self.preset, {})
         limits = {}
         for name in QUANTITIES:
@@ -95,8 +101,10 @@ class LimitWatch:
     """The driver's check, one cycle of ``period`` s at a time (`step`): the commanded
     positions' backward differences (velocity, acceleration, jerk; the history starts at rest
     at the first command) and the torque and its rate, against ``limits``; keeps each
-    quantity's largest magnitude per joint, the first violation and, every ``window`` s, the
-    acceleration's and the jerk's largest since the last window (`windows`)."""
+    quantity's largest magnitude per joint, the first violation, the cycles beyond each limit
+    (``violations``), the instants of the command steps (cycles beyond the jerk limit:
+    ``steps``) and, every ``window`` s, the acceleration's and the jerk's largest since the
+    last window (`windows`)."""
 
     def __init__(self, limits: dict[str, np.ndarray], period: float, joints: int,
                  window: float = 0.0):
@@ -105,11 +113,15 @@ class LimitWatch:
         self.last_torque = None
         self.largest = {name: np.zeros(joints) for name in QUANTITIES}
         self.violation = None  # (t, joint, quantity, value, limit) of the first
+        self.violations = {name: 0 for name in limits}
+        self.steps = []
+        self.last_t = 0.0  # the last cycle checked
         self.windows = {"t": [], "acceleration": [], "jerk": []}
         self.in_window = {name: np.zeros(joints) for name in ("acceleration", "jerk")}
 
     def step(self, t: float, q: np.ndarray, torque: np.ndarray) -> None:
         q, torque = np.asarray(q, dtype=float), np.asarray(torque, dtype=float)
+        self.last_t = float(t)
         if self.history is None:
             self.history = [q.copy()] * 3
             self.last_torque = torque.copy()
@@ -126,7 +138,12 @@ class LimitWatch:
             if name in self.in_window:
                 np.maximum(self.in_window[name], magnitude, out=self.in_window[name])
             limit = self.limits.get(name)
-            if self.violation is None and limit is not None and np.any(magnitude > limit):
+            if limit is None or not np.any(magnitude > limit):
+                continue
+            self.violations[name] += 1
+            if name == "jerk":
+                self.steps.append(float(t))
+            if self.violation is None:
                 joint = int(np.argmax(magnitude / limit))
                 self.violation = (float(t), joint, name, float(value[joint]),
                                   float(limit[joint]))
@@ -146,6 +163,16 @@ class LimitWatch:
             if len(match):
                 values[k] = self.windows[name][match[0]]
         return values
+
+
+def command_steps(watch: LimitWatch, start: float, end: float):
+    """(steps in the first STEP_WINDOW_S after ``start``, steps in the last before ``end``):
+    cycles whose commanded jerk is beyond the driver's limit; (None, None) without one."""
+    if "jerk" not in watch.limits:
+        return None, None
+    steps = np.asarray(watch.steps)
+    return (int(np.count_nonzero(steps <= start + STEP_WINDOW_S)),
+            int(np.count_nonzero(steps >= end - STEP_WINDOW_S)))
 
 
 def violation_text(violation) -> str:

@@ -2,8 +2,10 @@
 stage is MoveIt Servo's filter to 1e-12; the driver's check differentiates the commanded
 positions at its rate as libfranka does, keeps each quantity's largest value and names the
 first violation; from rest with a large error the Panda's first command breaks Franka's jerk
-limit (the status says which joint, at which instant), and the Butterworth and Ruckig stages
-keep every command within; bad limits are one line naming the field."""
+limit (the status says which joint, at which instant; counted instead, it is the run's one
+command step), and the Butterworth and Ruckig stages keep every command within, the rendered
+Panda with image noise too; a preset checks what its interface is sent; bad limits are one
+line naming the field."""
 
 import re
 
@@ -89,12 +91,18 @@ def test_the_first_command_from_rest_breaks_frankas_jerk_limit_unless_smoothed()
     assert plain["status"] == "driver_limit"
     assert re.fullmatch(r"joint 7 jerk -1\.\d+e\+04 rad/s\^3 beyond the driver's 1e\+04 "
                         r"rad/s\^3 at t = 0\.00[1-3] s", plain["driver_limit_exceeded"])
-    unchecked = panda("none", {"driver_limits.rate_hz": 1000.0})  # the same, nothing checked
+    # The same run, its violations counted and not stopped at: one command step, the first
+    # command; none at its end.
+    unchecked = panda("none", {**FRANKA, "driver_limits.on_violation": "count"})
     assert unchecked["status"] == "converged"
     assert unchecked["max_joint_jerk_overall"] == plain["max_joint_jerk_overall"]
+    assert unchecked["driver_limit_violations"] == {
+        "velocity": 0, "acceleration": 0, "jerk": 1, "torque": 0}
+    assert (unchecked["command_steps_at_start"], unchecked["command_steps_at_stop"]) == (1, 0)
     smoothed = panda("butterworth")
     assert smoothed["status"] == "converged"
     assert_within_franka(smoothed)
+    assert (smoothed["command_steps_at_start"], smoothed["command_steps_at_stop"]) == (0, 0)
     assert smoothed["iterations"] <= 1.25 * unchecked["iterations"]
     assert smoothed["command_to_driver_rate"] == 1.0
 
@@ -156,6 +164,8 @@ def test_a_command_slower_than_the_driver_is_seen_as_steps():
 
 @pytest.mark.parametrize("limits, message", [
     ({"preset": "kuka"}, "driver_limits.preset: must be one of franka, ur5 (got 'kuka')"),
+    ({"preset": "franka", "on_violation": "warn"},
+     "driver_limits.on_violation: must be one of stop, count (got 'warn')"),
     ({"preset": "franka", "interface": "velocity"},
      "driver_limits.interface: must be one of position, torque (got 'velocity')"),
     ({"velocity": [1.0, 2.0]}, "driver_limits.velocity: velocity must have 7 values, one per "

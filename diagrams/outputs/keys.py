@@ -117,6 +117,13 @@ METRICS = {
     "driver_rate_hz": Key("Hz", "the rate the driver checks its commands at", DRIVER),
     "command_rate_hz": Key("Hz", "the rate of the joint commands (1 / plant_time_step)",
                            DRIVER),
+    "driver_limit_violations": Key("cycles", "{quantity: driver cycles beyond its limit}, "
+                                   "counted to the run's end with driver_limits.on_violation: "
+                                   "count", DRIVER),
+    "command_steps_at_start": Key("cycles", "driver cycles beyond the jerk limit in the run's "
+                                  "first 0.1 s (None without a jerk limit)", DRIVER),
+    "command_steps_at_stop": Key("cycles", "driver cycles beyond the jerk limit in the run's "
+                                 "last 0.1 s (None without a jerk limit)", DRIVER),
     "command_to_driver_rate": Key("", "command_rate_hz / driver_rate_hz: below 1, the driver "
                                   "sees each command several times, as steps", DRIVER),
     "driver_limit_exceeded": Key("text", "the first command beyond a driver limit: joint, "

@@ -17,7 +17,10 @@ def summary(metrics: dict) -> str:
     line = {"example-7.5": example_7_5_summary,
             "joint-tracking": tracking_summary}.get(metrics.get("kind"), ibvs_summary)(metrics)
     if metrics.get("driver_limit_exceeded"):
-        line += f"; {metrics['driver_limit_exceeded']}"
+        beyond = sum((metrics.get("driver_limit_violations") or {}).values())
+        line += (f"; {metrics['driver_limit_exceeded']}" if metrics["status"] == "driver_limit"
+                 else f"; {beyond} driver cycle(s) beyond its limits, the first: "
+                 f"{metrics['driver_limit_exceeded']}")
     return line + (f"; {metrics['error']}" if "error" in metrics else "")
 
 

@@ -47,7 +47,7 @@ from diagrams.systems.joint_controllers import (JOINT_CONTROLLERS, DrakeComputed
 from diagrams.systems.occluder import Occluder
 from diagrams.systems.twist_to_joints import CameraTwistToJointTrajectory, camera_jacobian
 from ibvs.arm_control import ArmControl, Damping
-from ibvs.driver_limits import QUANTITIES, DriverLimits, violation_text
+from ibvs.driver_limits import QUANTITIES, DriverLimits, command_steps, violation_text
 from ibvs.validation import (FieldError, fields_of, require_at_most, require_choice,
                              require_non_negative, require_positive, shown)
 
@@ -283,7 +283,8 @@ class EyeInHandLoop(IbvsLoop):
         torque = self.joint_controller.get_torque_output_port().Eval(
             self.joint_controller.GetMyContextFromRoot(root_context))
         diverged = not np.all(np.isfinite(torque))
-        if self.driver is not None and self.driver.watch.violation is not None:
+        if self.driver is not None and self.driver.watch.violation is not None \
+                and self.scenario.driver_limits.on_violation == "stop":
             return diverged, "driver_limit"
         return diverged, arm_control_status(self, root_context)
 
@@ -364,6 +365,9 @@ class EyeInHandLoop(IbvsLoop):
         metrics["command_to_driver_rate"] = metrics["command_rate_hz"] / self.driver.rate_hz
         metrics["driver_limit_exceeded"] = (None if watch.violation is None
                                             else violation_text(watch.violation))
+        metrics["driver_limit_violations"] = dict(watch.violations)
+        metrics["command_steps_at_start"], metrics["command_steps_at_stop"] = command_steps(
+            watch, 0.0, watch.last_t)
         return metrics
 
 
