@@ -136,7 +136,7 @@ class IbvsLaw:
                              f"{shown(self.Z_desired)})")
         if not np.all(np.isfinite(self.s_desired)):
             raise FieldError("s_desired", f"must be finite (got {shown(self.s_desired)})")
-        self.L_desired = interaction_matrix(self.s_desired, self.Z_desired)
+        self.L_desired = interaction_matrix(self.s_desired, self.Z_desired, compiled=False)
         self.depth_c = settings.constant_depth or float(np.mean(self.Z_desired))
         self.interaction_code = INTERACTIONS.index(settings.interaction)
         self._all_seen = np.ones(n, dtype=np.bool_)

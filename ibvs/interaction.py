@@ -19,12 +19,15 @@ from numba import njit
 from ibvs.camera import PinholeCamera
 
 
-def interaction_matrix(s: np.ndarray, Z: np.ndarray) -> np.ndarray:
+def interaction_matrix(s: np.ndarray, Z: np.ndarray, compiled: bool = True) -> np.ndarray:
     """The system interaction matrix L_sys (2N, 6) of stacked normalized features
     ``s = [x0, y0, x1, y1, ...]`` (2N,) at depths ``Z`` (N,): eq. 7.9 for each point, stacked
-    as eq. 7.16."""
-    return _interaction_matrix(np.ascontiguousarray(s, dtype=float).reshape(-1),
-                               np.ascontiguousarray(Z, dtype=float).reshape(-1))
+    as eq. 7.16. ``compiled=False`` runs the same code in Python: for a single call (a
+    scenario's check), where loading the compiled code costs a second."""
+    function = _interaction_matrix if compiled else _interaction_matrix.py_func
+    with np.errstate(divide="ignore"):
+        return function(np.ascontiguousarray(s, dtype=float).reshape(-1),
+                        np.ascontiguousarray(Z, dtype=float).reshape(-1))
 
 
 @njit(cache=True, error_model="numpy")  # a zero depth gives inf, as numpy does, not an error

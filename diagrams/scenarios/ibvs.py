@@ -428,7 +428,8 @@ class IbvsScenario(Scenario):
                 raise FieldError(name, f"{what} falls outside the {camera.width} x "
                                  f"{camera.height} image at camera_pose_desired (got pixel "
                                  f"{np.round(desired_px[outside[0]], 1).tolist()})")
-        sigma = np.linalg.svd(interaction_matrix(s_desired, Z_desired), compute_uv=False)
+        sigma = np.linalg.svd(interaction_matrix(s_desired, Z_desired, compiled=False),
+                              compute_uv=False)
         if sigma[-1] <= 1e-9 * sigma[0]:
             name, whose = (("desired_features_px", "the desired image's")
                            if self.desired_features_px else ("target_points", "the"))
