@@ -52,6 +52,9 @@ STEP_STATUSES = ("ok", "rank_deficient", "not_enough_features", "invalid_depth",
 NO_JACOBIAN = np.empty((0, 0))  # `solve_task` without a camera Jacobian
 
 
+FEEDFORWARDS = ("none", "difference")  # estimates of a moving target's de/dt
+
+
 @dataclass
 class IbvsSettings:
     """Settings of the IBVS law. Field names are those of the scenario YAML ``controller``."""
@@ -70,6 +73,11 @@ class IbvsSettings:
     smooth_start: float = 0.0  # mu (1/s); 0 = none
     max_linear_acceleration: float = 0.0  # m/s^2 between samples; 0 = unlimited
     max_angular_acceleration: float = 0.0  # rad/s^2 between samples; 0 = unlimited
+    # The error's own motion (a moving target's) estimated and compensated, -pinv(L_hat)
+    # de/dt: `difference` takes (e_k - e_k-1) / T - L_hat v_k-1, low-passed over
+    # `feedforward_time_constant` (s; 0: unfiltered).
+    feedforward: str = "none"
+    feedforward_time_constant: float = 0.1
 
     def validate(self) -> None:
         """Each setting in range, in the law's own terms (``gain``, ``interaction``)."""
@@ -95,8 +103,10 @@ class IbvsSettings:
                                  f"adaptive gain (got {self.gain_at_zero} <= {self.gain})")
             require_positive("gain_slope_at_zero", self.gain_slope_at_zero)
         for name in ("max_linear_speed", "max_angular_speed", "smooth_start",
-                     "max_linear_acceleration", "max_angular_acceleration"):
+                     "max_linear_acceleration", "max_angular_acceleration",
+                     "feedforward_time_constant"):
             require_non_negative(name, getattr(self, name))
+        require_choice("feedforward", self.feedforward, FEEDFORWARDS)
 
     @property
     def limits_acceleration(self) -> bool:

@@ -153,6 +153,8 @@ def test_the_batch_engine_agrees_with_the_diagram_on_random_scenarios():
     ({"camera.latency": 0.04}, "latency"),
     ({"camera.distortion": [-0.1, 0, 0, 0]}, "exact normalized features"),
     ({"controller.intrinsics.fx_error": 0.1}, "exact normalized features"),
+    ({"controller.feedforward": "difference"}, "feedforward"),
+    ({"target_motion.constant_velocity.linear": [0.05, 0.0, 0.0]}, "stands still"),
 ])
 def test_the_batch_engine_says_what_it_does_not_cover(overrides, gap):
     assert gap in batch_gap(load_scenario("visp-4pts", overrides=overrides))

@@ -239,8 +239,9 @@ def report_run(args, result: RunResult, out: Path | None, hooks=()) -> int:
 
 
 def exit_status(status: str) -> int:
-    """0 converged, 130 interrupted (as a shell reports Ctrl-C), 1 any other ending."""
-    return {"converged": 0, "interrupted": 130}.get(status, 1)
+    """0 converged (or a moving target tracked), 130 interrupted (as a shell reports
+    Ctrl-C), 1 any other ending."""
+    return {"converged": 0, "tracked": 0, "interrupted": 130}.get(status, 1)
 
 
 def write_outputs(args, result: RunResult, out: Path | None) -> list[Path]:

@@ -61,6 +61,17 @@ METRICS = {
                             "the lines (rho, theta); a pose law: of its task; joint-tracking: "
                             "|q - q_d| (rad or m)", f"{IBVS}, {TRACKING}"),
     "final_error_px": Key("px", "|s - s*| in pixels at the last record", IBVS),
+    "tracking_error_rms_px": Key("px", "RMS of each seen point's |s - s*| after "
+                                 "tracking_settling_time (target_motion)", IBVS),
+    "tracking_error_max_px": Key("px", "the largest |s - s*| of a seen point after "
+                                 "tracking_settling_time (target_motion)", IBVS),
+    "tracking_error_mean_px": Key("px", "(2,) the mean of s - s* over the seen points after "
+                                  "tracking_settling_time: the steady error's direction "
+                                  "(target_motion)", IBVS),
+    "tracking_settling_time": Key("s", "target_motion.settling_time: the tracking error is "
+                                  "measured after it", IBVS),
+    "lost_at": Key("s", "when a moving target's features were lost (null: never; "
+                   "target_motion)", IBVS),
     "final_visible_points": Key("points", "points seen at the last record", IBVS),
     "first_visible_points": Key("points", "points seen at the first record", IBVS),
     "most_visible_points": Key("points", "the most points seen at one record: below the task's "
@@ -264,6 +275,8 @@ STATUSES = {
     "converged": "the task is done: every point seen and the error below the tolerance "
                  "(joint-tracking: |q - q_d| below converged_error at the end)",
     "max_time": "max_time reached first",
+    "tracked": "a moving target (target_motion) tracked for max_time, its features seen "
+               "(the tracking_error_* metrics say how well)",
     "diverged": "a non-finite value, or a point beyond divergence_depth_factor times the "
                 "largest desired depth",
     "features_lost": "too few features seen for longer than lost_grace_time",

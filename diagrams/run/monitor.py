@@ -17,7 +17,7 @@ from ibvs.run_rules import GOING_ON, RUN_STATUSES, initial_rule_state, judge
 
 # Every status a run can end with: the shared rules', a loop's own, a failure, Ctrl-C.
 STATUSES = RUN_STATUSES + ("joint_limit", "singular", "driver_limit", "station_lost",
-                           "driver_aborted", "error", "interrupted")
+                           "driver_aborted", "tracked", "error", "interrupted")
 
 class RunMonitor:
     """Records ``loop`` at each of its samples (``Loop.record_period``) and ends the run."""

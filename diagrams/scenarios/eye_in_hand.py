@@ -148,6 +148,9 @@ class EyeInHandScenario(IbvsScenario):
         require_choice("joint_controller", self.joint_controller, EYE_IN_HAND_CONTROLLERS)
         require_choice("camera_placement", self.camera_placement, CAMERA_PLACEMENTS)
         eye_to_hand = self.camera_placement == "eye-to-hand"
+        if self.target_motion is not None:
+            raise FieldError("target_motion", "moves the free camera's target only, for now "
+                             "(an arm's board stands in its world)")
         if eye_to_hand and self.occlusion.dot >= 0:
             raise FieldError("occlusion.dot", "must be negative (none) with camera_placement "
                              f"eye-to-hand (the board moves with the arm; got "

@@ -21,6 +21,7 @@ from diagrams.scenarios.ibvs import IbvsScenario, ResolvedIbvs
 from diagrams.scenarios.ibvs_loop import (IbvsLoop, add_camera, add_ibvs_controller,
                                           add_ibvs_logs, add_measurement, target_scene)
 from diagrams.systems.kinematic_camera import KinematicCamera
+from diagrams.systems.moving_target import MovingTarget
 from ibvs.validation import FieldError
 
 KIND = "free-camera"
@@ -102,18 +103,27 @@ def build_free_camera(scenario: FreeCameraScenario, hooks=()) -> FreeCameraLoop:
         plant.Finalize()
     kinematic_camera = builder.AddNamedSystem("kinematic_camera", KinematicCamera(
         resolved.X_TC0, resolved.period, scene_graph))
+    # The camera's pose in the target's frame: what it sees (and, rendered, where it renders
+    # a scene that holds the target alone).
+    seen_from, truth = kinematic_camera, {}
+    if scenario.target_motion is not None:
+        seen_from = builder.AddNamedSystem("moving_target", MovingTarget(
+            scenario.target_motion, kinematic_camera.frame_id if resolved.rendered else None))
+        builder.Connect(kinematic_camera.GetOutputPort("X_WC"),
+                        seen_from.GetInputPort("X_WC"))
+        truth = {"target_pose": seen_from.GetOutputPort("target_pose")}
+    camera_pose = seen_from.GetOutputPort("X_TC" if truth else "X_WC")
     if resolved.rendered:
-        builder.Connect(kinematic_camera.GetOutputPort("geometry_pose"),
+        builder.Connect(seen_from.GetOutputPort("geometry_pose"),
                         scene_graph.get_source_pose_port(kinematic_camera.source_id))
         rendered = add_camera(builder, scene_graph, resolved, kinematic_camera.frame_id)
-    measurement = add_measurement(builder, resolved, kinematic_camera.GetOutputPort("X_WC"),
-                                  RigidTransform(), rendered)
+    measurement = add_measurement(builder, resolved, camera_pose, RigidTransform(), rendered)
     controller = add_ibvs_controller(builder, resolved, measurement)
     twist = controller.GetOutputPort("camera_twist")  # commanded, and executed exactly
     builder.Connect(twist, kinematic_camera.GetInputPort("camera_twist"))
     if measurement.depth_estimator is not None:
         builder.Connect(twist, measurement.depth_estimator.GetInputPort("camera_twist"))
-    logs = add_ibvs_logs(builder, resolved, controller, measurement)
+    logs = add_ibvs_logs(builder, resolved, controller, measurement, truth)
     diagram = build_diagram(builder, scenario.name,
                             scene_graph and scene_graph.get_query_output_port(),
                             measurement.extractor, hooks)

@@ -39,6 +39,7 @@ from ibvs.lines import LineLaw, check_polygon
 from ibvs.moments import INVARIANTS, MomentLaw
 from ibvs.photometric import PhotometricLaw
 from ibvs.pose_laws import POSE_LAWS, PoseBasedLaw
+from ibvs.target_motion import TargetMotion
 from ibvs.validation import (FieldError, fields_of, require_at_most, require_choice,
                              require_non_negative, require_positive, shown)
 
@@ -179,6 +180,9 @@ class IbvsScenario(Scenario):
     divergence_depth_factor: float = 1000.0
     stall_time: float = 2.0
     stall_tolerance: float = 1e-9
+    # A target that moves (ibvs.target_motion.TargetMotion): the run tracks it for max_time
+    # (it does not end converged or stalled) and measures its tracking error. None: it stands.
+    target_motion: Optional[TargetMotion] = None
 
     def validate(self) -> None:
         """Checks every setting (by resolving the scenario)."""
@@ -223,6 +227,9 @@ class IbvsScenario(Scenario):
         require_positive("divergence_depth_factor", self.divergence_depth_factor)
         require_positive("stall_time", self.stall_time)
         require_positive("stall_tolerance", self.stall_tolerance)
+        if self.target_motion is not None:
+            self.target_motion.check()
+        self.check_feedforward()
         desired_px, p_CP = self.desired_image(camera, points)
         s_desired = undistort_pixels(desired_px, believed, believed_distortion).reshape(-1)
         Z_desired = p_CP[:, 2]
@@ -436,6 +443,21 @@ class IbvsScenario(Scenario):
             raise FieldError(name, f"{whose} interaction matrix at the desired pose has rank "
                              "below 6, so the task does not fix the camera (got singular "
                              f"values {np.array2string(sigma, precision=3)})")
+
+    def check_feedforward(self) -> None:
+        """``controller.feedforward`` estimates the error's own motion from L_hat v: it needs
+        point features, the IBVS law, a sampled law and a constant gain."""
+        controller = self.controller
+        if controller.feedforward == "none":
+            return
+        why = ("the IBVS law (controller.law ibvs)" if controller.law != "ibvs" else
+               "point features (features points)" if self.features != "points" else
+               "a sampled law (controller.period > 0)" if controller.period <= 0 else
+               "a constant gain (controller.gain_at_zero 0)" if controller.gain_at_zero > 0
+               else None)
+        if why:
+            raise FieldError("controller.feedforward", f"{controller.feedforward} estimates "
+                             f"the error's motion from L_hat v: it needs {why}")
 
     def named_point(self, i: int) -> tuple[str, str]:
         """(the field that places target point i, the point in words): a dot is a target

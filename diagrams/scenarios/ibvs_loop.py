@@ -207,7 +207,10 @@ class IbvsLoop(Loop):
         self.record_period = resolved.period
         self.lagged = resolved.period > 0
         self.lost_grace_time = scenario.lost_grace_time
-        self.stall_rule = (scenario.stall_time, scenario.stall_tolerance)
+        # A run that tracks a moving target neither converges nor stalls: it runs its time.
+        self.tracking = scenario.target_motion is not None
+        self.stall_rule = None if self.tracking else (scenario.stall_time,
+                                                      scenario.stall_tolerance)
         self.depth_limit = scenario.divergence_depth_factor * float(np.max(self.law.Z_desired))
         # The ports the monitor reads (looked up once: a lookup by name costs more than a read).
         self._status_ports = [controller.GetOutputPort(name) for name in
@@ -231,6 +234,10 @@ class IbvsLoop(Loop):
     def extra_metrics(self, arrays: dict) -> dict:
         return {}
 
+    def final_status(self, status: str, arrays: dict) -> str:
+        """A moving target tracked to max_time: `tracked`."""
+        return "tracked" if self.tracking and status == "max_time" else status
+
     def initialize(self, root_context) -> None:
         # The monitor's reads, per sample: the subsystems' contexts are found once per run.
         self._contexts = (self.controller.GetMyContextFromRoot(root_context),
@@ -249,7 +256,8 @@ class IbvsLoop(Loop):
                     or truth[1] > self.depth_limit)
         t = root_context.get_time() - (self.record_period if self.lagged else 0.0)
         return Observation(t, {}, diverged=diverged, seen=status != NOT_ENOUGH_FEATURES,
-                           converged=converged > 0.5, error_norm=error_norm, status=own_status)
+                           converged=converged > 0.5 and not self.tracking,
+                           error_norm=error_norm, status=own_status)
 
     def skip(self, root_context) -> None:
         """The first sample of a lagged loop: nothing to judge, its truth kept for later."""
@@ -343,6 +351,10 @@ class IbvsLoop(Loop):
         }
         if recorded:
             metrics.update(self.extra_metrics(arrays))
+        if self.tracking:
+            metrics.update(tracking_metrics(arrays, scenario.target_motion.settling_time,
+                                            run.end_time if run.status == "features_lost"
+                                            else None))
         if "depth_error" in arrays:
             metrics.update(depth_errors(arrays))
         if self.extractor is not None:
@@ -350,6 +362,25 @@ class IbvsLoop(Loop):
             metrics["detection_error_px"] = (None if scenario.features == "photometric" else
                                              detection_error_px(self.camera_model, arrays))
         return metrics
+
+
+def tracking_metrics(arrays: dict, settling_time: float, lost_at: float | None) -> dict:
+    """How a run tracked a moving target after ``settling_time``: the RMS and the largest of
+    each seen point's pixel error |s - s*|, and its mean (u, v): the steady error's
+    direction; ``lost_at``, when the features were lost (None: never)."""
+    settled = np.asarray(arrays["t"]) >= settling_time
+    error = arrays["features_px"][settled] - arrays["desired_features_px"].reshape(1, -1, 2)
+    seen = arrays["visible"][settled]
+    if not seen.any():
+        return {"tracking_error_rms_px": None, "tracking_error_max_px": None,
+                "tracking_error_mean_px": None, "tracking_settling_time": settling_time,
+                "lost_at": lost_at}
+    errors = error[seen]
+    size = np.linalg.norm(errors, axis=1)
+    return {"tracking_error_rms_px": float(np.sqrt(np.mean(size ** 2))),
+            "tracking_error_max_px": float(size.max()),
+            "tracking_error_mean_px": errors.mean(axis=0),
+            "tracking_settling_time": settling_time, "lost_at": lost_at}
 
 
 def final_pose_error(p_CP_desired, p_CP) -> dict:

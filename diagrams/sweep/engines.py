@@ -46,6 +46,10 @@ def batch_gap(scenario) -> str | None:
             return f"it has no controller.{name} (got {getattr(controller, name)})"
     if scenario.camera.latency > 0:
         return f"it has no camera.latency (got {scenario.camera.latency})"
+    if scenario.target_motion is not None:
+        return "its target stands still (got target_motion)"
+    if controller.feedforward != "none":
+        return f"it has no controller.feedforward (got {controller.feedforward})"
     if any(scenario.camera.distortion) or scenario.controller.intrinsics != BelievedIntrinsics():
         return ("it reads the exact normalized features (got camera.distortion or "
                 "controller.intrinsics)")

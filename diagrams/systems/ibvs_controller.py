@@ -23,9 +23,12 @@ def output_layout(error_size: int, num_joints: int) -> Layout:
 
 
 def memory_layout(error_size: int, num_joints: int) -> Layout:
-    """What a smooth start and the acceleration limits remember between samples: whether e(0)
-    was taken and when, the last sample's time, e(0), and the last twist and joint command."""
-    return Layout(taken=1, taken_at=1, last_time=1, e0=error_size, twist=6, command=num_joints)
+    """What a smooth start, the acceleration limits and a feedforward remember between
+    samples: whether e(0) was taken and when, the last sample's time, e(0), the last twist and
+    joint command, and whether the last sample saw every point, its error and the estimate
+    of de/dt."""
+    return Layout(taken=1, taken_at=1, last_time=1, e0=error_size, twist=6, command=num_joints,
+                  seen_all=1, last_error=error_size, error_rate=error_size)
 
 
 class IbvsLawEvaluation(LeafSystem):
@@ -52,7 +55,8 @@ class IbvsLawEvaluation(LeafSystem):
         error_size = law.error_size if law.publishes_error else 1
         self.layout = output_layout(error_size, num_joints)
         self.memory_layout = memory_layout(error_size, num_joints)
-        if settings.smooth_start > 0 or settings.limits_acceleration:
+        self._feedforward = settings.feedforward != "none"
+        if settings.smooth_start > 0 or settings.limits_acceleration or self._feedforward:
             self._memory = self.DeclareDiscreteState(np.zeros(self.memory_layout.size))
         self.inputs = tuple(self.DeclareVectorInputPort(name, size) for name, size in
                             zip(("features", "depths", "visible"), law.input_sizes))
@@ -92,6 +96,9 @@ class IbvsLawEvaluation(LeafSystem):
         memory = None if self._memory is None else context.get_discrete_state(
             self._memory).value()
         offset = self._error_offset(context, memory)
+        if self._feedforward:  # servoing on e + (de/dt) / lambda adds -pinv(L_hat) de/dt
+            rate = self._error_rate(memory, features, depths, seen)
+            offset = (0.0 if offset is None else offset) - rate / self.law.settings.gain
         pose = None if self.pose is None else pose_from_vector(self.pose.Eval(context))
         J_c = None if self.jacobian is None else self.jacobian.Eval(context).reshape(
             6, self.num_joints)
@@ -138,6 +145,21 @@ class IbvsLawEvaluation(LeafSystem):
         t = remembered["last_time"][0] if self._held_inputs else context.get_time()
         return remembered["e0"] * np.exp(-mu * (t - remembered["taken_at"][0]))
 
+    def _error_rate(self, memory, features, depths, seen) -> np.ndarray:
+        """The estimate of the error's own rate de/dt (a moving target's): ``(e_k - e_k-1) / T
+        - L_hat v_k-1``, low-passed over ``feedforward_time_constant``; zero unless this
+        sample and the last saw every point."""
+        remembered = self.memory_layout.split(memory)
+        if remembered["seen_all"][0] < 0.5 or not seen.all():
+            return np.zeros_like(remembered["error_rate"])
+        T = self._memory_period
+        L_hat = self.law.interaction_estimate(features, depths)
+        raw = ((features - self.law.s_desired - remembered["last_error"]) / T
+               - L_hat @ remembered["twist"])
+        tau = self.law.settings.feedforward_time_constant
+        keep = math.exp(-T / tau) if tau > 0 else 0.0
+        return keep * remembered["error_rate"] + (1.0 - keep) * raw
+
     def _next_memory(self, context, memory, outputs) -> np.ndarray:
         """The memory after a sample whose outputs are ``outputs``: e(0) taken at the first
         sample that saw enough features, this sample's time, and the twist (and command)."""
@@ -149,6 +171,12 @@ class IbvsLawEvaluation(LeafSystem):
             remembered["taken"][0] = 1.0
             remembered["taken_at"][0] = t - self._memory_period if self._held_inputs else t
             remembered["e0"][:] = outputs["error"]
+        if self._feedforward:  # (from the memory before this sample)
+            features, depths, visible = (port.Eval(context) for port in self.inputs)
+            seen = visible > 0.5
+            remembered["error_rate"][:] = self._error_rate(memory, features, depths, seen)
+            remembered["last_error"][:] = features - self.law.s_desired
+            remembered["seen_all"][0] = float(visible.min() >= 0 and seen.all())
         remembered["last_time"][0] = t
         remembered["twist"][:] = outputs["camera_twist"]
         if self.num_joints:

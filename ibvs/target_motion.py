@@ -1,0 +1,90 @@
+"""A target that moves: its pose relative to where it starts, at time t, for a constant twist or
+a sinusoidal translation (the world's axes; rotation about the target's own origin)."""
+
+
+import math
+from dataclasses import dataclass, field
+from typing import Optional
+
+import numpy as np
+
+from ibvs.rigid_motion import exp_body_twist
+from ibvs.validation import FieldError, fields_of, require_finite, require_non_negative, shown
+
+MAX_SPEED = 100.0  # m/s or rad/s: a sanity bound
+MAX_FREQUENCY = 1000.0  # Hz: a sanity bound
+
+
+@dataclass
+class ConstantVelocity:
+    """``linear`` (m/s) and ``angular`` (rad/s, about the target's origin), in the world."""
+
+    linear: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    angular: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+
+    def check(self) -> None:
+        for name in ("linear", "angular"):
+            value = vector3(name, getattr(self, name))
+            if np.linalg.norm(value) > MAX_SPEED:
+                raise FieldError(name, f"must be at most {MAX_SPEED:g} in norm (got "
+                                 f"{shown(value)})")
+
+
+@dataclass
+class Sinusoid:
+    """A translation ``amplitude`` (m) sin(2 pi ``frequency`` (Hz) t) along ``axis`` (the
+    world's; normalized)."""
+
+    amplitude: float = 0.0
+    frequency: float = 0.0
+    axis: list[float] = field(default_factory=lambda: [1.0, 0.0, 0.0])
+
+    def check(self) -> None:
+        require_non_negative("amplitude", self.amplitude)
+        require_non_negative("frequency", self.frequency)
+        if self.frequency > MAX_FREQUENCY:
+            raise FieldError("frequency", f"must be at most {MAX_FREQUENCY:g} Hz (got "
+                             f"{self.frequency:g})")
+        if not np.linalg.norm(vector3("axis", self.axis)) > 0:
+            raise FieldError("axis", f"must be a non-zero vector (got {shown(self.axis)})")
+
+
+@dataclass
+class TargetMotion:
+    """The YAML ``target_motion:`` section: one of ``constant_velocity`` or ``sinusoid``; a
+    run that tracks it measures its error after ``settling_time`` (s)."""
+
+    constant_velocity: Optional[ConstantVelocity] = None
+    sinusoid: Optional[Sinusoid] = None
+    settling_time: float = 2.0
+
+    def check(self) -> None:
+        """Raises a FieldError naming the field by its whole path (target_motion....)."""
+        given = [name for name in ("constant_velocity", "sinusoid") if getattr(self, name)]
+        if len(given) != 1:
+            raise FieldError("target_motion", "must give one motion: constant_velocity or "
+                             f"sinusoid (got {', '.join(given) or 'none'})")
+        with fields_of(f"target_motion.{given[0]}"):
+            getattr(self, given[0]).check()
+        require_non_negative("target_motion.settling_time", self.settling_time)
+
+    def pose(self, t: float) -> tuple:
+        """(R, p): the target's displacement at ``t`` from its pose at 0, in the world
+        (X_WT(t) = [R R_WT0, p_WT0 + p])."""
+        if self.constant_velocity is not None:
+            motion = self.constant_velocity
+            spin = np.concatenate([np.zeros(3), np.asarray(motion.angular, dtype=float)])
+            return exp_body_twist(spin, t)[0], np.asarray(motion.linear, dtype=float) * t
+        wave = self.sinusoid
+        axis = np.asarray(wave.axis, dtype=float)
+        offset = wave.amplitude * math.sin(2 * math.pi * wave.frequency * t)
+        return np.eye(3), offset * axis / np.linalg.norm(axis)
+
+
+def vector3(name: str, value) -> np.ndarray:
+    array = np.asarray(value, dtype=float).ravel()
+    if array.size != 3:
+        raise FieldError(name, f"must have 3 entries (got {shown(value)})")
+    for i, entry in enumerate(array):
+        require_finite(f"{name}[{i}]", entry)
+    return array

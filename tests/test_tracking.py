@@ -1,0 +1,129 @@
+"""A target that moves (`target_motion`): the proportional law lags a target translating at V
+parallel to the image plane by V / (lambda Z) in each point's normalized error, exactly the
+theory's (continuous: (V / lambda Z)(1 - exp(-lambda t)); sampled every T with the twist held:
+the lag d_k+1 = (1 - lambda T) d_k + V T, whose fixed point is the same V / lambda, and whose
+samples are (V / lambda)(1 - (1 - lambda T)^k)); a sinusoid is followed with the first-order
+lag's amplitude; the difference feed-forward removes the lag, on the rendered camera with
+image noise too; a run tracks for its time (`tracked`) or says when it lost the target."""
+
+import math
+
+import numpy as np
+import pytest
+
+from diagrams.cli.main import main
+from diagrams.run.runner import run
+from diagrams.scenarios.registry import load_scenario
+
+V, Z, FX = 0.05, 1.0, 800.0  # m/s, m, px (the free camera's default fx)
+# A square of points at depth Z, the camera facing it, at the goal from the start.
+FACING = f"""
+camera_pose_initial: {{translation: [0, 0, {-Z}], rotation: !Rpy {{deg: [0, 0, 0]}}}}
+camera_pose_desired: {{translation: [0, 0, {-Z}]}}
+controller: {{interaction: current, period: 0.04, gain: 1.0}}
+max_time: 10
+"""
+CONVEYOR = FACING + f"target_motion: {{constant_velocity: {{linear: [{V}, 0, 0]}}, " \
+                    "settling_time: 6}\n"
+
+
+def tracking(text: str, **overrides):
+    return run(load_scenario("free-camera", scenario_text=text,
+                             overrides={"camera.kind": "synthetic", **overrides}))
+
+
+@pytest.mark.parametrize("period", [0.04, 0.0], ids=["sampled", "continuous"])
+def test_the_proportional_law_lags_as_the_theory_says(period):
+    result = tracking(CONVEYOR, **{"controller.period": period})
+    series, metrics = result.series, result.metrics
+    assert metrics["status"] == "tracked" and metrics["lost_at"] is None
+    e = series["features"][:, 0::2] - series["desired_features"][0::2]  # each point's x
+    t, lam = series["t"], 1.0
+    lag = (V / (lam * Z) * (1 - (1 - lam * period) ** np.round(t / period)) if period
+           else V / (lam * Z) * (1 - np.exp(-lam * t)))
+    np.testing.assert_allclose(e, np.repeat(lag[:, None], 4, axis=1), rtol=0, atol=1e-9)
+    y = series["features"][:, 1::2]
+    np.testing.assert_allclose(y, np.broadcast_to(series["desired_features"][1::2], y.shape),
+                               atol=1e-12)  # parallel to the image plane: no y error
+    steady = FX * V / (lam * Z)  # px
+    du, dv = metrics["tracking_error_mean_px"]
+    assert du == pytest.approx(steady, rel=0.02) and abs(dv) < 1e-6
+
+
+def test_doubling_the_gain_halves_the_lag():
+    lags = [tracking(CONVEYOR, **{"controller.gain": gain}).metrics["tracking_error_mean_px"][0]
+            for gain in (1.0, 2.0)]
+    assert lags[1] / lags[0] == pytest.approx(0.5, rel=0.01)
+    assert lags[1] == pytest.approx(FX * V / (2.0 * Z), rel=0.001)
+
+
+def test_a_sinusoid_is_followed_with_the_first_order_lag():
+    """x_T = A sin(w t): the lag d obeys d' = x_T' - lambda d, so |d| = A w / sqrt(lambda^2 +
+    w^2) once settled (the continuous law)."""
+    A, f, lam = 0.05, 0.25, 1.5
+    text = FACING + (f"target_motion: {{sinusoid: {{amplitude: {A}, frequency: {f}, axis: "
+                     "[1, 0, 0]}, settling_time: 5}\n")
+    result = tracking(text, **{"controller.period": 0.0, "controller.gain": lam,
+                               "max_time": 13.0})
+    series = result.series
+    settled = series["t"] >= 5.0
+    e = series["features"][settled, 0] - series["desired_features"][0]
+    w = 2 * math.pi * f
+    assert np.abs(e).max() == pytest.approx(A * w / math.hypot(lam, w) / Z, rel=0.02)
+    assert result.metrics["status"] == "tracked"
+
+
+@pytest.mark.parametrize("camera", ["synthetic",
+                                    pytest.param("rendered", marks=pytest.mark.slow)])
+def test_the_difference_feedforward_removes_the_lag(camera):
+    """On the rendered camera with image noise too: below 5 % of the proportional law's lag
+    (measured: 0.02 %)."""
+    noise = {"camera.noise_stddev": 3.0} if camera == "rendered" else {}
+    plain, fed = (tracking(CONVEYOR, **{"camera.kind": camera, **noise,
+                                        "controller.feedforward": feedforward}).metrics
+                  for feedforward in ("none", "difference"))
+    assert plain["tracking_error_rms_px"] == pytest.approx(FX * V / Z, rel=0.02)
+    assert fed["status"] == "tracked"
+    assert fed["tracking_error_rms_px"] < 0.05 * plain["tracking_error_rms_px"]
+
+
+def test_a_target_that_outruns_the_camera_is_lost_and_says_when():
+    """At 1 m/s the proportional lag (1 m at gain 1) leaves the 640 x 480 view."""
+    text = FACING + "target_motion: {constant_velocity: {linear: [1.0, 0, 0]}}\n"
+    metrics = tracking(text, **{"controller.gain": 1.0}).metrics
+    assert metrics["status"] == "features_lost"
+    assert 0.2 < metrics["lost_at"] < 2.0
+
+
+@pytest.mark.parametrize("text, message", [
+    ("target_motion: {settling_time: 1}",
+     "target_motion: must give one motion: constant_velocity or sinusoid (got none)"),
+    ("target_motion: {constant_velocity: {}, sinusoid: {}}",
+     "target_motion: must give one motion: constant_velocity or sinusoid (got "
+     "constant_velocity, sinusoid)"),
+    ("target_motion: {sinusoid: {amplitude: 0.1, frequency: -1}}",
+     "target_motion.sinusoid.frequency: must be >= 0"),
+    ("target_motion: {sinusoid: {amplitude: 0.1, frequency: 1, axis: [0, 0, 0]}}",
+     "target_motion.sinusoid.axis: must be a non-zero vector (got [0.0, 0.0, 0.0])"),
+    ("target_motion: {constant_velocity: {linear: [1, 2]}}",
+     "target_motion.constant_velocity.linear: must have 3 entries (got [1.0, 2.0])"),
+    ("controller: {feedforward: kalman}",
+     "controller.feedforward: must be one of none, difference (got 'kalman')"),
+    ("{controller: {feedforward: difference}, features: lines}",
+     "controller.feedforward: difference estimates the error's motion from L_hat v: it needs "
+     "point features (features points)"),
+])
+def test_bad_motion_is_one_line_naming_the_field(capsys, text, message):
+    assert main(["free-camera", "--camera", "synthetic", "--scenario-text", text,
+                 "--print-scenario"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"ibvs-sim: error: {message}") and err.count("\n") == 1, err
+
+
+def test_an_arms_target_does_not_move_yet(capsys):
+    assert main(["eye-in-hand", "--camera", "synthetic", "--scenario-text",
+                 "target_motion: {constant_velocity: {linear: [0.05, 0, 0]}}",
+                 "--print-scenario"]) == 2
+    assert capsys.readouterr().err == (
+        "ibvs-sim: error: target_motion: moves the free camera's target only, for now (an "
+        "arm's board stands in its world)\n")
