@@ -127,3 +127,17 @@ def test_an_arms_target_does_not_move_yet(capsys):
     assert capsys.readouterr().err == (
         "ibvs-sim: error: target_motion: moves the free camera's target only, for now (an "
         "arm's board stands in its world)\n")
+
+
+def test_the_run_page_draws_the_tracking_error_and_where_the_target_went():
+    from diagrams.outputs.plots import draw_figures
+    result = tracking(CONVEYOR, max_time=3.0)
+    series = result.series
+    figure = draw_figures(series, result.metrics)["target_tracking"]
+    error_axes, target_axes = figure.axes
+    error = np.linalg.norm(series["features_px"] - series["desired_features_px"][None], axis=2)
+    for i, line in enumerate(error_axes.get_lines()[:4]):
+        np.testing.assert_allclose(line.get_ydata(), error[:, i])
+    np.testing.assert_allclose(target_axes.get_lines()[0].get_ydata(), V * series["t"],
+                               atol=1e-12)  # x = V t
+    assert list(error_axes.get_lines()[4].get_xdata()) == [6.0, 6.0]  # the settling time

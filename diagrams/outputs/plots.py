@@ -511,6 +511,36 @@ def draw_tracking_error(figure, series, metrics) -> None:
     figure.suptitle(f"Tracking error\n{run_title(metrics)}")
 
 
+def draw_target_tracking(figure, series, metrics) -> None:
+    """A moving target tracked: each point's image error |s - s*| (px) against time, the
+    settling time after which the metrics measure it, and where the target went."""
+    t = series["t"]
+    error = np.linalg.norm(series["features_px"] - series["desired_features_px"][None], axis=2)
+    error = np.where(series["visible"], error, np.nan)
+    ax, where = figure.subplots(2, 1)
+    for i in range(error.shape[1]):
+        ax.plot(t, error[:, i], lw=1, **point_style(i))
+    settling = metrics.get("tracking_settling_time")
+    if settling is not None:
+        ax.axvline(settling, color="tab:gray", ls=":", lw=1.5, label="settling time")
+        ax.legend(fontsize="small")
+    rms = metrics.get("tracking_error_rms_px")
+    ax.set_title("(a) each point's |s - s*|" + ("" if rms is None else
+                                                f": RMS {rms:.3g} px once settled"),
+                 fontsize="medium")
+    ax.set_ylabel("image error (px)")
+    ax.grid(True, alpha=0.3)
+    position = series["target_pose"][:, :3]
+    for k, axis in enumerate("xyz"):
+        where.plot(t, position[:, k], label=f"${axis}$")
+    where.set_title("(b) the target's position in the world", fontsize="medium")
+    where.set_ylabel("position (m)")
+    where.set_xlabel("time t (s)")
+    where.legend(fontsize="small", ncol=3)
+    where.grid(True, alpha=0.3)
+    figure.suptitle(f"Tracking a moving target\n{run_title(metrics)}")
+
+
 # (file stem, series keys it needs, drawing function), in the order they are written.
 FIGURES = (
     ("image_trajectories", ("features", "features_px", "desired_features",
@@ -526,6 +556,8 @@ FIGURES = (
     ("driver", ("joint_acceleration", "joint_jerk", "driver_acceleration_limit",
                 "driver_jerk_limit"), draw_driver),
     ("tracking_error", ("tracking_error",), draw_tracking_error),
+    ("target_tracking", ("target_pose", "features_px", "desired_features_px", "visible"),
+     draw_target_tracking),
     ("joint_torques", ("tau",), draw_joint_torques),
 )
 
