@@ -52,7 +52,7 @@ STEP_STATUSES = ("ok", "rank_deficient", "not_enough_features", "invalid_depth",
 NO_JACOBIAN = np.empty((0, 0))  # `solve_task` without a camera Jacobian
 
 
-FEEDFORWARDS = ("none", "difference")  # estimates of a moving target's de/dt
+FEEDFORWARDS = ("none", "difference", "kalman")  # estimates of a moving target's de/dt
 
 
 @dataclass
@@ -75,9 +75,14 @@ class IbvsSettings:
     max_angular_acceleration: float = 0.0  # rad/s^2 between samples; 0 = unlimited
     # The error's own motion (a moving target's) estimated and compensated, -pinv(L_hat)
     # de/dt: `difference` takes (e_k - e_k-1) / T - L_hat v_k-1, low-passed over
-    # `feedforward_time_constant` (s; 0: unfiltered).
+    # `feedforward_time_constant` (s; 0: unfiltered); `kalman` filters each feature with a
+    # constant-rate model driven by L_hat v, the rate a random walk of `kalman_rate_noise`
+    # (1/s per sqrt(s), normalized coordinates) seen through `kalman_measurement_noise` (the
+    # features' standard deviation, normalized).
     feedforward: str = "none"
     feedforward_time_constant: float = 0.1
+    kalman_rate_noise: float = 0.05
+    kalman_measurement_noise: float = 1e-3
 
     def validate(self) -> None:
         """Each setting in range, in the law's own terms (``gain``, ``interaction``)."""
@@ -106,6 +111,8 @@ class IbvsSettings:
                      "max_linear_acceleration", "max_angular_acceleration",
                      "feedforward_time_constant"):
             require_non_negative(name, getattr(self, name))
+        for name in ("kalman_rate_noise", "kalman_measurement_noise"):
+            require_positive(name, getattr(self, name))
         require_choice("feedforward", self.feedforward, FEEDFORWARDS)
 
     @property

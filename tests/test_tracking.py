@@ -3,8 +3,9 @@ parallel to the image plane by V / (lambda Z) in each point's normalized error, 
 theory's (continuous: (V / lambda Z)(1 - exp(-lambda t)); sampled every T with the twist held:
 the lag d_k+1 = (1 - lambda T) d_k + V T, whose fixed point is the same V / lambda, and whose
 samples are (V / lambda)(1 - (1 - lambda T)^k)); a sinusoid is followed with the first-order
-lag's amplitude; the difference feed-forward removes the lag, on the rendered camera with
-image noise too; a run tracks for its time (`tracked`) or says when it lost the target."""
+lag's amplitude; the difference and Kalman feed-forwards remove the lag (the Kalman one with
+a smoother twist), on the rendered camera with image noise too; a run tracks for its time
+(`tracked`) or says when it lost the target."""
 
 import math
 
@@ -73,18 +74,32 @@ def test_a_sinusoid_is_followed_with_the_first_order_lag():
     assert result.metrics["status"] == "tracked"
 
 
+def twist_change_rms(result) -> float:
+    """The RMS of the commanded twist's change between samples, once settled: how smooth."""
+    series = result.series
+    settled = series["t"] >= result.metrics["tracking_settling_time"]
+    change = np.diff(series["twist"][settled], axis=0)
+    return float(np.sqrt(np.mean(np.sum(change ** 2, axis=1))))
+
+
 @pytest.mark.parametrize("camera", ["synthetic",
                                     pytest.param("rendered", marks=pytest.mark.slow)])
-def test_the_difference_feedforward_removes_the_lag(camera):
-    """On the rendered camera with image noise too: below 5 % of the proportional law's lag
-    (measured: 0.02 %)."""
-    noise = {"camera.noise_stddev": 3.0} if camera == "rendered" else {}
-    plain, fed = (tracking(CONVEYOR, **{"camera.kind": camera, **noise,
-                                        "controller.feedforward": feedforward}).metrics
-                  for feedforward in ("none", "difference"))
-    assert plain["tracking_error_rms_px"] == pytest.approx(FX * V / Z, rel=0.02)
-    assert fed["status"] == "tracked"
-    assert fed["tracking_error_rms_px"] < 0.05 * plain["tracking_error_rms_px"]
+def test_the_feedforward_removes_the_lag(camera):
+    """`difference` leaves below 5 % of the proportional law's lag, `kalman` below 20 % and a
+    smoother twist than `difference`, on the rendered camera with image noise too (measured:
+    0.02 % and 0.01 %, the twist's change 2.6 times smaller)."""
+    # Rendered: at twice the gain, settled in half the time (the renderer's cost).
+    faster = ({"camera.noise_stddev": 3.0, "controller.gain": 2.0, "max_time": 5.0,
+               "target_motion.settling_time": 3.0} if camera == "rendered" else {})
+    plain, difference, kalman = (
+        tracking(CONVEYOR, **{"camera.kind": camera, **faster, "controller.feedforward": kind})
+        for kind in ("none", "difference", "kalman"))
+    lag = plain.metrics["tracking_error_rms_px"]
+    assert lag == pytest.approx(FX * V / (plain.metrics["controller"]["gain"] * Z), rel=0.02)
+    assert difference.metrics["status"] == kalman.metrics["status"] == "tracked"
+    assert difference.metrics["tracking_error_rms_px"] < 0.05 * lag
+    assert kalman.metrics["tracking_error_rms_px"] < 0.2 * lag
+    assert twist_change_rms(kalman) < twist_change_rms(difference)
 
 
 def test_a_target_that_outruns_the_camera_is_lost_and_says_when():
@@ -107,8 +122,10 @@ def test_a_target_that_outruns_the_camera_is_lost_and_says_when():
      "target_motion.sinusoid.axis: must be a non-zero vector (got [0.0, 0.0, 0.0])"),
     ("target_motion: {constant_velocity: {linear: [1, 2]}}",
      "target_motion.constant_velocity.linear: must have 3 entries (got [1.0, 2.0])"),
-    ("controller: {feedforward: kalman}",
-     "controller.feedforward: must be one of none, difference (got 'kalman')"),
+    ("controller: {feedforward: ekf}",
+     "controller.feedforward: must be one of none, difference, kalman (got 'ekf')"),
+    ("controller: {feedforward: kalman, kalman_rate_noise: 0}",
+     "controller.kalman_rate_noise: must be > 0"),
     ("{controller: {feedforward: difference}, features: lines}",
      "controller.feedforward: difference estimates the error's motion from L_hat v: it needs "
      "point features (features points)"),

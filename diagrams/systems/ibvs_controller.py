@@ -15,6 +15,9 @@ from ibvs.ibvs_law import STEP_STATUSES, IbvsLaw, limit_change
 from ibvs.layout import Layout
 
 
+INITIAL_RATE_VARIANCE = 1.0  # (1/s)^2: a Kalman filter's rate, unknown when it (re)starts
+
+
 def output_layout(error_size: int, num_joints: int) -> Layout:
     """The controller's outputs, stacked in this order (``error_size``: the task's)."""
     return Layout(camera_twist=6, error=error_size, error_norms=2, min_singular_value=1,
@@ -28,7 +31,8 @@ def memory_layout(error_size: int, num_joints: int) -> Layout:
     joint command, and whether the last sample saw every point, its error and the estimate
     of de/dt."""
     return Layout(taken=1, taken_at=1, last_time=1, e0=error_size, twist=6, command=num_joints,
-                  seen_all=1, last_error=error_size, error_rate=error_size)
+                  seen_all=1, last_error=error_size, error_rate=error_size,
+                  covariance=3 * error_size)
 
 
 class IbvsLawEvaluation(LeafSystem):
@@ -97,7 +101,7 @@ class IbvsLawEvaluation(LeafSystem):
             self._memory).value()
         offset = self._error_offset(context, memory)
         if self._feedforward:  # servoing on e + (de/dt) / lambda adds -pinv(L_hat) de/dt
-            rate = self._error_rate(memory, features, depths, seen)
+            rate = self._error_rate(memory, features, depths, seen)[0]
             offset = (0.0 if offset is None else offset) - rate / self.law.settings.gain
         pose = None if self.pose is None else pose_from_vector(self.pose.Eval(context))
         J_c = None if self.jacobian is None else self.jacobian.Eval(context).reshape(
@@ -145,20 +149,35 @@ class IbvsLawEvaluation(LeafSystem):
         t = remembered["last_time"][0] if self._held_inputs else context.get_time()
         return remembered["e0"] * np.exp(-mu * (t - remembered["taken_at"][0]))
 
-    def _error_rate(self, memory, features, depths, seen) -> np.ndarray:
-        """The estimate of the error's own rate de/dt (a moving target's): ``(e_k - e_k-1) / T
-        - L_hat v_k-1``, low-passed over ``feedforward_time_constant``; zero unless this
-        sample and the last saw every point."""
+    def _error_rate(self, memory, features, depths, seen) -> tuple[np.ndarray, np.ndarray,
+                                                                     np.ndarray]:
+        """The estimate of the error's own rate de/dt (a moving target's), the error as
+        estimated and the estimate's covariance (per coordinate: P_ee, P_er, P_rr), from the
+        last sample's: `difference` ``(e_k - e_k-1) / T - L_hat v_k-1`` low-passed over
+        ``feedforward_time_constant``; `kalman` a constant-rate filter on each coordinate,
+        driven by L_hat v_k-1. Reset to the measured error and no rate unless this sample and
+        the last saw every point."""
         remembered = self.memory_layout.split(memory)
+        settings, T = self.law.settings, self._memory_period
+        e = features - self.law.s_desired
+        kalman = settings.feedforward == "kalman"
         if remembered["seen_all"][0] < 0.5 or not seen.all():
-            return np.zeros_like(remembered["error_rate"])
-        T = self._memory_period
-        L_hat = self.law.interaction_estimate(features, depths)
-        raw = ((features - self.law.s_desired - remembered["last_error"]) / T
-               - L_hat @ remembered["twist"])
-        tau = self.law.settings.feedforward_time_constant
-        keep = math.exp(-T / tau) if tau > 0 else 0.0
-        return keep * remembered["error_rate"] + (1.0 - keep) * raw
+            size = e.size
+            noise = settings.kalman_measurement_noise ** 2
+            covariance = np.concatenate([np.full(size, noise), np.zeros(size),
+                                         np.full(size, INITIAL_RATE_VARIANCE)])
+            return np.zeros(size), e, covariance
+        driven = self.law.interaction_estimate(features, depths) @ remembered["twist"]
+        if not kalman:
+            raw = (e - remembered["last_error"]) / T - driven
+            tau = settings.feedforward_time_constant
+            keep = math.exp(-T / tau) if tau > 0 else 0.0
+            return (keep * remembered["error_rate"] + (1.0 - keep) * raw, e,
+                    remembered["covariance"])
+        return kalman_step(remembered["last_error"], remembered["error_rate"],
+                           remembered["covariance"], e, driven, T,
+                           settings.kalman_rate_noise ** 2,
+                           settings.kalman_measurement_noise ** 2)
 
     def _next_memory(self, context, memory, outputs) -> np.ndarray:
         """The memory after a sample whose outputs are ``outputs``: e(0) taken at the first
@@ -174,8 +193,8 @@ class IbvsLawEvaluation(LeafSystem):
         if self._feedforward:  # (from the memory before this sample)
             features, depths, visible = (port.Eval(context) for port in self.inputs)
             seen = visible > 0.5
-            remembered["error_rate"][:] = self._error_rate(memory, features, depths, seen)
-            remembered["last_error"][:] = features - self.law.s_desired
+            (remembered["error_rate"][:], remembered["last_error"][:],
+             remembered["covariance"][:]) = self._error_rate(memory, features, depths, seen)
             remembered["seen_all"][0] = float(visible.min() >= 0 and seen.all())
         remembered["last_time"][0] = t
         remembered["twist"][:] = outputs["camera_twist"]
@@ -277,3 +296,21 @@ class IbvsController(Diagram):
     def outputs_port(self):
         """Every output in one vector (for one logger instead of one per output)."""
         return self.GetOutputPort("outputs")
+
+
+def kalman_step(e, rate, covariance, measured, driven, T, rate_noise, measurement_noise):
+    """One step of the constant-rate Kalman filter on each error coordinate: the state (e, r)
+    moves by e += T (driven + r) (``driven``: L_hat v, the camera's part), r a random walk of
+    intensity ``rate_noise``; ``measured`` is e seen with variance ``measurement_noise``.
+    Returns (r, e, covariance [P_ee; P_er; P_rr]) after the update."""
+    P_ee, P_er, P_rr = np.split(covariance, 3)
+    e = e + T * (driven + rate)
+    P_ee = P_ee + 2 * T * P_er + T * T * P_rr + rate_noise * T ** 3 / 3
+    P_er = P_er + T * P_rr + rate_noise * T * T / 2
+    P_rr = P_rr + rate_noise * T
+    innovation = measured - e
+    S = P_ee + measurement_noise
+    K_e, K_r = P_ee / S, P_er / S
+    e, rate = e + K_e * innovation, rate + K_r * innovation
+    P_ee, P_er, P_rr = (1 - K_e) * P_ee, (1 - K_e) * P_er, P_rr - K_r * P_er
+    return rate, e, np.concatenate([P_ee, P_er, P_rr])
