@@ -137,13 +137,13 @@ def test_bad_motion_is_one_line_naming_the_field(capsys, text, message):
     assert err.startswith(f"ibvs-sim: error: {message}") and err.count("\n") == 1, err
 
 
-def test_an_arms_target_does_not_move_yet(capsys):
-    assert main(["eye-in-hand", "--camera", "synthetic", "--scenario-text",
+def test_an_arms_rendered_target_does_not_move_yet(capsys):
+    assert main(["eye-in-hand", "--camera", "rendered", "--scenario-text",
                  "target_motion: {constant_velocity: {linear: [0.05, 0, 0]}}",
                  "--print-scenario"]) == 2
     assert capsys.readouterr().err == (
-        "ibvs-sim: error: target_motion: moves the free camera's target only, for now (an "
-        "arm's board stands in its world)\n")
+        "ibvs-sim: error: target_motion: moves an arm's target on the synthetic camera and "
+        "eye-in-hand only, for now (the rendered board stands welded in the station's world)\n")
 
 
 def test_the_run_page_draws_the_tracking_error_and_where_the_target_went():
@@ -158,3 +158,37 @@ def test_the_run_page_draws_the_tracking_error_and_where_the_target_went():
     np.testing.assert_allclose(target_axes.get_lines()[0].get_ydata(), V * series["t"],
                                atol=1e-12)  # x = V t
     assert list(error_axes.get_lines()[4].get_xdata()) == [6.0, 6.0]  # the settling time
+
+
+# The Panda built-in over a conveyor: the board 0.45 m below the camera, carried 1 m sideways
+# in 20 s at 5 cm/s; the start found for the camera above it.
+PANDA_CONVEYOR = """{robot: {q0: []}, camera_pose_initial: {translation: [0, 0, -0.45]},
+target_pose: {translation: [-0.45, -0.5, 0.0], rotation: !Rpy {deg: [180, 0, 0]}},
+target_motion: {constant_velocity: {linear: [0, 0.05, 0]}, settling_time: 5}, max_time: 20,
+controller: {interaction: current}}"""
+
+
+def panda_on_the_conveyor(**overrides):
+    return run(load_scenario("panda-eye-in-hand", scenario_text=PANDA_CONVEYOR,
+                             overrides={"camera.kind": "synthetic", **overrides})).metrics
+
+
+@pytest.mark.slow  # three arm runs, two at Franka's 1 kHz
+def test_the_panda_tracks_a_conveyor_within_its_limits_and_frankas():
+    """Proportional: the theory's lag (the camera's fx 600, lambda 0.8), every joint inside
+    its limits for the 20 s. With the Kalman feed-forward at Franka's 1 kHz its first command
+    is one a Franka would abort on (the status says so); with Ruckig before the driver, none,
+    and the lag is gone."""
+    plain = panda_on_the_conveyor()
+    assert plain["status"] == "tracked"
+    assert plain["min_joint_limit_margin_deg"] > 10.0
+    assert plain["tracking_error_rms_px"] == pytest.approx(600 * 0.05 / (0.8 * 0.45), rel=0.02)
+    at_1khz = {"controller.feedforward": "kalman", "plant_time_step": 0.001,
+               "driver_limits.preset": "franka"}
+    aborted = panda_on_the_conveyor(**at_1khz)
+    assert aborted["status"] == "driver_limit"
+    assert aborted["driver_limit_exceeded"].startswith("joint 2 jerk")
+    smoothed = panda_on_the_conveyor(**at_1khz, **{"arm_control.smoothing": "ruckig"})
+    assert smoothed["status"] == "tracked" and smoothed["driver_limit_exceeded"] is None
+    assert smoothed["min_joint_limit_margin_deg"] > 10.0
+    assert smoothed["tracking_error_rms_px"] < 0.05 * plain["tracking_error_rms_px"]

@@ -62,9 +62,10 @@ def solve_posture(plant, scene_graph, root_context, camera, target, X_TC: RigidT
                   visuals=frozenset(), margin: float = MARGIN,
                   seed: int = 0) -> FoundPosture:
     """Positions of ``plant`` (finalized, in a diagram with ``scene_graph`` whose context is
-    ``root_context``) that put the frame ``camera`` at X_TC in the frame ``target``, moving
-    only the positions where ``movable`` holds (the others stay at ``nominal``), each
-    bounded one ``margin`` of its range inside its limits, no two collision geometries of the
+    ``root_context``) that put the frame ``camera`` at X_TC in the frame ``target``, the
+    positions where ``movable`` holds one ``margin`` of their range inside their limits (the
+    others, a gripper's, within theirs, drawn towards ``nominal``: the plant's couplers, which
+    Drake's IK keeps, may not allow them there), no two collision geometries of the
     plant nearer than CLEARANCE (`set_collision_pairs`: the ``sight_lines`` of
     `add_sight_lines` clear of everything, ``visuals`` of `visuals_as_obstacles` included);
     the cost pulls towards ``nominal`` scaled by each range. Raises PostureNotFound naming
@@ -78,9 +79,8 @@ def solve_posture(plant, scene_graph, root_context, camera, target, X_TC: RigidT
     span = np.where(bounded, upper - lower, 2 * UNBOUNDED_SPAN)
 
     def attempt(tries: int, orientation=True, keep_margin=True, clear=collisions):
-        inside = margin * span if keep_margin else np.zeros_like(span)
-        lo = np.where(movable, np.where(bounded, lower + inside, lower), nominal)
-        hi = np.where(movable, np.where(bounded, upper - inside, upper), nominal)
+        inside = np.where(movable & bounded, margin * span if keep_margin else 0.0, 0.0)
+        lo, hi = lower + inside, upper - inside
         for k in range(tries):
             ik = InverseKinematics(plant, plant_context, with_joint_limits=False)
             q, program = ik.q(), ik.prog()
@@ -95,9 +95,11 @@ def solve_posture(plant, scene_graph, root_context, camera, target, X_TC: RigidT
                 ik.AddMinimumDistanceLowerBoundConstraint(CLEARANCE, INFLUENCE)
             program.AddQuadraticErrorCost(np.diag(1.0 / span ** 2), nominal, q)
             start = nominal if k == 0 else np.where(
-                bounded, rng.uniform(np.where(movable, lo, nominal), np.where(movable, hi, nominal)),
-                nominal + np.where(movable, rng.uniform(-UNBOUNDED_SPAN, UNBOUNDED_SPAN,
-                                                        len(nominal)), 0.0))
+                ~movable, nominal, np.where(bounded, rng.uniform(np.where(bounded, lo, 0.0),
+                                                                 np.where(bounded, hi, 0.0)),
+                                            nominal + rng.uniform(-UNBOUNDED_SPAN,
+                                                                  UNBOUNDED_SPAN,
+                                                                  len(nominal))))
             program.SetInitialGuess(q, np.clip(start, lo, hi))
             result = Solve(program)
             if result.is_success():

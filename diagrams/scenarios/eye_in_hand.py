@@ -42,6 +42,7 @@ from diagrams.scenarios.station_config import StationConfig
 from diagrams.systems.camera_pose import CameraMotion, CameraPose
 from diagrams.systems.driver import ButterworthSmoothing, DriverLimitMonitor, RuckigSmoothing
 from diagrams.systems.joint_control import PdGains
+from diagrams.systems.moving_target import MovingTarget
 from diagrams.systems.joint_controllers import (JOINT_CONTROLLERS, DrakeComputedTorque,
                                                 bandwidth_gains, make_joint_controller)
 from diagrams.systems.occluder import Occluder
@@ -148,9 +149,11 @@ class EyeInHandScenario(IbvsScenario):
         require_choice("joint_controller", self.joint_controller, EYE_IN_HAND_CONTROLLERS)
         require_choice("camera_placement", self.camera_placement, CAMERA_PLACEMENTS)
         eye_to_hand = self.camera_placement == "eye-to-hand"
-        if self.target_motion is not None:
-            raise FieldError("target_motion", "moves the free camera's target only, for now "
-                             "(an arm's board stands in its world)")
+        if self.target_motion is not None and (eye_to_hand or self.camera.kind == "rendered"
+                                               or self.station.kind != "simulated"):
+            raise FieldError("target_motion", "moves an arm's target on the synthetic camera "
+                             "and eye-in-hand only, for now (the rendered board stands welded "
+                             "in the station's world)")
         if eye_to_hand and self.occlusion.dot >= 0:
             raise FieldError("occlusion.dot", "must be negative (none) with camera_placement "
                              f"eye-to-hand (the board moves with the arm; got "
@@ -687,8 +690,14 @@ def build_eye_in_hand(scenario: EyeInHandScenario, hooks=()) -> EyeInHandLoop:
               if occlusion.dot >= 0 and rendered is None else None)  # rendered: the Occluder
     # Eye-to-hand, the measurement's world is the target's frame, where the target stands still.
     X_WT = RigidTransform() if resolved.eye_to_hand else resolved.X_WT
-    measurement = add_measurement(builder, resolved, camera_pose.GetOutputPort("X_WC"), X_WT,
-                                  rendered, hidden)
+    X_WC, truth = camera_pose.GetOutputPort("X_WC"), {}
+    if scenario.target_motion is not None:  # the measurement's world: the moving target's
+        moving = builder.AddNamedSystem("moving_target", MovingTarget(
+            scenario.target_motion, X_WT0=X_WT))
+        builder.Connect(X_WC, moving.GetInputPort("X_WC"))
+        X_WC, X_WT = moving.GetOutputPort("X_TC"), RigidTransform()
+        truth = {"target_pose": moving.GetOutputPort("target_pose")}
+    measurement = add_measurement(builder, resolved, X_WC, X_WT, rendered, hidden)
     arm_controller = add_arm_controller(builder, resolved, model, measurement,
                                         arm_and_board.GetOutputPort("state"))
     controller, resolved_rate = arm_controller.controller, arm_controller.resolved_rate
@@ -711,7 +720,8 @@ def build_eye_in_hand(scenario: EyeInHandScenario, hooks=()) -> EyeInHandLoop:
     logs = add_ibvs_logs(builder, resolved, controller, measurement, {
         "state": arm_and_board.GetOutputPort("state"),
         "torque": joint_controller.get_torque_output_port(),
-        "arm_control": resolved_rate.GetOutputPort("arm_control")}, discrete_plant=True)
+        "arm_control": resolved_rate.GetOutputPort("arm_control"), **truth},
+        discrete_plant=True)
     diagram = build_diagram(builder, scenario.name, arm_and_board.GetOutputPort("query_object"),
                             measurement.extractor, hooks)
     return EyeInHandLoop(plant, arm, reference, resolved_rate, joint_controller, driver,

@@ -1,5 +1,5 @@
-"""A target that moves (``ibvs.target_motion``), seen by a free camera: the camera's pose in the
-moving target's frame, which is what the camera sees and renders."""
+"""A target that moves (``ibvs.target_motion``): the camera's pose in the moving target's frame,
+which is what the camera sees (and, for a free camera, renders)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from ibvs.target_motion import TargetMotion
 
 
 class MovingTarget(LeafSystem):
-    """X_TC(t) = X_WT(t)^-1 X_WC for a target that starts at the world's origin and moves by
+    """X_TC(t) = X_WT(t)^-1 X_WC for a target that starts at ``X_WT0`` and moves by
     ``motion``.
 
     .. pydrake_system::
@@ -29,11 +29,12 @@ class MovingTarget(LeafSystem):
     ``target_pose`` (12): X_WT(t) as [p_WT; R_WT row by row], the truth a run records.
     ``geometry_pose``, when ``frame`` = (the camera frame's id, its source's) is given, poses
     that frame at X_TC: a scene that holds only the target, at the origin, renders from there
-    what the camera sees of the moving target."""
+    what the camera sees of the moving target (a free camera's)."""
 
-    def __init__(self, motion: TargetMotion, frame_id=None):
+    def __init__(self, motion: TargetMotion, frame_id=None,
+                 X_WT0: RigidTransform = RigidTransform()):
         super().__init__()
-        self.motion, self.frame_id = motion, frame_id
+        self.motion, self.frame_id, self.X_WT0 = motion, frame_id, X_WT0
         self.camera_port = self.DeclareAbstractInputPort(
             "X_WC", AbstractValue.Make(RigidTransform()))
         prerequisites = {self.time_ticket(), self.camera_port.ticket()}
@@ -49,7 +50,8 @@ class MovingTarget(LeafSystem):
 
     def X_WT(self, context) -> RigidTransform:
         R, p = self.motion.pose(context.get_time())
-        return RigidTransform(RotationMatrix(R), p)
+        return RigidTransform(RotationMatrix(R) @ self.X_WT0.rotation(),
+                              self.X_WT0.translation() + p)
 
     def X_TC(self, context) -> RigidTransform:
         return self.X_WT(context).InvertAndCompose(self.camera_port.Eval(context))
