@@ -48,9 +48,11 @@ def never_seen(metrics: dict) -> str:
     never saw the target (a posture or a camera pose that does not look at it)."""
     if metrics["status"] != "features_lost" or not metrics.get("target_never_seen"):
         return ""
+    hint = ("; give camera_pose_initial to find a posture that sees it"
+            if metrics.get("kind") == "eye-in-hand" else "")
     return (f"; the camera never saw the target: at most {metrics['most_visible_points']} of "
             f"its {metrics['target_points']} points in a frame "
-            f"({metrics['first_visible_points']} in the first)")
+            f"({metrics['first_visible_points']} in the first){hint}")
 
 
 def link_summary(metrics: dict) -> str:
