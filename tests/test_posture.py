@@ -151,3 +151,17 @@ def test_a_run_that_never_saw_its_target_says_so(tmp_path, capsys, camera):
     assert status == 1
     assert ("status features_lost" in out and "the camera never saw the target: at most 0 of "
             "its 4 points in a frame (0 in the first)" in out), out
+
+
+def test_a_gripper_whose_fingers_mimic_each_other_is_held_as_its_couplers_allow(capsys):
+    """The Panda's second finger mimics its first, and Drake's IK keeps the plant's couplers:
+    the fingers, held, move together (fixed at the SRDF's unequal values, no posture met
+    them), and the camera is where the shipped start has it."""
+    text = ("{robot: {q0: []}, camera_pose_initial: {translation: [0.05, -0.02, -0.57], "
+            "rotation: !Rpy {deg: [0, 0, 40]}}}")
+    q0 = printed_posture(capsys, "--config", "diagrams/scenarios/builtin/panda-eye-in-hand.yaml",
+                         "--scenario-text", text)
+    assert len(q0) == 9 and q0[7] == pytest.approx(q0[8])
+    scenario = load_scenario("panda-eye-in-hand", scenario_text=text)
+    assert_same_pose(camera_in_target(scenario.resolve(), q0),
+                     scenario.camera_pose_initial.GetDeterministicValue())

@@ -5,8 +5,6 @@ as near the middle of the joints' ranges as it can."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 from pydrake.geometry import (CollisionFilterDeclaration, Cylinder, GeometrySet,
                              ProximityProperties, Role)
@@ -23,16 +21,6 @@ STARTS = 20  # initial guesses: the nominal posture, then random ones (seeded)
 UNBOUNDED_SPAN = np.pi  # a joint without limits starts within this of its nominal position
 SIGHT_RADIUS = 0.005  # m: a line of sight's thickness
 SIGHT_GAP = 0.03  # m: a line of sight starts this far from the camera and ends this short
-
-
-@dataclass(frozen=True)
-class FoundPosture:
-    """``q``: every position of the plant; ``margins``: each movable joint's distance to its
-    nearer limit (rad or m; inf without limits); ``tries``: the initial guesses it took."""
-
-    q: np.ndarray
-    margins: np.ndarray
-    tries: int
 
 
 class PostureNotFound(Exception):
@@ -60,8 +48,8 @@ def add_sight_lines(plant, camera, p_CP: np.ndarray) -> set:
 def solve_posture(plant, scene_graph, root_context, camera, target, X_TC: RigidTransform,
                   movable: np.ndarray, nominal: np.ndarray, sight_lines=frozenset(),
                   visuals=frozenset(), margin: float = MARGIN,
-                  seed: int = 0) -> FoundPosture:
-    """Positions of ``plant`` (finalized, in a diagram with ``scene_graph`` whose context is
+                  seed: int = 0) -> np.ndarray:
+    """Every position of ``plant`` (finalized, in a diagram with ``scene_graph`` whose context is
     ``root_context``) that put the frame ``camera`` at X_TC in the frame ``target``, the
     positions where ``movable`` holds one ``margin`` of their range inside their limits (the
     others, a gripper's, within theirs, drawn towards ``nominal``: the plant's couplers, which
@@ -103,21 +91,19 @@ def solve_posture(plant, scene_graph, root_context, camera, target, X_TC: RigidT
             program.SetInitialGuess(q, np.clip(start, lo, hi))
             result = Solve(program)
             if result.is_success():
-                return result.GetSolution(q), k + 1
-        return None, tries
+                return result.GetSolution(q)
+        return None
 
-    q, tries = attempt(STARTS)
+    q = attempt(STARTS)
     if q is not None:
-        q = np.clip(q, lower, upper)
-        margins = np.where(bounded, np.minimum(q - lower, upper - q), np.inf)[movable]
-        return FoundPosture(q, margins, tries)
+        return np.clip(q, lower, upper)
     relaxed = STARTS // 4
-    if attempt(relaxed, orientation=False, keep_margin=False, clear=False)[0] is None:
+    if attempt(relaxed, orientation=False, keep_margin=False, clear=False) is None:
         raise PostureNotFound("the camera cannot reach that position (out of the arm's reach)")
-    if attempt(relaxed, keep_margin=False, clear=False)[0] is None:
+    if attempt(relaxed, keep_margin=False, clear=False) is None:
         raise PostureNotFound("the arm reaches that position but cannot turn the camera to "
                               "that orientation there")
-    q, _ = attempt(relaxed, clear=False)
+    q = attempt(relaxed, clear=False)
     if q is None:
         raise PostureNotFound(f"every posture there lies within {margin:.0%} of a joint's "
                               "range from its limit")

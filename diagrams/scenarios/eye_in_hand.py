@@ -29,8 +29,8 @@ from cameras.config import CameraConfig
 from cameras.targets import in_board_frame
 from diagrams.plants.controller_model import (ControllerModel, controller_model,
                                               parser_warnings_said)
-from diagrams.plants.posture import (FoundPosture, PostureNotFound, add_sight_lines,
-                                     solve_posture, visuals_as_obstacles)
+from diagrams.plants.posture import (PostureNotFound, add_sight_lines, solve_posture,
+                                     visuals_as_obstacles)
 from diagrams.plants.robots import (SIX_DOF_POSTURE, RobotConfig, add_robot, arm_actuators,
                                     arm_positions, joint_names, prismatic_positions,
                                     require_within_limits)
@@ -418,7 +418,7 @@ def initial_posture(resolved: ResolvedEyeInHand, plant, arm) -> tuple[str, np.nd
     if scenario.robot.q0:
         return "robot.q0", np.asarray(scenario.robot.q0, dtype=float)
     if scenario.camera_pose_initial is not None:
-        return "camera_pose_initial", found_posture(resolved).q
+        return "camera_pose_initial", found_posture(resolved)
     return "robot.q0", nominal_posture(scenario, plant, arm)
 
 
@@ -441,7 +441,7 @@ def nominal_posture(scenario: EyeInHandScenario, plant, arm) -> np.ndarray:
     return posture
 
 
-def found_posture(resolved: ResolvedEyeInHand) -> FoundPosture:
+def found_posture(resolved: ResolvedEyeInHand) -> np.ndarray:
     """The posture that puts the camera at ``camera_pose_initial`` in the target's frame
     (`diagrams.plants.posture.solve_posture`: the robot, as it is seen and as it collides,
     clear of itself and of the camera's lines of sight to the target's points; the board
