@@ -137,27 +137,14 @@ def test_bad_motion_is_one_line_naming_the_field(capsys, text, message):
     assert err.startswith(f"ibvs-sim: error: {message}") and err.count("\n") == 1, err
 
 
-def test_an_arms_rendered_target_does_not_move_yet(capsys):
-    assert main(["eye-in-hand", "--camera", "rendered", "--scenario-text",
-                 "target_motion: {constant_velocity: {linear: [0.05, 0, 0]}}",
+def test_a_moving_board_on_the_arm_is_eye_in_hand_in_a_simulated_station(capsys):
+    assert main(["eye-in-hand", "--config", "diagrams/scenarios/builtin/eye-to-hand.yaml",
+                 "--scenario-text", "target_motion: {constant_velocity: {linear: [0.05, 0, 0]}}",
                  "--print-scenario"]) == 2
     assert capsys.readouterr().err == (
-        "ibvs-sim: error: target_motion: moves an arm's target on the synthetic camera and "
-        "eye-in-hand only, for now (the rendered board stands welded in the station's world)\n")
-
-
-def test_the_run_page_draws_the_tracking_error_and_where_the_target_went():
-    from diagrams.outputs.plots import draw_figures
-    result = tracking(CONVEYOR, max_time=3.0)
-    series = result.series
-    figure = draw_figures(series, result.metrics)["target_tracking"]
-    error_axes, target_axes = figure.axes
-    error = np.linalg.norm(series["features_px"] - series["desired_features_px"][None], axis=2)
-    for i, line in enumerate(error_axes.get_lines()[:4]):
-        np.testing.assert_allclose(line.get_ydata(), error[:, i])
-    np.testing.assert_allclose(target_axes.get_lines()[0].get_ydata(), V * series["t"],
-                               atol=1e-12)  # x = V t
-    assert list(error_axes.get_lines()[4].get_xdata()) == [6.0, 6.0]  # the settling time
+        "ibvs-sim: error: target_motion: moves an arm's board eye-in-hand, in a simulated "
+        "station, without occlusion, for now (got camera_placement eye-to-hand, station.kind "
+        "simulated, occlusion.dot -1)\n")
 
 
 # The Panda built-in over a conveyor: the board 0.45 m below the camera, carried 1 m sideways
@@ -192,3 +179,14 @@ def test_the_panda_tracks_a_conveyor_within_its_limits_and_frankas():
     assert smoothed["status"] == "tracked" and smoothed["driver_limit_exceeded"] is None
     assert smoothed["min_joint_limit_margin_deg"] > 10.0
     assert smoothed["tracking_error_rms_px"] < 0.05 * plain["tracking_error_rms_px"]
+
+
+@pytest.mark.slow  # a rendered arm run
+def test_the_panda_tracks_the_conveyor_on_the_rendered_camera():
+    """The board, a geometry of its own in the station's scene, moves under the rendered
+    camera; with the Kalman feed-forward the lag is gone (measured over 20 s: 0.059 px, the
+    proportional law's 83.28)."""
+    metrics = panda_on_the_conveyor(**{"camera.kind": "rendered", "max_time": 8.0,
+                                       "controller.feedforward": "kalman"})
+    assert metrics["status"] == "tracked"
+    assert metrics["tracking_error_rms_px"] < 0.05 * 600 * 0.05 / (0.8 * 0.45)

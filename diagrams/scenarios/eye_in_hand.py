@@ -42,7 +42,7 @@ from diagrams.scenarios.station_config import StationConfig
 from diagrams.systems.camera_pose import CameraMotion, CameraPose
 from diagrams.systems.driver import ButterworthSmoothing, DriverLimitMonitor, RuckigSmoothing
 from diagrams.systems.joint_control import PdGains
-from diagrams.systems.moving_target import MovingTarget
+from diagrams.systems.moving_target import CameraInTarget, TargetPose, add_moving_geometry
 from diagrams.systems.joint_controllers import (JOINT_CONTROLLERS, DrakeComputedTorque,
                                                 bandwidth_gains, make_joint_controller)
 from diagrams.systems.occluder import Occluder
@@ -149,11 +149,12 @@ class EyeInHandScenario(IbvsScenario):
         require_choice("joint_controller", self.joint_controller, EYE_IN_HAND_CONTROLLERS)
         require_choice("camera_placement", self.camera_placement, CAMERA_PLACEMENTS)
         eye_to_hand = self.camera_placement == "eye-to-hand"
-        if self.target_motion is not None and (eye_to_hand or self.camera.kind == "rendered"
-                                               or self.station.kind != "simulated"):
-            raise FieldError("target_motion", "moves an arm's target on the synthetic camera "
-                             "and eye-in-hand only, for now (the rendered board stands welded "
-                             "in the station's world)")
+        if self.target_motion is not None and (eye_to_hand or self.station.kind != "simulated"
+                                               or self.occlusion.dot >= 0):
+            raise FieldError("target_motion", "moves an arm's board eye-in-hand, in a simulated "
+                             "station, without occlusion, for now (got camera_placement "
+                             f"{self.camera_placement}, station.kind {self.station.kind}, "
+                             f"occlusion.dot {self.occlusion.dot})")
         if eye_to_hand and self.occlusion.dot >= 0:
             raise FieldError("occlusion.dot", "must be negative (none) with camera_placement "
                              f"eye-to-hand (the board moves with the arm; got "
@@ -515,6 +516,16 @@ def add_arm_and_board(builder, resolved: ResolvedEyeInHand):
                                                     arm.model_instance))
         arm = replace(arm, tool=plant.AddFrame(FixedOffsetFrame(
             "camera", plant.world_frame(), resolved.X_WC)))
+    elif scenario.target_motion is not None:  # the board, a geometry of its own, moves
+        plant, scene_graph = AddMultibodyPlantSceneGraph(inner, scenario.plant_time_step)
+        arm = add_robot(plant, resolved.robot, resolved.X_FC)
+        target = inner.AddNamedSystem("target_pose", TargetPose(
+            scenario.target_motion, X_WT, *add_moving_geometry(scene_graph, *board_alone(
+                resolved))))
+        inner.Connect(target.GetOutputPort("geometry_pose"),
+                      scene_graph.get_source_pose_port(target.source_id))
+        for name in ("X_WT", "target_pose"):
+            inner.ExportOutput(target.GetOutputPort(name), name)
     else:
         plant, scene_graph = target_scene(inner, resolved, X_WT, scenario.plant_time_step)
         arm = add_robot(plant, resolved.robot, resolved.X_FC)
@@ -556,6 +567,16 @@ def add_arm_and_board(builder, resolved: ResolvedEyeInHand):
                                  depth_image=(subdiagram.GetOutputPort("depth_image")
                                               if camera.depth_image is not None else None))
     return subdiagram, plant, arm, reference, camera
+
+
+def board_alone(resolved: ResolvedEyeInHand):
+    """(plant, SceneGraph, posed plant context) of the scenario's board alone, at the origin:
+    what `add_moving_geometry` copies into a scene where it moves."""
+    builder = DiagramBuilder()
+    plant, scene_graph = target_scene(builder, resolved, RigidTransform())
+    plant.Finalize()
+    diagram = builder.Build()
+    return plant, scene_graph, plant.GetMyContextFromRoot(diagram.CreateDefaultContext())
 
 
 def make_eye_in_hand_joint_controller(scenario: EyeInHandScenario, plant):
@@ -692,11 +713,11 @@ def build_eye_in_hand(scenario: EyeInHandScenario, hooks=()) -> EyeInHandLoop:
     X_WT = RigidTransform() if resolved.eye_to_hand else resolved.X_WT
     X_WC, truth = camera_pose.GetOutputPort("X_WC"), {}
     if scenario.target_motion is not None:  # the measurement's world: the moving target's
-        moving = builder.AddNamedSystem("moving_target", MovingTarget(
-            scenario.target_motion, X_WT0=X_WT))
-        builder.Connect(X_WC, moving.GetInputPort("X_WC"))
-        X_WC, X_WT = moving.GetOutputPort("X_TC"), RigidTransform()
-        truth = {"target_pose": moving.GetOutputPort("target_pose")}
+        seen = builder.AddNamedSystem("camera_in_target", CameraInTarget())
+        builder.Connect(X_WC, seen.GetInputPort("X_WC"))
+        builder.Connect(arm_and_board.GetOutputPort("X_WT"), seen.GetInputPort("X_WT"))
+        X_WC, X_WT = seen.GetOutputPort("X_TC"), RigidTransform()
+        truth = {"target_pose": arm_and_board.GetOutputPort("target_pose")}
     measurement = add_measurement(builder, resolved, X_WC, X_WT, rendered, hidden)
     arm_controller = add_arm_controller(builder, resolved, model, measurement,
                                         arm_and_board.GetOutputPort("state"))

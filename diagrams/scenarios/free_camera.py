@@ -21,7 +21,7 @@ from diagrams.scenarios.ibvs import IbvsScenario, ResolvedIbvs
 from diagrams.scenarios.ibvs_loop import (IbvsLoop, add_camera, add_ibvs_controller,
                                           add_ibvs_logs, add_measurement, target_scene)
 from diagrams.systems.kinematic_camera import KinematicCamera
-from diagrams.systems.moving_target import MovingTarget
+from diagrams.systems.moving_target import CameraInTarget, TargetPose
 from ibvs.validation import FieldError
 
 KIND = "free-camera"
@@ -107,11 +107,13 @@ def build_free_camera(scenario: FreeCameraScenario, hooks=()) -> FreeCameraLoop:
     # a scene that holds the target alone).
     seen_from, truth = kinematic_camera, {}
     if scenario.target_motion is not None:
-        seen_from = builder.AddNamedSystem("moving_target", MovingTarget(
-            scenario.target_motion, kinematic_camera.frame_id if resolved.rendered else None))
+        target = builder.AddNamedSystem("target_pose", TargetPose(scenario.target_motion))
+        seen_from = builder.AddNamedSystem("camera_in_target", CameraInTarget(
+            kinematic_camera.frame_id if resolved.rendered else None))
         builder.Connect(kinematic_camera.GetOutputPort("X_WC"),
                         seen_from.GetInputPort("X_WC"))
-        truth = {"target_pose": seen_from.GetOutputPort("target_pose")}
+        builder.Connect(target.GetOutputPort("X_WT"), seen_from.GetInputPort("X_WT"))
+        truth = {"target_pose": target.GetOutputPort("target_pose")}
     camera_pose = seen_from.GetOutputPort("X_TC" if truth else "X_WC")
     if resolved.rendered:
         builder.Connect(seen_from.GetOutputPort("geometry_pose"),
