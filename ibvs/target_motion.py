@@ -1,5 +1,6 @@
-"""A target that moves: its pose relative to where it starts, at time t, for a constant twist or
-a sinusoidal translation (the world's axes; rotation about the target's own origin)."""
+"""A target that moves: its pose relative to where it starts, at time t, for a constant twist, a
+sinusoidal translation or waypoints (the world's axes; rotation about the target's own
+origin)."""
 
 
 import math
@@ -13,6 +14,7 @@ from ibvs.validation import FieldError, fields_of, require_finite, require_non_n
 
 MAX_SPEED = 100.0  # m/s or rad/s: a sanity bound
 MAX_FREQUENCY = 1000.0  # Hz: a sanity bound
+MOTIONS = ("constant_velocity", "sinusoid", "waypoints")
 
 
 @dataclass
@@ -50,20 +52,45 @@ class Sinusoid:
 
 
 @dataclass
+class Waypoints:
+    """Translations ``positions`` (m, the world's, from where the target starts) reached at
+    ``times`` (s, increasing from 0), straight between them; held after the last."""
+
+    times: list[float] = field(default_factory=list)
+    positions: list[list[float]] = field(default_factory=list)
+
+    def check(self) -> None:
+        times = np.asarray(self.times, dtype=float)
+        if times.size < 2 or times[0] != 0 or not np.all(np.diff(times) > 0):
+            raise FieldError("times", f"must be at least 2 increasing times from 0 (got "
+                             f"{shown(self.times)})")
+        if len(self.positions) != times.size:
+            raise FieldError("positions", f"must have one position per time ({times.size}; "
+                             f"got {len(self.positions)})")
+        for i, position in enumerate(self.positions):
+            vector3(f"positions[{i}]", position)
+
+    def at(self, t: float) -> np.ndarray:
+        positions = np.asarray(self.positions, dtype=float)
+        return np.array([np.interp(t, self.times, positions[:, k]) for k in range(3)])
+
+
+@dataclass
 class TargetMotion:
-    """The YAML ``target_motion:`` section: one of ``constant_velocity`` or ``sinusoid``; a
-    run that tracks it measures its error after ``settling_time`` (s)."""
+    """The YAML ``target_motion:`` section: one of ``constant_velocity``, ``sinusoid`` or
+    ``waypoints``; a run that tracks it measures its error after ``settling_time`` (s)."""
 
     constant_velocity: Optional[ConstantVelocity] = None
     sinusoid: Optional[Sinusoid] = None
+    waypoints: Optional[Waypoints] = None
     settling_time: float = 2.0
 
     def check(self) -> None:
         """Raises a FieldError naming the field by its whole path (target_motion....)."""
-        given = [name for name in ("constant_velocity", "sinusoid") if getattr(self, name)]
+        given = [name for name in MOTIONS if getattr(self, name)]
         if len(given) != 1:
-            raise FieldError("target_motion", "must give one motion: constant_velocity or "
-                             f"sinusoid (got {', '.join(given) or 'none'})")
+            raise FieldError("target_motion", f"must give one motion: {', '.join(MOTIONS)} "
+                             f"(got {', '.join(given) or 'none'})")
         with fields_of(f"target_motion.{given[0]}"):
             getattr(self, given[0]).check()
         require_non_negative("target_motion.settling_time", self.settling_time)
@@ -75,6 +102,8 @@ class TargetMotion:
             motion = self.constant_velocity
             spin = np.concatenate([np.zeros(3), np.asarray(motion.angular, dtype=float)])
             return exp_body_twist(spin, t)[0], np.asarray(motion.linear, dtype=float) * t
+        if self.waypoints is not None:
+            return np.eye(3), self.waypoints.at(t)
         wave = self.sinusoid
         axis = np.asarray(wave.axis, dtype=float)
         offset = wave.amplitude * math.sin(2 * math.pi * wave.frequency * t)

@@ -102,6 +102,21 @@ def test_the_feedforward_removes_the_lag(camera):
     assert twist_change_rms(kalman) < twist_change_rms(difference)
 
 
+def test_waypoints_are_followed_straight_and_held_after_the_last():
+    """Out 5 cm along x in 1 s (the conveyor's speed), then back in 2 s, then held: the
+    target's recorded path is the waypoints' straight lines, and once held the camera
+    catches up (the error decays as the proportional law's, exp(-lambda t))."""
+    text = FACING + ("target_motion: {waypoints: {times: [0, 1, 3], positions: [[0, 0, 0], "
+                     "[0.05, 0, 0], [0.02, 0, 0]]}, settling_time: 8}\n")
+    result = tracking(text)
+    series = result.series
+    x = series["target_pose"][:, 0]
+    np.testing.assert_allclose(x, np.interp(series["t"], [0, 1, 3], [0, 0.05, 0.02]),
+                               atol=1e-12)
+    assert result.metrics["status"] == "tracked"
+    assert result.metrics["tracking_error_max_px"] < 1e-3 * FX  # held since 3 s: caught up
+
+
 def test_a_target_that_outruns_the_camera_is_lost_and_says_when():
     """At 1 m/s the proportional lag (1 m at gain 1) leaves the 640 x 480 view."""
     text = FACING + "target_motion: {constant_velocity: {linear: [1.0, 0, 0]}}\n"
@@ -112,10 +127,15 @@ def test_a_target_that_outruns_the_camera_is_lost_and_says_when():
 
 @pytest.mark.parametrize("text, message", [
     ("target_motion: {settling_time: 1}",
-     "target_motion: must give one motion: constant_velocity or sinusoid (got none)"),
+     "target_motion: must give one motion: constant_velocity, sinusoid, waypoints (got none)"),
     ("target_motion: {constant_velocity: {}, sinusoid: {}}",
-     "target_motion: must give one motion: constant_velocity or sinusoid (got "
+     "target_motion: must give one motion: constant_velocity, sinusoid, waypoints (got "
      "constant_velocity, sinusoid)"),
+    ("target_motion: {waypoints: {times: [0, 2, 1], positions: [[0, 0, 0], [1, 0, 0], [0, 0, 0]]}}",
+     "target_motion.waypoints.times: must be at least 2 increasing times from 0 (got [0.0, "
+     "2.0, 1.0])"),
+    ("target_motion: {waypoints: {times: [0, 1], positions: [[0, 0, 0]]}}",
+     "target_motion.waypoints.positions: must have one position per time (2; got 1)"),
     ("target_motion: {sinusoid: {amplitude: 0.1, frequency: -1}}",
      "target_motion.sinusoid.frequency: must be >= 0"),
     ("target_motion: {sinusoid: {amplitude: 0.1, frequency: 1, axis: [0, 0, 0]}}",

@@ -8,8 +8,8 @@ mesh file's content, and returns a copy of the model file whose mesh references 
 copies (every other reference, of meshes, textures and included files, made absolute, so
 that the copy reads as the original: the model is read as XML, comments skipped, any quoting,
 MJCF's ``<compiler meshdir texturedir>`` followed, SDF's ``<uri>`` inside ``<mesh>`` only),
-without URDF's ``<safety_controller>`` tags (ROS's soft limits, which Drake ignores with a warning per
-joint at each parse). A model with nothing to convert is returned as it is; the user's files
+without URDF's ``<safety_controller>`` tags (ROS's soft limits, which Drake ignores with a
+warning per joint at each parse). A model with nothing to convert is returned as it is; the user's files
 are never modified. The cache is
 ``$XDG_CACHE_HOME/ibvs/meshes`` (``~/.cache/ibvs/meshes``).
 """
