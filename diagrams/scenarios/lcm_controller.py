@@ -297,6 +297,10 @@ class LcmControllerLoop(Loop):
                         "lcm_url": station.lcm_url, "status_channel": status_channel,
                         "command_channel": command_channel, "image_channel": image_channel,
                         "in_process": self.pump.simulator is not None},
+            # What an in-process station's driver dropped (a Panda's: stamped too far from
+            # the wall clock, as on a loaded machine).
+            "commands_expired": (self.pump.station_loop.driver.report.expired
+                                 if self.pump.station_loop is not None else None),
             "station_lost": self.lost_why,
             **self.watch.metrics(root_context.get_time(), self.resolved.period),
             **self.extractor.stats(self.extractor.GetMyContextFromRoot(root_context)),
