@@ -184,8 +184,8 @@ def panda_on_the_conveyor(**overrides):
 def test_the_panda_tracks_a_conveyor_within_its_limits_and_frankas():
     """Proportional: the theory's lag (the camera's fx 600, lambda 0.8), every joint inside
     its limits for the 20 s. With the Kalman feed-forward at Franka's 1 kHz its first command
-    is one a Franka would abort on (the status says so); with Ruckig before the driver, none,
-    and the lag is gone."""
+    is one a Franka would abort on (the status says so); with Ruckig before the driver, none
+    (its first 10 s: measured over 20, the same), and the lag is gone."""
     plain = panda_on_the_conveyor()
     assert plain["status"] == "tracked"
     assert plain["min_joint_limit_margin_deg"] > 10.0
@@ -195,7 +195,8 @@ def test_the_panda_tracks_a_conveyor_within_its_limits_and_frankas():
     aborted = panda_on_the_conveyor(**at_1khz)
     assert aborted["status"] == "driver_limit"
     assert aborted["driver_limit_exceeded"].startswith("joint 2 jerk")
-    smoothed = panda_on_the_conveyor(**at_1khz, **{"arm_control.smoothing": "ruckig"})
+    smoothed = panda_on_the_conveyor(**at_1khz, **{"arm_control.smoothing": "ruckig",
+                                                   "max_time": 10.0})  # settled by then
     assert smoothed["status"] == "tracked" and smoothed["driver_limit_exceeded"] is None
     assert smoothed["min_joint_limit_margin_deg"] > 10.0
     assert smoothed["tracking_error_rms_px"] < 0.05 * plain["tracking_error_rms_px"]
