@@ -311,6 +311,7 @@ class IbvsLoop(Loop):
         # The final errors are over the points seen in the last record, and only measured
         # when enough of them were seen to define the task.
         seen = int(np.count_nonzero(arrays["visible"][-1])) if recorded else 0
+        counts = np.count_nonzero(arrays["visible"], axis=1) if recorded else np.zeros(1)
         # (A photometric task's error is the image's, whatever corners are seen.)
         judged = seen >= MIN_POINTS or (recorded and scenario.features == "photometric")
         final = {key: float(arrays[key][-1]) if judged and math.isfinite(arrays[key][-1])
@@ -329,13 +330,10 @@ class IbvsLoop(Loop):
             "final_error_norm": final["error_norm"],
             "final_error_px": final["error_px_norm"],
             "final_visible_points": seen,
-            "first_visible_points": int(np.count_nonzero(arrays["visible"][0])) if recorded
-            else 0,
-            "most_visible_points": int(np.max(np.count_nonzero(arrays["visible"], axis=1)))
-            if recorded else 0,
+            "first_visible_points": int(counts[0]),
+            "most_visible_points": int(counts.max()),
             "target_points": int(arrays["visible"].shape[1]) if recorded else None,
-            "target_never_seen": bool(not recorded or np.max(np.count_nonzero(
-                arrays["visible"], axis=1)) < MIN_POINTS),
+            "target_never_seen": bool(counts.max() < MIN_POINTS),
             "max_depth": float(in_front.max()) if in_front.size else None,
             "min_singular_value": float(np.nanmin(sv)) if np.any(np.isfinite(sv)) else None,
             "camera_pose_final": None if X_WC is None else {

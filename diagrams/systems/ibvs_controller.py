@@ -89,8 +89,9 @@ class IbvsLawEvaluation(LeafSystem):
                 "outputs", size, lambda context, output: output.SetFromVector(
                     self.evaluate(context)), prerequisites_of_calc=prerequisites)
 
-    def evaluate(self, context) -> np.ndarray:
-        """The law's step on the inputs: every output's value, stacked in order."""
+    def evaluate(self, context, estimate=None) -> np.ndarray:
+        """The law's step on the inputs: every output's value, stacked in order; ``estimate``:
+        `_error_rate`'s at this sample, when the caller has it."""
         features, depths, visible = (port.Eval(context) for port in self.inputs)
         if visible.min() < 0:  # nothing measured yet (MeasurementDelay's first frames)
             return self.layout.stack(error=np.full(self.layout.sizes["error"], np.nan),
@@ -101,7 +102,7 @@ class IbvsLawEvaluation(LeafSystem):
             self._memory).value()
         offset = self._error_offset(context, memory)
         if self._feedforward:  # servoing on e + (de/dt) / lambda adds -pinv(L_hat) de/dt
-            rate = self._error_rate(memory, features, depths, seen)[0]
+            rate = (estimate or self._error_rate(memory, features, depths, seen))[0]
             offset = (0.0 if offset is None else offset) - rate / self.law.settings.gain
         pose = None if self.pose is None else pose_from_vector(self.pose.Eval(context))
         J_c = None if self.jacobian is None else self.jacobian.Eval(context).reshape(
@@ -179,7 +180,7 @@ class IbvsLawEvaluation(LeafSystem):
                            settings.kalman_rate_noise ** 2,
                            settings.kalman_measurement_noise ** 2)
 
-    def _next_memory(self, context, memory, outputs) -> np.ndarray:
+    def _next_memory(self, context, memory, outputs, estimate=None) -> np.ndarray:
         """The memory after a sample whose outputs are ``outputs``: e(0) taken at the first
         sample that saw enough features, this sample's time, and the twist (and command)."""
         t = context.get_time()
@@ -191,24 +192,31 @@ class IbvsLawEvaluation(LeafSystem):
             remembered["taken_at"][0] = t - self._memory_period if self._held_inputs else t
             remembered["e0"][:] = outputs["error"]
         if self._feedforward:  # (from the memory before this sample)
-            features, depths, visible = (port.Eval(context) for port in self.inputs)
-            seen = visible > 0.5
+            visible = self.inputs[2].Eval(context)
             (remembered["error_rate"][:], remembered["last_error"][:],
-             remembered["covariance"][:]) = self._error_rate(memory, features, depths, seen)
-            remembered["seen_all"][0] = float(visible.min() >= 0 and seen.all())
+             remembered["covariance"][:]) = estimate or self._estimate(context, memory)
+            remembered["seen_all"][0] = float(visible.min() >= 0 and (visible > 0.5).all())
         remembered["last_time"][0] = t
         remembered["twist"][:] = outputs["camera_twist"]
         if self.num_joints:
             remembered["command"][:] = outputs["joint_velocity"]
         return memory
 
+    def _estimate(self, context, memory):
+        """`_error_rate` on this sample's inputs."""
+        features, depths, visible = (port.Eval(context) for port in self.inputs)
+        return self._error_rate(memory, features, depths, visible > 0.5)
+
     def _update(self, context, discrete_state):
-        outputs = self.evaluate(context)
+        # A feedforward's estimate, made once: the step and the next memory both use it.
+        estimate = (self._estimate(context, context.get_discrete_state(self._memory).value())
+                    if self._feedforward else None)
+        outputs = self.evaluate(context, estimate)
         discrete_state.get_mutable_vector(self._outputs).SetFromVector(outputs)
         if self._memory is not None:
             memory = context.get_discrete_state(self._memory).value()
             discrete_state.get_mutable_vector(self._memory).SetFromVector(
-                self._next_memory(context, memory, outputs))
+                self._next_memory(context, memory, outputs, estimate))
 
     def _update_memory(self, context, discrete_state):
         memory = context.get_discrete_state(self._memory).value()
