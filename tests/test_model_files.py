@@ -56,6 +56,13 @@ def loaded(path: Path, packages=None):
     return plant, shapes
 
 
+def tip_mesh(path: Path) -> str:
+    """The file name of the model's tip's visual mesh, as Drake reads it (it has one)."""
+    _, shapes = loaded(path)
+    (mesh,) = shapes["tip"]
+    return mesh.source().path().name
+
+
 def cached_copy() -> str:
     (copy,) = (meshes.cache_dir() / "models").iterdir()
     return copy.read_text()
@@ -65,17 +72,13 @@ def test_a_commented_out_mesh_is_not_a_reference(folder):
     path = folder / "arm.urdf"
     path.write_text(urdf('<!-- <mesh filename="package://gone/old.stl"/> -->'
                          '<mesh filename="meshes/link.stl"/>'))
-    _, shapes = loaded(path)
-    (mesh,) = shapes["tip"]
-    assert mesh.source().path().name == "link.obj"
+    assert tip_mesh(path) == "link.obj"
 
 
 def test_a_single_quoted_mesh_is_converted(folder):
     path = folder / "arm.urdf"
     path.write_text(urdf("<mesh filename='meshes/link.stl' scale='1 1 1'/>"))
-    _, shapes = loaded(path)
-    (mesh,) = shapes["tip"]
-    assert mesh.source().path().name == "link.obj"
+    assert tip_mesh(path) == "link.obj"
     assert "'" + str(folder) not in cached_copy()  # written absolute, in its own quotes
 
 
@@ -103,9 +106,7 @@ def test_mjcf_meshes_are_found_in_the_compilers_meshdir(folder, mesh):
     copy (Drake reads meshdir itself), an STL is converted."""
     path = folder / "arm.xml"
     path.write_text(mjcf("meshes", mesh))
-    _, shapes = loaded(path)
-    assert len(shapes["tip"]) == 1
-    assert shapes["tip"][0].source().path().name == "link.obj"
+    assert tip_mesh(path) == "link.obj"  # its one mesh
 
 
 def sdf(material: str) -> str:
@@ -123,9 +124,7 @@ def test_an_sdf_gazebo_material_script_is_not_a_mesh(folder):
     path = folder / "arm.sdf"
     path.write_text(sdf('<material><script><uri>file://media/materials/scripts/gazebo.material'
                         '</uri><name>Gazebo/Grey</name></script></material>'))
-    _, shapes = loaded(path)
-    (mesh,) = shapes["tip"]
-    assert mesh.source().path().name == "link.obj"
+    assert tip_mesh(path) == "link.obj"
     assert "file://media/materials/scripts/gazebo.material" in cached_copy()
 
 
