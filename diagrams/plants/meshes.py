@@ -176,13 +176,14 @@ def readable_model(path: Path, package_map, field: str = "robot.model") -> Path:
     if read is None:  # not XML: Drake says what is wrong, on the user's file
         return path
     references, mends = read
-    pieces, last, converted = [], 0, bool(mends)
+    pieces, last, copied = [], 0, bool(mends)  # a copy is needed
     for mend in mends:
         LOGGER.warning("%s:%d: %s", path, mend.line, mend.said)
     for reference in sorted([*references, *mends], key=lambda edit: edit.start):
         if isinstance(reference, Mend):
             lines = data.count(b"\n", reference.start, reference.end)
-            pieces += [data[last:reference.start], reference.replacement.encode() + b"\n" * lines]
+            pieces += [data[last:reference.start],
+                       reference.replacement.encode() + b"\n" * lines]
             last = reference.end
             continue
         if reference.start < last:
@@ -196,11 +197,11 @@ def readable_model(path: Path, package_map, field: str = "robot.model") -> Path:
             continue  # a file other than a mesh that is missing: Drake's to say
         if reference.kind == "mesh" and found.suffix.lower() in CONVERTED:
             found = converted_mesh(found, field)
-            converted = True
+            copied = True
         written = found.as_uri() if reference.uri else escape(str(found), QUOTES)
         pieces += [data[last:reference.start], written.encode()]
         last = reference.end
-    if not converted:
+    if not copied:
         return path
     rewritten = SAFETY_CONTROLLER.sub(b"", b"".join(pieces) + data[last:])
     digest = hashlib.sha256(rewritten).hexdigest()[:16]

@@ -446,8 +446,8 @@ def found_posture(resolved: ResolvedEyeInHand) -> np.ndarray:
     """The posture that puts the camera at ``camera_pose_initial`` in the target's frame
     (`diagrams.plants.posture.solve_posture`: the robot, as it is seen and as it collides,
     clear of itself and of the camera's lines of sight to the target's points; the board
-    itself is not an obstacle), the arm's
-    joints moved from the nominal posture, the others held there."""
+    itself is not an obstacle), the arm's joints moved from the nominal posture, the others
+    (a gripper's) drawn towards it."""
     scenario = resolved.scenario
     X_TC = scenario.camera_pose_initial.GetDeterministicValue()
     builder = DiagramBuilder()
@@ -732,8 +732,8 @@ def build_eye_in_hand(scenario: EyeInHandScenario, hooks=()) -> EyeInHandLoop:
     driver = None
     if rate is not None:
         driver = builder.AddNamedSystem("driver", DriverLimitMonitor(
-            arm_controller.driver_limits, rate, plant.num_positions(), plant.num_actuators(), arm_q,
-            arm_actuators(plant, arm), resolved.period))
+            arm_controller.driver_limits, rate, plant.num_positions(), plant.num_actuators(),
+            arm_q, arm_actuators(plant, arm), resolved.period))
         builder.Connect(command, driver.command_port)
         builder.Connect(joint_controller.get_torque_output_port(), driver.torque_port)
     builder.Connect(joint_controller.get_torque_output_port(),
