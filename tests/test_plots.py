@@ -198,3 +198,36 @@ def test_every_figure_plots_its_series_and_fits_its_texts(joints):
         if figure._suptitle is not None:
             title = figure._suptitle.get_window_extent(renderer)
             assert inside.containsy(title.y1) and not any(title.overlaps(box) for box in drawn)
+
+
+def test_a_forked_helper_draws_the_same_figures_and_a_hung_one_is_stopped(tmp_path,
+                                                                        monkeypatch):
+    import multiprocessing
+    import time
+
+    from diagrams.outputs import plots
+    series = {key: value for key, value in arm_series(6, samples=30).items() if key in
+              ("t", "min_singular_value", "error_norm", "error_px_norm", "twist")}
+    metrics = {"scenario": "made-up", "status": "converged"}
+    monkeypatch.setattr(plots.os, "cpu_count", lambda: 2)
+    forked = plots.write_figures(series, metrics, tmp_path / "forked")
+    monkeypatch.setattr(plots, "forked", lambda *args: None)
+    alone = plots.write_figures(series, metrics, tmp_path / "alone")
+    assert [path.name for path in forked] == [path.name for path in alone]
+    assert len(forked) == 3
+    for mine, its in zip(forked, alone):
+        assert np.array_equal(decoded(mine), decoded(its)), mine.name
+    # A helper that never ends is stopped after its slack, and its figures are drawn here.
+    hung = []
+
+    def never_ending(*args):
+        hung.append(multiprocessing.get_context("fork").Process(target=time.sleep,
+                                                                args=(600,)))
+        hung[-1].start()
+        return hung[-1]
+    monkeypatch.setattr(plots, "forked", never_ending)
+    monkeypatch.setattr(plots, "HELPER_SLACK", 0.1)
+    drawn = plots.write_figures(series, metrics, tmp_path / "hung")
+    assert not hung[0].is_alive()
+    for mine, its in zip(drawn, alone):
+        assert np.array_equal(decoded(mine), decoded(its)), mine.name

@@ -12,7 +12,6 @@ from pathlib import Path
 
 import numpy as np
 
-from diagrams.scenarios.base import scenario_yaml
 from ibvs.files import write_atomically
 
 
@@ -82,6 +81,7 @@ SCENARIO_FILE, METRICS_FILE, SERIES_FILE = "scenario.yaml", "metrics.json", "tra
 def save_run(out_dir, result) -> list[Path]:
     """Writes a run folder: `scenario.yaml` (the fully resolved scenario, which reproduces the
     run), `metrics.json` and `trajectory.npz`. Returns the paths written."""
+    from diagrams.scenarios.base import scenario_yaml  # here: a page needs no pydrake
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     text = scenario_yaml(result.scenario)

@@ -11,7 +11,12 @@ free-flying camera and the arm runs (which add joint positions `q` and torques `
 | `min_singular_value.png` | smallest singular value of L_hat, log scale | Figs 7.18 to 7.21 |
 | `error_norm.png` | norm of the image error, log scale | |
 | `camera_twist.png` | camera twist: linear and angular velocity | |
+| `depth_estimate.png` | each point's estimated depth against the true one | |
 | `joint_positions.png`, `joint_torques.png` | one panel per joint | Fig 6.11 |
+| `arm_control.png` | each joint against its limits and bounds, the condition number, the scale | |
+| `driver.png` | the commands' joint acceleration and jerk against the driver's limits | |
+| `tracking_error.png` | a chapter-6 tracking run's error per coordinate (joint or tip) and its norm | |
+| `target_tracking.png` | a moving target's true pose and the image error it leaves | |
 
 The textbook scenarios (unbounded image plane, f = 1) are drawn in focal-plane coordinates as
 the book does; a bounded camera is drawn in pixels with the image border, v pointing down.
@@ -21,6 +26,8 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import time
 import zipfile
 from pathlib import Path
 
@@ -51,6 +58,7 @@ MARGINS_IN = {"left": 0.9, "right": 0.2, "bottom": 0.55, "top": 0.85}
 PANEL_SPACING = {"wspace": 0.6, "hspace": 0.55}
 OUTSIDE_LEGEND_IN = 1.55
 PNG_COMPRESSION = 1  # zlib's fastest: the main job's 8 PNGs 8 % larger, encoded in half the time
+HELPER_SLACK = 5.0  # a forked helper gets this many times the time its half took here, plus this in s
 # A tracking run's arrays, joint (or coordinate) first, time last: load_run checks they match
 # `time`.
 TRACKING_SERIES = ("q", "v", "torque", "desired", "error", "error_rate")
@@ -159,18 +167,25 @@ def agg_figure(figsize, **options) -> Figure:
     return figure
 
 
-def draw_figures(series: dict, metrics: dict) -> dict[str, Figure]:
-    """Every figure the series allow, by file stem. A run that recorded nothing (it failed at
-    once) has no figures."""
-    figures = {}
+def figure_stems(series: dict) -> list[str]:
+    """The file stems of every figure the series allow. A run that recorded nothing (it failed
+    at once) has none."""
     series = time_first(series)
     if len(series.get("t", ())) == 0:
-        return figures
+        return []
+    return [stem for stem, keys, _ in FIGURES if all(key in series for key in keys)]
+
+
+def draw_figures(series: dict, metrics: dict, stems=None) -> dict[str, Figure]:
+    """Every figure the series allow (of them, those of ``stems`` when given), by file stem."""
+    figures = {}
+    wanted = set(figure_stems(series) if stems is None else stems)
+    series = time_first(series)
     # Titles at a fixed height: placing them clear of top tick labels (there are none) took a
     # third of the drawing.
     with matplotlib.rc_context({"axes.titley": 1.0}):
         for stem, keys, draw in FIGURES:
-            if all(key in series for key in keys):
+            if stem in wanted:
                 figure = agg_figure((FIGURE_SIZE_PX[0] / DPI, FIGURE_SIZE_PX[1] / DPI), dpi=DPI)
                 set_margins(figure)
                 draw(figure, series, metrics)
@@ -188,14 +203,45 @@ def set_margins(figure, right_in: float = MARGINS_IN["right"]) -> None:
 
 
 def write_figures(series: dict, metrics: dict, out_dir) -> list[Path]:
-    """Draws every figure the series allow into ``out_dir`` (created); returns the PNG paths."""
+    """Draws every figure the series allow into ``out_dir`` (created); returns the PNG paths.
+    On a machine of several cores a forked process draws every other figure (drawing is most
+    of a page's time); what it could not draw is drawn here."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for stem, figure in draw_figures(series, metrics).items():
-        paths.append(out_dir / f"{stem}.png")
-        figure.savefig(paths[-1], dpi=DPI, pil_kwargs={"compress_level": PNG_COMPRESSION})
-    return paths
+    stems = figure_stems(series)
+    helper = forked(save_figures, series, metrics, stems[1::2], out_dir) if stems[1:] else None
+    start = time.perf_counter()
+    save_figures(series, metrics, stems if helper is None else stems[::2], out_dir)
+    if helper is not None:
+        # A fork of a process with threads (Drake's, BLAS's) may, rarely, hang: it is then
+        # stopped and its figures drawn here.
+        helper.join(timeout=HELPER_SLACK * (time.perf_counter() - start) + HELPER_SLACK)
+        if helper.exitcode != 0:
+            helper.kill()
+            save_figures(series, metrics, stems[1::2], out_dir)
+    return [out_dir / f"{stem}.png" for stem in stems]
+
+
+def save_figures(series: dict, metrics: dict, stems, out_dir: Path) -> None:
+    """Draws the figures ``stems`` into ``out_dir`` as PNG files."""
+    for stem, figure in draw_figures(series, metrics, stems).items():
+        figure.savefig(out_dir / f"{stem}.png", dpi=DPI,
+                       pil_kwargs={"compress_level": PNG_COMPRESSION})
+
+
+def forked(target, *args):
+    """A started forked process running ``target(*args)`` (nothing pickled), or None where
+    there is one core or no fork."""
+    import multiprocessing
+    if (os.cpu_count() or 1) < 2 or "fork" not in multiprocessing.get_all_start_methods():
+        return None
+    process = multiprocessing.get_context("fork").Process(target=target, args=args,
+                                                          daemon=True)
+    try:
+        process.start()
+    except OSError:  # no memory or process left for it
+        return None
+    return process
 
 
 def law_settings(metrics: dict) -> dict:
