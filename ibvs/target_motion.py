@@ -117,3 +117,17 @@ def vector3(name: str, value) -> np.ndarray:
     for i, entry in enumerate(array):
         require_finite(f"{name}[{i}]", entry)
     return array
+
+
+def steady_lag_px(camera, p_CP: np.ndarray, velocity_C: np.ndarray, gain: float) -> float:
+    """The RMS over the points of the proportional law's steady pixel error for a target
+    translating at ``velocity_C`` (m/s, the camera's frame at the goal), the points at
+    ``p_CP`` (N, 3) there, with an exact L_hat: each point's own image velocity over
+    ``gain`` (it is in L's range, so the camera then follows at the target's speed). A
+    sampled law's steady lag is the same (the fixed point of d = (1 - gain T) d + V T)."""
+    X, Y, Z = np.asarray(p_CP, dtype=float).T
+    V = np.asarray(velocity_C, dtype=float)
+    x_rate, y_rate = (V[0] - X / Z * V[2]) / Z, (V[1] - Y / Z * V[2]) / Z
+    du = (camera.fx * x_rate + camera.skew * y_rate) / gain
+    dv = camera.fy * y_rate / gain
+    return float(np.sqrt(np.mean(du ** 2 + dv ** 2)))

@@ -7,6 +7,7 @@ lag's amplitude; the difference and Kalman feed-forwards remove the lag (the Kal
 a smoother twist), on the rendered camera with image noise too; a run tracks for its time
 (`tracked`) or says when it lost the target."""
 
+import json
 import math
 
 import numpy as np
@@ -49,6 +50,27 @@ def test_the_proportional_law_lags_as_the_theory_says(period):
     steady = FX * V / (lam * Z)  # px
     du, dv = metrics["tracking_error_mean_px"]
     assert du == pytest.approx(steady, rel=0.02) and abs(dv) < 1e-6
+    assert metrics["tracking_lag_theory_px"] == pytest.approx(steady, rel=1e-12)
+
+
+def test_the_theorys_lag_holds_to_first_order_off_the_image_plane_and_at_a_slant():
+    # The target moving along all three axes, seen from a camera turned 20 degrees off the
+    # board's normal. The theory (each point's image velocity at the goal over the gain) is
+    # then first order in the lag over the depth (the lagging camera sees the points at
+    # other depths): its relative miss, 4 % at gain 1, is a quarter of that at gain 4.
+    slant = "{translation: [0, 0.34, -0.94], rotation: !Rpy {deg: [20, 0, 0]}}"
+    text = FACING.replace(f"{{translation: [0, 0, {-Z}], rotation: !Rpy {{deg: [0, 0, 0]}}}}",
+                          slant).replace(f"{{translation: [0, 0, {-Z}]}}", slant)
+    assert text.count(slant) == 2
+    text += "target_motion: {constant_velocity: {linear: [0.03, -0.02, 0.015]}, " \
+            "settling_time: 6}\n"
+    misses = []
+    for gain in (1.0, 4.0):
+        metrics = tracking(text, **{"controller.gain": gain}).metrics
+        assert metrics["status"] == "tracked"
+        misses.append(metrics["tracking_error_rms_px"] / metrics["tracking_lag_theory_px"] - 1)
+    assert 0.01 < abs(misses[0]) < 0.06
+    assert misses[1] / misses[0] == pytest.approx(0.25, abs=0.05)
 
 
 def test_doubling_the_gain_halves_the_lag():
@@ -211,3 +233,35 @@ def test_the_panda_tracks_the_conveyor_on_the_rendered_camera():
                                        "controller.feedforward": "kalman"})
     assert metrics["status"] == "tracked"
     assert metrics["tracking_error_rms_px"] < 0.05 * 600 * 0.05 / (0.8 * 0.45)
+
+
+@pytest.mark.slow
+def test_the_builtin_lag_sweep_tabulates_the_lag_against_gain_and_speed_beside_the_theory(
+        tmp_path, client):
+    import pandas as pd
+    from matplotlib.image import imread
+
+    from diagrams.sweep.summary import draw_tracking_lag
+    out = tmp_path / "lag"
+    assert main(["sweep", "tracking-lag", "--scheduler", client.scheduler.address,
+                 "--out", str(out), "--quiet"]) == 0
+    table = pd.read_csv(out / "runs.csv")
+    assert len(table) == 18 and set(table["status"]) == {"tracked"}
+    # The theory's lag: fx V / (gain Z) at the goal, 0.75 m away at fx 800.
+    speed = table["target_motion.constant_velocity.linear"].map(lambda text: json.loads(text)[0])
+    np.testing.assert_allclose(table["tracking_lag_theory_px"],
+                               FX * speed / (table["controller.gain"] * 0.75), rtol=1e-12)
+    proportional = table[table["controller.feedforward"] == "none"]
+    np.testing.assert_allclose(proportional["tracking_error_rms_px"],
+                               proportional["tracking_lag_theory_px"], rtol=0.005)
+    kalman = table[table["controller.feedforward"] == "kalman"]
+    assert (kalman["tracking_error_rms_px"] < 0.005 * kalman["tracking_lag_theory_px"]).all()
+    # The page's figure plots these rows on the theory's line.
+    figure = draw_tracking_lag(table)
+    points = {tuple(offset) for collection in figure.axes[0].collections
+              for offset in collection.get_offsets()}
+    assert points == set(zip(table["tracking_lag_theory_px"], table["tracking_error_rms_px"]))
+    line = figure.axes[0].lines[0]
+    np.testing.assert_allclose(line.get_xdata(), line.get_ydata())
+    assert imread(out / "tracking_lag.png").std() > 0.01
+    assert "tracking_lag.png" in (out / "report.html").read_text()

@@ -68,6 +68,12 @@ METRICS = {
     "tracking_error_mean_px": Key("px", "(2,) the mean of s - s* over the seen points after "
                                   "tracking_settling_time: the steady error's direction "
                                   "(target_motion)", IBVS),
+    "tracking_lag_theory_px": Key("px", "the proportional law's steady RMS lag that theory "
+                                  "predicts for target_motion.constant_velocity (a "
+                                  "translation; L_hat exact): each point's image velocity "
+                                  "at the goal over the gain, exact parallel to the image "
+                                  "plane, else first order in the lag over the depth; null "
+                                  "for other motions, laws and features", IBVS),
     "tracking_settling_time": Key("s", "target_motion.settling_time: the tracking error is "
                                   "measured after it", IBVS),
     "lost_at": Key("s", "when a moving target's features were lost (null: never; "
@@ -348,7 +354,8 @@ def field_label(column: str) -> str:
 # The metrics each row of a sweep's runs.csv holds, in its order (diagrams.sweep.engines).
 RUN_ROW = ("status", "converged", "iterations", "max_depth", "min_singular_value",
            "final_error_norm", "final_error_px", "final_position_error_m",
-           "final_rotation_error_deg", "sim_time_s", "wall_time_s")
+           "final_rotation_error_deg", "tracking_error_rms_px", "tracking_lag_theory_px",
+           "sim_time_s", "wall_time_s")
 
 
 def unit_of(name: str) -> str:

@@ -67,7 +67,7 @@ if (video) video.addEventListener("loadedmetadata", report);
 
 
 SWEEP_FILES = ("summary.json", "runs.csv", "sweep.yaml")
-SWEEP_FIGURES = ("convergence_rate", "basin", "max_depth", "iterations")
+SWEEP_FIGURES = ("convergence_rate", "basin", "max_depth", "iterations", "tracking_lag")
 SUMMARY_COLUMNS = ("group", "count", "convergence_rate", "iterations_median", "iterations_p95",
                    "max_depth_median", "max_depth_max", "statuses")
 MAX_LISTED_FAILURES = 200

@@ -43,6 +43,7 @@ from ibvs.depth_estimation import DEPTH_STATUSES
 from ibvs.ibvs_law import MIN_POINTS, STEP_STATUSES
 from ibvs.pose_laws import POSE_LAWS
 from ibvs.rigid_motion import camera_pose_error
+from ibvs.target_motion import steady_lag_px
 
 MEASUREMENT_PORTS = ("features", "depths", "visible")
 # Depth sources that measure no depth: the records keep their error.
@@ -234,6 +235,22 @@ class IbvsLoop(Loop):
     def extra_metrics(self, arrays: dict) -> dict:
         return {}
 
+    def lag_theory_px(self, arrays: dict) -> float | None:
+        """The proportional law's steady lag that theory predicts for a target translating at
+        a constant velocity; None for any other motion, or where the theory does not hold
+        (an adaptive gain, another law or feature family, a desired image given in pixels)."""
+        scenario = self.resolved.scenario
+        motion, controller = scenario.target_motion.constant_velocity, scenario.controller
+        if (motion is None or np.any(motion.angular) or self.resolved.desired_p_CP is None
+                or scenario.features != "points" or controller.law != "ibvs"
+                or controller.gain_at_zero > 0):
+            return None
+        R_WT = np.asarray(arrays["target_pose"][0][3:]).reshape(3, 3)
+        R_TC = scenario.camera_pose_desired.GetDeterministicValue().rotation().matrix()
+        velocity_C = (R_WT @ R_TC).T @ np.asarray(motion.linear, dtype=float)
+        return steady_lag_px(self.camera_model, self.resolved.desired_p_CP, velocity_C,
+                             controller.gain)
+
     def final_status(self, status: str, arrays: dict) -> str:
         """A moving target tracked to max_time: `tracked`."""
         return "tracked" if self.tracking and status == "max_time" else status
@@ -353,6 +370,7 @@ class IbvsLoop(Loop):
             metrics.update(tracking_metrics(arrays, scenario.target_motion.settling_time,
                                             run.end_time if run.status == "features_lost"
                                             else None))
+            metrics["tracking_lag_theory_px"] = self.lag_theory_px(arrays) if recorded else None
         if "depth_error" in arrays:
             metrics.update(depth_errors(arrays))
         if self.extractor is not None:

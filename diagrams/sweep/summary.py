@@ -17,11 +17,12 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from matplotlib.ticker import NullFormatter
 
 from diagrams.outputs.files import to_jsonable, write_atomically, write_json
 from diagrams.outputs.keys import field_label
 from diagrams.outputs.plots import agg_figure, log_axis
-from diagrams.outputs.report import write_report
+from diagrams.outputs.report import SWEEP_FIGURES, write_report
 from diagrams.sweep.spec import column_value
 
 
@@ -176,7 +177,7 @@ def write_outputs(out: Path, plan, table: pd.DataFrame, stats: dict) -> list[Pat
         figures, skipped = draw_sweep_figures(plan, table, groups, rates)
     summary["errors"] = error_summary(table)
     summary["figures_skipped"] = skipped
-    for name in SWEEP_FIGURE_NAMES:  # a figure this sweep does not draw is not an older one's
+    for name in SWEEP_FIGURES:  # a figure this sweep does not draw is not an older one's
         (out / f"{name}.png").unlink(missing_ok=True)
     paths = [write_json(out / "summary.json", summary)]
     for name, figure in figures.items():
@@ -192,9 +193,6 @@ def error_summary(table: pd.DataFrame) -> dict:
     messages = errored["error"].astype(str).value_counts() if len(errored) else {}
     return {"count": int(len(errored)),
             "messages": {str(message): int(count) for message, count in dict(messages).items()}}
-
-
-SWEEP_FIGURE_NAMES = ("convergence_rate", "iterations", "basin", "max_depth")
 
 
 def draw_sweep_figures(plan, table: pd.DataFrame, groups, rates: list[float]
@@ -255,7 +253,35 @@ def draw_sweep_figures(plan, table: pd.DataFrame, groups, rates: list[float]
         ax.set_title("the retreat: largest depth of a point during the run")
         legend(ax, len(groups))
         figures["max_depth"] = figure
+    if pd.to_numeric(table.get("tracking_lag_theory_px"), errors="coerce").notna().any():
+        figures["tracking_lag"] = draw_tracking_lag(table)
     return figures, skipped
+
+
+def draw_tracking_lag(table: pd.DataFrame):
+    """Each tracking run's measured error against the lag the theory predicts for the
+    proportional law, on the theory's line, one colour per feed-forward."""
+    theory = pd.to_numeric(table["tracking_lag_theory_px"], errors="coerce")
+    rows = table[theory.notna()]
+    kinds = (rows["controller.feedforward"].astype(str) if "controller.feedforward" in rows
+             else pd.Series("none", index=rows.index))
+    figure, ax = subplots(figsize=(6.5, 3.6))
+    for kind in sorted(set(kinds)):
+        chosen = rows[kinds == kind]
+        ax.scatter(chosen["tracking_lag_theory_px"], chosen["tracking_error_rms_px"], s=14,
+                   label=f"feedforward: {kind}")
+    line = np.geomspace(float(theory.min()), float(theory.max()), 50)
+    ax.plot(line, line, color="black", linewidth=0.8, label="theory: fx V / (gain Z)")
+    ax.set_xscale("log")
+    lags = sorted(set(np.round(theory.dropna(), 6)))
+    ax.set_xticks(lags, [f"{lag:.3g}" for lag in lags] if len(lags) <= 8 else None)
+    ax.xaxis.set_minor_formatter(NullFormatter())
+    log_axis(ax, pd.to_numeric(rows["tracking_error_rms_px"], errors="coerce"))
+    ax.set_xlabel("steady lag the theory predicts for the proportional law (px)")
+    ax.set_ylabel("tracking error, RMS (px)")
+    ax.set_title("the lag of a moving target: measured against the theory")
+    legend(ax, len(set(kinds)) + 1)
+    return figure
 
 
 MAX_BASIN_COLUMNS = 4
