@@ -179,14 +179,13 @@ def test_bad_motion_is_one_line_naming_the_field(capsys, text, message):
     assert err.startswith(f"ibvs-sim: error: {message}") and err.count("\n") == 1, err
 
 
-def test_a_moving_board_on_the_arm_is_eye_in_hand_in_a_simulated_station(capsys):
+def test_a_moving_board_on_the_arm_is_eye_in_hand(capsys):
     assert main(["eye-in-hand", "--config", "diagrams/scenarios/builtin/eye-to-hand.yaml",
                  "--scenario-text", "target_motion: {constant_velocity: {linear: [0.05, 0, 0]}}",
                  "--print-scenario"]) == 2
     assert capsys.readouterr().err == (
-        "ibvs-sim: error: target_motion: moves an arm's board eye-in-hand, in a simulated "
-        "station, without occlusion, for now (got camera_placement eye-to-hand, station.kind "
-        "simulated, occlusion.dot -1)\n")
+        "ibvs-sim: error: target_motion: moves an arm's board eye-in-hand, without "
+        "occlusion, for now (got camera_placement eye-to-hand, occlusion.dot -1)\n")
 
 
 # The Panda built-in over a conveyor: the board 0.45 m below the camera, carried 1 m sideways
@@ -224,15 +223,26 @@ def test_the_panda_tracks_a_conveyor_within_its_limits_and_frankas():
     assert smoothed["tracking_error_rms_px"] < 0.05 * plain["tracking_error_rms_px"]
 
 
-@pytest.mark.slow  # a rendered arm run
-def test_the_panda_tracks_the_conveyor_on_the_rendered_camera():
+@pytest.mark.slow  # two rendered arm runs
+def test_the_rendered_panda_tracks_the_conveyor_in_one_diagram_and_over_lcm():
     """The board, a geometry of its own in the station's scene, moves under the rendered
-    camera; with the Kalman feed-forward the lag is gone (measured over 20 s: 0.059 px, the
-    proportional law's 83.28)."""
-    metrics = panda_on_the_conveyor(**{"camera.kind": "rendered", "max_time": 8.0,
-                                       "controller.feedforward": "kalman"})
-    assert metrics["status"] == "tracked"
-    assert metrics["tracking_error_rms_px"] < 0.05 * 600 * 0.05 / (0.8 * 0.45)
+    camera. Over LCM (Panda messages at 500 Hz) the controller sees it only in the images that
+    come to it, and the Kalman feed-forward removes the lag as in one diagram (measured over
+    8 s: 0.063 px over LCM, 0.028 px in one diagram; over 20 s in one diagram 0.059 px; the
+    proportional law's lag 83.3 px)."""
+    rendered = {"camera.kind": "rendered", "max_time": 8.0, "controller.feedforward": "kalman"}
+    alone = panda_on_the_conveyor(**rendered)
+    over_lcm = panda_on_the_conveyor(**rendered, **{
+        "station.kind": "lcm", "station.lcm_url": "memq://", "station.protocol": "panda",
+        "station.status_period": 0.002})
+    assert alone["status"] == over_lcm["status"] == "tracked"
+    lag = 600 * 0.05 / (0.8 * 0.45)
+    assert alone["tracking_error_rms_px"] < 0.05 * lag
+    assert over_lcm["tracking_error_rms_px"] < 0.05 * lag
+    assert over_lcm["lost_at"] is None and over_lcm["station_lost"] is None
+    # The theory's lag needs the motion, which the controller is not given.
+    assert alone["tracking_lag_theory_px"] == pytest.approx(lag, rel=1e-9)
+    assert over_lcm["tracking_lag_theory_px"] is None
 
 
 @pytest.mark.slow

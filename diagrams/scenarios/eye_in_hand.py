@@ -149,12 +149,10 @@ class EyeInHandScenario(IbvsScenario):
         require_choice("joint_controller", self.joint_controller, EYE_IN_HAND_CONTROLLERS)
         require_choice("camera_placement", self.camera_placement, CAMERA_PLACEMENTS)
         eye_to_hand = self.camera_placement == "eye-to-hand"
-        if self.target_motion is not None and (eye_to_hand or self.station.kind != "simulated"
-                                               or self.occlusion.dot >= 0):
-            raise FieldError("target_motion", "moves an arm's board eye-in-hand, in a simulated "
-                             "station, without occlusion, for now (got camera_placement "
-                             f"{self.camera_placement}, station.kind {self.station.kind}, "
-                             f"occlusion.dot {self.occlusion.dot})")
+        if self.target_motion is not None and (eye_to_hand or self.occlusion.dot >= 0):
+            raise FieldError("target_motion", "moves an arm's board eye-in-hand, without "
+                             "occlusion, for now (got camera_placement "
+                             f"{self.camera_placement}, occlusion.dot {self.occlusion.dot})")
         if eye_to_hand and self.occlusion.dot >= 0:
             raise FieldError("occlusion.dot", "must be negative (none) with camera_placement "
                              f"eye-to-hand (the board moves with the arm; got "

@@ -208,10 +208,8 @@ class IbvsLoop(Loop):
         self.record_period = resolved.period
         self.lagged = resolved.period > 0
         self.lost_grace_time = scenario.lost_grace_time
-        # A run that tracks a moving target neither converges nor stalls: it runs its time.
         self.tracking = scenario.target_motion is not None
-        self.stall_rule = None if self.tracking else (scenario.stall_time,
-                                                      scenario.stall_tolerance)
+        self.stall_rule = stall_rule(scenario)
         self.depth_limit = scenario.divergence_depth_factor * float(np.max(self.law.Z_desired))
         # The ports the monitor reads (looked up once: a lookup by name costs more than a read).
         self._status_ports = [controller.GetOutputPort(name) for name in
@@ -252,8 +250,7 @@ class IbvsLoop(Loop):
                              controller.gain)
 
     def final_status(self, status: str, arrays: dict) -> str:
-        """A moving target tracked to max_time: `tracked`."""
-        return "tracked" if self.tracking and status == "max_time" else status
+        return run_end(self.resolved.scenario, status)
 
     def initialize(self, root_context) -> None:
         # The monitor's reads, per sample: the subsystems' contexts are found once per run.
@@ -367,9 +364,7 @@ class IbvsLoop(Loop):
         if recorded:
             metrics.update(self.extra_metrics(arrays))
         if self.tracking:
-            metrics.update(tracking_metrics(arrays, scenario.target_motion.settling_time,
-                                            run.end_time if run.status == "features_lost"
-                                            else None))
+            metrics.update(tracking_metrics(arrays, scenario.target_motion.settling_time, run))
             metrics["tracking_lag_theory_px"] = self.lag_theory_px(arrays) if recorded else None
         if "depth_error" in arrays:
             metrics.update(depth_errors(arrays))
@@ -380,10 +375,23 @@ class IbvsLoop(Loop):
         return metrics
 
 
-def tracking_metrics(arrays: dict, settling_time: float, lost_at: float | None) -> dict:
+def stall_rule(scenario) -> tuple[float, float] | None:
+    """The (stall_time, stall_tolerance) a run stalls by; None for a run that tracks a moving
+    target: it neither converges nor stalls, it runs its time."""
+    return None if scenario.target_motion is not None else (scenario.stall_time,
+                                                              scenario.stall_tolerance)
+
+
+def run_end(scenario, status: str) -> str:
+    """A run's final status: a moving target tracked to max_time is `tracked`."""
+    return "tracked" if scenario.target_motion is not None and status == "max_time" else status
+
+
+def tracking_metrics(arrays: dict, settling_time: float, run) -> dict:
     """How a run tracked a moving target after ``settling_time``: the RMS and the largest of
     each seen point's pixel error |s - s*|, and its mean (u, v): the steady error's
-    direction; ``lost_at``, when the features were lost (None: never)."""
+    direction; ``lost_at``, when the run lost its features (None: never)."""
+    lost_at = run.end_time if run.status == "features_lost" else None
     settled = np.asarray(arrays["t"]) >= settling_time
     error = arrays["features_px"][settled] - arrays["desired_features_px"].reshape(1, -1, 2)
     seen = arrays["visible"][settled]

@@ -28,7 +28,7 @@ from diagrams.scenarios.eye_in_hand import (add_arm_controller, arm_control_stat
                                             believed_model, build_eye_in_hand,
                                             initial_posture)
 from diagrams.scenarios.ibvs_loop import (MEASUREMENT_PORTS, NOT_ENOUGH_FEATURES, add_extractor,
-                                          measured_by)
+                                          measured_by, run_end, stall_rule, tracking_metrics)
 from diagrams.scenarios.station import build_station, selection
 from diagrams.scenarios.station_config import lcm_bus
 from diagrams.systems.lcm_arm import add_controller_arm_lcm
@@ -180,7 +180,8 @@ class LcmControllerLoop(Loop):
         self.record_period = resolved.period
         self.lagged = True  # the extractor holds each frame's results one sample
         self.lost_grace_time = scenario.lost_grace_time
-        self.stall_rule = (scenario.stall_time, scenario.stall_tolerance)
+        self.tracking = scenario.target_motion is not None  # the station's world moves it
+        self.stall_rule = stall_rule(scenario)
         self.step = scenario.plant_time_step
         self.limited_since = None
         self.lost_why = None
@@ -220,8 +221,12 @@ class LcmControllerLoop(Loop):
             own = "station_lost"
         return Observation(t - self.record_period, {},
                            diverged=not math.isfinite(twist.sum()),
-                           seen=status != NOT_ENOUGH_FEATURES, converged=converged > 0.5,
+                           seen=status != NOT_ENOUGH_FEATURES,
+                           converged=converged > 0.5 and not self.tracking,
                            error_norm=error_norm, status=own)
+
+    def final_status(self, status: str, arrays: dict) -> str:
+        return run_end(self.scenario, status)
 
     def stop(self, root_context, status: str) -> None:
         """The arm told to hold where it was last measured (a real driver would hold too,
@@ -282,7 +287,12 @@ class LcmControllerLoop(Loop):
         period = scenario.controller.period
         status_channel, command_channel, image_channel = station.channels
         sv = arrays["min_singular_value"]
+        # What a tracking run measured in its own images; the theory's lag needs the target's
+        # motion, which only the station knows.
+        tracking = ({**tracking_metrics(arrays, scenario.target_motion.settling_time, run),
+                     "tracking_lag_theory_px": None} if self.tracking else {})
         return {
+            **tracking,
             "iterations": (int(round(run.end_time / period))
                            if run.status == "converged" else None),
             "final_error_norm": final["error_norm"], "final_error_px": final["error_px_norm"],
