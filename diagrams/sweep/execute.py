@@ -12,6 +12,7 @@ its tasks on another). At the end ``runs.csv`` is rewritten in the sweep's order
 
 from __future__ import annotations
 
+import asyncio
 import ctypes
 import io
 import logging
@@ -20,16 +21,18 @@ import os
 import signal
 import threading
 import time
+from concurrent.futures import CancelledError
 from contextlib import contextmanager
 from pathlib import Path
 
+import dask
 import pandas as pd
 from distributed.diagnostics.plugin import WorkerPlugin
 
 from diagrams.outputs.console import LOGGER, progress_bar
 from diagrams.outputs.files import new_results_dir, write_atomically
 from diagrams.outputs.keys import RUN_ROW
-from diagrams.sweep.engines import batch_task, diagram_task
+from diagrams.sweep.engines import batch_task, diagram_task, error_row
 from diagrams.sweep.folder import (ID_COLUMN, RUNS_FILE, SWEEP_FILE, append_rows, claim,
                                    differences, read_rows, run_id)
 from diagrams.sweep.spec import SweepPlan, SweepSpec, load_yaml, plan_sweep
@@ -106,7 +109,7 @@ def run_in_folder(plan: SweepPlan, out: Path, resume: bool, connection, progress
                if identity not in done][:limit]
     resumed = len(done)
     start = time.perf_counter()
-    stats, interrupted = {}, False
+    stats, interrupted, lost = {}, False, None
     if pending:
         with connection() as dask_client:
             try:
@@ -115,6 +118,8 @@ def run_in_folder(plan: SweepPlan, out: Path, resume: bool, connection, progress
                                     interrupts)
             except KeyboardInterrupt:
                 interrupted = True
+            except ClusterLost as error:
+                lost = error
     _, done = read_rows(csv_path)
     rows = []
     for run, identity in zip(plan.runs, ids):
@@ -125,6 +130,10 @@ def run_in_folder(plan: SweepPlan, out: Path, resume: bool, connection, progress
                                      "resumed_runs": resumed, **stats})
     if interrupted:
         raise KeyboardInterrupt
+    if lost is not None:
+        raise ClusterLost(f"{lost}: {len(table)} of {len(plan.runs)} runs are written in "
+                          f"{csv_path}; --resume --out {out} with a --scheduler that has "
+                          "workers finishes the sweep")
     return table
 
 
@@ -181,6 +190,7 @@ def connect(client, scheduler: str | None, workers: int | None):
             owned.append(cluster)
             owned.insert(0, Client(cluster))
             owned[0].register_plugin(LocalWorker())
+        unlog_lost_connections()
         LOGGER.info("Dask: %d workers, dashboard %s",
                     len(owned[0].scheduler_info()["workers"]), owned[0].dashboard_link)
         yield owned[0]
@@ -269,20 +279,45 @@ class LocalWorker(WorkerPlugin):
             pass
 
 
+def unlog_lost_connections() -> None:
+    """The Dask client's complaints on losing its scheduler (the reconnection it tries, with
+    tracebacks, some from its event loop's thread after the client closed) left out of
+    the log's handlers from now on: a sweep says it in one line."""
+    for name in ("", "distributed", "distributed.client"):  # "": where they propagate
+        for handler in logging.getLogger(name).handlers:
+            if not_a_lost_connection not in handler.filters:
+                handler.addFilter(not_a_lost_connection)
+
+
+def not_a_lost_connection(record: logging.LogRecord) -> bool:
+    """False for a record of the client's lost connection to its scheduler."""
+    # distributed.utils.log_errors logs the exception itself as the message.
+    error = record.msg if isinstance(record.msg, BaseException) else (
+        record.exc_info[1] if record.exc_info else None)
+    return not (isinstance(error, (CancelledError, asyncio.CancelledError, OSError))
+                or record.getMessage().startswith(("Failed to reconnect", "Lost connection")))
+
+
 def not_a_heartbeat_failure(record: logging.LogRecord) -> bool:
     """False for distributed.worker's "Failed to communicate with scheduler during heartbeat"
     (an OSError reaching the scheduler), True for every other record."""
     return not record.getMessage().startswith("Failed to communicate with scheduler")
 
 
+class ClusterLost(RuntimeError):
+    """The scheduler, or every worker, is gone: the sweep stops with the rows it wrote."""
+
+
 def run_pending(client, plan: SweepPlan, pending, csv_path: Path, columns: list[str],
                 progress: bool, interrupts: Interrupts) -> dict:
     """Submits the pending runs, appends each finished task's rows to ``csv_path`` (checking
-    for Ctrl-C between them); returns the workers' peak memory."""
-    from dask.distributed import wait
+    for Ctrl-C between them); returns the workers' peak memory. A task that killed every
+    worker that ran it is a row ``error`` for each of its runs; a lost scheduler, or no
+    worker for WORKERLESS_GRACE_S, raises ClusterLost."""
+    from dask.distributed import KilledWorker, wait
 
     workers = max(1, len(client.scheduler_info()["workers"]))
-    futures, by_template = [], {}
+    runs_of, by_template = {}, {}
     for run, identity in pending:
         by_template.setdefault(run.template, []).append((run, identity))
     for index, runs in by_template.items():
@@ -291,21 +326,35 @@ def run_pending(client, plan: SweepPlan, pending, csv_path: Path, columns: list[
             size = max(1, min(BATCH_CHUNK, math.ceil(len(runs) / (4 * workers))))
             for first in range(0, len(runs), size):
                 chunk = [(run.run, run.values) for run, _ in runs[first:first + size]]
-                futures.append(client.submit(batch_task, template, chunk, pure=False))
+                runs_of[client.submit(batch_task, template, chunk, pure=False)] = [
+                    number for number, _ in chunk]
         else:
-            futures.extend(client.submit(diagram_task, template, run.run, run.values,
-                                         pure=False) for run, _ in runs)
+            runs_of.update({client.submit(diagram_task, template, run.run, run.values,
+                                          pure=False): [run.run] for run, _ in runs})
     identity_of = {run.run: (plan.columns(run), identity) for run, identity in pending}
+    workerless = Workerless(client)
     with progress_bar(len(pending), "run", plan.spec.name, enabled=progress) as bar:
-        waiting = set(futures)
+        waiting = set(runs_of)
         while waiting:
             try:
                 finished, waiting = wait(waiting, timeout=0.25, return_when="FIRST_COMPLETED")
             except TimeoutError:  # none finished meanwhile: the elapsed time still ticks
                 finished = ()
                 bar.refresh()
+            except CancelledError:
+                raise ClusterLost(f"lost the scheduler {client.scheduler.address}") from None
             for future in finished:
-                result = future.result()
+                try:
+                    result = future.result()
+                except KilledWorker:
+                    result = [{"run": number, **error_row(RuntimeError(
+                        "it killed every worker that ran it, "
+                        f"{dask.config.get('distributed.scheduler.allowed-failures') + 1} "
+                        "times (a crash or out of memory: the workers' logs say which)"))}
+                        for number in runs_of[future]]
+                except CancelledError:
+                    raise ClusterLost(f"lost the scheduler {client.scheduler.address}") \
+                        from None
                 rows = result if isinstance(result, list) else [result]
                 append_rows(csv_path, columns, [{
                     **identity_of[row["run"]][0],
@@ -314,7 +363,30 @@ def run_pending(client, plan: SweepPlan, pending, csv_path: Path, columns: list[
                     for row in rows])
                 bar.update(len(rows))
             interrupts.check()
+            workerless.check()
     return {"worker_peak_rss_mb": peak_memory_mb(client)}
+
+
+WORKERLESS_GRACE_S = 30.0  # a restarted worker is back within seconds; a job's may take longer
+
+
+class Workerless:
+    """Whether a cluster has had no worker for WORKERLESS_GRACE_S (its tasks would then wait
+    for ever); the client's view of the scheduler, refreshed every few seconds."""
+
+    def __init__(self, client):
+        self.client, self.since = client, None
+
+    def check(self) -> None:
+        """Raises ClusterLost when there has been no worker for the grace time."""
+        if self.client.scheduler_info().get("workers"):
+            self.since = None
+            return
+        now = time.monotonic()
+        self.since = self.since or now
+        if now - self.since >= WORKERLESS_GRACE_S:
+            raise ClusterLost(f"the scheduler {self.client.scheduler.address} has had no "
+                              f"worker for {WORKERLESS_GRACE_S:g} s")
 
 
 def peak_memory_mb(client) -> dict:

@@ -253,7 +253,8 @@ def draw_sweep_figures(plan, table: pd.DataFrame, groups, rates: list[float]
         ax.set_title("the retreat: largest depth of a point during the run")
         legend(ax, len(groups))
         figures["max_depth"] = figure
-    if pd.to_numeric(table.get("tracking_lag_theory_px"), errors="coerce").notna().any():
+    if "tracking_lag_theory_px" in table and \
+            pd.to_numeric(table["tracking_lag_theory_px"], errors="coerce").notna().any():
         figures["tracking_lag"] = draw_tracking_lag(table)
     return figures, skipped
 

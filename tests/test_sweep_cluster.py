@@ -1,0 +1,177 @@
+"""A sweep on a cluster of its own processes (a `dask scheduler` and `dask worker`s on
+127.0.0.1, started here, the workers in another folder with another HOME and cache): a lost
+scheduler stops the sweep in one line keeping its rows, and --resume on a new scheduler
+finishes it with the table of an uninterrupted run; a cluster whose every worker left is one
+line, not a hang; a run that kills every worker that runs it is a row `error`."""
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from diagrams.cli.main import main
+
+DASK = str(Path(sys.executable).parent / "dask")
+# Twelve free-camera runs of about a second each (sampled at 500 Hz for 20 s).
+SLOW_RUNS = """
+scenario: free-camera
+base: {camera: {kind: synthetic}, max_time: 20.0, controller: {period: 0.002, tolerance_px: 1.0e-9}}
+grid:
+  controller.gain: [0.2, 0.4, 0.6, 0.8, 1.0, 1.2, 1.4, 1.6, 1.8, 2.0, 2.2, 2.4]
+engine: ENGINE
+"""
+
+
+def free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+class Cluster:
+    """A scheduler on 127.0.0.1 and ``workers`` workers without a nanny, each a process of its
+    own in ``home`` (their working folder, HOME and XDG_CACHE_HOME), stopped on exit."""
+
+    def __init__(self, home: Path, workers: int = 1):
+        self.address = f"tcp://127.0.0.1:{free_port()}"
+        home.mkdir(parents=True, exist_ok=True)
+        env = {**os.environ, "HOME": str(home), "XDG_CACHE_HOME": str(home / "cache")}
+        quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL, "cwd": home,
+                 "env": env}
+        self.scheduler = subprocess.Popen(
+            [DASK, "scheduler", "--host", "127.0.0.1", "--port", self.address.rsplit(":")[-1],
+             "--dashboard-address", "127.0.0.1:0"], **quiet)
+        self.workers = [subprocess.Popen(
+            [DASK, "worker", self.address, "--nthreads", "1", "--no-nanny", "--host",
+             "127.0.0.1", "--dashboard-address", "127.0.0.1:0"], **quiet)
+            for _ in range(workers)]
+        from dask.distributed import Client
+        deadline = time.time() + 60
+        with Client(self.address, timeout="30s") as client:
+            while len(client.scheduler_info()["workers"]) < workers:
+                assert time.time() < deadline, "the workers did not join"
+                time.sleep(0.2)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        for process in [*self.workers, self.scheduler]:
+            process.kill()
+            process.wait()
+
+
+def rows_written(path: Path) -> int:
+    return max(0, len(path.read_text().splitlines()) - 1) if path.is_file() else 0
+
+
+def wait_for_rows(path: Path, count: int, timeout: float = 120) -> None:
+    deadline = time.time() + timeout
+    while rows_written(path) < count:
+        assert time.time() < deadline, f"fewer than {count} rows in {timeout} s"
+        time.sleep(0.1)
+
+
+@pytest.mark.slow  # two clusters of processes, 24 s of runs
+def test_a_lost_scheduler_keeps_its_rows_and_resume_on_a_new_one_finishes(tmp_path, capsys):
+    spec = tmp_path / "slow.yaml"
+    spec.write_text(SLOW_RUNS.replace("ENGINE", "diagram"))
+    out = tmp_path / "out"
+    with Cluster(tmp_path / "first") as cluster:
+        killer = threading.Thread(target=lambda: (wait_for_rows(out / "runs.csv", 2),
+                                                  cluster.scheduler.kill()))
+        killer.start()
+        status = main(["sweep", str(spec), "--scheduler", cluster.address, "--out", str(out),
+                       "--quiet"])
+        killer.join()
+    err = capsys.readouterr().err
+    assert status == 2
+    assert err.startswith(f"ibvs-sim: error: lost the scheduler {cluster.address}: ")
+    assert err.count("\n") == 1 and f"--resume --out {out}" in err, err
+    kept = pd.read_csv(out / "runs.csv")
+    assert 2 <= len(kept) < 12
+    with Cluster(tmp_path / "second", workers=2) as cluster:
+        assert main(["sweep", str(spec), "--scheduler", cluster.address, "--out", str(out),
+                     "--resume", "--quiet"]) == 0
+    table = pd.read_csv(out / "runs.csv")
+    # The same table as the batch engine's (checked against the diagram's elsewhere).
+    batch = tmp_path / "batch.yaml"
+    batch.write_text(SLOW_RUNS.replace("ENGINE", "batch"))
+    assert main(["sweep", str(batch), "--out", str(tmp_path / "whole"), "--workers", "1",
+                 "--quiet"]) == 0
+    whole = pd.read_csv(tmp_path / "whole" / "runs.csv")
+    assert list(table["run"]) == list(range(12))
+    assert list(table["status"]) == list(whole["status"])
+    pd.testing.assert_series_equal(table["final_error_px"], whole["final_error_px"],
+                                   rtol=1e-6)
+    for _, row in kept.iterrows():  # what was written before the loss is kept as it was
+        assert table.loc[row["run"], "final_error_px"] == pytest.approx(row["final_error_px"])
+
+
+@pytest.mark.slow  # a cluster of processes
+def test_a_cluster_whose_every_worker_left_is_one_line_not_a_hang(tmp_path, capsys,
+                                                                 monkeypatch):
+    from diagrams.sweep import execute
+    monkeypatch.setattr(execute, "WORKERLESS_GRACE_S", 3.0)
+    spec = tmp_path / "slow.yaml"
+    spec.write_text(SLOW_RUNS.replace("ENGINE", "diagram"))
+    out = tmp_path / "out"
+    with Cluster(tmp_path / "home", workers=2) as cluster:
+        killer = threading.Thread(target=lambda: (
+            wait_for_rows(out / "runs.csv", 1),
+            [worker.send_signal(signal.SIGKILL) for worker in cluster.workers]))
+        killer.start()
+        start = time.monotonic()
+        status = main(["sweep", str(spec), "--scheduler", cluster.address, "--out", str(out),
+                       "--quiet"])
+        killer.join()
+    err = capsys.readouterr().err
+    assert status == 2 and time.monotonic() - start < 90
+    assert err.startswith(f"ibvs-sim: error: the scheduler {cluster.address} has had no "
+                          "worker for 3 s: ") and err.count("\n") == 1, err
+    assert 1 <= len(pd.read_csv(out / "runs.csv")) < 12
+
+
+@pytest.mark.slow  # a cluster of its own
+def test_a_run_that_kills_every_worker_that_runs_it_is_a_row_error(tmp_path):
+    """Dask marks a task bad once it has killed allowed-failures + 1 workers (here 1: a
+    LocalCluster whose nanny restarts the worker killed while it runs); the sweep goes on
+    and the task's run is a row `error` that says why; every run has one row, those the
+    killed worker had finished too (Dask computes them again elsewhere)."""
+    import dask
+    from dask.distributed import Client, LocalCluster
+
+    from diagrams.sweep.execute import sweep
+    from diagrams.sweep.spec import load_sweep
+    spec_file = tmp_path / "slow.yaml"
+    spec_file.write_text(SLOW_RUNS.replace("ENGINE", "diagram"))
+    out = tmp_path / "out"
+    result = {}
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}), \
+            LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                         dashboard_address=None) as cluster, Client(cluster) as client:
+        running = threading.Thread(target=lambda: result.update(table=sweep(
+            load_sweep(spec_file), out, client=client, progress=False)))
+        running.start()
+        wait_for_rows(out / "runs.csv", 1)
+        time.sleep(0.3)  # into the next run
+        os.kill(next(iter(client.run(os.getpid).values())), signal.SIGKILL)
+        running.join(timeout=300)
+    table = result["table"]
+    assert list(table["run"]) == list(range(12))
+    # The run it was running, and the one Dask had queued on it (a worker takes a little
+    # more than its threads).
+    errors = table[table["status"] == "error"]
+    assert len(errors) in (1, 2)
+    assert set(errors["error"]) == {"RuntimeError: it killed every worker that ran it, 1 "
+                                    "times (a crash or out of memory: the workers' logs say "
+                                    "which)"}
+    assert set(table["status"]) - {"error"} <= {"max_time", "converged"}
+    assert table["final_error_px"][table["status"] != "error"].notna().all()
