@@ -2,7 +2,8 @@
 127.0.0.1, started here, the workers in another folder with another HOME and cache): a lost
 scheduler stops the sweep in one line keeping its rows, and --resume on a new scheduler
 finishes it with the table of an uninterrupted run; a cluster whose every worker left is one
-line, not a hang; a run that kills every worker that runs it is a row `error`."""
+line, not a hang; a run that kills every worker that runs it is a row `error`; a worker of
+another version is refused, naming it, unless --other-versions."""
 
 import os
 import signal
@@ -37,9 +38,10 @@ def free_port() -> int:
 
 class Cluster:
     """A scheduler on 127.0.0.1 and ``workers`` workers without a nanny, each a process of its
-    own in ``home`` (their working folder, HOME and XDG_CACHE_HOME), stopped on exit."""
+    own in ``home`` (their working folder, HOME and XDG_CACHE_HOME; ``preload``: a file each
+    worker runs as it starts), stopped on exit."""
 
-    def __init__(self, home: Path, workers: int = 1):
+    def __init__(self, home: Path, workers: int = 1, preload: str | None = None):
         self.address = f"tcp://127.0.0.1:{free_port()}"
         home.mkdir(parents=True, exist_ok=True)
         env = {**os.environ, "HOME": str(home), "XDG_CACHE_HOME": str(home / "cache")}
@@ -50,7 +52,8 @@ class Cluster:
              "--dashboard-address", "127.0.0.1:0"], **quiet)
         self.workers = [subprocess.Popen(
             [DASK, "worker", self.address, "--nthreads", "1", "--no-nanny", "--host",
-             "127.0.0.1", "--dashboard-address", "127.0.0.1:0"], **quiet)
+             "127.0.0.1", "--dashboard-address", "127.0.0.1:0",
+             *(["--preload", preload] if preload else [])], **quiet)
             for _ in range(workers)]
         from dask.distributed import Client
         deadline = time.time() + 60
@@ -175,3 +178,34 @@ def test_a_run_that_kills_every_worker_that_runs_it_is_a_row_error(tmp_path):
                                     "which)"}
     assert set(table["status"]) - {"error"} <= {"max_time", "converged"}
     assert table["final_error_px"][table["status"] != "error"].notna().all()
+
+
+# A worker that says it runs another version of the project (its metadata read through
+# importlib.metadata, as an older install's would be).
+OTHER_VERSION = """
+import importlib.metadata
+importlib.metadata.version = lambda name: (
+    "0.0.9" if name == "ibvs-drake" else importlib.metadata.distribution(name).version)
+"""
+
+
+@pytest.mark.slow  # a cluster of processes
+def test_a_worker_of_another_version_is_refused_by_name_unless_asked(tmp_path, capsys):
+    import importlib.metadata
+    preload = tmp_path / "other_version.py"
+    preload.write_text(OTHER_VERSION)
+    spec = tmp_path / "slow.yaml"
+    spec.write_text(SLOW_RUNS.replace("ENGINE", "batch").replace("20.0", "1.0"))
+    ours = importlib.metadata.version("ibvs-drake")
+    with Cluster(tmp_path / "home", preload=str(preload)) as cluster:
+        assert main(["sweep", str(spec), "--scheduler", cluster.address,
+                     "--out", str(tmp_path / "refused"), "--quiet"]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("ibvs-sim: error: --scheduler: the worker tcp://127.0.0.1:")
+        assert f"runs ibvs-drake 0.0.9 (here {ours}): its runs' numbers may differ; " \
+            "--other-versions to go on" in err and err.count("\n") == 1, err
+        assert not (tmp_path / "refused" / "runs.csv").exists()
+        assert main(["sweep", str(spec), "--scheduler", cluster.address, "--other-versions",
+                     "--out", str(tmp_path / "went_on")]) == 0
+        assert "ibvs-drake 0.0.9" in capsys.readouterr().err
+    assert len(pd.read_csv(tmp_path / "went_on" / "runs.csv")) == 12

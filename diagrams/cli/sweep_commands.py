@@ -1,5 +1,5 @@
-"""`ibvs-sim sweep SWEEP [--out DIR] [--workers N] [--scheduler ADDRESS] [--limit N]
-[--resume | --overwrite]`:
+"""`ibvs-sim sweep SWEEP [--out DIR] [--workers N] [--scheduler ADDRESS [--other-versions]]
+[--limit N] [--resume | --overwrite]`:
 many runs of a scenario on Dask (diagrams.sweep). SWEEP is a sweep file or a built-in sweep's
 name; a bad sweep file is bad input (exit status 2). The exit status is 0 when every run ran
 (whatever its own status), 1 when one raised (status `error`: the page lists them), 130 when
@@ -35,6 +35,10 @@ def add_commands(subparsers) -> None:
     add_run_options(command)
     command.add_argument("--scheduler", metavar="ADDRESS",
                          help="an existing Dask scheduler (tcp://host:8786) instead")
+    command.add_argument("--other-versions", action="store_true",
+                         help="go on when the scheduler's workers run other versions of the "
+                              "project, drake, numpy, numba, OpenCV or scipy (refused "
+                              "otherwise)")
     command.set_defaults(run=sweep_command)
 
 
@@ -64,7 +68,8 @@ def sweep_command(args) -> int:
     out = args.out if args.out is not None else default_out_dir(spec)
     try:
         table = sweep(spec, out, args.workers, args.scheduler, args.resume,
-                      progress=not args.quiet, overwrite=args.overwrite, limit=args.limit)
+                      progress=not args.quiet, overwrite=args.overwrite, limit=args.limit,
+                      other_versions=args.other_versions)
     except KeyboardInterrupt:
         LOGGER.warning("ibvs-sim: interrupted; the runs finished are in %s (--resume --out %s "
                        "goes on)", out, out)

@@ -70,23 +70,25 @@ def check_workers(workers: int | None) -> None:
 
 def sweep(spec: SweepSpec, out_dir: str | Path | None = None, workers: int | None = None,
           scheduler: str | None = None, resume: bool = False, client=None,
-          progress: bool = True, overwrite: bool = False,
-          limit: int | None = None) -> pd.DataFrame:
+          progress: bool = True, overwrite: bool = False, limit: int | None = None,
+          other_versions: bool = False) -> pd.DataFrame:
     """Runs the sweep ``spec`` and returns its table (one row per run, in the sweep's order).
     Writes ``runs.csv``, ``summary.json``, ``sweep.yaml``, figures and ``report.html`` in
     ``out_dir`` (default ``results/sweep-<name>-<time>``), which must be new or empty, or a
     sweep's folder to ``resume`` (the runs it has are skipped) or to ``overwrite``.
     ``client``: a ``dask.distributed.Client`` to use as it is; else ``scheduler`` (an address)
     or a new LocalCluster of ``workers`` processes. ``limit``: run at most that many of the runs
-    the folder does not hold yet, in the sweep's order (a trial, or a sweep in parts)."""
+    the folder does not hold yet, in the sweep's order (a trial, or a sweep in parts). The
+    workers of a ``scheduler`` must run this one's versions of VERSIONED (else a FieldError
+    naming them) unless ``other_versions``."""
     check_workers(workers)
     with Interrupts() as interrupts:
         plan = plan_sweep(spec, progress)
         interrupts.check()
         out = Path(out_dir) if out_dir is not None else default_out_dir(spec)
         with claim(out, spec.input_files(), resume, overwrite):
-            return run_in_folder(plan, out, resume, lambda: connect(client, scheduler, workers),
-                                 progress, interrupts, limit)
+            return run_in_folder(plan, out, resume, lambda: connect(
+                client, scheduler, workers, other_versions), progress, interrupts, limit)
 
 
 def run_in_folder(plan: SweepPlan, out: Path, resume: bool, connection, progress: bool,
@@ -168,9 +170,10 @@ def table_of(text: str) -> pd.DataFrame:
 
 
 @contextmanager
-def connect(client, scheduler: str | None, workers: int | None):
-    """The client to use: ``client`` as it is, or a new one (to ``scheduler``, or to a new
-    LocalCluster of ``workers`` single-threaded, quiet workers) closed on exit."""
+def connect(client, scheduler: str | None, workers: int | None, other_versions: bool = False):
+    """The client to use: ``client`` as it is, or a new one (to ``scheduler``, its workers'
+    versions checked unless ``other_versions``, or to a new LocalCluster of ``workers``
+    single-threaded, quiet workers) closed on exit."""
     if client is not None:
         yield client
         return
@@ -182,6 +185,7 @@ def connect(client, scheduler: str | None, workers: int | None):
                 owned.append(Client(scheduler, timeout="10s"))
             except (OSError, TimeoutError) as error:
                 raise FieldError("--scheduler", f"cannot reach {scheduler} ({error})") from None
+            check_versions(owned[0], other_versions)
         else:
             with sigint_ignored():
                 cluster = LocalCluster(n_workers=workers or default_workers(),
@@ -198,6 +202,44 @@ def connect(client, scheduler: str | None, workers: int | None):
         with quiet_shutdown():
             for thing in owned:
                 thing.close()
+
+
+# What makes a worker's numbers differ from this machine's: the project and the libraries its
+# runs compute with.
+VERSIONED = ("ibvs-drake", "drake", "numpy", "numba", "opencv-python-headless", "scipy")
+
+
+def package_versions() -> dict[str, str]:
+    """The installed version of each VERSIONED package ("none" when it is not installed)."""
+    import importlib.metadata
+    versions = {}
+    for name in VERSIONED:
+        try:
+            versions[name] = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            versions[name] = "none"
+    return versions
+
+
+def check_versions(client, other_versions: bool) -> None:
+    """Raises a FieldError naming the first worker of ``client`` whose VERSIONED packages
+    differ from this process's, and how; with ``other_versions``, logs it instead."""
+    ours = package_versions()
+    try:
+        theirs = client.run(package_versions)
+    except Exception as error:  # noqa: BLE001 -- a worker without the project, say
+        raise FieldError("--scheduler", f"its workers cannot run the project's code "
+                         f"({type(error).__name__}: {error})") from None
+    for worker, versions in sorted(theirs.items()):
+        differing = [f"{name} {versions.get(name)} (here {version})"
+                     for name, version in ours.items() if versions.get(name) != version]
+        if not differing:
+            continue
+        message = (f"the worker {worker} runs {', '.join(differing)}: its runs' numbers "
+                   "may differ")
+        if not other_versions:
+            raise FieldError("--scheduler", f"{message}; --other-versions to go on")
+        LOGGER.warning("ibvs-sim: %s (going on: --other-versions)", message)
 
 
 @contextmanager
