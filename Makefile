@@ -21,8 +21,9 @@ $(BIN)/.installed: pyproject.toml constraints.txt
 run: $(BIN)/.installed
 	$(BIN)/ibvs-sim $(ARGS)
 
-# The suite on every core (pytest-xdist); `make test PARALLEL=` runs it in one process.
-PARALLEL ?= -n auto
+# The suite on every core (pytest-xdist; a core that is done takes tests from the other's queue,
+# so the long tests at the end do not leave it idle); `make test PARALLEL=` runs it in one process.
+PARALLEL ?= -n auto --dist worksteal
 
 test: $(BIN)/.installed  # ends with the 30 slowest tests: where the suite's time goes
 	$(BIN)/python -m pytest $(PARALLEL) --durations=30 $(PYTEST_ARGS)

@@ -20,10 +20,10 @@ import pytest
 from diagrams.cli.main import main
 
 DASK = str(Path(sys.executable).parent / "dask")
-# Twelve free-camera runs of about a second each (sampled at 500 Hz for 20 s).
+# Twelve free-camera runs of about half a second each (sampled at 500 Hz for 10 s).
 SLOW_RUNS = """
 scenario: free-camera
-base: {camera: {kind: synthetic}, max_time: 20.0, controller: {period: 0.002, tolerance_px: 1.0e-9}}
+base: {camera: {kind: synthetic}, max_time: 10.0, controller: {period: 0.002, tolerance_px: 1.0e-9}}
 grid:
   controller.gain: [0.2, 0.4, 0.6, 0.8, 1.0, 1.2, 1.4, 1.6, 1.8, 2.0, 2.2, 2.4]
 engine: ENGINE
@@ -82,7 +82,7 @@ def wait_for_rows(path: Path, count: int, timeout: float = 120) -> None:
         time.sleep(0.1)
 
 
-@pytest.mark.slow  # two clusters of processes, 24 s of runs
+@pytest.mark.slow  # two clusters of processes, 12 s of runs
 def test_a_lost_scheduler_keeps_its_rows_and_resume_on_a_new_one_finishes(tmp_path, capsys):
     spec = tmp_path / "slow.yaml"
     spec.write_text(SLOW_RUNS.replace("ENGINE", "diagram"))
@@ -195,7 +195,7 @@ def test_a_worker_of_another_version_is_refused_by_name_unless_asked(tmp_path, c
     preload = tmp_path / "other_version.py"
     preload.write_text(OTHER_VERSION)
     spec = tmp_path / "slow.yaml"
-    spec.write_text(SLOW_RUNS.replace("ENGINE", "batch").replace("20.0", "1.0"))
+    spec.write_text(SLOW_RUNS.replace("ENGINE", "batch").replace("10.0", "1.0"))
     ours = importlib.metadata.version("ibvs-drake")
     with Cluster(tmp_path / "home", preload=str(preload)) as cluster:
         assert main(["sweep", str(spec), "--scheduler", cluster.address,

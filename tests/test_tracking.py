@@ -230,7 +230,8 @@ def test_the_rendered_panda_tracks_the_conveyor_in_one_diagram_and_over_lcm():
     come to it, and the Kalman feed-forward removes the lag as in one diagram (measured over
     8 s: 0.063 px over LCM, 0.028 px in one diagram; over 20 s in one diagram 0.059 px; the
     proportional law's lag 83.3 px)."""
-    rendered = {"camera.kind": "rendered", "max_time": 8.0, "controller.feedforward": "kalman"}
+    rendered = {"camera.kind": "rendered", "max_time": 5.0, "target_motion.settling_time": 3.0,
+                "controller.feedforward": "kalman"}
     alone = panda_on_the_conveyor(**rendered)
     over_lcm = panda_on_the_conveyor(**rendered, **{
         "station.kind": "lcm", "station.lcm_url": "memq://", "station.protocol": "panda",

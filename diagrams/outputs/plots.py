@@ -24,6 +24,7 @@ the book does; a bounded camera is drawn in pixels with the image border, v poin
 
 from __future__ import annotations
 
+import gc
 import json
 import math
 import os
@@ -237,10 +238,17 @@ def forked(target, *args):
         return None
     process = multiprocessing.get_context("fork").Process(target=target, args=args,
                                                           daemon=True)
+    # The child runs without the garbage collector: collecting its parent's objects
+    # (pydrake's among them) crashed it once. It lives for a second.
+    collecting = gc.isenabled()
+    gc.disable()
     try:
         process.start()
     except OSError:  # no memory or process left for it
         return None
+    finally:
+        if collecting:
+            gc.enable()
     return process
 
 

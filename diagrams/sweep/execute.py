@@ -6,8 +6,11 @@ numbers, never pydrake objects. The batch engine's runs go in chunks, a diagram'
 task. The folder is claimed first (``diagrams.sweep.folder``); each finished task's rows are
 appended to ``runs.csv`` whole, so an interrupted sweep keeps them and ``resume`` skips exactly
 the runs it has (by ``run_id``, what each runs); a worker that dies loses no run (Dask reruns
-its tasks on another). At the end ``runs.csv`` is rewritten in the sweep's order with
-``summary.json``, ``sweep.yaml``, the figures and the page.
+its tasks on another), a run that kills every worker that runs it is a row ``error``, and a
+lost scheduler, or a cluster left without workers, stops the sweep with the rows it wrote
+(`ClusterLost`). An existing cluster's workers must run this machine's versions. At the end
+``runs.csv`` is rewritten in the sweep's order with ``summary.json``, ``sweep.yaml``, the
+figures and the page.
 """
 
 from __future__ import annotations
