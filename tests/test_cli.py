@@ -212,6 +212,26 @@ def test_plot_names_a_damaged_member_of_the_series(tmp_path, capsys):
     assert "trajectory.npz: member features is not an array" in err and err.count("\n") == 1
 
 
+def test_a_ctrl_c_that_a_library_swallows_still_ends_the_command_130(tmp_path, capsys,
+                                                                    monkeypatch):
+    # As numba's optional import of scipy does with a Ctrl-C that lands in it (CI, once):
+    # the KeyboardInterrupt caught and dropped, the command goes on to its end.
+    from diagrams.scenarios.free_camera import FreeCameraScenario
+    resolve = FreeCameraScenario.resolve
+
+    def swallowing(self):
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(1.0)
+        except KeyboardInterrupt:
+            pass
+        return resolve(self)
+    monkeypatch.setattr(FreeCameraScenario, "resolve", swallowing)
+    assert main(["free-camera", "--camera", "synthetic", "--max-time", "0.2", "--no-report",
+                 "--out", str(tmp_path / "out"), "-q"]) == 130
+    assert capsys.readouterr().err == "ibvs-sim: interrupted\n"
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("delay", [0.2, 0.5, 0.8, 1.1, 1.5])
 def test_a_ctrl_c_while_the_command_starts_is_one_line(delay, tmp_path):

@@ -13,6 +13,7 @@ import os
 import re
 import signal
 import sys
+import threading
 import time
 
 # Every command: the module that adds it (its ``add_commands(subparsers)`` adds all of that
@@ -184,6 +185,7 @@ def main(argv: list[str] | None = None) -> int:
     # starts lands here, in the try, and not in an import before it (a traceback).
     argv = list(sys.argv[1:] if argv is None else argv)
     sys.unraisablehook = interrupts_kept(sys.unraisablehook)
+    pressed, previous_handler = ctrl_c_remembered()
     try:
         from diagrams.outputs.console import configure_logging
         if not argv or argv[0].startswith("-") and argv[0] not in ("-h", "--help", "--version"):
@@ -192,6 +194,9 @@ def main(argv: list[str] | None = None) -> int:
         configure_logging(args.verbose, args.quiet)
         status = int(args.run(args))
         sys.stdout.flush()  # a stdout that cannot be written fails here, not at exit
+        if pressed and status in (0, 1):  # a library swallowed it (numba's optional import
+            print("ibvs-sim: interrupted", file=sys.stderr)  # of scipy, say): said late
+            return 130
         return status
     except ArgumentError as error:
         print(f"ibvs-sim: error: {error}", file=sys.stderr)
@@ -211,6 +216,22 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print("ibvs-sim: interrupted", file=sys.stderr)
         return 130
+    finally:
+        if previous_handler is not None:
+            signal.signal(signal.SIGINT, previous_handler)
+
+
+def ctrl_c_remembered() -> tuple[list, object]:
+    """(a list that each Ctrl-C from now on appends to as it raises KeyboardInterrupt, the
+    SIGINT handler it replaced); in a thread other than the main one, ([], None)."""
+    pressed = []
+    if threading.current_thread() is not threading.main_thread():
+        return pressed, None
+
+    def remember(signum, frame):
+        pressed.append(signum)
+        signal.default_int_handler(signum, frame)
+    return pressed, signal.signal(signal.SIGINT, remember)
 
 
 def interrupts_kept(hook):

@@ -335,12 +335,15 @@ def unlog_lost_connections() -> None:
 
 
 def not_a_lost_connection(record: logging.LogRecord) -> bool:
-    """False for a record of the client's lost connection to its scheduler."""
+    """False for a record of the Dask client's lost connection to its scheduler: its
+    reconnection's failure, and the cancelled tasks it logs as it closes."""
+    if record.name != "distributed.client":
+        return True
     # distributed.utils.log_errors logs the exception itself as the message.
     error = record.msg if isinstance(record.msg, BaseException) else (
         record.exc_info[1] if record.exc_info else None)
-    return not (isinstance(error, (CancelledError, asyncio.CancelledError, OSError))
-                or record.getMessage().startswith(("Failed to reconnect", "Lost connection")))
+    return not (isinstance(error, (CancelledError, asyncio.CancelledError))
+                or record.getMessage().startswith("Failed to reconnect"))
 
 
 def not_a_heartbeat_failure(record: logging.LogRecord) -> bool:
