@@ -15,6 +15,7 @@ import signal
 import sys
 import threading
 import time
+from contextlib import contextmanager
 
 # Every command: the module that adds it (its ``add_commands(subparsers)`` adds all of that
 # module's commands) and its one line in ``ibvs-sim --help``. The top-level help, --version and
@@ -185,17 +186,19 @@ def main(argv: list[str] | None = None) -> int:
     # starts lands here, in the try, and not in an import before it (a traceback).
     argv = list(sys.argv[1:] if argv is None else argv)
     sys.unraisablehook = interrupts_kept(sys.unraisablehook)
-    pressed, previous_handler = ctrl_c_remembered()
+    ctrl_c = CtrlC()
     try:
-        from diagrams.outputs.console import configure_logging
-        if not argv or argv[0].startswith("-") and argv[0] not in ("-h", "--help", "--version"):
-            argv.insert(0, DEFAULT_COMMAND)
-        args = build_parser(argv[0]).parse_args(argv)
+        with ctrl_c.held():  # the imports of compiled modules (pydrake's, numpy's)
+            from diagrams.outputs.console import configure_logging
+            if not argv or argv[0].startswith("-") and argv[0] not in ("-h", "--help",
+                                                                       "--version"):
+                argv.insert(0, DEFAULT_COMMAND)
+            args = build_parser(argv[0]).parse_args(argv)
         configure_logging(args.verbose, args.quiet)
         status = int(args.run(args))
         sys.stdout.flush()  # a stdout that cannot be written fails here, not at exit
-        if pressed and status in (0, 1):  # a library swallowed it (numba's optional import
-            print("ibvs-sim: interrupted", file=sys.stderr)  # of scipy, say): said late
+        if ctrl_c.pressed and status in (0, 1):  # a library swallowed it: said late
+            print("ibvs-sim: interrupted", file=sys.stderr)
             return 130
         return status
     except ArgumentError as error:
@@ -212,26 +215,44 @@ def main(argv: list[str] | None = None) -> int:
     except (KeyboardInterrupt, ImportError) as error:
         # Outside a run (a run ends `interrupted` and writes its files); a Ctrl-C while a
         # compiled module (pydrake) initializes reaches here as an ImportError it caused.
-        if not interrupted(error):
+        if not (interrupted(error) or ctrl_c.pressed):
             raise
         print("ibvs-sim: interrupted", file=sys.stderr)
         return 130
     finally:
-        if previous_handler is not None:
-            signal.signal(signal.SIGINT, previous_handler)
+        ctrl_c.restore()
 
 
-def ctrl_c_remembered() -> tuple[list, object]:
-    """(a list that each Ctrl-C from now on appends to as it raises KeyboardInterrupt, the
-    SIGINT handler it replaced); in a thread other than the main one, ([], None)."""
-    pressed = []
-    if threading.current_thread() is not threading.main_thread():
-        return pressed, None
+class CtrlC:
+    """Each Ctrl-C from its making on (in the main thread), counted in ``pressed`` and raised
+    as KeyboardInterrupt at once, or, while `held`, as the hold ends: a Ctrl-C inside the
+    import of a compiled module leaves it half made, with tracebacks of its own printed."""
 
-    def remember(signum, frame):
-        pressed.append(signum)
-        signal.default_int_handler(signum, frame)
-    return pressed, signal.signal(signal.SIGINT, remember)
+    def __init__(self):
+        self.pressed, self.holding, self.previous = 0, False, None
+        if threading.current_thread() is threading.main_thread():
+            self.previous = signal.signal(signal.SIGINT, self._on_sigint)
+
+    def _on_sigint(self, signum, frame) -> None:
+        self.pressed += 1
+        if not self.holding:
+            signal.default_int_handler(signum, frame)
+
+    @contextmanager
+    def held(self):
+        """Ctrl-C held for the block, raised at its end if pressed meanwhile."""
+        self.holding = True
+        try:
+            yield
+        finally:
+            self.holding = False
+        if self.pressed:
+            raise KeyboardInterrupt
+
+    def restore(self) -> None:
+        """The SIGINT handler as it was before."""
+        if self.previous is not None:
+            signal.signal(signal.SIGINT, self.previous)
 
 
 def interrupts_kept(hook):
