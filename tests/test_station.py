@@ -233,7 +233,10 @@ def test_the_station_and_the_controller_in_two_processes_over_udpm(tmp_path):
     metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
     assert metrics["status"] == "converged" and metrics["final_error_px"] < 0.6
     assert metrics["station"]["lcm_url"] == UDPM and not metrics["station"]["in_process"]
-    assert metrics["status_messages"] > 100 and metrics["image_messages"] > 100
+    # A station on a loaded machine falls behind the wall clock and sends fewer frames than
+    # 25 a second (93 in a 9 s run beside eight busy processes here): the bound is that they
+    # flowed all along, not their rate.
+    assert metrics["status_messages"] > 100 and metrics["image_messages"] > 40
     station = json.loads((tmp_path / "station.json").read_text())
     assert station["commands_accepted"] > 100 and station["driver_aborted"] is None
 
@@ -279,6 +282,41 @@ def test_late_dropped_and_duplicated_messages_are_counted():
     bus.Publish("IIWA_STATUS", b"not a status")
     bus.HandleSubscriptions(0)
     assert watch.metrics(end=0.12, image_period=0.04)["malformed_messages"] == 1
+
+
+def test_the_controller_waits_out_the_iiwa_guard_on_the_arms_clock():
+    """A station whose clock runs at a fifth of the controller's (a loaded machine; CI saw
+    the driver abort on a command 0.051 s after its first status, by its clock, after the
+    controller had waited 0.3 s by its own): the controller waits until the status stamps
+    have passed the driver's guard."""
+    from drake import lcmt_iiwa_status
+    from pydrake.lcm import DrakeLcm
+
+    from diagrams.scenarios.lcm_controller import (IIWA_START_WAIT_S, LinkWatch,
+                                                   wait_out_start_guard)
+    from diagrams.scenarios.station_config import StationConfig
+    from diagrams.systems.simulated_driver import IIWA_START_GUARD_S
+
+    bus = DrakeLcm("memq://")
+    station = StationConfig(kind="lcm", lcm_url="memq://")
+    watch = LinkWatch(bus, station)
+
+    class SlowStation:
+        tick, waited, utime = 0.01, 0.0, 0
+
+        def wait(self, seconds):
+            self.waited += seconds
+            self.utime += int(seconds * 1e6 / 5)
+            status = lcmt_iiwa_status()
+            status.utime = self.utime
+            bus.Publish("IIWA_STATUS", status.encode())
+            bus.HandleSubscriptions(0)
+
+    pump = SlowStation()
+    pump.wait(0.0)
+    wait_out_start_guard(watch, pump, station)
+    assert watch.last_status.utime * 1e-6 >= IIWA_START_WAIT_S > IIWA_START_GUARD_S
+    assert pump.waited == pytest.approx(5 * IIWA_START_WAIT_S, abs=0.02)
 
 
 def test_a_run_over_lcm_logged_and_replayed_into_a_run_folder(tmp_path):

@@ -165,6 +165,18 @@ def wait_for_messages(watch: LinkWatch, pump: Pump, station) -> np.ndarray:
     return measured_positions(watch.protocol, watch.last_status)
 
 
+def wait_out_start_guard(watch: LinkWatch, pump: Pump, station) -> None:
+    """Waits until the arm's own status stamps are ``IIWA_START_WAIT_S`` past the first one
+    heard: the iiwa driver's guard runs on its clock, which falls behind this one when the
+    station is slow (a loaded machine), so a wait on this clock alone can still be early. At
+    most ``start_timeout_s``; then it goes on (a driver that aborts says why)."""
+    first, waited = watch.last_status.utime, 0.0
+    while (watch.last_status.utime - first) * 1e-6 < IIWA_START_WAIT_S \
+            and waited < station.start_timeout_s:
+        pump.wait(pump.tick)
+        waited += pump.tick
+
+
 class LcmControllerLoop(Loop):
     """The controller over LCM as a run; in process, it steps the station beside itself."""
 
@@ -360,7 +372,7 @@ def build_lcm_controller(scenario, hooks=(), bus=None) -> LcmControllerLoop:
     pump = Pump(bus, build_station(scenario, bus) if station.in_process else None)
     q_arm = wait_for_messages(watch, pump, station)
     if station.protocol == "iiwa":  # the station may have just started: its guard
-        pump.wait(IIWA_START_WAIT_S)
+        wait_out_start_guard(watch, pump, station)
     model = believed_model(resolved)
     arm_q = arm_positions(model.plant, model.arm)
     if arm_q.sum() != len(q_arm):
