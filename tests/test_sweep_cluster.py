@@ -39,9 +39,10 @@ def free_port() -> int:
 class Cluster:
     """A scheduler on 127.0.0.1 and ``workers`` workers without a nanny, each a process of its
     own in ``home`` (their working folder, HOME and XDG_CACHE_HOME; ``preload``: a file each
-    worker runs as it starts), stopped on exit."""
+    worker runs as it starts; ``hidden``: a folder they cannot see), stopped on exit."""
 
-    def __init__(self, home: Path, workers: int = 1, preload: str | None = None):
+    def __init__(self, home: Path, workers: int = 1, preload: str | None = None,
+                 hidden: Path | None = None):
         self.address = f"tcp://127.0.0.1:{free_port()}"
         home.mkdir(parents=True, exist_ok=True)
         env = {**os.environ, "HOME": str(home), "XDG_CACHE_HOME": str(home / "cache")}
@@ -50,9 +51,12 @@ class Cluster:
         self.scheduler = subprocess.Popen(
             [DASK, "scheduler", "--host", "127.0.0.1", "--port", self.address.rsplit(":")[-1],
              "--dashboard-address", "127.0.0.1:0"], **quiet)
+        # hidden: the workers run in a mount namespace where an empty folder covers it.
+        unseeing = ["unshare", "-m", "sh", "-c", 'mount -t tmpfs tmpfs "$0" && exec "$@"',
+                    str(hidden)] if hidden else []
         self.workers = [subprocess.Popen(
-            [DASK, "worker", self.address, "--nthreads", "1", "--no-nanny", "--host",
-             "127.0.0.1", "--dashboard-address", "127.0.0.1:0",
+            [*unseeing, DASK, "worker", self.address, "--nthreads", "1", "--no-nanny",
+             "--host", "127.0.0.1", "--dashboard-address", "127.0.0.1:0",
              *(["--preload", preload] if preload else [])], **quiet)
             for _ in range(workers)]
         from dask.distributed import Client
@@ -209,3 +213,53 @@ def test_a_worker_of_another_version_is_refused_by_name_unless_asked(tmp_path, c
                      "--out", str(tmp_path / "went_on")]) == 0
         assert "ibvs-drake 0.0.9" in capsys.readouterr().err
     assert len(pd.read_csv(tmp_path / "went_on" / "runs.csv")) == 12
+
+
+GANTRY_SWEEP = """
+scenario: eye-in-hand
+base:
+  robot: {model: gantry/gantry.urdf, packages: {gantry: gantry}, flange_frame: tool,
+          q0: Q0, base_pose: BASE_POSE}
+  camera: {kind: synthetic}
+grid:
+  controller.gain: [0.5, 1.0]
+"""
+
+
+def mount_namespace_unavailable() -> str | None:
+    """Why a worker cannot be kept from seeing a folder here (None: it can)."""
+    if os.geteuid() != 0:
+        return "hiding a folder from a worker (unshare -m, mount) needs root"
+    made = subprocess.run(["unshare", "-m", "sh", "-c", "mount -t tmpfs tmpfs /mnt"],
+                          capture_output=True, text=True)
+    return None if made.returncode == 0 else f"unshare -m failed: {made.stderr.strip()}"
+
+
+@pytest.mark.slow  # a cluster of processes, 2 arm runs there and 2 here
+def test_a_worker_that_cannot_see_the_clients_folder_runs_the_users_robot(tmp_path,
+                                                                          monkeypatch):
+    """The gantry's URDF and STL mesh, named relative to the client's working folder, which
+    the worker's mount namespace covers with an empty one: the files travel with the tasks,
+    and the table is the one a local cluster gives."""
+    reason = mount_namespace_unavailable()
+    if reason is not None:
+        pytest.skip(reason)
+    from test_own_robot import BASE_POSE, Q0, gantry_urdf
+    client = tmp_path / "client"
+    gantry_urdf(client / "gantry")
+    (client / "gantry.yaml").write_text(GANTRY_SWEEP.replace("Q0", str(Q0)).replace(
+        "BASE_POSE", str(BASE_POSE).replace("'", "")))
+    monkeypatch.chdir(client)
+    with Cluster(tmp_path / "worker", hidden=client) as cluster:
+        assert main(["sweep", "gantry.yaml", "--scheduler", cluster.address, "--out",
+                     str(tmp_path / "there"), "--quiet"]) == 0
+    assert main(["sweep", "gantry.yaml", "--workers", "1", "--out", str(tmp_path / "here"),
+                 "--quiet"]) == 0
+    there, here = (pd.read_csv(tmp_path / name / "runs.csv") for name in ("there", "here"))
+    assert list(there["status"]) == list(here["status"]) == ["converged", "converged"], \
+        there["error"].tolist()
+    pd.testing.assert_series_equal(there["final_error_px"], here["final_error_px"])
+    assert list(there["iterations"]) == list(here["iterations"])
+    # What the worker read: its own copy, in its own cache.
+    copies = list((tmp_path / "worker" / "cache" / "ibvs" / "luggage").rglob("wrist.stl"))
+    assert len(copies) == 1

@@ -108,11 +108,11 @@ def batch_task(template, runs: list[tuple[int, dict]], threads: int = 1) -> list
     return [{"run": index, **rows[index]} for index, _ in runs]
 
 
-def diagram_task(template, index: int, values: dict) -> dict:
+def diagram_task(template, index: int, values: dict, luggage=None) -> dict:
     """The row of run ``index``: the scenario ``template`` with its dotted ``values``, run as a
-    full Drake diagram."""
+    full Drake diagram, reading the files of ``luggage`` (`diagrams.sweep.luggage`)."""
     try:
-        metrics = run(apply_values(template.scenario(), values)).metrics
+        metrics = run(apply_values(template.scenario(luggage), values)).metrics
     except Exception as error:  # noqa: BLE001 -- a run that raises is a row, not the sweep
         return {"run": index, **error_row(error)}
     row = {"run": index, **{name: number(metrics.get(name)) for name in RUN_ROW}}

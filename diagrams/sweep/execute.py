@@ -38,6 +38,7 @@ from diagrams.outputs.keys import RUN_ROW
 from diagrams.sweep.engines import batch_task, diagram_task, error_row
 from diagrams.sweep.folder import (ID_COLUMN, RUNS_FILE, SWEEP_FILE, append_rows, claim,
                                    differences, read_rows, run_id)
+from diagrams.sweep.luggage import as_given, packed
 from diagrams.sweep.spec import SweepPlan, SweepSpec, load_yaml, plan_sweep
 from diagrams.sweep.summary import write_outputs
 from ibvs.validation import FieldError
@@ -377,8 +378,9 @@ def run_pending(client, plan: SweepPlan, pending, csv_path: Path, columns: list[
                 runs_of[client.submit(batch_task, template, chunk, pure=False)] = [
                     number for number, _ in chunk]
         else:
+            luggage = carried(client, template)
             runs_of.update({client.submit(diagram_task, template, run.run, run.values,
-                                          pure=False): [run.run] for run, _ in runs})
+                                          luggage, pure=False): [run.run] for run, _ in runs})
     identity_of = {run.run: (plan.columns(run), identity) for run, identity in pending}
     workerless = Workerless(client)
     with progress_bar(len(pending), "run", plan.spec.name, enabled=progress) as bar:
@@ -413,6 +415,15 @@ def run_pending(client, plan: SweepPlan, pending, csv_path: Path, columns: list[
             interrupts.check()
             workerless.check()
     return {"worker_peak_rss_mb": peak_memory_mb(client)}
+
+
+def carried(client, template):
+    """The files ``template``'s runs read (`diagrams.sweep.luggage.packed`) as a task's
+    result on ``client``'s cluster, or None. A task's, not scattered data: the scheduler
+    holds it in its graph and computes it again when the worker that held it is lost."""
+    luggage = packed(template.load())
+    return None if luggage is None else client.submit(
+        as_given, luggage, key=f"luggage-{luggage.digest}")
 
 
 WORKERLESS_GRACE_S = 30.0  # a restarted worker is back within seconds; a job's may take longer

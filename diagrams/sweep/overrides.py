@@ -1,5 +1,6 @@
 """What a sweep's task receives, and how a worker turns it into a run's scenario: a `Template`
-(the scenario YAML of a case crossed with a grid point, loaded once per worker) and each run's
+(the scenario YAML of a case crossed with a grid point, loaded once per worker, with the files it
+reads as `diagrams.sweep.luggage` carries them) and each run's
 sampled values, plain numbers at dotted paths (``camera_pose_initial.translation``,
 ``controller.gain``), set on the loaded scenario without a YAML parse per run.
 """
@@ -21,13 +22,15 @@ class Template:
     kind: str
     text: str
 
-    def scenario(self):
+    def scenario(self, luggage=None):
         """The scenario of ``text``, loaded once per process and shared by its runs (each run
-        sets the same sampled paths, so one run's values never leak into the next)."""
-        key = (self.kind, self.text)
+        sets the same sampled paths, so one run's values never leak into the next), its file
+        fields naming where ``luggage`` (a `diagrams.sweep.luggage.Luggage`) is here."""
+        key = (self.kind, self.text, luggage.digest if luggage else None)
         if key not in _LOADED:
+            from diagrams.sweep.luggage import unpacked
             _LOADED.clear()  # one template at a time: a worker's tasks come grouped
-            _LOADED[key] = self.load()
+            _LOADED[key] = unpacked(self.load(), luggage)
         return _LOADED[key]
 
     def load(self):
