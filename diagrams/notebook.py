@@ -69,10 +69,11 @@ class Figures(list):
 
 
 def run_sweep(sweep: str | Path, out_dir: str | Path | None = None, workers: int | None = None,
-              client=None, **fields):
+              client=None, other_versions: bool = False, **fields):
     """Runs the sweep file (or built-in sweep) ``sweep``, with its ``fields`` changed
-    (``samples=200``), on a new LocalCluster of ``workers`` processes or on ``client``; returns
-    its table (a pandas DataFrame, one row per run). Its files go to ``out_dir`` (default
+    (``samples=200``), on a new LocalCluster of ``workers`` processes or on ``client`` (whose
+    workers must run this process's versions, unless ``other_versions``); returns its table
+    (a pandas DataFrame, one row per run). Its files go to ``out_dir`` (default
     ``results/sweep-<name>-<time>``), its page to ``out_dir/report.html``."""
     from diagrams.sweep.execute import sweep as run_sweep_spec
     from diagrams.sweep.spec import load_sweep
@@ -81,7 +82,8 @@ def run_sweep(sweep: str | Path, out_dir: str | Path | None = None, workers: int
         if not hasattr(spec, name) or name in ("name", "folder"):
             raise FieldError(f"{name}", f"not a sweep field")
         setattr(spec, name, value)
-    return run_sweep_spec(spec, out_dir, workers, client=client, progress=False)
+    return run_sweep_spec(spec, out_dir, workers, client=client, progress=False,
+                          other_versions=other_versions)
 
 
 def figures(result: RunResult) -> Figures:

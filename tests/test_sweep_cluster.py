@@ -263,3 +263,36 @@ def test_a_worker_that_cannot_see_the_clients_folder_runs_the_users_robot(tmp_pa
     # What the worker read: its own copy, in its own cache.
     copies = list((tmp_path / "worker" / "cache" / "ibvs" / "luggage").rglob("wrist.stl"))
     assert len(copies) == 1
+
+
+def test_the_slurm_recipe_submits_single_threaded_workers_of_this_python():
+    """docs/sweeps.md's SLURMCluster, as written there (its scheduler on 127.0.0.1 here):
+    the job script sbatch would receive starts one worker of one thread, with this Python,
+    at the cluster's scheduler, and gives each library the one thread a local worker has."""
+    import re
+
+    import dask
+    import dask_jobqueue  # noqa: F401 -- its settings' defaults, before they are changed
+
+    from diagrams.sweep.execute import SINGLE_THREADED
+    page = (Path(__file__).parent.parent / "docs" / "sweeps.md").read_text()
+    (recipe,) = [block for block in re.findall(r"^```python\n(.*?)^```", page, re.M | re.S)
+                 if "SLURMCluster(" in block]
+    names = {}
+    with dask.config.set({"jobqueue.slurm.scheduler-options": {
+            "host": "127.0.0.1", "dashboard_address": "127.0.0.1:0"}}):
+        exec(recipe, names)
+    cluster = names["cluster"]
+    try:
+        script = cluster.job_script()
+        address = cluster.scheduler_address
+    finally:
+        cluster.close()
+    assert script.startswith("#!/usr/bin/env bash") and "#SBATCH --mem=4G" in script
+    assert "#SBATCH -t 02:00:00" in script and "#SBATCH --cpus-per-task=1" in script
+    (worker,) = [line for line in script.splitlines() if "dask_worker" in line]
+    assert worker.startswith(f"{sys.executable} -m distributed.cli.dask_worker {address} ")
+    assert " --nthreads 1 " in f"{worker} "
+    exported = dict(item.split("=") for line in script.splitlines()
+                    if line.startswith("export ") for item in line.split()[1:])
+    assert exported == SINGLE_THREADED

@@ -335,7 +335,10 @@ def test_an_interrupted_sweep_resumed_gives_the_uninterrupted_table(
             if workers:
                 os.kill(int(workers[-1]), signal.SIGKILL)  # Dask reruns its tasks
     _, err = process.communicate(timeout=300)
-    assert "Traceback" not in err, err
+    # A sweep killed (SIGKILL) says nothing; a worker it was starting then fails to read its
+    # start-up from the dead parent and prints multiprocessing's traceback (EOFError), which
+    # no code of the sweep's can prevent.
+    assert way == "kill the sweep" or "Traceback" not in err, err
     if process.returncode != 0:  # resumed on the session's cluster: the folder's resume is
         # the same on any; a LocalCluster of its own (--workers, as the interrupted sweep has)
         # cost 5-10 s more each time

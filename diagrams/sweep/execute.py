@@ -175,10 +175,11 @@ def table_of(text: str) -> pd.DataFrame:
 
 @contextmanager
 def connect(client, scheduler: str | None, workers: int | None, other_versions: bool = False):
-    """The client to use: ``client`` as it is, or a new one (to ``scheduler``, its workers'
-    versions checked unless ``other_versions``, or to a new LocalCluster of ``workers``
-    single-threaded, quiet workers) closed on exit."""
+    """The client to use: ``client`` as it is, or a new one (to ``scheduler``, or to a new
+    LocalCluster of ``workers`` single-threaded, quiet workers) closed on exit; the workers of
+    a given client or scheduler have their versions checked unless ``other_versions``."""
     if client is not None:
+        check_versions(client, other_versions)
         yield client
         return
     from dask.distributed import Client, LocalCluster
@@ -412,6 +413,7 @@ def run_pending(client, plan: SweepPlan, pending, csv_path: Path, columns: list[
                     "error": row.get("error", ""), ID_COLUMN: identity_of[row["run"]][1]}
                     for row in rows])
                 bar.update(len(rows))
+                future.release()  # written: a worker lost later need not compute it again
             interrupts.check()
             workerless.check()
     return {"worker_peak_rss_mb": peak_memory_mb(client)}
