@@ -25,7 +25,7 @@ from diagrams.run.loop import RunHook
 from diagrams.run.result import RunResult
 from diagrams.run.runner import one_line, run_loop
 from diagrams.scenarios.base import scenario_yaml
-from diagrams.scenarios.ibvs import RENDERED_TOLERANCE_PX
+from diagrams.scenarios.families.base import RENDERED_TOLERANCE_PX
 from diagrams.scenarios.registry import build, load_scenario
 from ibvs.ibvs_law import INTERACTIONS
 from ibvs.validation import FieldError

@@ -219,6 +219,7 @@ def write_figures(series: dict, metrics: dict, out_dir) -> list[Path]:
         helper.join(timeout=HELPER_SLACK * (time.perf_counter() - start) + HELPER_SLACK)
         if helper.exitcode != 0:
             helper.kill()
+            helper.join()  # reaped, not left a zombie
             save_figures(series, metrics, stems[1::2], out_dir)
     return [out_dir / f"{stem}.png" for stem in stems]
 

@@ -22,48 +22,30 @@ from cameras.feature_extractor import ExtractorSettings
 from cameras.lens import distort_normalized, undistort_pixels
 from cameras.marker_extractor import DEPTH_SOURCES as MARKER_DEPTH_SOURCES
 from cameras.markers import MarkerBoardConfig, corner_points
-from cameras.polygon_extractor import DEPTH_SOURCES as POLYGON_DEPTH_SOURCES
-from cameras.photometric_camera import (PhotometricConfig, check_rectangle, plane_image,
-                                        rendered_image)
+from cameras.photometric_camera import PhotometricConfig
 from cameras.pose_estimation import MIN_PNP_POINTS
-from cameras.textures import load_texture
 from cameras.targets import NotPlanar, TargetBoardConfig, board_frame, in_board_frame
 from diagrams.plants.robots import RobotConfig
 from diagrams.scenarios.base import Scenario
+from diagrams.scenarios.families import Family, family_of
 from ibvs.camera import PinholeCamera
 from ibvs.convergence import ConvergenceTest
 from ibvs.depth_estimation import DepthEstimation
 from ibvs.ibvs_law import IbvsLaw, IbvsSettings
 from ibvs.interaction import interaction_matrix
-from ibvs.lines import LineLaw, check_polygon
-from ibvs.moments import INVARIANTS, MomentLaw
-from ibvs.photometric import PhotometricLaw
-from ibvs.pose_laws import POSE_LAWS, PoseBasedLaw
+from ibvs.moments import INVARIANTS
+from ibvs.pose_laws import POSE_LAWS
 from ibvs.target_motion import TargetMotion
 from ibvs.validation import (FieldError, fields_of, require_at_most, require_choice,
                              require_non_negative, require_positive, shown)
 
 LOGGER = logging.getLogger("ibvs")
-RENDERED_TOLERANCE_PX = 0.5
 # What the camera servos on: a board of dots at target_points, or a board of fiducial markers
 # whose corners are the target points.
 TARGETS = ("dots", "markers")
-# What the IBVS law servos on: the target points' images, the lines of the polygon they make
-# (ibvs.lines), that polygon's image moments (ibvs.moments), or the intensities of the image of
-# a textured rectangle at the target points (ibvs.photometric).
-FEATURES = ("points", "lines", "moments", "photometric")
 # Depth sources for which the synthetic camera's measurement is sampled and held
 # (cameras.depth_estimator.SampledMeasurement), as the rendered camera's extractor holds its.
 SAMPLED_DEPTHS = ("estimated", "constant")
-# What features photometric needs of other settings (check_photometric).
-PHOTOMETRIC_NEEDS = {
-    "camera.distortion": "zero (the exact image is a pinhole's)",
-    "controller.intrinsics.distortion": "zero (the exact image is a pinhole's)",
-    "camera.latency": "0", "controller.period": "> 0 (an image per period)",
-    "controller.smooth_start": "0 (its offset would be an image)",
-    "desired_features_px": "empty (the desired image is the one at camera_pose_desired)",
-    "extractor.depth_source": "depth_image, the default (every pixel has the constant depth "
-                              "controller.constant_depth)"}
 MAX_PERIOD = 1e5  # s: a sanity limit on controller.period
 # The extractor's settings that configure the depth estimator, by the estimator's own names.
 DEPTH_ESTIMATION_FIELDS = {"method": "extractor.depth_estimator",
@@ -204,7 +186,7 @@ class IbvsScenario(Scenario):
         controller = self.controller
         with fields_of("controller"):
             controller.check_sampling(math.hypot(camera.width, camera.height),
-                                      self.features == "photometric")
+                                      self.family.image_task)
         with fields_of("controller.intrinsics", distortion="controller.intrinsics.distortion"):
             intrinsics = believed_intrinsics(controller.intrinsics, self.camera)
             believed = intrinsics.model(camera)
@@ -234,20 +216,13 @@ class IbvsScenario(Scenario):
         s_desired = undistort_pixels(desired_px, believed, believed_distortion).reshape(-1)
         Z_desired = p_CP[:, 2]
         self.check_desired_image(camera, desired_px, s_desired, Z_desired, believed_distortion)
-        texture = None
-        if self.features == "photometric":
-            with fields_of("photometric"):
-                texture = load_texture(self.photometric.texture)
+        family = self.family
+        texture = family.texture(self)
         with fields_of("controller", points="target_points", photometric="photometric"):
-            law = self.make_law(s_desired, Z_desired, points, camera, believed, texture)
-        tolerance, tolerance_px = controller.tolerance, controller.tolerance_px
-        if self.features == "photometric":  # it stops on its error in grey levels
-            tolerance_px = 0.0
-            if self.camera.kind == "rendered":
-                tolerance = self.photometric.rendered_tolerance_of(
-                    tolerance, law.intensities_desired.size)
-        elif tolerance_px == 0 and self.camera.kind == "rendered":
-            tolerance_px = RENDERED_TOLERANCE_PX
+            law = family.make_law(self, controller.law_settings(), s_desired, Z_desired,
+                                  points, camera, believed, texture)
+        tolerance, tolerance_px = family.tolerances(self, law, controller.tolerance,
+                                                    controller.tolerance_px)
         estimation = None
         if self.extractor.depth_source == "estimated":
             with fields_of("extractor", **DEPTH_ESTIMATION_FIELDS):
@@ -265,8 +240,7 @@ class IbvsScenario(Scenario):
             desired_p_CP=None if self.desired_features_px else p_CP, law=law,
             convergence=ConvergenceTest(believed, s_desired, tolerance, tolerance_px,
                                         on_task_error=controller.law in POSE_LAWS
-                                        or (self.features != "points"
-                                            and tolerance_px == 0)),
+                                        or family.on_task_error(tolerance_px)),
             latency_frames=frames, held=held, depth_estimation=estimation, synthetic_lens=lens,
             texture=texture)
 
@@ -287,50 +261,16 @@ class IbvsScenario(Scenario):
         check_target_geometry(points)
         return points
 
-    def check_features(self) -> None:
-        """``features`` against the law, the target and the camera."""
-        require_choice("features", self.features, FEATURES)
-        require_choice("moment_invariants", self.moment_invariants, INVARIANTS)
-        if self.features == "points":
-            return
-        for name, value, needed in (("controller.law", self.controller.law, "ibvs"),
-                                    ("target", self.target, "dots")):
-            if value != needed:
-                raise FieldError("features", f"{self.features} needs {name} {needed} (got "
-                                 f"{value})")
-        if self.features == "photometric":
-            self.check_photometric()
-            return
-        depth_source = self.extractor.depth_source
-        if self.camera.kind == "rendered" and depth_source not in POLYGON_DEPTH_SOURCES:
-            raise FieldError("extractor.depth_source", f"must be one of "
-                             f"{', '.join(POLYGON_DEPTH_SOURCES)} with features "
-                             f"{self.features} on the rendered camera (got {depth_source})")
-        check_polygon(np.asarray(self.target_points, dtype=float))
+    @property
+    def family(self) -> Family:
+        """The feature family ``features`` names (a FieldError naming it otherwise)."""
+        return family_of(self.features)
 
-    def check_photometric(self) -> None:
-        """What ``features: photometric`` needs of the camera and the measurement: an image
-        each period through a pinhole, no latency, compared with the image at
-        ``camera_pose_desired``, stopping on its error in grey levels; its target points a
-        rectangle's corners."""
-        controller, camera = self.controller, self.camera
-        intrinsics_distortion = controller.intrinsics.distortion
-        for name, value, allowed in (
-                ("camera.distortion", list(camera.distortion), not any(camera.distortion)),
-                ("controller.intrinsics.distortion", intrinsics_distortion,
-                 not intrinsics_distortion or not any(intrinsics_distortion)),
-                ("camera.latency", camera.latency, camera.latency == 0),
-                ("controller.period", controller.period, controller.period > 0),
-                ("controller.smooth_start", controller.smooth_start,
-                 controller.smooth_start == 0),
-                ("desired_features_px", self.desired_features_px,
-                 not self.desired_features_px),
-                ("extractor.depth_source", self.extractor.depth_source,
-                 self.extractor.depth_source == ExtractorSettings.depth_source)):
-            if not allowed:
-                raise FieldError("features", f"photometric needs {name} "
-                                 f"{PHOTOMETRIC_NEEDS[name]} (got {shown(value)})")
-        check_rectangle(np.asarray(self.target_points, dtype=float))
+    def check_features(self) -> None:
+        """``features`` against the law, the target and the camera, by its family."""
+        family = self.family
+        require_choice("moment_invariants", self.moment_invariants, INVARIANTS)
+        family.check(self)
 
     def resolved_board_frame(self, points: np.ndarray) -> RigidTransform:
         """X_TB of the rendered camera's board of dots: the dots on one plane (a board carries
@@ -428,7 +368,7 @@ class IbvsScenario(Scenario):
             raise FieldError(name, "must have an inverse at the desired image (the lens model "
                              f"the controller believes folds over there; got "
                              f"{list(believed_distortion)})")
-        if self.camera.bounded_image and self.features != "photometric":  # its corners may
+        if self.camera.bounded_image and not self.family.image_task:  # its corners may
             outside = np.flatnonzero(~camera.in_image(desired_px))  # lie outside the image
             if outside.size:
                 name, what = self.named_point(int(outside[0]))
@@ -451,7 +391,7 @@ class IbvsScenario(Scenario):
         if controller.feedforward == "none":
             return
         why = ("the IBVS law (controller.law ibvs)" if controller.law != "ibvs" else
-               "point features (features points)" if self.features != "points" else
+               "point features (features points)" if not self.family.point_task else
                "a sampled law (controller.period > 0)" if controller.period <= 0 else
                "a constant gain (controller.gain_at_zero 0)" if controller.gain_at_zero > 0
                else None)
@@ -488,46 +428,6 @@ class IbvsScenario(Scenario):
                              f"target lies at {near:.4g} to {far:.4g} m at camera_pose_desired "
                              f"(got depth_min {camera.depth_min:g}, depth_max "
                              f"{camera.depth_max:g})")
-
-    def make_law(self, s_desired, Z_desired, points: np.ndarray, camera: PinholeCamera,
-                 believed: PinholeCamera, texture: np.ndarray | None = None) -> IbvsLaw:
-        """The law for the desired features s* (what the controller reads of the desired
-        image) at depths Z*: IBVS, or a pose-based law to the desired target pose; the
-        ``camera`` and what the controller ``believed`` of it give a photometric task's
-        desired image of its ``texture``."""
-        settings = self.controller.law_settings()
-        if self.features == "photometric":
-            settings.validate()
-            with fields_of("photometric"):
-                return self.photometric_law(settings, s_desired, Z_desired, points, camera,
-                                            believed, texture)
-        if self.features == "lines":
-            return LineLaw(settings, s_desired, Z_desired)
-        if self.features == "moments":
-            return MomentLaw(settings, s_desired, Z_desired, self.moment_invariants)
-        if settings.law not in POSE_LAWS:
-            return IbvsLaw(settings, s_desired, Z_desired)
-        X_DT = self.camera_pose_desired.GetDeterministicValue().inverse()
-        return PoseBasedLaw(settings, s_desired, Z_desired, X_DT.rotation().matrix(),
-                            X_DT.translation(), points.mean(axis=0))
-
-
-    def photometric_law(self, settings, s_desired, Z_desired, points, camera, believed,
-                        texture) -> PhotometricLaw:
-        """The photometric task: the image at camera_pose_desired (the texture's exact image
-        through the true camera, or the rendered camera's), downsampled and blurred as the
-        camera's are, read with the believed camera."""
-        config = self.photometric
-        config.validate(camera)
-        X_TC = self.camera_pose_desired.GetDeterministicValue()
-        if self.camera.kind == "rendered":
-            image = rendered_image(self.camera, texture, points, X_TC)
-        else:
-            image = plane_image(texture, X_TC.inverse().multiply(points.T).T, camera)
-        seen = config.image_camera(believed)
-        return PhotometricLaw(settings, s_desired, Z_desired, config.servoed(image),
-                              (seen.fx, seen.fy, seen.cx, seen.cy), int(config.border),
-                              config.mu)
 
 
 def check_target_geometry(points: np.ndarray) -> None:

@@ -24,16 +24,11 @@ from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.primitives import ZeroOrderHold
 
 from cameras.depth_estimator import SampledMeasurement
-from cameras.feature_extractor import FeatureExtractor
 from cameras.marker_extractor import MarkerExtractor
-from cameras.polygon_extractor import PolygonExtractor
 from cameras.pose_estimation import PoseEstimation, TruePose
 from cameras.rendering import RenderedCamera, add_rendered_camera, connect_to_extractor
-from cameras.photometric_camera import (PhotometricExtractor, SyntheticImageCamera,
-                                        add_photometric_board)
 from cameras.synthetic import SyntheticPointCamera
 from cameras.markers import add_marker_board
-from cameras.targets import add_target_board
 from diagrams.run.loop import Loop, Observation, add_logs
 from diagrams.scenarios.ibvs import ResolvedIbvs
 from diagrams.systems.ibvs_controller import IbvsController
@@ -85,13 +80,16 @@ def add_measurement(builder, resolved: ResolvedIbvs, X_WC_port, X_WT: RigidTrans
     p_WP = X_WT.multiply(resolved.target_points.T).T
     # A photometric task's corners are recorded wherever they are (the plate may fill the view).
     point_camera = builder.AddNamedSystem("synthetic_camera", SyntheticPointCamera(
-        p_WP, resolved.camera, scenario.camera.bounded_image and scenario.features != "photometric",
+        p_WP, resolved.camera, scenario.camera.bounded_image and not scenario.family.image_task,
         hidden,
         None if rendered is not None else resolved.synthetic_lens))
     builder.Connect(X_WC_port, point_camera.GetInputPort("X_WC"))
-    if scenario.features == "photometric":
-        return photometric_measurement(builder, resolved, point_camera, X_WC_port, p_WP,
-                                       rendered)
+    own = scenario.family.image_source(builder, resolved, X_WC_port, p_WP, rendered)
+    if own is not None:
+        source, extractor = own
+        return Measurement(point_camera, extractor,
+                           {name: source.GetOutputPort(name) for name in MEASUREMENT_PORTS},
+                           rendered is not None, None, None, None)
     extractor = None if rendered is None else add_extractor(builder, resolved, rendered)
     source = extractor or point_camera
     if extractor is None and held:
@@ -136,24 +134,6 @@ def measured_by(builder, resolved: ResolvedIbvs, source, extractor, point_camera
     logged = source is not point_camera or frames > 0 or settings.depth_source == "pose"
     return Measurement(point_camera, extractor, ports, held, depth_estimator,
                        frames + held if logged else None, pose)
-
-
-def photometric_measurement(builder, resolved: ResolvedIbvs, point_camera, X_WC_port,
-                            p_WQ: np.ndarray, rendered: RenderedCamera | None) -> Measurement:
-    """What a photometric task reads: the image itself, exact from the synthetic camera or
-    the ``rendered`` camera's, downsampled (not logged; its error norm is)."""
-    config = resolved.scenario.photometric
-    if rendered is None:
-        source = builder.AddNamedSystem("synthetic_image_camera", SyntheticImageCamera(
-            resolved.texture, p_WQ, resolved.camera, config))
-        builder.Connect(X_WC_port, source.GetInputPort("X_WC"))
-    else:
-        source = builder.AddNamedSystem("feature_extractor", PhotometricExtractor(
-            rendered.camera, resolved.period, config))
-        connect_to_extractor(builder, rendered, source)
-    return Measurement(point_camera, None if rendered is None else source,
-                       {name: source.GetOutputPort(name) for name in MEASUREMENT_PORTS},
-                       rendered is not None, None, None, None)
 
 
 def add_ibvs_logs(builder, resolved: ResolvedIbvs, controller: IbvsController,
@@ -240,7 +220,7 @@ class IbvsLoop(Loop):
         scenario = self.resolved.scenario
         motion, controller = scenario.target_motion.constant_velocity, scenario.controller
         if (motion is None or np.any(motion.angular) or self.resolved.desired_p_CP is None
-                or scenario.features != "points" or controller.law != "ibvs"
+                or not scenario.family.point_task or controller.law != "ibvs"
                 or controller.gain_at_zero > 0):
             return None
         R_WT = np.asarray(arrays["target_pose"][0][3:]).reshape(3, 3)
@@ -270,7 +250,7 @@ class IbvsLoop(Loop):
                     or truth[1] > self.depth_limit)
         t = root_context.get_time() - (self.record_period if self.lagged else 0.0)
         return Observation(t, {}, diverged=diverged, seen=status != NOT_ENOUGH_FEATURES,
-                           converged=converged > 0.5 and not self.tracking,
+                           converged=has_converged(self.scenario, converged),
                            error_norm=error_norm, status=own_status)
 
     def skip(self, root_context) -> None:
@@ -326,8 +306,7 @@ class IbvsLoop(Loop):
         # when enough of them were seen to define the task.
         seen = int(np.count_nonzero(arrays["visible"][-1])) if recorded else 0
         counts = np.count_nonzero(arrays["visible"], axis=1) if recorded else np.zeros(1)
-        # (A photometric task's error is the image's, whatever corners are seen.)
-        judged = seen >= MIN_POINTS or (recorded and scenario.features == "photometric")
+        judged = scenario.family.judged(seen, recorded)
         final = {key: float(arrays[key][-1]) if judged and math.isfinite(arrays[key][-1])
                  else None
                  for key in ("error_norm", "error_px_norm")}
@@ -370,7 +349,7 @@ class IbvsLoop(Loop):
             metrics.update(depth_errors(arrays))
         if self.extractor is not None:
             metrics.update(self.extractor.stats(self.extractor.GetMyContextFromRoot(root_context)))
-            metrics["detection_error_px"] = (None if scenario.features == "photometric" else
+            metrics["detection_error_px"] = (None if scenario.family.image_task else
                                              detection_error_px(self.camera_model, arrays))
         return metrics
 
@@ -380,6 +359,12 @@ def stall_rule(scenario) -> tuple[float, float] | None:
     target: it neither converges nor stalls, it runs its time."""
     return None if scenario.target_motion is not None else (scenario.stall_time,
                                                               scenario.stall_tolerance)
+
+
+def has_converged(scenario, converged: float) -> bool:
+    """The controller's ``converged`` output (1: its error is within tolerance) as the run's:
+    a run that tracks a moving target never converges, it runs its time."""
+    return converged > 0.5 and scenario.target_motion is None
 
 
 def run_end(scenario, status: str) -> str:
@@ -461,13 +446,8 @@ def add_target(plant, resolved: ResolvedIbvs, X_PT: RigidTransform, parent=None)
     scenario = resolved.scenario
     if scenario.target == "markers":
         add_marker_board(plant, scenario.marker_board, X_PT, parent=parent)
-    elif scenario.features == "photometric":
-        add_photometric_board(plant, resolved.texture, resolved.target_points, X_PT,
-                              parent=parent)
     else:
-        add_target_board(plant, scenario.target_board, resolved.target_points, X_PT,
-                         resolved.board_frame, parent=parent,
-                         polygon=scenario.features != "points")
+        scenario.family.add_target(plant, resolved, X_PT, parent)
 
 
 def add_camera(builder, scene_graph, resolved: ResolvedIbvs, parent_frame_id,
@@ -477,28 +457,22 @@ def add_camera(builder, scene_graph, resolved: ResolvedIbvs, parent_frame_id,
     scenario = resolved.scenario
     return add_rendered_camera(builder, scene_graph, scenario.camera, parent_frame_id, X_PC,
                                resolved.period, scenario.extractor.depth_source == "depth_image"
-                               and scenario.features != "photometric",
+                               and not scenario.family.image_task,
                                camera=resolved.camera)
 
 
-def add_extractor(builder, resolved: ResolvedIbvs, camera: RenderedCamera) -> FeatureExtractor:
-    """The extractor reading the images of ``camera`` at the controller's period (of dots, of
-    markers, or of the polygon that lines and moments servo on), converting its points with
-    what the controller believes of the camera."""
+def add_extractor(builder, resolved: ResolvedIbvs, camera: RenderedCamera):
+    """The extractor reading the images of ``camera`` at the controller's period (of markers,
+    or of what the feature family servos on), converting its points with what the controller
+    believes of the camera."""
     scenario = resolved.scenario
     believed, distortion = resolved.believed, resolved.believed_distortion
     if scenario.target == "markers":
         extractor = MarkerExtractor(camera.camera, scenario.marker_board, resolved.period,
                                     scenario.extractor, believed, distortion,
                                     resolved.depth_estimation)
-    elif scenario.features != "points":
-        extractor = PolygonExtractor(camera.camera, resolved.law.s_desired, resolved.period,
-                                     scenario.extractor, believed, distortion)
     else:
-        extractor = FeatureExtractor(
-            camera.camera, resolved.law.s_desired, resolved.period, scenario.extractor,
-            scenario.target_board.relative_dot_areas(resolved.num_points), believed,
-            distortion, resolved.depth_estimation)
+        extractor = scenario.family.extractor(resolved, camera)
     extractor = builder.AddNamedSystem("feature_extractor", extractor)
     connect_to_extractor(builder, camera, extractor)
     return extractor

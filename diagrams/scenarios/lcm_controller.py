@@ -27,8 +27,10 @@ from diagrams.scenarios.base import scenario_yaml
 from diagrams.scenarios.eye_in_hand import (add_arm_controller, arm_control_status,
                                             believed_model, build_eye_in_hand,
                                             initial_posture)
+from diagrams.scenarios.families import FAMILIES
 from diagrams.scenarios.ibvs_loop import (MEASUREMENT_PORTS, NOT_ENOUGH_FEATURES, add_extractor,
-                                          measured_by, run_end, stall_rule, tracking_metrics)
+                                          has_converged, measured_by, run_end, stall_rule,
+                                          tracking_metrics)
 from diagrams.scenarios.station import build_station, selection
 from diagrams.scenarios.station_config import lcm_bus
 from diagrams.systems.lcm_arm import add_controller_arm_lcm
@@ -234,7 +236,7 @@ class LcmControllerLoop(Loop):
         return Observation(t - self.record_period, {},
                            diverged=not math.isfinite(twist.sum()),
                            seen=status != NOT_ENOUGH_FEATURES,
-                           converged=converged > 0.5 and not self.tracking,
+                           converged=has_converged(self.scenario, converged),
                            error_norm=error_norm, status=own)
 
     def final_status(self, status: str, arrays: dict) -> str:
@@ -350,9 +352,10 @@ def check_controllable(resolved) -> None:
     if not resolved.rendered:
         raise FieldError("camera.kind", "must be rendered with station.kind lcm: the "
                          "controller reads the station's images (got synthetic)")
-    if scenario.features == "photometric":
-        raise FieldError("features", "must be points, lines or moments with station.kind lcm "
-                         "(got photometric: its controller is not built over LCM yet)")
+    if not scenario.family.over_lcm:
+        served = ", ".join(name for name, family in FAMILIES.items() if family.over_lcm)
+        raise FieldError("features", f"must be one of {served} with station.kind lcm (got "
+                         f"{scenario.features}: its controller is not built over LCM yet)")
     if scenario.extractor.pose_source == "truth" and resolved.law.needs_pose:
         raise FieldError("extractor.pose_source", "must be pnp with station.kind lcm: the "
                          "true pose is the station's (got truth)")

@@ -35,7 +35,7 @@ def batch_gap(scenario) -> str | None:
         return f"it runs a sampled law (got controller.period {scenario.controller.period})"
     if scenario.controller.law != "ibvs":
         return f"it runs the IBVS law (got controller.law {scenario.controller.law})"
-    if scenario.features != "points":
+    if not scenario.family.batch_covered:
         return f"it servos on points (got features {scenario.features})"
     if scenario.extractor.depth_source in ("estimated", "constant", "pose"):
         return ("it measures the exact depth (got extractor.depth_source "
