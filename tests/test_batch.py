@@ -11,7 +11,7 @@ from hypothesis.extra.numpy import arrays
 
 from diagrams.run.runner import run
 from diagrams.scenarios.registry import load_scenario
-from diagrams.sweep.engines import batch_gap, batch_run
+from diagrams.sweep.engines import BATCH_COVERS, UNREAD, batch_gap, batch_run
 from ibvs.batch import simulate_batch
 from ibvs.run_rules import RUN_STATUSES as STATUSES
 from ibvs.small_matrices import (CERTIFIED_RELATIVE, cholesky_into, smallest_eigenvalue,
@@ -52,9 +52,12 @@ def test_the_smallest_eigenvalue_of_a_near_equal_pair_is_certified():
     assert smallest_eigenvalue(G) == pytest.approx(1.0, rel=CERTIFIED_RELATIVE)
 
 
-def random_overrides(rng: np.random.Generator) -> dict:
-    """A free-camera scenario drawn across the law's settings and the run-ending rules: half
-    near the goal with time to converge, half far from it with tight run-ending rules."""
+def random_overrides(rng: np.random.Generator, more: np.random.Generator) -> dict:
+    """A free-camera scenario drawn across every setting the batch engine reads (BATCH_COVERS):
+    the law's, the camera's, the run-ending rules; half near the goal with time to converge,
+    half far from it with tight run-ending rules. ``more`` draws the image's size and centre
+    and a desired image given in pixels (drawn apart, so that ``rng``'s draws stay those the
+    agreement was first measured on)."""
     near = rng.random() < 0.5
     n = int(rng.integers(4, 7))
     corners = [[-0.1, -0.1], [0.1, -0.1], [0.1, 0.1], [-0.1, 0.1]]  # never collinear
@@ -83,7 +86,7 @@ def random_overrides(rng: np.random.Generator) -> dict:
     else:
         controller["tolerance_px"] = float(rng.uniform(0.1, 3.0))
     spread, angle = (0.1, 60) if near else (0.3, 180)
-    return {
+    drawn = {
         "target_points": points.tolist(),
         "camera_pose_desired.translation": [0.0, 0.0, float(-rng.uniform(0.6, 1.0))],
         "camera_pose_initial.translation": [*rng.uniform(-spread, spread, 2).tolist(),
@@ -99,6 +102,16 @@ def random_overrides(rng: np.random.Generator) -> dict:
         "stall_time": float(rng.choice([0.2, 0.5, 2.0])),
         "stall_tolerance": float(1e-9 if near else rng.choice([1e-9, 1e-3, 0.05])),
     }
+    width, height = (800, 600) if more.random() < 0.3 else (640, 480)
+    cx, cy = ((size - 1) / 2 + float(more.uniform(-15, 15)) for size in (width, height))
+    drawn.update({"camera.width": width, "camera.height": height, "camera.cx": cx,
+                  "camera.cy": cy})
+    if more.random() < 0.2:  # the desired image in pixels, a few pixels off the projection
+        depth = -drawn["camera_pose_desired.translation"][2]
+        drawn["desired_features_px"] = (
+            np.column_stack([drawn["camera.fx"] * points[:, 0], drawn["camera.fy"] * points[:, 1]])
+            / depth + [cx, cy] + more.uniform(-3, 3, (n, 2))).tolist()
+    return drawn
 
 
 def scenario_of(overrides: dict):
@@ -118,8 +131,8 @@ def close(a, b, rtol) -> bool:
 
 @pytest.mark.slow  # 240 diagram runs
 def test_the_batch_engine_agrees_with_the_diagram_on_random_scenarios():
-    rng = np.random.default_rng(2026)
-    scenarios = [scenario_of(random_overrides(rng)) for _ in range(AGREEMENT_RUNS)]
+    rng, more = np.random.default_rng(2026), np.random.default_rng(7)
+    scenarios = [scenario_of(random_overrides(rng, more)) for _ in range(AGREEMENT_RUNS)]
     assert all(batch_gap(scenario) is None for scenario in scenarios)
     batch = simulate_batch([batch_run(scenario) for scenario in scenarios])
     statuses = {}
@@ -141,20 +154,68 @@ def test_the_batch_engine_agrees_with_the_diagram_on_random_scenarios():
     assert statuses["converged"] >= AGREEMENT_RUNS // 4, statuses  # iterations compared
 
 
+def test_the_agreement_draws_every_setting_the_batch_engine_reads():
+    rng, more = np.random.default_rng(2026), np.random.default_rng(7)
+    drawn = set()
+    for _ in range(AGREEMENT_RUNS):
+        overrides = random_overrides(rng, more)
+        drawn |= {key for key in overrides if key != "controller"}
+        drawn |= {f"controller.{key}" for key in overrides["controller"]}
+    undrawn = [path for path in BATCH_COVERS if path != "name" and not any(
+        key == path or key.startswith(f"{path}.") for key in drawn)]
+    assert not undrawn
+
+
+# A value other than the default for each setting the batch engine leaves unread.
+UNREAD_VALUES = {
+    "simulator": {"integration_scheme": "runge_kutta3", "accuracy": 1e-8},
+    "camera.clipping_near": 0.02, "camera.clipping_far": 5.0, "camera.depth_min": 0.1,
+    "camera.depth_max": 4.0, "camera.renderer": "gl", "camera.renderer_name": "other",
+    "camera.noise_seed": 7, "target_board": {"dot_radius": 0.02, "board_margin": 0.1},
+    "marker_board": {"margin": 0.05}, "photometric": {"downsample": 2, "mu": 0.01},
+    "moment_invariants": "pxpy", "extractor.threshold": 80.0, "extractor.min_area_px": 20,
+    "extractor.max_area_fraction": 0.1, "extractor.max_elongation": 3.0,
+    "extractor.gate_px": 40.0, "extractor.area_ratio": 2.0, "extractor.constant_depth": 1.0,
+    "extractor.depth_estimator": "least_squares", "extractor.observer_gain": 10.0,
+    "extractor.min_parallax_px": 1.0, "extractor.pose_source": "truth",
+    "extractor.corner_refinement": "subpix", "controller.feedforward_time_constant": 0.3,
+    "controller.kalman_rate_noise": 0.1, "controller.kalman_measurement_noise": 0.01,
+}
+
+
+def test_what_the_batch_engine_leaves_unread_changes_nothing_in_the_diagram():
+    """Each UNREAD setting changed: the batch engine still covers the scenario, and the
+    diagram's run is the same as without it (to the simulator's accuracy for its own)."""
+    assert set(UNREAD_VALUES) == set(UNREAD)
+    base = run(load_scenario("visp-4pts", overrides={"max_time": 3.0})).metrics
+    for path, value in UNREAD_VALUES.items():
+        overrides = ({f"{path}.{key}": item for key, item in value.items()}
+                     if isinstance(value, dict) else {path: value})
+        scenario = load_scenario("visp-4pts", overrides={"max_time": 3.0, **overrides})
+        assert batch_gap(scenario) is None, path
+        metrics = run(scenario).metrics
+        assert metrics["status"] == base["status"] and \
+            metrics["iterations"] == base["iterations"], path
+        assert metrics["final_error_norm"] == pytest.approx(
+            base["final_error_norm"], rel=1e-6 if path == "simulator" else 1e-12), path
+
+
 @pytest.mark.parametrize("overrides, gap", [
     ({"camera.kind": "rendered"}, "synthetic camera"),
     ({"controller.period": 0.0}, "sampled law"),
-    ({"extractor.depth_source": "estimated"}, "exact depth"),
-    ({"extractor.depth_source": "constant"}, "exact depth"),
-    ({"extractor.depth_source": "pose"}, "exact depth"),
-    ({"controller.law": "pbvs"}, "IBVS law"),
-    ({"controller.smooth_start": 2.0}, "smooth_start"),
-    ({"controller.max_angular_acceleration": 2.0}, "max_angular_acceleration"),
-    ({"camera.latency": 0.04}, "latency"),
-    ({"camera.distortion": [-0.1, 0, 0, 0]}, "exact normalized features"),
-    ({"controller.intrinsics.fx_error": 0.1}, "exact normalized features"),
-    ({"controller.feedforward": "difference"}, "feedforward"),
-    ({"target_motion.constant_velocity.linear": [0.05, 0.0, 0.0]}, "stands still"),
+    ({"extractor.depth_source": "estimated"}, "extractor.depth_source at its default only"),
+    ({"extractor.depth_source": "constant"}, "extractor.depth_source"),
+    ({"extractor.depth_source": "pose"}, "extractor.depth_source"),
+    ({"controller.law": "pbvs"}, "controller.law at its default only (got pbvs)"),
+    ({"controller.smooth_start": 2.0}, "controller.smooth_start"),
+    ({"controller.max_angular_acceleration": 2.0}, "controller.max_angular_acceleration"),
+    ({"camera.latency": 0.04}, "camera.latency"),
+    ({"camera.distortion": [-0.1, 0, 0, 0]}, "camera.distortion"),
+    ({"controller.intrinsics.fx_error": 0.1}, "controller.intrinsics.fx_error"),
+    ({"controller.feedforward": "difference"}, "controller.feedforward"),
+    ({"target_motion.constant_velocity.linear": [0.05, 0.0, 0.0]}, "target_motion"),
+    ({"camera.noise_stddev": 1.0}, "camera.noise_stddev"),
+    ({"camera.skew": 1.0}, "camera.skew"),
 ])
 def test_the_batch_engine_says_what_it_does_not_cover(overrides, gap):
     assert gap in batch_gap(load_scenario("visp-4pts", overrides=overrides))

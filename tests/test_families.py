@@ -1,6 +1,7 @@
-"""Feature families as objects (`diagrams.scenarios.families`): a family of a module of one's
-own, registered, runs in a scenario with nothing else changed; the scenario, the loop and the
-sweep ask the family what it supports."""
+"""Feature families as objects (`diagrams.scenarios.families`), and statuses declared by the
+loops that end with them: a family of a module of one's own, registered, runs in a scenario
+with nothing else changed; the scenario, the loop and the sweep ask the family what it
+supports; a loop's own status is known to the monitor by its declaration."""
 
 import importlib
 import sys
@@ -76,3 +77,19 @@ def test_an_unknown_family_names_every_registered_one():
         load_scenario("free-camera", scenario_text="features: ellipses")
     assert str(error.value) == ("features: must be one of points, lines, moments, "
                                 "photometric (got 'ellipses')")
+
+
+def test_a_loop_declares_its_own_statuses_and_the_monitor_knows_them():
+    """A status of one's own: a loop class that declares it; the monitor's list (what a
+    sweep's folder accepts) is the rules' statuses and every loop's."""
+    from diagrams.run.monitor import STATUSES, own_statuses
+    from diagrams.scenarios.loop import Loop
+    from ibvs.run_rules import RUN_STATUSES
+
+    class Docked(Loop):
+        own_statuses = ("docked",)
+
+    assert "docked" in own_statuses() and "docked" not in STATUSES  # STATUSES: at import
+    assert STATUSES[:len(RUN_STATUSES)] == RUN_STATUSES
+    assert {"tracked", "singular", "joint_limit", "driver_limit", "station_lost",
+            "driver_aborted"} <= set(STATUSES)

@@ -14,7 +14,7 @@ LAYERS = (
     ("ibvs",),  # the math: no Drake, no OpenCV
     ("cameras",),  # sensing
     ("diagrams.systems", "diagrams.plants"),  # the controller systems, the robots
-    ("diagrams.run.loop",),  # what a built scenario offers a run
+    ("diagrams.scenarios.loop",),  # what a built scenario offers a run
     ("diagrams.scenarios",),  # the scenario kinds, resolved once, and their builders
     ("diagrams.outputs",),  # files, the keys, figures, video, Meshcat, pages, the console
     ("diagrams.run",),  # the monitor, the one runner, the result
@@ -105,3 +105,10 @@ def test_the_math_and_the_cameras_name_fields_in_their_own_terms(top):
                 if isinstance(text, str) and text.lstrip("f\"'").startswith(FILE_SECTIONS):
                     found.append(f"{path.name}:{node.lineno} {text}")
     assert found == []
+
+
+@pytest.mark.parametrize("top", ["ibvs", "cameras"])
+def test_a_packages_index_names_each_of_its_modules(top):
+    index = ast.get_docstring(ast.parse((REPOSITORY / top / "__init__.py").read_text()))
+    modules = [path.stem for path in (REPOSITORY / top).glob("*.py") if path.stem != "__init__"]
+    assert [name for name in modules if f"{top}.{name}`" not in index] == []

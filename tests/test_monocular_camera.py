@@ -9,7 +9,7 @@ import pytest
 
 from diagrams.notebook import load_scenario, run_scenario
 from cameras.synthetic import SyntheticPointCamera
-from diagrams.run.loop import RunHook
+from diagrams.scenarios.loop import RunHook
 from pydrake.math import RigidTransform
 from diagrams.scenarios.registry import build as build_scenario
 from ibvs.depth_estimation import DEPTH_STATUSES

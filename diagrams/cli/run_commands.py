@@ -21,7 +21,7 @@ from diagrams.outputs.files import (METRICS_FILE, SCENARIO_FILE, SERIES_FILE, ne
                                    save_run, write_json, write_npz)
 from diagrams.outputs.folder_lock import FolderLock, held_files
 from diagrams.outputs.summary import summary
-from diagrams.run.loop import RunHook
+from diagrams.scenarios.loop import RunHook
 from diagrams.run.result import RunResult
 from diagrams.run.runner import one_line, run_loop
 from diagrams.scenarios.base import scenario_yaml

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 from pydrake.geometry import Meshcat, MeshcatVisualizer
 
-from diagrams.run.loop import Loop, RunHook
+from diagrams.scenarios.loop import Loop, RunHook
 from ibvs.validation import FieldError
 
 

@@ -28,7 +28,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
 from pydrake.systems.sensors import ImageRgba8U
 
-from diagrams.run.loop import Loop, RunHook
+from diagrams.scenarios.loop import Loop, RunHook
 from cameras.feature_extractor import FeatureExtractor
 from cameras.lens import distort_normalized
 from ibvs.validation import FieldError

@@ -12,12 +12,21 @@ import math
 import numpy as np
 from pydrake.systems.framework import EventStatus
 
-from diagrams.run.loop import Loop, Observation
+import diagrams.scenarios.registry  # noqa: F401 -- every kind's loops, for their statuses
+from diagrams.scenarios.loop import Loop, Observation
 from ibvs.run_rules import GOING_ON, RUN_STATUSES, initial_rule_state, judge
 
+
+def own_statuses(kind: type = Loop) -> tuple[str, ...]:
+    """The statuses of their own that ``kind`` and its subclasses declare."""
+    found = list(kind.own_statuses)
+    for subclass in kind.__subclasses__():
+        found += [status for status in own_statuses(subclass) if status not in found]
+    return tuple(found)
+
+
 # Every status a run can end with: the shared rules', a loop's own, a failure, Ctrl-C.
-STATUSES = RUN_STATUSES + ("joint_limit", "singular", "driver_limit", "station_lost",
-                           "driver_aborted", "tracked", "error", "interrupted")
+STATUSES = RUN_STATUSES + own_statuses() + ("error", "interrupted")
 
 class RunMonitor:
     """Records ``loop`` at each of its samples (``Loop.record_period``) and ends the run."""

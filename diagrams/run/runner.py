@@ -14,7 +14,7 @@ import time
 
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
-from diagrams.run.loop import Loop
+from diagrams.scenarios.loop import Loop
 from diagrams.run.result import RunResult
 from diagrams.run.monitor import RunMonitor
 from diagrams.scenarios.registry import build

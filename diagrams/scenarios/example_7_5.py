@@ -39,7 +39,7 @@ from cameras.feature_extractor import ExtractorSettings, FeatureExtractor
 from cameras.rendering import add_rendered_camera, connect_to_extractor
 from cameras.targets import TargetBoardConfig, add_target_board
 from diagrams.plants.robots import add_spherical_arm, require_within_limits
-from diagrams.run.loop import Loop, Observation, build_diagram
+from diagrams.scenarios.loop import Loop, Observation, build_diagram
 from diagrams.scenarios.base import Scenario
 from diagrams.systems.joint_control import PdGains
 from diagrams.systems.target_point import (SyntheticTargetPoint, TargetPointMeasurement,

@@ -34,7 +34,7 @@ from diagrams.plants.posture import (PostureNotFound, add_sight_lines, solve_pos
 from diagrams.plants.robots import (SIX_DOF_POSTURE, RobotConfig, add_robot, arm_actuators,
                                     arm_positions, joint_names, prismatic_positions,
                                     require_within_limits)
-from diagrams.run.loop import build_diagram
+from diagrams.scenarios.loop import build_diagram
 from diagrams.scenarios.ibvs import ControllerConfig, IbvsScenario, ResolvedIbvs
 from diagrams.scenarios.ibvs_loop import (IbvsLoop, add_camera, add_ibvs_controller, add_target,
                                           add_ibvs_logs, add_measurement, target_scene)
@@ -55,6 +55,8 @@ from ibvs.validation import (FieldError, fields_of, require_at_most, require_cho
 KIND = "eye-in-hand"
 LOGGER = logging.getLogger("ibvs")
 CAMERA_PLACEMENTS = ("eye-in-hand", "eye-to-hand")
+# The statuses arm_control_status ends a run with.
+ARM_CONTROL_STATUSES = ("singular", "joint_limit")
 # Below this a run crawls (0.2 s simulated at 1e-7 took 235 s): a sanity limit, not physics.
 MIN_PLANT_TIME_STEP = 1e-5
 MAX_SMOOTHING_TIME = 10.0  # s: a sanity bound on the joint reference filter's time constant
@@ -265,6 +267,8 @@ class ResolvedEyeInHand(ResolvedIbvs):
 
 class EyeInHandLoop(IbvsLoop):
     """The built eye-in-hand diagram."""
+
+    own_statuses = (*IbvsLoop.own_statuses, *ARM_CONTROL_STATUSES, "driver_limit")
 
     def __init__(self, plant, arm, reference_frame, resolved_rate, joint_controller, driver,
                  **loop):

@@ -16,7 +16,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.analysis import SimulatorConfig
 from pydrake.systems.framework import DiagramBuilder
 
-from diagrams.run.loop import build_diagram
+from diagrams.scenarios.loop import build_diagram
 from diagrams.scenarios.ibvs import IbvsScenario, ResolvedIbvs
 from diagrams.scenarios.ibvs_loop import (IbvsLoop, add_camera, add_ibvs_controller,
                                           add_ibvs_logs, add_measurement, target_scene)

@@ -29,7 +29,7 @@ from cameras.pose_estimation import PoseEstimation, TruePose
 from cameras.rendering import RenderedCamera, add_rendered_camera, connect_to_extractor
 from cameras.synthetic import SyntheticPointCamera
 from cameras.markers import add_marker_board
-from diagrams.run.loop import Loop, Observation, add_logs
+from diagrams.scenarios.loop import Loop, Observation, add_logs
 from diagrams.scenarios.ibvs import ResolvedIbvs
 from diagrams.systems.ibvs_controller import IbvsController
 from diagrams.systems.measurement_delay import MeasurementDelay
@@ -170,6 +170,8 @@ def add_ibvs_logs(builder, resolved: ResolvedIbvs, controller: IbvsController,
 
 class IbvsLoop(Loop):
     """A built IBVS diagram. Subclasses may add series, a status and metrics of their own."""
+
+    own_statuses = ("tracked",)
 
     def __init__(self, resolved: ResolvedIbvs, diagram, build_time_s: float, hooks,
                  controller: IbvsController, measurement: Measurement,

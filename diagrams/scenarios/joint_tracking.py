@@ -17,7 +17,7 @@ from pydrake.systems.framework import DiagramBuilder
 
 from diagrams.plants.robots import (SIX_DOF_POSTURE, add_six_dof_arm, add_spherical_arm,
                                     prismatic_positions, require_within_limits)
-from diagrams.run.loop import Loop, Observation, add_logs, build_diagram
+from diagrams.scenarios.loop import Loop, Observation, add_logs, build_diagram
 from diagrams.scenarios.base import Scenario
 from diagrams.systems.joint_control import PdGains
 from diagrams.systems.joint_controllers import (JOINT_CONTROLLERS, bandwidth_gains,

@@ -22,11 +22,11 @@ from pydrake.systems.primitives import AffineSystem, MatrixGain, Multiplexer
 
 from cameras.rendering import RenderedCamera
 from diagrams.plants.robots import arm_positions
-from diagrams.run.loop import Loop, Observation, add_logs, build_diagram
+from diagrams.scenarios.loop import Loop, Observation, add_logs, build_diagram
 from diagrams.scenarios.base import scenario_yaml
-from diagrams.scenarios.eye_in_hand import (add_arm_controller, arm_control_status,
-                                            believed_model, build_eye_in_hand,
-                                            initial_posture)
+from diagrams.scenarios.eye_in_hand import (ARM_CONTROL_STATUSES, add_arm_controller,
+                                            arm_control_status, believed_model,
+                                            build_eye_in_hand, initial_posture)
 from diagrams.scenarios.families import FAMILIES
 from diagrams.scenarios.ibvs_loop import (MEASUREMENT_PORTS, NOT_ENOUGH_FEATURES, add_extractor,
                                           has_converged, measured_by, run_end, stall_rule,
@@ -181,6 +181,8 @@ def wait_out_start_guard(watch: LinkWatch, pump: Pump, station) -> None:
 
 class LcmControllerLoop(Loop):
     """The controller over LCM as a run; in process, it steps the station beside itself."""
+
+    own_statuses = ("tracked", *ARM_CONTROL_STATUSES, "station_lost")
 
     def __init__(self, scenario, resolved, diagram, build_time_s, hooks, arm_controller,
                  model, extractor, watch, bus, pump, logs, arm_q):

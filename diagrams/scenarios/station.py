@@ -18,7 +18,7 @@ from pydrake.systems.primitives import (AffineSystem, Demultiplexer, DiscreteDer
                                         StateInterpolatorWithDiscreteDerivative)
 
 from diagrams.plants.robots import arm_actuators, arm_positions
-from diagrams.run.loop import Loop, Observation, build_diagram
+from diagrams.scenarios.loop import Loop, Observation, build_diagram
 from diagrams.scenarios.eye_in_hand import add_arm_and_board, make_eye_in_hand_joint_controller
 from diagrams.scenarios.station_config import lcm_bus
 from diagrams.systems.lcm_arm import add_station_arm_lcm
@@ -33,6 +33,8 @@ def selection(mask: np.ndarray) -> np.ndarray:
 class StationLoop(Loop):
     """The station's diagram as a run: it goes on until ``max_time`` or Ctrl-C, or ends
     ``driver_aborted`` when its driver aborts as the real one would."""
+
+    own_statuses = ("driver_aborted",)
 
     def __init__(self, scenario, diagram, build_time_s, hooks, plant, arm, driver,
                  state_log, record_period):

@@ -13,8 +13,9 @@ from __future__ import annotations
 import time
 
 import numpy as np
+import yaml
+from pydrake.common.yaml import yaml_dump_typed
 
-from cameras.config import BelievedIntrinsics
 from diagrams.outputs.keys import RUN_ROW
 from diagrams.run.runner import one_line, run
 from diagrams.scenarios.free_camera import FreeCameraScenario
@@ -24,36 +25,70 @@ from ibvs.batch import BatchRun, simulate_batch
 ENGINES = ("auto", "batch", "diagram")
 
 
+# What the batch engine honours of a free-camera scenario (a path names every field below it).
+# Every other field must keep FreeCameraScenario's default, or the diagram runs the scenario:
+# a new setting is the diagram's until it is added here, and the agreement test
+# (tests/test_batch.py) draws each of these.
+BATCH_COVERS = (
+    "name", "max_time", "target_points", "camera_pose_initial", "camera_pose_desired",
+    "desired_features_px", "camera.width", "camera.height", "camera.fx", "camera.fy",
+    "camera.cx", "camera.cy", "camera.bounded_image", "controller.gain",
+    "controller.gain_at_zero", "controller.gain_slope_at_zero", "controller.interaction",
+    "controller.constant_depth", "controller.pseudo_inverse", "controller.rank_threshold",
+    "controller.damping", "controller.max_linear_speed", "controller.max_angular_speed",
+    "controller.period", "controller.tolerance", "controller.tolerance_px",
+    "lost_grace_time", "divergence_depth_factor", "stall_time", "stall_tolerance")
+# What a run of the synthetic camera on points does not read, so that the batch engine need
+# not either: the rendered camera's and its boards' looks, the image extractor's settings
+# but its depth source, the other families' and feed-forward's settings, and the
+# simulator's integration, which the batch engine does exactly (tests/test_batch.py changes
+# each and finds the diagram's run unchanged).
+UNREAD = (
+    "simulator", "camera.clipping_near", "camera.clipping_far", "camera.depth_min",
+    "camera.depth_max", "camera.renderer", "camera.renderer_name", "camera.noise_seed",
+    "target_board", "marker_board", "photometric", "moment_invariants",
+    "extractor.threshold", "extractor.min_area_px", "extractor.max_area_fraction",
+    "extractor.max_elongation", "extractor.gate_px", "extractor.area_ratio",
+    "extractor.constant_depth", "extractor.depth_estimator", "extractor.observer_gain",
+    "extractor.min_parallax_px", "extractor.pose_source", "extractor.corner_refinement",
+    "controller.feedforward_time_constant", "controller.kalman_rate_noise",
+    "controller.kalman_measurement_noise")
+
+
 def batch_gap(scenario) -> str | None:
     """Why the batch engine does not cover ``scenario``, or None when it does: it runs the
-    synthetic free camera with a sampled law."""
+    synthetic free camera with a sampled law on a family it covers, and reads only
+    BATCH_COVERS (the other fields at their defaults, but those UNREAD)."""
     if not isinstance(scenario, FreeCameraScenario):
         return f"it runs the free camera (got a {scenario.kind} scenario)"
     if scenario.camera.kind != "synthetic":
         return f"it runs the synthetic camera (got camera.kind {scenario.camera.kind})"
     if not scenario.controller.period > 0:
         return f"it runs a sampled law (got controller.period {scenario.controller.period})"
-    if scenario.controller.law != "ibvs":
-        return f"it runs the IBVS law (got controller.law {scenario.controller.law})"
     if not scenario.family.batch_covered:
         return f"it servos on points (got features {scenario.features})"
-    if scenario.extractor.depth_source in ("estimated", "constant", "pose"):
-        return ("it measures the exact depth (got extractor.depth_source "
-                f"{scenario.extractor.depth_source})")
-    controller = scenario.controller
-    for name in ("smooth_start", "max_linear_acceleration", "max_angular_acceleration"):
-        if getattr(controller, name) > 0:
-            return f"it has no controller.{name} (got {getattr(controller, name)})"
-    if scenario.camera.latency > 0:
-        return f"it has no camera.latency (got {scenario.camera.latency})"
-    if scenario.target_motion is not None:
-        return "its target stands still (got target_motion)"
-    if controller.feedforward != "none":
-        return f"it has no controller.feedforward (got {controller.feedforward})"
-    if any(scenario.camera.distortion) or scenario.controller.intrinsics != BelievedIntrinsics():
-        return ("it reads the exact normalized features (got camera.distortion or "
-                "controller.intrinsics)")
+    for path, value in changed_fields(scenario, FreeCameraScenario()):
+        if not path.startswith(tuple(f"{name}." for name in BATCH_COVERS + UNREAD)) \
+                and path not in BATCH_COVERS + UNREAD:
+            return f"it reads {path} at its default only (got {value})"
     return None
+
+
+def changed_fields(scenario, defaults) -> list[tuple[str, str]]:
+    """(dotted path, value as YAML) of each field of ``scenario`` that differs from
+    ``defaults``, at the deepest level where a plain mapping ends."""
+    changed = []
+
+    def walk(node, path):
+        if isinstance(node, yaml.MappingNode) and node.tag == "tag:yaml.org,2002:map":
+            for key, value in node.value:
+                walk(value, f"{path}.{key.value}" if path else key.value)
+        else:
+            changed.append((path, node.value if isinstance(node, yaml.ScalarNode)
+                            else " ".join(yaml.serialize(node).split())))
+
+    walk(yaml.compose(yaml_dump_typed(scenario, defaults=defaults)), "")
+    return [(path, value) for path, value in changed if path]
 
 
 def batch_run(scenario: FreeCameraScenario) -> BatchRun:

@@ -70,8 +70,11 @@ class Loop:
     (a sampled controller, a camera's extractor), so the first sample has nothing to judge.
     ``lost_grace_time``: how long too few features may be seen before `features_lost`.
     ``stall_rule``: (seconds, relative change) of the `stalled` rule, or None.
+    ``own_statuses``: the statuses of its own a run of it may end with, besides the rules'
+    (``ibvs.run_rules``); the monitor knows no other.
     """
 
+    own_statuses: tuple[str, ...] = ()
     record_period: float = 0.0
     lagged: bool = False
     lost_grace_time: float = 0.0
