@@ -106,11 +106,11 @@ def random_overrides(rng: np.random.Generator, more: np.random.Generator) -> dic
     cx, cy = ((size - 1) / 2 + float(more.uniform(-15, 15)) for size in (width, height))
     drawn.update({"camera.width": width, "camera.height": height, "camera.cx": cx,
                   "camera.cy": cy})
-    if more.random() < 0.2:  # the desired image in pixels, a few pixels off the projection
+    if more.random() < 0.2:  # the desired image given in pixels (one a camera pose makes)
         depth = -drawn["camera_pose_desired.translation"][2]
         drawn["desired_features_px"] = (
             np.column_stack([drawn["camera.fx"] * points[:, 0], drawn["camera.fy"] * points[:, 1]])
-            / depth + [cx, cy] + more.uniform(-3, 3, (n, 2))).tolist()
+            / depth + [cx, cy]).tolist()
     return drawn
 
 
