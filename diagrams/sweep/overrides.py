@@ -1,8 +1,8 @@
 """What a sweep's task receives, and how a worker turns it into a run's scenario: a `Template`
-(the scenario YAML of a case crossed with a grid point, loaded once per worker, with the files it
-reads as `diagrams.sweep.luggage` carries them) and each run's
-sampled values, plain numbers at dotted paths (``camera_pose_initial.translation``,
-``controller.gain``), set on the loaded scenario without a YAML parse per run.
+(the scenario YAML of a case crossed with a grid point, loaded once per worker, its files
+where `diagrams.sweep.luggage` brought them) and each run's sampled values, plain numbers at
+dotted paths (``camera_pose_initial.translation``, ``controller.gain``), set on the loaded
+scenario without a YAML parse per run.
 """
 
 from __future__ import annotations
@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from diagrams.scenarios.base import merge_yaml
+from diagrams.sweep.luggage import unpacked
 from ibvs.validation import FieldError
 
 
@@ -28,7 +29,6 @@ class Template:
         fields naming where ``luggage`` (a `diagrams.sweep.luggage.Luggage`) is here."""
         key = (self.kind, self.text, luggage.digest if luggage else None)
         if key not in _LOADED:
-            from diagrams.sweep.luggage import unpacked
             _LOADED.clear()  # one template at a time: a worker's tasks come grouped
             _LOADED[key] = unpacked(self.load(), luggage)
         return _LOADED[key]
