@@ -9,7 +9,7 @@ too), fixed at the world's origin; each view sets the board's pose X_CB and rend
 
 A scenario's ``controller.intrinsics.calibration`` believes such a calibration: it is made
 once for its settings and kept in ``$XDG_CACHE_HOME/ibvs/calibrations`` (`calibration_folder`).
-The command line's calibrate-camera adds its figures (`diagrams.calibration`).
+The command line's calibrate-camera adds its figures (`diagrams.studies.calibration`).
 """
 
 from __future__ import annotations

@@ -320,7 +320,7 @@ def test_a_damaged_calibration_file_is_one_line_naming_its_field(tmp_path, capsy
                                       "panda-eye-to-hand"])
 def test_fifteen_postures_calibrate_the_hand_eye_mount_by_every_method(tmp_path, scenario):
     """X_FC of the camera on the flange, or X_WC of the camera in the world (eye-to-hand)."""
-    from diagrams.hand_eye import METHODS, calibrate_hand_eye
+    from diagrams.studies.hand_eye import METHODS, calibrate_hand_eye
     from diagrams.notebook import load_scenario
 
     report = calibrate_hand_eye(load_scenario(scenario), 15, tmp_path, method="park")
@@ -338,7 +338,7 @@ def test_fifteen_postures_calibrate_the_hand_eye_mount_by_every_method(tmp_path,
 
 @pytest.mark.slow  # two hand-eye calibrations
 def test_encoder_noise_costs_the_hand_eye_estimate(tmp_path):
-    from diagrams.hand_eye import calibrate_hand_eye
+    from diagrams.studies.hand_eye import calibrate_hand_eye
     from diagrams.notebook import load_scenario
 
     errors = [calibrate_hand_eye(load_scenario("eye-in-hand"), 15, tmp_path / str(noise),

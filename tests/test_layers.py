@@ -19,7 +19,7 @@ LAYERS = (
     ("diagrams.outputs",),  # files, the keys, figures, video, Meshcat, pages, the console
     ("diagrams.run",),  # the monitor, the one runner, the result
     ("diagrams.sweep",),  # many runs: the file, the engines, Dask
-    ("diagrams.studies", "diagrams.compare_laws"),  # the book's studies, as sweeps
+    ("diagrams.studies",),  # the studies: the book's, the comparison, calibration's, as sweeps
     ("diagrams.notebook", "diagrams"),  # the facade
     ("diagrams.cli",),  # the command line
 )

@@ -9,7 +9,8 @@ import pytest
 
 from cameras.pose_estimation import estimate_pose
 from diagrams.cli.main import main
-from diagrams.compare_laws import comparison_scenario, out_of_view, line_deviation, summary_rows
+from diagrams.studies.compare_laws import (comparison_scenario, line_deviation, out_of_view,
+                                           summary_rows)
 from diagrams.notebook import load_scenario, run_scenario
 from diagrams.run.runner import run
 from diagrams.scenarios.free_camera import example_7_1_pose

@@ -10,7 +10,7 @@ import pytest
 from pydrake.common.schema import Transform
 from pydrake.math import RigidTransform, RollPitchYaw
 
-from diagrams.compare_laws import compare_laws
+from diagrams.studies.compare_laws import compare_laws
 from diagrams.run.runner import run
 from diagrams.scenarios.free_camera import X_T_CF, example_7_1_pose
 from diagrams.scenarios.registry import load_scenario

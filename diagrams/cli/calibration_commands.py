@@ -1,11 +1,11 @@
 """`ibvs-sim calibrate-camera`: the scenario's rendered camera calibrated from views of a
-chessboard (diagrams.calibration). Prints the RMS reprojection error and each parameter's
+chessboard (diagrams.studies.calibration). Prints the RMS reprojection error and each parameter's
 estimate against the truth, and writes camera.yaml (OpenCV), camera_info.yaml (ROS),
 calibration.json and the figures into `--out`. `ibvs-sim calibrate-hand-eye`: the camera's
 mount on the arm's flange (eye-to-hand: its pose in the world) calibrated from postures with a
-chessboard in view (diagrams.hand_eye); prints each method's error, writes hand_eye.yaml and
+chessboard in view (diagrams.studies.hand_eye); prints each method's error, writes hand_eye.yaml and
 calibration.json. `ibvs-sim calibration-to-servo`: the built-in sweep of that name (views x
-image noise x law, diagrams.calibration_to_servo) on Dask, its table and figure beside the
+image noise x law, diagrams.studies.calibration_to_servo) on Dask, its table and figure beside the
 sweep's files in `--out`.
 Exit status 0, or 2 on bad input (too few views or postures: `--views`, `--poses`); the study
 exits as `ibvs-sim sweep` does (1 when a run raised, 130 on Ctrl-C).
@@ -16,9 +16,9 @@ from __future__ import annotations
 from pathlib import Path
 
 from diagrams.cli.main import add_command
-from diagrams import hand_eye
+from diagrams.studies import hand_eye
 from cameras.calibration import BOARDS
-from diagrams.calibration import FILES, calibrate_camera
+from diagrams.studies.calibration import FILES, calibrate_camera
 from diagrams.cli.run_commands import (add_scenario_options, add_study_folder_options,
                                        scenario_from_args, study_folder)
 from diagrams.cli.sweep_commands import add_run_options, positive_int
@@ -110,7 +110,7 @@ def run_hand_eye(args) -> int:
 def run_calibration_to_servo(args) -> int:
     if args.resume and args.out is None:
         raise FieldError("--resume", "needs --out DIR, the folder of the study to resume")
-    from diagrams import calibration_to_servo as study  # pandas and Dask, only for a sweep
+    from diagrams.studies import calibration_to_servo as study  # pandas and Dask, only for a sweep
     from diagrams.sweep.execute import default_out_dir, sweep
     from diagrams.sweep.spec import load_sweep, plan_sweep
     spec = load_sweep(study.STUDY)

@@ -1,5 +1,5 @@
-"""`ibvs-sim compare-laws`: IBVS, PBVS and 2 1/2-D on the classic cases (diagrams.compare_laws),
-and IBVS on the target's lines or image (``--features``).
+"""`ibvs-sim compare-laws`: IBVS, PBVS and 2 1/2-D on the classic cases
+(diagrams.studies.compare_laws), and IBVS on the target's lines or image (``--features``).
 
 Prints one row per run (status, iterations, retreat, path deviation, whether the target stayed
 in view) and writes `comparison.json` and the figures into `--out`. Exit status: 0 when every
@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from diagrams.cli.main import add_command
 from diagrams.cli.run_commands import add_study_folder_options, study_folder
-from diagrams.compare_laws import (FEATURES, case_names, compare_laws, summary_rows,
+from diagrams.studies.compare_laws import (FEATURES, case_names, compare_laws, summary_rows,
                                    write_comparison)
 from diagrams.outputs.summary import number
 from ibvs.ibvs_law import LAWS

@@ -1,6 +1,8 @@
-"""The book's studies and the classic comparison, each a built-in sweep file
-(``diagrams/sweep/builtin``) run by the one sweep engine: Table 7.1 (``table-7-1``), Examples
-6.6 to 6.10 and 7.4 (``example-6.6`` ...), and ``compare-laws`` (``diagrams.compare_laws``).
+"""The studies, each a built-in sweep file (``diagrams/sweep/builtin``) run by the one sweep
+engine: the book's Table 7.1 (``table-7-1``) and Examples 6.6 to 6.10 and 7.4
+(``example-6.6`` ...), here; the comparison of the laws (``compare_laws``); what calibration
+error does to each law (``calibration_to_servo``); and the calibrations themselves
+(``calibration``: calibrate-camera's figures; ``hand_eye``).
 
 A study has a few runs and needs each run whole (its series draw the book's figures), so it
 runs in this process, one run after another, as full Drake diagrams; ``ibvs-sim sweep
