@@ -51,20 +51,25 @@ class Cluster:
         self.scheduler = subprocess.Popen(
             [DASK, "scheduler", "--host", "127.0.0.1", "--port", self.address.rsplit(":")[-1],
              "--dashboard-address", "127.0.0.1:0"], **quiet)
-        # hidden: the workers run in a mount namespace where an empty folder covers it.
-        unseeing = ["unshare", "-m", "sh", "-c", 'mount -t tmpfs tmpfs "$0" && exec "$@"',
-                    str(hidden)] if hidden else []
-        self.workers = [subprocess.Popen(
-            [*unseeing, DASK, "worker", self.address, "--nthreads", "1", "--no-nanny",
-             "--host", "127.0.0.1", "--dashboard-address", "127.0.0.1:0",
-             *(["--preload", preload] if preload else [])], **quiet)
-            for _ in range(workers)]
+        self.quiet, self.hidden, self.workers = quiet, hidden, []
+        for _ in range(workers):
+            self.add_worker(preload)
         from dask.distributed import Client
         deadline = time.time() + 60
         with Client(self.address, timeout="30s") as client:
             while len(client.scheduler_info()["workers"]) < workers:
                 assert time.time() < deadline, "the workers did not join"
                 time.sleep(0.2)
+
+    def add_worker(self, preload: str | None = None) -> None:
+        """Starts a worker (it joins a moment later)."""
+        # hidden: the workers run in a mount namespace where an empty folder covers it.
+        unseeing = ["unshare", "-m", "sh", "-c", 'mount -t tmpfs tmpfs "$0" && exec "$@"',
+                    str(self.hidden)] if self.hidden else []
+        self.workers.append(subprocess.Popen(
+            [*unseeing, DASK, "worker", self.address, "--nthreads", "1", "--no-nanny",
+             "--host", "127.0.0.1", "--dashboard-address", "127.0.0.1:0",
+             *(["--preload", preload] if preload else [])], **self.quiet))
 
     def __enter__(self):
         return self
@@ -213,6 +218,29 @@ def test_a_worker_of_another_version_is_refused_by_name_unless_asked(tmp_path, c
                      "--out", str(tmp_path / "went_on")]) == 0
         assert "ibvs-drake 0.0.9" in capsys.readouterr().err
     assert len(pd.read_csv(tmp_path / "went_on" / "runs.csv")) == 12
+
+
+@pytest.mark.slow  # a cluster of processes
+def test_a_worker_of_another_version_that_joins_later_refuses_each_run(tmp_path, capsys):
+    """A worker that joins after the sweep has checked the cluster (a SLURM job that starts
+    late) runs no run: each of its tasks is rows `error` naming the version."""
+    import importlib.metadata
+    preload = tmp_path / "other_version.py"
+    preload.write_text(OTHER_VERSION)
+    spec = tmp_path / "slow.yaml"
+    spec.write_text(SLOW_RUNS.replace("ENGINE", "batch").replace("10.0", "1.0"))
+    ours = importlib.metadata.version("ibvs-drake")
+    with Cluster(tmp_path / "home", workers=0) as cluster:
+        joining = threading.Timer(1.0, cluster.add_worker, [str(preload)])
+        joining.start()
+        status = main(["sweep", str(spec), "--scheduler", cluster.address,
+                       "--out", str(tmp_path / "out"), "--quiet"])
+        joining.join()
+    table = pd.read_csv(tmp_path / "out" / "runs.csv")
+    assert status == 1 and len(table) == 12 and set(table["status"]) == {"error"}
+    assert set(table["error"]) == {f"RuntimeError: this worker runs ibvs-drake 0.0.9 (here "
+                                   f"{ours}): its runs' numbers may differ (--other-versions "
+                                   "runs them anyway)"}
 
 
 GANTRY_SWEEP = """

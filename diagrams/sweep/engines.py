@@ -20,6 +20,7 @@ from diagrams.outputs.keys import RUN_ROW
 from diagrams.run.runner import one_line, run
 from diagrams.scenarios.free_camera import FreeCameraScenario
 from diagrams.sweep.overrides import apply_values
+from diagrams.sweep.versions import refusal
 from ibvs.batch import BatchRun, simulate_batch
 
 ENGINES = ("auto", "batch", "diagram")
@@ -115,9 +116,14 @@ def number(value):
     return np.nan if value is None else value
 
 
-def batch_task(template, runs: list[tuple[int, dict]], threads: int = 1) -> list[dict]:
+def batch_task(template, runs: list[tuple[int, dict]], threads: int = 1,
+               versions: dict | None = None) -> list[dict]:
     """Rows of the runs ``(run, values)``: the scenario ``template`` (a `Template`) with each
-    run's dotted ``values``, all on the batch engine in one call."""
+    run's dotted ``values``, all on the batch engine in one call; rows ``error`` on a worker
+    whose packages differ from ``versions`` (`diagrams.sweep.versions.refusal`)."""
+    refused = refusal(versions)
+    if refused is not None:
+        return [{"run": index, **error_row(RuntimeError(refused))} for index, _ in runs]
     start = time.perf_counter()
     rows, covered = {}, []
     for index, values in runs:
@@ -143,9 +149,14 @@ def batch_task(template, runs: list[tuple[int, dict]], threads: int = 1) -> list
     return [{"run": index, **rows[index]} for index, _ in runs]
 
 
-def diagram_task(template, index: int, values: dict, luggage=None) -> dict:
+def diagram_task(template, index: int, values: dict, luggage=None,
+                 versions: dict | None = None) -> dict:
     """The row of run ``index``: the scenario ``template`` with its dotted ``values``, run as a
-    full Drake diagram, reading the files of ``luggage`` (`diagrams.sweep.luggage`)."""
+    full Drake diagram, reading the files of ``luggage`` (`diagrams.sweep.luggage`); a row
+    ``error`` on a worker whose packages differ from ``versions``."""
+    refused = refusal(versions)
+    if refused is not None:
+        return {"run": index, **error_row(RuntimeError(refused))}
     try:
         metrics = run(apply_values(template.scenario(luggage), values)).metrics
     except Exception as error:  # noqa: BLE001 -- a run that raises is a row, not the sweep

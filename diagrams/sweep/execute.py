@@ -41,6 +41,7 @@ from diagrams.sweep.folder import (ID_COLUMN, RUNS_FILE, SWEEP_FILE, append_rows
 from diagrams.sweep.luggage import as_given, packed
 from diagrams.sweep.spec import SweepPlan, SweepSpec, load_yaml, plan_sweep
 from diagrams.sweep.summary import write_outputs
+from diagrams.sweep.versions import package_versions, version_differences
 from ibvs.validation import FieldError
 
 BATCH_CHUNK = 2000  # runs per batch task at most
@@ -92,12 +93,15 @@ def sweep(spec: SweepSpec, out_dir: str | Path | None = None, workers: int | Non
         out = Path(out_dir) if out_dir is not None else default_out_dir(spec)
         with claim(out, spec.input_files(), resume, overwrite):
             return run_in_folder(plan, out, resume, lambda: connect(
-                client, scheduler, workers, other_versions), progress, interrupts, limit)
+                client, scheduler, workers, other_versions), progress, interrupts, limit,
+                None if other_versions else package_versions())
 
 
 def run_in_folder(plan: SweepPlan, out: Path, resume: bool, connection, progress: bool,
-                  interrupts: Interrupts, limit: int | None = None) -> pd.DataFrame:
-    """The sweep ``plan`` in its claimed folder ``out``."""
+                  interrupts: Interrupts, limit: int | None = None,
+                  versions: dict | None = None) -> pd.DataFrame:
+    """The sweep ``plan`` in its claimed folder ``out``; each task refuses to run on a worker
+    whose packages differ from ``versions`` (None: any)."""
     spec, csv_path = plan.spec, out / RUNS_FILE
     ids = [run_id(plan.templates[run.template].text, run.values) for run in plan.runs]
     columns = list(plan.columns(plan.runs[0])) + list(RUN_ROW) + ["error", ID_COLUMN]
@@ -121,7 +125,7 @@ def run_in_folder(plan: SweepPlan, out: Path, resume: bool, connection, progress
             try:
                 interrupts.check()
                 stats = run_pending(dask_client, plan, pending, csv_path, columns, progress,
-                                    interrupts)
+                                    interrupts, versions)
             except KeyboardInterrupt:
                 interrupted = True
             except ClusterLost as error:
@@ -209,23 +213,6 @@ def connect(client, scheduler: str | None, workers: int | None, other_versions: 
                 thing.close()
 
 
-# What makes a worker's numbers differ from this machine's: the project and the libraries its
-# runs compute with.
-VERSIONED = ("ibvs-drake", "drake", "numpy", "numba", "opencv-python-headless", "scipy")
-
-
-def package_versions() -> dict[str, str]:
-    """The installed version of each VERSIONED package ("none" when it is not installed)."""
-    import importlib.metadata
-    versions = {}
-    for name in VERSIONED:
-        try:
-            versions[name] = importlib.metadata.version(name)
-        except importlib.metadata.PackageNotFoundError:
-            versions[name] = "none"
-    return versions
-
-
 def check_versions(client, other_versions: bool) -> None:
     """Raises a FieldError naming the first worker of ``client`` whose VERSIONED packages
     differ from this process's, and how; with ``other_versions``, logs it instead."""
@@ -236,8 +223,7 @@ def check_versions(client, other_versions: bool) -> None:
         raise FieldError("--scheduler", f"its workers cannot run the project's code "
                          f"({type(error).__name__}: {error})") from None
     for worker, versions in sorted(theirs.items()):
-        differing = [f"{name} {versions.get(name)} (here {version})"
-                     for name, version in ours.items() if versions.get(name) != version]
+        differing = version_differences(versions, ours)
         if not differing:
             continue
         message = (f"the worker {worker} runs {', '.join(differing)}: its runs' numbers "
@@ -359,7 +345,7 @@ class ClusterLost(RuntimeError):
 
 
 def run_pending(client, plan: SweepPlan, pending, csv_path: Path, columns: list[str],
-                progress: bool, interrupts: Interrupts) -> dict:
+                progress: bool, interrupts: Interrupts, versions: dict | None = None) -> dict:
     """Submits the pending runs, appends each finished task's rows to ``csv_path`` (checking
     for Ctrl-C between them); returns the workers' peak memory. A task that killed every
     worker that ran it is a row ``error`` for each of its runs; a lost scheduler, or no
@@ -376,12 +362,14 @@ def run_pending(client, plan: SweepPlan, pending, csv_path: Path, columns: list[
             size = max(1, min(BATCH_CHUNK, math.ceil(len(runs) / (4 * workers))))
             for first in range(0, len(runs), size):
                 chunk = [(run.run, run.values) for run, _ in runs[first:first + size]]
-                runs_of[client.submit(batch_task, template, chunk, pure=False)] = [
+                runs_of[client.submit(batch_task, template, chunk, versions=versions,
+                                      pure=False)] = [
                     number for number, _ in chunk]
         else:
             luggage = carried(client, template)
             runs_of.update({client.submit(diagram_task, template, run.run, run.values,
-                                          luggage, pure=False): [run.run] for run, _ in runs})
+                                          luggage, versions, pure=False): [run.run]
+                            for run, _ in runs})
     identity_of = {run.run: (plan.columns(run), identity) for run, identity in pending}
     workerless = Workerless(client)
     with progress_bar(len(pending), "run", plan.spec.name, enabled=progress) as bar:
