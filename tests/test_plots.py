@@ -200,6 +200,36 @@ def test_every_figure_plots_its_series_and_fits_its_texts(joints):
             assert inside.containsy(title.y1) and not any(title.overlaps(box) for box in drawn)
 
 
+def reports_ctrl_c_ignored():
+    import signal
+    import sys
+    sys.exit(0 if signal.getsignal(signal.SIGINT) is signal.SIG_IGN else 3)
+
+
+def test_a_ctrl_c_leaves_the_forked_helper_quiet_and_stops_it(tmp_path, monkeypatch):
+    """A terminal's Ctrl-C reaches the whole process group: the helper, born ignoring it,
+    prints no traceback of its own, and the parent, interrupted, stops it (CI saw
+    `Process ForkProcess-1: Traceback` after a Ctrl-C while a page was drawn)."""
+    import multiprocessing
+    import signal
+
+    from diagrams.outputs import plots
+    monkeypatch.setattr(plots.os, "cpu_count", lambda: 2)
+    helper = plots.forked(reports_ctrl_c_ignored)
+    helper.join(timeout=30)
+    assert helper.exitcode == 0
+    assert signal.getsignal(signal.SIGINT) is not signal.SIG_IGN  # the parent's is restored
+    series = {key: value for key, value in arm_series(6, samples=30).items() if key in
+              ("t", "min_singular_value", "error_norm", "error_px_norm", "twist")}
+
+    def interrupted(*args):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(plots, "save_figures", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        plots.write_figures(series, {"scenario": "made-up"}, tmp_path / "out")
+    assert multiprocessing.active_children() == []
+
+
 def test_a_forked_helper_draws_the_same_figures_and_a_hung_one_is_stopped(tmp_path,
                                                                         monkeypatch):
     import multiprocessing

@@ -28,6 +28,8 @@ import gc
 import json
 import math
 import os
+import signal
+import threading
 import time
 import zipfile
 from pathlib import Path
@@ -212,16 +214,26 @@ def write_figures(series: dict, metrics: dict, out_dir) -> list[Path]:
     stems = figure_stems(series)
     helper = forked(save_figures, series, metrics, stems[1::2], out_dir) if stems[1:] else None
     start = time.perf_counter()
-    save_figures(series, metrics, stems if helper is None else stems[::2], out_dir)
-    if helper is not None:
-        # A fork of a process with threads (Drake's, BLAS's) may, rarely, hang: it is then
-        # stopped and its figures drawn here.
-        helper.join(timeout=HELPER_SLACK * (time.perf_counter() - start) + HELPER_SLACK)
-        if helper.exitcode != 0:
-            helper.kill()
-            helper.join()  # reaped, not left a zombie
-            save_figures(series, metrics, stems[1::2], out_dir)
+    try:
+        save_figures(series, metrics, stems if helper is None else stems[::2], out_dir)
+        if helper is not None:
+            # A fork of a process with threads (Drake's, BLAS's) may, rarely, hang: it is
+            # then stopped and its figures drawn here.
+            helper.join(timeout=HELPER_SLACK * (time.perf_counter() - start) + HELPER_SLACK)
+            if helper.exitcode != 0:
+                stop(helper)
+                save_figures(series, metrics, stems[1::2], out_dir)
+    except BaseException:  # a Ctrl-C: the helper, which ignores it, is stopped too
+        if helper is not None:
+            stop(helper)
+        raise
     return [out_dir / f"{stem}.png" for stem in stems]
+
+
+def stop(process) -> None:
+    """``process`` killed and reaped (not left a zombie)."""
+    process.kill()
+    process.join()
 
 
 def save_figures(series: dict, metrics: dict, stems, out_dir: Path) -> None:
@@ -237,20 +249,31 @@ def forked(target, *args):
     import multiprocessing
     if (os.cpu_count() or 1) < 2 or "fork" not in multiprocessing.get_all_start_methods():
         return None
-    process = multiprocessing.get_context("fork").Process(target=target, args=args,
-                                                          daemon=True)
+    process = multiprocessing.get_context("fork").Process(target=without_ctrl_c,
+                                                          args=(target, *args), daemon=True)
     # The child runs without the garbage collector: collecting its parent's objects
-    # (pydrake's among them) crashed it once. It lives for a second.
+    # (pydrake's among them) crashed it once. It lives for a second. It is born ignoring
+    # Ctrl-C (a terminal's goes to the whole process group), which its parent handles.
     collecting = gc.isenabled()
     gc.disable()
+    in_main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if in_main else None
     try:
         process.start()
     except OSError:  # no memory or process left for it
         return None
     finally:
+        if in_main:
+            signal.signal(signal.SIGINT, previous)
         if collecting:
             gc.enable()
     return process
+
+
+def without_ctrl_c(target, *args) -> None:
+    """``target(*args)``, Ctrl-C ignored (a forked helper leaves it to its parent)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    target(*args)
 
 
 def law_settings(metrics: dict) -> dict:
