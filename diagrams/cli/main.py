@@ -164,6 +164,7 @@ def show_defaults(command, scenario_name: str) -> None:
     if not any(action.help and OVERRIDE.search(action.help) for action in command._actions):
         scenario = None  # no option of this command sets a scenario's field
     else:
+        from diagrams.scenarios.dotted import value_at
         from diagrams.scenarios.registry import builtin_scenarios, load_scenario
         scenario = (load_scenario(scenario_name, validate=False)
                     if scenario_name in builtin_scenarios() else None)
@@ -172,9 +173,7 @@ def show_defaults(command, scenario_name: str) -> None:
             continue
         field = OVERRIDE.search(action.help)
         if field and scenario is not None:
-            value = scenario
-            for part in field.group(1).split("."):
-                value = getattr(value, part, None)
+            value = value_at(scenario, field.group(1))
             if value is not None and not hasattr(value, "GetDeterministicValue"):
                 action.help += f" (default: {value})"
         elif action.default not in (None, False, argparse.SUPPRESS) and action.option_strings:

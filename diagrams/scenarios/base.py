@@ -19,6 +19,7 @@ from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 from cameras.calibration_files import read_hand_eye, read_intrinsics
 from cameras.config import calibration_values
 from diagrams.scenarios.checks import check_yaml
+from diagrams.scenarios.dotted import undotted
 from ibvs.files import read_text_file
 from ibvs.validation import FieldError, require_at_most, require_choice, require_non_negative, require_positive
 
@@ -69,20 +70,6 @@ def merge_yaml(scenario: Scenario, text: str | None = None, filename: str | Path
         raise FieldError(f"{source}", f"malformed scenario: {first_line}") from None
 
 
-def undotted(text: str, source: str) -> str:
-    """The YAML ``text`` with its dotted keys (``controller.gain: 1.2``, as sweeps and Python's
-    overrides take them) made nested mappings; tags are kept as they are."""
-    try:
-        root = yaml.compose(text)
-    except yaml.YAMLError:
-        return text  # check_yaml names the problem
-    if not isinstance(root, yaml.MappingNode) or not any(
-            isinstance(key, yaml.ScalarNode) and "." in key.value for key, _ in root.value):
-        return text
-    root.value = nest_keys(root.value, source)
-    return yaml.serialize(root)
-
-
 def with_files_read(text: str) -> str:
     """The YAML ``text`` with the calibration files it names read into it, so that the
     scenario, saved, holds the values it ran with: ``controller.camera_mount: {file: PATH}``
@@ -130,48 +117,11 @@ def intrinsics_values(path: Path, field: str) -> str:
                           default_flow_style=True)
 
 
-def nest_keys(pairs: list, source: str) -> list:
-    """The mapping node's (key, value) pairs with ``a.b: v`` written ``a: {b: v}``, merged with
-    a mapping ``a`` given beside it (in either order)."""
-    heads: dict = {}  # head -> [its value node when given whole, the pairs given under it]
-    for key, value in pairs:
-        if not isinstance(key, yaml.ScalarNode):
-            heads[id(key)] = [key, value, []]
-            continue
-        head, dot, rest = key.value.partition(".")
-        entry = heads.setdefault(head, [None, None, []])
-        if dot:
-            entry[2].append((yaml.ScalarNode("tag:yaml.org,2002:str", rest), value))
-        elif isinstance(value, yaml.MappingNode) and not value.tag.startswith("!") \
-                and entry[1] is None:
-            entry[2] = value.value + entry[2]
-        elif entry[1] is not None or entry[2]:
-            raise FieldError(head, f"is given twice in {source}")
-        else:
-            entry[1] = value
-    nested = []
-    for head, (key, value, inner) in heads.items():
-        if value is not None and inner:
-            raise FieldError(str(head), f"is given twice in {source} (as a value and as "
-                             "fields)")
-        key = key or yaml.ScalarNode("tag:yaml.org,2002:str", head)
-        nested.append((key, value if value is not None else yaml.MappingNode(
-            "tag:yaml.org,2002:map", nest_keys(inner, source))))
-    return nested
-
-
 def overrides_yaml(overrides: dict) -> str:
-    """Dotted overrides ``{"controller.gain": 2}`` as YAML text (``controller: {gain: 2}``);
-    numpy numbers and arrays are given as plain ones."""
-    nested = {}
-    for dotted, value in overrides.items():
-        value = value.tolist() if hasattr(value, "tolist") else value
-        keys = dotted.split(".")
-        node = nested
-        for key in keys[:-1]:
-            node = node.setdefault(key, {})
-        node[keys[-1]] = value
-    return yaml.safe_dump(nested, default_flow_style=None)
+    """Dotted overrides ``{"controller.gain": 2}`` as YAML text (`merge_yaml` nests the
+    dotted keys); numpy numbers and arrays are given as plain ones."""
+    return yaml.safe_dump({path: value.tolist() if hasattr(value, "tolist") else value
+                           for path, value in overrides.items()}, default_flow_style=None)
 
 
 def scenario_yaml(scenario: Scenario) -> str:

@@ -9,9 +9,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
 from diagrams.scenarios.base import merge_yaml
+from diagrams.scenarios.dotted import set_at
 from diagrams.sweep.luggage import unpacked
 from ibvs.validation import FieldError
 
@@ -47,29 +46,5 @@ def apply_values(scenario, values: dict):
     fields by name, list entries by index (``translation.2``), and a rotation's ``deg`` (the
     Rpy or AngleAxis it holds)."""
     for path, value in values.items():
-        set_path(scenario, path.split("."), value, path)
+        set_at(scenario, path, value)
     return scenario
-
-
-def set_path(node, keys: list[str], value, path: str):
-    """``node`` with ``value`` at ``keys``; each level is written back, since pydrake's schema
-    objects hand out copies."""
-    key, rest = keys[0], keys[1:]
-    if isinstance(node, (list, np.ndarray)):
-        if not key.isdigit() or int(key) >= len(node):
-            raise FieldError(f"{path}", f"{key!r} is not an index of a list of {len(node)}")
-        node = np.array(node, dtype=float) if isinstance(node, np.ndarray) else list(node)
-        node[int(key)] = set_path(node[int(key)], rest, value, path) if rest else value
-        return node
-    holder = node
-    if hasattr(node, "value") and hasattr(node.value, key):
-        holder = node.value  # a variant (schema.Rotation): its alternative holds the field
-    if not hasattr(holder, key) or key.startswith("_"):
-        raise FieldError(f"{path}", f"{type(holder).__name__} has no field {key!r}")
-    new = set_path(getattr(holder, key), rest, value, path) if rest else value
-    if isinstance(getattr(holder, key), np.ndarray):
-        new = np.asarray(new, dtype=float)
-    setattr(holder, key, new)
-    if holder is not node:
-        node.value = holder
-    return node

@@ -245,7 +245,7 @@ def plan_sweep(spec: SweepSpec, progress: bool = False) -> SweepPlan:
         raise FieldError("samples", f"the sweep makes {count_runs:,} runs, more than "
                          f"{MAX_RUNS:,}; split it into several (seed and samples)")
     base = spec.base_layer()
-    distributions = find_distributions(nested(base, "base"), "")
+    distributions = find_distributions(base, "")
     if spec.samples and not distributions:
         raise FieldError("samples", f"{spec.samples} draws asked, but base has no distribution "
                          f"to draw ({', '.join('!' + tag for tag in DISTRIBUTIONS)})")
@@ -254,7 +254,7 @@ def plan_sweep(spec: SweepSpec, progress: bool = False) -> SweepPlan:
                          "distribution; give samples > 0")
     draws = [draw_sample(distributions, spec.seed, j) for j in range(spec.samples)]
     first_values = {path: value for path, value in draws[0]} if draws else {}
-    base_text = dump(substitute(nested(base, "base"), first_values, "")) if base else ""
+    base_text = dump(substitute(base, first_values, "")) if base else ""
     grid_names = list(spec.grid)
     grid_points = [dict(zip(grid_names, values))
                    for values in itertools.product(*spec.grid.values())]
@@ -269,9 +269,9 @@ def plan_sweep(spec: SweepSpec, progress: bool = False) -> SweepPlan:
             if base_text:
                 scenario = merge_layer(scenario, base_text, "base")
             if case is not None:
-                scenario = merge_layer(scenario, dump(nested(case, f"cases[{c}]")), f"cases[{c}]")
+                scenario = merge_layer(scenario, dump(case), f"cases[{c}]")
             if point:
-                scenario = merge_layer(scenario, dump(nested(point, "grid")), "grid")
+                scenario = merge_layer(scenario, dump(point), "grid")
             validate_with_a_draw(scenario, draws)
             engines.append(choose_engine(spec.engine, scenario))
             templates.append(Template(scenario.kind, scenario_yaml(scenario)))
@@ -319,29 +319,6 @@ def choose_engine(engine: str, scenario) -> str:
         raise FieldError("engine", f"batch does not cover this scenario: {gap}; use auto or "
                          "diagram")
     return "diagram" if engine == "diagram" or gap is not None else "batch"
-
-
-def nested(mapping: dict, source: str) -> dict:
-    """``mapping`` with its dotted keys (``controller.gain``) made nested mappings."""
-    out: dict = {}
-    for key, value in mapping.items():
-        if not isinstance(key, str):
-            raise FieldError(f"{source}", f"field names are strings (got {key!r})")
-        keys = key.split(".")
-        if any(part.isdigit() for part in keys):
-            raise FieldError(f"{source}.{key}", f"a list entry cannot be set alone; give the "
-                             "whole list")
-        node = out
-        for part in keys[:-1]:
-            node = node.setdefault(part, {})
-            if not isinstance(node, dict):
-                raise FieldError(f"{source}.{key}", f"{part} is set twice")
-        leaf = nested(value, f"{source}.{key}") if isinstance(value, dict) else value
-        if isinstance(node.get(keys[-1]), dict) and isinstance(leaf, dict):
-            node[keys[-1]].update(leaf)
-        else:
-            node[keys[-1]] = leaf
-    return out
 
 
 def find_distributions(node, path: str) -> list[tuple[str, Tagged]]:

@@ -1,0 +1,114 @@
+"""Dotted paths (``controller.gain``, ``camera_pose_initial.translation.2``): how sweeps,
+overrides and the command line's options name a field below the top of a scenario.
+
+In YAML text a dotted key stands for the nested mappings it names (`undotted`, which every
+scenario's text goes through as it loads: a sweep's base, cases and grid, overrides, files);
+on a loaded scenario a path is walked field by field, a list's entries by index (`value_at`,
+`set_at`).
+"""
+
+import numpy as np
+import yaml
+
+from ibvs.validation import FieldError
+
+MAP = "tag:yaml.org,2002:map"
+STR = "tag:yaml.org,2002:str"
+
+
+def undotted(text: str, source: str) -> str:
+    """The YAML ``text`` with its dotted keys (``controller.gain: 1.2``) made nested mappings,
+    merged with a mapping of the same name given beside them (in either order); tags and how
+    each value is written are kept. A key given twice, and a list's entry set alone
+    (``translation.2``: give the whole list), are refused naming the field."""
+    try:
+        root = yaml.compose(text)
+    except yaml.YAMLError:
+        return text  # check_yaml names the problem
+    if not has_dotted_key(root):
+        return text
+    root.value = nested_pairs(root.value, source, "")
+    return yaml.serialize(root)
+
+
+def has_dotted_key(node) -> bool:
+    """Whether a key of the mapping ``node``, or of a mapping below it, has a dot."""
+    return isinstance(node, yaml.MappingNode) and any(
+        isinstance(key, yaml.ScalarNode) and "." in key.value or has_dotted_key(value)
+        for key, value in node.value)
+
+
+def nested_pairs(pairs: list, source: str, path: str) -> list:
+    """A mapping node's (key, value) pairs with ``a.b: v`` written ``a: {b: v}``."""
+    heads: dict = {}  # head -> [its key node, its value node given whole, the pairs under it]
+    for key, value in pairs:
+        if not isinstance(key, yaml.ScalarNode):
+            heads[id(key)] = [key, value, []]
+            continue
+        head, dot, rest = key.value.partition(".")
+        field = f"{path}.{head}" if path else head
+        if head.isdigit() and path:
+            raise FieldError(f"{field}", f"a list's entry cannot be set alone in {source}; "
+                             "give the whole list")
+        entry = heads.setdefault(head, [key if not dot else None, None, []])
+        if dot:
+            entry[2].append((yaml.ScalarNode(STR, rest), value))
+        elif isinstance(value, yaml.MappingNode) and value.tag == MAP and entry[1] is None:
+            entry[2] = value.value + entry[2]
+        elif entry[1] is not None or entry[2]:
+            raise FieldError(field, f"is given twice in {source}")
+        else:
+            entry[1] = value
+    out = []
+    for head, (key, value, inner) in heads.items():
+        field = f"{path}.{head}" if path else str(head)
+        if value is not None and inner:
+            raise FieldError(field, f"is given twice in {source} (as a value and as fields)")
+        key = key or yaml.ScalarNode(STR, head)
+        out.append((key, value if value is not None else yaml.MappingNode(
+            MAP, nested_pairs(inner, source, field))))
+    return out
+
+
+def value_at(node, path: str):
+    """The value at the dotted ``path`` of ``node`` (a scenario, or any of its fields)."""
+    for key in path.split("."):
+        node = child(node, key, path)[1]
+    return node
+
+
+def set_at(node, path: str, value):
+    """``node`` with ``value`` at the dotted ``path`` (a field's name at each level, a list's
+    entry by index, and a rotation's ``deg``: the Rpy or AngleAxis it holds), returned; each
+    level is written back, since pydrake's schema objects hand out copies."""
+    return set_keys(node, path.split("."), value, path)
+
+
+def set_keys(node, keys: list[str], value, path: str):
+    key, rest = keys[0], keys[1:]
+    holder, old = child(node, key, path)
+    new = set_keys(old, rest, value, path) if rest else value
+    if isinstance(old, np.ndarray):
+        new = np.asarray(new, dtype=float)
+    if isinstance(holder, (list, np.ndarray)):
+        holder = np.array(holder, dtype=float) if isinstance(holder, np.ndarray) \
+            else list(holder)
+        holder[int(key)] = new
+        return holder
+    setattr(holder, key, new)
+    if holder is not node:
+        node.value = holder
+    return node
+
+
+def child(node, key: str, path: str):
+    """(the object holding field ``key`` of ``node``, that field's value): a list's entry, a
+    field, or a field of the alternative a variant (schema.Rotation) holds."""
+    if isinstance(node, (list, np.ndarray)):
+        if not key.isdigit() or int(key) >= len(node):
+            raise FieldError(f"{path}", f"{key!r} is not an index of a list of {len(node)}")
+        return node, node[int(key)]
+    holder = node.value if hasattr(node, "value") and hasattr(node.value, key) else node
+    if not hasattr(holder, key) or key.startswith("_"):
+        raise FieldError(f"{path}", f"{type(holder).__name__} has no field {key!r}")
+    return holder, getattr(holder, key)

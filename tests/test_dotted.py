@@ -1,0 +1,67 @@
+"""Dotted paths: one meaning in a scenario's text, a sweep's layers and a loaded scenario."""
+
+import numpy as np
+import pytest
+import yaml
+
+from diagrams.scenarios.base import merge_yaml, overrides_yaml
+from diagrams.scenarios.dotted import set_at, undotted, value_at
+from diagrams.scenarios.free_camera import FreeCameraScenario
+
+
+@pytest.mark.parametrize("text", [
+    "controller.gain: 0.7\ncontroller: {law: pbvs}\n",
+    "controller: {law: pbvs}\ncontroller.gain: 0.7\n",
+    "controller: {law: pbvs, intrinsics.fx: 700}\ncontroller.gain: 0.7\n",
+])
+def test_dotted_keys_merge_with_the_mapping_beside_them(text):
+    nested = yaml.safe_load(undotted(text, "test"))
+    assert nested["controller"]["gain"] == 0.7 and nested["controller"]["law"] == "pbvs"
+    scenario = merge_yaml(FreeCameraScenario(), text=text)
+    assert scenario.controller.gain == 0.7 and scenario.controller.law == "pbvs"
+
+
+def test_a_dotted_key_below_the_top_is_nested_too():
+    text = "controller: {intrinsics.fx: 700.0}\n"
+    assert yaml.safe_load(undotted(text, "test")) == {"controller": {"intrinsics": {"fx": 700.0}}}
+
+
+def test_tags_and_the_way_values_are_written_are_kept():
+    text = "camera_pose_initial.rotation: !Rpy {deg: [1, 2, 3]}\ncontroller.gain: 1e-3\n"
+    out = undotted(text, "test")
+    assert "!Rpy" in out and "1e-3" in out and "'1e-3'" not in out
+
+
+@pytest.mark.parametrize("text, message", [
+    ("controller.gain: 1\ncontroller.gain: 2\n", "controller.gain: is given twice in src"),
+    ("controller: 1\ncontroller.gain: 2\n", "controller: is given twice in src"),
+    ("controller.gain: 2\ncontroller: 1\n", "controller: is given twice in src"),
+    ("camera_pose_initial.translation.2: 1.0\n",
+     "camera_pose_initial.translation.2: a list's entry cannot be set alone in src"),
+])
+def test_a_field_given_twice_or_a_list_entry_alone_is_named(text, message):
+    with pytest.raises(ValueError, match=f"^{message}"):
+        undotted(text, "src")
+
+
+def test_overrides_are_the_same_dotted_paths():
+    scenario = merge_yaml(FreeCameraScenario(), text=overrides_yaml(
+        {"controller.gain": np.float64(0.25), "camera.fx": 600}), origin="overrides")
+    assert scenario.controller.gain == 0.25 and scenario.camera.fx == 600
+
+
+def test_a_loaded_scenario_is_walked_by_the_same_paths():
+    scenario = FreeCameraScenario()
+    set_at(scenario, "controller.gain", 0.3)
+    set_at(scenario, "camera_pose_initial.translation.2", -0.9)
+    set_at(scenario, "camera_pose_initial.rotation.deg", [0.0, 0.0, 30.0])
+    assert value_at(scenario, "controller.gain") == 0.3
+    assert value_at(scenario, "camera_pose_initial.translation.2") == -0.9
+    assert value_at(scenario, "camera_pose_initial.rotation.deg") == pytest.approx([0, 0, 30])
+    pose = scenario.camera_pose_initial.GetDeterministicValue()
+    assert pose.translation()[2] == -0.9
+    with pytest.raises(ValueError, match="^controller.gian: .* has no field 'gian'"):
+        set_at(scenario, "controller.gian", 1.0)
+    with pytest.raises(ValueError, match="^camera_pose_initial.translation.3: '3' is not an "
+                                         "index of a list of 3"):
+        value_at(scenario, "camera_pose_initial.translation.3")
