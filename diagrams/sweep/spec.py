@@ -18,9 +18,9 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import yaml
@@ -30,6 +30,7 @@ from pydrake.common.eigen_geometry import Quaternion
 from diagrams.outputs.console import progress_bar
 from diagrams.outputs.keys import RUN_ROW
 from diagrams.scenarios.base import merge_yaml, scenario_yaml
+from diagrams.scenarios.checks import check_yaml
 from ibvs.files import read_text_file
 from diagrams.scenarios.registry import builtin_scenarios, load_scenario
 from diagrams.sweep.engines import ENGINES, batch_gap
@@ -41,7 +42,6 @@ BUILTIN_DIR = Path(__file__).resolve().parent / "builtin"
 MAX_RUNS = 1_000_000
 MAX_TEMPLATES = 10_000
 PLANNING_BAR_FROM = 200  # templates: a plan this large shows its progress
-FIELDS = ("scenario", "base", "base_file", "cases", "grid", "samples", "seed", "engine", "basin")
 DISTRIBUTIONS = ("Uniform", "UniformVector", "Gaussian", "GaussianVector", "UniformDiscrete")
 SCENARIO_TAGS = ("Rpy", "AngleAxis")  # a pose's rotation (pydrake.common.schema)
 
@@ -97,19 +97,29 @@ def dump(data) -> str:
 
 
 @dataclass
-class SweepSpec:
-    """A sweep file's fields (``base`` and each case as data, tags kept as `Tagged`), its name
-    (the file's stem) and the folder ``base_file`` is relative to."""
+class SweepFile:
+    """A sweep file's fields as written (``base`` and each case as data, tags kept as
+    `Tagged`), checked by the scenarios' schema-driven `check_yaml` before they are read."""
 
     scenario: str = "free-camera"
-    base: dict = field(default_factory=dict)
+    base: dict[str, Any] = field(default_factory=dict)
     base_file: str = ""
-    cases: list[dict] = field(default_factory=list)
-    grid: dict[str, list] = field(default_factory=dict)
+    cases: list[dict[str, Any]] = field(default_factory=list)
+    grid: dict[str, list[Any]] = field(default_factory=dict)
     samples: int = 0
     seed: int = 0
     engine: str = "auto"
     basin: list[str] = field(default_factory=list)  # the basin map's x and y (runs.csv columns)
+
+
+FIELDS = tuple(entry.name for entry in fields(SweepFile))
+
+
+@dataclass
+class SweepSpec(SweepFile):
+    """A sweep file's fields, its name (the file's stem) and the folder ``base_file`` is
+    relative to."""
+
     name: str = "sweep"
     folder: Path = Path(".")
     source: Path | None = None  # the sweep file it was read from
@@ -154,22 +164,15 @@ def load_sweep(source: str | Path) -> SweepSpec:
     """The sweep of the file ``source`` (or of the built-in sweep of that name). Raises
     ValueError naming the field and what it allows."""
     path = builtin_sweeps().get(str(source), Path(source))
-    data = load_yaml(read_text_file(path, "sweep"), str(path))
+    text = read_text_file(path, "sweep")
+    data = load_yaml(text, str(path))
     data = {} if data is None else data
     if not isinstance(data, dict):
         raise FieldError(f"{path}", f"a sweep file is a mapping of {', '.join(FIELDS)}")
-    unknown = [key for key in data if key not in FIELDS]
-    if unknown:
-        raise FieldError(f"{unknown[0]}", f"not a sweep field (allowed: {', '.join(FIELDS)})")
+    check_yaml(SweepFile, text, str(path))
     spec = SweepSpec(name=path.stem, folder=path.parent, source=path)
-    for name, kind in (("scenario", str), ("base", dict), ("base_file", str),
-                       ("cases", list), ("grid", dict), ("samples", int), ("seed", int),
-                       ("engine", str), ("basin", list)):
-        if name in data:
-            value = data[name]
-            if not isinstance(value, kind) or isinstance(value, bool):
-                raise FieldError(f"{name}", f"must be a {kind.__name__} (got {value!r})")
-            setattr(spec, name, value)
+    for name, value in data.items():
+        setattr(spec, name, value)
     require_choice("scenario", spec.scenario, tuple(builtin_scenarios()))
     require_choice("engine", spec.engine, ENGINES)
     for name in ("samples", "seed"):
@@ -177,17 +180,12 @@ def load_sweep(source: str | Path) -> SweepSpec:
             raise FieldError(f"{name}", f"must be >= 0 (got {getattr(spec, name)})")
     if spec.base and spec.base_file:
         raise FieldError("base_file", "give the base inline (base) or as a file, not both")
-    if spec.basin and (len(spec.basin) != 2
-                       or not all(isinstance(name, str) for name in spec.basin)
-                       or spec.basin[0] == spec.basin[1]):
+    if spec.basin and (len(spec.basin) != 2 or spec.basin[0] == spec.basin[1]):
         raise FieldError("basin", "must be two different runs.csv columns, x then y (got "
                          f"{spec.basin!r})")
-    for i, case in enumerate(spec.cases):
-        if not isinstance(case, dict):
-            raise FieldError(f"cases[{i}]", f"must be a mapping of fields (got {case!r})")
     for name, values in spec.grid.items():
-        if not isinstance(values, list) or not values:
-            raise FieldError(f"grid.{name}", f"must be a non-empty list of values (got {values!r})")
+        if not values:
+            raise FieldError(f"grid.{name}", "must be a non-empty list of values (got [])")
     return spec
 
 
