@@ -14,7 +14,7 @@ from diagrams.studies.compare_laws import compare_laws
 from diagrams.run.runner import run
 from diagrams.scenarios.free_camera import X_T_CF, example_7_1_pose
 from diagrams.scenarios.registry import load_scenario
-from diagrams.studies import run_example, table_7_1
+from diagrams.studies import run_example, run_study, table_7_1
 from diagrams.sweep.execute import sweep
 from diagrams.sweep.spec import load_sweep
 
@@ -65,13 +65,48 @@ def test_the_comparison_equals_its_runs_made_one_at_a_time():
 
 
 @pytest.mark.slow
-def test_a_study_file_runs_as_a_sweep_too(tmp_path):
+def test_a_study_file_runs_as_a_sweep_too(tmp_path, client):
     """`ibvs-sim sweep table-7-1`: the same runs on the workers, a table row each."""
     spec = load_sweep("table-7-1")
     spec.base = {"controller": {"period": 0.1}, "max_time": 30.0}
-    table = sweep(spec, tmp_path / "out", workers=2, progress=False)
+    table = sweep(spec, tmp_path / "out", client=client, progress=False)
     rows = table_7_1(load_scenario("example-7.1", overrides=SAMPLED))
     assert list(table["status"]) == [row["status"] for row in rows]
     assert table["max_depth"].tolist() == pytest.approx([row["max_range"] for row in rows],
                                                          rel=1e-12)  # the same file
     assert pd.read_csv(tmp_path / "out" / "runs.csv")["case"].tolist() == [0, 1, 2, 3, 4]
+
+
+STUDY_FILE = """# A study of one's own: two starting turns crossed with two gains
+scenario: example-7.1
+base:
+  controller.period: 0.1
+  max_time: 40.0
+cases:
+  - {name: turned-30, camera_pose_initial.rotation: !Rpy {deg: [0, 0, 30.0]}}
+  - {name: turned-120, camera_pose_initial.rotation: !Rpy {deg: [0, 0, 120.0]}}
+grid:
+  controller.gain: [0.5, 1.0]
+engine: diagram
+"""
+
+
+def test_a_new_study_is_a_sweep_file_run_in_process_or_on_workers_with_the_same_rows(
+        tmp_path, client):
+    """A study of one's own is a sweep file: `run_study` runs it here, keeping each run
+    whole, and the sweep runs the same plan on the workers; each run's row is the same."""
+    path = tmp_path / "my-study.yaml"
+    path.write_text(STUDY_FILE)
+    runs = run_study(load_sweep(path))
+    table = sweep(load_sweep(path), tmp_path / "out", client=client, progress=False)
+    assert [(run.case, run.grid["controller.gain"]) for run in runs] == [
+        ("turned-30", 0.5), ("turned-30", 1.0), ("turned-120", 0.5), ("turned-120", 1.0)]
+    assert all(run.result.series["t"].size > 10 for run in runs)  # each run whole
+    assert all(run.row["status"] == "converged" for run in runs), [run.row for run in runs]
+    for run, (_, row) in zip(runs, table.iterrows()):
+        assert (run.row["run"], run.row["case"], run.row["controller.gain"]) == (
+            row["run"], row["case"], row["controller.gain"])
+        assert (run.row["status"], run.row["iterations"]) == (row["status"], row["iterations"])
+        assert run.row["final_error_px"] == pytest.approx(row["final_error_px"], rel=1e-12)
+    iterations = {(run.case, run.grid["controller.gain"]): run.row["iterations"] for run in runs}
+    assert iterations["turned-30", 1.0] < iterations["turned-30", 0.5]  # a faster law

@@ -23,6 +23,7 @@ from diagrams.scenarios.base import Scenario, scenario_yaml
 from diagrams.scenarios.joint_tracking import TASK_CONTROLLERS
 from diagrams.run.runner import run_loop
 from diagrams.scenarios.registry import build
+from diagrams.sweep.engines import metrics_row
 from diagrams.sweep.overrides import apply_values
 from diagrams.sweep.spec import SweepSpec, load_sweep, load_yaml, plan_sweep
 from diagrams.systems.joint_controllers import JOINT_CONTROLLERS
@@ -32,11 +33,14 @@ TABLE_7_1 = "table-7-1"
 
 
 class StudyRun(NamedTuple):
-    """One run of a study: its case's name (None without cases), its grid values, its result."""
+    """One run of a study: its case's name (None without cases), its grid values, its result,
+    and its row as the sweep of the same file writes it in runs.csv (the plan's columns and
+    RUN_ROW; the error when there is one)."""
 
     case: str | None
     grid: dict
     result: RunResult
+    row: dict
 
 
 def study_spec(name: str, base: Scenario | None = None, grid: dict | None = None,
@@ -61,9 +65,11 @@ def study_spec(name: str, base: Scenario | None = None, grid: dict | None = None
 
 
 def run_study(spec: SweepSpec) -> list[StudyRun]:
-    """Every run of ``spec`` in this process, in the sweep's order, each kept whole; bad input
-    raises (a FieldError naming the field) before anything runs. Ctrl-C ends the study after
-    the run it interrupts (that run's status is `interrupted`)."""
+    """Every run of ``spec`` in this process, in the sweep's order, each kept whole and run as
+    a full diagram (whatever the file's ``engine``); bad input raises (a FieldError naming the
+    field) before anything runs. Ctrl-C ends the study after the run it interrupts (that run's
+    status is `interrupted`). `diagrams.sweep.execute.sweep` runs the same plan on Dask
+    workers, keeping the rows."""
     plan = plan_sweep(spec)
     loops = [build(apply_values(plan.templates[run.template].load(), run.values))
              for run in plan.runs]
@@ -71,7 +77,8 @@ def run_study(spec: SweepSpec) -> list[StudyRun]:
     for run, loop in zip(plan.runs, loops):
         result = run_loop(loop)
         case = None if run.case is None else spec.cases[run.case].get("name", str(run.case))
-        runs.append(StudyRun(case, plan.grid_points[run.template], result))
+        runs.append(StudyRun(case, plan.grid_points[run.template], result,
+                             {**plan.columns(run), **metrics_row(result.metrics)}))
         if result.status == "interrupted":
             break
     return runs

@@ -161,7 +161,13 @@ def diagram_task(template, index: int, values: dict, luggage=None,
         metrics = run(apply_values(template.scenario(luggage), values)).metrics
     except Exception as error:  # noqa: BLE001 -- a run that raises is a row, not the sweep
         return {"run": index, **error_row(error)}
-    row = {"run": index, **{name: number(metrics.get(name)) for name in RUN_ROW}}
+    return {"run": index, **metrics_row(metrics)}
+
+
+def metrics_row(metrics: dict) -> dict:
+    """A run's row of RUN_ROW from its metrics (NaN for what it has none of), with its
+    ``error`` when it has one: the same for a sweep's task and a study's run in process."""
+    row = {name: number(metrics.get(name)) for name in RUN_ROW}
     if "error" in metrics:
         row["error"] = metrics["error"]
     return row
