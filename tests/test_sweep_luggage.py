@@ -110,3 +110,31 @@ def test_a_missing_model_is_the_runs_to_name(client_folder):
     assert str(client_folder / "gantry" / "gantry.urdf") not in luggage.files
     with pytest.raises(FieldError, match="robot.model"):
         add_robot(MultibodyPlant(0.0), unpacked(gantry_scenario(), luggage).robot)
+
+
+def test_templates_that_name_the_same_files_pack_them_once(client_folder, monkeypatch):
+    """A grid over a user's robot is a template per grid point; its files are read and
+    submitted once."""
+    from diagrams.scenarios.base import scenario_yaml
+    from diagrams.sweep import execute
+    from diagrams.sweep.overrides import Template
+
+    packings = []
+    monkeypatch.setattr(execute, "packed", lambda scenario: packings.append(1) or packed(
+        scenario))
+
+    class Submitting:
+        def submit(self, function, luggage, key):
+            return key
+
+    templates = []
+    for gain in (0.5, 1.0):
+        scenario = gantry_scenario()
+        scenario.controller.gain = gain
+        templates.append(Template(scenario.kind, scenario_yaml(scenario)))
+    known = {}
+    keys = [execute.carried(Submitting(), template, known) for template in templates]
+    assert keys[0] == keys[1] and keys[0].startswith("luggage-") and len(packings) == 1
+    builtin = load_scenario("eye-in-hand")
+    assert execute.carried(Submitting(), Template(builtin.kind, scenario_yaml(builtin)),
+                           known) is None

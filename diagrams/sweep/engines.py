@@ -69,10 +69,15 @@ def batch_gap(scenario) -> str | None:
     if not scenario.family.batch_covered:
         return f"it servos on points (got features {scenario.features})"
     for path, value in changed_fields(scenario, FreeCameraScenario()):
-        if not path.startswith(tuple(f"{name}." for name in BATCH_COVERS + UNREAD)) \
-                and path not in BATCH_COVERS + UNREAD:
+        if not covered(path):
             return f"it reads {path} at its default only (got {value})"
     return None
+
+
+def covered(path: str) -> bool:
+    """Whether the field at the dotted ``path`` is one of, or below one of, BATCH_COVERS or
+    UNREAD."""
+    return any(path == name or path.startswith(name + ".") for name in BATCH_COVERS + UNREAD)
 
 
 def changed_fields(scenario, defaults) -> list[tuple[str, str]]:

@@ -38,7 +38,7 @@ from diagrams.outputs.keys import RUN_ROW
 from diagrams.sweep.engines import batch_task, diagram_task, error_row
 from diagrams.sweep.folder import (ID_COLUMN, RUNS_FILE, SWEEP_FILE, append_rows, claim,
                                    differences, read_rows, run_id)
-from diagrams.sweep.luggage import as_given, packed
+from diagrams.sweep.luggage import as_given, named_files, packed
 from diagrams.sweep.spec import SweepPlan, SweepSpec, load_yaml, plan_sweep
 from diagrams.sweep.summary import write_outputs
 from diagrams.sweep.versions import package_versions, version_differences
@@ -353,7 +353,7 @@ def run_pending(client, plan: SweepPlan, pending, csv_path: Path, columns: list[
     from dask.distributed import KilledWorker, wait
 
     workers = max(1, len(client.scheduler_info()["workers"]))
-    runs_of, by_template = {}, {}
+    runs_of, by_template, luggage_of = {}, {}, {}
     for run, identity in pending:
         by_template.setdefault(run.template, []).append((run, identity))
     for index, runs in by_template.items():
@@ -366,7 +366,7 @@ def run_pending(client, plan: SweepPlan, pending, csv_path: Path, columns: list[
                                       pure=False)] = [
                     number for number, _ in chunk]
         else:
-            luggage = carried(client, template)
+            luggage = carried(client, template, luggage_of)
             runs_of.update({client.submit(diagram_task, template, run.run, run.values,
                                           luggage, versions, pure=False): [run.run]
                             for run, _ in runs})
@@ -407,13 +407,18 @@ def run_pending(client, plan: SweepPlan, pending, csv_path: Path, columns: list[
     return {"worker_peak_rss_mb": peak_memory_mb(client)}
 
 
-def carried(client, template):
+def carried(client, template, known: dict):
     """The files ``template``'s runs read (`diagrams.sweep.luggage.packed`) as a task's
-    result on ``client``'s cluster, or None. A task's, not scattered data: the scheduler
+    result on ``client``'s cluster, or None; packed once for the templates that name the same
+    files (``known``: their names -> the task). A task's, not scattered data: the scheduler
     holds it in its graph and computes it again when the worker that held it is lost."""
-    luggage = packed(template.load())
-    return None if luggage is None else client.submit(
-        as_given, luggage, key=f"luggage-{luggage.digest}")
+    scenario = template.load()
+    names = named_files(scenario)
+    if names not in known:
+        luggage = packed(scenario)
+        known[names] = None if luggage is None else client.submit(
+            as_given, luggage, key=f"luggage-{luggage.digest}")
+    return known[names]
 
 
 WORKERLESS_GRACE_S = 30.0  # a restarted worker is back within seconds; a job's may take longer

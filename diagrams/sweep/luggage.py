@@ -72,6 +72,11 @@ def file_fields(scenario):
             yield from file_fields(getattr(scenario, field.name))
 
 
+def named_files(scenario) -> tuple:
+    """The values of ``scenario``'s file fields (`file_fields`), as written."""
+    return tuple(value_of(*where) for where in file_fields(scenario))
+
+
 def value_of(owner, attribute: str, key):
     value = getattr(owner, attribute)
     return value if key is None else value[key]

@@ -12,13 +12,15 @@ class Family:
     (``batch_covered``: the batch engine runs it; ``point_task``: an error of point
     coordinates, which feed-forward and the lag theory need; ``over_lcm``: a controller
     over LCM runs it; ``image_task``: its error is the image's own, in grey levels, so that
-    the points are only its corners, recorded wherever they are), and the hooks below."""
+    the points are only its corners, recorded wherever they are; ``polygon_target``: its
+    board is the filled polygon of the points, not their dots), and the hooks below."""
 
     name = ""
     batch_covered = False
     point_task = False
     over_lcm = True
     image_task = False
+    polygon_target = False
 
     def check(self, scenario) -> None:
         """The family's needs of the scenario's other settings (FieldErrors)."""
@@ -54,10 +56,11 @@ class Family:
         return seen >= MIN_POINTS
 
     def add_target(self, plant, resolved, X_PT, parent) -> None:
-        """The rendered target of dots at X_PT (on the plant frame ``parent``)."""
+        """The rendered target at X_PT (on the plant frame ``parent``): the points' dots, or
+        their filled polygon."""
         scenario = resolved.scenario
         add_target_board(plant, scenario.target_board, resolved.target_points, X_PT,
-                         resolved.board_frame, parent=parent, polygon=not self.point_task)
+                         resolved.board_frame, parent=parent, polygon=self.polygon_target)
 
     def extractor(self, resolved, camera):
         """The extractor of what the family servos on in ``camera``'s images."""

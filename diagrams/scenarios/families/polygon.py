@@ -10,6 +10,8 @@ from ibvs.validation import FieldError
 
 
 class PolygonFamily(Family):
+    polygon_target = True
+
     def check(self, scenario) -> None:
         super().check(scenario)
         depth_source = scenario.extractor.depth_source
