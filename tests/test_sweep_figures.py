@@ -108,9 +108,11 @@ def test_the_file_names_the_basin(tmp_path):
     with pytest.raises(FieldError, match="basin: camera.bogus is not a column of the sweep's "
                                          "runs.csv"):
         plan_of(tmp_path, SAMPLED + "basin: [camera.bogus, controller.gain]\n")
-    for bad in ("[only_one]", "[a, a]", "[1, 2]"):
+    for bad in ("[only_one]", "[a, a]"):
         with pytest.raises(FieldError, match="basin: must be two different runs.csv columns"):
             plan_of(tmp_path, SAMPLED + f"basin: {bad}\n")
+    with pytest.raises(FieldError, match=r"basin\[0\]: must be a string"):
+        plan_of(tmp_path, SAMPLED + "basin: [1, 2]\n")
 
 
 def test_field_labels_say_the_quantity_and_its_unit():
