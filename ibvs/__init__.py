@@ -14,5 +14,6 @@
 - `ibvs.batch`: many sampled free-camera runs at once; `ibvs.small_matrices`: its compiled
   kernels; `ibvs.textbook_ode`: the book's closed loop as an ODE.
 - `ibvs.layout`: named parts of a stacked vector; `ibvs.validation`: `FieldError` and
-  `fields_of`; `ibvs.files`: files written whole, the caches.
+  `fields_of`; `ibvs.files`: files written whole, the caches; `ibvs.jit`: numba's `njit`,
+  applied at the first call of a compiled function.
 """

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from typing import Optional
 
 import numpy as np
-from numba import njit
+from ibvs.jit import njit
 
 from ibvs.ibvs_law import MAX_GAIN
 from ibvs.small_matrices import null_space_projector, svd_solve, thin_svd

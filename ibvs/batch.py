@@ -25,9 +25,10 @@ from dataclasses import dataclass
 
 import numba
 import numpy as np
-from numba import njit, prange
+from numba import prange
 
 from ibvs.camera import PinholeCamera
+from ibvs.jit import njit
 from ibvs.ibvs_law import (CONSTANT_DEPTH, DESIRED, INTERACTIONS, MEAN, MIN_POINTS, IbvsLaw,
                            _pseudo_inverse_solve, adaptive_gain, scale_within)
 from ibvs.interaction import _interaction_matrix

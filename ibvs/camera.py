@@ -11,7 +11,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from ibvs.jit import njit
 
 from ibvs.layout import Layout
 from ibvs.validation import FieldError, require_at_most, require_finite, require_positive

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
+from ibvs.jit import njit
 
 from ibvs.interaction import _interaction_matrix, interaction_matrix
 from ibvs.small_matrices import numerical_rank, svd_solve, thin_svd

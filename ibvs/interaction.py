@@ -14,7 +14,7 @@ The target points are fixed in the world.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from ibvs.jit import njit
 
 from ibvs.camera import PinholeCamera
 

@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from ibvs.jit import njit
 
 from ibvs.ibvs_law import CONSTANT_DEPTH, DESIRED, INTERACTIONS, MEAN, IbvsLaw, IbvsSettings
 from ibvs.validation import FieldError, shown

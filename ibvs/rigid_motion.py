@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from ibvs.jit import njit
 
 
 SWAPPED_HALVES = np.array([3, 4, 5, 0, 1, 2])

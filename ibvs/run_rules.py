@@ -11,7 +11,7 @@ run that none of them ends goes on to ``max_time``.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from ibvs.jit import njit
 
 from ibvs.layout import Layout
 

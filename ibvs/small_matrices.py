@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from ibvs.jit import njit
 
 # A certified smallest eigenvalue r satisfies r (1 - CERTIFIED_RELATIVE) < lambda_min <= r.
 CERTIFIED_RELATIVE = 1e-7

@@ -292,13 +292,15 @@ def test_every_listed_command_has_its_own_options(capsys):
 @pytest.mark.parametrize("argv, unused", [
     (["--help"], ("pydrake", "numba", "matplotlib", "cv2", "diagrams.cli.run_commands")),
     (["--version"], ("pydrake", "numba", "matplotlib", "cv2")),
-    (["eye-in-hand", "--print-scenario"], ("matplotlib", "imageio", "dask")),
+    (["eye-in-hand", "--print-scenario"], ("matplotlib", "imageio", "dask", "numba",
+                                            "llvmlite")),
     (["free-camera", "--max-time", "0.1", "--no-report", "--json", "{tmp}/m.json", "-q"],
      ("matplotlib", "imageio", "dask")),
 ])
 def test_a_command_imports_only_what_it_uses(argv, unused, tmp_path):
-    """`ibvs-sim --help` and `--version` read the command table alone; a run imports the
-    figures' matplotlib only once it has ended (here, never)."""
+    """`ibvs-sim --help` and `--version` read the command table alone; printing a scenario
+    (its check included) calls no compiled function, so numba is not imported; a run imports
+    the figures' matplotlib only once it has ended (here, never)."""
     script = ("import sys\nfrom diagrams.cli.main import main\ntry:\n"
               f"    main({[word.format(tmp=tmp_path) for word in argv]!r})\n"
               "except SystemExit:\n    pass\n"

@@ -12,7 +12,7 @@ that any chapter-6 controller can track.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from ibvs.jit import njit
 from pydrake.multibody.inverse_kinematics import (DifferentialInverseKinematicsParameters,
                                                   DifferentialInverseKinematicsStatus,
                                                   DoDifferentialInverseKinematics)

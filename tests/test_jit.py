@@ -1,0 +1,45 @@
+"""`ibvs.jit.njit`: numba's, made at the first call of a compiled function."""
+
+import subprocess
+import sys
+import textwrap
+
+
+def test_a_kernel_is_numbas_from_the_first_call_and_finds_the_kernels_it_imported(tmp_path):
+    (tmp_path / "first.py").write_text(textwrap.dedent("""
+        from ibvs.jit import njit
+
+        @njit(cache=False)
+        def add_one(x):
+            return x + 1.0
+    """))
+    (tmp_path / "second.py").write_text(textwrap.dedent("""
+        from first import add_one
+        from ibvs.jit import njit
+
+        @njit
+        def twice_plus_two(x):
+            return 2.0 * add_one(x)
+    """))
+    script = textwrap.dedent("""
+        import sys
+        import first, second
+        assert "numba" not in sys.modules
+        assert second.add_one.py_func(1.0) == 2.0 and "numba" not in sys.modules
+        assert second.twice_plus_two(1.5) == 5.0  # compiled against first's add_one
+        import numba.core.registry
+        dispatcher = numba.core.registry.CPUDispatcher
+        assert type(first.add_one) is dispatcher and type(second.add_one) is dispatcher
+        assert type(second.twice_plus_two) is dispatcher
+        assert second.twice_plus_two.signatures and first.add_one.signatures
+
+        from ibvs.jit import njit
+        @njit
+        def later(x):
+            return second.twice_plus_two(x) - 1.0
+        assert type(later) is dispatcher and later(1.5) == 4.0
+        print("ok")
+    """)
+    result = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True,
+                            text=True, timeout=120)
+    assert result.stdout.strip() == "ok", result.stderr
