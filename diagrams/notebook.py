@@ -76,11 +76,11 @@ def run_sweep(sweep: str | Path, out_dir: str | Path | None = None, workers: int
     (a pandas DataFrame, one row per run). Its files go to ``out_dir`` (default
     ``results/sweep-<name>-<time>``), its page to ``out_dir/report.html``."""
     from diagrams.sweep.execute import sweep as run_sweep_spec
-    from diagrams.sweep.spec import load_sweep
+    from diagrams.sweep.spec import FIELDS, load_sweep
     spec = load_sweep(sweep)
     for name, value in fields.items():
-        if not hasattr(spec, name) or name in ("name", "folder"):
-            raise FieldError(f"{name}", f"not a sweep field")
+        if name not in FIELDS:
+            raise FieldError(f"{name}", f"not a sweep field (allowed: {', '.join(FIELDS)})")
         setattr(spec, name, value)
     return run_sweep_spec(spec, out_dir, workers, client=client, progress=False,
                           other_versions=other_versions)

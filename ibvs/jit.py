@@ -1,21 +1,25 @@
 """numba's ``njit``, applied when the process first calls a compiled function: a process that
-calls none (``--print-scenario``, a refusal of bad input, a page) never imports numba, a
-quarter of a second.
+calls none (``--print-scenario``, a refusal of a scenario's bad input, a page) never imports
+numba, a quarter of a second.
 
 A function decorated with `njit` is a `Kernel` until then. At the first call of any, every
 kernel defined so far becomes numba's dispatcher of it, in each module that holds it by name
 (its own, and those that imported it), because numba compiles a kernel against the functions
 its module's globals name. Kernels defined later are numba's at once. The compiled code and
-its cache are numba's own, as if ``numba.njit`` had decorated each function.
+its cache are numba's own, as if ``numba.njit`` had decorated each function; a kernel pickles
+by name, as a function does.
 """
 
 from __future__ import annotations
 
 import functools
+import importlib
 import sys
+import threading
 
 _WAITING: list = []  # the kernels that are not numba's yet
 _numba = None  # the numba module, once a kernel has been called
+_SWITCHING = threading.Lock()  # two threads' first calls: one switch, the other waits for it
 
 
 def njit(function=None, **options):
@@ -39,28 +43,44 @@ class Kernel:
         functools.update_wrapper(self, function)
 
     def __call__(self, *args):
-        if self.dispatcher is None:
-            compile_all()
-        return self.dispatcher(*args)
+        return self.numbas()(*args)
 
     def __getattr__(self, name: str):
-        """numba's dispatcher's attributes (``signatures``, ``inspect_types`` ...)."""
-        if name.startswith("__") or name in ("py_func", "options", "dispatcher"):
+        """numba's dispatcher's public attributes (``signatures``, ``inspect_types`` ...);
+        a probe of a private one (pytest's, a library's) is not a reason to import numba."""
+        if name.startswith("_") or name in ("py_func", "options", "dispatcher"):
             raise AttributeError(name)
+        return getattr(self.numbas(), name)
+
+    def __reduce__(self):
+        """Pickled by name, as a function is (a Dask task that names a kernel)."""
+        return named, (self.py_func.__module__, self.py_func.__qualname__)
+
+    def numbas(self):
+        """numba's dispatcher of this kernel, made now if need be."""
         if self.dispatcher is None:
             compile_all()
-        return getattr(self.dispatcher, name)
+        return self.dispatcher
+
+
+def named(module: str, qualname: str):
+    """The kernel (or numba's dispatcher) ``qualname`` of ``module``."""
+    value = importlib.import_module(module)
+    for name in qualname.split("."):
+        value = getattr(value, name)
+    return value
 
 
 def compile_all() -> None:
     """Every waiting kernel made numba's dispatcher, and put in its place in every module
     (numba compiles lazily: nothing is compiled or loaded from the cache here)."""
     global _numba
-    import numba
-    _numba = numba
-    while _WAITING:
-        kernel = _WAITING.pop()
-        kernel.dispatcher = numba.njit(**kernel.options)(kernel.py_func)
+    with _SWITCHING:
+        import numba
+        _numba = numba
+        while _WAITING:
+            kernel = _WAITING.pop()
+            kernel.dispatcher = numba.njit(**kernel.options)(kernel.py_func)
     for module in list(sys.modules.values()):
         names = getattr(module, "__dict__", None)
         if not isinstance(names, dict):

@@ -6,6 +6,7 @@ import yaml
 
 from diagrams.scenarios.base import merge_yaml, overrides_yaml
 from diagrams.scenarios.dotted import set_at, undotted, value_at
+from diagrams.scenarios.eye_in_hand import EyeInHandScenario
 from diagrams.scenarios.free_camera import FreeCameraScenario
 
 
@@ -26,6 +27,13 @@ def test_a_dotted_key_below_the_top_is_nested_too():
     assert yaml.safe_load(undotted(text, "test")) == {"controller": {"intrinsics": {"fx": 700.0}}}
 
 
+def test_the_keys_of_a_mapping_of_names_are_names():
+    text = "robot: {packages: {my.pkg: /d, \"2\": /e}}\nrobot.model: a.urdf\n1.5: x\n"
+    nested = yaml.safe_load(undotted(text, "test", EyeInHandScenario))
+    assert nested["robot"] == {"packages": {"my.pkg": "/d", "2": "/e"}, "model": "a.urdf"}
+    assert nested[1.5] == "x"  # not a field's name: check_yaml names it
+
+
 def test_tags_and_the_way_values_are_written_are_kept():
     text = "camera_pose_initial.rotation: !Rpy {deg: [1, 2, 3]}\ncontroller.gain: 1e-3\n"
     out = undotted(text, "test")
@@ -36,6 +44,8 @@ def test_tags_and_the_way_values_are_written_are_kept():
     ("controller.gain: 1\ncontroller.gain: 2\n", "controller.gain: is given twice in src"),
     ("controller: 1\ncontroller.gain: 2\n", "controller: is given twice in src"),
     ("controller.gain: 2\ncontroller: 1\n", "controller: is given twice in src"),
+    ("controller: {gain: 1}\ncontroller: {law: pbvs}\nmax.time: 1\n",
+     "controller: is given twice in src"),
     ("camera_pose_initial.translation.2: 1.0\n",
      "camera_pose_initial.translation.2: a list's entry cannot be set alone in src"),
 ])

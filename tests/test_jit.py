@@ -43,3 +43,27 @@ def test_a_kernel_is_numbas_from_the_first_call_and_finds_the_kernels_it_importe
     result = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True,
                             text=True, timeout=120)
     assert result.stdout.strip() == "ok", result.stderr
+
+
+def test_a_kernel_pickles_by_name_and_a_private_probe_imports_nothing(tmp_path):
+    (tmp_path / "kernels.py").write_text(textwrap.dedent("""
+        from ibvs.jit import njit
+
+        @njit(cache=False)
+        def square(x):
+            return x * x
+    """))
+    script = textwrap.dedent("""
+        import copy, pickle, sys
+        import kernels
+        assert not hasattr(kernels.square, "_pytestfixturefunction")
+        assert pickle.loads(pickle.dumps(kernels.square)) is kernels.square
+        assert copy.deepcopy(kernels.square) is kernels.square
+        assert "numba" not in sys.modules
+        assert pickle.loads(pickle.dumps(kernels.square))(3.0) == 9.0
+        assert pickle.loads(pickle.dumps(kernels.square)) is kernels.square  # numba's now
+        print("ok")
+    """)
+    result = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True,
+                            text=True, timeout=120)
+    assert result.stdout.strip() == "ok", result.stderr

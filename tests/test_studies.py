@@ -91,6 +91,7 @@ engine: diagram
 """
 
 
+@pytest.mark.slow
 def test_a_new_study_is_a_sweep_file_run_in_process_or_on_workers_with_the_same_rows(
         tmp_path, client):
     """A study of one's own is a sweep file: `run_study` runs it here, keeping each run

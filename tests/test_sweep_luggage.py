@@ -138,3 +138,15 @@ def test_templates_that_name_the_same_files_pack_them_once(client_folder, monkey
     builtin = load_scenario("eye-in-hand")
     assert execute.carried(Submitting(), Template(builtin.kind, scenario_yaml(builtin)),
                            known) is None
+
+
+def test_templates_of_two_package_models_carry_each_its_own(client_folder):
+    """A package:// model is found through its packages, not re-pointed; two of them in one
+    package are still two sets of files."""
+    from diagrams.sweep.luggage import named_files
+    keys = []
+    for model in ("package://gantry/gantry.urdf", "package://gantry/other.urdf"):
+        scenario = gantry_scenario()
+        scenario.robot.model = model
+        keys.append(named_files(scenario))
+    assert keys[0] != keys[1]

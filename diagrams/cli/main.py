@@ -173,7 +173,10 @@ def show_defaults(command, scenario_name: str) -> None:
             continue
         field = OVERRIDE.search(action.help)
         if field and scenario is not None:
-            value = value_at(scenario, field.group(1))
+            try:
+                value = value_at(scenario, field.group(1))
+            except ValueError:  # not a field of this scenario: no default to show
+                value = None
             if value is not None and not hasattr(value, "GetDeterministicValue"):
                 action.help += f" (default: {value})"
         elif action.default not in (None, False, argparse.SUPPRESS) and action.option_strings:

@@ -61,7 +61,7 @@ def merge_yaml(scenario: Scenario, text: str | None = None, filename: str | Path
     source = str(filename) if filename is not None else origin
     if filename is not None:
         text = read_text_file(Path(filename), origin)
-    text = with_files_read(undotted(text, source))
+    text = with_files_read(undotted(text, source, type(scenario)))
     check_yaml(type(scenario), text, source)
     try:
         return yaml_load_typed(schema=type(scenario), data=text, defaults=scenario)

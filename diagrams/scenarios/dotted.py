@@ -7,67 +7,95 @@ on a loaded scenario a path is walked field by field, a list's entries by index 
 `set_at`).
 """
 
+import dataclasses
+import types
+import typing
+
 import numpy as np
 import yaml
 
+from diagrams.scenarios.checks import fields_of
 from ibvs.validation import FieldError
 
 MAP = "tag:yaml.org,2002:map"
 STR = "tag:yaml.org,2002:str"
 
 
-def undotted(text: str, source: str) -> str:
+def undotted(text: str, source: str, schema=None) -> str:
     """The YAML ``text`` with its dotted keys (``controller.gain: 1.2``) made nested mappings,
-    merged with a mapping of the same name given beside them (in either order); tags and how
-    each value is written are kept. A key given twice, and a list's entry set alone
-    (``translation.2``: give the whole list), are refused naming the field."""
+    in any mapping of fields, merged with a mapping of the same name given beside them (in
+    either order); tags and how each value is written are kept. The keys of a mapping of
+    names (a field of ``schema``, a dataclass, typed ``dict``: ``robot.packages``) are names,
+    and kept whole. A field given twice, and a list's entry set alone (``translation.2``: give
+    the whole list), are refused naming the field."""
     try:
         root = yaml.compose(text)
     except yaml.YAMLError:
         return text  # check_yaml names the problem
     if not has_dotted_key(root):
         return text
-    root.value = nested_pairs(root.value, source, "")
+    root.value = nested_pairs(root.value, source, "", schema)
     return yaml.serialize(root)
 
 
 def has_dotted_key(node) -> bool:
     """Whether a key of the mapping ``node``, or of a mapping below it, has a dot."""
     return isinstance(node, yaml.MappingNode) and any(
-        isinstance(key, yaml.ScalarNode) and "." in key.value or has_dotted_key(value)
-        for key, value in node.value)
+        dotted(key) or has_dotted_key(value) for key, value in node.value)
 
 
-def nested_pairs(pairs: list, source: str, path: str) -> list:
-    """A mapping node's (key, value) pairs with ``a.b: v`` written ``a: {b: v}``."""
-    heads: dict = {}  # head -> [its key node, its value node given whole, the pairs under it]
+def dotted(key) -> bool:
+    return isinstance(key, yaml.ScalarNode) and key.tag == STR and "." in key.value
+
+
+def nested_pairs(pairs: list, source: str, path: str, schema) -> list:
+    """A mapping node's (key, value) pairs with ``a.b: v`` written ``a: {b: v}``; ``schema``:
+    the mapping's dataclass, None when unknown."""
+    heads: dict = {}  # head -> [its key node, its value node given whole, the pairs under it,
+    # whether a mapping of it was given whole]
     for key, value in pairs:
-        if not isinstance(key, yaml.ScalarNode):
-            heads[id(key)] = [key, value, []]
+        if not isinstance(key, yaml.ScalarNode) or key.tag != STR:
+            heads[id(key)] = [key, value, [], False]
             continue
         head, dot, rest = key.value.partition(".")
         field = f"{path}.{head}" if path else head
         if head.isdigit() and path:
             raise FieldError(f"{field}", f"a list's entry cannot be set alone in {source}; "
                              "give the whole list")
-        entry = heads.setdefault(head, [key if not dot else None, None, []])
+        entry = heads.setdefault(head, [key if not dot else None, None, [], False])
         if dot:
             entry[2].append((yaml.ScalarNode(STR, rest), value))
-        elif isinstance(value, yaml.MappingNode) and value.tag == MAP and entry[1] is None:
-            entry[2] = value.value + entry[2]
+        elif isinstance(value, yaml.MappingNode) and value.tag == MAP and entry[1] is None \
+                and not entry[3]:
+            entry[2], entry[3] = value.value + entry[2], True
         elif entry[1] is not None or entry[2]:
             raise FieldError(field, f"is given twice in {source}")
         else:
             entry[1] = value
     out = []
-    for head, (key, value, inner) in heads.items():
+    for head, (key, value, inner, _) in heads.items():
         field = f"{path}.{head}" if path else str(head)
         if value is not None and inner:
             raise FieldError(field, f"is given twice in {source} (as a value and as fields)")
         key = key or yaml.ScalarNode(STR, head)
-        out.append((key, value if value is not None else yaml.MappingNode(
-            MAP, nested_pairs(inner, source, field))))
+        if value is None:
+            below = field_schema(schema, head)
+            names = typing.get_origin(below) is dict  # a mapping of names: its keys are kept
+            value = yaml.MappingNode(MAP, inner if names else nested_pairs(
+                inner, source, field, below))
+        out.append((key, value))
     return out
+
+
+def field_schema(schema, name: str):
+    """The type of the field ``name`` of the dataclass ``schema`` (an Optional's type), or
+    None when either is unknown."""
+    if schema is None or not (dataclasses.is_dataclass(schema) or hasattr(schema, "__fields__")):
+        return None
+    kind = fields_of(schema).get(name)
+    if typing.get_origin(kind) in (typing.Union, types.UnionType):
+        kind = next(option for option in typing.get_args(kind) if option is not type(None))
+    return kind
 
 
 def value_at(node, path: str):

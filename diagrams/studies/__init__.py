@@ -34,8 +34,8 @@ TABLE_7_1 = "table-7-1"
 
 class StudyRun(NamedTuple):
     """One run of a study: its case's name (None without cases), its grid values, its result,
-    and its row as the sweep of the same file writes it in runs.csv (the plan's columns and
-    RUN_ROW; the error when there is one)."""
+    and its row as the sweep of the same file writes it in runs.csv when it runs the diagram
+    (the plan's columns and RUN_ROW; the error when there is one)."""
 
     case: str | None
     grid: dict

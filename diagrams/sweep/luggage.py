@@ -51,9 +51,9 @@ class Luggage:
 
 def file_fields(scenario):
     """(owner, attribute, key) of each field of ``scenario`` (at any depth) that names a
-    user's file or folder: a robot's ``model``, ``package_xml`` entries and ``packages``
-    folders, a photometric ``texture``. ``key``: the list index or dict key, None for the
-    attribute itself."""
+    user's file or folder: a robot's ``model`` (but a ``package://`` one, found through its
+    packages), ``package_xml`` entries and ``packages`` folders, a photometric ``texture``.
+    ``key``: the list index or dict key, None for the attribute itself."""
     from cameras.photometric_camera import PhotometricConfig
     from diagrams.plants.robots import RobotConfig
     if isinstance(scenario, RobotConfig):
@@ -73,8 +73,20 @@ def file_fields(scenario):
 
 
 def named_files(scenario) -> tuple:
-    """The values of ``scenario``'s file fields (`file_fields`), as written."""
-    return tuple(value_of(*where) for where in file_fields(scenario))
+    """What decides which files ``scenario``'s runs read, as written: its file fields'
+    values (`file_fields`) and its robots' models (a ``package://`` one too)."""
+    return (tuple(value_of(*where) for where in file_fields(scenario))
+            + tuple(robot.model for robot in robots(scenario)))
+
+
+def robots(scenario):
+    """Every RobotConfig of ``scenario``, at any depth."""
+    from diagrams.plants.robots import RobotConfig
+    if isinstance(scenario, RobotConfig):
+        yield scenario
+    elif dataclasses.is_dataclass(scenario):
+        for field in dataclasses.fields(scenario):
+            yield from robots(getattr(scenario, field.name))
 
 
 def value_of(owner, attribute: str, key):

@@ -172,7 +172,8 @@ def load_sweep(source: str | Path) -> SweepSpec:
     check_yaml(SweepFile, text, str(path))
     spec = SweepSpec(name=path.stem, folder=path.parent, source=path)
     for name, value in data.items():
-        setattr(spec, name, value)
+        # A number in quotes passes check_yaml (Drake's loader reads it for a scenario).
+        setattr(spec, name, int(value) if name in ("samples", "seed") else value)
     require_choice("scenario", spec.scenario, tuple(builtin_scenarios()))
     require_choice("engine", spec.engine, ENGINES)
     for name in ("samples", "seed"):
