@@ -384,3 +384,29 @@ def test_a_sweep_in_parts_with_limit_gives_the_whole_sweeps_table(tmp_path, clie
                  limit=100)
     same_table(rest, whole)
     assert json.loads((out / "summary.json").read_text())["resumed_runs"] == 4
+
+
+@pytest.mark.slow  # two sweeps
+def test_a_result_that_cannot_be_gathered_is_awaited_again(tmp_path, client, monkeypatch):
+    """Gathering from a worker that died meanwhile has raised Dask's own errors (CI, once:
+    an asyncio event 'bound to a different event loop'): the sweep waits for the result
+    again, and a result that never comes is its runs' error, not the sweep's end."""
+    from distributed import Future
+
+    result = Future.result
+    raised = []
+
+    def once_lost(self, *args, **kwargs):
+        if not raised:
+            raised.append(self.key)
+            raise RuntimeError("<asyncio.locks.Event> is bound to a different event loop")
+        return result(self, *args, **kwargs)
+    monkeypatch.setattr(Future, "result", once_lost)
+    table = sweep(spec_of(tmp_path, SAMPLED), tmp_path / "out", client=client, progress=False)
+    assert raised and len(table) == 6 and not table["error"].any()
+
+    monkeypatch.setattr(Future, "result", lambda self, *args, **kwargs: (_ for _ in ()).throw(
+        RuntimeError("never gathered")))
+    table = sweep(spec_of(tmp_path, SAMPLED), tmp_path / "again", client=client,
+                  progress=False)
+    assert len(table) == 6 and (table["error"] == "RuntimeError: never gathered").all()

@@ -348,8 +348,9 @@ def run_pending(client, plan: SweepPlan, pending, csv_path: Path, columns: list[
                 progress: bool, interrupts: Interrupts, versions: dict | None = None) -> dict:
     """Submits the pending runs, appends each finished task's rows to ``csv_path`` (checking
     for Ctrl-C between them); returns the workers' peak memory. A task that killed every
-    worker that ran it is a row ``error`` for each of its runs; a lost scheduler, or no
-    worker for WORKERLESS_GRACE_S, raises ClusterLost."""
+    worker that ran it is a row ``error`` for each of its runs, and so is one whose result
+    could not be gathered GATHER_TRIES times; a lost scheduler, or no worker for
+    WORKERLESS_GRACE_S, raises ClusterLost."""
     from dask.distributed import KilledWorker, wait
 
     workers = max(1, len(client.scheduler_info()["workers"]))
@@ -372,6 +373,7 @@ def run_pending(client, plan: SweepPlan, pending, csv_path: Path, columns: list[
                             for run, _ in runs})
     identity_of = {run.run: (plan.columns(run), identity) for run, identity in pending}
     workerless = Workerless(client)
+    failed = {}  # future -> how many times gathering its result raised
     with progress_bar(len(pending), "run", plan.spec.name, enabled=progress) as bar:
         waiting = set(runs_of)
         while waiting:
@@ -394,6 +396,14 @@ def run_pending(client, plan: SweepPlan, pending, csv_path: Path, columns: list[
                 except CancelledError:
                     raise ClusterLost(f"lost the scheduler {client.scheduler.address}") \
                         from None
+                except Exception as error:  # noqa: BLE001 -- not the task's: it returns rows
+                    # Gathering from a worker that died meanwhile (Dask reschedules the key)
+                    # has raised Dask's own errors: the result is awaited again.
+                    failed[future] = failed.get(future, 0) + 1
+                    if failed[future] < GATHER_TRIES:
+                        waiting.add(future)
+                        continue
+                    result = [{"run": number, **error_row(error)} for number in runs_of[future]]
                 rows = result if isinstance(result, list) else [result]
                 append_rows(csv_path, columns, [{
                     **identity_of[row["run"]][0],
@@ -421,6 +431,7 @@ def carried(client, template, known: dict):
     return known[names]
 
 
+GATHER_TRIES = 3  # a task's result that cannot be gathered this often is its runs' error
 WORKERLESS_GRACE_S = 30.0  # a restarted worker is back within seconds; a job's may take longer
 
 
