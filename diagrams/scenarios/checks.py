@@ -64,6 +64,16 @@ def fields_of(schema) -> dict:
     return {field.name: field.type for field in schema.__fields__}
 
 
+def is_struct(schema) -> bool:
+    """Whether ``schema`` is a dataclass or a pydrake struct (a mapping of fields)."""
+    return dataclasses.is_dataclass(schema) or hasattr(schema, "__fields__")
+
+
+def optional_type(schema):
+    """The type an Optional ``schema`` holds (None aside)."""
+    return next(option for option in typing.get_args(schema) if option is not type(None))
+
+
 def check_node(node, schema, path: str) -> None:
     origin = typing.get_origin(schema)
     if schema is Transform:
@@ -75,9 +85,8 @@ def check_node(node, schema, path: str) -> None:
     if origin in (typing.Union, types.UnionType):
         if node.tag == NULL:  # an Optional field's None
             return None
-        options = [option for option in typing.get_args(schema) if option is not type(None)]
-        return check_node(node, options[0], path)
-    if dataclasses.is_dataclass(schema) or hasattr(schema, "__fields__"):
+        return check_node(node, optional_type(schema), path)
+    if is_struct(schema):
         return check_struct(node, schema, path)
     if schema is bool:
         if not (isinstance(node, yaml.ScalarNode) and node.value.lower() in ("true", "false")):

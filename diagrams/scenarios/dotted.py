@@ -7,14 +7,13 @@ on a loaded scenario a path is walked field by field, a list's entries by index 
 `set_at`).
 """
 
-import dataclasses
 import types
 import typing
 
 import numpy as np
 import yaml
 
-from diagrams.scenarios.checks import fields_of
+from diagrams.scenarios.checks import fields_of, is_struct, optional_type
 from ibvs.validation import FieldError
 
 MAP = "tag:yaml.org,2002:map"
@@ -90,12 +89,11 @@ def nested_pairs(pairs: list, source: str, path: str, schema) -> list:
 def field_schema(schema, name: str):
     """The type of the field ``name`` of the dataclass ``schema`` (an Optional's type), or
     None when either is unknown."""
-    if schema is None or not (dataclasses.is_dataclass(schema) or hasattr(schema, "__fields__")):
+    if schema is None or not is_struct(schema):
         return None
     kind = fields_of(schema).get(name)
-    if typing.get_origin(kind) in (typing.Union, types.UnionType):
-        kind = next(option for option in typing.get_args(kind) if option is not type(None))
-    return kind
+    return optional_type(kind) if typing.get_origin(kind) in (typing.Union, types.UnionType) \
+        else kind
 
 
 def value_at(node, path: str):

@@ -116,6 +116,11 @@ def error_row(error: BaseException) -> dict:
     return {"status": "error", "converged": False, "error": one_line(error)}
 
 
+def error_rows(runs, error: BaseException) -> list[dict]:
+    """The row ``error`` of each run numbered in ``runs``."""
+    return [{"run": run, **error_row(error)} for run in runs]
+
+
 def number(value):
     """A metric as a plain number, NaN for none."""
     return np.nan if value is None else value
@@ -128,7 +133,7 @@ def batch_task(template, runs: list[tuple[int, dict]], threads: int = 1,
     whose packages differ from ``versions`` (`diagrams.sweep.versions.refusal`)."""
     refused = refusal(versions)
     if refused is not None:
-        return [{"run": index, **error_row(RuntimeError(refused))} for index, _ in runs]
+        return error_rows([index for index, _ in runs], RuntimeError(refused))
     start = time.perf_counter()
     rows, covered = {}, []
     for index, values in runs:

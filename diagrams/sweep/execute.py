@@ -35,7 +35,7 @@ from distributed.diagnostics.plugin import WorkerPlugin
 from diagrams.outputs.console import LOGGER, progress_bar
 from diagrams.outputs.files import new_results_dir, write_atomically
 from diagrams.outputs.keys import RUN_ROW
-from diagrams.sweep.engines import batch_task, diagram_task, error_row
+from diagrams.sweep.engines import batch_task, diagram_task, error_rows
 from diagrams.sweep.folder import (ID_COLUMN, RUNS_FILE, SWEEP_FILE, append_rows, claim,
                                    differences, read_rows, run_id)
 from diagrams.sweep.luggage import as_given, named_files, packed
@@ -388,11 +388,10 @@ def run_pending(client, plan: SweepPlan, pending, csv_path: Path, columns: list[
                 try:
                     result = future.result()
                 except KilledWorker:
-                    result = [{"run": number, **error_row(RuntimeError(
+                    result = error_rows(runs_of[future], RuntimeError(
                         "it killed every worker that ran it, "
                         f"{dask.config.get('distributed.scheduler.allowed-failures') + 1} "
-                        "times (a crash or out of memory: the workers' logs say which)"))}
-                        for number in runs_of[future]]
+                        "times (a crash or out of memory: the workers' logs say which)"))
                 except CancelledError:
                     raise ClusterLost(f"lost the scheduler {client.scheduler.address}") \
                         from None
@@ -403,7 +402,7 @@ def run_pending(client, plan: SweepPlan, pending, csv_path: Path, columns: list[
                     if failed[future] < GATHER_TRIES:
                         waiting.add(future)
                         continue
-                    result = [{"run": number, **error_row(error)} for number in runs_of[future]]
+                    result = error_rows(runs_of[future], error)
                 rows = result if isinstance(result, list) else [result]
                 append_rows(csv_path, columns, [{
                     **identity_of[row["run"]][0],

@@ -113,6 +113,7 @@ class SweepFile:
 
 
 FIELDS = tuple(entry.name for entry in fields(SweepFile))
+COUNTS = ("samples", "seed")  # its integers
 
 
 @dataclass
@@ -173,10 +174,10 @@ def load_sweep(source: str | Path) -> SweepSpec:
     spec = SweepSpec(name=path.stem, folder=path.parent, source=path)
     for name, value in data.items():
         # A number in quotes passes check_yaml (Drake's loader reads it for a scenario).
-        setattr(spec, name, int(value) if name in ("samples", "seed") else value)
+        setattr(spec, name, int(value) if name in COUNTS else value)
     require_choice("scenario", spec.scenario, tuple(builtin_scenarios()))
     require_choice("engine", spec.engine, ENGINES)
-    for name in ("samples", "seed"):
+    for name in COUNTS:
         if getattr(spec, name) < 0:
             raise FieldError(f"{name}", f"must be >= 0 (got {getattr(spec, name)})")
     if spec.base and spec.base_file:
