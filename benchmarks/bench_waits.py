@@ -14,6 +14,9 @@ warm-up), as a user starts them, in a temporary folder:
 - cold_first_run_s: the first arm run with an empty numba cache, then the same once
   `python -m diagrams.precompile` (what `make` runs) has filled it (precompile_s), and warm;
   ``cold_over_warm`` and ``precompiled_over_warm``.
+- first_sweep_s: on that precompiled cache, a batch sweep's first 8 runs on a new cluster of 2
+  workers (`ibvs-sim sweep basin-rotation --limit 8 --workers 2`), its page included: the
+  longest a fresh install waits for a sweep's first row.
 """
 
 import json
@@ -73,6 +76,9 @@ def main() -> dict:
                                         env=precompiled, **options), 3)
     result["precompiled_first_run_s"] = round(wall(arm, env=precompiled, **options), 3)
     result["warm_run_s"] = median_wall(arm, env=precompiled, **options)
+    sweep = COMMAND + ["sweep", "basin-rotation", "--limit", "8", "--workers", "2", "-q"]
+    result["first_sweep_s"] = round(wall(sweep + ["--out", str(folder / "sweep")],
+                                         env=precompiled, **options), 3)
     result["cold_over_warm"] = round(result["cold_first_run_s"] / result["warm_run_s"], 2)
     result["precompiled_over_warm"] = round(
         result["precompiled_first_run_s"] / result["warm_run_s"], 2)

@@ -225,8 +225,12 @@ class IbvsLaw:
         error's size) the law servos on ``e - error_offset`` (a smooth start's
         ``e(0) exp(-mu t)``); ``error`` is still the task's error. ``pose`` = (R_CT, p_CT), the
         target's pose, for the laws that need it (None: not known)."""
-        s = np.asarray(s, dtype=float)
-        Z = np.asarray(Z, dtype=float)
+        # C order whatever the caller's layout (a column of points, a block of a Jacobian):
+        # each kernel compiles once for every caller.
+        s = np.ascontiguousarray(s, dtype=float)
+        Z = np.ascontiguousarray(Z, dtype=float)
+        if camera_jacobian is not None:
+            camera_jacobian = np.ascontiguousarray(camera_jacobian, dtype=float)
         error = s - self.s_desired
         if visible is not None and np.count_nonzero(visible) == len(visible):
             visible = None

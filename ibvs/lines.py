@@ -28,7 +28,7 @@ MIN_LINES = 3
 def edge_lines(s: np.ndarray) -> np.ndarray:
     """(rho, theta) of each edge of the closed polygon whose vertices' normalized images are
     ``s`` = [x0, y0, x1, y1, ...] (2N,): [rho0, theta0, rho1, theta1, ...] (2N,)."""
-    return _edge_lines(np.ascontiguousarray(s, dtype=float).reshape(-1))
+    return _edge_lines(np.array(s, dtype=float).reshape(-1))  # writable, C: compiled once
 
 
 def line_error(lines: np.ndarray, desired: np.ndarray) -> np.ndarray:

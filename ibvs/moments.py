@@ -313,7 +313,8 @@ class MomentLaw(IbvsLaw):
     def features(self, s: np.ndarray, plane=None) -> tuple[np.ndarray, np.ndarray]:
         """(s (6,), L (6, 6) for the plane (A, B, C), zeros without one) of the polygon
         whose vertices' normalized images are ``s``."""
-        return _moment_features(np.ascontiguousarray(s, dtype=float), self.a_desired,
+        # A writable C copy: one compiled signature whatever the caller's array.
+        return _moment_features(np.array(s, dtype=float), self.a_desired,
                                 self.Z_star, self.mu3_desired, self.alpha_desired, self.sxsy,
                                 np.zeros(3) if plane is None else np.asarray(plane, float),
                                 plane is not None)

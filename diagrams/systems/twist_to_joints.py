@@ -305,6 +305,8 @@ class CameraTwistToJointTrajectory(LeafSystem):
         condition number of J_c, the singularity scale applied, whether it halts the arm, and
         whether the `qp` solver is stuck at the bounds; ``previous``: the last command (nq;
         None: at rest), from which the `qp` solver's acceleration limits count."""
+        # Writable copies, whether a port's (read-only) or a caller's: the kernels compile once.
+        q, command = np.array(q, dtype=float), np.array(command, dtype=float)
         if not all_finite(q, command):
             return np.zeros(self.n), np.nan, 1.0, False, False  # the monitor says what is wrong
         control, free, stuck = self.control, self.free, False
