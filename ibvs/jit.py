@@ -5,9 +5,10 @@ numba, a quarter of a second.
 A function decorated with `njit` is a `Kernel` until then. At the first call of any, every
 kernel defined so far becomes numba's dispatcher of it, in each module that holds it by name
 (its own, and those that imported it), because numba compiles a kernel against the functions
-its module's globals name. Kernels defined later are numba's at once. The compiled code and
-its cache are numba's own, as if ``numba.njit`` had decorated each function; a kernel pickles
-by name, as a function does.
+its module's globals name. Kernels defined later are numba's at once. A kernel that a module
+still holds (one imported by another thread during the switch) is typed by numba as its
+dispatcher. The compiled code and its cache are numba's own, as if ``numba.njit`` had decorated
+each function; a kernel pickles by name, as a function does.
 """
 
 from __future__ import annotations
@@ -52,6 +53,11 @@ class Kernel:
             raise AttributeError(name)
         return getattr(self.numbas(), name)
 
+    @property
+    def _numba_type_(self):
+        """numba's type of this kernel: its dispatcher's (numba asks only once imported)."""
+        return self.numbas()._numba_type_
+
     def __reduce__(self):
         """Pickled by name, as a function is (a Dask task that names a kernel)."""
         return named, (self.py_func.__module__, self.py_func.__qualname__)
@@ -81,10 +87,10 @@ def compile_all() -> None:
         while _WAITING:
             kernel = _WAITING.pop()
             kernel.dispatcher = numba.njit(**kernel.options)(kernel.py_func)
-    for module in list(sys.modules.values()):
-        names = getattr(module, "__dict__", None)
-        if not isinstance(names, dict):
-            continue
-        for name, value in list(names.items()):
-            if type(value) is Kernel and value.dispatcher is not None:
-                names[name] = value.dispatcher
+        for module in list(sys.modules.values()):
+            names = getattr(module, "__dict__", None)
+            if not isinstance(names, dict):
+                continue
+            for name, value in list(names.items()):
+                if type(value) is Kernel and value.dispatcher is not None:
+                    names[name] = value.dispatcher

@@ -46,12 +46,28 @@ def test_tags_and_the_way_values_are_written_are_kept():
     ("controller.gain: 2\ncontroller: 1\n", "controller: is given twice in src"),
     ("controller: {gain: 1}\ncontroller: {law: pbvs}\nmax.time: 1\n",
      "controller: is given twice in src"),
+    ("controller: {}\ncontroller: {gain: 2}\ncamera.fx: 900\n",
+     "controller: is given twice in src"),
     ("camera_pose_initial.translation.2: 1.0\n",
      "camera_pose_initial.translation.2: a list's entry cannot be set alone in src"),
 ])
 def test_a_field_given_twice_or_a_list_entry_alone_is_named(text, message):
     with pytest.raises(ValueError, match=f"^{message}"):
         undotted(text, "src")
+
+
+def test_aliases_are_walked_once_and_one_inside_its_own_mapping_is_named():
+    """YAML's aliases repeat a mapping (or name one that holds them): each is walked once,
+    so 40 levels of aliases of two aliases each (2**40 paths) take no time."""
+    chain = "".join(f", l{i}: &l{i} {{p: *l{i - 1}, q: *l{i - 1}}}" for i in range(1, 40))
+    text = f"extra: {{l0: &l0 {{p: 1}}{chain}}}\ncontroller: {{gain: *l39}}\ncamera.fx: 9\n"
+    assert yaml.compose(undotted(text, "src")).value[-1][1].value[0][0].value == "fx"
+    with pytest.raises(ValueError, match="^extra: unknown field"):
+        merge_yaml(FreeCameraScenario(), text=text)
+    for looped in ("controller: &A {gain: *A}\n", "controller: &A {gain: *A}\ncamera.fx: 9\n"):
+        with pytest.raises(ValueError, match=r"^controller\.gain: must be a number \(got "
+                                             r"\{gain: \.\.\.\}\)"):
+            merge_yaml(FreeCameraScenario(), text=looped)
 
 
 def test_overrides_are_the_same_dotted_paths():

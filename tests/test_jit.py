@@ -67,3 +67,31 @@ def test_a_kernel_pickles_by_name_and_a_private_probe_imports_nothing(tmp_path):
     result = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True,
                             text=True, timeout=120)
     assert result.stdout.strip() == "ok", result.stderr
+
+
+def test_a_kernel_a_module_still_holds_after_the_switch_compiles_as_its_dispatcher(tmp_path):
+    """A module that imported a kernel while another thread switched (after that thread's walk
+    of the modules) still holds the Kernel: a kernel calling it compiles all the same."""
+    (tmp_path / "pair.py").write_text(textwrap.dedent("""
+        from ibvs.jit import njit
+
+        @njit(cache=False)
+        def inner(x):
+            return x + 1.0
+
+        @njit(cache=False)
+        def outer(x):
+            return 2.0 * inner(x)
+    """))
+    script = textwrap.dedent("""
+        import pair
+        from ibvs.jit import Kernel
+        held = [pair.inner]  # in a list: the switch replaces kernels in modules' globals only
+        assert pair.inner(1.0) == 2.0  # the switch: pair.inner is numba's dispatcher now
+        pair.inner = held[0]  # as a module that copied it during the switch holds it
+        assert type(pair.inner) is Kernel and pair.outer(1.0) == 4.0
+        print("ok")
+    """)
+    result = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True,
+                            text=True, timeout=120)
+    assert result.stdout.strip() == "ok", result.stderr

@@ -89,6 +89,25 @@ samples: 400
     assert np.allclose((z_axes ** 2).mean(axis=0), 1 / 3, atol=0.06)
 
 
+def test_each_thread_of_a_worker_sets_its_runs_values_on_a_scenario_of_its_own(tmp_path):
+    """A worker of several threads runs several tasks of one template at once: each thread
+    loads the template once, and one thread's sampled values never reach another's run."""
+    plan = plan_sweep(load_sweep(write(tmp_path, POSES)))
+    template, first, second = plan.templates[0], plan.runs[0].values, plan.runs[1].values
+    mine = apply_values(template.scenario(), first)
+    assert template.scenario() is mine
+    theirs = []
+    thread = threading.Thread(target=lambda: theirs.append(apply_values(template.scenario(),
+                                                                        second)))
+    thread.start()
+    thread.join()
+    assert theirs[0] is not mine
+    path = "camera_pose_initial.translation"
+    assert mine.camera_pose_initial.translation.tolist() == list(first[path])
+    assert theirs[0].camera_pose_initial.translation.tolist() == list(second[path])
+    assert first[path] != second[path]
+
+
 @pytest.mark.slow  # a cluster of its own, or runs one at a time
 def test_the_command_runs_a_sweep_on_two_workers_as_runs_one_at_a_time_would(tmp_path):
     out = tmp_path / "out"

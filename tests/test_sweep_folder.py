@@ -20,7 +20,7 @@ from hypothesis import strategies as st
 
 from diagrams.cli.main import main
 from diagrams.outputs.folder_lock import LOCK_FILE
-from diagrams.sweep.execute import not_a_heartbeat_failure, sweep
+from diagrams.sweep.execute import GATHER_WAIT_S, not_a_heartbeat_failure, sweep
 from diagrams.sweep.spec import load_sweep
 
 # 6 batch runs: two gains, three drawn poses.
@@ -390,20 +390,24 @@ def test_a_sweep_in_parts_with_limit_gives_the_whole_sweeps_table(tmp_path, clie
 def test_a_result_that_cannot_be_gathered_is_awaited_again(tmp_path, client, monkeypatch):
     """Gathering from a worker that died meanwhile has raised Dask's own errors (CI, once:
     an asyncio event 'bound to a different event loop'): the sweep waits for the result
-    again, and a result that never comes is its runs' error, not the sweep's end."""
+    again, once the scheduler had the time to notice, and a result that never comes is its
+    runs' error, not the sweep's end."""
     from distributed import Future
 
     result = Future.result
-    raised = []
+    calls = []  # (key, when)
 
     def once_lost(self, *args, **kwargs):
-        if not raised:
-            raised.append(self.key)
+        calls.append((self.key, time.monotonic()))
+        if len(calls) == 1:
             raise RuntimeError("<asyncio.locks.Event> is bound to a different event loop")
         return result(self, *args, **kwargs)
     monkeypatch.setattr(Future, "result", once_lost)
     table = sweep(spec_of(tmp_path, SAMPLED), tmp_path / "out", client=client, progress=False)
-    assert raised and len(table) == 6 and not table["error"].any()
+    assert len(table) == 6 and not table["error"].any()
+    lost, at = calls[0]
+    again = [when for key, when in calls[1:] if key == lost]
+    assert len(again) == 1 and again[0] - at >= GATHER_WAIT_S
 
     monkeypatch.setattr(Future, "result", lambda self, *args, **kwargs: (_ for _ in ()).throw(
         RuntimeError("never gathered")))

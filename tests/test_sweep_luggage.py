@@ -142,7 +142,8 @@ def test_templates_that_name_the_same_files_pack_them_once(client_folder, monkey
 
 def test_templates_of_two_package_models_carry_each_its_own(client_folder):
     """A package:// model is found through its packages, not re-pointed; two of them in one
-    package are still two sets of files."""
+    package are still two sets of files, and so is one folder given under two packages'
+    names (each model's package:// paths find their files through its own name)."""
     from diagrams.sweep.luggage import named_files
     keys = []
     for model in ("package://gantry/gantry.urdf", "package://gantry/other.urdf"):
@@ -150,3 +151,6 @@ def test_templates_of_two_package_models_carry_each_its_own(client_folder):
         scenario.robot.model = model
         keys.append(named_files(scenario))
     assert keys[0] != keys[1]
+    renamed = gantry_scenario()
+    renamed.robot.packages = {"other": "gantry"}
+    assert named_files(renamed) != named_files(gantry_scenario())

@@ -44,12 +44,24 @@ def fail(path: str, what: str, node) -> None:
     raise FieldError(path or "scenario", f"{what} (got {shown})")
 
 
-def node_text(node) -> str:
+def node_text(node, room: int = MAX_SHOWN, holding: frozenset = frozenset()) -> str:
+    """The node in YAML's flow style, ended once longer than ``room`` characters (a value
+    that aliases repeat is not written out in full); an alias inside the node it names
+    (``holding``: the nodes being written) is ``...``."""
     if isinstance(node, yaml.ScalarNode):
         return node.value if node.value else "null"
-    if isinstance(node, yaml.SequenceNode):
-        return "[" + ", ".join(node_text(item) for item in node.value) + "]"
-    return "{" + ", ".join(f"{key.value}: {node_text(value)}" for key, value in node.value) + "}"
+    if id(node) in holding:
+        return "..."
+    holding = holding | {id(node)}
+    sequence = isinstance(node, yaml.SequenceNode)
+    text = ""
+    for item in node.value:
+        if len(text) > room:
+            break
+        text += (", " if text else "") + (
+            node_text(item, room - len(text), holding) if sequence else
+            f"{item[0].value}: {node_text(item[1], room - len(text), holding)}")
+    return ("[" if sequence else "{") + text + ("]" if sequence else "}")
 
 
 def join(path: str, name) -> str:

@@ -33,23 +33,28 @@ def undotted(text: str, source: str, schema=None) -> str:
         return text  # check_yaml names the problem
     if not has_dotted_key(root):
         return text
-    root.value = nested_pairs(root.value, source, "", schema)
+    root.value = nested_pairs(root.value, source, "", schema, {id(root)})
     return yaml.serialize(root)
 
 
-def has_dotted_key(node) -> bool:
-    """Whether a key of the mapping ``node``, or of a mapping below it, has a dot."""
-    return isinstance(node, yaml.MappingNode) and any(
-        dotted(key) or has_dotted_key(value) for key, value in node.value)
+def has_dotted_key(node, seen=None) -> bool:
+    """Whether a key of the mapping ``node``, or of a mapping below it, has a dot; each
+    mapping looked at once (an alias names one again, or one that holds it)."""
+    seen = set() if seen is None else seen
+    if not isinstance(node, yaml.MappingNode) or id(node) in seen:
+        return False
+    seen.add(id(node))
+    return any(dotted(key) or has_dotted_key(value, seen) for key, value in node.value)
 
 
 def dotted(key) -> bool:
     return isinstance(key, yaml.ScalarNode) and key.tag == STR and "." in key.value
 
 
-def nested_pairs(pairs: list, source: str, path: str, schema) -> list:
+def nested_pairs(pairs: list, source: str, path: str, schema, seen: set) -> list:
     """A mapping node's (key, value) pairs with ``a.b: v`` written ``a: {b: v}``; ``schema``:
-    the mapping's dataclass, None when unknown."""
+    the mapping's dataclass, None when unknown; ``seen``: the mappings walked into so far (a
+    mapping an alias names again is kept as it is)."""
     heads: dict = {}  # head -> [its key node, its value node given whole, the pairs under it,
     # whether a mapping of it was given whole]
     for key, value in pairs:
@@ -65,9 +70,10 @@ def nested_pairs(pairs: list, source: str, path: str, schema) -> list:
         if dot:
             entry[2].append((yaml.ScalarNode(STR, rest), value))
         elif isinstance(value, yaml.MappingNode) and value.tag == MAP and entry[1] is None \
-                and not entry[3]:
+                and not entry[3] and id(value) not in seen:
+            seen.add(id(value))
             entry[2], entry[3] = value.value + entry[2], True
-        elif entry[1] is not None or entry[2]:
+        elif entry[1] is not None or entry[2] or entry[3]:
             raise FieldError(field, f"is given twice in {source}")
         else:
             entry[1] = value
@@ -81,7 +87,7 @@ def nested_pairs(pairs: list, source: str, path: str, schema) -> list:
             below = field_schema(schema, head)
             names = typing.get_origin(below) is dict  # a mapping of names: its keys are kept
             value = yaml.MappingNode(MAP, inner if names else nested_pairs(
-                inner, source, field, below))
+                inner, source, field, below, seen))
         out.append((key, value))
     return out
 

@@ -374,16 +374,26 @@ def run_pending(client, plan: SweepPlan, pending, csv_path: Path, columns: list[
     identity_of = {run.run: (plan.columns(run), identity) for run, identity in pending}
     workerless = Workerless(client)
     failed = {}  # future -> how many times gathering its result raised
+    again_at = {}  # future -> when to gather its result again (time.monotonic())
     with progress_bar(len(pending), "run", plan.spec.name, enabled=progress) as bar:
         waiting = set(runs_of)
-        while waiting:
-            try:
-                finished, waiting = wait(waiting, timeout=0.25, return_when="FIRST_COMPLETED")
-            except TimeoutError:  # none finished meanwhile: the elapsed time still ticks
-                finished = ()
-                bar.refresh()
-            except CancelledError:
-                raise ClusterLost(f"lost the scheduler {client.scheduler.address}") from None
+        while waiting or again_at:
+            now = time.monotonic()
+            for future in [future for future, at in again_at.items() if at <= now]:
+                del again_at[future]
+                waiting.add(future)
+            finished = ()
+            if not waiting:  # only results to gather again, later
+                time.sleep(min(0.25, min(again_at.values()) - now))
+            else:
+                try:
+                    finished, waiting = wait(waiting, timeout=0.25,
+                                             return_when="FIRST_COMPLETED")
+                except TimeoutError:  # none finished meanwhile: the elapsed time still ticks
+                    bar.refresh()
+                except CancelledError:
+                    raise ClusterLost(f"lost the scheduler {client.scheduler.address}") \
+                        from None
             for future in finished:
                 try:
                     result = future.result()
@@ -397,10 +407,11 @@ def run_pending(client, plan: SweepPlan, pending, csv_path: Path, columns: list[
                         from None
                 except Exception as error:  # noqa: BLE001 -- not the task's: it returns rows
                     # Gathering from a worker that died meanwhile (Dask reschedules the key)
-                    # has raised Dask's own errors: the result is awaited again.
+                    # has raised Dask's own errors: the result is awaited again, once the
+                    # scheduler has had the time to notice.
                     failed[future] = failed.get(future, 0) + 1
                     if failed[future] < GATHER_TRIES:
-                        waiting.add(future)
+                        again_at[future] = time.monotonic() + GATHER_WAIT_S * failed[future]
                         continue
                     result = error_rows(runs_of[future], error)
                 rows = result if isinstance(result, list) else [result]
@@ -431,6 +442,7 @@ def carried(client, template, known: dict):
 
 
 GATHER_TRIES = 3  # a task's result that cannot be gathered this often is its runs' error
+GATHER_WAIT_S = 1.0  # before its second try; twice that before its third
 WORKERLESS_GRACE_S = 30.0  # a restarted worker is back within seconds; a job's may take longer
 
 

@@ -73,9 +73,11 @@ def file_fields(scenario):
 
 
 def named_files(scenario) -> tuple:
-    """What decides which files ``scenario``'s runs read, as written: its file fields'
-    values (`file_fields`) and its robots' models (a ``package://`` one too)."""
-    return (tuple(value_of(*where) for where in file_fields(scenario))
+    """What decides which files ``scenario``'s runs read, as written: its file fields, each
+    by its name and key (a package's name) and value (`file_fields`), and its robots' models
+    (a ``package://`` one too)."""
+    return (tuple((attribute, key, value_of(owner, attribute, key))
+                  for owner, attribute, key in file_fields(scenario))
             + tuple(robot.model for robot in robots(scenario)))
 
 

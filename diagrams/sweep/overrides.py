@@ -7,6 +7,7 @@ scenario without a YAML parse per run.
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 
 from diagrams.scenarios.base import merge_yaml
@@ -23,14 +24,15 @@ class Template:
     text: str
 
     def scenario(self, luggage=None):
-        """The scenario of ``text``, loaded once per process and shared by its runs (each run
-        sets the same sampled paths, so one run's values never leak into the next), its file
-        fields naming where ``luggage`` (a `diagrams.sweep.luggage.Luggage`) is here."""
+        """The scenario of ``text``, loaded once per thread and shared by its runs (each run
+        sets the same sampled paths, so one run's values never leak into the next; a worker
+        of several threads runs several at once, each on its own), its file fields naming
+        where ``luggage`` (a `diagrams.sweep.luggage.Luggage`) is here."""
         key = (self.kind, self.text, luggage.digest if luggage else None)
-        if key not in _LOADED:
-            _LOADED.clear()  # one template at a time: a worker's tasks come grouped
-            _LOADED[key] = unpacked(self.load(), luggage)
-        return _LOADED[key]
+        loaded = getattr(_LOADED, "scenarios", {})
+        if key not in loaded:  # one template at a time: a worker's tasks come grouped
+            loaded = _LOADED.scenarios = {key: unpacked(self.load(), luggage)}
+        return loaded[key]
 
     def load(self):
         """A new scenario object of ``text``."""
@@ -38,7 +40,7 @@ class Template:
         return merge_yaml(KINDS[self.kind].schema(), text=self.text, origin="template")
 
 
-_LOADED: dict = {}
+_LOADED = threading.local()  # .scenarios: {key: scenario} of this thread's template
 
 
 def apply_values(scenario, values: dict):
