@@ -296,11 +296,15 @@ def test_every_listed_command_has_its_own_options(capsys):
                                             "llvmlite")),
     (["free-camera", "--max-time", "0.1", "--no-report", "--json", "{tmp}/m.json", "-q"],
      ("matplotlib", "imageio", "dask")),
+    pytest.param(["free-camera", "--max-time", "0.1", "--out", "{tmp}/run", "-q"],
+                 ("matplotlib", "imageio", "dask"), marks=pytest.mark.skipif(
+                     (os.cpu_count() or 1) < 2, reason="one core: the page is drawn in process")),
 ])
 def test_a_command_imports_only_what_it_uses(argv, unused, tmp_path):
     """`ibvs-sim --help` and `--version` read the command table alone; printing a scenario
-    (its check included) calls no compiled function, so numba is not imported; a run imports
-    the figures' matplotlib only once it has ended (here, never)."""
+    (its check included) calls no compiled function, so numba is not imported; a run without
+    a page never imports the figures' matplotlib, and one with a page leaves it to the
+    process it forked as it started (`diagrams.outputs.page_process`)."""
     script = ("import sys\nfrom diagrams.cli.main import main\ntry:\n"
               f"    main({[word.format(tmp=tmp_path) for word in argv]!r})\n"
               "except SystemExit:\n    pass\n"
@@ -309,6 +313,9 @@ def test_a_command_imports_only_what_it_uses(argv, unused, tmp_path):
                             timeout=120)
     loaded = set(result.stdout.split("\n")[-2].split())
     assert "diagrams.cli.main" in loaded, result.stderr
+    if "--out" in argv:
+        assert len(list((tmp_path / "run" / "figures").glob("*.png"))) >= 4
+        assert (tmp_path / "run" / "report.html").is_file()
     assert not {name for name in loaded if name.split(".")[0] in unused or name in unused}
 
 

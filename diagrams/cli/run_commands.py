@@ -17,9 +17,10 @@ from pathlib import Path
 
 from cameras.config import CAMERA_KINDS
 from diagrams.outputs.console import LOGGER, Progress
-from diagrams.outputs.files import (METRICS_FILE, SCENARIO_FILE, SERIES_FILE, new_results_dir,
-                                   save_run, write_json, write_npz)
+from diagrams.outputs.files import (METRICS_FILE, SCENARIO_FILE, SERIES_FILE, gather_media,
+                                   new_results_dir, save_run, write_json, write_npz)
 from diagrams.outputs.folder_lock import FolderLock, held_files
+from diagrams.outputs.page_process import PageProcess
 from diagrams.outputs.summary import summary
 from diagrams.scenarios.loop import RunHook
 from diagrams.run.result import RunResult
@@ -146,20 +147,26 @@ def run_command(args, name: str, flags=IBVS_FLAGS, customize=None, describe=None
     if getattr(args, "meshcat_wait", False) and not args.meshcat:
         raise FieldError("--meshcat-wait", "needs --meshcat (it keeps the live view open)")
     check_output_paths(args)
-    with run_folder(args):
-        hooks = hooks_from_args(args)
-        loop = build(scenario, hooks)  # bad input fails here, before any message
-        out = args.out
-        if out is None and args.json is None and args.npz is None:
-            out = new_results_dir(scenario.name)  # unique: no other command writes it
-        LOGGER.info("ibvs-sim: running %s (%s)", scenario.name,
-                    (describe or describe_ibvs)(scenario))
-        progress = Progress(enabled=not args.quiet)
-        try:
-            result = run_loop(loop, progress)
-        finally:
-            progress.close()
-        return report_run(args, result, out, hooks)
+    has_folder = args.out is not None or (args.json is None and args.npz is None)
+    pages = PageProcess() if has_folder and not getattr(args, "no_report", False) else None
+    try:
+        with run_folder(args):
+            hooks = hooks_from_args(args)
+            loop = build(scenario, hooks)  # bad input fails here, before any message
+            out = args.out
+            if out is None and has_folder:
+                out = new_results_dir(scenario.name)  # unique: no other command writes it
+            LOGGER.info("ibvs-sim: running %s (%s)", scenario.name,
+                        (describe or describe_ibvs)(scenario))
+            progress = Progress(enabled=not args.quiet)
+            try:
+                result = run_loop(loop, progress)
+            finally:
+                progress.close()
+            return report_run(args, result, out, hooks, pages)
+    finally:
+        if pages is not None:
+            pages.close()
 
 
 @contextmanager
@@ -185,12 +192,13 @@ def describe_ibvs(scenario) -> str:
     return f"{scenario.camera.kind} camera, {law}, gain {controller.gain:g}, {timing}"
 
 
-def report_run(args, result: RunResult, out: Path | None, hooks=()) -> int:
+def report_run(args, result: RunResult, out: Path | None, hooks=(),
+               pages: PageProcess | None = None) -> int:
     """After a run: writes its metrics and series first, then the optional outputs the options
     ask for (one that fails is reported in one line and listed under the metrics'
     ``output_errors``, never costing the rest): the figures, and the page whenever the run has
-    a results folder (unless ``--no-report``). Then prints its summary line and, last, the
-    page's path; the exit status says how the run ended."""
+    a results folder (unless ``--no-report``), by ``pages`` when given. Then prints its
+    summary line and, last, the page's path; the exit status says how the run ended."""
     paths = write_outputs(args, result, out)
     for path in paths:
         print(f"  wrote {path}")
@@ -206,11 +214,10 @@ def report_run(args, result: RunResult, out: Path | None, hooks=()) -> int:
     page = None
     if out is not None and not getattr(args, "no_report", False):
         def report():
-            from diagrams.outputs.report import gather_media, write_report
             nonlocal page
             result.metrics.update(gather_media(out, result.metrics))
             write_json(out / METRICS_FILE, result.metrics)
-            page = write_report(out)
+            page = (pages or PageProcess(fork=False)).write(out)
             return [page]
         optional.append(("--report", report))
     failed = False

@@ -7,6 +7,7 @@ import itertools
 import json
 import math
 import os
+import shutil
 import time
 from pathlib import Path
 
@@ -88,3 +89,33 @@ def save_run(out_dir, result) -> list[Path]:
     return [write_json(out_dir / METRICS_FILE, result.metrics),
             write_npz(out_dir / SERIES_FILE, result.series),
             write_atomically(out_dir / SCENARIO_FILE, lambda file: file.write(text.encode()))]
+
+
+def sibling(run_dir: Path, file) -> str | None:
+    """``file`` as a path relative to ``run_dir`` when it is a file inside it; None otherwise.
+    A run folder is untrusted input: its page shows only what the folder holds."""
+    if not isinstance(file, str) or not file:
+        return None
+    path = Path(file) if Path(file).is_absolute() else run_dir / file
+    try:
+        inside = path.resolve().relative_to(run_dir.resolve())
+    except (ValueError, OSError):
+        return None
+    return str(inside) if path.is_file() else None
+
+
+def gather_media(run_dir: Path, metrics: dict) -> dict:
+    """The run's metrics with its video and Meshcat replay copied into ``run_dir`` when they
+    were written elsewhere (the run just made them: they are trusted), named there by the
+    folder's relative path, so that its page can show them."""
+    metrics = dict(metrics)
+    video = metrics.get("video")
+    for get, put in ((lambda: (video or {}).get("file"),
+                      lambda name: metrics.__setitem__("video", {**video, "file": name})),
+                     (lambda: metrics.get("meshcat_html"),
+                      lambda name: metrics.__setitem__("meshcat_html", name))):
+        file = get()
+        if isinstance(file, str) and Path(file).is_file() and sibling(run_dir, file) is None:
+            shutil.copy2(file, run_dir / Path(file).name)
+            put(Path(file).name)
+    return metrics

@@ -14,10 +14,9 @@ from __future__ import annotations
 import html
 import math
 import re
-import shutil
 from pathlib import Path
 
-from diagrams.outputs.files import SCENARIO_FILE, write_atomically
+from diagrams.outputs.files import SCENARIO_FILE, sibling, write_atomically
 from diagrams.outputs.plots import load_run, read_json_file, write_figures
 from diagrams.outputs.keys import METRICS, unit_of
 from ibvs.validation import FieldError
@@ -244,34 +243,3 @@ def readable(value) -> str:
     if isinstance(value, dict):
         return ", ".join(f"{key}: {readable(item)}" for key, item in value.items())
     return str(value)
-
-
-def sibling(run_dir: Path, file) -> str | None:
-    """``file`` as a path relative to ``run_dir`` when it is a file inside it; None otherwise.
-    A run folder is untrusted input: its page shows only what the folder holds."""
-    if not isinstance(file, str) or not file:
-        return None
-    path = Path(file) if Path(file).is_absolute() else run_dir / file
-    try:
-        inside = path.resolve().relative_to(run_dir.resolve())
-    except (ValueError, OSError):
-        return None
-    return str(inside) if path.is_file() else None
-
-
-def gather_media(run_dir: Path, metrics: dict) -> dict:
-    """The run's metrics with its video and Meshcat replay copied into ``run_dir`` when they
-    were written elsewhere (the run just made them: they are trusted), named there by the
-    folder's relative path, so that its page can show them."""
-    metrics = dict(metrics)
-    video = metrics.get("video")
-    for get, put in ((lambda: (video or {}).get("file"),
-                      lambda name: metrics.__setitem__("video", {**video, "file": name})),
-                     (lambda: metrics.get("meshcat_html"),
-                      lambda name: metrics.__setitem__("meshcat_html", name))):
-        file = get()
-        if isinstance(file, str) and Path(file).is_file() and sibling(run_dir, file) is None:
-            shutil.copy2(file, run_dir / Path(file).name)
-            put(Path(file).name)
-    return metrics
-
