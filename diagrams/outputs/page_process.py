@@ -11,6 +11,7 @@ import gc
 import os
 import select
 import signal
+import sys
 import threading
 from pathlib import Path
 
@@ -28,6 +29,8 @@ class PageProcess:
             return
         requests, self.requests = os.pipe()
         self.replies, replies = os.pipe()
+        sys.stdout.flush()  # or the child's forks would write what it holds once more
+        sys.stderr.flush()
         collecting = gc.isenabled()
         # The child runs without the garbage collector (collecting its parent's objects,
         # pydrake's among them, crashed a forked helper once) and ignores Ctrl-C, which its
