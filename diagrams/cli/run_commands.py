@@ -148,7 +148,10 @@ def run_command(args, name: str, flags=IBVS_FLAGS, customize=None, describe=None
         raise FieldError("--meshcat-wait", "needs --meshcat (it keeps the live view open)")
     check_output_paths(args)
     has_folder = args.out is not None or (args.json is None and args.npz is None)
-    pages = PageProcess() if has_folder and not getattr(args, "no_report", False) else None
+    # A process that has matplotlib already (a notebook, the tests) has no import to save,
+    # and a fork of a large process costs its copies: it writes the page itself.
+    pages = (PageProcess(fork="matplotlib" not in sys.modules)
+             if has_folder and not getattr(args, "no_report", False) else None)
     try:
         with run_folder(args):
             hooks = hooks_from_args(args)
