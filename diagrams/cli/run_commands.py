@@ -195,12 +195,12 @@ def describe_ibvs(scenario) -> str:
     return f"{scenario.camera.kind} camera, {law}, gain {controller.gain:g}, {timing}"
 
 
-def report_run(args, result: RunResult, out: Path | None, hooks=(),
-               pages: PageProcess | None = None) -> int:
+def report_run(args, result: RunResult, out: Path | None, hooks,
+               pages: PageProcess | None) -> int:
     """After a run: writes its metrics and series first, then the optional outputs the options
     ask for (one that fails is reported in one line and listed under the metrics'
     ``output_errors``, never costing the rest): the figures, and the page whenever the run has
-    a results folder (unless ``--no-report``), by ``pages`` when given. Then prints its
+    a results folder (unless ``--no-report``), by ``pages``. Then prints its
     summary line and, last, the page's path; the exit status says how the run ended."""
     paths = write_outputs(args, result, out)
     for path in paths:
@@ -220,7 +220,7 @@ def report_run(args, result: RunResult, out: Path | None, hooks=(),
             nonlocal page
             result.metrics.update(gather_media(out, result.metrics))
             write_json(out / METRICS_FILE, result.metrics)
-            page = (pages or PageProcess(fork=False)).write(out)
+            page = pages.write(out)
             return [page]
         optional.append(("--report", report))
     failed = False

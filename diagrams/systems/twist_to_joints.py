@@ -312,7 +312,7 @@ class CameraTwistToJointTrajectory(LeafSystem):
         control, free, stuck = self.control, self.free, False
         J_drake = self.drake_jacobian(q)
         if not self.command_is_twist:
-            command = np.ascontiguousarray(command[free], dtype=float)
+            command = command[free]  # a new C-ordered float array
         elif self.qp is not None:
             command, stuck = self._qp_step(q, J_drake[:, free], command,
                                            np.zeros(self.n) if previous is None else previous)
